@@ -1,0 +1,32 @@
+"""One error hierarchy. Messages name the bad file/field/value and what was expected.
+
+Only ``funart.cli`` turns these into exit codes; library code raises, never exits.
+"""
+
+
+class FunArtError(Exception):
+    """Base class of every error FunArt raises on purpose."""
+
+
+class InputError(FunArtError):
+    """Bad user input: a missing or malformed file, frame, image or argument."""
+
+
+class SceneFormatError(InputError):
+    """A scene graph (in memory or on disk) violates the schema."""
+
+
+class ConfigError(FunArtError):
+    """An invalid configuration value or preset."""
+
+
+class ModelError(FunArtError):
+    """A checkpoint or model that cannot be loaded or run (wrong preset, corrupted file)."""
+
+
+class ExportError(FunArtError):
+    """A scene graph that cannot be exported to URDF / MJCF / USD."""
+
+
+class SimCheckError(FunArtError):
+    """A simulation check that cannot be run on the given model."""

@@ -1,0 +1,67 @@
+"""Small rigid-transform helpers over numpy arrays (4x4 homogeneous, metres, radians).
+
+Names follow the frames: ``T_a_b`` maps b coordinates into a coordinates.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def make_transform(rotation: np.ndarray | None = None, translation: np.ndarray | None = None) -> np.ndarray:
+    """(4, 4) float64 from a (3, 3) rotation and a (3,) translation (identity where omitted)."""
+    T = np.eye(4)
+    if rotation is not None:
+        T[:3, :3] = rotation
+    if translation is not None:
+        T[:3, 3] = translation
+    return T
+
+
+def rotation_about_axis(axis: np.ndarray, angle_rad: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle_rad`` about the unit ``axis`` (right-hand rule, Rodrigues)."""
+    a = np.asarray(axis, dtype=np.float64)
+    a = a / np.linalg.norm(a)
+    K = np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    return np.eye(3) + np.sin(angle_rad) * K + (1.0 - np.cos(angle_rad)) * (K @ K)
+
+
+def rotation_between(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation taking unit vector ``a`` onto unit vector ``b`` (shortest arc)."""
+    a = np.asarray(a, float) / np.linalg.norm(a)
+    b = np.asarray(b, float) / np.linalg.norm(b)
+    v = np.cross(a, b)
+    c = float(np.dot(a, b))
+    if c < -1.0 + 1e-12:  # opposite: rotate pi about any axis orthogonal to a
+        ortho = np.cross(a, [1.0, 0.0, 0.0])
+        if np.linalg.norm(ortho) < 1e-6:
+            ortho = np.cross(a, [0.0, 1.0, 0.0])
+        return rotation_about_axis(ortho, np.pi)
+    K = np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+    return np.eye(3) + K + K @ K / (1.0 + c)
+
+
+def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Apply (4, 4) ``T`` to (N, 3) points."""
+    points = np.asarray(points, dtype=np.float64)
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def is_rigid(T: np.ndarray, tol: float = 1e-4) -> bool:
+    """True when ``T`` is a finite (4, 4) proper rigid transform (R^T R = I, det R = +1)."""
+    T = np.asarray(T, dtype=np.float64)
+    if T.shape != (4, 4) or not np.all(np.isfinite(T)):
+        return False
+    R = T[:3, :3]
+    return (
+        np.allclose(R.T @ R, np.eye(3), atol=tol)
+        and abs(np.linalg.det(R) - 1.0) < tol
+        and np.allclose(T[3], [0.0, 0.0, 0.0, 1.0], atol=tol)
+    )
+
+
+def point_line_distance(points: np.ndarray, origin: np.ndarray, axis: np.ndarray) -> np.ndarray:
+    """Distance of (N, 3) points (or one (3,) point) to the line through ``origin`` along ``axis``."""
+    axis = np.asarray(axis, float) / np.linalg.norm(axis)
+    d = np.asarray(points, float) - np.asarray(origin, float)
+    return np.linalg.norm(d - np.outer(d @ axis, axis).reshape(d.shape), axis=-1)

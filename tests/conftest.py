@@ -1,0 +1,29 @@
+"""Shared test fixtures. Tests that need ../shared skip cleanly when it is absent."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SHARED = Path(os.environ.get("FUNART_SHARED", REPO.parent / "shared"))
+PARTNET_DIR = SHARED / "data" / "partnet-mobility"
+
+
+def pytest_collection_modifyitems(config, items):
+    if os.environ.get("FUNART_SLOW") == "1":
+        return
+    skip_slow = pytest.mark.skip(reason="slow test: set FUNART_SLOW=1 to run")
+    for item in items:
+        if "slow" in item.keywords:
+            item.add_marker(skip_slow)
+
+
+@pytest.fixture(scope="session")
+def partnet_dir() -> Path:
+    """The shared PartNet-Mobility development objects; skips the test when absent."""
+    if not (PARTNET_DIR / "INDEX.tsv").is_file():
+        pytest.skip(f"shared PartNet-Mobility data not found at {PARTNET_DIR}")
+    return PARTNET_DIR
