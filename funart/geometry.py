@@ -65,3 +65,55 @@ def point_line_distance(points: np.ndarray, origin: np.ndarray, axis: np.ndarray
     axis = np.asarray(axis, float) / np.linalg.norm(axis)
     d = np.asarray(points, float) - np.asarray(origin, float)
     return np.linalg.norm(d - np.outer(d @ axis, axis).reshape(d.shape), axis=-1)
+
+
+class Canonicalization:
+    """The seed's canonical object frame: tau(x) = s (x - t), t = bbox centre, s = 1 / largest side.
+
+    Maps an object (world or object frame, m) into the cube [-0.5, 0.5]^3 the backbone expects;
+    every prediction is mapped back with ``inverse`` before it leaves the model. ``margin`` < 1
+    shrinks the scale slightly (TRELLIS.2 uses 0.99999) so the largest side stays strictly inside.
+    """
+
+    __slots__ = ("centre", "scale")
+
+    def __init__(self, centre: np.ndarray, scale: float):
+        centre = np.asarray(centre, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(centre)) or not np.isfinite(scale) or scale <= 0:
+            raise ValueError(f"Canonicalization: need a finite centre and a positive scale, got {centre}, {scale}")
+        self.centre = centre
+        self.scale = float(scale)
+
+    @classmethod
+    def from_points(cls, points: np.ndarray, margin: float = 1.0) -> "Canonicalization":
+        """Fit to (N, 3) points: t = centre of their axis-aligned bbox, s = margin / largest side."""
+        points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if len(points) == 0:
+            raise ValueError("Canonicalization.from_points: no points")
+        lo, hi = points.min(0), points.max(0)
+        side = float((hi - lo).max())
+        if side <= 0:
+            raise ValueError("Canonicalization.from_points: the points have zero extent")
+        return cls((lo + hi) / 2, margin / side)
+
+    def forward(self, points: np.ndarray) -> np.ndarray:
+        """tau: (N, 3) metric points -> canonical [-0.5, 0.5]^3."""
+        return (np.asarray(points, dtype=np.float64) - self.centre) * self.scale
+
+    def inverse(self, points: np.ndarray) -> np.ndarray:
+        """tau^-1: canonical points -> metric points."""
+        return np.asarray(points, dtype=np.float64) / self.scale + self.centre
+
+    def inverse_length(self, length: np.ndarray | float) -> np.ndarray | float:
+        """Canonical lengths (e.g. prismatic ranges) -> metres. Directions need no mapping."""
+        return np.asarray(length) / self.scale
+
+    def to_dict(self) -> dict:
+        return {"centre": self.centre.tolist(), "scale": self.scale}
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Canonicalization":
+        return cls(np.asarray(d["centre"], dtype=np.float64), float(d["scale"]))
+
+    def __repr__(self) -> str:
+        return f"Canonicalization(centre={self.centre.tolist()}, scale={self.scale:.6g})"
