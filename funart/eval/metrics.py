@@ -72,20 +72,22 @@ def _ap_over(scenes: Sequence[EvalScene], tau: float, which: str = "movable", cr
             labels, masks = s.gt_interact, s.pred_interact_masks
             keep = masks.any(1)
             gt_cls = {g: s.gt_instances[g].cls for g in np.unique(labels[labels > 0]).tolist()}
-        accept = None
+        accept, iou_gate = None, True
         if criterion == "+interact":
-            accept = _interact_criterion(s)
+            accept, iou_gate = _interact_criterion(s, tau), False
         elif criterion is not None:
             accept = articulation_criteria(s)[criterion]
         for c in CLASS_NAMES:
             idx = np.flatnonzero((s.pred_classes == c) & keep)
             gt_ids = sorted(g for g, gc in gt_cls.items() if gc == c)
-            pooled[c].extend(match_scene(labels, gt_ids, masks[idx], s.pred_scores[idx], tau, accept, idx))
+            pooled[c].extend(match_scene(labels, gt_ids, masks[idx], s.pred_scores[idx], tau, accept, idx, iou_gate))
     return {c: average_precision(m) for c, m in pooled.items()}
 
 
-def _interact_criterion(s: EvalScene, tau: float = 0.5) -> Criterion:
-    """Hierarchical variant: a movable prediction's interaction mask must match its part's interactables."""
+def _interact_criterion(s: EvalScene, tau: float) -> Criterion:
+    """Hierarchical variant (the official ``match_criteria_I``): a movable prediction overlapping
+    a GT part is correct when its interaction mask reaches IoU >= tau with that part's
+    interactables; the movable masks' IoU is not tested."""
     if s.gt_interact is None or s.pred_interact_masks is None:
         raise ValueError(f"scene {s.name!r}: the hierarchical interactable criterion needs gt_interact and pred_interact_masks")
 

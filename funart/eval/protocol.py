@@ -49,6 +49,7 @@ def match_scene(
     tau: float,
     accept: Criterion | None = None,
     pred_index: Sequence[int] | None = None,
+    iou_gate: bool = True,
 ) -> MatchLists:
     """Greedy matching of one class in one scene.
 
@@ -56,10 +57,14 @@ def match_scene(
     gt_ids: the GT instance ids of this class, in evaluation (id) order.
     pred_masks: (K, P) bool masks of this class's predictions, in prediction order;
     pred_scores: (K,). pred_index: the original indices of these predictions, passed to
-    ``accept`` (defaults to 0..K-1).
+    ``accept`` (defaults to 0..K-1). iou_gate=False replaces the IoU test by ``accept`` alone
+    (the official hierarchical interactable criterion); candidates always need an overlap > 0.
+    Empty prediction masks are skipped entirely, as in the official evaluator.
     """
+    nonempty = pred_masks.any(1)
+    pred_index = np.arange(pred_masks.shape[0]) if pred_index is None else np.asarray(pred_index)
+    pred_masks, pred_scores, pred_index = pred_masks[nonempty], np.asarray(pred_scores)[nonempty], pred_index[nonempty]
     K = pred_masks.shape[0]
-    pred_index = list(range(K)) if pred_index is None else list(pred_index)
     out = MatchLists(num_gt=len(gt_ids), num_pred=K)
     all_ids = np.unique(gt_labels[gt_labels > 0])
     gt_masks = gt_labels[None, :] == all_ids[:, None]  # [G_all, P]
@@ -72,7 +77,9 @@ def match_scene(
     col = {int(g): i for i, g in enumerate(all_ids)}
 
     def passes(k: int, g: int) -> bool:
-        return iou[k, col[g]] > tau and (accept is None or accept(pred_index[k], g))
+        if inter[k, col[g]] <= 0 or (iou_gate and iou[k, col[g]] <= tau):
+            return False
+        return accept is None or accept(int(pred_index[k]), g)
 
     visited = np.zeros(K, dtype=bool)
     true: list[float] = []
@@ -85,7 +92,7 @@ def match_scene(
             out.hard_false_negatives += 1
             continue
         for k in range(K):
-            if visited[k] or inter[k, col[g]] <= 0 or not passes(k, g):
+            if visited[k] or not passes(k, g):
                 continue
             conf = float(pred_scores[k])
             if gt_matched[gi]:
@@ -105,9 +112,9 @@ def match_scene(
     class_gts = [col[g] for g in gt_ids if g in col]
     void = gt_labels == 0
     for k in range(K):
-        if any(passes(k, all_ids[c]) for c in class_gts):
+        if any(passes(k, int(all_ids[c])) for c in class_gts):
             continue
-        if pred_count[k] > 0 and (pred_masks[k] & void).sum() / pred_count[k] > tau:
+        if (pred_masks[k] & void).sum() / pred_count[k] > tau:
             continue  # mostly on void: not a false positive
         out.y_true.append(0.0)
         out.y_score.append(float(pred_scores[k]))

@@ -230,3 +230,20 @@ def test_report_writes_json_and_markdown(tmp_path):
     assert '"AP50"' in js.read_text() and "NaN" not in js.read_text()
     text = md.read_text()
     assert "Movable-part segmentation" in text and "| rotation | 100.0 | 100.0 | 100.0 |" in text
+
+
+def test_empty_prediction_masks_are_skipped():
+    s = _scene(LABELS, DOOR, [TP_MASK, [0] * 8], [0.5, 0.9], [ROTATION, TRANSLATION])
+    table = segmentation_table([s])
+    assert table["rotation"]["AP50"] == pytest.approx(1.0)
+    assert table["translation"]["AP50"] != table["translation"]["AP50"]  # still NaN: no GT, empty pred ignored
+
+
+def test_hierarchical_interactable_ignores_movable_iou():
+    gts = {1001: GTInstance(ROTATION, np.zeros(3), Z)}
+    gt_inter = np.array([1001, 1001, 0, 0, 0, 0, 0, 0])
+    low_iou_mask = [1, 1, 0, 0, 0, 0, 1, 1]  # movable IoU 2/6, but the handle is exactly right
+    s = _scene(LABELS, gts, [low_iou_mask], [0.9], [ROTATION], gt_interact=gt_inter, pred_interact_masks=np.array([[1, 1, 0, 0, 0, 0, 0, 0]], bool))
+    t = interactable_table([s])
+    assert t["hierarchical AP50"]["rotation"] == pytest.approx(1.0)
+    assert segmentation_table([s])["rotation"]["AP50"] == 0.0
