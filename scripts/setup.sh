@@ -9,10 +9,12 @@ PY=${PYTHON:-python3}
 SUDO=""
 if [ "$(id -u)" != "0" ] && command -v sudo >/dev/null 2>&1; then SUDO=sudo; fi
 
-# open3d needs libusb at import time; liburdfdom-tools provides check_urdf (optional validator).
+# open3d needs libusb at import time; liburdfdom-tools provides check_urdf (a URDF validator).
 need_apt=""
 ldconfig -p 2>/dev/null | grep -q "libusb-1.0.so.0" || need_apt="$need_apt libusb-1.0-0"
 command -v check_urdf >/dev/null 2>&1 || need_apt="$need_apt liburdfdom-tools"
+# Debian's chromium runs the viewer's browser tests (Playwright drives it; no browser download).
+command -v chromium >/dev/null 2>&1 || need_apt="$need_apt chromium"
 if [ -n "$need_apt" ] && command -v apt-get >/dev/null 2>&1; then
   $SUDO apt-get update -qq || true
   $SUDO apt-get install -y -qq $need_apt >/dev/null || echo "warning: could not install:$need_apt" >&2

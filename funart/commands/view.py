@@ -1,0 +1,21 @@
+"""``funart view OUT_DIR``: the interactive viewer on localhost."""
+
+from __future__ import annotations
+
+import argparse
+
+from funart.cli import command, existing_path
+
+
+def _configure(p: argparse.ArgumentParser) -> None:
+    p.add_argument("out_dir", type=existing_path, help="an output folder holding scene_graph.json (funart run / demo / assets)")
+    p.add_argument("--port", type=int, default=8000, help="port on 127.0.0.1 (0 = any free port)")
+    p.add_argument("--open", action="store_true", help="open the page in the default browser")
+
+
+@command("view", "Serve an interactive 3D viewer of a scene graph (parts, FIEs, joint sliders) on localhost", _configure)
+def run(args: argparse.Namespace) -> int:
+    from funart.viewer import serve
+
+    serve(args.out_dir, port=args.port, open_browser=args.open)
+    return 0

@@ -1,0 +1,89 @@
+"""The viewer in a real headless browser (Debian's chromium, driven by Playwright)."""
+
+from __future__ import annotations
+
+import io
+import shutil
+
+import numpy as np
+import pytest
+import trimesh
+
+from funart.errors import InputError
+from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part, Room, SceneGraph, save_scene
+from funart.viewer import ViewerServer
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+
+
+def _box(extents, centre):
+    return trimesh.creation.box(extents=extents, transform=trimesh.transformations.translation_matrix(centre))
+
+
+@pytest.fixture()
+def out_dir(tmp_path):
+    door = Part(
+        "door0",
+        "door",
+        Joint("revolute", (0, 0, 1), (-0.3, -0.31, 0.0), 0.0, 1.7),
+        mesh=_box((0.6, 0.02, 0.8), (0.0, -0.31, 0.45)),
+        fies=[FunctionalElement("door0_handle", "handle", T_obj_fie=trimesh.transformations.translation_matrix((0.25, -0.34, 0.45)))],
+        free_range=(0.0, 1.2),
+    )
+    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, -0.3, 0.9), 0.0, 0.4), mesh=_box((0.5, 0.5, 0.12), (0, 0.0, 0.95)))
+    cab = ArticulatedObject(
+        "cab0", "base_cabinet", base_mesh=_box((0.6, 0.6, 0.05), (0, 0, 0.025)), parts=[door, drawer],
+        T_world_obj=trimesh.transformations.translation_matrix((1.0, 1.0, 0.0)),
+    )
+    save_scene(SceneGraph("viewer_test", [cab], room=Room(3.0, 3.0)), tmp_path / "out")
+    return tmp_path / "out"
+
+
+def test_server_serves_scene_and_refuses_traversal(out_dir):
+    import urllib.error
+    import urllib.request
+
+    with ViewerServer(out_dir) as server:
+        body = urllib.request.urlopen(server.url + "data/scene_graph.json").read()
+        assert b'"viewer_test"' in body
+        assert b"importmap" in urllib.request.urlopen(server.url).read()
+        assert urllib.request.urlopen(server.url + "static/vendor/three.module.js").status == 200
+        with pytest.raises(urllib.error.HTTPError):
+            urllib.request.urlopen(server.url + "data/../../../etc/passwd")
+
+
+def test_missing_scene_graph_is_a_clear_error(tmp_path):
+    with pytest.raises(InputError, match="no scene_graph.json"):
+        ViewerServer(tmp_path)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="Debian chromium not installed (scripts/setup.sh installs it)")
+def test_page_lists_objects_and_slider_moves_part(out_dir):
+    from PIL import Image
+    from playwright.sync_api import sync_playwright
+
+    with ViewerServer(out_dir) as server, sync_playwright() as pw:
+        browser = pw.chromium.launch(
+            executable_path=CHROMIUM,
+            args=["--no-sandbox", "--disable-gpu", "--use-angle=swiftshader", "--enable-unsafe-swiftshader",
+                  "--disable-background-networking", "--disable-component-update", "--disable-sync", "--no-first-run"],
+        )
+        page = browser.new_page(viewport={"width": 900, "height": 600})
+        errors: list[str] = []
+        page.on("pageerror", lambda e: errors.append(str(e)))
+        page.goto(server.url)
+        page.wait_for_function("window.funartViewer && (window.funartViewer.ready || window.funartViewer.error)", timeout=30000)
+        assert page.evaluate("window.funartViewer.error") is None, errors
+        assert "cab0" in page.inner_text("#objects") and "door0" in page.inner_text("#objects")
+        before = np.asarray(Image.open(io.BytesIO(page.locator("canvas").screenshot())).convert("RGB"), dtype=np.int16)
+        slider = page.locator("#slider-cab0-door0")
+        slider.evaluate("(el) => { el.value = 1.5; el.dispatchEvent(new Event('input')); }")
+        after = np.asarray(Image.open(io.BytesIO(page.locator("canvas").screenshot())).convert("RGB"), dtype=np.int16)
+        changed = (np.abs(after - before).sum(-1) > 30).mean()
+        assert changed > 0.01, f"only {changed:.4f} of the pixels changed when the door opened"
+        # 1.5 rad is past the collision-free range (1.2): the page says so and paints the part red
+        assert "collides" in page.inner_text("#info-cab0-door0")
+        red = ((after[..., 0] > 200) & (after[..., 1] < 60) & (after[..., 2] < 60)).mean()
+        assert red > 0.002
+        browser.close()
+        assert not errors
