@@ -1,0 +1,42 @@
+"""Fixtures of the export tests: the demo cabinet and scene, and their CoACD hulls.
+
+The hulls of the default (tight) configuration take ~12 s cold on 2 cores; they are cached in
+pytest's cache folder (keyed by mesh and config hash, so a stale entry is never reused).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
+from funart.export.fixtures import demo_cabinet, demo_scene
+from funart.scene import single_object_scene
+
+
+@pytest.fixture(scope="session")
+def coacd_cache(request) -> Path:
+    return Path(request.config.cache.mkdir("funart_coacd"))
+
+
+@pytest.fixture(scope="session")
+def cabinet_scene():
+    return single_object_scene(demo_cabinet())
+
+
+@pytest.fixture(scope="session")
+def room_scene():
+    return demo_scene()
+
+
+@pytest.fixture(scope="session")
+def cabinet_collision(cabinet_scene, coacd_cache):
+    """Tight hulls (the default configuration) of the demo cabinet."""
+    return decompose_scene(cabinet_scene, CollisionConfig(), cache_dir=coacd_cache, progress=False)
+
+
+@pytest.fixture(scope="session")
+def room_collision(room_scene, coacd_cache):
+    """Fast hulls of the demo room scene (the drawer may touch its carcass by ~1 mm)."""
+    return decompose_scene(room_scene, FAST_CONFIG, cache_dir=coacd_cache, progress=False)
