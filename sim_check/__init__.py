@@ -1,0 +1,48 @@
+"""MuJoCo joint sweeps, plausibility checks, simulation confidence, fusion and plan checks.
+
+Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the functions that use it.
+
+- ``sweep``: ``sweep_joint`` steps one joint through its range (mj_kinematics + mj_collision),
+  contacts by partner class, rest contacts subtracted -> ``JointSweep``;
+- ``checks``: the plausibility flags (detached, wrong direction, leaves parent, axis far...);
+- ``confidence``: the simulation confidence formula, fusion with the predictor's score;
+- ``runner``: ``check_scene`` / ``write_back`` over a scene graph built through funart.export;
+- ``plan``: ``check_motion`` / ``plan_check`` with obstacles, ``swept_volume`` meshes;
+- ``report``: JSON + Markdown summary + pictures; ``calibration``: corruptions, AUC, fusion fit.
+"""
+
+from funart.sim_check.checks import FLAGS
+from funart.sim_check.confidence import ConfidenceConfig, FusionModel, load_fusion, roc_auc, simulation_confidence
+from funart.sim_check.model import Obstacle, SimModel
+from funart.sim_check.plan import MotionCheck, SweptVolume, check_motion, plan_check, swept_volume
+from funart.sim_check.runner import CheckConfig, ObjectReport, SceneReport, build_sim, check_joint, check_object, check_scene, write_back
+from funart.sim_check.sweep import Contact, JointSweep, MirrorSweep, SweepConfig, sweep_joint
+
+__all__ = [
+    "FLAGS",
+    "CheckConfig",
+    "ConfidenceConfig",
+    "Contact",
+    "FusionModel",
+    "JointSweep",
+    "MirrorSweep",
+    "MotionCheck",
+    "ObjectReport",
+    "Obstacle",
+    "SceneReport",
+    "SimModel",
+    "SweepConfig",
+    "SweptVolume",
+    "build_sim",
+    "check_joint",
+    "check_motion",
+    "check_object",
+    "check_scene",
+    "load_fusion",
+    "plan_check",
+    "roc_auc",
+    "simulation_confidence",
+    "sweep_joint",
+    "swept_volume",
+    "write_back",
+]

@@ -1,0 +1,166 @@
+"""Plausibility checks of one joint, each a small function over numpy arrays or a SimModel.
+
+Flags (strings written into ``JointSweep.flags`` and the report):
+
+- ``detached``: the part's hulls are farther than ``detach_m`` from its parent's at rest;
+- ``rest_outside_range``: q = 0 is not inside [lower, upper];
+- ``leaves_parent``: a prismatic part's box no longer overlaps its parent's box at a limit;
+- ``blocked_near_rest``: a covered direction collides within ``near_rest_travel_m`` of rest;
+- ``wrong_direction``: every covered direction is blocked next to rest but the mirrored range
+  is not (the part opens the other way);
+- ``wrong_range``: a two-sided range with one side blocked next to rest and the other free
+  (the range includes a side the part cannot move to);
+- ``blocked_both_directions``: blocked next to rest whichever way it moves (axis, origin or
+  type wrong, or the part is jammed);
+- ``collides_in_range``: a collision inside the range, later than next to rest;
+- ``axis_far_from_part``: a revolute axis line far from every edge of the part's box;
+- ``penetrating_at_rest``: the part overlaps something by more than ``rest_penetration_m`` at rest;
+- ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug).
+"""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+
+FLAGS: tuple[str, ...] = (
+    "detached",
+    "rest_outside_range",
+    "leaves_parent",
+    "blocked_near_rest",
+    "wrong_direction",
+    "wrong_range",
+    "blocked_both_directions",
+    "collides_in_range",
+    "axis_far_from_part",
+    "penetrating_at_rest",
+    "axis_mismatch",
+)
+
+
+def rest_outside_range(lower: float, upper: float, tol: float = 1e-9) -> bool:
+    """True when the rest state q = 0 lies outside [lower, upper]."""
+    return bool(lower > tol or upper < -tol)
+
+
+def detached(rest_distance_m: float, detach_m: float) -> bool:
+    """True when the part is farther than ``detach_m`` from its parent at rest (dist in m)."""
+    return bool(rest_distance_m > detach_m)
+
+
+def aabb(points: np.ndarray) -> np.ndarray:
+    """(2, 3) [min, max] of (N, 3) points."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    return np.stack([p.min(0), p.max(0)])
+
+
+def aabb_overlap(a: np.ndarray, b: np.ndarray, tol: float = 0.0) -> bool:
+    """True when boxes (2, 3) ``a`` and ``b`` overlap (share volume deeper than ``tol`` per axis)."""
+    return bool(np.all(np.minimum(a[1], b[1]) - np.maximum(a[0], b[0]) > tol))
+
+
+def leaves_parent(part_points: np.ndarray, parent_points: np.ndarray, axis: np.ndarray, limits: tuple[float, float], tol: float = 0.0) -> bool:
+    """True when a prismatic part translated to either limit no longer overlaps its parent's box.
+
+    part_points: (N, 3) moving geometry at rest; parent_points: (M, 3); both in one frame
+    (ideally the object frame, where furniture boxes are tight); axis: unit (3,); limits in m.
+    """
+    parent_box = aabb(parent_points)
+    axis = np.asarray(axis, dtype=np.float64)
+    for q in limits:
+        if q == 0:
+            continue
+        if not aabb_overlap(aabb(part_points + q * axis), parent_box, tol):
+            return True
+    return False
+
+
+def _segment_line_distance(p0: np.ndarray, p1: np.ndarray, origin: np.ndarray, axis: np.ndarray) -> float:
+    """Distance between segment [p0, p1] and the infinite line origin + t axis (unit axis)."""
+    d = p1 - p0
+    # Distance from the line as a function of the segment parameter s: project out the axis.
+    w0 = p0 - origin
+    w0p = w0 - np.dot(w0, axis) * axis
+    dp = d - np.dot(d, axis) * axis
+    denom = float(np.dot(dp, dp))
+    s = 0.0 if denom < 1e-18 else float(np.clip(-np.dot(w0p, dp) / denom, 0.0, 1.0))
+    return float(np.linalg.norm(w0p + s * dp))
+
+
+def box_edges(box: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The 12 edges of an axis-aligned box (2, 3) as (start, end) point pairs."""
+    lo, hi = box
+    corners = {c: np.array([(lo, hi)[c[i]][i] for i in range(3)]) for c in itertools.product((0, 1), repeat=3)}
+    edges = []
+    for c in corners:
+        for i in range(3):
+            if c[i] == 0:
+                c2 = tuple(1 if k == i else c[k] for k in range(3))
+                edges.append((corners[c], corners[c2]))
+    return edges
+
+
+def axis_edge_distance(part_points: np.ndarray, origin: np.ndarray, axis: np.ndarray) -> float:
+    """Smallest distance (m) from the axis line to any of the 12 edges of the part's box."""
+    axis = np.asarray(axis, dtype=np.float64)
+    axis = axis / np.linalg.norm(axis)
+    origin = np.asarray(origin, dtype=np.float64)
+    return min(_segment_line_distance(a, b, origin, axis) for a, b in box_edges(aabb(part_points)))
+
+
+def axis_far_threshold(part_points: np.ndarray, abs_m: float, rel: float) -> float:
+    """max(abs_m, rel * box diagonal) (m)."""
+    box = aabb(part_points)
+    return max(abs_m, rel * float(np.linalg.norm(box[1] - box[0])))
+
+
+def axis_far_from_part(part_points: np.ndarray, origin: np.ndarray, axis: np.ndarray, abs_m: float = 0.05, rel: float = 0.1) -> bool:
+    """True when a revolute axis passes farther than the threshold from every edge of the part's box."""
+    return axis_edge_distance(part_points, origin, axis) > axis_far_threshold(part_points, abs_m, rel)
+
+
+def direction_flags(
+    covered_up: bool,
+    covered_down: bool,
+    blocked_up: bool,
+    blocked_down: bool,
+    mirror_blocked: bool | None,
+) -> list[str]:
+    """Diagnose the direction from which sides the range covers and which are blocked next to rest.
+
+    covered_*: the range extends above / below rest; blocked_*: that side collides next to rest;
+    mirror_blocked: the mirrored range's result (None when it was not swept).
+    """
+    flags: list[str] = []
+    blocked = [b for c, b in ((covered_up, blocked_up), (covered_down, blocked_down)) if c]
+    if not any(blocked):
+        return flags
+    flags.append("blocked_near_rest")
+    if covered_up and covered_down:
+        flags.append("blocked_both_directions" if all(blocked) else "wrong_range")
+        return flags
+    if mirror_blocked is None:
+        return flags
+    flags.append("blocked_both_directions" if mirror_blocked else "wrong_direction")
+    return flags
+
+
+def collides_in_range(free_fraction: float, blocked_near: bool, tol: float = 1e-6) -> bool:
+    """True when the range is not collision-free although rest's neighbourhood is."""
+    return bool(free_fraction < 1.0 - tol and not blocked_near)
+
+
+def penetrating_at_rest(rest_penetration_m: float, threshold_m: float) -> bool:
+    """True when the part overlaps something by more than ``threshold_m`` (m) at rest."""
+    return bool(rest_penetration_m > threshold_m)
+
+
+def axis_mismatch(axis_model: np.ndarray, axis_scene: np.ndarray, tol_rad: float = 1e-3) -> tuple[bool, float]:
+    """(mismatch, sign): sign = +1 when the model's joint axis equals the scene's, -1 if opposite.
+
+    Both are unit (3,) vectors in the world frame.
+    """
+    c = float(np.dot(axis_model, axis_scene) / (np.linalg.norm(axis_model) * np.linalg.norm(axis_scene)))
+    sign = 1.0 if c >= 0 else -1.0
+    return bool(abs(c) < np.cos(tol_rad)), sign

@@ -1,0 +1,339 @@
+"""A compiled MuJoCo model of a scene, prepared for kinematic sweeps (no dynamics).
+
+Wraps ``mujoco.MjModel`` / ``MjData`` thinly (like mink's ``Configuration``) and indexes the
+names the exporter writes (``funart.export.mjcf`` contract):
+
+- bodies ``{obj}__base`` (welded to the world: no joint) and ``{obj}__{part}``;
+- joints ``{obj}__{part}`` (qpos = the part's joint value q, rad or m);
+- collision geoms ``{obj}__{body}__hull{i}``, room geoms ``room__floor``, ``room__wall_south``...;
+- obstacle geoms added here for plan checks: ``obstacle__{name}__{i}``.
+
+Preparation (MuJoCo facts: ../shared/reference/export-and-simulation.md):
+
+- parent filtering is disabled (``mjDSBL_FILTERPARENT``) so a knob on a door reports contacts
+  with the door; the base is welded, so door-vs-carcass contacts are reported anyway;
+- every collision geom gets ``gap = probe_m / 2`` and ``margin = 0``: MuJoCo then reports pairs
+  up to ``probe_m`` apart with their true signed distance (clearance), without inflating them;
+- contact exclusions are removed, so no pair is silently skipped;
+- geoms that are not collision geoms (visual meshes) get contype = conaffinity = 0.
+
+Pairs of static bodies (base vs wall, base vs another object's base) are never checked by
+``mj_collision``; ``geom_distance`` (``mj_geomDistance``) answers those.
+"""
+
+from __future__ import annotations
+
+import logging
+import re
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+
+from funart.errors import SimCheckError
+
+log = logging.getLogger(__name__)
+
+BASE_SUFFIX = "__base"
+ROOM_PREFIX = "room__"
+OBSTACLE_PREFIX = "obstacle__"
+_HULL_RE = re.compile(r"^(?P<body>.+)__hull(?P<i>\d+)$")
+
+PartnerClass = Literal["parent", "sibling", "object", "room", "obstacle"]
+# Geom categories (integer codes in SimModel.geom_kind)
+KIND_NONE, KIND_OBJECT, KIND_ROOM, KIND_OBSTACLE = 0, 1, 2, 3
+PARTNER_CLASSES: tuple[str, ...] = ("parent", "sibling", "object", "room", "obstacle")
+
+
+@dataclass(frozen=True, eq=False)
+class Obstacle:
+    """Extra static geometry (e.g. a robot arm's links) for plan checks, world frame, m.
+
+    kind "box": ``size`` = (3,) half extents; "sphere": (1,) radius; "capsule": (radius,
+    half length) along the local z axis; "mesh": ``mesh`` a trimesh.Trimesh (its convex hull is
+    what MuJoCo collides; pass convex pieces as separate obstacles). ``T_world_geom``: (4, 4)
+    pose of the primitive / the mesh's frame.
+    """
+
+    name: str
+    kind: Literal["box", "sphere", "capsule", "mesh"]
+    size: tuple[float, ...] = ()
+    T_world_geom: np.ndarray = field(default_factory=lambda: np.eye(4))
+    mesh: object | None = None
+
+    def __post_init__(self) -> None:
+        if not re.match(r"^[A-Za-z_][A-Za-z0-9_]*$", self.name or ""):
+            raise SimCheckError(f"obstacle name {self.name!r}: expected [A-Za-z_][A-Za-z0-9_]*")
+        need = {"box": 3, "sphere": 1, "capsule": 2, "mesh": 0}
+        if self.kind not in need:
+            raise SimCheckError(f"obstacle[{self.name}].kind: {self.kind!r}, expected one of {list(need)}")
+        size = tuple(float(s) for s in self.size)
+        if len(size) != need[self.kind] or not all(np.isfinite(s) and s > 0 for s in size):
+            raise SimCheckError(f"obstacle[{self.name}].size: expected {need[self.kind]} positive finite numbers for a {self.kind}, got {self.size!r}")
+        object.__setattr__(self, "size", size)
+        T = np.asarray(self.T_world_geom, dtype=np.float64)
+        from funart.geometry import is_rigid
+
+        if not is_rigid(T):
+            raise SimCheckError(f"obstacle[{self.name}].T_world_geom: expected a (4, 4) rigid transform")
+        object.__setattr__(self, "T_world_geom", T)
+        if self.kind == "mesh":
+            import trimesh
+
+            if not isinstance(self.mesh, trimesh.Trimesh) or len(self.mesh.vertices) < 4:
+                raise SimCheckError(f"obstacle[{self.name}].mesh: expected a trimesh.Trimesh with >= 4 vertices")
+            if np.linalg.matrix_rank(self.mesh.vertices - self.mesh.vertices.mean(0), tol=1e-6) < 3:
+                raise SimCheckError(f"obstacle[{self.name}].mesh: the mesh is flat (MuJoCo's hull needs volume)")
+
+
+def _quat_wxyz(R: np.ndarray) -> list[float]:
+    import mujoco
+
+    q = np.zeros(4)
+    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
+    return q.tolist()
+
+
+def add_obstacles(spec, obstacles: Iterable[Obstacle]) -> None:
+    """Add ``obstacles`` to ``spec`` as static world geoms named ``obstacle__{name}__0``."""
+    import mujoco
+
+    names = [o.name for o in obstacles]
+    if len(set(names)) != len(names):
+        raise SimCheckError(f"obstacles: duplicate names {sorted({n for n in names if names.count(n) > 1})}")
+    for ob in obstacles:
+        g = spec.worldbody.add_geom()
+        g.name = f"{OBSTACLE_PREFIX}{ob.name}__0"
+        g.pos = ob.T_world_geom[:3, 3].tolist()
+        g.quat = _quat_wxyz(ob.T_world_geom[:3, :3])
+        g.rgba = [0.9, 0.3, 0.1, 0.5]
+        if ob.kind == "box":
+            g.type = mujoco.mjtGeom.mjGEOM_BOX
+            g.size = list(ob.size)
+        elif ob.kind == "sphere":
+            g.type = mujoco.mjtGeom.mjGEOM_SPHERE
+            g.size = [ob.size[0], 0.0, 0.0]
+        elif ob.kind == "capsule":
+            g.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            g.size = [ob.size[0], ob.size[1], 0.0]
+        else:
+            mesh = spec.add_mesh()
+            mesh.name = f"{OBSTACLE_PREFIX}{ob.name}__mesh"
+            mesh.uservert = np.asarray(ob.mesh.vertices, dtype=np.float64).ravel().tolist()
+            mesh.userface = np.asarray(ob.mesh.faces, dtype=np.int64).ravel().tolist()
+            g.type = mujoco.mjtGeom.mjGEOM_MESH
+            g.meshname = mesh.name
+
+
+def _body_of_geom_name(name: str) -> str | None:
+    m = _HULL_RE.match(name)
+    return m.group("body") if m else None
+
+
+class SimModel:
+    """A compiled, sweep-ready MuJoCo model with name indices.
+
+    Attributes (G geoms, B bodies): ``model``, ``data``; ``objects``: object names;
+    ``body_object``: (B,) int index into ``objects`` (-1 for the world / unknown);
+    ``geom_kind``: (G,) int (KIND_*); ``geom_object``: (G,) int (-1 outside objects);
+    ``collision_geoms``: (K,) int ids of the geoms that take part in collision.
+    """
+
+    def __init__(self, spec, probe_m: float = 0.02, obstacles: Sequence[Obstacle] = ()):
+        import mujoco
+
+        if not (np.isfinite(probe_m) and probe_m >= 0):
+            raise SimCheckError(f"probe_m: expected a finite distance >= 0 m, got {probe_m!r}")
+        spec = spec.copy()
+        for ex in list(spec.excludes):
+            spec.delete(ex)
+        if obstacles:
+            add_obstacles(spec, obstacles)
+        try:
+            self.model = spec.compile()
+        except ValueError as exc:
+            raise SimCheckError(f"the MuJoCo model does not compile: {exc}") from exc
+        self.spec = spec
+        self.probe_m = float(probe_m)
+        m = self.model
+        self.data = mujoco.MjData(m)
+        m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
+
+        self.body_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i) or "" for i in range(m.nbody)]
+        self.geom_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_GEOM, i) or f"geom{i}" for i in range(m.ngeom)]
+        self.joint_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, i) or "" for i in range(m.njnt)]
+        self._body_id = {n: i for i, n in enumerate(self.body_names) if n}
+        self._joint_id = {n: i for i, n in enumerate(self.joint_names) if n}
+
+        self.objects = sorted(n[: -len(BASE_SUFFIX)] for n in self.body_names if n.endswith(BASE_SUFFIX))
+        self.body_object = np.full(m.nbody, -1, dtype=np.int64)
+        for i, name in enumerate(self.body_names):
+            self.body_object[i] = self._object_index(name)
+
+        kind = np.zeros(m.ngeom, dtype=np.int64)
+        for g, name in enumerate(self.geom_names):
+            body = int(m.geom_bodyid[g])
+            if name.startswith(OBSTACLE_PREFIX):
+                kind[g] = KIND_OBSTACLE
+            elif name.startswith(ROOM_PREFIX):
+                kind[g] = KIND_ROOM
+            elif _body_of_geom_name(name) is not None and self.body_object[body] >= 0:
+                kind[g] = KIND_OBJECT
+        self.geom_kind = kind
+        self.geom_object = np.where(kind == KIND_OBJECT, self.body_object[m.geom_bodyid], -1)
+        coll = kind != KIND_NONE
+        self.collision_geoms = np.flatnonzero(coll)
+        if len(self.collision_geoms) == 0:
+            raise SimCheckError(
+                "the MuJoCo model has no collision geoms named '{obj}__{body}__hull{i}', 'room__*' or 'obstacle__*'"
+            )
+        m.geom_contype[:] = np.where(coll, 1, 0)
+        m.geom_conaffinity[:] = np.where(coll, 1, 0)
+        m.geom_margin[:] = 0.0
+        m.geom_gap[:] = np.where(coll, self.probe_m / 2.0, 0.0)
+        self._children = [[] for _ in range(m.nbody)]
+        for b in range(1, m.nbody):
+            self._children[int(m.body_parentid[b])].append(b)
+        self.reset()
+
+    # -- names ---------------------------------------------------------------------------------
+    def _object_index(self, body_name: str) -> int:
+        best, best_len = -1, -1
+        for i, obj in enumerate(self.objects):
+            prefix = obj + "__"
+            if body_name.startswith(prefix) and len(prefix) > best_len:
+                best, best_len = i, len(prefix)
+        return best
+
+    def body_id(self, name: str) -> int:
+        if name not in self._body_id:
+            raise SimCheckError(f"the MuJoCo model has no body {name!r}. Available bodies: {sorted(self._body_id)}")
+        return self._body_id[name]
+
+    def joint_id(self, obj: str, part: str) -> int:
+        name = f"{obj}__{part}"
+        if name not in self._joint_id:
+            raise SimCheckError(f"the MuJoCo model has no joint {name!r}. Available joints: {sorted(self._joint_id)}")
+        return self._joint_id[name]
+
+    def part_body(self, obj: str, part: str) -> int:
+        return self.body_id(f"{obj}__{part}")
+
+    def subtree(self, body: int) -> np.ndarray:
+        """(N,) int ids of ``body`` and all its descendants."""
+        out, stack = [], [body]
+        while stack:
+            b = stack.pop()
+            out.append(b)
+            stack.extend(self._children[b])
+        return np.array(sorted(out), dtype=np.int64)
+
+    def body_geoms(self, bodies: Iterable[int]) -> np.ndarray:
+        """(K,) int collision geom ids on the given bodies."""
+        mask = np.isin(self.model.geom_bodyid, np.fromiter(bodies, dtype=np.int64))
+        mask &= self.geom_kind != KIND_NONE
+        return np.flatnonzero(mask)
+
+    def partner_label(self, geom: int) -> str:
+        """Human name of a partner: its body (``cab__base``) or its room/obstacle geom."""
+        if self.geom_kind[geom] in (KIND_ROOM, KIND_OBSTACLE):
+            return self.geom_names[geom]
+        return self.body_names[int(self.model.geom_bodyid[geom])]
+
+    # -- state ---------------------------------------------------------------------------------
+    def reset(self) -> None:
+        """All joints at rest (qpos = 0), kinematics updated."""
+        self.data.qpos[:] = 0.0
+        self.forward_kinematics()
+
+    def set_q(self, joint: int, value: float) -> None:
+        self.data.qpos[self.model.jnt_qposadr[joint]] = value
+
+    def forward_kinematics(self) -> None:
+        import mujoco
+
+        # Only positions are needed: mj_kinematics (not mj_forward, ~3x slower) then mj_collision.
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def collide(self) -> tuple[np.ndarray, np.ndarray]:
+        """Run collision detection at the current state: ((n, 2) int geom ids, (n,) float dist m)."""
+        import mujoco
+
+        mujoco.mj_collision(self.model, self.data)
+        n = self.data.ncon
+        if n == 0:
+            return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
+        return np.array(self.data.contact.geom[:n], dtype=np.int64), np.array(self.data.contact.dist[:n])
+
+    def geom_distance(self, g1: int, g2: int, distmax: float) -> float:
+        """Signed distance (m) of two geoms at the current state, capped at ``distmax``."""
+        import mujoco
+
+        return float(mujoco.mj_geomDistance(self.model, self.data, int(g1), int(g2), float(distmax), None))
+
+    def min_distance(self, geoms_a: Sequence[int], geoms_b: Sequence[int], distmax: float) -> tuple[float, int, int]:
+        """Smallest signed distance between two geom sets: (dist m, geom a, geom b); inf if empty."""
+        best = (np.inf, -1, -1)
+        for ga in geoms_a:
+            for gb in geoms_b:
+                dist = self.geom_distance(ga, gb, distmax)
+                if dist < best[0]:
+                    best = (dist, int(ga), int(gb))
+        return best
+
+    # -- geometry ------------------------------------------------------------------------------
+    def geom_points(self, geom: int) -> np.ndarray:
+        """(P, 3) float64 world points spanning the geom at the current state (mesh vertices, or
+        the corners of a primitive's local bounding box)."""
+        import mujoco
+
+        m, d = self.model, self.data
+        if m.geom_type[geom] == mujoco.mjtGeom.mjGEOM_MESH:
+            mid = int(m.geom_dataid[geom])
+            adr, num = int(m.mesh_vertadr[mid]), int(m.mesh_vertnum[mid])
+            local = np.asarray(m.mesh_vert[adr : adr + num], dtype=np.float64)
+        else:
+            s = m.geom_size[geom]
+            t = int(m.geom_type[geom])
+            if t == mujoco.mjtGeom.mjGEOM_BOX:
+                half = s[:3]
+            elif t == mujoco.mjtGeom.mjGEOM_SPHERE:
+                half = np.array([s[0]] * 3)
+            elif t == mujoco.mjtGeom.mjGEOM_CAPSULE:
+                half = np.array([s[0], s[0], s[0] + s[1]])
+            elif t == mujoco.mjtGeom.mjGEOM_CYLINDER:
+                half = np.array([s[0], s[0], s[1]])
+            else:
+                half = np.full(3, float(m.geom_rbound[geom]))
+            signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1], indexing="ij")).reshape(3, -1).T
+            local = signs * half
+        R = np.asarray(d.geom_xmat[geom], dtype=np.float64).reshape(3, 3)
+        return local @ R.T + d.geom_xpos[geom]
+
+    def points_of(self, geoms: Iterable[int]) -> np.ndarray:
+        pts = [self.geom_points(g) for g in geoms]
+        return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+    def thinnest_extent(self, geoms: Iterable[int]) -> float:
+        """Smallest principal-axis extent (m) over the given geoms (inf when there are none)."""
+        best = np.inf
+        for g in geoms:
+            p = self.geom_points(g)
+            if len(p) < 4:
+                continue
+            c = p - p.mean(0)
+            _, _, vt = np.linalg.svd(c, full_matrices=False)
+            ext = np.ptp(c @ vt.T, axis=0)
+            best = min(best, float(ext.min()))
+        return best
+
+    def joint_frame(self, joint: int) -> tuple[str, np.ndarray, np.ndarray]:
+        """(type, unit axis (3,), anchor (3,)) of a joint in the world at the current state."""
+        import mujoco
+
+        t = int(self.model.jnt_type[joint])
+        kind = {int(mujoco.mjtJoint.mjJNT_HINGE): "hinge", int(mujoco.mjtJoint.mjJNT_SLIDE): "slide"}.get(t)
+        if kind is None:
+            raise SimCheckError(f"joint {self.joint_names[joint]!r}: only hinge and slide joints can be swept, got type {t}")
+        return kind, np.array(self.data.xaxis[joint]), np.array(self.data.xanchor[joint])

@@ -1,0 +1,484 @@
+"""Joint sweeps: step one joint through its range (others at rest) and record its contacts.
+
+For every sample q the model runs ``mj_kinematics`` + ``mj_collision``; the contacts of the
+moving subtree (the part's body and its descendants) against everything else are read as
+arrays and reduced per sample. Contacts already present at rest are subtracted: a pair's
+*excess penetration* is ``min(rest_dist, 0) - dist`` (pairs not within the probe at rest have
+rest_dist = +inf, i.e. reference 0), and a sample *collides* when some pair's excess
+penetration exceeds ``penetration_tol_m``. So a drawer whose hulls overlap its carcass by 3 mm
+at rest is fine while the overlap stays, but a door turning the wrong way into the carcass it
+touches at rest collides as soon as it sinks in by more than the tolerance.
+
+Step size: the farthest point of the moving geometry travels at most ``step_m`` per sample,
+``step_m = clip(0.5 * thinnest moving hull extent, min_step_m, max_step_m)`` (so nothing
+tunnels through a hull), and at most ``max_step_rad`` for rotations. Samples start at rest and
+go outward in each direction; the first collision in each direction is refined by bisection.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from funart.errors import SimCheckError
+from funart.sim_check.model import KIND_NONE, KIND_OBJECT, KIND_OBSTACLE, KIND_ROOM, PARTNER_CLASSES, SimModel
+
+log = logging.getLogger(__name__)
+
+# partner-class codes (index into PARTNER_CLASSES), -1 = internal to the moving subtree / ignored
+_PARENT, _SIBLING, _OBJECT, _ROOM, _OBSTACLE = range(5)
+
+
+@dataclass(frozen=True)
+class SweepConfig:
+    """Sampling and contact-classification settings (m, rad)."""
+
+    probe_m: float = 0.02
+    """contacts are reported up to this distance (geom gap): the clearance horizon"""
+    penetration_tol_m: float = 0.002
+    """excess penetration beyond rest that counts as a collision (hull approximation noise)"""
+    rest_touch_m: float = 0.005
+    """pairs closer than this at rest are 'adjacent at rest' and left out of the clearance"""
+    max_step_m: float = 0.005
+    """largest travel of the moving geometry's farthest point per sample"""
+    min_step_m: float = 0.001
+    max_step_rad: float = math.radians(2.0)
+    max_samples_per_direction: int = 1000
+    refine_iters: int = 6
+    """bisection steps refining each direction's first-contact value"""
+    near_rest_travel_m: float = 0.02
+    """a first contact within this travel of the farthest point counts as 'next to rest'"""
+
+    def __post_init__(self) -> None:
+        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise SimCheckError(f"SweepConfig.{name}: expected a finite number >= 0, got {v!r}")
+        if self.min_step_m <= 0 or self.max_step_m < self.min_step_m or self.max_step_rad <= 0:
+            raise SimCheckError(
+                f"SweepConfig: need 0 < min_step_m <= max_step_m and max_step_rad > 0, got {self.min_step_m}, {self.max_step_m}, {self.max_step_rad}"
+            )
+        if self.max_samples_per_direction < 2 or self.refine_iters < 0:
+            raise SimCheckError("SweepConfig: max_samples_per_direction must be >= 2 and refine_iters >= 0")
+        if self.probe_m < self.rest_touch_m:
+            raise SimCheckError(f"SweepConfig: probe_m ({self.probe_m}) must be >= rest_touch_m ({self.rest_touch_m})")
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A blocking contact: joint value (rad or m), partner body/geom, its class, excess depth (m)."""
+
+    value: float
+    partner: str
+    partner_class: str
+    penetration_m: float
+    geom: str
+
+
+@dataclass(frozen=True)
+class MirrorSweep:
+    """Summary of the sweep of the mirrored range [-upper, -lower] (direction diagnosis)."""
+
+    lower: float
+    upper: float
+    free_range: tuple[float, float]
+    free_fraction: float
+    first_contact: Contact | None
+    blocked_near_rest: bool
+
+
+@dataclass(frozen=True)
+class JointSweep:
+    """The sweep of one joint over [lower, upper] (joint units: rad or m), all others at rest.
+
+    Per-sample arrays (S,) over ``values`` (ascending, includes 0): ``min_distance`` (smallest
+    signed distance of any moving-subtree pair, m; inf when nothing is within the probe),
+    ``clearance`` (the same over pairs not adjacent at rest), ``penetration`` (largest excess
+    penetration beyond rest, m, >= 0), ``collided`` (penetration > tolerance), ``partner`` /
+    ``partner_class`` (worst pair's partner: deepest when colliding, else nearest; "" when none).
+    ``free_range``: the largest collision-free interval containing rest, within [lower, upper].
+    ``first_contact_upper`` / ``_lower``: first blocking contact going up from rest / down.
+    """
+
+    object: str
+    part: str
+    joint_type: str
+    lower: float
+    upper: float
+    values: np.ndarray
+    min_distance: np.ndarray
+    clearance: np.ndarray
+    penetration: np.ndarray
+    collided: np.ndarray
+    partner: tuple[str, ...]
+    partner_class: tuple[str, ...]
+    free_range: tuple[float, float]
+    first_contact_upper: Contact | None
+    first_contact_lower: Contact | None
+    max_penetration_m: float
+    max_penetration_partner: str
+    min_clearance_m: float
+    free_fraction: float
+    step: float
+    reach_m: float
+    """distance of the moving geometry's farthest point from the axis (revolute) or 1 (prismatic)"""
+    seconds: float
+    flags: tuple[str, ...] = ()
+    confidence: float | None = None
+    rest_parent_distance_m: float | None = None
+    mirror: MirrorSweep | None = None
+    notes: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def n_samples(self) -> int:
+        return int(len(self.values))
+
+    def blocked_near_rest(self, direction: int, near_travel_m: float) -> bool:
+        """True when the first contact going ``direction`` (+1 / -1) is within the near-rest travel."""
+        c = self.first_contact_upper if direction > 0 else self.first_contact_lower
+        return c is not None and abs(c.value) * self.reach_m <= near_travel_m + 1e-12
+
+    def negated(self) -> "JointSweep":
+        """The same sweep expressed for the joint with the opposite axis (q -> -q)."""
+
+        def flip(c: Contact | None) -> Contact | None:
+            return None if c is None else replace(c, value=-c.value)
+
+        mirror = self.mirror
+        if mirror is not None:
+            mirror = replace(
+                mirror, lower=-mirror.upper, upper=-mirror.lower, free_range=(-mirror.free_range[1], -mirror.free_range[0]), first_contact=flip(mirror.first_contact)
+            )
+        return replace(
+            self,
+            lower=-self.upper,
+            upper=-self.lower,
+            values=-self.values[::-1],
+            min_distance=self.min_distance[::-1],
+            clearance=self.clearance[::-1],
+            penetration=self.penetration[::-1],
+            collided=self.collided[::-1],
+            partner=self.partner[::-1],
+            partner_class=self.partner_class[::-1],
+            free_range=(-self.free_range[1], -self.free_range[0]),
+            first_contact_upper=flip(self.first_contact_lower),
+            first_contact_lower=flip(self.first_contact_upper),
+            mirror=mirror,
+        )
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict (inf -> None)."""
+
+        def num(x):
+            x = float(x)
+            return x if math.isfinite(x) else None
+
+        def arr(a):
+            return [num(v) for v in np.asarray(a, dtype=np.float64)]
+
+        def contact(c):
+            return None if c is None else {k: (num(v) if isinstance(v, float) else v) for k, v in asdict(c).items()}
+
+        mirror = None
+        if self.mirror is not None:
+            mirror = {
+                "lower": self.mirror.lower, "upper": self.mirror.upper, "free_range": list(self.mirror.free_range),
+                "free_fraction": self.mirror.free_fraction, "first_contact": contact(self.mirror.first_contact),
+                "blocked_near_rest": self.mirror.blocked_near_rest,
+            }
+        return {
+            "object": self.object, "part": self.part, "joint_type": self.joint_type,
+            "lower": self.lower, "upper": self.upper, "n_samples": self.n_samples, "step": self.step, "reach_m": self.reach_m,
+            "free_range": list(self.free_range), "free_fraction": self.free_fraction,
+            "first_contact_upper": contact(self.first_contact_upper), "first_contact_lower": contact(self.first_contact_lower),
+            "max_penetration_m": self.max_penetration_m, "max_penetration_partner": self.max_penetration_partner,
+            "min_clearance_m": num(self.min_clearance_m), "rest_parent_distance_m": None if self.rest_parent_distance_m is None else num(self.rest_parent_distance_m),
+            "flags": list(self.flags), "confidence": self.confidence, "seconds": self.seconds,
+            "mirror": mirror, "notes": self.notes,
+            "samples": {
+                "values": arr(self.values), "min_distance": arr(self.min_distance), "clearance": arr(self.clearance),
+                "penetration": arr(self.penetration), "collided": [bool(c) for c in self.collided],
+                "partner": list(self.partner), "partner_class": list(self.partner_class),
+            },
+        }
+
+
+@dataclass(frozen=True)
+class _Sample:
+    min_distance: float
+    clearance: float
+    penetration: float
+    collided: bool
+    partner: int  # geom id, -1 = none
+    own: int
+
+
+class PairReference:
+    """Signed distances of the geom pairs in contact (within the probe) at a reference state.
+
+    keys: (P,) int64 sorted pair keys ``min(g) * G + max(g)``; dist: (P,) float, m.
+    """
+
+    def __init__(self, geoms: np.ndarray, dist: np.ndarray, ngeom: int):
+        self.ngeom = int(ngeom)
+        if len(dist) == 0:
+            self.keys, self.dist = np.zeros(0, dtype=np.int64), np.zeros(0)
+            return
+        keys = pair_keys(geoms, ngeom)
+        uniq, inv = np.unique(keys, return_inverse=True)
+        best = np.full(len(uniq), np.inf)
+        np.minimum.at(best, inv, dist)
+        self.keys, self.dist = uniq, best
+
+    @classmethod
+    def at_current_state(cls, sim: SimModel) -> "PairReference":
+        g, dist = sim.collide()
+        return cls(g, dist, sim.model.ngeom)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """(n,) rest distance of each pair key, +inf for pairs not in contact at the reference."""
+        out = np.full(len(keys), np.inf)
+        if len(self.keys) == 0 or len(keys) == 0:
+            return out
+        idx = np.clip(np.searchsorted(self.keys, keys), 0, len(self.keys) - 1)
+        hit = self.keys[idx] == keys
+        out[hit] = self.dist[idx[hit]]
+        return out
+
+
+def pair_keys(geoms: np.ndarray, ngeom: int) -> np.ndarray:
+    g = np.asarray(geoms, dtype=np.int64).reshape(-1, 2)
+    return np.minimum(g[:, 0], g[:, 1]) * int(ngeom) + np.maximum(g[:, 0], g[:, 1])
+
+
+class JointProbe:
+    """Evaluates one joint of a SimModel at joint values q (others at the start state).
+
+    Holds the moving-subtree mask, each geom's partner class for this joint and the pair
+    reference taken at the start state (by default all joints at rest).
+    """
+
+    def __init__(self, sim: SimModel, obj: str, part: str, config: SweepConfig, q_start: dict[int, float] | None = None):
+        self.sim, self.config = sim, config
+        self.obj, self.part = obj, part
+        m = sim.model
+        self.joint = sim.joint_id(obj, part)
+        self.body = int(m.jnt_bodyid[self.joint])
+        if self.body != sim.part_body(obj, part):
+            raise SimCheckError(f"joint {obj}__{part} is not on body {obj}__{part} in the MuJoCo model")
+        self.q_start = dict(q_start or {})
+        self.start_value = float(self.q_start.get(self.joint, 0.0))
+        self.kind, _, _ = sim.joint_frame(self.joint)
+        moving_bodies = sim.subtree(self.body)
+        self.moving_body = np.zeros(m.nbody, dtype=bool)
+        self.moving_body[moving_bodies] = True
+        self.moving_geoms = sim.body_geoms(moving_bodies)
+        if len(self.moving_geoms) == 0:
+            raise SimCheckError(f"{obj}/{part}: the part has no collision geoms (nothing to sweep)")
+        self.parent_body = int(m.body_parentid[self.body])
+        self.parent_geoms = sim.body_geoms([self.parent_body])
+        self.partner_class = self._partner_classes()
+        self._set_state(self.start_value)
+        self.reference = PairReference.at_current_state(sim)
+        self.axis_world, self.anchor_world = sim.joint_frame(self.joint)[1:]
+        self.rest_points = sim.points_of(self.moving_geoms)
+
+    def _partner_classes(self) -> np.ndarray:
+        sim, m = self.sim, self.sim.model
+        own_obj = sim.body_object[self.body]
+        cls = np.full(m.ngeom, -1, dtype=np.int64)
+        gb = m.geom_bodyid
+        kind = sim.geom_kind
+        cls[kind == KIND_ROOM] = _ROOM
+        cls[kind == KIND_OBSTACLE] = _OBSTACLE
+        obj_geom = kind == KIND_OBJECT
+        cls[obj_geom & (sim.geom_object != own_obj)] = _OBJECT
+        same = obj_geom & (sim.geom_object == own_obj)
+        cls[same] = _SIBLING
+        cls[same & (gb == self.parent_body)] = _PARENT
+        cls[self.moving_body[gb]] = -1  # internal to the moving subtree
+        cls[kind == KIND_NONE] = -1
+        return cls
+
+    def _set_state(self, value: float) -> None:
+        sim = self.sim
+        sim.data.qpos[:] = 0.0
+        for j, v in self.q_start.items():
+            sim.set_q(j, v)
+        sim.set_q(self.joint, value)
+        sim.forward_kinematics()
+
+    def reach(self) -> float:
+        """Largest distance (m) of the moving geometry from the joint axis (1.0 for slides)."""
+        if self.kind == "slide":
+            return 1.0
+        from funart.geometry import point_line_distance
+
+        return float(max(point_line_distance(self.rest_points, self.anchor_world, self.axis_world).max(), 1e-6))
+
+    def step(self) -> float:
+        """Joint step (rad or m) so the farthest point travels at most the step length."""
+        c = self.config
+        thin = self.sim.thinnest_extent(self.moving_geoms)
+        step_m = float(np.clip(0.5 * thin if np.isfinite(thin) else c.max_step_m, c.min_step_m, c.max_step_m))
+        if self.kind == "slide":
+            return step_m
+        return min(step_m / self.reach(), c.max_step_rad)
+
+    def evaluate(self, value: float) -> _Sample:
+        """Contacts of the moving subtree at joint value ``value`` reduced to one sample."""
+        self._set_state(value)
+        geoms, dist = self.sim.collide()
+        if len(dist) == 0:
+            return _Sample(np.inf, np.inf, 0.0, False, -1, -1)
+        cls0 = self.partner_class[geoms[:, 1]]
+        cls1 = self.partner_class[geoms[:, 0]]
+        mv = self.moving_body[self.sim.model.geom_bodyid[geoms]]  # (n, 2)
+        sel = mv[:, 0] ^ mv[:, 1]
+        partner = np.where(mv[:, 0], geoms[:, 1], geoms[:, 0])
+        own = np.where(mv[:, 0], geoms[:, 0], geoms[:, 1])
+        pcls = np.where(mv[:, 0], cls0, cls1)
+        sel &= pcls >= 0
+        if not sel.any():
+            return _Sample(np.inf, np.inf, 0.0, False, -1, -1)
+        partner, own, dist = partner[sel], own[sel], dist[sel]
+        rest = self.reference.lookup(pair_keys(np.stack([own, partner], 1), self.sim.model.ngeom))
+        excess = np.minimum(rest, 0.0) - dist
+        pen = float(max(excess.max(), 0.0))
+        collided = pen > self.config.penetration_tol_m
+        free = rest > self.config.rest_touch_m
+        clearance = float(dist[free].min()) if free.any() else np.inf
+        i = int(np.argmax(excess)) if collided else int(np.argmin(dist))
+        return _Sample(float(dist.min()), clearance, pen, bool(collided), int(partner[i]), int(own[i]))
+
+    def contact(self, value: float, s: _Sample) -> Contact:
+        sim = self.sim
+        cls = PARTNER_CLASSES[int(self.partner_class[s.partner])]
+        return Contact(float(value), sim.partner_label(s.partner), cls, float(s.penetration), sim.geom_names[s.own])
+
+    def restore(self) -> None:
+        self._set_state(self.start_value)
+
+
+def direction_values(extent: float, step: float, max_samples: int) -> np.ndarray:
+    """(n,) values 0 < step, 2 step, ..., extent (last exactly ``extent``); empty for extent 0."""
+    extent = float(extent)
+    if extent <= 0:
+        return np.zeros(0)
+    n = int(math.ceil(extent / step - 1e-9))
+    if n > max_samples:
+        log.warning("sweep: %d samples needed for extent %.4g at step %.4g; capped at %d", n, extent, step, max_samples)
+        n = max_samples
+    return extent * np.arange(1, n + 1) / n
+
+
+def _check_interval(lower: float, upper: float, where: str) -> tuple[float, float]:
+    for name, v in (("lower", lower), ("upper", upper)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
+            raise SimCheckError(f"{where}: {name} limit must be a finite number, got {v!r}")
+    lower, upper = float(lower), float(upper)
+    if lower > upper:
+        raise SimCheckError(f"{where}: lower limit {lower} > upper limit {upper}")
+    return lower, upper
+
+
+def _sweep_direction(probe: JointProbe, values: np.ndarray, sign: int, samples: list, refine_iters: int) -> tuple[float, Contact | None]:
+    """Walk ``sign * values`` outward from the start; append (q, _Sample); return (last free q, first contact)."""
+    start = probe.start_value
+    last_free = start
+    first: Contact | None = None
+    for v in values:
+        q = start + sign * float(v)
+        s = probe.evaluate(q)
+        samples.append((q, s))
+        if s.collided and first is None:
+            lo, hi, hit = last_free, q, s
+            for _ in range(refine_iters):
+                mid = 0.5 * (lo + hi)
+                sm = probe.evaluate(mid)
+                if sm.collided:
+                    hi, hit = mid, sm
+                else:
+                    lo = mid
+            first = probe.contact(hi, hit)
+            last_free = lo
+        if first is None:
+            last_free = q
+    return last_free, first
+
+
+def sweep_joint(
+    sim: SimModel,
+    obj: str,
+    part: str,
+    lower: float,
+    upper: float,
+    config: SweepConfig = SweepConfig(),
+    joint_type: str | None = None,
+    q_start: dict[int, float] | None = None,
+) -> JointSweep:
+    """Sweep joint ``{obj}__{part}`` of ``sim`` over [lower, upper] (rad or m), others at rest.
+
+    The interval is widened to contain the start value (0 unless ``q_start`` says otherwise);
+    sampling goes outward from it in both directions. Returns a JointSweep without flags or
+    confidence (``funart.sim_check.runner`` adds those).
+    """
+    where = f"sweep {obj}/{part}"
+    lower, upper = _check_interval(lower, upper, where)
+    t0 = time.perf_counter()
+    probe = JointProbe(sim, obj, part, config, q_start)
+    start = probe.start_value
+    lo, hi = min(lower, start), max(upper, start)
+    step = probe.step()
+    reach = probe.reach()
+    up_vals = direction_values(hi - start, step, config.max_samples_per_direction)
+    dn_vals = direction_values(start - lo, step, config.max_samples_per_direction)
+    s0 = probe.evaluate(start)
+    samples: list[tuple[float, _Sample]] = [(start, s0)]
+    free_hi, first_up = _sweep_direction(probe, up_vals, +1, samples, config.refine_iters)
+    free_lo, first_dn = _sweep_direction(probe, dn_vals, -1, samples, config.refine_iters)
+    probe.restore()
+
+    samples.sort(key=lambda t: t[0])
+    values = np.array([q for q, _ in samples])
+    ss = [s for _, s in samples]
+    min_distance = np.array([s.min_distance for s in ss])
+    clearance = np.array([s.clearance for s in ss])
+    penetration = np.array([s.penetration for s in ss])
+    collided = np.array([s.collided for s in ss], dtype=bool)
+    partner = tuple(sim.partner_label(s.partner) if s.partner >= 0 else "" for s in ss)
+    pclass = tuple(PARTNER_CLASSES[int(probe.partner_class[s.partner])] if s.partner >= 0 else "" for s in ss)
+    in_free = (values >= free_lo - 1e-12) & (values <= free_hi + 1e-12)
+    min_clear = float(clearance[in_free].min()) if in_free.any() else np.inf
+    imax = int(np.argmax(penetration))
+    span = hi - lo
+    free_fraction = 1.0 if span <= 0 else float(np.clip((free_hi - free_lo) / span, 0.0, 1.0))
+    return JointSweep(
+        object=obj,
+        part=part,
+        joint_type=joint_type or ("prismatic" if probe.kind == "slide" else "revolute"),
+        lower=lo,
+        upper=hi,
+        values=values,
+        min_distance=min_distance,
+        clearance=clearance,
+        penetration=penetration,
+        collided=collided,
+        partner=partner,
+        partner_class=pclass,
+        free_range=(float(free_lo), float(free_hi)),
+        first_contact_upper=first_up,
+        first_contact_lower=first_dn,
+        max_penetration_m=float(penetration[imax]),
+        max_penetration_partner=partner[imax] if penetration[imax] > 0 else "",
+        min_clearance_m=min_clear,
+        free_fraction=free_fraction,
+        step=float(step),
+        reach_m=float(reach),
+        seconds=time.perf_counter() - t0,
+    )
