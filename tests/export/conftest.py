@@ -40,3 +40,16 @@ def cabinet_collision(cabinet_scene, coacd_cache):
 def room_collision(room_scene, coacd_cache):
     """Fast hulls of the demo room scene (the drawer may touch its carcass by ~1 mm)."""
     return decompose_scene(room_scene, FAST_CONFIG, cache_dir=coacd_cache, progress=False)
+
+
+def hull_collision(scene):
+    """Collision of objects made of boxes without CoACD: the convex hull of each component."""
+    from funart.export.collision import CollisionResult, SceneCollision
+
+    out = SceneCollision()
+    for obj in scene.objects:
+        bodies = [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]
+        for body, mesh in bodies:
+            hulls = [c.convex_hull for c in mesh.split(only_watertight=False)] if mesh is not None else []
+            out.results[(obj.name, body)] = CollisionResult(hulls, "fallback_hull")
+    return out

@@ -1,0 +1,114 @@
+"""Export a scene to several formats at once, validate each file and check cross-format agreement.
+
+``export_scene`` writes ``<out>/<format>/...`` for each requested format and
+``<out>/export_report.json``, all inside one atomic output folder: an exception leaves ``out``
+as it was. Failed validators or disagreements do not raise: they are recorded in the report
+(``ok`` false) next to the files, which is what a user needs to debug them.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from funart.export import get_format
+from funart.export.agreement import AgreementReport, check_agreement
+from funart.export.collision import SceneCollision
+from funart.export.validate import ValidationReport
+from funart.fsio import atomic_output_dir, atomic_write_text
+from funart.scene import SceneGraph
+
+log = logging.getLogger(__name__)
+
+REPORT_FILE = "export_report.json"
+REPORT_SCHEMA = "funart.export_report"
+REPORT_VERSION = 1
+
+
+@dataclass
+class ExportReport:
+    """What ``export_scene`` wrote and found. Paths are relative to the output folder."""
+
+    scene: str
+    out_dir: Path
+    main_files: dict[str, str] = field(default_factory=dict)
+    files: dict[str, list[str]] = field(default_factory=dict)
+    warnings: dict[str, list[str]] = field(default_factory=dict)
+    validation: dict[str, ValidationReport] = field(default_factory=dict)
+    agreement: AgreementReport | None = None
+    seconds: dict[str, float] = field(default_factory=dict)
+    collision: dict[str, dict] = field(default_factory=dict)
+
+    @property
+    def ok(self) -> bool:
+        return all(v.ok for v in self.validation.values()) and (self.agreement is None or self.agreement.ok)
+
+    def to_dict(self) -> dict:
+        def rel(v: ValidationReport) -> dict:
+            d = v.to_dict()
+            d["path"] = self.main_files.get(v.format, d["path"])
+            return d
+
+        return {
+            "schema": REPORT_SCHEMA,
+            "version": REPORT_VERSION,
+            "scene": self.scene,
+            "ok": self.ok,
+            "formats": {
+                fmt: {"main": self.main_files[fmt], "n_files": len(self.files[fmt]), "warnings": self.warnings.get(fmt, []),
+                      "validation": rel(self.validation[fmt]) if fmt in self.validation else None,
+                      "seconds": round(self.seconds.get(fmt, 0.0), 4)}
+                for fmt in self.main_files
+            },
+            "agreement": None if self.agreement is None else self.agreement.to_dict(),
+            "collision": self.collision,
+            "warnings": sorted({w for ws in self.warnings.values() for w in ws}),
+        }
+
+
+def collision_summary(collision: SceneCollision) -> dict[str, dict]:
+    """Per body: method, hull count, seconds, cache hit, warnings (for the report)."""
+    return {
+        f"{o}/{b}": {"method": r.method, "hulls": len(r.hulls), "seconds": round(r.seconds, 4), "cached": r.cached, "warnings": r.warnings}
+        for (o, b), r in collision.items()
+    }
+
+
+def export_scene(
+    scene: SceneGraph,
+    collision: SceneCollision,
+    out_dir: str | Path,
+    formats: tuple[str, ...] = ("urdf", "mjcf", "usd"),
+    validate: bool = True,
+    agreement: bool = True,
+) -> ExportReport:
+    """Write ``scene`` in every format of ``formats`` under ``out_dir`` (atomically, as a whole)."""
+    specs = [get_format(f) for f in dict.fromkeys(formats)]
+    out_dir = Path(out_dir)
+    report = ExportReport(scene.name, out_dir, collision=collision_summary(collision))
+    report.warnings["collision"] = collision.warnings
+    with atomic_output_dir(out_dir) as tmp:
+        written: dict[str, Path] = {}
+        for spec in specs:
+            t0 = time.perf_counter()
+            result = spec.write(scene, collision, tmp / spec.folder)
+            report.seconds[spec.name] = time.perf_counter() - t0
+            written[spec.name] = result.path
+            report.main_files[spec.name] = str(result.path.relative_to(tmp))
+            report.files[spec.name] = [f"{spec.folder}/{f}" for f in result.files]
+            report.warnings[spec.name] = result.warnings
+            if validate:
+                t0 = time.perf_counter()
+                report.validation[spec.name] = spec.validate(result.path)
+                report.seconds[f"validate_{spec.name}"] = time.perf_counter() - t0
+                for issue in report.validation[spec.name].issues:
+                    log.warning("%s validation: %s %s: %s", spec.name, issue.check, issue.where, issue.message)
+        if agreement and written:
+            t0 = time.perf_counter()
+            report.agreement = check_agreement(scene, written)
+            report.seconds["agreement"] = time.perf_counter() - t0
+        atomic_write_text(tmp / REPORT_FILE, json.dumps(report.to_dict(), indent=1, default=str, allow_nan=False))
+    return report
