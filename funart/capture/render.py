@@ -1,0 +1,220 @@
+"""Ray-cast rendering of a SceneGraph: clean depth, instance ids, normals and Lambert-shaded RGB.
+
+Uses ``open3d.t.geometry.RaycastingScene`` (Embree, CPU). Instance ids: object index in
+``scene.objects`` + 1; 0 for the room structure (floor, walls, ceiling) and for pixels that hit
+nothing. Every object is rendered at rest (all joints q = 0), placed by ``T_world_obj``; its base
+and each part are separate geometries sharing the object's id, FIE faces (handles, knobs, ...)
+drawn in a darker metallic grey.
+
+Colour: albedo per object from a hash of its name (stable under reordering), per part a small
+brightness change, modulated by a smooth procedural pattern of the world position (texture-free
+variation), shaded with ambient + a headlight at the camera + a fixed sun direction, plus
+Gaussian sensor noise. Pixels without a hit are black.
+"""
+
+from __future__ import annotations
+
+import colorsys
+import logging
+import math
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+import trimesh
+
+from funart.datasets.rgbd import CameraIntrinsics
+from funart.errors import ConfigError, InputError
+from funart.scene import SceneGraph
+
+log = logging.getLogger(__name__)
+
+_ROOM_ALBEDO = {
+    "floor": (0.55, 0.42, 0.30),
+    "ceiling": (0.92, 0.92, 0.90),
+}
+_WALL_ALBEDO = (0.85, 0.83, 0.78)
+_FIE_ALBEDO = (0.22, 0.22, 0.24)
+
+
+@dataclass(frozen=True)
+class ShadingConfig:
+    """Lambert shading of the virtual RGB camera (intensities are fractions of the albedo)."""
+
+    ambient: float = 0.30
+    headlight: float = 0.50
+    sun: float = 0.30
+    sun_direction: tuple[float, float, float] = (0.3, 0.2, 1.0)
+    texture_amplitude: float = 0.10
+    texture_period_m: float = 0.23
+    color_noise_std_8bit: float = 2.0
+
+    def __post_init__(self) -> None:
+        for name in ("ambient", "headlight", "sun", "texture_amplitude", "texture_period_m", "color_noise_std_8bit"):
+            v = getattr(self, name)
+            if not math.isfinite(v) or v < 0:
+                raise ConfigError(f"ShadingConfig.{name}: expected a finite value >= 0, got {v!r}")
+        if self.texture_period_m <= 0:
+            raise ConfigError(f"ShadingConfig.texture_period_m: expected > 0, got {self.texture_period_m!r}")
+        if not np.linalg.norm(self.sun_direction) > 0:
+            raise ConfigError("ShadingConfig.sun_direction: expected a non-zero vector")
+
+
+@dataclass(frozen=True, eq=False)
+class RenderResult:
+    """One rendered view. Arrays are (H, W[, 3]); depth is along the optical axis (m), 0 = no hit."""
+
+    depth_m: np.ndarray  # (H, W) float32
+    instance: np.ndarray  # (H, W) uint16, object index + 1, 0 = room / nothing
+    normals_world: np.ndarray  # (H, W, 3) float32 unit face normals (0 where no hit)
+    cos_incidence: np.ndarray  # (H, W) float32 |cos| of the angle between ray and normal
+    albedo: np.ndarray  # (H, W, 3) float32 in [0, 1]
+    hit_world: np.ndarray  # (H, W, 3) float32 world points (0 where no hit)
+
+
+def object_color(name: str) -> np.ndarray:
+    """(3,) float albedo of an object, stable for its name: a saturated, mid-bright hue."""
+    h = zlib.crc32(name.encode("utf-8"))
+    hue = (h % 360) / 360.0
+    sat = 0.45 + 0.25 * ((h >> 9) % 100) / 100.0
+    val = 0.55 + 0.3 * ((h >> 17) % 100) / 100.0
+    return np.array(colorsys.hsv_to_rgb(hue, sat, val))
+
+
+def _fie_faces(faces_count: int, fies) -> np.ndarray:
+    mask = np.zeros(faces_count, dtype=bool)
+    for fie in fies:
+        if fie.face_indices is not None:
+            mask[np.asarray(fie.face_indices, dtype=np.int64)] = True
+    return mask
+
+
+class SceneRenderer:
+    """Holds the ray-casting scene of one SceneGraph; ``render`` draws a view from a camera pose."""
+
+    def __init__(self, scene: SceneGraph, shading: ShadingConfig | None = None):
+        import open3d as o3d
+
+        self.scene = scene
+        self.shading = shading or ShadingConfig()
+        self._o3d = o3d
+        self._rc = o3d.t.geometry.RaycastingScene()
+        geom_instance: list[int] = []
+        face_albedo: list[np.ndarray] = []
+        offsets: list[int] = []
+        self._phase: list[np.ndarray] = []
+        n_faces = 0
+
+        def add(mesh: trimesh.Trimesh, instance: int, albedo: np.ndarray, phase: np.ndarray) -> None:
+            nonlocal n_faces
+            gid = self._rc.add_triangles(
+                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
+                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)),
+            )
+            if gid != len(geom_instance):
+                raise RuntimeError(f"open3d RaycastingScene returned geometry id {gid}, expected {len(geom_instance)}")
+            geom_instance.append(instance)
+            offsets.append(n_faces)
+            face_albedo.append(albedo)
+            self._phase.append(phase)
+            n_faces += len(mesh.faces)
+
+        if scene.room is not None:
+            for name, mesh in scene.room.static_meshes().items():
+                alb = np.array(_ROOM_ALBEDO.get(name, _WALL_ALBEDO))
+                add(mesh, 0, np.tile(alb, (len(mesh.faces), 1)), np.zeros(3))
+        for k, obj in enumerate(scene.objects):
+            base_colour = object_color(obj.name)
+            phase = (np.array([zlib.crc32(f"{obj.name}/{a}".encode()) % 628 for a in "xyz"]) / 100.0)
+            pieces: list[tuple[trimesh.Trimesh, np.ndarray, list]] = []
+            if obj.base_mesh is not None:
+                pieces.append((obj.base_mesh, obj.T_world_obj, obj.base_fies))
+            for part in obj.parts:
+                if part.mesh is not None:
+                    pieces.append((part.mesh, obj.T_world_obj @ obj.T_obj_part(part.name), part.fies))
+            if not pieces:
+                raise InputError(f"scene {scene.name!r}: object {obj.name!r} has no geometry to render")
+            for j, (mesh, T, fies) in enumerate(pieces):
+                world = mesh.copy()
+                world.apply_transform(T)
+                colour = np.clip(base_colour * (1.0 - 0.12 * (j % 3) + 0.06 * (j > 0)), 0.0, 1.0)
+                alb = np.tile(colour, (len(world.faces), 1))
+                alb[_fie_faces(len(world.faces), fies)] = _FIE_ALBEDO
+                add(world, k + 1, alb, phase)
+        self._geom_instance = np.asarray(geom_instance, dtype=np.uint16)
+        self._face_albedo = np.concatenate(face_albedo).astype(np.float32) if face_albedo else np.zeros((0, 3), np.float32)
+        self._offsets = np.asarray(offsets, dtype=np.int64)
+        self._phases = np.stack(self._phase) if self._phase else np.zeros((0, 3))
+        if not geom_instance:
+            raise InputError(f"scene {scene.name!r}: nothing to render (no room and no objects)")
+
+    @property
+    def instance_names(self) -> dict[int, str]:
+        """Instance id -> object name (ids are object index + 1)."""
+        return {k + 1: obj.name for k, obj in enumerate(self.scene.objects)}
+
+    def cast(self, T_world_cam: np.ndarray, intrinsics: CameraIntrinsics) -> RenderResult:
+        """Ray-cast one view (no shading): depth, ids, normals, albedo."""
+        o3d = self._o3d
+        T = np.asarray(T_world_cam, dtype=np.float64)
+        rays_cam = intrinsics.pixel_rays()  # (H, W, 3), z = 1
+        dirs = rays_cam @ T[:3, :3].T
+        rays = np.concatenate([np.broadcast_to(T[:3, 3], dirs.shape), dirs], axis=-1).astype(np.float32)
+        ans = self._rc.cast_rays(o3d.core.Tensor(rays))
+        t = ans["t_hit"].numpy()  # parameter along the z = 1 ray: the depth
+        gid = ans["geometry_ids"].numpy().astype(np.int64)
+        prim = ans["primitive_ids"].numpy().astype(np.int64)
+        normals = ans["primitive_normals"].numpy()
+        hit = np.isfinite(t) & (gid != o3d.t.geometry.RaycastingScene.INVALID_ID)
+        gid_safe = np.where(hit, gid, 0)
+        depth = np.where(hit, t, 0.0).astype(np.float32)
+        instance = np.where(hit, self._geom_instance[gid_safe], 0).astype(np.uint16)
+        unit_dirs = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
+        cos_inc = np.where(hit, np.abs(np.sum(normals * unit_dirs, axis=-1)), 0.0).astype(np.float32)
+        albedo = np.where(hit[..., None], self._face_albedo[np.where(hit, self._offsets[gid_safe] + prim, 0)], 0.0)
+        points = np.where(hit[..., None], T[:3, 3] + dirs * np.where(hit, t, 0.0)[..., None], 0.0)
+        # texture-free variation: a smooth pattern of the world position, phase per object
+        s = self.shading
+        if s.texture_amplitude > 0 and len(self._phases):
+            ph = self._phases[gid_safe]
+            w = 2 * np.pi / s.texture_period_m
+            pattern = (
+                np.sin(w * points[..., 0] + ph[..., 0]) * np.sin(w * 0.83 * points[..., 1] + ph[..., 1])
+                + np.sin(w * 1.37 * points[..., 2] + ph[..., 2])
+            ) / 2.0
+            albedo = albedo * (1.0 + s.texture_amplitude * pattern[..., None])
+        return RenderResult(
+            depth_m=depth,
+            instance=instance,
+            normals_world=np.where(hit[..., None], normals, 0.0).astype(np.float32),
+            cos_incidence=cos_inc,
+            albedo=np.clip(albedo, 0.0, 1.0).astype(np.float32),
+            hit_world=points.astype(np.float32),
+        )
+
+    def shade(self, result: RenderResult, T_world_cam: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
+        """(H, W, 3) uint8 RGB of a cast view: ambient + headlight + sun Lambert, optional noise."""
+        s = self.shading
+        n = result.normals_world.astype(np.float64)
+        sun = np.asarray(s.sun_direction, dtype=np.float64)
+        sun = sun / np.linalg.norm(sun)
+        to_cam = np.asarray(T_world_cam, dtype=np.float64)[:3, 3] - result.hit_world
+        to_cam /= np.maximum(np.linalg.norm(to_cam, axis=-1, keepdims=True), 1e-9)
+        # normals of closed boxes face outward; a face seen from behind is lit like its front
+        n = np.where(np.sum(n * to_cam, axis=-1, keepdims=True) < 0, -n, n)
+        light = s.ambient + s.headlight * np.clip(np.sum(n * to_cam, axis=-1), 0, 1) + s.sun * np.clip(n @ sun, 0, 1)
+        rgb = result.albedo * light[..., None] * 255.0
+        if rng is not None and s.color_noise_std_8bit > 0:
+            rgb = rgb + rng.standard_normal(rgb.shape) * s.color_noise_std_8bit
+        rgb[result.depth_m <= 0] = 0.0
+        return np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+
+    def closest_surface(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(N,) float64 distance (m) from world points to the nearest scene surface, (N,) uint16 its instance id."""
+        o3d = self._o3d
+        q = o3d.core.Tensor(np.ascontiguousarray(np.asarray(points_world, dtype=np.float32).reshape(-1, 3)))
+        ans = self._rc.compute_closest_points(q)
+        closest = ans["points"].numpy().astype(np.float64)
+        gid = ans["geometry_ids"].numpy().astype(np.int64)
+        dist = np.linalg.norm(closest - np.asarray(points_world, dtype=np.float64).reshape(-1, 3), axis=1)
+        return dist, self._geom_instance[np.clip(gid, 0, len(self._geom_instance) - 1)]
