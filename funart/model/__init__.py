@@ -1,0 +1,56 @@
+"""The FunArt part predictor: a query-based decoder over frozen backbone features.
+
+Modules (one per concept): ``config`` (presets, device), ``tokens`` (input type, farthest-point
+sampling), ``layers`` / ``decoder`` / ``heads`` / ``predictor`` (the network), ``outputs`` (typed
+outputs), ``targets`` (ground truth), ``losses`` (weights + loss / cost functions), ``matcher``,
+``criterion``, ``checkpoint`` (weights on disk), ``labelling`` and ``inference`` (scene graph).
+
+Names are re-exported lazily so importing ``funart.model.config`` does not import torch.
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    "CLASS_NAMES": "config",
+    "FINE_LABELS": "config",
+    "ModelConfig": "config",
+    "PRESETS": "config",
+    "get_preset": "config",
+    "resolve_device": "config",
+    "ObjectTokens": "tokens",
+    "SelectedTokens": "tokens",
+    "TokenBatch": "tokens",
+    "collate_tokens": "tokens",
+    "farthest_point_sampling": "tokens",
+    "select_tokens": "tokens",
+    "FunArtPredictor": "predictor",
+    "PredictorOutput": "outputs",
+    "StageOutput": "outputs",
+    "InstanceTargets": "targets",
+    "ObjectTargets": "targets",
+    "object_targets": "targets",
+    "LossWeights": "losses",
+    "HungarianMatcher": "matcher",
+    "Criterion": "criterion",
+    "LossTerms": "criterion",
+    "load_weights": "checkpoint",
+    "save_weights": "checkpoint",
+    "HeadLabeller": "labelling",
+    "LabelFrame": "labelling",
+    "LabelRequest": "labelling",
+    "Labeller": "labelling",
+    "InferenceConfig": "inference",
+    "PartPredictor": "inference",
+    "assemble_object": "inference",
+    "decode_queries": "inference",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(f"{__name__}.{_EXPORTS[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -1,0 +1,177 @@
+"""The model's input: one object's backbone features in canonical coordinates, and token selection.
+
+``ObjectTokens`` is deliberately our own small type (numpy arrays), so the decoder does not depend
+on the backbone's classes; ``funart.model.adapters`` builds it from the backbone's output.
+Token selection keeps N surface tokens of F0 and L latent tokens of Z by farthest-point sampling
+(deterministic: it starts at the point farthest from the centroid, ties broken by lowest index).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from funart.errors import ModelError
+from funart.geometry import Canonicalization
+
+if TYPE_CHECKING:
+    import torch
+
+log = logging.getLogger(__name__)
+
+
+def _float_array(value, shape_tail: tuple[int, ...], what: str) -> np.ndarray:
+    arr = np.asarray(value, dtype=np.float32)
+    if arr.ndim != 1 + len(shape_tail) or (shape_tail and arr.shape[1:] != shape_tail and -1 not in shape_tail):
+        raise ModelError(f"ObjectTokens.{what}: expected shape (n, {', '.join(map(str, shape_tail))}), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ModelError(f"ObjectTokens.{what}: contains non-finite values")
+    return np.ascontiguousarray(arr)
+
+
+@dataclass(frozen=True)
+class ObjectTokens:
+    """Backbone features of one object, canonical frame ([-0.5, 0.5]^3, tau(x) = s (x - t)).
+
+    f0: (N_all, C_f) float32 surface features (SC-VAE decoder F0, one row per O-Voxel).
+    f0_pos: (N_all, 3) float32 canonical positions of the F0 rows.
+    z: (L_all, C_z) float32 latent tokens; z_pos: (L_all, 3) float32 canonical positions.
+    voxel_pos: (V, 3) float32 canonical positions that predicted masks are propagated to (the
+    object's O-Voxel cells); None means the F0 rows themselves (they align 1:1 with the voxels).
+    canon: tau, object frame (m) -> canonical; None when the input already is metric-free
+    (predictions then stay canonical).
+    """
+
+    f0: np.ndarray
+    f0_pos: np.ndarray
+    z: np.ndarray
+    z_pos: np.ndarray
+    voxel_pos: np.ndarray | None = None
+    canon: Canonicalization | None = None
+    meta: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        f0 = _float_array(self.f0, (-1,), "f0")
+        f0_pos = _float_array(self.f0_pos, (3,), "f0_pos")
+        z = _float_array(self.z, (-1,), "z")
+        z_pos = _float_array(self.z_pos, (3,), "z_pos")
+        if len(f0) != len(f0_pos):
+            raise ModelError(f"ObjectTokens: f0 has {len(f0)} rows but f0_pos has {len(f0_pos)}")
+        if len(z) != len(z_pos):
+            raise ModelError(f"ObjectTokens: z has {len(z)} rows but z_pos has {len(z_pos)}")
+        object.__setattr__(self, "f0", f0)
+        object.__setattr__(self, "f0_pos", f0_pos)
+        object.__setattr__(self, "z", z)
+        object.__setattr__(self, "z_pos", z_pos)
+        if self.voxel_pos is not None:
+            object.__setattr__(self, "voxel_pos", _float_array(self.voxel_pos, (3,), "voxel_pos"))
+        if self.canon is not None and not isinstance(self.canon, Canonicalization):
+            raise ModelError(f"ObjectTokens.canon: expected a funart.geometry.Canonicalization, got {type(self.canon).__name__}")
+
+    @property
+    def num_surface(self) -> int:
+        return len(self.f0)
+
+    @property
+    def num_latent(self) -> int:
+        return len(self.z)
+
+    @property
+    def target_pos(self) -> np.ndarray:
+        """(V, 3) canonical positions that masks are propagated to (voxel_pos, else f0_pos)."""
+        return self.f0_pos if self.voxel_pos is None else self.voxel_pos
+
+
+def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
+    """Indices (k,) int64 of ``k`` farthest-point samples of ``points`` (P, 3).
+
+    Deterministic and independent of the point order up to ties: the first sample is the point
+    farthest from the centroid, each next one the point farthest from all chosen so far (argmax
+    returns the lowest index on ties). Vectorised over points, one loop step per sample.
+    When k >= P every point is returned once, in sampling order, then the order repeats to fill
+    k (duplicates keep batch shapes fixed; they only re-weight tokens in attention and losses).
+    """
+    import torch
+
+    P = points.shape[0]
+    if P == 0:
+        raise ModelError("farthest_point_sampling: no points")
+    if k < 1:
+        raise ModelError(f"farthest_point_sampling: k must be >= 1, got {k}")
+    pts = points.detach().to(torch.float32)
+    m = min(k, P)
+    out = torch.empty(m, dtype=torch.long, device=pts.device)
+    centroid = pts.mean(0, keepdim=True)
+    cur = int(torch.argmax(((pts - centroid) ** 2).sum(1)))
+    dist = torch.full((P,), float("inf"), dtype=torch.float32, device=pts.device)
+    for i in range(m):
+        out[i] = cur
+        dist = torch.minimum(dist, ((pts - pts[cur]) ** 2).sum(1))
+        cur = int(torch.argmax(dist))
+    if m < k:
+        out = out.repeat((k + m - 1) // m)[:k]
+    return out
+
+
+@dataclass(frozen=True)
+class SelectedTokens:
+    """One object's tokens after selection (numpy, canonical frame).
+
+    surface_index: (N,) int64 rows of ObjectTokens.f0 that became tokens; latent_index: (L,) rows of z.
+    """
+
+    f0: np.ndarray
+    f0_pos: np.ndarray
+    z: np.ndarray
+    z_pos: np.ndarray
+    surface_index: np.ndarray
+    latent_index: np.ndarray
+
+
+def select_tokens(tokens: ObjectTokens, num_surface: int, num_latent: int) -> SelectedTokens:
+    """Keep ``num_surface`` F0 rows and ``num_latent`` Z rows by farthest-point sampling."""
+    import torch
+
+    if tokens.num_surface == 0:
+        raise ModelError("select_tokens: the object has no surface (F0) tokens")
+    if tokens.num_latent == 0:
+        raise ModelError("select_tokens: the object has no latent (Z) tokens")
+    si = farthest_point_sampling(torch.from_numpy(tokens.f0_pos), num_surface).numpy()
+    li = farthest_point_sampling(torch.from_numpy(tokens.z_pos), num_latent).numpy()
+    return SelectedTokens(tokens.f0[si], tokens.f0_pos[si], tokens.z[li], tokens.z_pos[li], si, li)
+
+
+@dataclass
+class TokenBatch:
+    """A batch of selected tokens as tensors. f0 (B, N, C_f), f0_pos (B, N, 3), z (B, L, C_z), z_pos (B, L, 3)."""
+
+    f0: "torch.Tensor"
+    f0_pos: "torch.Tensor"
+    z: "torch.Tensor"
+    z_pos: "torch.Tensor"
+
+    @property
+    def batch_size(self) -> int:
+        return int(self.f0.shape[0])
+
+    def to(self, device) -> "TokenBatch":
+        return TokenBatch(self.f0.to(device), self.f0_pos.to(device), self.z.to(device), self.z_pos.to(device))
+
+
+def collate_tokens(selected: list[SelectedTokens], device=None) -> TokenBatch:
+    """Stack selected tokens of equal N and L into a TokenBatch (on ``device``)."""
+    import torch
+
+    if not selected:
+        raise ModelError("collate_tokens: empty batch")
+    shapes = {(s.f0.shape, s.z.shape) for s in selected}
+    if len(shapes) != 1:
+        raise ModelError(f"collate_tokens: objects have different token shapes {sorted(shapes)}; select them with one config")
+
+    def stack(name: str) -> "torch.Tensor":
+        return torch.from_numpy(np.stack([getattr(s, name) for s in selected])).to(device=device, dtype=torch.float32)
+
+    return TokenBatch(stack("f0"), stack("f0_pos"), stack("z"), stack("z_pos"))

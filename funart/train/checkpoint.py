@@ -1,0 +1,94 @@
+"""Resumable training checkpoints: a folder written atomically.
+
+    model.safetensors      weights + model config (funart.model.checkpoint format; loadable alone)
+    optimizer.safetensors  optimiser tensors, keys "state/<param index>/<name>"
+    state.json             epoch, global step, optimiser param groups and scalar state,
+                           scheduler state, train config, loss weights, curve history
+
+Nothing is pickled; loading validates every piece and raises ModelError naming the file.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+from pathlib import Path
+
+import torch
+
+from funart.errors import ModelError
+from funart.fsio import atomic_output_dir, atomic_write_bytes
+from funart.model.checkpoint import load_state_into, read_safetensors, read_weights_config, save_weights, state_dict_bytes
+from funart.model.predictor import FunArtPredictor
+
+log = logging.getLogger(__name__)
+
+STATE_FILE = "state.json"
+MODEL_FILE = "model.safetensors"
+OPTIMIZER_FILE = "optimizer.safetensors"
+
+
+def optimizer_to_files(optimizer: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor], dict]:
+    """Split an optimiser state_dict into tensors and a JSON-able remainder."""
+    sd = optimizer.state_dict()
+    tensors: dict[str, torch.Tensor] = {}
+    scalars: dict[str, dict] = {}
+    for idx, per_param in sd["state"].items():
+        for name, value in per_param.items():
+            if torch.is_tensor(value):
+                tensors[f"state/{idx}/{name}"] = value
+            else:
+                scalars.setdefault(str(idx), {})[name] = value
+    groups = [{k: (list(v) if isinstance(v, tuple) else v) for k, v in g.items()} for g in sd["param_groups"]]
+    return tensors, {"param_groups": groups, "scalar_state": scalars}
+
+
+def optimizer_from_files(optimizer: torch.optim.Optimizer, tensors: dict[str, torch.Tensor], meta: dict, where: str) -> None:
+    state: dict[int, dict] = {}
+    try:
+        for key, value in tensors.items():
+            _, idx, name = key.split("/", 2)
+            state.setdefault(int(idx), {})[name] = value
+        for idx, values in meta["scalar_state"].items():
+            state.setdefault(int(idx), {}).update(values)
+        groups = [{k: (tuple(v) if k == "betas" else v) for k, v in g.items()} for g in meta["param_groups"]]
+        optimizer.load_state_dict({"state": state, "param_groups": groups})
+    except (KeyError, ValueError, TypeError) as exc:
+        raise ModelError(f"{where}: optimiser state does not match this optimiser: {exc}") from None
+
+
+def save_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimizer: torch.optim.Optimizer, state: dict) -> Path:
+    """Write the checkpoint folder atomically; ``state`` must be JSON-serialisable."""
+    folder = Path(folder)
+    tensors, opt_meta = optimizer_to_files(optimizer)
+    text = json.dumps({**state, "optimizer": opt_meta}, indent=1, sort_keys=True)
+    with atomic_output_dir(folder) as tmp:
+        save_weights(model, tmp / MODEL_FILE)
+        atomic_write_bytes(tmp / OPTIMIZER_FILE, state_dict_bytes(tensors, {"format": "funart.optimizer"}))
+        atomic_write_bytes(tmp / STATE_FILE, text.encode())
+    return folder
+
+
+def load_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimizer: torch.optim.Optimizer | None = None) -> dict:
+    """Restore ``model`` (and ``optimizer``) from ``folder``; returns the saved state dict.
+
+    The checkpoint's model config must equal ``model.cfg`` (ModelError otherwise).
+    """
+    folder = Path(folder)
+    if not (folder / STATE_FILE).is_file():
+        raise ModelError(f"{folder}: not a training checkpoint ({STATE_FILE} missing)")
+    try:
+        state = json.loads((folder / STATE_FILE).read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ModelError(f"{folder / STATE_FILE}: not valid JSON (corrupted?): {exc}") from None
+    tensors, metadata = read_safetensors(folder / MODEL_FILE)
+    cfg = read_weights_config(folder / MODEL_FILE, metadata)
+    if cfg != model.cfg:
+        raise ModelError(f"{folder}: checkpoint was made with model preset {cfg.name!r} ({cfg}), the run uses {model.cfg.name!r} ({model.cfg})")
+    load_state_into(model, {k: v.to(next(model.parameters()).device) for k, v in tensors.items()}, str(folder / MODEL_FILE))
+    if optimizer is not None:
+        opt_tensors, _ = read_safetensors(folder / OPTIMIZER_FILE)
+        if "optimizer" not in state:
+            raise ModelError(f"{folder / STATE_FILE}: no optimiser state")
+        optimizer_from_files(optimizer, opt_tensors, state["optimizer"], str(folder / OPTIMIZER_FILE))
+    return state

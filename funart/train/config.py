@@ -1,0 +1,45 @@
+"""Training configuration (frozen; saved next to every run)."""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+from funart.errors import ConfigError
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    epochs: int = 50
+    batch_size: int = 4
+    lr: float = 1e-4
+    """peak AdamW learning rate."""
+    weight_decay: float = 0.05
+    warmup_steps: int = 20
+    """linear learning-rate warm-up steps before the cosine decay."""
+    min_lr_ratio: float = 0.01
+    """the cosine decays to lr * min_lr_ratio at the last step."""
+    motion_warmup_epochs: float = 5.0
+    """motion-loss weights ramp linearly 0 -> 1 over these (fractional) epochs."""
+    grad_clip_norm: float | None = 1.0
+    seed: int = 0
+    device: str = "auto"
+    amp: bool = True
+    """bf16 autocast where supported (CUDA); CPU always runs fp32."""
+    eval_every: int = 1
+    """validate every this many epochs (and after the last)."""
+    checkpoint_every: int = 1
+    """save checkpoints/last every this many epochs (and after the last)."""
+    plot_every: int = 5
+    """redraw curves.png every this many epochs (and after the last); CSV / JSON every epoch."""
+
+    def __post_init__(self) -> None:
+        for name in ("epochs", "batch_size", "eval_every", "checkpoint_every", "plot_every"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ConfigError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
+        if not self.lr > 0 or self.weight_decay < 0 or not 0 <= self.min_lr_ratio <= 1 or self.warmup_steps < 0:
+            raise ConfigError(f"TrainConfig: invalid optimiser settings lr={self.lr}, weight_decay={self.weight_decay}, min_lr_ratio={self.min_lr_ratio}, warmup_steps={self.warmup_steps}")
+
+    def to_dict(self) -> dict:
+        return dataclasses.asdict(self)

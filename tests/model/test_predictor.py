@@ -1,0 +1,90 @@
+"""The network: shapes, gradients, parameter counts, presets and device selection."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+import torch
+
+from funart.errors import ConfigError, ModelError
+from funart.model.config import CLASS_NAMES, FINE_LABELS, PRESETS, get_preset, resolve_device
+from funart.model.predictor import FunArtPredictor
+from funart.model.tokens import TokenBatch
+
+from .helpers import random_batch
+
+
+def test_output_shapes_every_stage(tiny_cfg):
+    torch.manual_seed(0)
+    model = FunArtPredictor(tiny_cfg)
+    out = model(random_batch(tiny_cfg, batch_size=3))
+    B, K, N = 3, tiny_cfg.num_queries, tiny_cfg.num_surface_tokens
+    assert len(out.aux) == tiny_cfg.num_decoder_layers  # the initial stage + all layers but the last
+    assert len(out.stages) == tiny_cfg.num_decoder_layers + 1
+    for stage in out.stages:
+        assert stage.class_logits.shape == (B, K, len(CLASS_NAMES))
+        assert stage.mask_logits.shape == (B, K, N)
+        assert stage.axis.shape == (B, K, 3)
+        torch.testing.assert_close(stage.axis.norm(dim=-1), torch.ones(B, K))
+        assert stage.origin.shape == (B, K, 3)
+        assert stage.range_centre.shape == stage.range_half_width.shape == stage.score_logits.shape == (B, K)
+        assert (stage.range_half_width >= 0).all()
+        assert stage.cardinal_logits.shape == (B, K, 3)
+        assert stage.label_logits.shape == (B, K, len(FINE_LABELS))
+
+
+def test_gradients_reach_every_parameter(tiny_cfg):
+    torch.manual_seed(0)
+    model = FunArtPredictor(tiny_cfg)
+    out = model(random_batch(tiny_cfg))
+    loss = sum(
+        s.class_logits.sum() + s.mask_logits.sum() + s.axis.sum() + s.origin.sum() + s.range_centre.sum()
+        + s.range_half_width.sum() + s.score_logits.sum() + s.cardinal_logits.sum() + s.label_logits.sum()
+        for s in out.stages
+    )
+    loss.backward()
+    missing = [n for n, p in model.named_parameters() if p.grad is None or not torch.isfinite(p.grad).all()]
+    assert not missing
+    assert all(p.grad.abs().sum() > 0 for n, p in model.named_parameters()), [n for n, p in model.named_parameters() if p.grad.abs().sum() == 0]
+
+
+def test_batch_elements_are_independent(tiny_cfg):
+    torch.manual_seed(0)
+    model = FunArtPredictor(tiny_cfg).eval()
+    batch = random_batch(tiny_cfg, batch_size=2)
+    both = model(batch).final.mask_logits
+    first = model(TokenBatch(batch.f0[:1], batch.f0_pos[:1], batch.z[:1], batch.z_pos[:1])).final.mask_logits
+    torch.testing.assert_close(both[:1], first, rtol=1e-4, atol=1e-4)
+
+
+def test_paper_preset_parameter_count():
+    n = FunArtPredictor(PRESETS["paper"]).num_parameters()
+    assert 9.0e6 < n < 10.0e6, n  # the seed reports ~9.5 M
+
+
+def test_presets_derive_and_validate():
+    cpu = get_preset("cpu")
+    assert cpu.f0_dim == 64 and cpu.z_dim == 32 and cpu.num_surface_tokens == 1024
+    assert get_preset("cpu", num_queries=16).num_queries == 16
+    with pytest.raises(ConfigError, match="unknown model preset 'huge'"):
+        get_preset("huge")
+    with pytest.raises(ConfigError, match="not divisible"):
+        dataclasses.replace(cpu, num_heads=5)
+
+
+def test_device_selection():
+    assert resolve_device("cpu").type == "cpu"
+    assert resolve_device("auto").type == ("cuda" if torch.cuda.is_available() else "cpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ConfigError, match="CUDA is not available"):
+            resolve_device("cuda")
+    with pytest.raises(ConfigError):
+        resolve_device("tpu")
+
+
+def test_wrong_feature_width_is_a_model_error(tiny_cfg):
+    model = FunArtPredictor(tiny_cfg)
+    b = random_batch(tiny_cfg)
+    with pytest.raises(ModelError, match="expects F0 features"):
+        model(TokenBatch(b.f0[..., :3], b.f0_pos, b.z, b.z_pos))

@@ -1,0 +1,62 @@
+"""Token selection: farthest-point sampling and ObjectTokens validation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from funart.errors import ModelError
+from funart.model.tokens import ObjectTokens, collate_tokens, farthest_point_sampling, select_tokens
+
+from .helpers import box_shell_points
+
+
+def test_fps_is_deterministic_and_order_independent():
+    pts = box_shell_points(500, seed=1)
+    a = farthest_point_sampling(torch.from_numpy(pts), 64).numpy()
+    b = farthest_point_sampling(torch.from_numpy(pts), 64).numpy()
+    np.testing.assert_array_equal(a, b)
+    assert len(np.unique(a)) == 64
+    perm = np.random.default_rng(0).permutation(len(pts))
+    c = farthest_point_sampling(torch.from_numpy(pts[perm]), 64).numpy()
+    np.testing.assert_array_equal(perm[c], a)  # same points chosen, whatever the input order
+
+
+def test_fps_spreads_samples():
+    pts = box_shell_points(2000, seed=2)
+    idx = farthest_point_sampling(torch.from_numpy(pts), 100).numpy()
+    rnd = np.random.default_rng(0).choice(len(pts), 100, replace=False)
+
+    def coverage(sel):  # largest distance of any point to its nearest sample
+        d = np.linalg.norm(pts[:, None] - pts[sel][None], axis=-1).min(1)
+        return d.max()
+
+    assert coverage(idx) < 0.7 * coverage(rnd)
+    # the first sample is the point farthest from the centroid
+    assert idx[0] == np.argmax(np.linalg.norm(pts - pts.mean(0), axis=1))
+
+
+def test_fps_repeats_when_asked_for_more_than_exist():
+    pts = torch.tensor([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
+    idx = farthest_point_sampling(pts, 7).tolist()
+    assert sorted(idx[:3]) == [0, 1, 2] and idx[3:] == idx[:3] + idx[:1]
+
+
+def test_select_and_collate():
+    rng = np.random.default_rng(0)
+    pts = box_shell_points(300)
+    tokens = ObjectTokens(rng.normal(size=(300, 8)), pts, rng.normal(size=(20, 4)), rng.uniform(-0.5, 0.5, (20, 3)))
+    sel = select_tokens(tokens, 64, 16)
+    np.testing.assert_array_equal(sel.f0_pos, tokens.f0_pos[sel.surface_index])
+    batch = collate_tokens([sel, sel])
+    assert batch.f0.shape == (2, 64, 8) and batch.z.shape == (2, 16, 4)
+
+
+def test_object_tokens_validation():
+    with pytest.raises(ModelError, match="f0 has 3 rows but f0_pos has 2"):
+        ObjectTokens(np.zeros((3, 8)), np.zeros((2, 3)), np.zeros((1, 4)), np.zeros((1, 3)))
+    with pytest.raises(ModelError, match="non-finite"):
+        ObjectTokens(np.full((2, 8), np.nan), np.zeros((2, 3)), np.zeros((1, 4)), np.zeros((1, 3)))
+    with pytest.raises(ModelError, match="z_pos: expected shape"):
+        ObjectTokens(np.zeros((2, 8)), np.zeros((2, 3)), np.zeros((1, 4)), np.zeros((1, 2)))

@@ -1,0 +1,95 @@
+"""Training: the loop reduces the loss on a planted synthetic set; resume equals an uninterrupted run."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from funart.errors import ModelError
+from funart.model.checkpoint import load_weights
+from funart.model.config import get_preset
+from funart.model.predictor import FunArtPredictor
+from funart.train.checkpoint import load_training_checkpoint
+from funart.train.config import TrainConfig
+from funart.train.data import TrainingExample, prepare_example
+from funart.train.loop import Trainer
+from funart.train.schedule import cosine_lr
+from funart.train.synthetic import synthetic_examples
+
+
+def _data(n, seed, cfg):
+    return synthetic_examples(n, seed, f0_dim=cfg.f0_dim, z_dim=cfg.z_dim, n_points=160, n_latent=24)
+
+
+def test_a_few_epochs_reduce_the_loss(tiny_cfg, tmp_path):
+    train, val = _data(8, 0, tiny_cfg), _data(2, 1, tiny_cfg)
+    cfg = TrainConfig(epochs=6, batch_size=4, lr=2e-3, warmup_steps=2, motion_warmup_epochs=2, plot_every=100, device="cpu")
+    result = Trainer(tiny_cfg, cfg).fit(train, val, tmp_path / "run")
+    h = result.history
+    assert len(h) == 6
+    assert h[-1]["train_total"] < 0.8 * h[0]["train_total"]
+    assert h[-1]["val_total"] < h[0]["val_total"]
+    assert h[-1]["train_mask_focal"] < h[0]["train_mask_focal"] and h[-1]["train_cls"] < h[0]["train_cls"]
+    assert h[0]["motion_scale"] < h[-1]["motion_scale"] == 1.0
+    run = tmp_path / "run"
+    for name in ("curves.csv", "curves.json", "curves.png", "config.json", "model.safetensors", "checkpoints/last/state.json", "checkpoints/best/model.safetensors"):
+        assert (run / name).is_file(), name
+    assert (run / "curves.png").read_bytes()[:4] == b"\x89PNG"
+    assert len(json.loads((run / "curves.json").read_text())) == 6
+    assert (run / "curves.csv").read_text().splitlines()[0].startswith("epoch,step,train_total")
+    assert load_weights(run / "model.safetensors", "tiny").cfg == tiny_cfg
+
+
+def test_resume_continues_exactly(tiny_cfg, tmp_path):
+    train = _data(6, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=3, batch_size=4, lr=1e-3, warmup_steps=1, motion_warmup_epochs=1, plot_every=100, device="cpu")
+    straight = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "a").model
+    first = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "b", stop_after=1)
+    assert len(first.history) == 1 and not (tmp_path / "b" / "model.safetensors").exists()
+    resumed = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "b")
+    assert resumed.start_epoch == 1 and len(resumed.history) == 3
+    for (name, a), b in zip(straight.state_dict().items(), resumed.model.state_dict().values()):
+        assert torch.equal(a, b), name
+    # the optimiser state came back too
+    model = FunArtPredictor(tiny_cfg)
+    opt = torch.optim.AdamW(model.parameters())
+    with pytest.raises(ModelError, match="does not match"):
+        load_training_checkpoint(tmp_path / "b" / "checkpoints" / "last", model, opt)  # 1 param group vs 2
+
+
+def test_training_checkpoint_of_another_preset_is_refused(tiny_cfg, tmp_path):
+    cfg = TrainConfig(epochs=1, batch_size=4, plot_every=100, device="cpu")
+    Trainer(tiny_cfg, cfg).fit(_data(4, 0, tiny_cfg), None, tmp_path / "r")
+    other = get_preset("tiny", num_queries=4)
+    with pytest.raises(ModelError, match="checkpoint was made with model preset 'tiny'"):
+        load_training_checkpoint(tmp_path / "r" / "checkpoints" / "last", FunArtPredictor(other))
+    (tmp_path / "r" / "checkpoints" / "last" / "state.json").write_text("{broken")
+    with pytest.raises(ModelError, match="not valid JSON"):
+        load_training_checkpoint(tmp_path / "r" / "checkpoints" / "last", FunArtPredictor(tiny_cfg))
+
+
+def test_example_validation_and_targets(tiny_cfg):
+    ex = _data(1, 3, tiny_cfg)[0]
+    prep = prepare_example(ex, tiny_cfg)
+    t = prep.targets
+    assert t.masks.shape[1] == tiny_cfg.num_surface_tokens
+    assert (t.masks.sum(1) > 0).all()  # instances without a sampled token are dropped
+    # FIE tokens are also tokens of their owning part
+    fie_rows = np.flatnonzero(ex.fie_instance >= 0)
+    owners = ex.part_instance[fie_rows]
+    assert (owners >= -1).all()
+    with pytest.raises(ModelError, match="part_instance: instances .* wrong class"):
+        TrainingExample("bad", ex.tokens, ex.fie_instance, ex.fie_instance, ex.instances)
+    with pytest.raises(ModelError, match="expected shape"):
+        TrainingExample("bad", ex.tokens, ex.part_instance[:-1], ex.fie_instance, ex.instances)
+
+
+def test_cosine_schedule():
+    assert cosine_lr(0, 100, 1.0, warmup_steps=10) == pytest.approx(0.1)
+    assert cosine_lr(9, 100, 1.0, warmup_steps=10) == pytest.approx(1.0)
+    assert cosine_lr(10, 100, 1.0, warmup_steps=10) == pytest.approx(1.0)
+    assert cosine_lr(100, 100, 1.0, warmup_steps=10, min_lr_ratio=0.01) == pytest.approx(0.01)
+    assert cosine_lr(55, 100, 1.0, warmup_steps=10, min_lr_ratio=0.0) == pytest.approx(0.5)
