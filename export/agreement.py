@@ -251,8 +251,8 @@ def compare(a: dict[str, JointRecord], b: dict[str, JointRecord], name_a: str, n
         if (ra.lower is None) != (rb.lower is None):
             out.append(Disagreement(name, "range", name_a, name_b, (ra.lower, ra.upper), (rb.lower, rb.upper), "limited in one source only"))
         elif ra.lower is not None:
-            err = max(abs(ra.lower - rb.lower), abs(ra.upper - rb.upper))
-            if not err <= range_tol:  # NaN disagrees
+            err = float(np.max(np.abs(np.array([ra.lower - rb.lower, ra.upper - rb.upper], dtype=np.float64))))
+            if not err <= range_tol:  # NaN propagates through np.max and disagrees
                 out.append(Disagreement(name, "range", name_a, name_b, (ra.lower, ra.upper), (rb.lower, rb.upper), f"(max diff {err:.3g})"))
     return out
 

@@ -1,0 +1,62 @@
+"""export_scene (all formats, one atomic folder, report) and the ``funart export`` command."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import trimesh
+
+from funart.cli import main
+from funart.errors import ExportError
+from funart.export import FORMATS, get_format
+from funart.export.bundle import REPORT_FILE, export_scene
+from funart.export.collision import CollisionResult, SceneCollision
+from funart.scene import save_scene
+
+
+def test_export_scene_writes_all_formats_and_a_report(room_scene, room_collision, tmp_path):
+    report = export_scene(room_scene, room_collision, tmp_path / "out")
+    assert report.ok
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [REPORT_FILE, "mjcf", "urdf", "usd"]
+    data = json.loads((tmp_path / "out" / REPORT_FILE).read_text())
+    assert data["ok"] and data["schema"] == "funart.export_report"
+    assert data["formats"]["usd"]["main"] == "usd/scene.usda"
+    assert data["formats"]["urdf"]["validation"]["path"] == "urdf/scene.urdf"  # relative, not the temp dir
+    assert str(tmp_path) not in (tmp_path / "out" / REPORT_FILE).read_text()
+    assert data["agreement"]["ok"] and set(data["agreement"]["joints"]) == {"scene", "urdf", "mjcf", "usd"}
+    assert data["collision"]["cab/door"]["hulls"] == len(room_collision.hulls("cab", "door"))
+
+
+def test_a_failing_format_leaves_no_output(room_scene, room_collision, tmp_path):
+    planar = trimesh.Trimesh([[0, 0, 0], [0.1, 0, 0], [0, 0.1, 0], [0.1, 0.1, 0]], [[0, 1, 2], [1, 3, 2], [0, 2, 1], [1, 2, 3]], process=False)
+    bad = SceneCollision(dict(room_collision.results))
+    bad.results[("cab", "drawer")] = CollisionResult([planar], "coacd")
+    with pytest.raises(ExportError):
+        export_scene(room_scene, bad, tmp_path / "out", formats=("urdf", "mjcf", "usd"))  # urdf is written, mjcf fails
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_registry():
+    assert set(FORMATS) == {"urdf", "mjcf", "usd"}
+    assert get_format("usd").write.__name__ == "write_usd"
+    with pytest.raises(ExportError, match="Available formats"):
+        get_format("sdf")
+
+
+def test_cli_export(room_scene, coacd_cache, tmp_path, capsys):
+    save_scene(room_scene, tmp_path / "scene")
+    out = tmp_path / "export"
+    rc = main(["export", str(tmp_path / "scene"), "--out", str(out), "--fast", "--cache", str(coacd_cache), "--formats", "mjcf,usd"])
+    assert rc == 0
+    assert sorted(p.name for p in out.iterdir()) == [REPORT_FILE, "mjcf", "usd"]
+    assert "agreement: ok" in capsys.readouterr().err
+    data = json.loads((out / REPORT_FILE).read_text())
+    assert data["ok"] and set(data["formats"]) == {"mjcf", "usd"}
+
+
+def test_cli_errors(tmp_path, capsys):
+    assert main(["export", str(tmp_path), "--out", str(tmp_path / "o")]) == 2  # no scene_graph.json
+    assert "error" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        main(["export", str(tmp_path), "--out", str(tmp_path / "o"), "--formats", "sdf"])
