@@ -1,0 +1,65 @@
+"""Tiny SC-VAE configs and analytic O-Voxels shared by the backbone tests."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+
+from backbone_fixtures import box_sdf, sdf_ovoxel, sphere_sdf, union_sdf
+from funart.backbone.scvae import DecoderConfig, EncoderConfig
+
+
+def tiny_encoder_config(channels=(8, 16, 32), blocks=(0, 1, 1), latent=4) -> EncoderConfig:
+    n = len(channels)
+    return EncoderConfig(
+        model_channels=tuple(channels),
+        latent_channels=latent,
+        num_blocks=tuple(blocks),
+        block_type=("SparseConvNeXtBlock3d",) * n,
+        down_block_type=("SparseResBlockS2C3d",) * (n - 1),
+        block_args=tuple({"use_checkpoint": False} for _ in range(n)),
+        use_fp16=True,
+    )
+
+
+def tiny_decoder_config(channels=(32, 16, 8), blocks=(1, 1, 0), latent=4, resolution=16) -> DecoderConfig:
+    n = len(channels)
+    return DecoderConfig(
+        resolution=resolution,
+        model_channels=tuple(channels),
+        latent_channels=latent,
+        num_blocks=tuple(blocks),
+        block_type=("SparseConvNeXtBlock3d",) * n,
+        up_block_type=("SparseResBlockC2S3d",) * (n - 1),
+        block_args=tuple({"use_checkpoint": False} for _ in range(n)),
+        use_fp16=True,
+    )
+
+
+@pytest.fixture
+def tiny_configs():
+    return tiny_encoder_config(), tiny_decoder_config()
+
+
+@pytest.fixture(scope="session")
+def sphere16():
+    return sdf_ovoxel(sphere_sdf(radius=0.3), 16)
+
+
+@pytest.fixture(scope="session")
+def shapes16():
+    return [
+        sdf_ovoxel(sphere_sdf(radius=0.3), 16),
+        sdf_ovoxel(box_sdf(half=(0.35, 0.2, 0.3)), 16),
+        sdf_ovoxel(union_sdf(box_sdf(half=(0.4, 0.3, 0.1)), sphere_sdf((0.1, 0.0, 0.2), 0.15)), 16),
+    ]
+
+
+@pytest.fixture(autouse=True)
+def _seed_and_one_thread():
+    # One intra-op thread: the machine's cores are shared, and the tiny tests are overhead-bound.
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    yield
+    torch.set_num_threads(threads)
