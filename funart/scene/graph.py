@@ -22,9 +22,11 @@ NodeLayer = Literal["scene", "object", "part", "fie"]
 
 @dataclass(frozen=True)
 class Room:
-    """An axis-aligned room: interior [0, size_x] x [0, size_y] x [0, height] (world frame, m).
+    """An axis-aligned room: interior origin + [0, size_x] x [0, size_y] x [0, height] (world, m).
 
-    Floor top at z = 0, walls of ``wall_thickness_m`` outside the interior, optional ceiling.
+    Floor top at z = origin z (0 for generated scenes, whose world frame is the room's), walls of
+    ``wall_thickness_m`` outside the interior, optional ceiling. ``origin_m`` is the world position
+    of the interior's min corner (rooms fitted to reconstructions are not at the world origin).
     """
 
     size_x_m: float
@@ -32,20 +34,26 @@ class Room:
     height_m: float = 2.6
     wall_thickness_m: float = 0.1
     has_ceiling: bool = True
+    origin_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
     def __post_init__(self) -> None:
         for name in ("size_x_m", "size_y_m", "height_m", "wall_thickness_m"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise SceneFormatError(f"room.{name}: expected a positive finite number of metres, got {value!r}")
+        origin = np.asarray(self.origin_m, dtype=np.float64)
+        if origin.shape != (3,) or not np.all(np.isfinite(origin)):
+            raise SceneFormatError(f"room.origin_m: expected a finite 3-vector of metres, got {self.origin_m!r}")
+        object.__setattr__(self, "origin_m", tuple(float(v) for v in origin))
 
     def static_meshes(self) -> dict[str, trimesh.Trimesh]:
         """Floor, walls (and ceiling) as watertight boxes in the world frame."""
         sx, sy, h, t = self.size_x_m, self.size_y_m, self.height_m, self.wall_thickness_m
+        o = np.asarray(self.origin_m)
 
         def box(lo, hi):
             lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-            return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
+            return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix(o + (lo + hi) / 2))
 
         meshes = {
             "floor": box((-t, -t, -t), (sx + t, sy + t, 0.0)),

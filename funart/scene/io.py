@@ -144,6 +144,7 @@ def scene_to_dict(scene: SceneGraph, w: _Writer) -> dict:
             "height_m": r.height_m,
             "wall_thickness_m": r.wall_thickness_m,
             "has_ceiling": r.has_ceiling,
+            "origin_m": list(r.origin_m),
         }
     return {
         "schema": SCHEMA_NAME,
@@ -390,6 +391,7 @@ def scene_from_dict(data: Any, json_path: Path) -> SceneGraph:
             height_m=r.get(rd, "height_m", "room", (int, float)),
             wall_thickness_m=r.get(rd, "wall_thickness_m", "room", (int, float)),
             has_ceiling=bool(r.get(rd, "has_ceiling", "room", bool, optional=True) if "has_ceiling" in rd else True),
+            origin_m=tuple(r.get(rd, "origin_m", "room", list, optional=True) or (0.0, 0.0, 0.0)),
         )
     objects = [_read_object(r, o, f"objects[{i}]") for i, o in enumerate(r.get(data, "objects", "scene", list))]
     return r.build(

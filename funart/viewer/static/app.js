@@ -103,6 +103,7 @@ function fieMarker(fie) {
 function roomMeshes(room) {
   const g = new THREE.Group();
   const t = room.wall_thickness_m, sx = room.size_x_m, sy = room.size_y_m, h = room.height_m;
+  if (room.origin_m) g.position.set(...room.origin_m);
   const box = (lo, hi, op) => {
     const m = new THREE.Mesh(new THREE.BoxGeometry(hi[0] - lo[0], hi[1] - lo[1], hi[2] - lo[2]), material(0xdddddd, op));
     m.position.set((lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, (lo[2] + hi[2]) / 2);
