@@ -96,7 +96,8 @@ def ovoxel_to_mesh(
     if frame not in ("canonical", "metric"):
         raise ValueError(f"ovoxel_to_mesh: frame must be 'canonical' or 'metric', got {frame!r}")
     verts = ov.positions_metric() if frame == "metric" else ov.positions_canonical()
-    faces = split_quads(verts, ovoxel_quads(ov))
+    # Diagonals are chosen in grid units so the triangulation does not depend on the output frame.
+    faces = split_quads(ov.positions_grid(), ovoxel_quads(ov))
     mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False)
     if ov.outward_positive is None and fix_orientation and len(faces):
         trimesh.repair.fix_normals(mesh)

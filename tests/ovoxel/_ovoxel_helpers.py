@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import trimesh
-from scipy.spatial import cKDTree
 
 from funart.geometry import Canonicalization
 from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part
@@ -19,11 +18,12 @@ def canonical_for_bounds(lo, hi, margin: float = 0.9) -> Canonicalization:
     return Canonicalization.from_points(np.array([lo, hi], dtype=np.float64), margin=margin)
 
 
-def chamfer(a: np.ndarray, b: np.ndarray) -> float:
-    """Symmetric mean nearest-neighbour distance between two point sets."""
-    da, _ = cKDTree(b).query(a)
-    db, _ = cKDTree(a).query(b)
-    return 0.5 * (float(da.mean()) + float(db.mean()))
+def mesh_chamfer(a: trimesh.Trimesh, b: trimesh.Trimesh, n: int = 5000) -> float:
+    """Symmetric Chamfer distance between two surfaces: mean point-to-surface distance of n
+    deterministic samples of each onto the other, averaged (m)."""
+    pa, _ = trimesh.sample.sample_surface(a, n, seed=0)
+    pb, _ = trimesh.sample.sample_surface(b, n, seed=1)
+    return 0.5 * (float(surface_distance(b, pa).mean()) + float(surface_distance(a, pb).mean()))
 
 
 def surface_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
