@@ -50,6 +50,13 @@ class PartSpec:
     extras: dict[str, Any] = field(default_factory=dict)
 
 
+def shift_fie(spec: FIESpec, offset: np.ndarray) -> FIESpec:
+    from dataclasses import replace
+
+    lo, hi = (np.asarray(v) + offset for v in spec.tool_bounds)
+    return replace(spec, tool_bounds=(tuple(lo.tolist()), tuple(hi.tolist())))
+
+
 def grasp_frame(mesh: trimesh.Trimesh, faces: np.ndarray, normal: np.ndarray) -> np.ndarray:
     """(4, 4) grasp frame of a face region: origin at its area-weighted centroid, z = ``normal``,
     x along the region's longest in-plane extent (principal axis of its vertices)."""
@@ -126,6 +133,18 @@ class ObjectBuilder:
             raise ConfigError(f"{self.category}: duplicate part name {spec.name!r}")
         self.parts.append(spec)
         return spec
+
+    def recentre(self) -> np.ndarray:
+        """Shift everything so the base footprint is centred on the origin with its bottom at
+        z = 0 (the object-frame convention); returns the applied (3,) offset."""
+        from funart.procgen.carcass import translate_part
+
+        lo, hi = self.base.bounds
+        offset = np.array([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
+        self.base = self.base.translate(offset)
+        self.parts = [translate_part(p, offset) for p in self.parts]
+        self.base_fies = [shift_fie(f, offset) for f in self.base_fies]
+        return offset
 
     def count(self, label: str) -> int:
         """Number of parts with ``label`` so far (for names like door0, door1)."""

@@ -17,9 +17,10 @@ from typing import Literal
 import numpy as np
 
 from funart.errors import ConfigError
-from funart.procgen.builder import ObjectBuilder
-from funart.procgen.components import HandleParams, drawer, hinged_front
+from funart.procgen.builder import ObjectBuilder, PartSpec, shift_fie
+from funart.procgen.components import HandleParams, drawer, free_edge_gap, hinged_front
 from funart.procgen.csg import Solid, box, subtract_all
+from funart.scene.joint import Joint
 
 BayKind = Literal["drawer", "door", "door_pair", "flap_up", "flap_down", "open"]
 BAY_KINDS: tuple[str, ...] = ("drawer", "door", "door_pair", "flap_up", "flap_down", "open")
@@ -33,6 +34,7 @@ class Bay:
     width_frac: float = 1.0
     hinge: str = "left"
     shelf: bool = False
+    handle_frac: float | None = None  # handle height on a door, fraction of its height (None: spec default)
 
 
 @dataclass(frozen=True)
@@ -45,8 +47,9 @@ class Row:
 class CarcassSpec:
     """A carcass cabinet (m, rad). Object frame: x in [-w/2, w/2], front at y = -d/2, z in [0, h].
 
-    plinth_m: height of the base under the bottom panel; toe_kick_m: depth of the recess cut
-    into the plinth's front (0 = none). front_m: door/drawer front thickness. bumper_m: gap
+    plinth_m: height of the base under the bottom panel; legs: the base is four legs of that
+    height instead of a closed plinth; toe_kick_m: depth of the recess cut into the plinth's front
+    (0 = none). front_top_clear_m: clearance of overlay fronts below the carcass top. front_m: door/drawer front thickness. bumper_m: gap
     between overlay fronts and the carcass front. door_max_rad / flap_max_rad: opening ranges.
     drawer_travel_frac: drawer range as a fraction of its box depth.
     """
@@ -59,6 +62,9 @@ class CarcassSpec:
     back_m: float = 0.008
     plinth_m: float = 0.0
     toe_kick_m: float = 0.0
+    legs: bool = False
+    leg_m: float = 0.035
+    front_top_clear_m: float = 0.0005
     front_m: float = 0.019
     mount: Literal["inset", "overlay"] = "overlay"
     gap_m: float = 0.003
@@ -125,7 +131,7 @@ def bay_layout(spec: CarcassSpec) -> list[BayGeom]:
                 fx0 = -w / 2 + 0.0005 if bi == 0 else x0 - t / 2 + g / 2
                 fx1 = w / 2 - 0.0005 if bi == len(row.bays) - 1 else x1 + t / 2 - g / 2
                 fz0 = z_bot - t + 0.0005 if ri == 0 else z0 - t / 2 + g / 2
-                fz1 = h - 0.0005 if ri == len(spec.rows) - 1 else z1 + t / 2 - g / 2
+                fz1 = h - spec.front_top_clear_m if ri == len(spec.rows) - 1 else z1 + t / 2 - g / 2
                 front = (fx0, fx1, fz0, fz1)
             out.append(BayGeom(ri, bi, bay, np.array([x0, yf - 0.02, z0]), np.array([x1, yb, z1]), front))
     return out
@@ -134,13 +140,20 @@ def bay_layout(spec: CarcassSpec) -> list[BayGeom]:
 def carcass_solid(spec: CarcassSpec, layout: list[BayGeom]) -> Solid:
     """The hollow carcass: outer box minus bay cavities, plus shelves, minus the toe kick."""
     w, d, h, t = spec.width_m, spec.depth_m, spec.height_m, spec.panel_m
-    body = subtract_all(box((-w / 2, -d / 2, 0.0), (w / 2, d / 2, h)), [box(g.cavity_lo, g.cavity_hi) for g in layout])
+    z0 = spec.plinth_m if spec.legs else 0.0
+    body = subtract_all(box((-w / 2, -d / 2, z0), (w / 2, d / 2, h)), [box(g.cavity_lo, g.cavity_hi) for g in layout])
+    if spec.legs:
+        a, inset = spec.leg_m, 0.015
+        for sx in (-1, 1):
+            for sy in (-1, 1):
+                cx, cy = sx * (w / 2 - inset - a / 2), sy * (d / 2 - inset - a / 2)
+                body = body + box((cx - a / 2, cy - a / 2, 0.0), (cx + a / 2, cy + a / 2, z0 + 0.002))
     for g in layout:
         if g.bay.shelf and g.cavity_hi[2] - g.cavity_lo[2] > 0.35:
             zm = (g.cavity_lo[2] + g.cavity_hi[2]) / 2
             y0 = -d / 2 + spec.front_m + spec.shelf_setback_m
             body = body + box((g.cavity_lo[0] - 0.001, y0, zm - t / 2), (g.cavity_hi[0] + 0.001, g.cavity_hi[1] + 0.001, zm + t / 2))
-    if spec.toe_kick_m > 0 and spec.plinth_m > 0:
+    if spec.toe_kick_m > 0 and spec.plinth_m > 0 and not spec.legs:
         body = body - box((-w / 2 - 0.01, -d / 2 - 0.01, -0.01), (w / 2 + 0.01, -d / 2 + spec.toe_kick_m, spec.plinth_m))
     return body
 
@@ -166,27 +179,45 @@ def required_gap(spec: CarcassSpec, layout: list[BayGeom]) -> float:
         x0, x1, z0, z1 = g.front
         if g.bay.kind in ("door", "door_pair"):
             width = (x1 - x0) / (2 if g.bay.kind == "door_pair" else 1)
-            need = max(need, spec.front_m**2 / (2 * width))
+            need = max(need, free_edge_gap(spec.front_m, width))
         elif g.bay.kind in ("flap_up", "flap_down"):
-            need = max(need, spec.front_m**2 / (2 * (z1 - z0)))
-    return need + 0.0008
+            need = max(need, free_edge_gap(spec.front_m, z1 - z0))
+    return need
 
 
-def build_carcass(b: ObjectBuilder, spec: CarcassSpec, extra_base: list[Solid] | None = None) -> list[BayGeom]:
-    """Add the carcass (as base) and all fronts (as parts) of ``spec`` to ``b``."""
+def build_carcass(b: ObjectBuilder, spec: CarcassSpec, offset=(0.0, 0.0, 0.0)) -> list[BayGeom]:
+    """Add the carcass (to the base) and all fronts (as parts) of ``spec`` to ``b``, shifted by
+    ``offset`` (m, object frame; e.g. a desk pedestal)."""
     layout = bay_layout(spec)
     if spec.gap_m < required_gap(spec, layout):
         raise ConfigError(f"carcass: gap {spec.gap_m:.4f} m below the {required_gap(spec, layout):.4f} m the fronts need")
-    base = carcass_solid(spec, layout)
-    for s in extra_base or []:
-        base = base + s
-    b.add_base(base)
+    offset = np.asarray(offset, dtype=np.float64)
+    b.add_base(carcass_solid(spec, layout).translate(offset))
+    n_before = len(b.parts)
+    _add_fronts(b, spec, layout)
+    for i in range(n_before, len(b.parts)):
+        b.parts[i] = translate_part(b.parts[i], offset)
+    return layout
+
+
+def translate_part(spec: PartSpec, offset: np.ndarray) -> PartSpec:
+    """The same part moved by ``offset`` (solid, joint origin and FIE tool boxes)."""
+    if not np.any(offset):
+        return spec
+    j = spec.joint
+    joint = Joint(j.type, j.axis, tuple((np.asarray(j.origin) + offset).tolist()), j.lower, j.upper, j.parent)
+    fies = [shift_fie(f, offset) for f in spec.fies]
+    return PartSpec(spec.name, spec.label, spec.solid.translate(offset), joint, fies, dict(spec.extras))
+
+
+def _add_fronts(b: ObjectBuilder, spec: CarcassSpec, layout: list[BayGeom]) -> None:
     dh = spec.drawer_handle or spec.handle
     for g in layout:
         kind = g.bay.kind
         if kind == "open":
             continue
         lo, hi = _front_box(spec, g.front)
+        hf = spec.door_handle_frac if g.bay.handle_frac is None else g.bay.handle_frac
         if kind == "drawer":
             clear = max(0.006, spec.gap_m + 0.003)
             b.add_part(drawer(f"drawer{b.count('drawer')}", lo, hi, g.cavity_lo, g.cavity_hi, dh,
@@ -194,14 +225,14 @@ def build_carcass(b: ObjectBuilder, spec: CarcassSpec, extra_base: list[Solid] |
                               top_clear_m=clear + 0.004, handle_along_frac=spec.drawer_handle_frac))
         elif kind == "door":
             b.add_part(hinged_front(f"door{b.count('door')}", "door", lo, hi, g.bay.hinge, spec.door_max_rad,
-                                    spec.handle, spec.door_handle_frac))
+                                    spec.handle, hf))
         elif kind == "door_pair":
             xm = (lo[0] + hi[0]) / 2
             g2 = spec.gap_m / 2
             b.add_part(hinged_front(f"door{b.count('door')}", "door", lo, [xm - g2, hi[1], hi[2]], "left",
-                                    spec.door_max_rad, spec.handle, spec.door_handle_frac))
+                                    spec.door_max_rad, spec.handle, hf))
             b.add_part(hinged_front(f"door{b.count('door')}", "door", [xm + g2, lo[1], lo[2]], hi, "right",
-                                    spec.door_max_rad, spec.handle, spec.door_handle_frac))
+                                    spec.door_max_rad, spec.handle, hf))
         elif kind in ("flap_up", "flap_down"):
             hinge = "top" if kind == "flap_up" else "bottom"
             b.add_part(hinged_front(f"flap{b.count('flap')}", "flap", lo, hi, hinge, spec.flap_max_rad, spec.handle))

@@ -36,6 +36,7 @@ class HandleParams:
     knob_radius_m: float = 0.014
     recess_height_m: float = 0.03
     recess_depth_m: float = 0.01
+    rose_radius_m: float = 0.026
 
     @property
     def half_width_m(self) -> float:
@@ -100,7 +101,7 @@ def handle_tool(hp: HandleParams, centre, along, normal, fie_name: str, panel_de
         hh = hp.recess_height_m / 2
         local, cut = box((-L / 2, -hh, -depth), (L / 2, hh, 0.004)), True
     elif hp.style == "lever":
-        rose = cylinder((0, 0, -0.001), (0, 0, 0.01), 0.026, 24)
+        rose = cylinder((0, 0, -0.001), (0, 0, 0.01), hp.rose_radius_m, 24)
         shaft = cylinder((0, 0, 0.005), (0, 0, hp.standoff_m + 0.012), 0.009, 16)
         lever = cylinder((0, 0, hp.standoff_m), (L, 0, hp.standoff_m), hp.radius_m + 0.002, 16)
         local, cut = union_all([rose, shaft, lever]), False
@@ -125,6 +126,12 @@ def attach_handle(panel: Solid, hp: HandleParams, centre, along, normal, fie_nam
 # ------------------------------------------------------------------------------------------------
 # hinged panels (doors, flaps, lids facing the front)
 # ------------------------------------------------------------------------------------------------
+def free_edge_gap(thickness_m: float, extent_m: float) -> float:
+    """Smallest gap beside the free edge of a panel hinged on its front face: its back corner
+    swings sideways by up to thickness^2 / (2 extent) before it leaves the frame (+0.8 mm)."""
+    return thickness_m**2 / (2.0 * extent_m) + 0.0008
+
+
 def hinge_joint(lo: np.ndarray, hi: np.ndarray, hinge: Hinge, max_rad: float, parent: str = BASE,
                 front_y: float | None = None) -> Joint:
     """Revolute joint of a front panel [lo, hi] hinged on one edge, opening toward -Y.

@@ -57,7 +57,8 @@ def test_structure_and_labels(obj):
             assert f.label in FIE_LABELS
     lo, hi = obj.bounds()
     assert abs(lo[2]) < 1e-9, "object bottom at z = 0"
-    assert np.all(np.abs((lo + hi)[:2] / 2) < 0.05), "footprint centred on the origin"
+    blo, bhi = obj.base_mesh.bounds
+    assert np.all(np.abs((blo + bhi)[:2] / 2) < 1e-6), f"base footprint not centred on the origin: {blo}, {bhi}"
     assert 0.02 < (hi - lo).max() < 2.5, f"implausible size {hi - lo}"
 
 

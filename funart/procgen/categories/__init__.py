@@ -11,12 +11,15 @@ from collections.abc import Callable
 import numpy as np
 
 from funart.procgen.builder import ObjectBuilder
-from funart.procgen.categories import cabinets
+from funart.procgen.categories import appliances, cabinets, fixtures, household
 
 Generator = Callable[[np.random.Generator], tuple[ObjectBuilder, dict]]
 
 GENERATORS: dict[str, Generator] = {
     **cabinets.GENERATORS,
+    **appliances.GENERATORS,
+    **fixtures.GENERATORS,
+    **household.GENERATORS,
 }
 
 __all__ = ["GENERATORS", "Generator"]
