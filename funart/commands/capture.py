@@ -1,0 +1,100 @@
+"""``funart capture`` (virtual RGB-D capture of a scene) and ``funart map`` (instance TSDF map)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from pathlib import Path
+
+from funart.cli import command, existing_path
+
+log = logging.getLogger(__name__)
+
+
+def _configure_capture(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene", type=existing_path, metavar="SCENE_DIR", help="scene folder written by save_scene (scene_graph.json)")
+    p.add_argument("--out", type=Path, required=True, metavar="SEQ_DIR", help="output RGB-D sequence folder (replaced atomically)")
+    p.add_argument("--frames", type=int, default=90, help="number of frames (default 90)")
+    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640)")
+    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
+    p.add_argument("--fov", type=float, default=62.0, help="horizontal field of view in degrees (default 62)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the trajectory and the noise (default 0)")
+    p.add_argument(
+        "--noise",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="depth-sensor noise and pose jitter (default on; --no-noise renders clean depth and exact poses)",
+    )
+
+
+@command("capture", "Render a virtual handheld RGB-D capture (depth, colour, poses, GT instance masks) of a scene.", _configure_capture)
+def run_capture(args: argparse.Namespace) -> int:
+    from funart.capture import CaptureConfig, DepthNoiseConfig, capture_to_disk
+    from funart.scene import load_scene
+
+    scene = load_scene(args.scene)
+    cfg = CaptureConfig(
+        frames=args.frames,
+        width=args.width,
+        height=args.height,
+        horizontal_fov_deg=args.fov,
+        seed=args.seed,
+        noise=DepthNoiseConfig() if args.noise else None,
+    )
+    out = capture_to_disk(scene, args.out, cfg)
+    print(f"wrote {cfg.frames} frames ({cfg.width} x {cfg.height}) of scene {scene.name!r} to {out}")
+    return 0
+
+
+def _configure_map(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sequence", type=existing_path, metavar="SEQ_DIR", help="RGB-D sequence folder (sequence.json)")
+    p.add_argument("--out", type=Path, required=True, metavar="MAP_DIR", help="output map folder (replaced atomically)")
+    p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
+    p.add_argument("--truncation-voxels", type=float, default=4.0, help="truncation distance in voxels (default 4)")
+    p.add_argument("--max-depth", type=float, default=5.0, help="ignore depth beyond this many metres (default 5)")
+    p.add_argument(
+        "--segmenter",
+        choices=("gt", "geometric"),
+        default=None,
+        help="instance labels: 'gt' fuses the sequence's instance masks, 'geometric' segments the map in 3D "
+        "(default: gt when the sequence has instance masks, else geometric)",
+    )
+
+
+@command("map", "Fuse an RGB-D sequence into an instance-labelled TSDF and extract its objects.", _configure_map)
+def run_map(args: argparse.Namespace) -> int:
+    from funart.datasets.rgbd import read_sequence
+    from funart.errors import ConfigError
+    from funart.fsio import npz_bytes
+    from funart.mapping import TSDFConfig, build_map, extract_objects, make_segmenter, save_map
+
+    seq = read_sequence(args.sequence)
+    seg_name = args.segmenter or ("gt" if seq.has_instance else "geometric")
+    if seg_name == "gt" and not seq.has_instance:
+        raise ConfigError(f"--segmenter gt: {args.sequence} has no instance masks (has_instance false); use --segmenter geometric")
+    config = TSDFConfig(voxel_size_m=args.voxel_size, truncation_voxels=args.truncation_voxels, max_depth_m=args.max_depth)
+    tsdf, stats = build_map(seq, make_segmenter(seg_name), config)
+    objects = extract_objects(tsdf)
+    summary = {
+        "objects": [o.to_dict() for o in objects],
+        "stats": {
+            "frames": stats.frames,
+            "integrate_s_per_frame": stats.integrate_s / max(stats.frames, 1),
+            "segment_s": stats.segment_s,
+            "annotate_s": stats.annotate_s,
+            "blocks": tsdf.n_blocks,
+            "observed_voxels": tsdf.n_voxels_observed,
+        },
+    }
+    points = {f"instance_{o.instance_id}": o.points_world.astype("float32") for o in objects}
+    save_map(
+        tsdf,
+        args.out,
+        extra_files={"objects.json": (json.dumps(summary, indent=1) + "\n").encode(), "objects.npz": npz_bytes(points)},
+    )
+    print(f"map of {len(seq)} frames ({seg_name} segmenter): {len(objects)} objects, {tsdf.n_blocks} blocks -> {args.out}")
+    for o in objects:
+        name = f" ({o.gt_name})" if o.gt_name else ""
+        print(f"  instance {o.instance_id}{name}: {len(o.points_world)} points, seen in {o.frames_seen} frames")
+    return 0

@@ -1,0 +1,37 @@
+"""Instance-labelled TSDF mapping: integration, segmentation, object extraction, persistence.
+
+The O-Voxel converter relies on ``InstanceTSDF.voxel_size_m``, ``.truncation_m``, ``.sample``,
+``.instance_ids`` and ``.surface_points``, and on ``save_map`` / ``load_map``.
+"""
+
+from funart.mapping.build import BuildStats, annotate_instances, build_map
+from funart.mapping.io import load_map, save_map
+from funart.mapping.objects import ExtractedObject, extract_objects
+from funart.mapping.segment import (
+    GeometricSegmenter,
+    GeometricSegmenterConfig,
+    InstanceSegmenter,
+    MaskSegmenter,
+    make_segmenter,
+)
+from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, SurfaceConfig, SurfaceCrossings, TSDFConfig
+
+__all__ = [
+    "BuildStats",
+    "ExtractedObject",
+    "GeometricSegmenter",
+    "GeometricSegmenterConfig",
+    "InstanceMeta",
+    "InstanceSegmenter",
+    "InstanceTSDF",
+    "MaskSegmenter",
+    "SurfaceConfig",
+    "SurfaceCrossings",
+    "TSDFConfig",
+    "annotate_instances",
+    "build_map",
+    "extract_objects",
+    "load_map",
+    "make_segmenter",
+    "save_map",
+]
