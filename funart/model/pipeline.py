@@ -1,0 +1,104 @@
+"""Object- and scene-level prediction: geometry -> O-Voxel -> backbone features -> parts.
+
+Two inputs:
+- a scene graph whose objects carry meshes (procedural / imported / reconstructed objects):
+  each object's rest mesh (object frame) -> ``funart.ovoxel.mesh_to_ovoxel`` -> features ->
+  ``PartPredictor``; the prediction keeps the object's name, category and ``T_world_obj``;
+- a scene map (``funart.mapping``, MAP/map.json): every extracted instance -> the direct
+  ``funart.ovoxel.tsdf_to_ovoxel`` (canonical frame fitted in the WORLD frame) -> features ->
+  parts. The predicted object's frame is world-aligned with its origin at the centre of the
+  instance's footprint on its lowest point (no yaw is estimated), so
+  T_world_obj = translation(t) and the O-Voxel's tau is re-expressed in that frame.
+
+Predicted masks index the rows of the object's O-Voxel, which is returned with the prediction so
+that callers can store it (``funart predict`` writes ``ovoxels/<object>.npz``).
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+
+from funart.errors import FunArtError, SceneFormatError
+from funart.geometry import Canonicalization, make_transform
+from funart.model.adapters import tokens_from_features
+from funart.model.inference import PartPredictor, empty_object
+from funart.model.labelling import LabelFrame
+from funart.scene import ArticulatedObject, SceneGraph
+
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class ObjectPrediction:
+    """A predicted object and the O-Voxel its masks index (None when nothing could be voxelised)."""
+
+    obj: ArticulatedObject
+    ovoxel: object | None
+
+
+def predict_ovoxel(
+    predictor: PartPredictor, extractor, ovoxel, name: str, category: str,
+    T_world_obj: np.ndarray | None = None, canon_obj: Canonicalization | None = None, frames: list[LabelFrame] | None = None,
+) -> ObjectPrediction:
+    """Predict from one O-Voxel. canon_obj: object frame -> canonical (default: the O-Voxel's own tau)."""
+    if len(ovoxel) < predictor.config.min_voxels:
+        return ObjectPrediction(empty_object(name, category, f"too few voxels: {len(ovoxel)} < {predictor.config.min_voxels}", T_world_obj), ovoxel)
+    feats = extractor(ovoxel)
+    tokens = tokens_from_features(feats, canon_obj or ovoxel.canonical)
+    return ObjectPrediction(predictor.predict(tokens, name, category, T_world_obj, frames), ovoxel)
+
+
+def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, resolution: int) -> ObjectPrediction:
+    """Predict the parts of an object that has meshes (its geometry at rest, object frame)."""
+    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
+
+    try:
+        mesh = obj.mesh_at()
+    except SceneFormatError as exc:
+        return ObjectPrediction(empty_object(obj.name, obj.category, f"no geometry: {exc}", obj.T_world_obj), None)
+    try:
+        ov = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=resolution))
+    except (FunArtError, ValueError) as exc:  # degenerate meshes (zero extent) end here
+        return ObjectPrediction(empty_object(obj.name, obj.category, f"cannot voxelise: {exc}", obj.T_world_obj), None)
+    return predict_ovoxel(predictor, extractor, ov, obj.name, obj.category, obj.T_world_obj)
+
+
+def predict_scene(predictor: PartPredictor, extractor, scene: SceneGraph, resolution: int) -> tuple[SceneGraph, list[ObjectPrediction]]:
+    """Predict every object of a scene graph; the result keeps the scene's name and room."""
+    preds = [predict_object(predictor, extractor, obj, resolution) for obj in scene.objects]
+    out = SceneGraph(scene.name, [p.obj for p in preds], room=scene.room,
+                     source={"predicted_from": "scene_graph", "input_scene": scene.name, "preset": predictor.cfg.name})
+    return out, preds
+
+
+def world_aligned_frame(points_world: np.ndarray) -> np.ndarray:
+    """(4, 4) T_world_obj: world-aligned, origin at the footprint centre at the lowest point."""
+    lo, hi = points_world.min(0), points_world.max(0)
+    return make_transform(translation=np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]))
+
+
+def predict_map(predictor: PartPredictor, extractor, map_dir, resolution: int, name: str = "scene") -> tuple[SceneGraph, list[ObjectPrediction]]:
+    """Predict every instance of a scene map (see the module docstring)."""
+    from funart.mapping import extract_objects, load_map
+    from funart.ovoxel import TSDFToOVoxelConfig, tsdf_to_ovoxel
+
+    tsdf = load_map(map_dir)
+    preds = []
+    for inst in extract_objects(tsdf):
+        obj_name = f"object{inst.instance_id}"
+        T_world_obj = world_aligned_frame(inst.points_world)
+        try:
+            ov = tsdf_to_ovoxel(tsdf, inst.points_world, config=TSDFToOVoxelConfig(resolution=resolution))
+        except FunArtError as exc:
+            preds.append(ObjectPrediction(empty_object(obj_name, "object", f"cannot voxelise: {exc}", T_world_obj), None))
+            continue
+        t = T_world_obj[:3, 3]
+        canon_obj = Canonicalization(ov.canonical.centre - t, ov.canonical.scale)  # tau(x_world) = s (x_obj + t - c)
+        pred = predict_ovoxel(predictor, extractor, ov, obj_name, "object", T_world_obj, canon_obj)
+        pred.obj.source = {"map_instance": inst.instance_id, "gt_name": inst.gt_name}
+        preds.append(pred)
+    out = SceneGraph(name, [p.obj for p in preds], source={"predicted_from": "scene_map", "preset": predictor.cfg.name})
+    return out, preds

@@ -1,0 +1,141 @@
+"""The real data path: procgen object -> O-Voxel -> GT labels / backbone features -> examples and
+predictions, and the ``funart predict`` command end to end (tiny random SC-VAE and predictor)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from funart.cli import main
+from funart.model.checkpoint import save_weights
+from funart.model.config import FUNCTIONAL, PRISMATIC, ROTATIONAL, get_preset
+from funart.model.predictor import FunArtPredictor
+from funart.procgen import generate_object
+from funart.scene import load_scene, save_scene, single_object_scene
+from funart.train.build import instances_from_labels
+
+backbone = pytest.importorskip("funart.backbone")
+
+
+def _tiny_backbone_configs():
+    from funart.backbone.scvae import DecoderConfig, EncoderConfig
+
+    args = tuple({"use_checkpoint": False} for _ in range(3))
+    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
+                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
+    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
+                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
+    return enc, dec
+
+
+@pytest.fixture(scope="module")
+def cabinet():
+    return generate_object("base_cabinet", 0, name="cab0")
+
+
+@pytest.fixture(scope="module")
+def ovoxel_and_labels(cabinet):
+    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
+
+    ov = mesh_to_ovoxel(cabinet.mesh_at(), config=MeshToOVoxelConfig(resolution=32))
+    return ov, transfer_labels(ov, cabinet, 2 * ov.voxel_size_m)
+
+
+def test_instances_from_voxel_labels(cabinet, ovoxel_and_labels):
+    ov, labels = ovoxel_and_labels
+    inst, part_instance, fie_instance = instances_from_labels(cabinet, labels.part, labels.fie, ov.canonical)
+    movable = [p for p in cabinet.parts if p.kind != "fixed"]
+    assert inst.num_instances == len(movable) + len(cabinet.all_fies)
+    canon = ov.canonical
+    for g, part in enumerate(movable):
+        assert inst.classes[g] == (ROTATIONAL if part.kind == "rotational" else PRISMATIC)
+        np.testing.assert_allclose(inst.axis[g], part.joint.axis, atol=1e-6)
+        np.testing.assert_allclose(inst.origin[g], canon.forward(part.joint.origin_array[None])[0], atol=1e-6)
+        scale = canon.scale if part.joint.type == "prismatic" else 1.0  # lengths scale by s, angles do not
+        np.testing.assert_allclose(inst.limits[g], np.array(part.joint.limits) * scale, rtol=1e-6)
+        np.testing.assert_array_equal(part_instance == g, labels.part == cabinet.parts.index(part) + 1)
+    assert (inst.classes[len(movable):] == FUNCTIONAL).all()
+    # every FIE voxel on a movable part is also a voxel of that part's instance
+    for k, (owner, _) in enumerate(cabinet.all_fies):
+        rows = fie_instance == len(movable) + k
+        if owner is not None and owner.kind != "fixed" and rows.any():
+            assert (part_instance[rows] == movable.index(owner)).all()
+
+
+def test_build_example_and_predict_object(cabinet):
+    from funart.backbone import FeatureExtractor, backbone_from_modules, build_decoder, build_encoder
+    from funart.model.inference import InferenceConfig, PartPredictor
+    from funart.model.pipeline import predict_object
+    from funart.train.build import build_example
+    from funart.train.data import prepare_example
+
+    torch.manual_seed(0)
+    enc_cfg, dec_cfg = _tiny_backbone_configs()
+    fx = FeatureExtractor(backbone_from_modules(build_encoder(enc_cfg), build_decoder(dec_cfg)))
+    ex = build_example(cabinet, fx, resolution=32)
+    cfg = get_preset("tiny")
+    assert ex.tokens.f0.shape[1] == cfg.f0_dim and ex.tokens.z.shape[1] == cfg.z_dim
+    assert ex.tokens.canon is not None and (ex.part_instance >= 0).any()
+    prep = prepare_example(ex, cfg)
+    assert prep.targets.num_instances >= 1
+    predictor = PartPredictor(FunArtPredictor(cfg), "cpu", InferenceConfig(min_score=0.0, min_mask_tokens=1))
+    pred = predict_object(predictor, fx, cabinet, resolution=32)
+    assert pred.obj.name == "cab0" and pred.obj.category == cabinet.category
+    for part in pred.obj.parts:
+        assert part.grounding.mask.max() < len(pred.ovoxel)
+        lo, hi = cabinet.bounds()
+        assert np.all(np.asarray(part.grounding.bbox_min) >= lo - 0.05) and np.all(np.asarray(part.grounding.bbox_max) <= hi + 0.05)
+
+
+def _write_backbone(folder):
+    from safetensors.torch import save_file
+
+    from funart.backbone import build_decoder, build_encoder
+    from funart.backbone.official import model_json
+    from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME
+
+    folder.mkdir(parents=True)
+    torch.manual_seed(0)
+    enc_cfg, dec_cfg = _tiny_backbone_configs()
+    for stem, name, cfg, build in (("enc", ENCODER_NAME, enc_cfg, build_encoder), ("dec", DECODER_NAME, dec_cfg, build_decoder)):
+        (folder / f"{stem}.json").write_text(model_json(name, cfg.to_args()))
+        save_file({k: v.contiguous() for k, v in build(cfg).state_dict().items()}, str(folder / f"{stem}.safetensors"))
+
+
+def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
+    scene_dir = tmp_path / "scenes" / "cab"
+    save_scene(single_object_scene(cabinet, "cab_scene"), scene_dir)
+    torch.manual_seed(0)
+    weights = save_weights(FunArtPredictor(get_preset("tiny")), tmp_path / "tiny.safetensors")
+    _write_backbone(tmp_path / "bb")
+    common = ["--weights", str(weights), "--preset", "tiny", "--backbone", str(tmp_path / "bb"), "--resolution", "32", "--device", "cpu"]
+    assert main(["predict", str(scene_dir), "--out", str(tmp_path / "out"), *common, "--min-score", "0"]) == 0
+    pred = load_scene(tmp_path / "out")
+    obj = pred.objects[0]
+    assert pred.name == "cab_scene" and obj.name == "cab0" and pred.is_prediction
+    from funart.ovoxel import read_ovoxel
+
+    ov = read_ovoxel(tmp_path / "out" / obj.extras["prediction"]["ovoxel"])
+    assert obj.grounding.mask.max() == len(ov) - 1
+    # a folder of scene folders -> one output folder each
+    assert main(["predict", str(tmp_path / "scenes"), "--out", str(tmp_path / "out2"), *common]) == 0
+    assert (tmp_path / "out2" / "cab" / "scene_graph.json").is_file()
+    capsys.readouterr()
+
+
+def test_predict_command_errors(cabinet, tmp_path, capsys):
+    scene_dir = tmp_path / "cab"
+    save_scene(single_object_scene(cabinet), scene_dir)
+    assert main(["predict", str(scene_dir), "--out", str(tmp_path / "o"), "--weights", str(tmp_path / "none.safetensors")]) == 2
+    assert "predictor weights" in capsys.readouterr().err
+    weights = save_weights(FunArtPredictor(get_preset("tiny")), tmp_path / "tiny.safetensors")
+    assert main(["predict", str(scene_dir), "--out", str(tmp_path / "o"), "--weights", str(weights), "--preset", "cpu"]) == 2
+    assert "pass --preset tiny" in capsys.readouterr().err
+    (tmp_path / "bad.safetensors").write_bytes(b"garbage")
+    assert main(["predict", str(scene_dir), "--out", str(tmp_path / "o"), "--weights", str(tmp_path / "bad.safetensors"), "--preset", "tiny"]) == 2
+    assert "not a readable safetensors checkpoint" in capsys.readouterr().err
+    assert main(["predict", str(scene_dir), "--out", str(tmp_path / "o"), "--weights", str(weights), "--preset", "tiny",
+                 "--backbone", str(tmp_path / "nowhere"), "--device", "cpu"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
