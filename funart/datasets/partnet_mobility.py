@@ -825,44 +825,40 @@ def _orthonormal_frame(z: np.ndarray, points: np.ndarray) -> np.ndarray | None:
     return np.column_stack([x, y, z])
 
 
-def _surface_samples(triangles: np.ndarray, n: int, seed: int) -> np.ndarray:
-    """(n, 3) points sampled uniformly on (T, 3, 3) triangles (deterministic for a seed)."""
-    area = np.linalg.norm(np.cross(triangles[:, 1] - triangles[:, 0], triangles[:, 2] - triangles[:, 0]), axis=1)
-    if len(triangles) == 0 or area.sum() <= 0:
-        return triangles.reshape(-1, 3).copy()
-    rng = np.random.default_rng(seed)
-    idx = rng.choice(len(triangles), size=n, p=area / area.sum())
-    u, v = rng.random(n), rng.random(n)
-    flip = u + v > 1
-    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
-    t = triangles[idx]
-    return t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+def _support_normal(triangles: np.ndarray, centre: np.ndarray, hint: np.ndarray | None, flush_m: float = 1e-6) -> np.ndarray | None:
+    """Unit normal of the surface ``triangles`` (T, 3, 3) nearest to ``centre``, or None.
 
-
-def _local_support(triangles: np.ndarray, centre: np.ndarray, radius_m: float, seed: int = 0) -> np.ndarray:
-    """(P, 3) samples of the surface ``triangles`` near ``centre``.
-
-    The neighbourhood radius is max(``radius_m``, 1.5 x the distance from ``centre`` to the
-    surface), so an element standing off its support (a bar handle) still sees the support.
+    The triangles within 1.25 x the nearest distance (plus 1 mm) vote with their normals,
+    weighted by area and each turned towards ``centre``; when ``centre`` is within ``flush_m``
+    of the surface (a handle region flush with, or sunk into, its door) they are turned
+    towards ``hint`` instead.
     """
     if len(triangles) == 0:
-        return np.zeros((0, 3))
+        return None
     lo, hi = triangles.min(1), triangles.max(1)
     box_d = np.linalg.norm(np.maximum(0.0, np.maximum(lo - centre, centre - hi)), axis=1)
-
-    def closest(sel: np.ndarray) -> np.ndarray:
-        tri = triangles[sel]
-        return np.linalg.norm(trimesh.triangles.closest_point(tri, np.broadcast_to(centre, (len(tri), 3)).copy()) - centre, axis=1)
-
-    first = box_d <= box_d.min() + radius_m
-    d_min = float(closest(first).min())
-    radius = max(radius_m, 1.5 * d_min)
-    sel = np.flatnonzero(box_d < radius)
-    d = closest(sel)
-    tri = triangles[sel[d < radius]]
-    pts = _surface_samples(tri, 3000, seed)
-    keep = np.linalg.norm(pts - centre, axis=1) < radius
-    return pts[keep] if keep.sum() >= 20 else pts
+    # any triangle's far box corner bounds the nearest distance from above
+    bound = float(np.min(np.linalg.norm(np.maximum(np.abs(lo - centre), np.abs(hi - centre)), axis=1)))
+    idx = np.flatnonzero(box_d <= bound)
+    tri = triangles[idx]
+    cp = trimesh.triangles.closest_point(tri, np.broadcast_to(centre, (len(tri), 3)).copy())
+    d = np.linalg.norm(cp - centre, axis=1)
+    near = d <= 1.25 * d.min() + 1e-3
+    tri, cp, d = tri[near], cp[near], d[near]
+    n = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(n, axis=1)
+    ok = area > 1e-15
+    if not ok.any():
+        return None
+    n, area, cp, d = n[ok] / area[ok, None], area[ok], cp[ok], d[ok]
+    towards = centre - cp
+    if hint is not None and d.min() < flush_m:
+        towards[:] = hint
+    sign = np.sign(np.einsum("ij,ij->i", n, towards))
+    sign[sign == 0] = 1.0
+    z = (n * (sign * area)[:, None]).sum(0)
+    zn = float(np.linalg.norm(z))
+    return z / zn if zn > 1e-12 else None
 
 
 def grasp_frame(
@@ -871,34 +867,29 @@ def grasp_frame(
     region: np.ndarray,
     support: np.ndarray | None,
     outward_hint: np.ndarray | None = None,
+    standing_off: bool = False,
 ) -> np.ndarray:
     """(4, 4) grasp frame of a FIE region (object frame, m).
 
     vertices (V, 3) / faces (F, 3): the owner mesh; region (M,) its face indices of the FIE;
-    support (S, 3): points of the surface the element sits on, near it (None or too few:
-    identity rotation). outward_hint (3,): a direction out of the object (decides the sign of z
-    when the element lies flush with the support).
-    Origin: area-weighted centroid of the region. z: normal of the support's best-fit plane,
-    pointing from the support towards the element (else along the hint). x: the region's
-    longest extent orthogonal to z; y = z x x.
+    support (T, 3, 3): triangles of the surface the element sits on (the owner without the
+    region, or the parent body of a knob / button part); None or empty: identity rotation.
+    outward_hint (3,): a direction out of the object, deciding the sign of z for elements whose
+    centroid lies within 20% of their middle extent from the support (flush or sunk in), unless
+    ``standing_off`` (a separate knob / button body always sits outside its support).
+    Origin: area-weighted centroid of the region. z: the support's normal nearest the origin,
+    pointing towards the element. x: the region's longest extent orthogonal to z; y = z x x.
     """
     rf = faces[region]
     centroid = _centroid(vertices, rf)
     T = make_transform(translation=centroid)
-    if support is None or len(support) < 3:
+    if support is None or len(support) == 0:
         return T
-    centred = support - support.mean(0)
-    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
-    if sv[1] < 1e-9:  # collinear support: no plane
+    middle = float(np.median(np.ptp(vertices[rf].reshape(-1, 3), axis=0)))
+    z = _support_normal(support, centroid, outward_hint, flush_m=1e-9 if standing_off else 0.2 * middle)
+    if z is None:
         return T
-    n = vt[2]
-    offset = float(n @ (centroid - support.mean(0)))
-    extent = float(np.linalg.norm(np.ptp(vertices[rf].reshape(-1, 3), axis=0)))
-    if abs(offset) > 0.05 * max(extent, 1e-6):
-        n = n if offset > 0 else -n
-    elif outward_hint is not None and float(n @ outward_hint) < 0:
-        n = -n
-    R = _orthonormal_frame(n, vertices[np.unique(rf)])
+    R = _orthonormal_frame(z, vertices[np.unique(rf)])
     if R is not None:
         T[:3, :3] = R
     return T
@@ -995,17 +986,14 @@ def load_partnet_mobility(
     if not measured > 0:
         raise InputError(f"{folder}: the base body has zero {size.dimension}; cannot scale to {size.size_m} m")
     s = size.size_m / measured
-    rot_all = all_v @ R.T * s
-    lo, hi = rot_all.min(0), rot_all.max(0)
-    t = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
 
-    def to_obj(points: np.ndarray) -> np.ndarray:
-        return points @ R.T * s + t
+    def rotate_scale(points: np.ndarray) -> np.ndarray:
+        return points @ R.T * s
 
-    # object-frame joints
+    # rotated, scaled joints (the translation t follows once the rest geometry is final)
     for spec in specs.values():
         spec.axis = R @ spec.axis
-        spec.origin = to_obj(spec.origin[None])[0]
+        spec.origin = rotate_scale(spec.origin[None])[0]
         if spec.type == "prismatic":
             spec.lower, spec.upper = spec.lower * s, spec.upper * s  # type: ignore[operator]
 
@@ -1014,7 +1002,7 @@ def load_partnet_mobility(
     faces: dict[str, np.ndarray] = {}
     for key, body in bodies.items():
         v, f = body.arrays()
-        verts[key], faces[key] = to_obj(v), f
+        verts[key], faces[key] = rotate_scale(v), f
 
     # rest outside the range: re-pose the part (and its sub-tree) to the nearest limit
     rest_offsets: dict[str, float] = {}
@@ -1043,6 +1031,15 @@ def load_partnet_mobility(
         spec.lower, spec.upper = spec.lower - q0, spec.upper - q0  # type: ignore[operator]
         log.info("%s: %s rest q=0 lies outside its range; re-posed to the nearest limit (offset %.4g)", name, link, q0)
 
+    # translation: bottom at z = 0, footprint (xy bounds at rest) centred
+    every = np.concatenate([v for v in verts.values() if len(v)])
+    lo, hi = every.min(0), every.max(0)
+    t = -np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]])
+    for key in verts:
+        verts[key] = verts[key] + t
+    for spec in specs.values():
+        spec.origin = spec.origin + t
+
     # part names and labels (horizontal-hinge cabinet doors are flaps)
     part_names: dict[str, str] = {}
     counters: dict[str, int] = {}
@@ -1055,16 +1052,16 @@ def load_partnet_mobility(
 
     # FIEs
     fies: dict[str, list[FunctionalElement]] = {key: [] for key in bodies}
-    obj_centre = np.concatenate([v for v in verts.values() if len(v)]).mean(0)
+    obj_centre = (lo + hi) / 2 + t  # bounding-box centre, object frame
 
-    def support_points(key: str, exclude: np.ndarray | None, centre: np.ndarray, radius: float) -> np.ndarray:
-        """Surface samples of body ``key`` (without faces ``exclude``) within ``radius`` of ``centre``."""
+    def support_triangles(key: str, exclude: np.ndarray | None) -> np.ndarray:
+        """(T, 3, 3) triangles of body ``key`` without the faces ``exclude``."""
         f = faces[key]
         if exclude is not None:
             keep = np.ones(len(f), bool)
             keep[exclude] = False
             f = f[keep]
-        return _local_support(verts[key][f], centre, radius, seed=len(f))
+        return verts[key][f]
 
     for key, body in bodies.items():
         owner = "base" if key == BASE else part_names[key]
@@ -1092,14 +1089,12 @@ def load_partnet_mobility(
             region = np.unique(np.concatenate(ranges))
             if region.size == 0:
                 continue
-            tri = verts[key][faces[key][region]]
             centre = _centroid(verts[key], faces[key][region])
-            radius = max(float(np.median(np.ptp(tri.reshape(-1, 3), axis=0))), 0.01)  # middle extent of the element
             if info.get("whole_part"):  # a knob / button link sits on its parent body
-                support = support_points(specs[key].parent_body, None, centre, radius)
+                support = support_triangles(specs[key].parent_body, None)
             else:
-                support = support_points(key, region, centre, radius)
-            T = grasp_frame(verts[key], faces[key], region, support, outward_hint=centre - obj_centre)
+                support = support_triangles(key, region)
+            T = grasp_frame(verts[key], faces[key], region, support, outward_hint=centre - obj_centre, standing_off=bool(info.get("whole_part")))
             fname = f"{owner}_{label}{counts.get(label, 0)}"
             counts[label] = counts.get(label, 0) + 1
             fies[key].append(FunctionalElement(fname, label, face_indices=region, T_obj_fie=T, extras=info))
