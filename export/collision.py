@@ -225,12 +225,18 @@ def clean_hull(points: np.ndarray, min_thickness_m: float) -> tuple[trimesh.Trim
         delta = 0.5 * (min_thickness_m - ext[0]) * dirs[0]
         points = np.concatenate([points + delta, points - delta])
         warning = f"thickened a planar hull from {ext[0]:.2e} m to {min_thickness_m:g} m"
-    try:
-        hull = trimesh.convex.convex_hull(points, qhull_options="QbB Pp QJ")
-    except Exception as exc:  # Qhull errors come as several types
-        return None, f"dropped a hull Qhull could not build ({type(exc).__name__}: {exc})"
-    if len(hull.faces) < 4 or not hull.is_watertight or hull.volume <= 0:
-        return None, "dropped a hull without volume"
+    hull, error = None, "no volume"
+    for options in ("QbB Pp Qt", "QbB Pp QJ"):  # trimesh's default, then joggled input
+        try:
+            candidate = trimesh.convex.convex_hull(points, qhull_options=options)
+        except Exception as exc:  # Qhull errors come as several types
+            error = f"{type(exc).__name__}: {exc}"
+            continue
+        if len(candidate.faces) >= 4 and candidate.is_watertight and candidate.volume > 0:
+            hull = candidate
+            break
+    if hull is None:
+        return None, f"dropped a hull Qhull could not close ({error})"
     return hull, warning
 
 
