@@ -15,6 +15,13 @@ has no holes except where the surface leaves the candidate region or observed sp
 
 Corner samples are shared: the TSDF is evaluated once per unique corner (world frame, through
 tau^-1), and every quantity is computed with whole-array numpy operations.
+
+Sparse instance points: a two-cell neighbourhood only covers the surface when the points are at
+most ~5 cells apart (1 cm points at R = 256 for a 0.5 m object; not at R = 512). With
+``grow_m > 0`` the candidate region then follows the surface: cells activated just outside it
+(by crossed edges on its border) are added, with their corners sampled once, as long as their
+centre is within ``grow_m`` of an instance point, until no new cell appears (or
+``max_grow_steps``). ``grow_m = 0`` (default) is the seed's rule exactly.
 """
 
 from __future__ import annotations
@@ -25,6 +32,7 @@ from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from funart.errors import ConfigError, InputError
 from funart.geometry import Canonicalization
@@ -38,7 +46,6 @@ from funart.ovoxel.grid import (
     in_range,
     key_offsets,
     lookup,
-    other_axes,
     unique_keys,
 )
 
@@ -64,11 +71,15 @@ class TSDFToOVoxelConfig:
     resolution: O-Voxel grid R over the canonical cube (512 in the paper; 64/128/256 for CPU).
     neighbourhood_cells: Chebyshev dilation (cells) of the point-occupied cells -> candidate cells.
     sample_chunk: TSDF points per ``sample`` call (bounds peak memory of the sampler).
+    grow_m: surface-following growth radius around the instance points (m); 0 = off.
+    max_grow_steps: bound on growth rounds (each adds at most a one-cell ring along the surface).
     """
 
     resolution: int = 512
     neighbourhood_cells: int = 2
     sample_chunk: int = 1_000_000
+    grow_m: float = 0.0
+    max_grow_steps: int = 64
 
     def __post_init__(self) -> None:
         if not isinstance(self.resolution, int) or self.resolution < 2:
@@ -77,6 +88,10 @@ class TSDFToOVoxelConfig:
             raise ConfigError(f"TSDFToOVoxelConfig.neighbourhood_cells: expected an integer >= 0, got {self.neighbourhood_cells!r}")
         if not isinstance(self.sample_chunk, int) or self.sample_chunk < 1:
             raise ConfigError(f"TSDFToOVoxelConfig.sample_chunk: expected a positive integer, got {self.sample_chunk!r}")
+        if not np.isfinite(self.grow_m) or self.grow_m < 0:
+            raise ConfigError(f"TSDFToOVoxelConfig.grow_m: expected a finite value >= 0, got {self.grow_m!r}")
+        if not isinstance(self.max_grow_steps, int) or self.max_grow_steps < 0:
+            raise ConfigError(f"TSDFToOVoxelConfig.max_grow_steps: expected an integer >= 0, got {self.max_grow_steps!r}")
 
 
 @dataclass(frozen=True)
@@ -89,6 +104,7 @@ class TSDFCrossings:
     edges_tested: int
     edges_crossed: int
     active_cells: int
+    grow_steps: int
     seconds: float
 
 
@@ -145,7 +161,6 @@ def tsdf_to_ovoxel_with_stats(
     if canonical is None:
         canonical = Canonicalization.from_points(pts, margin=TRELLIS_MARGIN)
     R = config.resolution
-    Rc = R + 1  # corner grid side
 
     # 1. Candidate cells: point-occupied cells, dilated.
     g = np.floor((canonical.forward(pts) + 0.5) * R).astype(np.int64)
@@ -153,85 +168,152 @@ def tsdf_to_ovoxel_with_stats(
     if not inside.all():
         log.debug("tsdf_to_ovoxel: %d of %d surface points lie outside the canonical cube", int((~inside).sum()), len(g))
     cells = dilate_cells(unique_keys(encode(g[inside], R)), R, config.neighbourhood_cells)
-    # Corner-grid keys of each cell's min corner; offsets become key deltas (no overflow: a
-    # cell's corners lie in [0, R]).
-    cell_ck = encode(decode(cells, R), Rc)
 
     # 2. Unique corners of the candidate cells, TSDF sampled once each (world frame).
-    corner_keys = unique_keys(cell_ck[:, None] + key_offsets(CORNER_OFFSETS, Rc)[None])
-    corner_world = canonical.inverse(decode(corner_keys, Rc) / R - 0.5)
-    d, obs = _sample_chunked(tsdf, corner_world, config.sample_chunk)
-    del corner_world
+    corners = _Corners(tsdf, canonical, R, config.sample_chunk)
+    corners.add(cells)
 
-    # 3. Crossings on the unique edges of the candidate cells, per axis.
-    hit_cells: list[np.ndarray] = []  # cell keys receiving a crossing point
-    hit_points: list[np.ndarray] = []  # the crossing point (grid units), one row per hit_cells entry
-    flag_cells: list[np.ndarray] = []
-    flag_axis: list[np.ndarray] = []
-    flag_out: list[np.ndarray] = []
-    edges_tested = edges_crossed = 0
-    for a in range(3):
-        b, c = other_axes(a)
-        # An a-edge of cell x has its lower corner at x + {0, e_b, e_c, e_b + e_c}.
-        lower_offsets = np.array([0 * AXES[b], AXES[b], AXES[c], AXES[b] + AXES[c]])
-        lower = unique_keys(cell_ck[:, None] + key_offsets(lower_offsets, Rc)[None])
-        i0 = lookup(corner_keys, lower)
-        i1 = lookup(corner_keys, lower + key_offsets(AXES[a], Rc)[0])
-        edges_tested += len(lower)
-        d0, d1 = d[i0], d[i1]
-        crossed = obs[i0] & obs[i1] & ((d0 < 0) != (d1 < 0))
-        edges_crossed += int(crossed.sum())
-        if not crossed.any():
-            continue
-        g_lo = decode(lower[crossed], Rc)
-        d0c, d1c = d0[crossed], d1[crossed]
-        lam = np.clip(d0c / (d0c - d1c), 0.0, 1.0)
-        point = g_lo.astype(np.float64)
-        point[:, a] += lam
-        # The 4 cells sharing the edge: g - {0, e_b, e_c, e_b + e_c}; index 3 is the flagged cell.
-        for k, off in enumerate(lower_offsets):
-            cell = g_lo - off
-            ok = in_range(cell, R)
-            keys = encode(cell[ok], R)
-            hit_cells.append(keys)
-            hit_points.append(point[ok])
-            if k == 3:
-                flag_cells.append(keys)
-                flag_axis.append(np.full(len(keys), a, dtype=np.int64))
-                flag_out.append((d0c < 0)[ok])  # inside at the lower end -> outward faces +a
+    # Optional surface-following growth of the candidate region.
+    steps = 0
+    if config.grow_m > 0 and len(cells):
+        tree = cKDTree(pts)
+        frontier = cells
+        while steps < config.max_grow_steps:
+            new = _outside_cells(_crossed_edges(frontier, corners, R), cells, R)
+            if len(new):
+                centre_world = canonical.inverse((decode(new, R) + 0.5) / R - 0.5)
+                dist, _ = tree.query(centre_world, distance_upper_bound=config.grow_m)
+                new = new[np.isfinite(dist)]
+            if len(new) == 0:
+                break
+            corners.add(new)
+            cells = unique_keys(np.concatenate([cells, new]))
+            frontier = new
+            steps += 1
 
-    if not hit_cells:
+    # 3. Crossings on the unique edges of the candidate cells.
+    cr = _crossed_edges(cells, corners, R)
+    if len(cr.lower) == 0:
         ov = OVoxel(np.zeros((0, 3), np.int32), np.zeros((0, 3), np.float32), np.zeros((0, 3), bool), R, canonical,
                     np.zeros((0, 3), bool))
-        stats = TSDFCrossings(len(cells), len(corner_keys), int(obs.sum()), edges_tested, 0, 0, time.perf_counter() - t0)
+        stats = TSDFCrossings(len(cells), len(corners.keys), int(corners.obs.sum()), cr.tested, 0, 0, steps,
+                              time.perf_counter() - t0)
         return ov, stats
 
-    # 4. Active cells, centroids, flags.
-    keys_all = np.concatenate(hit_cells)
-    pts_all = np.concatenate(hit_points)
+    # 4. Each crossed edge feeds the 4 cells sharing it: g - {0, e_b, e_c, e_b + e_c}; the last
+    # one (max corner in b and c on the edge) gets flag a.
+    point = cr.lower.astype(np.float64)
+    point[np.arange(len(point)), cr.axis] += cr.lam
+    hit_keys, hit_rows = [], []
+    flag_keys = flag_rows = None
+    for k in range(4):
+        cell = cr.lower - _INCIDENT[cr.axis, k]
+        ok = in_range(cell, R)
+        keys = encode(cell[ok], R)
+        rows = np.nonzero(ok)[0]
+        hit_keys.append(keys)
+        hit_rows.append(rows)
+        if k == 3:
+            flag_keys, flag_rows = keys, rows
+    keys_all = np.concatenate(hit_keys)
+    rows_all = np.concatenate(hit_rows)
     active, inverse = np.unique(keys_all, return_inverse=True)
     count = np.bincount(inverse, minlength=len(active)).astype(np.float64)
-    centroid = np.stack([np.bincount(inverse, weights=pts_all[:, k], minlength=len(active)) for k in range(3)], axis=1)
+    centroid = np.stack([np.bincount(inverse, weights=point[rows_all, k], minlength=len(active)) for k in range(3)], axis=1)
     centroid /= count[:, None]
     coords = decode(active, R)
     vertices = np.clip(centroid - coords, 0.0, 1.0).astype(np.float32)
     flags = np.zeros((len(active), 3), dtype=bool)
     outward = np.zeros((len(active), 3), dtype=bool)
-    fk = np.concatenate(flag_cells)
-    fa = np.concatenate(flag_axis)
-    rows = lookup(active, fk)
-    flags[rows, fa] = True
-    outward[rows, fa] = np.concatenate(flag_out)
+    rows = lookup(active, flag_keys)
+    flags[rows, cr.axis[flag_rows]] = True
+    outward[rows, cr.axis[flag_rows]] = cr.inside_low[flag_rows]  # inside at the lower end -> outside faces +a
 
     ov = OVoxel(coords.astype(np.int32), vertices, flags, R, canonical, outward)
     stats = TSDFCrossings(
         candidate_cells=len(cells),
-        corners_sampled=len(corner_keys),
-        corners_observed=int(obs.sum()),
-        edges_tested=edges_tested,
-        edges_crossed=edges_crossed,
+        corners_sampled=len(corners.keys),
+        corners_observed=int(corners.obs.sum()),
+        edges_tested=cr.tested,
+        edges_crossed=len(cr.lower),
         active_cells=len(active),
+        grow_steps=steps,
         seconds=time.perf_counter() - t0,
     )
     log.debug("tsdf_to_ovoxel: %s", stats)
     return ov, stats
+
+
+# For an a-edge with lower corner g, the cells sharing it are g - _INCIDENT[a, k], k = 0..3
+# (k = 3: the cell whose max corner in the two other axes touches the edge).
+_INCIDENT = np.stack(
+    [np.array([0 * AXES[(a + 1) % 3], AXES[(a + 1) % 3], AXES[(a + 2) % 3], AXES[(a + 1) % 3] + AXES[(a + 2) % 3]]) for a in range(3)]
+)
+
+
+class _Corners:
+    """TSDF samples at unique cell corners (corner-grid keys, ascending), grown on demand."""
+
+    def __init__(self, tsdf: TSDFSampler, canonical: Canonicalization, R: int, chunk: int):
+        self.tsdf, self.canonical, self.R, self.chunk = tsdf, canonical, R, chunk
+        self.keys = np.zeros(0, dtype=np.int64)
+        self.d = np.zeros(0, dtype=np.float64)
+        self.obs = np.zeros(0, dtype=bool)
+
+    def add(self, cells: np.ndarray) -> None:
+        """Sample the corners of ``cells`` (cell keys) that are not sampled yet."""
+        R, Rc = self.R, self.R + 1
+        ck = encode(decode(cells, R), Rc)  # min-corner keys; + offsets stays in [0, R]^3
+        want = unique_keys(ck[:, None] + key_offsets(CORNER_OFFSETS, Rc)[None])
+        new = want[lookup(self.keys, want) < 0]
+        if len(new) == 0:
+            return
+        d, obs = _sample_chunked(self.tsdf, self.canonical.inverse(decode(new, Rc) / R - 0.5), self.chunk)
+        keys = np.concatenate([self.keys, new])
+        order = np.argsort(keys, kind="stable")
+        self.keys = keys[order]
+        self.d = np.concatenate([self.d, d])[order]
+        self.obs = np.concatenate([self.obs, obs])[order]
+
+
+@dataclass(frozen=True)
+class _Crossed:
+    lower: np.ndarray  # (E, 3) int64 lower corner of each crossed edge (corner grid)
+    axis: np.ndarray  # (E,) edge axis
+    lam: np.ndarray  # (E,) crossing parameter d0 / (d0 - d1) in [0, 1]
+    inside_low: np.ndarray  # (E,) bool, d0 < 0
+    tested: int  # unique edges examined
+
+
+def _crossed_edges(cells: np.ndarray, corners: _Corners, R: int) -> _Crossed:
+    """Crossings on the unique edges of ``cells`` (whose corners must all be sampled)."""
+    Rc = R + 1
+    ck = encode(decode(cells, R), Rc)
+    lowers, axes, lams, insides = [], [], [], []
+    tested = 0
+    for a in range(3):
+        # An a-edge of cell x has its lower corner at x + {0, e_b, e_c, e_b + e_c}.
+        lower = unique_keys(ck[:, None] + key_offsets(_INCIDENT[a], Rc)[None])
+        tested += len(lower)
+        i0 = lookup(corners.keys, lower)
+        i1 = lookup(corners.keys, lower + key_offsets(AXES[a], Rc)[0])
+        d0, d1 = corners.d[i0], corners.d[i1]
+        crossed = corners.obs[i0] & corners.obs[i1] & ((d0 < 0) != (d1 < 0))
+        d0c, d1c = d0[crossed], d1[crossed]
+        lowers.append(decode(lower[crossed], Rc))
+        axes.append(np.full(len(d0c), a, dtype=np.int64))
+        lams.append(np.clip(d0c / (d0c - d1c), 0.0, 1.0))
+        insides.append(d0c < 0)
+    return _Crossed(np.concatenate(lowers), np.concatenate(axes), np.concatenate(lams), np.concatenate(insides), tested)
+
+
+def _outside_cells(cr: _Crossed, cells: np.ndarray, R: int) -> np.ndarray:
+    """Cell keys sharing a crossed edge that are not in ``cells`` (ascending, unique)."""
+    if len(cr.lower) == 0:
+        return np.zeros(0, dtype=np.int64)
+    out = []
+    for k in range(4):
+        cell = cr.lower - _INCIDENT[cr.axis, k]
+        keys = encode(cell[in_range(cell, R)], R)
+        out.append(keys[lookup(cells, keys) < 0])
+    return unique_keys(np.concatenate(out))

@@ -185,3 +185,36 @@ def test_bad_inputs():
 
     with pytest.raises(InputError, match="sample"):
         tsdf_to_ovoxel(Broken(), np.zeros((4, 3)) + CENTRE, _sphere_canonical(), TSDFToOVoxelConfig(resolution=8))
+
+
+def test_growth_fills_gaps_between_sparse_points(rng):
+    sdf = _sphere()
+    cfg = TSDFToOVoxelConfig(resolution=64)
+    dense = tsdf_to_ovoxel(sdf, sdf.surface_points(20000, rng), _sphere_canonical(), cfg)
+    sparse_pts = sdf.surface_points(40, rng)  # ~9 cm apart: far more than the 2-cell neighbourhood
+    holes = tsdf_to_ovoxel(sdf, sparse_pts, _sphere_canonical(), cfg)
+    assert len(holes) < 0.5 * len(dense) and not ovoxel_to_mesh(holes).is_watertight
+    grown, stats = tsdf_to_ovoxel_with_stats(
+        sdf, sparse_pts, _sphere_canonical(), TSDFToOVoxelConfig(resolution=64, grow_m=0.3)
+    )
+    assert stats.grow_steps > 0
+    np.testing.assert_array_equal(grown.coords, dense.coords)
+    np.testing.assert_array_equal(grown.flags, dense.flags)
+    np.testing.assert_allclose(grown.vertices, dense.vertices)
+    assert ovoxel_to_mesh(grown).is_watertight
+
+
+def test_growth_stays_within_reach_of_the_points(rng):
+    a = _sphere()
+    b = SphereSDF(centre=tuple(CENTRE + [0.55, 0, 0]), radius_m=0.15)  # 15 cm from the first
+
+    class Union:
+        def sample(self, p):
+            return np.minimum(a.sample(p)[0], b.sample(p)[0]), np.ones(len(p), bool)
+
+    canon = canonical_for_bounds(CENTRE - 0.3, CENTRE + [0.7, 0.3, 0.3])
+    cfg = TSDFToOVoxelConfig(resolution=64, grow_m=0.1)
+    ov = tsdf_to_ovoxel(Union(), a.surface_points(400, rng), canon, cfg)
+    r = np.linalg.norm(ov.positions_metric() - CENTRE, axis=1)
+    assert np.all(np.abs(r - 0.25) < 0.02)
+    assert ovoxel_to_mesh(ov).is_watertight
