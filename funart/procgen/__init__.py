@@ -6,6 +6,7 @@ overlay fronts with real gaps, drawers in cavities, handles whose faces are the 
 collision-free range. Every mesh is one watertight manifold built with manifold3d booleans.
 """
 
+from funart.procgen.composer import ComposerConfig, compute_free_ranges, generate_scene
 from funart.procgen.generate import CATEGORIES, generate_object
 
-__all__ = ["CATEGORIES", "generate_object"]
+__all__ = ["CATEGORIES", "ComposerConfig", "compute_free_ranges", "generate_object", "generate_scene"]
