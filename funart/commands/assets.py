@@ -1,0 +1,208 @@
+"""``funart assets``: generate procedural objects / scenes, import PartNet-Mobility, render previews.
+
+Every item becomes one scene folder (``scene_graph.json`` + meshes, see ``funart.scene.io``)
+with a ``preview.png`` next to it, written atomically (the folder appears complete or not at all).
+Heavy modules (the generator, the importer, the renderer) are imported inside the handlers.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import TypeVar
+
+from funart.cli import command, existing_path
+from funart.errors import ConfigError, InputError
+
+log = logging.getLogger(__name__)
+
+T = TypeVar("T")
+PREVIEW_FILE = "preview.png"
+
+
+def _progress(items: Iterable[T], total: int | None, desc: str) -> Iterator[T]:
+    """A tqdm progress bar on a terminal, silent otherwise."""
+    from tqdm import tqdm
+
+    yield from tqdm(items, total=total, desc=desc, unit="item", disable=not sys.stderr.isatty(), leave=False)
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
+def _configure(parser: argparse.ArgumentParser) -> None:
+    sub = parser.add_subparsers(dest="assets_command", metavar="ACTION")
+
+    gen = sub.add_parser(
+        "generate",
+        help="generate procedural objects (--category) or scenes (--scenes)",
+        description="Generate procedural assets with funart.procgen. Item i uses seed SEED + i; each item is "
+        "written to OUT/<name>/ (scene_graph.json, meshes, preview.png).",
+    )
+    what = gen.add_mutually_exclusive_group(required=True)
+    what.add_argument("--category", help="object category (see `funart assets list`)")
+    what.add_argument("--scenes", type=_positive_int, metavar="N", help="number of whole scenes to generate")
+    gen.add_argument("--count", type=_positive_int, default=1, help="number of objects (with --category; default 1)")
+    gen.add_argument("--seed", type=int, default=0, help="seed of the first item (default 0)")
+    gen.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per item)")
+    gen.add_argument("--no-preview", action="store_true", help="skip preview.png")
+
+    imp = sub.add_parser(
+        "import",
+        help="import PartNet-Mobility objects (one object folder or a root with INDEX.tsv)",
+        description="Import PartNet-Mobility objects as metric, Z-up scene folders OUT/<name>/ "
+        "(see funart.datasets.partnet_mobility for frames, scale and labels).",
+    )
+    imp.add_argument("source", type=existing_path, metavar="PM_FOLDER_OR_ROOT", help="an object folder (mobility.urdf) or a root (INDEX.tsv)")
+    imp.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per object)")
+    imp.add_argument("--ids", nargs="+", metavar="ID", help="only these object ids (with a root)")
+    imp.add_argument("--no-preview", action="store_true", help="skip preview.png")
+
+    pre = sub.add_parser(
+        "preview",
+        help="render a scene folder to PNG",
+        description="Render a scene folder: a single object at rest / half open / open, or a whole scene "
+        "with the walls between camera and room cut away.",
+    )
+    pre.add_argument("scene_dir", type=existing_path, metavar="SCENE_DIR", help="a folder with scene_graph.json")
+    pre.add_argument("--out", type=Path, help=f"PNG to write (default SCENE_DIR/{PREVIEW_FILE})")
+    pre.add_argument("--width", type=_positive_int, default=320, help="tile width in pixels (default 320)")
+    pre.add_argument("--height", type=_positive_int, default=240, help="tile height in pixels (default 240)")
+    pre.add_argument("--views", nargs="+", default=["front_left"], help="object views (front, front_left, front_right, left, right, back, top)")
+    pre.add_argument("--no-axes", action="store_true", help="do not draw joint axes")
+
+    sub.add_parser("list", help="print the asset categories", description="Print the procedural categories and the importable PartNet-Mobility categories.")
+    parser.set_defaults(_assets_parser=parser)
+
+
+def _write_item(folder: Path, scene, preview: bool) -> float:
+    """Write one scene folder atomically with its preview; returns the render time in seconds."""
+    from funart.fsio import atomic_output_dir
+    from funart.render import render_object_states, render_scene, save_png
+    from funart.scene import write_scene
+
+    render_s = 0.0
+    with atomic_output_dir(folder) as tmp:
+        write_scene(scene, tmp)
+        if preview:
+            t0 = time.perf_counter()
+            if len(scene.objects) == 1 and scene.room is None:
+                img = render_object_states(scene.objects[0], title=scene.objects[0].name)
+            else:
+                img = render_scene(scene)
+            save_png(tmp / PREVIEW_FILE, img)
+            render_s = time.perf_counter() - t0
+    return render_s
+
+
+def _procgen():
+    try:
+        import funart.procgen as procgen
+    except ImportError as exc:
+        raise ConfigError(f"the procedural generator funart.procgen is not available: {exc}") from exc
+    return procgen
+
+
+def _generate(args: argparse.Namespace) -> int:
+    from funart.scene import sanitize_name, single_object_scene
+
+    procgen = _procgen()
+    out: Path = args.out
+    written = 0
+    if args.category is not None:
+        if args.category not in procgen.CATEGORIES:
+            raise ConfigError(f"--category: unknown category {args.category!r}, expected one of {sorted(procgen.CATEGORIES)}")
+        for i in _progress(range(args.count), args.count, f"generate {args.category}"):
+            seed = args.seed + i
+            obj = procgen.generate_object(args.category, seed, name=sanitize_name(f"{args.category}_{seed:05d}"))
+            _write_item(out / obj.name, single_object_scene(obj), not args.no_preview)
+            written += 1
+    else:
+        if not hasattr(procgen, "generate_scene"):
+            raise ConfigError("--scenes: this version of funart.procgen has no generate_scene")
+        for i in _progress(range(args.scenes), args.scenes, "generate scenes"):
+            scene = procgen.generate_scene(args.seed + i)
+            _write_item(out / scene.name, scene, not args.no_preview)
+            written += 1
+    print(f"wrote {written} item(s) to {out}")
+    return 0
+
+
+def _import(args: argparse.Namespace) -> int:
+    from funart.datasets.partnet_mobility import INDEX_FILE, URDF_FILE, iter_partnet_mobility, load_partnet_mobility, read_index
+    from funart.scene import single_object_scene
+
+    src: Path = args.source
+    if (src / URDF_FILE).is_file():
+        if args.ids:
+            raise InputError(f"--ids: {src} is a single object folder, not a root with {INDEX_FILE}")
+        objects: Iterable = [load_partnet_mobility(src)]
+        total = 1
+    elif (src / INDEX_FILE).is_file():
+        total = len(args.ids) if args.ids else len(read_index(src))
+        objects = iter_partnet_mobility(src, ids=args.ids)
+    else:
+        raise InputError(f"{src}: neither an object folder ({URDF_FILE}) nor a root ({INDEX_FILE})")
+    n, t0, render_s = 0, time.perf_counter(), 0.0
+    for obj in _progress(objects, total, "import"):
+        render_s += _write_item(args.out / obj.name, single_object_scene(obj), not args.no_preview)
+        n += 1
+        log.debug("%s: %s (%s), %d parts, %d FIEs, %.3f m/unit", obj.name, obj.source.get("id"), obj.category, len(obj.parts), len(obj.all_fies), obj.source["scale_m_per_unit"])
+    print(f"imported {n} object(s) to {args.out} in {time.perf_counter() - t0:.1f} s (previews {render_s:.1f} s)")
+    return 0
+
+
+def _preview(args: argparse.Namespace) -> int:
+    from funart.render import render_object_states, render_scene, save_png
+    from funart.scene import load_scene
+
+    scene = load_scene(args.scene_dir)
+    out = args.out or (args.scene_dir / PREVIEW_FILE)
+    if len(scene.objects) == 1 and scene.room is None:
+        img = render_object_states(
+            scene.objects[0], views=tuple(args.views), width=args.width, height=args.height, draw_axes=not args.no_axes, title=scene.objects[0].name
+        )
+    else:
+        img = render_scene(scene, width=args.width, height=args.height, draw_axes=not args.no_axes)
+    save_png(out, img)
+    print(f"wrote {out} ({img.shape[1]}x{img.shape[0]})")
+    return 0
+
+
+def _list(args: argparse.Namespace) -> int:
+    from funart.datasets.partnet_mobility import SIZE_TABLE
+
+    try:
+        procgen = _procgen()
+        print("procedural (funart assets generate --category):")
+        for name in sorted(procgen.CATEGORIES):
+            print(f"  {name}")
+    except ConfigError as exc:
+        print(f"procedural: unavailable ({exc})", file=sys.stderr)
+    print("partnet-mobility (funart assets import), category[/source folder]: metric size")
+    for key, size in SIZE_TABLE.items():
+        print(f"  {key}: {size.dimension} {size.size_m} m ({size.note})")
+    return 0
+
+
+_ACTIONS = {"generate": _generate, "import": _import, "preview": _preview, "list": _list}
+
+
+@command("assets", "generate, import and preview assets (objects and scenes)", _configure)
+def run(args: argparse.Namespace) -> int:
+    action = getattr(args, "assets_command", None)
+    if action is None:
+        args._assets_parser.print_help()
+        return 1
+    return _ACTIONS[action](args)
