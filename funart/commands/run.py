@@ -1,0 +1,81 @@
+"""``funart run`` (RGB-D sequence -> verified twin) and ``funart demo`` (the README's first command)."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from funart.cli import command, existing_path
+
+
+def _add_run_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu or cuda[:i]")
+    p.add_argument("--backbone", default="native", help="'native' (shipped SC-VAE) or a folder with official TRELLIS.2 checkpoints")
+    p.add_argument("--weights", default=None, help="predictor checkpoint (.safetensors); default: the shipped CPU weights")
+    p.add_argument("--preset", default=None, help="predictor preset the checkpoint must have (e.g. cpu, paper)")
+    p.add_argument("--resolution", type=int, default=64, help="O-Voxel resolution R (paper: 512)")
+    p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in m")
+    p.add_argument("--segmenter", choices=["auto", "masks", "geometric"], default="auto", help="instance labels: 2D masks, 3D geometric, or masks when present")
+    p.add_argument("--min-frames", type=int, default=3, help="drop objects seen in fewer frames")
+    p.add_argument("--min-score", type=float, default=0.25, help="discard predicted parts / FIEs scoring below this")
+    p.add_argument("--no-sim", action="store_true", help="skip the MuJoCo joint sweeps")
+    p.add_argument("--cache", default=None, help="stage cache folder (default: OUT_DIR.cache)")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _config(args: argparse.Namespace):
+    from funart.pipeline import RunConfig
+
+    return RunConfig(
+        device=args.device, backbone=args.backbone, weights=args.weights, preset=args.preset, resolution=args.resolution,
+        voxel_size_m=args.voxel_size, segmenter=args.segmenter, min_frames_seen=args.min_frames, min_score=args.min_score, sim=not args.no_sim,
+        cache_dir=args.cache, progress=not args.quiet,
+    )
+
+
+def _configure_run(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sequence", type=existing_path, help="RGB-D sequence folder (layout: funart.datasets.rgbd)")
+    p.add_argument("--out", required=True, type=Path, help="output folder (written atomically)")
+    _add_run_options(p)
+
+
+@command("run", "Posed RGB-D frames -> functional scene graph + URDF/MJCF/USD twins checked in MuJoCo + report", _configure_run)
+def run(args: argparse.Namespace) -> int:
+    from funart.pipeline import print_summary, run_pipeline
+
+    result = run_pipeline(args.sequence, args.out, _config(args))
+    print_summary(result)
+    return 0 if result.status == "ok" else 2
+
+
+def _configure_demo(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--out", type=Path, default=Path("out/demo"), help="demo folder (default out/demo)")
+    p.add_argument("--seed", type=int, default=0, help="scene seed")
+    p.add_argument("--objects", type=int, default=3, help="objects in the generated scene")
+    p.add_argument("--frames", type=int, default=40, help="virtual capture frames")
+    p.add_argument("--width", type=int, default=320, help="capture width in pixels")
+    p.add_argument("--height", type=int, default=240, help="capture height in pixels")
+    _add_run_options(p)
+
+
+@command("demo", "Generate a scene, capture it virtually, run the whole pipeline on it and print where the report is", _configure_demo)
+def demo(args: argparse.Namespace) -> int:
+    from funart.capture import CaptureConfig, capture_to_disk
+    from funart.pipeline import print_summary, run_pipeline
+    from funart.procgen import generate_scene
+    from funart.render import render_scene, save_png
+    from funart.scene import save_scene
+
+    out: Path = args.out
+    print(f"[demo] generating scene (seed {args.seed}, {args.objects} objects)", flush=True)
+    scene = generate_scene(args.seed, n_objects=args.objects)
+    save_scene(scene, out / "ground_truth")
+    save_png(out / "ground_truth" / "preview.png", render_scene(scene))
+    print(f"[demo] capturing {args.frames} frames at {args.width}x{args.height}", flush=True)
+    capture_to_disk(scene, out / "sequence", CaptureConfig(frames=args.frames, width=args.width, height=args.height, seed=args.seed))
+    result = run_pipeline(out / "sequence", out / "run", _config(args))
+    print_summary(result)
+    print(f"[demo] ground truth: {out / 'ground_truth'}  (preview.png)")
+    print(f"[demo] report: {result.report_html}")
+    print(f"[demo] 3D viewer: funart view {out / 'run'}")
+    return 0 if result.status == "ok" else 2
