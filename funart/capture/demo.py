@@ -56,3 +56,46 @@ def box_room_scene(n_objects: int = 3, size_x_m: float = 4.0, size_y_m: float = 
         _cabinet("cabinet_1", _pose(sx - 0.22, sy * 0.62, -np.pi / 2), w=0.5, d=0.4, h=1.1),  # east wall, faces -x
     ][:n_objects]
     return SceneGraph(f"box_room_{n_objects}", objects, room=Room(sx, sy, 2.6))
+
+
+def _against_wall(obj: ArticulatedObject, wall: str, along_m: float, room: Room, gap_m: float = 0.02) -> np.ndarray:
+    """T_world_obj putting ``obj`` with its back to ``wall`` (north/east/south/west), front into the room."""
+    lo, hi = obj.bounds()
+    back = hi[1] + gap_m  # object frame: front faces -y, so the back is at +y
+    yaw, xy = {
+        "north": (0.0, (along_m, room.size_y_m - back)),
+        "east": (-np.pi / 2, (room.size_x_m - back, along_m)),
+        "south": (np.pi, (along_m, back)),
+        "west": (np.pi / 2, (back, along_m)),
+    }[wall]
+    return _pose(xy[0], xy[1], yaw)
+
+
+def library_room_scene(seed: int = 0, categories: tuple[str, ...] = ("base_cabinet", "fridge", "nightstand", "drawer_chest")) -> SceneGraph:
+    """A room with procedural-library objects (``funart.procgen.generate_object``) against the walls.
+
+    Objects go round the walls (north, east, south, west) in order, centred on their wall; the
+    room is sized to leave about 1.6 m of walking space between opposite objects.
+    """
+    from funart.procgen import generate_object
+
+    objs = [generate_object(cat, seed + k, name=f"{cat}_{k}") for k, cat in enumerate(categories)]
+    depths = [o.bounds()[1][1] - o.bounds()[0][1] for o in objs]
+    widths = [o.bounds()[1][0] - o.bounds()[0][0] for o in objs]
+    walls = ["north", "east", "south", "west"]
+    d = {w: max([depths[k] for k in range(len(objs)) if walls[k % 4] == w], default=0.0) for w in walls}
+    wid = {w: sum(widths[k] + 0.2 for k in range(len(objs)) if walls[k % 4] == w) for w in walls}
+    sx = max(d["east"] + d["west"] + 1.8, wid["north"] + 0.6, wid["south"] + 0.6, 3.0)
+    sy = max(d["north"] + d["south"] + 1.8, wid["east"] + 0.6, wid["west"] + 0.6, 3.0)
+    room = Room(float(np.ceil(sx * 10) / 10), float(np.ceil(sy * 10) / 10), 2.6)
+    placed = []
+    cursor = {w: 0.0 for w in walls}
+    for k, obj in enumerate(objs):
+        w = walls[k % 4]
+        length = room.size_x_m if w in ("north", "south") else room.size_y_m
+        start = (length - wid[w]) / 2 + 0.1
+        along = start + cursor[w] + widths[k] / 2
+        cursor[w] += widths[k] + 0.2
+        obj.T_world_obj = _against_wall(obj, w, along, room)
+        placed.append(obj)
+    return SceneGraph(f"library_room_{seed}", placed, room=room)

@@ -153,61 +153,85 @@ class SceneRenderer:
         """Instance id -> object name (ids are object index + 1)."""
         return {k + 1: obj.name for k, obj in enumerate(self.scene.objects)}
 
+    def _rays(self, intrinsics: CameraIntrinsics) -> np.ndarray:
+        """(H * W, 3) float32 camera rays with z = 1, cached per intrinsics."""
+        if getattr(self, "_rays_key", None) != intrinsics:
+            self._rays_cam = intrinsics.pixel_rays().reshape(-1, 3).astype(np.float32)
+            self._rays_key = intrinsics
+        return self._rays_cam
+
     def cast(self, T_world_cam: np.ndarray, intrinsics: CameraIntrinsics) -> RenderResult:
         """Ray-cast one view (no shading): depth, ids, normals, albedo."""
         o3d = self._o3d
+        H, W = intrinsics.shape
         T = np.asarray(T_world_cam, dtype=np.float64)
-        rays_cam = intrinsics.pixel_rays()  # (H, W, 3), z = 1
-        dirs = rays_cam @ T[:3, :3].T
-        rays = np.concatenate([np.broadcast_to(T[:3, 3], dirs.shape), dirs], axis=-1).astype(np.float32)
+        R = T[:3, :3].astype(np.float32)
+        origin = T[:3, 3].astype(np.float32)
+        rc = self._rays(intrinsics)
+        dirs = rc[:, 0:1] * R[:, 0] + rc[:, 1:2] * R[:, 1] + rc[:, 2:3] * R[:, 2]  # R @ ray, [N, 3]
+        rays = np.empty((len(rc), 6), dtype=np.float32)
+        rays[:, :3] = origin
+        rays[:, 3:] = dirs
         ans = self._rc.cast_rays(o3d.core.Tensor(rays))
         t = ans["t_hit"].numpy()  # parameter along the z = 1 ray: the depth
-        gid = ans["geometry_ids"].numpy().astype(np.int64)
-        prim = ans["primitive_ids"].numpy().astype(np.int64)
-        normals = ans["primitive_normals"].numpy()
+        gid = ans["geometry_ids"].numpy()
         hit = np.isfinite(t) & (gid != o3d.t.geometry.RaycastingScene.INVALID_ID)
-        gid_safe = np.where(hit, gid, 0)
-        depth = np.where(hit, t, 0.0).astype(np.float32)
-        instance = np.where(hit, self._geom_instance[gid_safe], 0).astype(np.uint16)
-        unit_dirs = dirs / np.linalg.norm(dirs, axis=-1, keepdims=True)
-        cos_inc = np.where(hit, np.abs(np.sum(normals * unit_dirs, axis=-1)), 0.0).astype(np.float32)
-        albedo = np.where(hit[..., None], self._face_albedo[np.where(hit, self._offsets[gid_safe] + prim, 0)], 0.0)
-        points = np.where(hit[..., None], T[:3, 3] + dirs * np.where(hit, t, 0.0)[..., None], 0.0)
+        idx = np.flatnonzero(hit)
+        g = gid[idx].astype(np.int64)
+        prim = ans["primitive_ids"].numpy()[idx].astype(np.int64)
+        nrm = ans["primitive_normals"].numpy()[idx]
+        th = t[idx]
+        d = dirs[idx]
+        n_pix = H * W
+        depth = np.zeros(n_pix, dtype=np.float32)
+        depth[idx] = th
+        instance = np.zeros(n_pix, dtype=np.uint16)
+        instance[idx] = self._geom_instance[g]
+        cos_inc = np.zeros(n_pix, dtype=np.float32)
+        cos_inc[idx] = np.abs(np.sum(nrm * d, axis=1)) / np.linalg.norm(d, axis=1)
+        pts = origin + d * th[:, None]
+        alb = self._face_albedo[self._offsets[g] + prim]
         # texture-free variation: a smooth pattern of the world position, phase per object
         s = self.shading
-        if s.texture_amplitude > 0 and len(self._phases):
-            ph = self._phases[gid_safe]
-            w = 2 * np.pi / s.texture_period_m
-            pattern = (
-                np.sin(w * points[..., 0] + ph[..., 0]) * np.sin(w * 0.83 * points[..., 1] + ph[..., 1])
-                + np.sin(w * 1.37 * points[..., 2] + ph[..., 2])
-            ) / 2.0
-            albedo = albedo * (1.0 + s.texture_amplitude * pattern[..., None])
+        if s.texture_amplitude > 0:
+            ph = self._phases[g].astype(np.float32)
+            w = np.float32(2 * np.pi / s.texture_period_m)
+            pattern = (np.sin(w * pts[:, 0] + ph[:, 0]) * np.sin(w * 0.83 * pts[:, 1] + ph[:, 1]) + np.sin(w * 1.37 * pts[:, 2] + ph[:, 2])) / 2
+            alb = alb * (1.0 + np.float32(s.texture_amplitude) * pattern[:, None])
+        albedo = np.zeros((n_pix, 3), dtype=np.float32)
+        albedo[idx] = np.clip(alb, 0.0, 1.0)
+        normals = np.zeros((n_pix, 3), dtype=np.float32)
+        normals[idx] = nrm
+        hit_world = np.zeros((n_pix, 3), dtype=np.float32)
+        hit_world[idx] = pts
         return RenderResult(
-            depth_m=depth,
-            instance=instance,
-            normals_world=np.where(hit[..., None], normals, 0.0).astype(np.float32),
-            cos_incidence=cos_inc,
-            albedo=np.clip(albedo, 0.0, 1.0).astype(np.float32),
-            hit_world=points.astype(np.float32),
+            depth_m=depth.reshape(H, W),
+            instance=instance.reshape(H, W),
+            normals_world=normals.reshape(H, W, 3),
+            cos_incidence=cos_inc.reshape(H, W),
+            albedo=albedo.reshape(H, W, 3),
+            hit_world=hit_world.reshape(H, W, 3),
         )
 
     def shade(self, result: RenderResult, T_world_cam: np.ndarray, rng: np.random.Generator | None = None) -> np.ndarray:
         """(H, W, 3) uint8 RGB of a cast view: ambient + headlight + sun Lambert, optional noise."""
         s = self.shading
-        n = result.normals_world.astype(np.float64)
-        sun = np.asarray(s.sun_direction, dtype=np.float64)
+        H, W = result.depth_m.shape
+        idx = np.flatnonzero(result.depth_m.reshape(-1) > 0)
+        n = result.normals_world.reshape(-1, 3)[idx]
+        sun = np.asarray(s.sun_direction, dtype=np.float32)
         sun = sun / np.linalg.norm(sun)
-        to_cam = np.asarray(T_world_cam, dtype=np.float64)[:3, 3] - result.hit_world
-        to_cam /= np.maximum(np.linalg.norm(to_cam, axis=-1, keepdims=True), 1e-9)
+        to_cam = np.asarray(T_world_cam, dtype=np.float32)[:3, 3] - result.hit_world.reshape(-1, 3)[idx]
+        to_cam /= np.maximum(np.linalg.norm(to_cam, axis=1, keepdims=True), 1e-9)
         # normals of closed boxes face outward; a face seen from behind is lit like its front
-        n = np.where(np.sum(n * to_cam, axis=-1, keepdims=True) < 0, -n, n)
-        light = s.ambient + s.headlight * np.clip(np.sum(n * to_cam, axis=-1), 0, 1) + s.sun * np.clip(n @ sun, 0, 1)
-        rgb = result.albedo * light[..., None] * 255.0
+        facing = np.sum(n * to_cam, axis=1)
+        n = np.where(facing[:, None] < 0, -n, n)
+        light = s.ambient + s.headlight * np.clip(np.abs(facing), 0, 1) + s.sun * np.clip(n @ sun, 0, 1)
+        rgb = np.zeros((H * W, 3), dtype=np.float32)
+        rgb[idx] = result.albedo.reshape(-1, 3)[idx] * (light[:, None] * 255.0)
         if rng is not None and s.color_noise_std_8bit > 0:
-            rgb = rgb + rng.standard_normal(rgb.shape) * s.color_noise_std_8bit
-        rgb[result.depth_m <= 0] = 0.0
-        return np.clip(np.rint(rgb), 0, 255).astype(np.uint8)
+            rgb[idx] += rng.standard_normal((len(idx), 3), dtype=np.float32) * np.float32(s.color_noise_std_8bit)
+        return np.clip(np.rint(rgb), 0, 255).astype(np.uint8).reshape(H, W, 3)
 
     def closest_surface(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N,) float64 distance (m) from world points to the nearest scene surface, (N,) uint16 its instance id."""

@@ -1,6 +1,6 @@
 """A handheld walk-through: a person carries the camera once around the room, looking at objects.
 
-Path: a closed loop around the room centre (an ellipse at ``loop_fraction`` of the free half-
+Path (room interior = ``room.origin_m`` + [0, size]; heights above its floor): a closed loop around the room centre (an ellipse at ``loop_fraction`` of the free half-
 extents, perturbed by random low-frequency harmonics), pushed radially out of the clearance zones
 around walls and object footprints, smoothed, and sampled at equal arc length. Without a room the
 loop orbits the objects at about ``preferred_distance_m``.
@@ -116,9 +116,10 @@ def _loop(scene: SceneGraph, cfg: TrajectoryConfig, boxes: np.ndarray, rng: np.r
         harm += rng.uniform(0.0, cfg.harmonic_amplitude) * np.cos(k * theta + rng.uniform(0, 2 * np.pi))
     if scene.room is not None:
         room = scene.room
-        centre = np.array([room.size_x_m / 2, room.size_y_m / 2])
-        lo = np.full(2, cfg.wall_clearance_m)
-        hi = np.array([room.size_x_m, room.size_y_m]) - cfg.wall_clearance_m
+        origin = np.asarray(getattr(room, "origin_m", (0.0, 0.0, 0.0)), dtype=np.float64)[:2]
+        centre = origin + np.array([room.size_x_m / 2, room.size_y_m / 2])
+        lo = origin + cfg.wall_clearance_m
+        hi = origin + np.array([room.size_x_m, room.size_y_m]) - cfg.wall_clearance_m
         if np.any(hi <= lo):
             raise InputError(f"scene {scene.name!r}: room {room.size_x_m} x {room.size_y_m} m is too small for a walk-through")
         half = (hi - lo) / 2
@@ -227,7 +228,8 @@ def walkthrough_trajectory(scene: SceneGraph, frames: int, config: TrajectoryCon
     amp = (config.height_max_m - config.height_min_m) / 2
     s = np.arange(frames) / frames
     height = mid + amp * 0.8 * np.sin(2 * np.pi * 2 * s + phase) + amp * 0.2 * np.sin(2 * np.pi * 7 * s + 2 * phase)
-    eye = np.column_stack([xy, np.clip(height, config.height_min_m, config.height_max_m)])
+    floor_z = float(getattr(scene.room, "origin_m", (0.0, 0.0, 0.0))[2]) if scene.room is not None else 0.0
+    eye = np.column_stack([xy, floor_z + np.clip(height, config.height_min_m, config.height_max_m)])
     if len(centres):
         scores = _gaze_scores(eye, tang, centres, fronts, config)
         target = _assign_targets(scores, config.min_frames_per_object)

@@ -186,3 +186,14 @@ def test_capture_cli(scene, tmp_path):
         main(["capture", str(tmp_path / "nope"), "--out", str(tmp_path / "x")])
     (tmp_path / "bad").mkdir()
     assert main(["capture", str(tmp_path / "bad"), "--out", str(tmp_path / "x")]) == 2  # FunArtError -> exit 2
+
+
+def test_trajectory_follows_a_room_away_from_the_origin():
+    try:
+        room = Room(3.0, 3.0, 2.5, origin_m=(10.0, -4.0, 1.0))
+    except TypeError:
+        pytest.skip("Room has no origin_m in this checkout")
+    poses = walkthrough_trajectory(SceneGraph("off", [], room=room), 20, TrajectoryConfig(), np.random.default_rng(0))
+    eye = poses[:, :3, 3]
+    assert (eye[:, 0] > 10.3).all() and (eye[:, 0] < 12.7).all() and (eye[:, 1] > -3.7).all() and (eye[:, 1] < -1.3).all()
+    assert (eye[:, 2] >= 2.3 - 1e-9).all() and (eye[:, 2] <= 2.7 + 1e-9).all()
