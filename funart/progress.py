@@ -1,0 +1,28 @@
+"""The one progress-bar helper of FunArt: a rich bar on a terminal, silent otherwise (CI, pipes)."""
+
+from __future__ import annotations
+
+import contextlib
+import sys
+from collections.abc import Callable, Iterator
+
+
+@contextlib.contextmanager
+def progress_bar(total: int, label: str, enabled: bool = True) -> Iterator[Callable[[str], None]]:
+    """Yield ``advance(description)``; draws a bar only when ``enabled`` and stderr is a TTY."""
+    if not enabled or total == 0 or not sys.stderr.isatty():
+        yield lambda _desc: None
+        return
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    with Progress(
+        TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("{task.description}"),
+        console=Console(stderr=True), transient=False,
+    ) as bar:
+        task = bar.add_task("", total=total)
+
+        def advance(desc: str) -> None:
+            bar.update(task, advance=1, description=desc)
+
+        yield advance
