@@ -59,28 +59,46 @@ class SphereSDF(_AnalyticSDF):
 
 @dataclass(frozen=True)
 class BoxSDF(_AnalyticSDF):
-    """Axis-aligned box of ``half_extents_m`` about ``centre`` (exact Euclidean SDF)."""
+    """Box of ``half_extents_m`` about ``centre`` (exact Euclidean SDF), optionally rotated.
+
+    rotation: (3, 3) nested tuple R_world_box (box axes in the world), None = axis-aligned.
+    """
 
     centre: tuple[float, float, float] = (0.0, 0.0, 0.0)
     half_extents_m: tuple[float, float, float] = (0.2, 0.15, 0.1)
+    rotation: tuple[tuple[float, float, float], ...] | None = None
     truncation_m: float | None = None
     observed: ObservedFn | None = None
 
+    def _to_local(self, points: np.ndarray) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64) - np.asarray(self.centre)
+        return p if self.rotation is None else p @ np.asarray(self.rotation)
+
     def sdf(self, points: np.ndarray) -> np.ndarray:
-        q = np.abs(points - np.asarray(self.centre)) - np.asarray(self.half_extents_m)
+        q = np.abs(self._to_local(points)) - np.asarray(self.half_extents_m)
         outside = np.linalg.norm(np.maximum(q, 0.0), axis=-1)
         inside = np.minimum(q.max(axis=-1), 0.0)
         return outside + inside
 
     def surface_points(self, n: int, rng: np.random.Generator) -> np.ndarray:
-        """(n, 3) random points on the box faces (area-weighted)."""
+        """(n, 3) random points on the box faces (area-weighted), world frame."""
         h = np.asarray(self.half_extents_m, dtype=np.float64)
         areas = np.array([h[1] * h[2], h[0] * h[2], h[0] * h[1]] * 2)
         face = rng.choice(6, size=n, p=areas / areas.sum())
         p = rng.uniform(-1.0, 1.0, size=(n, 3)) * h
         axis = face % 3
         p[np.arange(n), axis] = np.where(face < 3, 1.0, -1.0) * h[axis]
+        if self.rotation is not None:
+            p = p @ np.asarray(self.rotation).T
         return p + np.asarray(self.centre)
+
+    def corners(self) -> np.ndarray:
+        """(8, 3) world corners."""
+        h = np.asarray(self.half_extents_m, dtype=np.float64)
+        c = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * h
+        if self.rotation is not None:
+            c = c @ np.asarray(self.rotation).T
+        return c + np.asarray(self.centre)
 
 
 @dataclass(frozen=True)
