@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -69,6 +70,17 @@ class ExportReport:
         }
 
 
+def _finite(value):
+    """JSON-safe copy: non-finite floats (a NaN range read back from a bad file) become strings."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, dict):
+        return {k: _finite(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_finite(v) for v in value]
+    return value
+
+
 def collision_summary(collision: SceneCollision) -> dict[str, dict]:
     """Per body: method, hull count, seconds, cache hit, warnings (for the report)."""
     return {
@@ -110,5 +122,5 @@ def export_scene(
             t0 = time.perf_counter()
             report.agreement = check_agreement(scene, written)
             report.seconds["agreement"] = time.perf_counter() - t0
-        atomic_write_text(tmp / REPORT_FILE, json.dumps(report.to_dict(), indent=1, default=str, allow_nan=False))
+        atomic_write_text(tmp / REPORT_FILE, json.dumps(_finite(report.to_dict()), indent=1, default=str, allow_nan=False))
     return report

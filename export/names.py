@@ -67,7 +67,7 @@ def check_unique(names: Iterable[str], what: str) -> None:
 
 
 def scene_names(scene) -> list[str]:
-    """Every body, joint-free FIE and room name the exporters will write for ``scene``, checked."""
+    """Every body, FIE and room name the exporters will write for ``scene``, checked unique and valid."""
     names = []
     for obj in scene.objects:
         names.append(body_name(obj.name, BASE))

@@ -60,3 +60,17 @@ def test_cli_errors(tmp_path, capsys):
     assert "error" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         main(["export", str(tmp_path), "--out", str(tmp_path / "o"), "--formats", "sdf"])
+
+
+def test_exports_are_deterministic(room_scene, room_collision, tmp_path):
+    first = export_scene(room_scene, room_collision, tmp_path / "a", validate=False, agreement=False)
+    export_scene(room_scene, room_collision, tmp_path / "b", validate=False, agreement=False)
+    for files in first.files.values():
+        for rel in files:
+            assert (tmp_path / "a" / rel).read_bytes() == (tmp_path / "b" / rel).read_bytes(), rel
+
+
+def test_report_survives_non_finite_values():
+    from funart.export.bundle import _finite
+
+    assert _finite({"range": (0.0, float("nan")), "x": [float("inf")]}) == {"range": [0.0, "nan"], "x": ["inf"]}

@@ -48,6 +48,10 @@ def test_cache_hit_returns_the_same_hulls(tmp_path):
     assert [len(h.vertices) for h in second.hulls] == [len(h.vertices) for h in first.hulls]
     for a, b in zip(first.hulls, second.hulls):
         np.testing.assert_array_equal(a.vertices, b.vertices)
+    # the same seed gives the same hulls without the cache, too
+    again = decompose_mesh(mesh, FAST_CONFIG)
+    for a, b in zip(first.hulls, again.hulls):
+        np.testing.assert_array_equal(a.vertices, b.vertices)
     # another config is another key
     decompose_mesh(mesh, CollisionConfig(threshold=0.03, mcts_iterations=30), cache_dir=tmp_path)
     assert len(list(tmp_path.glob("*.npz"))) == 2
