@@ -19,16 +19,24 @@ What the importer does (every choice below is recorded in ``obj.source`` / ``par
 * Frame. URDF base frames are Z-up (checked on previews of all 59 development objects). The
   object frame is p_obj = s * R @ p_urdf + t: R a rotation about z by a multiple of 90 degrees
   that turns the object's FRONT to -Y, s the metric scale, t placing the bottom at z = 0 and the
-  centre of the footprint (xy bounding box at rest) at the origin. The front is read from how
-  parts open: drawers slide out (+q direction of the larger limit), doors and flaps swing out
-  (velocity a x (c - o) of the part centroid c), buttons press in. When those cues agree
+  centre of the footprint (xy bounding box at rest, after re-posing, see below) at the origin.
+  The front is read from how parts open: drawers slide out (+q direction of the larger limit),
+  doors and flaps swing out (horizontal part of the velocity a x (c - o) of the part centroid c,
+  weighted by its share of the velocity, so lids on top barely count), buttons press in. Only
+  parts whose rest is one of their limits give a cue: fridge 10905 and box 100189 are modelled
+  with the door / lid open at rest, which would point the cue the wrong way. When the cues agree
   (resultant >= 0.6 of their total weight, weight >= 0.5) the front is the URDF axis (+-x, +-y)
   nearest to their mean; otherwise PartNet's canonical front, URDF -x, is used
-  (``source["front_from"]`` says which). Knobs, switches, wheels and spouts give no cue.
+  (``source["front_from"]`` says which). Knobs, switches, wheels and spouts give no cue. On the
+  59 development objects all motion fronts are URDF -x except the kitchen counter 26387 (+x,
+  drawers on that side); faucets (no cue) have their spout towards -Y.
 * Scale. PartNet-Mobility is normalised (diagonal ~2 units). ``SIZE_TABLE`` gives, per category
   (refined by the INDEX.tsv source folder, e.g. ``Refrigerator/MiniFridge``), a plausible metric
   size of one dimension of the base body at rest (height, width = x extent after R, or largest
-  side); s = size_m / measured units, stored in ``source["scale_m_per_unit"]``.
+  side; faucets measure the whole object, their spout may be a part); s = size_m / measured
+  units, stored in ``source["scale_m_per_unit"]`` (with ``source["urdf_to_obj"]`` = R, s, t and
+  ``source["R_urdf_native"]``, the rotation of PartNet's native Y-up frame, in which
+  mobility_v2.json and the OBJ files are written, into the URDF base frame).
 * Joints. Axis and origin are the URDF joint frame at rest, mapped into the object frame
   (axes normalised: a few URDFs have non-unit axes, e.g. 45213 ``0 0 0.1``; travel is read along
   the unit axis as SAPIEN does); revolute limits stay radians, prismatic limits are scaled to m.
@@ -43,10 +51,19 @@ What the importer does (every choice below is recorded in ``obj.source`` / ``par
   base); pieces are matched through the URDF visual name ``<node name>-<node id>``, falling back
   to the OBJ stem. Links fixed to a movable link whose name contains ``handle`` (SAPIEN's handle
   links) are handles too. A knob / button / switch that is itself a movable link is a Part with
-  that label and one FIE covering its whole mesh. The grasp frame ``T_obj_fie`` has its origin at
-  the area-weighted centroid of the region, z from the nearest other surface of the owner (or of
-  the parent body for whole-part FIEs) towards that centroid, x along the region's longest
-  extent orthogonal to z (identity rotation when this is degenerate).
+  that label and one FIE covering its whole mesh. FIE names are ``<owner>_<label><k>``
+  (``door0_handle0``, ``base_button3``); part names ``<label><k>`` (``door0``, ``knob2``). The
+  grasp frame ``T_obj_fie`` (``grasp_frame``) has its origin at the area-weighted centroid of the
+  region, z along the normal of the nearest support surface (the owner without the region, or
+  the parent body of a knob / button part) pointing out towards the element, x along the
+  region's longest extent orthogonal to z (identity rotation when this is degenerate).
+* Labels. semantics.txt (else the mobility_v2.json name) maps onto funart PART_LABELS
+  (``part_label``): rotation_door / door -> door (a horizontal-hinge door of StorageFurniture
+  is a flap; appliance doors stay doors), drawer / drawer_box / slider shelf (dishwasher racks)
+  -> drawer, rotation_lid -> lid, knob, button, switch; anything else (spout, wheel, tray) ->
+  other. The published label is kept in ``part.extras["source_label"]``.
+* Rest states are kept as published when inside the range, even when a part is modelled open
+  (fridge 10905's door rests 110 degrees open; its closed state is q = lower).
 
 Errors: a missing or malformed file raises ``InputError`` naming the file and the field.
 """

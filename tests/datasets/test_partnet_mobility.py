@@ -285,10 +285,18 @@ def test_label_maps():
 KNOWN_LIMIT_DISAGREEMENTS = {("26608", "joint_7")}  # URDF [0, 0.232], mobility_v2.json [-0.124, 0.112]
 
 
+# A fixed subset covering every category and every special case, about 2 s of CPU to import;
+# all 59 objects (about 10 s of CPU, OBJ parsing dominates) run in test_all_objects (slow).
+SUBSET = (
+    "100162", "10905", "11622", "11826", "12249", "12553", "167", "22339", "26387",
+    "26608", "41004", "44781", "45213", "45746", "46108", "7167", "7310", "102055",
+)  # fmt: skip
+
+
 @pytest.fixture(scope="module")
 def pm_objects(partnet_dir: Path):
-    """All 59 shared objects (about 10 s of CPU: OBJ parsing dominates)."""
-    return {obj.source["id"]: obj for obj in iter_partnet_mobility(partnet_dir)}
+    """The SUBSET of the shared objects, by id."""
+    return {obj.source["id"]: obj for obj in iter_partnet_mobility(partnet_dir, ids=SUBSET)}
 
 
 def _similarity(obj) -> np.ndarray:
@@ -300,9 +308,9 @@ def _similarity(obj) -> np.ndarray:
     return S
 
 
-def test_every_object_imports_upright_and_metric(pm_objects, partnet_dir):
-    index = read_index(partnet_dir)
-    assert len(pm_objects) == len(index) == 59
+def _check_imports_upright_and_metric(pm_objects, partnet_dir):
+    index = [e for e in read_index(partnet_dir) if e.id in pm_objects]
+    assert len(index) == len(pm_objects)
     for entry in index:
         obj = pm_objects[entry.id]
         assert obj.name == f"pm_{entry.id}"
@@ -353,7 +361,7 @@ def test_special_cases_are_recorded(pm_objects):
     assert any("joint_7" in n for n in pm_objects["26608"].extras["geometry_notes"])
 
 
-def test_joints_match_mobility_v2(pm_objects, partnet_dir):
+def _check_joints_match_mobility_v2(pm_objects, partnet_dir):
     """Axis direction (up to the published sign flip), origin line and limits equal mobility_v2.json."""
     for oid, obj in pm_objects.items():
         s = obj.source["scale_m_per_unit"]
@@ -389,7 +397,7 @@ def test_joints_match_mobility_v2(pm_objects, partnet_dir):
             np.testing.assert_allclose(diff, 0.0, atol=1e-6, err_msg=f"{oid} {p.name}")
 
 
-def test_forward_kinematics_matches_yourdfpy(pm_objects, partnet_dir):
+def _check_forward_kinematics_matches_yourdfpy(pm_objects, partnet_dir):
     """obj.T_obj_part(q) equals yourdfpy's FK of the same URDF after the similarity S."""
     yourdfpy = pytest.importorskip("yourdfpy")
     rng = np.random.default_rng(0)
@@ -443,7 +451,7 @@ def _handle_leaf_ids(folder: Path) -> set[int]:
     return {i for i, name in leaves.items() if "handle" in name and i in used}
 
 
-def test_fies_found_for_result_json_handles(pm_objects, partnet_dir):
+def _check_fies_found_for_result_json_handles(pm_objects, partnet_dir):
     n_total = 0
     for oid, obj in pm_objects.items():
         expected = _handle_leaf_ids(partnet_dir / oid)
@@ -456,13 +464,36 @@ def test_fies_found_for_result_json_handles(pm_objects, partnet_dir):
             assert np.linalg.det(fie.T_obj_fie[:3, :3]) == pytest.approx(1.0)
             if fie.label == "handle":  # handles are on fronts: z out of the surface, towards -Y
                 assert fie.T_obj_fie[1, 2] < -0.5, (oid, fie.name)
-    assert n_total >= 50
+    return n_total
+
+
+_CHECKS = (
+    _check_imports_upright_and_metric,
+    _check_joints_match_mobility_v2,
+    _check_forward_kinematics_matches_yourdfpy,
+    _check_fies_found_for_result_json_handles,
+)
+
+
+@pytest.mark.parametrize("check", _CHECKS, ids=lambda c: c.__name__[len("_check_"):])
+def test_subset(check, pm_objects, partnet_dir):
+    check(pm_objects, partnet_dir)
+
+
+@pytest.mark.slow
+def test_all_objects(partnet_dir):
+    """Every shared object imports and passes every check (FUNART_SLOW=1)."""
+    objects = {obj.source["id"]: obj for obj in iter_partnet_mobility(partnet_dir)}
+    assert len(objects) == 59
+    for check in _CHECKS[:-1]:
+        check(objects, partnet_dir)
+    assert _check_fies_found_for_result_json_handles(objects, partnet_dir) >= 50
 
 
 def test_fie_region_is_the_source_piece(pm_objects, partnet_dir):
     """The faces of a handle FIE are exactly its OBJ pieces, placed by the URDF and S."""
     yourdfpy = pytest.importorskip("yourdfpy")
-    for oid in ("44781", "7310", "32932"):
+    for oid in ("44781", "7310", "46108"):
         obj = pm_objects[oid]
         S = _similarity(obj)
         urdf = yourdfpy.URDF.load(str(partnet_dir / oid / "mobility.urdf"), load_meshes=False, build_collision_scene_graph=False)
