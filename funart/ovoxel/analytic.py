@@ -170,16 +170,20 @@ class GridTSDF:
         f = u - i0
         shape = np.array(self.values.shape)
         ok = np.all((i0 >= 0) & (i0 + 1 < shape), axis=1)
-        i0c = np.clip(i0, 0, shape - 2)
+        i0 = np.clip(i0, 0, shape - 2)
+        sy, sz = shape[1] * shape[2], shape[2]
+        base = i0[:, 0] * sy + i0[:, 1] * sz + i0[:, 2]
+        values = self.values.reshape(-1)
+        observed = self.weights.reshape(-1) > 0
         d = np.zeros(len(p), dtype=np.float64)
-        obs = ok.copy()
+        obs = ok
         for dx in (0, 1):
             wx = f[:, 0] if dx else 1.0 - f[:, 0]
             for dy in (0, 1):
-                wy = f[:, 1] if dy else 1.0 - f[:, 1]
+                wxy = wx * (f[:, 1] if dy else 1.0 - f[:, 1])
                 for dz in (0, 1):
-                    wz = f[:, 2] if dz else 1.0 - f[:, 2]
-                    ix, iy, iz = i0c[:, 0] + dx, i0c[:, 1] + dy, i0c[:, 2] + dz
-                    d += wx * wy * wz * self.values[ix, iy, iz]
-                    obs &= self.weights[ix, iy, iz] > 0
+                    w = wxy * (f[:, 2] if dz else 1.0 - f[:, 2])
+                    flat = base + (dx * sy + dy * sz + dz)
+                    d += w * values[flat]
+                    obs &= observed[flat]
         return d.astype(np.float32), obs
