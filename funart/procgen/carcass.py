@@ -12,6 +12,7 @@ each other.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from dataclasses import replace as dc_replace
 from typing import Literal
 
 import numpy as np
@@ -51,7 +52,9 @@ class CarcassSpec:
     height instead of a closed plinth; toe_kick_m: depth of the recess cut into the plinth's front
     (0 = none). front_top_clear_m: clearance of overlay fronts below the carcass top. front_m: door/drawer front thickness. bumper_m: gap
     between overlay fronts and the carcass front. door_max_rad / flap_max_rad: opening ranges.
-    drawer_travel_frac: drawer range as a fraction of its box depth.
+    drawer_travel_frac: drawer range as a fraction of its box depth. door_handle_frac: handle
+    height on doors as a fraction of the door height (bays may override it);
+    handle_edge_inset_m: distance from a door's free edge to its handle.
     """
 
     width_m: float
@@ -75,6 +78,7 @@ class CarcassSpec:
     handle: HandleParams = field(default_factory=lambda: HandleParams("bar"))
     drawer_handle: HandleParams | None = None
     door_handle_frac: float = 0.85
+    handle_edge_inset_m: float = 0.045
     drawer_handle_frac: float = 0.5
     shelf_setback_m: float = 0.03
 
@@ -185,6 +189,16 @@ def required_gap(spec: CarcassSpec, layout: list[BayGeom]) -> float:
     return need
 
 
+def with_required_gap(spec: CarcassSpec) -> CarcassSpec:
+    """``spec`` with its gap raised (if needed) to what its hinged fronts need (+0.1 mm)."""
+    for _ in range(4):  # a wider gap narrows the fronts a little, which needs a little more gap
+        need = required_gap(spec, bay_layout(spec))
+        if spec.gap_m >= need:
+            break
+        spec = dc_replace(spec, gap_m=need + 0.0001)
+    return spec
+
+
 def build_carcass(b: ObjectBuilder, spec: CarcassSpec, offset=(0.0, 0.0, 0.0)) -> list[BayGeom]:
     """Add the carcass (to the base) and all fronts (as parts) of ``spec`` to ``b``, shifted by
     ``offset`` (m, object frame; e.g. a desk pedestal)."""
@@ -225,15 +239,16 @@ def _add_fronts(b: ObjectBuilder, spec: CarcassSpec, layout: list[BayGeom]) -> N
                               top_clear_m=clear + 0.004, handle_along_frac=spec.drawer_handle_frac))
         elif kind == "door":
             b.add_part(hinged_front(f"door{b.count('door')}", "door", lo, hi, g.bay.hinge, spec.door_max_rad,
-                                    spec.handle, hf))
+                                    spec.handle, hf, spec.handle_edge_inset_m))
         elif kind == "door_pair":
             xm = (lo[0] + hi[0]) / 2
             g2 = spec.gap_m / 2
             b.add_part(hinged_front(f"door{b.count('door')}", "door", lo, [xm - g2, hi[1], hi[2]], "left",
-                                    spec.door_max_rad, spec.handle, hf))
+                                    spec.door_max_rad, spec.handle, hf, spec.handle_edge_inset_m))
             b.add_part(hinged_front(f"door{b.count('door')}", "door", [xm + g2, lo[1], lo[2]], hi, "right",
-                                    spec.door_max_rad, spec.handle, hf))
+                                    spec.door_max_rad, spec.handle, hf, spec.handle_edge_inset_m))
         elif kind in ("flap_up", "flap_down"):
             hinge = "top" if kind == "flap_up" else "bottom"
-            b.add_part(hinged_front(f"flap{b.count('flap')}", "flap", lo, hi, hinge, spec.flap_max_rad, spec.handle))
+            b.add_part(hinged_front(f"flap{b.count('flap')}", "flap", lo, hi, hinge, spec.flap_max_rad, spec.handle,
+                                    edge_inset_m=spec.handle_edge_inset_m))
     return layout

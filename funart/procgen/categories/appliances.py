@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from funart.procgen.builder import ObjectBuilder, PartSpec
-from funart.procgen.carcass import Bay, CarcassSpec, Row, bay_layout, build_carcass, required_gap
+from funart.procgen.carcass import Bay, CarcassSpec, Row, build_carcass, with_required_gap
 from funart.procgen.components import (
     FRONT,
     HandleParams,
@@ -54,7 +54,7 @@ def fridge(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
         drawer_travel_frac=uni(rng, 0.6, 0.85), handle=hp,
         drawer_handle=replace(hp, length_m=min(hp.length_m, 0.6 * w)), shelf_setback_m=0.05,
     )
-    spec = replace(spec, gap_m=max(spec.gap_m, required_gap(spec, bay_layout(spec))))
+    spec = with_required_gap(spec)
     b = ObjectBuilder("fridge")
     build_carcass(b, spec)
     return b, {"layout": layout, "carcass": to_jsonable(spec)}

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 
 from funart.procgen.builder import ObjectBuilder, PartSpec
-from funart.procgen.carcass import Bay, CarcassSpec, Row, bay_layout, build_carcass, carcass_solid, required_gap
+from funart.procgen.carcass import Bay, CarcassSpec, Row, bay_layout, build_carcass, carcass_solid, with_required_gap
 from funart.procgen.components import FRONT, attach_handle, fit_handle, handle_spot, sample_handle
 from funart.procgen.csg import box
 from funart.scene.joint import BASE, Joint
@@ -55,13 +55,15 @@ def _common(rng: np.random.Generator, **overrides) -> dict:
         drawer_travel_frac=uni(rng, 0.6, 0.9),
         handle=handle,
         drawer_handle=replace(drawer_handle, length_m=min(drawer_handle.length_m, 0.25)),
+        handle_edge_inset_m=uni(rng, 0.035, 0.07),
+        drawer_handle_frac=0.5 if rng.uniform() < 0.6 else uni(rng, 0.6, 0.8),
     )
     params.update(overrides)
     return params
 
 
 def _finish(category: str, spec: CarcassSpec, layout_name: str) -> tuple[ObjectBuilder, dict]:
-    spec = replace(spec, gap_m=max(spec.gap_m, required_gap(spec, bay_layout(spec))))
+    spec = with_required_gap(spec)
     b = ObjectBuilder(category)
     build_carcass(b, spec)
     return b, {"layout": layout_name, "carcass": to_jsonable(spec)}
@@ -86,7 +88,7 @@ def base_cabinet(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     spec = CarcassSpec(
         width_m=w, depth_m=uni(rng, 0.55, 0.62), height_m=uni(rng, 0.82, 0.9), rows=rows,
         plinth_m=plinth, toe_kick_m=uni(rng, 0.045, 0.07) if rng.uniform() < 0.8 else 0.0,
-        door_handle_frac=0.88, **_common(rng),
+        door_handle_frac=uni(rng, 0.8, 0.92), **_common(rng),
     )
     return _finish("base_cabinet", spec, layout)
 
@@ -97,7 +99,7 @@ def wall_cabinet(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     layout = choice(rng, ["doors", "flap", "flap_over_doors", "doors_over_open"], [0.45, 0.2, 0.2, 0.15])
     if h < 0.55 and layout in ("flap_over_doors", "doors_over_open"):
         layout = "flap"
-    low = 0.12  # handles near the bottom edge of wall-hung doors
+    low = uni(rng, 0.08, 0.2)  # handles near the bottom edge of wall-hung doors
     if layout == "doors":
         rows = (Row(1.0, tuple(replace(b, handle_frac=low) for b in _door_bays(rng, w))),)
     elif layout == "flap":
@@ -195,7 +197,7 @@ def desk(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
         rows = tuple(Row(1.4 if i == 0 else 1.0, (Bay("drawer"),)) for i in range(n_rows))
         spec = CarcassSpec(width_m=ped_w, depth_m=ped_d, height_m=ped_h, rows=rows, plinth_m=uni(rng, 0.04, 0.08),
                            front_top_clear_m=0.001 + gap, **common)
-        spec = replace(spec, gap_m=max(spec.gap_m, required_gap(spec, bay_layout(spec))))
+        spec = with_required_gap(spec)
         x = sx * (w / 2 - margin - ped_w / 2)
         build_carcass(b, spec, (x, y_ped, 0.0))
         supports[sx] = (x - ped_w / 2, x + ped_w / 2)
@@ -212,7 +214,7 @@ def desk(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
         ch = uni(rng, 0.09, 0.12)
         spec = CarcassSpec(width_m=cw, depth_m=ped_d - 0.04, height_m=ch + 0.001, rows=(Row(1.0, (Bay("drawer"),)),),
                            front_top_clear_m=0.001 + gap, **{**common, "mount": "inset"})
-        spec = replace(spec, gap_m=max(spec.gap_m, required_gap(spec, bay_layout(spec))))
+        spec = with_required_gap(spec)
         build_carcass(b, spec, ((span_lo + span_hi) / 2, d / 2 - (ped_d - 0.04) / 2, h - top_t - ch))
         centre = to_jsonable(spec)
     params = {"width_m": w, "depth_m": d, "height_m": h, "top_m": top_t, "pedestals": peds, "centre_drawer": centre}
