@@ -16,6 +16,7 @@ instances (GT masks and geometric segmenter). Prints a table and writes one JSON
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import platform
 import resource
@@ -65,15 +66,32 @@ def make_scene(kind: str):
 
 
 def run(args) -> list[dict]:
-    from funart.capture import CaptureConfig, capture_sequence
+    from funart.capture import CaptureConfig, DepthNoiseConfig, capture_sequence
     from funart.datasets.rgbd import RGBDSequence
     from funart.mapping import GeometricSegmenter, InstanceTSDF, MaskSegmenter, TSDFConfig, annotate_instances, extract_objects, save_map
     from funart.mapping.evaluate import closest_gt, instance_overlap
 
     sha = git_sha()
     scene = make_scene(args.scene)
-    params = {"scene": scene.name, "objects": len(scene.objects), "width": args.width, "height": args.height, "frames": args.frames, "voxel_size_m": args.voxel, "seed": args.seed}
-    cfg = CaptureConfig(frames=args.frames, width=args.width, height=args.height, seed=args.seed)
+    noise = DepthNoiseConfig()
+    if args.pose_jitter_m is not None or args.pose_jitter_deg is not None:
+        noise = dataclasses.replace(
+            noise,
+            pose_jitter_trans_m=noise.pose_jitter_trans_m if args.pose_jitter_m is None else args.pose_jitter_m,
+            pose_jitter_rot_deg=noise.pose_jitter_rot_deg if args.pose_jitter_deg is None else args.pose_jitter_deg,
+        )
+    params = {
+        "scene": scene.name,
+        "objects": len(scene.objects),
+        "width": args.width,
+        "height": args.height,
+        "frames": args.frames,
+        "voxel_size_m": args.voxel,
+        "seed": args.seed,
+        "pose_jitter_m": noise.pose_jitter_trans_m,
+        "pose_jitter_deg": noise.pose_jitter_rot_deg,
+    }
+    cfg = CaptureConfig(frames=args.frames, width=args.width, height=args.height, seed=args.seed, noise=noise)
     seq = capture_sequence(scene, cfg)
     frames, t_cap = [], []
     seq.frame(0)  # warm-up: builds the ray-casting scene
@@ -146,6 +164,8 @@ def main(argv=None) -> int:
     p.add_argument("--voxel", type=float, default=0.01, help="TSDF voxel size, m")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--scene", choices=("library", "boxes"), default="library")
+    p.add_argument("--pose-jitter-m", type=float, default=None, help="override the capture's pose jitter (m, per axis)")
+    p.add_argument("--pose-jitter-deg", type=float, default=None, help="override the capture's rotation jitter (deg, per axis)")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_mapping.json")
     args = p.parse_args(argv)
     if args.smoke:

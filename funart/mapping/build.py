@@ -4,9 +4,10 @@
 
 1. integrate every frame into an ``InstanceTSDF`` (fusing the segmenter's 2D labels, if any);
 2. ``segmenter.segment_map`` (3D segmenters relabel here);
-3. a visibility pass over the sequence (depth and instance images only) that counts, per
-   instance, the frames it was seen in, and, when the sequence has ground-truth instance images,
-   the GT object it overlaps most (``InstanceMeta``).
+3. a visibility pass that counts, per instance, the frames it was seen in, and, when the
+   sequence has ground-truth instance images, the GT object it overlaps most (``InstanceMeta``).
+   It runs on copies of the depth and instance images kept during integration, subsampled to at
+   most ``VISIBILITY_WIDTH`` pixels wide (a lazy sequence is neither re-read nor re-rendered).
 
 Visibility rule: up to ``max_points`` of the instance's surface points (evenly strided) are
 projected into the frame; a point is visible when it falls in the image in front of the camera
@@ -24,11 +25,29 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.datasets.rgbd import RGBDSequence
+from funart.datasets.rgbd import CameraIntrinsics, RGBDSequence
 from funart.mapping.segment import InstanceSegmenter, MaskSegmenter
 from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, SurfaceConfig, TSDFConfig
 
 log = logging.getLogger(__name__)
+
+VISIBILITY_WIDTH = 160
+
+
+@dataclass(frozen=True, eq=False)
+class _VisFrame:
+    """What the visibility pass needs of a frame (images subsampled by ``stride``)."""
+
+    depth_m: np.ndarray
+    instance: np.ndarray | None
+    T_world_cam: np.ndarray
+
+
+def _subsampled(intr: CameraIntrinsics, stride: int) -> CameraIntrinsics:
+    """Intrinsics of the pixel grid [::stride, ::stride] (pixel u' is full-resolution u = stride u')."""
+    return CameraIntrinsics(
+        intr.fx / stride, intr.fy / stride, intr.cx / stride, intr.cy / stride, -(-intr.width // stride), -(-intr.height // stride)
+    )
 
 
 @dataclass(frozen=True)
@@ -57,19 +76,23 @@ def build_map(
     intr = sequence.intrinsics
     t_int = t_load = 0.0
     updated = 0
+    stride = max(1, -(-intr.width // VISIBILITY_WIDTH))
+    vis: list[_VisFrame] = []
     t0 = time.perf_counter()
     for frame in sequence:
         t1 = time.perf_counter()
         t_load += t1 - t0
         labels = seg.frame_labels(frame)
         updated += tsdf.integrate(frame.depth_m, frame.T_world_cam, intr, labels)
+        inst = frame.instance[::stride, ::stride].copy() if frame.instance is not None else None
+        vis.append(_VisFrame(frame.depth_m[::stride, ::stride].copy(), inst, np.asarray(frame.T_world_cam)))
         t0 = time.perf_counter()
         t_int += t0 - t1
     t1 = time.perf_counter()
     seg.segment_map(tsdf)
     t_seg = time.perf_counter() - t1
     t1 = time.perf_counter()
-    annotate_instances(tsdf, sequence, max_points=max_points)
+    _annotate(tsdf, vis, _subsampled(intr, stride), sequence.instance_names, max_points)
     t_ann = time.perf_counter() - t1
     tsdf.source = {
         "sequence": str(sequence.root) if sequence.root is not None else None,
@@ -86,9 +109,14 @@ def build_map(
 
 
 def annotate_instances(tsdf: InstanceTSDF, sequence: RGBDSequence, max_points: int = 2000) -> dict[int, InstanceMeta]:
-    """Fill ``tsdf.instance_meta`` with frames seen and the GT match (module docstring)."""
+    """Fill ``tsdf.instance_meta`` with frames seen and the GT match (module docstring), reading
+    the sequence's frames at full resolution."""
+    frames = (_VisFrame(f.depth_m, f.instance, np.asarray(f.T_world_cam)) for f in sequence)
+    return _annotate(tsdf, frames, sequence.intrinsics, sequence.instance_names, max_points)
+
+
+def _annotate(tsdf: InstanceTSDF, frames, intr: CameraIntrinsics, instance_names, max_points: int) -> dict[int, InstanceMeta]:
     ids = tsdf.instance_ids()
-    intr = sequence.intrinsics
     samples: list[np.ndarray] = []
     for i in ids:
         pts = tsdf.surface_points(int(i))
@@ -97,8 +125,8 @@ def annotate_instances(tsdf: InstanceTSDF, sequence: RGBDSequence, max_points: i
     seen = np.zeros(len(ids), dtype=np.int64)
     gt_votes: list[dict[int, int]] = [dict() for _ in ids]
     tol = tsdf.truncation_m
-    for frame in sequence:
-        T = np.asarray(frame.T_world_cam)
+    for frame in frames:
+        T = frame.T_world_cam
         for k, pts in enumerate(samples):
             p_cam = (pts - T[:3, 3]) @ T[:3, :3]
             z = p_cam[:, 2]
@@ -128,7 +156,7 @@ def annotate_instances(tsdf: InstanceTSDF, sequence: RGBDSequence, max_points: i
             frac = nonzero[g] / total
             if frac >= 0.5:
                 gt_id, gt_frac = g, float(frac)
-                gt_name = sequence.instance_names.get(g)
+                gt_name = instance_names.get(g)
         meta[int(i)] = InstanceMeta(frames_seen=int(seen[k]), gt_instance=gt_id, gt_name=gt_name, gt_fraction=gt_frac)
     tsdf.instance_meta = meta
     return meta

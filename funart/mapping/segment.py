@@ -85,7 +85,7 @@ class GeometricSegmenterConfig:
     behind_margin_m: float = 0.05
     max_planes: int = 12
     ransac_hypotheses: int = 256
-    ransac_sample: int = 20000
+    ransac_sample: int = 10000
     regrow_steps: int = 3
     cluster_gap_voxels: int = 1
     min_object_area_m2: float = 0.02

@@ -273,20 +273,52 @@ class InstanceTSDF:
             order = np.argsort(all_keys, kind="stable")
             self._keys = all_keys[order]
             self._rows = np.concatenate([self._rows, new_rows])[order]
+            self._cache.clear()
         return rows
+
+    # A dense table of block rows over the blocks' bounding box makes lookups O(1) per query
+    # (sample() is called a lot by the O-Voxel converter); huge sparse maps keep the sorted keys.
+    _DENSE_MAX_CELLS = 1 << 25
+
+    def _dense_index(self) -> tuple[np.ndarray, np.ndarray] | None:
+        if "dense" in self._cache:
+            return self._cache["dense"]
+        out = None
+        if self._n:
+            c = self._coords[: self._n].astype(np.int64)
+            lo = c.min(axis=0)
+            shape = c.max(axis=0) - lo + 1
+            if int(np.prod(shape)) <= self._DENSE_MAX_CELLS:
+                table = np.full(tuple(shape), -1, dtype=np.int32)
+                table[tuple((c - lo).T)] = np.arange(self._n, dtype=np.int32)
+                out = (lo, table)
+        self._cache["dense"] = out
+        return out
 
     def lookup(self, voxel_coords: np.ndarray) -> np.ndarray:
         """(N, 3) int voxel coordinates -> (N,) int64 flat storage indices, -1 where not allocated."""
         v = np.asarray(voxel_coords, dtype=np.int64).reshape(-1, 3)
         B = self._B
-        if len(self._keys) == 0:
+        if self._n == 0:
             return np.full(len(v), -1, dtype=np.int64)
-        b = np.floor_divide(v, B)
-        local = v - b * B
-        keys = pack_coords(b)
-        pos = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
-        found = self._keys[pos] == keys
-        flat = self._rows[pos] * self._B3 + (local[:, 0] * B + local[:, 1]) * B + local[:, 2]
+        shift = B.bit_length() - 1  # B is a power of two: >> is a floor division, & the remainder
+        b = v >> shift
+        local = v & (B - 1)
+        dense = self._dense_index()
+        if dense is not None:
+            lo, table = dense
+            rel = b - lo
+            inside = np.all((rel >= 0) & (rel < table.shape), axis=1)
+            rows = np.full(len(v), -1, dtype=np.int64)
+            ri = rel[inside]
+            rows[inside] = table[ri[:, 0], ri[:, 1], ri[:, 2]]
+            found = rows >= 0
+        else:
+            keys = pack_coords(b)
+            pos = np.minimum(np.searchsorted(self._keys, keys), len(self._keys) - 1)
+            found = self._keys[pos] == keys
+            rows = self._rows[pos]
+        flat = rows * self._B3 + (local[:, 0] * B + local[:, 1]) * B + local[:, 2]
         return np.where(found, flat, -1)
 
     def voxel_coords(self, flat: np.ndarray) -> np.ndarray:

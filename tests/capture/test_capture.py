@@ -197,3 +197,14 @@ def test_trajectory_follows_a_room_away_from_the_origin():
     eye = poses[:, :3, 3]
     assert (eye[:, 0] > 10.3).all() and (eye[:, 0] < 12.7).all() and (eye[:, 1] > -3.7).all() and (eye[:, 1] < -1.3).all()
     assert (eye[:, 2] >= 2.3 - 1e-9).all() and (eye[:, 2] <= 2.7 + 1e-9).all()
+
+
+def test_without_a_room_the_camera_orbits_the_objects():
+    scene = box_room_scene(2)
+    bare = SceneGraph("bare", scene.objects, room=None)
+    seq = capture_sequence(bare, CaptureConfig(frames=10, width=48, height=36, seed=0, noise=None))
+    centre = np.mean([o.T_world_obj[:3, 3] for o in bare.objects], axis=0)
+    eye = seq.poses[:, :3, 3]
+    assert (np.linalg.norm(eye[:, :2] - centre[:2], axis=1) > 0.8).all()
+    visible = {k: sum(int((f.instance == k).sum() > 10) for f in seq) for k in (1, 2)}
+    assert all(v >= 2 for v in visible.values()), visible

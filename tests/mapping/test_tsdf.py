@@ -205,3 +205,19 @@ def test_config_and_input_validation():
     with pytest.raises(InputError, match="depth shape"):
         m.integrate(np.zeros((10, 10), np.float32), np.eye(4), INTR)
     assert m.integrate(np.zeros(INTR.shape, np.float32), np.eye(4), INTR) == 0
+
+
+def test_dense_and_sorted_key_lookups_agree(monkeypatch):
+    m = floor_map([np.full(INTR.shape, 3, np.uint16)] * 4)
+    rng = np.random.default_rng(5)
+    vox = rng.integers(-40, 40, (5000, 3))
+    pts = rng.uniform(-0.3, 0.3, (2000, 3))
+    dense = m.lookup(vox)
+    ref = m.sample(pts)
+    assert m._dense_index() is not None and (dense >= 0).any() and (dense < 0).any()
+    monkeypatch.setattr(InstanceTSDF, "_DENSE_MAX_CELLS", 0)
+    m._cache.clear()
+    assert m._dense_index() is None
+    np.testing.assert_array_equal(m.lookup(vox), dense)
+    for a, b in zip(m.sample(pts), ref):
+        np.testing.assert_array_equal(a, b)
