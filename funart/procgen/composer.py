@@ -252,7 +252,8 @@ def compute_free_ranges(scene: SceneGraph, config: SweepConfig = SweepConfig()) 
             lo, hi = sweeper.free_range()
             nominal = part.joint.limits
             if (lo, hi) != nominal:
-                q_hit = hi + (1e-3 if hi < nominal[1] else 0.0) if hi < nominal[1] else lo - 1e-3
+                step = 0.002 / (sweeper.reach if part.joint.type == "revolute" else 1.0)  # 2 mm past the limit
+                q_hit = hi + step if hi < nominal[1] else lo - step
                 records.append({"object": obj.name, "part": part.name, "nominal": list(nominal), "free": [lo, hi],
                                 "blocked_by": sweeper.contacts(q_hit)})
             for n in moving:
@@ -268,8 +269,10 @@ def compute_free_ranges(scene: SceneGraph, config: SweepConfig = SweepConfig()) 
 def _sample_categories(rng: np.random.Generator, n: int, categories: Sequence[str] | None) -> list[str]:
     pool = list(categories) if categories is not None else list(CATEGORIES)
     unknown = sorted(set(pool) - set(CATEGORIES))
-    if unknown or not pool:
-        raise ConfigError(f"generate_scene: unknown categories {unknown or pool}. Available categories: {list(CATEGORIES)}")
+    if unknown:
+        raise ConfigError(f"generate_scene: unknown categories {unknown}. Available categories: {list(CATEGORIES)}")
+    if not pool:
+        raise ConfigError(f"generate_scene: categories is empty. Available categories: {list(CATEGORIES)}")
     w = np.array([DEFAULT_WEIGHTS.get(c, 1.0) for c in pool])
     return [pool[i] for i in rng.choice(len(pool), size=n, p=w / w.sum())]
 

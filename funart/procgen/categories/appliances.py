@@ -11,10 +11,8 @@ from funart.procgen.builder import ObjectBuilder, PartSpec
 from funart.procgen.carcass import Bay, CarcassSpec, Row, build_carcass, with_required_gap
 from funart.procgen.components import (
     FRONT,
-    HandleParams,
     attach_handle,
     drawer,
-    fit_handle,
     handle_spot,
     hinge_joint,
     hinged_front,
@@ -22,7 +20,7 @@ from funart.procgen.components import (
     rotary_knob,
     sample_handle,
 )
-from funart.procgen.csg import Solid, box, cylinder, sphere, subtract_all
+from funart.procgen.csg import Solid, box, cylinder, sphere, subtract_all, union_all
 from funart.procgen.sampling import choice, deg, to_jsonable, uni
 
 
@@ -112,16 +110,10 @@ def microwave(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     b.add_part(door)
     kind = choice(rng, ["knobs", "buttons"])
     tools, controls = _controls(b, rng, xp + 0.02, w / 2 - 0.02, foot + 0.04, h - 0.03, yf, kind)
-    b.add_base(subtract_all(body, [box(cav_lo, cav_hi), *tools]) + _union(_feet(w, d, foot, 0.05, 0.012)))
+    b.add_base(subtract_all(body, [box(cav_lo, cav_hi), *tools]) + union_all(_feet(w, d, foot, 0.05, 0.012)))
     params = {"width_m": w, "depth_m": d, "height_m": h, "wall_m": wall, "panel_m": panel_w, "door_m": td,
               "gap_m": gap, "handle": hp, "controls": controls, "door_max_rad": door.joint.upper}
     return b, to_jsonable(params)
-
-
-def _union(solids: list[Solid]) -> Solid:
-    from funart.procgen.csg import union_all
-
-    return union_all(solids)
 
 
 def oven(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
@@ -165,7 +157,7 @@ def oven(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
             r = uni(rng, 0.05, 0.09)
             c = (sx * w / 4, sy * d / 4 - 0.02, h - 0.001)
             burners.append(cylinder(c, (c[0], c[1], h + 0.012), min(r, w / 4 - 0.02, d / 4 - 0.01), 32))
-    b.add_base(subtract_all(body, [*tools, *knob_tools]) + _union(burners))
+    b.add_base(subtract_all(body, [*tools, *knob_tools]) + union_all(burners))
     params = {"width_m": w, "depth_m": d, "height_m": h, "wall_m": wall, "strip_m": strip, "door_m": td, "gap_m": gap,
               "handle": hp, "door_max_rad": door.joint.upper, "drawer": dparams, "controls": controls}
     return b, to_jsonable(params)
@@ -257,7 +249,7 @@ def washing_machine(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
         b.add_part(drawer("drawer0", flo, fhi, dcav_lo, dcav_hi, dhp, frac, side_clear_m=0.004, bottom_clear_m=0.003,
                           top_clear_m=0.005, back_clear_m=0.01, wall_m=0.004, handle_along_frac=0.5))
         dparams = {"width_m": dw, "handle": dhp, "travel_frac": frac}
-    b.add_base(subtract_all(body, tools) + _union(_feet(w, d, foot, 0.06, 0.02)))
+    b.add_base(subtract_all(body, tools) + union_all(_feet(w, d, foot, 0.06, 0.02)))
     params = {"width_m": w, "depth_m": d, "height_m": h, "opening_radius_m": r_open, "door_radius_m": R,
               "door_m": td, "bulge_m": bulge, "hinge": hinge, "handle": hp, "door_max_rad": joint.upper,
               "controls": controls, "drawer": dparams}

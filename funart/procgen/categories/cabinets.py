@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import replace
 
 import numpy as np
@@ -227,7 +226,7 @@ def sliding_door_cabinet(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]
     d = uni(rng, 0.35, 0.6)
     n_bays = 1 if w < 1.3 else int(rng.integers(1, 3))
     common = _common(rng)
-    t, td, g = common["panel_m"], common["front_m"], common["gap_m"]
+    td, g = common["front_m"], common["gap_m"]
     track_gap = uni(rng, 0.003, 0.006)
     rows = (Row(1.0, tuple(Bay("open", shelf=h > 0.7) for _ in range(n_bays))),)
     spec = CarcassSpec(width_m=w, depth_m=d, height_m=h, rows=rows, plinth_m=uni(rng, 0.03, 0.1),

@@ -7,7 +7,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from funart.procgen.builder import FIESpec, ObjectBuilder, PartSpec
+from funart.procgen.builder import ObjectBuilder, PartSpec
 from funart.procgen.components import FRONT, attach_handle, handle_tool, push_button, sample_handle
 from funart.procgen.csg import box, elliptic_cylinder, subtract_all, union_all
 from funart.procgen.sampling import choice, deg, to_jsonable, uni
