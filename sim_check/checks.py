@@ -13,7 +13,10 @@ Flags (strings written into ``JointSweep.flags`` and the report):
 - ``blocked_both_directions``: blocked next to rest whichever way it moves (axis, origin or
   type wrong, or the part is jammed);
 - ``collides_in_range``: a collision inside the range, later than next to rest;
-- ``axis_far_from_part``: a revolute axis line far from every edge of the part's box;
+- ``axis_far_from_part``: a revolute axis line far from every edge of the part's box that runs
+  parallel to it (axis-aligned or oriented box);
+- ``opens_into_parent``: at its limit the part's centre sits much deeper inside its parent's box
+  than at rest (it opens inward; the sweep cannot see this when the cavity is empty);
 - ``penetrating_at_rest``: the part overlaps something by more than ``rest_penetration_m`` at rest;
 - ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug).
 """
@@ -34,6 +37,7 @@ FLAGS: tuple[str, ...] = (
     "blocked_both_directions",
     "collides_in_range",
     "axis_far_from_part",
+    "opens_into_parent",
     "penetrating_at_rest",
     "axis_mismatch",
 )
@@ -88,10 +92,13 @@ def _segment_line_distance(p0: np.ndarray, p1: np.ndarray, origin: np.ndarray, a
     return float(np.linalg.norm(w0p + s * dp))
 
 
-def box_edges(box: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """The 12 edges of an axis-aligned box (2, 3) as (start, end) point pairs."""
+def box_edges(box: np.ndarray, T: np.ndarray | None = None) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The 12 edges of the box (2, 3) [min, max] (in its own frame, mapped by the (4, 4) ``T``
+    when given) as (start, end) point pairs."""
     lo, hi = box
     corners = {c: np.array([(lo, hi)[c[i]][i] for i in range(3)]) for c in itertools.product((0, 1), repeat=3)}
+    if T is not None:
+        corners = {c: T[:3, :3] @ p + T[:3, 3] for c, p in corners.items()}
     edges = []
     for c in corners:
         for i in range(3):
@@ -101,12 +108,39 @@ def box_edges(box: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
     return edges
 
 
-def axis_edge_distance(part_points: np.ndarray, origin: np.ndarray, axis: np.ndarray) -> float:
-    """Smallest distance (m) from the axis line to any of the 12 edges of the part's box."""
+def part_boxes(part_points: np.ndarray) -> list[list[tuple[np.ndarray, np.ndarray]]]:
+    """Edges of the part's axis-aligned box and of its oriented bounding box (same frame)."""
+    import trimesh
+
+    pts = np.asarray(part_points, dtype=np.float64)
+    out = [box_edges(aabb(pts))]
+    try:
+        to_origin, extents = trimesh.bounds.oriented_bounds(pts)
+        half = np.asarray(extents) / 2
+        out.append(box_edges(np.stack([-half, half]), np.linalg.inv(to_origin)))
+    except Exception:  # degenerate point sets: the axis-aligned box alone
+        pass
+    return out
+
+
+def axis_edge_distance(part_points: np.ndarray, origin: np.ndarray, axis: np.ndarray, parallel_only: bool = False, parallel_deg: float = 25.0) -> float:
+    """Smallest distance (m) from the axis line to an edge of the part's box.
+
+    With ``parallel_only`` only edges within ``parallel_deg`` of the axis count (a hinge runs
+    along an edge), over both the axis-aligned and the oriented box; a box without such an
+    edge falls back to all its edges. Without it: every edge of the axis-aligned box.
+    """
     axis = np.asarray(axis, dtype=np.float64)
     axis = axis / np.linalg.norm(axis)
     origin = np.asarray(origin, dtype=np.float64)
-    return min(_segment_line_distance(a, b, origin, axis) for a, b in box_edges(aabb(part_points)))
+    if not parallel_only:
+        return min(_segment_line_distance(a, b, origin, axis) for a, b in box_edges(aabb(part_points)))
+    cos_tol = np.cos(np.radians(parallel_deg))
+    best = np.inf
+    for edges in part_boxes(part_points):
+        par = [(a, b) for a, b in edges if np.linalg.norm(b - a) > 1e-9 and abs(np.dot(b - a, axis)) >= cos_tol * np.linalg.norm(b - a)]
+        best = min(best, min(_segment_line_distance(a, b, origin, axis) for a, b in (par or edges)))
+    return float(best)
 
 
 def axis_far_threshold(part_points: np.ndarray, abs_m: float, rel: float) -> float:
@@ -116,8 +150,33 @@ def axis_far_threshold(part_points: np.ndarray, abs_m: float, rel: float) -> flo
 
 
 def axis_far_from_part(part_points: np.ndarray, origin: np.ndarray, axis: np.ndarray, abs_m: float = 0.05, rel: float = 0.1) -> bool:
-    """True when a revolute axis passes farther than the threshold from every edge of the part's box."""
-    return axis_edge_distance(part_points, origin, axis) > axis_far_threshold(part_points, abs_m, rel)
+    """True when a revolute axis runs farther than the threshold from every edge of the part's
+    box that is parallel to it (a hinge lies along an edge of what it carries)."""
+    return axis_edge_distance(part_points, origin, axis, parallel_only=True) > axis_far_threshold(part_points, abs_m, rel)
+
+
+def box_depth(box: np.ndarray, point: np.ndarray) -> float:
+    """Signed depth (m) of ``point`` inside the box (2, 3): distance to the nearest face, negative outside."""
+    p = np.asarray(point, dtype=np.float64)
+    inside = np.minimum(p - box[0], box[1] - p)
+    if np.all(inside >= 0):
+        return float(inside.min())
+    return -float(np.linalg.norm(np.maximum(-inside, 0.0)))
+
+
+def inward_displacement(parent_points: np.ndarray, centre_rest: np.ndarray, centre_limit: np.ndarray) -> float:
+    """How much deeper (m) the part's centre sits inside its parent's box at the limit than at rest.
+
+    Opening moves a part out of (or along) what holds it; a large positive value means the part
+    swings or slides into its parent (a door hinged on the wrong edge opening into an empty cabinet).
+    """
+    box = aabb(parent_points)
+    return box_depth(box, centre_limit) - box_depth(box, centre_rest)
+
+
+def opens_into_parent(inward_m: float, part_extent_m: float, abs_m: float = 0.05, rel: float = 0.25) -> bool:
+    """True when the inward displacement exceeds max(abs_m, rel * the part's largest extent)."""
+    return bool(inward_m > max(abs_m, rel * part_extent_m))
 
 
 def direction_flags(

@@ -54,6 +54,7 @@ DEFAULT_FLAG_WEIGHTS: dict[str, float] = {
     "blocked_both_directions": 0.5,
     "collides_in_range": 1.0,  # already priced in by the free fraction
     "axis_far_from_part": 0.4,
+    "opens_into_parent": 0.4,
     "penetrating_at_rest": 0.8,
     "axis_mismatch": 0.5,
 }

@@ -140,7 +140,7 @@ class SimModel:
     ``collision_geoms``: (K,) int ids of the geoms that take part in collision.
     """
 
-    def __init__(self, spec, probe_m: float = 0.02, obstacles: Sequence[Obstacle] = ()):
+    def __init__(self, spec, probe_m: float = 0.01, obstacles: Sequence[Obstacle] = ()):
         import mujoco
 
         if not (np.isfinite(probe_m) and probe_m >= 0):
@@ -188,8 +188,8 @@ class SimModel:
             raise SimCheckError(
                 "the MuJoCo model has no collision geoms named '{obj}__{body}__hull{i}', 'room__*' or 'obstacle__*'"
             )
-        m.geom_contype[:] = np.where(coll, 1, 0)
-        m.geom_conaffinity[:] = np.where(coll, 1, 0)
+        self._collision_mask = coll
+        self.set_active(None)
         m.geom_margin[:] = 0.0
         m.geom_gap[:] = np.where(coll, self.probe_m / 2.0, 0.0)
         self._children = [[] for _ in range(m.nbody)]
@@ -240,6 +240,22 @@ class SimModel:
         if self.geom_kind[geom] in (KIND_ROOM, KIND_OBSTACLE):
             return self.geom_names[geom]
         return self.body_names[int(self.model.geom_bodyid[geom])]
+
+    def set_active(self, geoms: np.ndarray | None) -> None:
+        """Restrict collision detection to pairs involving ``geoms`` (None: all collision geoms).
+
+        MuJoCo pairs two geoms when (contype1 & conaffinity2) or (contype2 & conaffinity1):
+        active geoms get contype 1, every collision geom conaffinity 1, so pairs of two inactive
+        geoms (parts not being swept, whose contacts cannot change) are skipped in mj_collision.
+        """
+        m, coll = self.model, self._collision_mask
+        if geoms is None:
+            m.geom_contype[:] = np.where(coll, 1, 0)
+        else:
+            active = np.zeros(m.ngeom, dtype=bool)
+            active[np.asarray(geoms, dtype=np.int64)] = True
+            m.geom_contype[:] = np.where(coll & active, 1, 0)
+        m.geom_conaffinity[:] = np.where(coll, 1, 0)
 
     # -- state ---------------------------------------------------------------------------------
     def reset(self) -> None:

@@ -141,10 +141,34 @@ class _ScenePart:
 
     def __init__(self, sim: SimModel, obj: ArticulatedObject, part: Part, config: CheckConfig):
         self.sim, self.obj, self.part, self.config = sim, obj, part, config
-        jid = sim.joint_id(obj.name, part.name)
+        self.jid = jid = sim.joint_id(obj.name, part.name)
         sim.reset()
         _, axis_model, _ = sim.joint_frame(jid)
         self.mismatch, self.sign = checks.axis_mismatch(axis_model, _world_axis(obj, part.joint))
+        body = int(sim.model.jnt_bodyid[jid])
+        self.own = sim.body_geoms([body])
+        self.moving = sim.body_geoms(sim.subtree(body))
+        self.parent = sim.body_geoms([int(sim.model.body_parentid[body])])
+        self.frame = _base_frame(sim, obj.name)
+
+    def local_points(self, geoms: np.ndarray, q: float = 0.0) -> np.ndarray:
+        """(N, 3) points of ``geoms`` in the object (base body) frame with this joint at scene value q."""
+        sim = self.sim
+        sim.data.qpos[:] = 0.0
+        sim.set_q(self.jid, self.sign * q)
+        sim.forward_kinematics()
+        pts = _to_local(sim.points_of(geoms), self.frame)
+        sim.reset()
+        return pts
+
+    def inward(self, q: float) -> float:
+        """Inward displacement (m) of the moving geometry's box centre at scene value q (checks)."""
+        if len(self.parent) == 0 or q == 0.0:
+            return 0.0
+        parent = self.local_points(self.parent)
+        rest = checks.aabb(self.local_points(self.moving)).mean(0)
+        moved = checks.aabb(self.local_points(self.moving, q)).mean(0)
+        return checks.inward_displacement(parent, rest, moved)
 
     def sweep(self, lower: float, upper: float) -> JointSweep:
         cfg, jt = self.config.sweep, self.part.joint.type
@@ -161,13 +185,20 @@ def _resolve_direction(sp: _ScenePart, joint: Joint) -> tuple[Joint, dict]:
     ext_up, ext_dn = both.free_range[1], -both.free_range[0]
     original_up = hi >= -lo
     tie = abs(ext_up - ext_dn) <= 1e-9 * max(span, 1.0)
-    up = original_up if tie else ext_up > ext_dn
+    inward_up, inward_dn = sp.inward(span), sp.inward(-span)
+    if not tie:
+        up = ext_up > ext_dn
+    elif abs(inward_up - inward_dn) > 0.01:  # both sides free: open away from the parent
+        up = inward_up < inward_dn
+    else:
+        up = original_up
     axis = joint.axis if up else tuple(-a for a in joint.axis)
     new = Joint(joint.type, axis, joint.origin, 0.0, span, joint.parent)
     changed = not (up and lo == 0.0 and hi == span)
     record = {
         "resolved": True, "flipped": not up, "changed": changed, "span": span,
         "free_extent_positive": ext_up, "free_extent_negative": ext_dn,
+        "inward_positive_m": inward_up, "inward_negative_m": inward_dn,
         "original": {"axis": list(joint.axis), "lower": lo, "upper": hi},
         "axis": list(axis), "lower": 0.0, "upper": span,
     }
@@ -215,17 +246,12 @@ def check_joint(sim: SimModel, obj: ArticulatedObject, part: Part, config: Check
         flags.append("axis_mismatch")
         notes["axis_mismatch"] = "the MuJoCo model's joint axis differs from the scene graph's"
 
-    # geometry checks at rest
-    sim.reset()
-    jid = sim.joint_id(obj.name, part.name)
-    body = int(sim.model.jnt_bodyid[jid])
-    own = sim.body_geoms([body])
-    moving = sim.body_geoms(sim.subtree(body))
-    parent = sim.body_geoms([int(sim.model.body_parentid[body])])
-    frame = _base_frame(sim, obj.name)
+    # geometry checks at rest (object frame)
+    own, moving, parent = sp.own, sp.moving, sp.parent
     rest_parent = None
     if len(parent) and len(own):
-        dmax = max(4 * config.detach_m, scfg.probe_m)
+        sim.reset()
+        dmax = max(10 * config.detach_m, scfg.probe_m)
         rest_parent = sim.min_distance(own, parent, dmax)[0]
         if checks.detached(rest_parent, config.detach_m):
             flags.append("detached")
@@ -235,16 +261,22 @@ def check_joint(sim: SimModel, obj: ArticulatedObject, part: Part, config: Check
     rest_pen = max(-float(main.min_distance[rest_idx]), 0.0) if np.isfinite(main.min_distance[rest_idx]) else 0.0
     if checks.penetrating_at_rest(rest_pen, config.rest_penetration_m):
         flags.append("penetrating_at_rest")
-    own_pts = _to_local(sim.points_of(own), frame) if len(own) else None
+    moving_pts = sp.local_points(moving)
     if joint.type == "prismatic" and len(parent):
-        if checks.leaves_parent(_to_local(sim.points_of(moving), frame), _to_local(sim.points_of(parent), frame), joint.axis_array, (lower, upper)):
+        if checks.leaves_parent(moving_pts, sp.local_points(parent), joint.axis_array, (lower, upper)):
             flags.append("leaves_parent")
-    if joint.type == "revolute" and own_pts is not None:
-        dist = checks.axis_edge_distance(own_pts, joint.origin_array, joint.axis_array)
+    if joint.type == "revolute" and len(own):
+        own_pts = sp.local_points(own)
+        dist = checks.axis_edge_distance(own_pts, joint.origin_array, joint.axis_array, parallel_only=True)
         thr = checks.axis_far_threshold(own_pts, config.axis_far_m, config.axis_far_rel)
         notes["axis_edge_distance_m"] = dist
         if dist > thr:
             flags.append("axis_far_from_part")
+    if joint.type in ("revolute", "prismatic") and len(parent):
+        inward = max(sp.inward(lower), sp.inward(upper))
+        notes["inward_displacement_m"] = inward
+        if checks.opens_into_parent(inward, float(np.ptp(moving_pts, axis=0).max())):
+            flags.append("opens_into_parent")
     conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
     log.debug("%s: free %.2f pen %.4f flags %s conf %.3f", where, main.free_fraction, main.max_penetration_m, flags, conf)
     return replace(main, flags=tuple(flags), confidence=conf, rest_parent_distance_m=rest_parent, mirror=mirror, notes=notes)
@@ -425,3 +457,18 @@ def write_back(
             changes.append(f"{where}: free_range {js.free_range}")
         part.extras = {**part.extras, "sim_check": record}
     return changes
+
+
+def model_interval(sim: SimModel, scene: SceneGraph, js: JointSweep, interval: tuple[float, float] | None = None) -> tuple[float, float]:
+    """``interval`` (default: the sweep's free range), in the sweep's joint units, as the MuJoCo
+    joint's (q_model = +-q when the model's axis is the same / the opposite)."""
+    obj = scene.object(js.object)
+    part = obj.part(js.part)
+    d = js.notes.get("direction")
+    axis = np.asarray(d["axis"] if d is not None else part.joint.axis, dtype=np.float64)
+    if d is not None and tuple(d["original"]["axis"]) != tuple(part.joint.axis):  # already written back
+        axis = np.asarray(part.joint.axis, dtype=np.float64)
+    sim.reset()
+    _, axis_model, _ = sim.joint_frame(sim.joint_id(js.object, js.part))
+    lo, hi = interval if interval is not None else js.free_range
+    return (lo, hi) if float(np.dot(axis_model, obj.T_world_obj[:3, :3] @ axis)) >= 0 else (-hi, -lo)

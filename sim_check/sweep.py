@@ -38,8 +38,9 @@ _PARENT, _SIBLING, _OBJECT, _ROOM, _OBSTACLE = range(5)
 class SweepConfig:
     """Sampling and contact-classification settings (m, rad)."""
 
-    probe_m: float = 0.02
-    """contacts are reported up to this distance (geom gap): the clearance horizon"""
+    probe_m: float = 0.01
+    """contacts are reported up to this distance (geom gap): the clearance horizon (a larger
+    probe costs time: every hull pair within it gets a distance computation)"""
     penetration_tol_m: float = 0.002
     """excess penetration beyond rest that counts as a collision (hull approximation noise)"""
     rest_touch_m: float = 0.005
@@ -283,6 +284,7 @@ class JointProbe:
         self.parent_body = int(m.body_parentid[self.body])
         self.parent_geoms = sim.body_geoms([self.parent_body])
         self.partner_class = self._partner_classes()
+        sim.set_active(self.moving_geoms)  # only pairs with the moving subtree can change
         self._set_state(self.start_value)
         self.reference = PairReference.at_current_state(sim)
         self.axis_world, self.anchor_world = sim.joint_frame(self.joint)[1:]
@@ -307,6 +309,7 @@ class JointProbe:
 
     def _set_state(self, value: float) -> None:
         sim = self.sim
+        sim.set_active(self.moving_geoms)  # another probe on the same model may have changed it
         sim.data.qpos[:] = 0.0
         for j, v in self.q_start.items():
             sim.set_q(j, v)

@@ -91,3 +91,69 @@ def scene_of(*objects_and_results, room: Room | None = None, name: str = "test_s
         objs.append(obj)
         results.update(res)
     return SceneGraph(name, objs, room=room), SceneCollision(dict(results))
+
+
+# ------------------------------------------------------------------------------------------------
+# inline MjSpec models (no exporter): the naming contract built by hand
+# ------------------------------------------------------------------------------------------------
+def add_box_geom(spec, body, name: str, lo, hi) -> None:
+    """A mesh geom ``name`` (a box between ``lo`` and ``hi``, body frame) on ``body``."""
+    import mujoco
+
+    b = box(lo, hi)
+    mesh = spec.add_mesh()
+    mesh.name = name
+    mesh.uservert = b.vertices.ravel().tolist()
+    mesh.userface = b.faces.ravel().tolist()
+    g = body.add_geom()
+    g.name = name
+    g.type = mujoco.mjtGeom.mjGEOM_MESH
+    g.meshname = name
+
+
+def new_spec():
+    import mujoco
+
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+    return spec
+
+
+def add_base(spec, obj: str, boxes, pos=(0.0, 0.0, 0.0)):
+    body = spec.worldbody.add_body()
+    body.name = f"{obj}__base"
+    body.pos = list(pos)
+    for i, (lo, hi) in enumerate(boxes):
+        add_box_geom(spec, body, f"{obj}__base__hull{i}", lo, hi)
+    return body
+
+
+def add_part(spec, parent, obj: str, part: str, kind: str, axis, origin, boxes):
+    """A part body with a hinge/slide joint ``{obj}__{part}`` and box hulls (frames = object frame)."""
+    import mujoco
+
+    body = parent.add_body()
+    body.name = f"{obj}__{part}"
+    if kind != "fixed":
+        j = body.add_joint()
+        j.name = f"{obj}__{part}"
+        j.type = mujoco.mjtJoint.mjJNT_SLIDE if kind == "slide" else mujoco.mjtJoint.mjJNT_HINGE
+        j.axis = list(axis)
+        j.pos = list(origin)
+    for i, (lo, hi) in enumerate(boxes):
+        add_box_geom(spec, body, f"{obj}__{part}__hull{i}", lo, hi)
+    body.explicitinertial = True
+    body.mass = 1.0
+    body.inertia = [0.01, 0.01, 0.01]
+    return body
+
+
+def add_room_box(spec, key: str, lo, hi) -> None:
+    import mujoco
+
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    g = spec.worldbody.add_geom()
+    g.name = f"room__{key}"
+    g.type = mujoco.mjtGeom.mjGEOM_BOX
+    g.pos = ((lo + hi) / 2).tolist()
+    g.size = ((hi - lo) / 2).tolist()

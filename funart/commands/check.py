@@ -1,0 +1,149 @@
+"""``funart check SCENE_DIR --out OUT_DIR``: MuJoCo joint sweeps of a scene graph, and ``funart plan``.
+
+check: decomposes every body into convex hulls (CoACD, cached with --cache), builds the MuJoCo
+model through funart.export, sweeps every joint, writes report.json, summary.md and pictures,
+optionally the scene graph with the scores written back, swept-volume meshes and plan checks.
+plan: is one joint motion (OBJECT/PART=VALUE) collision-free against the scene and obstacles.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from funart.cli import command, existing_path
+
+_OBSTACLE_HELP = (
+    "extra static obstacle KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ] in the world frame (m): box SIZE = half extents "
+    "hx,hy,hz; sphere r; capsule r,half_length; mesh PATH (convex hull). Repeatable."
+)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scene_dir", type=existing_path, help="a scene folder holding scene_graph.json (save_scene)")
+    p.add_argument("--cache", type=Path, default=None, help="CoACD cache folder (hulls keyed by mesh hash); strongly recommended")
+    p.add_argument("--fast-collision", action="store_true", help="coarser, faster CoACD settings (previews; cavities may fill)")
+    p.add_argument("--no-room", action="store_true", help="leave the room's floor/walls/ceiling out of the model")
+    p.add_argument("--obstacle", action="append", default=[], metavar="SPEC", help=_OBSTACLE_HELP)
+    p.add_argument("--obstacles", type=existing_path, default=None, help="JSON list of obstacles (name, kind, size, pos, quat, mesh)")
+    p.add_argument("--quiet", action="store_true", help="no progress bars")
+
+
+def _configure_check(p: argparse.ArgumentParser) -> None:
+    _common(p)
+    p.add_argument("--out", type=Path, required=True, help="output folder (replaced atomically)")
+    p.add_argument("--clip-ranges", action="store_true", help="clip each predicted joint range to its collision-free interval")
+    p.add_argument("--resolve-direction", action="store_true", help="choose the collision-free opening direction of predicted joints")
+    p.add_argument("--write-scene", action="store_true", help="write OUT/scene/ with scores (and clipped / resolved joints) written back")
+    p.add_argument("--score-ground-truth", action="store_true", help="also write scores on parts without scores (ground truth)")
+    p.add_argument("--swept-volumes", action="store_true", help="write OUT/swept/<obj>__<part>.stl: each joint's swept volume over its free range")
+    p.add_argument("--plan", action="append", default=[], metavar="OBJ/PART=VALUE", help="also check this joint motion (repeatable)")
+    p.add_argument("--fusion", type=existing_path, default=None, help="fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
+    p.add_argument("--no-pictures", action="store_true", help="skip the pictures of the worst sweeps")
+    p.add_argument("--fail-below", type=float, default=None, metavar="CONF", help="exit 1 when a joint's confidence is below CONF")
+
+
+def _configure_plan(p: argparse.ArgumentParser) -> None:
+    _common(p)
+    p.add_argument("motion", nargs="+", metavar="OBJ/PART=VALUE", help="joint motion(s) from rest to VALUE (rad or m)")
+    p.add_argument("--json", type=Path, default=None, help="write the answers as JSON here")
+
+
+def _prepare(args: argparse.Namespace):
+    import time
+
+    from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
+    from funart.scene import load_scene
+    from funart.sim_check.plan import load_obstacles, parse_obstacle
+
+    scene = load_scene(args.scene_dir)
+    obstacles = [parse_obstacle(s) for s in args.obstacle]
+    if args.obstacles is not None:
+        obstacles += load_obstacles(args.obstacles)
+    t0 = time.perf_counter()
+    collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache, progress=not args.quiet)
+    return scene, collision, tuple(obstacles), time.perf_counter() - t0
+
+
+def _plan(sim, scene, text: str) -> dict:
+    from funart.errors import SimCheckError
+    from funart.sim_check.plan import check_motion, parse_motion
+
+    obj, part, value = parse_motion(text)
+    try:
+        p = scene.object(obj).part(part)
+    except KeyError as exc:
+        raise SimCheckError(str(exc)) from None
+    if p.joint.type == "fixed":
+        raise SimCheckError(f"plan {obj}/{part}: the part has a fixed joint")
+    return check_motion(sim, obj, part, value, limits=p.joint.limits).to_dict()
+
+
+def _plan_line(r: dict) -> str:
+    if r["free"]:
+        return f"{r['object']}/{r['part']} -> {r['target']:.4g}: free" + ("" if r["within_limits"] else " (outside the joint limits)")
+    b = r["first_block"]
+    return f"{r['object']}/{r['part']} -> {r['target']:.4g}: BLOCKED at {b['value']:.4g} by {b['partner']} ({b['partner_class']}, {1000 * b['penetration_m']:.1f} mm)"
+
+
+@command("check", "Sweep every joint of a scene graph in MuJoCo: collisions, plausibility flags, confidence, reports", _configure_check)
+def run_check(args: argparse.Namespace) -> int:
+    import json
+
+    from funart.fsio import atomic_output_dir, atomic_write_text
+    from funart.scene import write_scene
+    from funart.sim_check.confidence import load_fusion
+    from funart.sim_check.plan import swept_volume
+    from funart.sim_check.report import write_report
+    from funart.sim_check.runner import CheckConfig, build_sim, check_scene, model_interval, write_back
+
+    fusion = load_fusion(args.fusion)
+    scene, collision, obstacles, coll_s = _prepare(args)
+    config = CheckConfig(include_room=not args.no_room, resolve_direction=args.resolve_direction)
+    sim, timings = build_sim(scene, collision, config, obstacles)
+    report = check_scene(scene, collision, config, sim=sim, progress=not args.quiet)
+    report.timings.update(timings, collision_s=coll_s)
+    plans = [_plan(sim, scene, text) for text in args.plan]
+    with atomic_output_dir(args.out) as tmp:
+        if args.swept_volumes:
+            for js in report.joints:
+                lo, hi = model_interval(sim, scene, js)
+                sv = swept_volume(sim, js.object, js.part, lo, hi)
+                path = tmp / "swept" / f"{js.object}__{js.part}.stl"
+                path.parent.mkdir(parents=True, exist_ok=True)
+                sv.mesh.export(path)
+        changes: list[str] = []
+        if args.write_scene or args.clip_ranges or args.resolve_direction:
+            changes = write_back(scene, report, fusion, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth)
+            write_scene(scene, tmp / "scene")
+            atomic_write_text(tmp / "changes.txt", "\n".join(changes) + ("\n" if changes else ""))
+        write_report(report, scene, tmp, pictures=not args.no_pictures)
+        if plans:
+            atomic_write_text(tmp / "plans.json", json.dumps(plans, indent=1) + "\n")
+    joints = report.joints
+    flagged = [j for j in joints if j.flags]
+    print(f"{len(joints)} joints swept in {report.timings.get('sweep_s', 0.0):.2f} s, {len(flagged)} flagged; report in {args.out}")
+    for j in sorted(flagged, key=lambda j: j.confidence or 0.0)[:10]:
+        print(f"  {j.object}/{j.part}: confidence {j.confidence:.3f} flags {', '.join(j.flags)}")
+    for r in plans:
+        print("  plan " + _plan_line(r))
+    if args.fail_below is not None and any((j.confidence or 0.0) < args.fail_below for j in joints):
+        return 1
+    return 0
+
+
+@command("plan", "Check whether joint motions (OBJ/PART=VALUE) are collision-free against the scene and obstacles", _configure_plan)
+def run_plan(args: argparse.Namespace) -> int:
+    import json
+
+    from funart.fsio import atomic_write_text
+    from funart.sim_check.runner import CheckConfig, build_sim
+
+    scene, collision, obstacles, _ = _prepare(args)
+    sim, _ = build_sim(scene, collision, CheckConfig(include_room=not args.no_room), obstacles)
+    results = [_plan(sim, scene, text) for text in args.motion]
+    for r in results:
+        print(_plan_line(r))
+    if args.json is not None:
+        atomic_write_text(args.json, json.dumps(results, indent=1) + "\n")
+    return 0 if all(r["free"] for r in results) else 1

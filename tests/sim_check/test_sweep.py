@@ -1,0 +1,183 @@
+"""Sweeps on inline MjSpec models (the exporter's naming contract built by hand)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from funart.errors import SimCheckError
+from funart.sim_check.model import SimModel
+from funart.sim_check.sweep import JointProbe, SweepConfig, direction_values, sweep_joint
+
+from helpers import add_base, add_part, add_room_box, new_spec
+
+PLATE = ((-1.0, -0.1, -0.02), (1.0, 0.1, 0.0))
+STOP = ((0.5, -0.1, 0.0), (0.52, 0.1, 0.3))
+
+
+def slider_model(axis=(1.0, 0.0, 0.0), z0: float = 0.0) -> SimModel:
+    """A 0.1 m cube resting on a plate (bottom at ``z0``), sliding toward a stop at x = 0.5."""
+    spec = new_spec()
+    base = add_base(spec, "o", [PLATE, STOP])
+    add_part(spec, base, "o", "cube", "slide", axis, (0.0, 0.0, 0.05), [((-0.05, -0.05, z0), (0.05, 0.05, z0 + 0.1))])
+    return SimModel(spec)
+
+
+def test_slide_first_contact_partner_and_free_range():
+    sim = slider_model()
+    s = sweep_joint(sim, "o", "cube", -0.3, 0.6)
+    # the cube's face reaches the stop at q = 0.45; it collides once 2 mm deeper
+    assert s.first_contact_upper is not None
+    assert s.first_contact_upper.value == pytest.approx(0.452, abs=2e-4)
+    assert s.first_contact_upper.partner == "o__base" and s.first_contact_upper.partner_class == "parent"
+    assert s.first_contact_lower is None
+    assert s.free_range[0] == pytest.approx(-0.3) and s.free_range[1] == pytest.approx(0.452, abs=2e-4)
+    assert s.free_fraction == pytest.approx((0.452 + 0.3) / 0.9, abs=1e-3)
+    assert s.max_penetration_m == pytest.approx(s.penetration.max()) and s.max_penetration_m > 0.02
+    assert s.max_penetration_partner == "o__base"
+    # resting contact with the plate (dist 0 at rest) is subtracted: nothing collides below 0.45
+    assert not s.collided[s.values < 0.449].any() and s.collided[(s.values > 0.453) & (s.values < 0.56)].all()
+    assert not s.collided[s.values > 0.575].any()  # past the stop (it is 20 mm thick)
+    assert np.all(np.diff(s.values) > 0) and 0.0 in s.values
+
+
+def test_clearance_from_geom_gap():
+    sim = slider_model()
+    probe = sim.probe_m
+    s = sweep_joint(sim, "o", "cube", 0.0, 0.445)
+    # at q the stop is 0.45 - q away; the probe reports it from q = 0.45 - probe on
+    near = np.argmin(np.abs(s.values - 0.445))
+    assert s.clearance[near] == pytest.approx(0.45 - s.values[near], abs=1e-4)
+    far = s.values < 0.45 - probe - 1e-3
+    assert far.sum() > 10 and np.all(np.isinf(s.clearance[far]))  # beyond the probe: nothing reported
+    assert s.min_clearance_m == pytest.approx(0.005, abs=1e-4)
+    assert s.free_fraction == 1.0 and s.first_contact_upper is None
+
+
+def test_rest_overlap_subtracted_but_deeper_penetration_collides():
+    sim = slider_model(z0=-0.003)  # sunk 3 mm into the plate at rest
+    flat = sweep_joint(sim, "o", "cube", 0.0, 0.4)
+    assert flat.first_contact_upper is None and flat.free_fraction == 1.0
+    a = np.array([1.0, 0.0, -0.05])
+    sim = slider_model(axis=tuple(a / np.linalg.norm(a)), z0=-0.003)
+    down = sweep_joint(sim, "o", "cube", 0.0, 0.4)
+    # sinks 0.05 m per m of travel: 2 mm deeper than rest after q = 0.002 * |a| / 0.05
+    assert down.first_contact_upper is not None
+    assert down.first_contact_upper.value == pytest.approx(0.002 * np.linalg.norm(a) / 0.05, abs=1e-3)
+
+
+def hinge_model() -> SimModel:
+    """A 0.5 m plate hinged at the origin about +z, a room wall at y = 0.3."""
+    spec = new_spec()
+    base = add_base(spec, "o", [((-0.2, -0.2, -0.05), (-0.05, 0.2, 0.0))])
+    add_part(spec, base, "o", "plate", "hinge", (0, 0, 1), (0, 0, 0), [((0.0, -0.01, 0.0), (0.5, 0.01, 0.3))])
+    add_room_box(spec, "wall_north", (-1.0, 0.3, -0.1), (1.0, 0.4, 1.0))
+    return SimModel(spec)
+
+
+def test_hinge_first_contact_analytic():
+    sim = hinge_model()
+    s = sweep_joint(sim, "o", "plate", -0.5, 1.2)
+    # far corner (0.5, 0.01) reaches y = 0.3 + 2 mm tolerance: 0.5 sin t + 0.01 cos t = 0.302
+    r, phi = math.hypot(0.5, 0.01), math.atan2(0.01, 0.5)
+    expected = math.asin(0.302 / r) - phi
+    c = s.first_contact_upper
+    assert c is not None and c.partner == "room__wall_north" and c.partner_class == "room"
+    assert c.value == pytest.approx(expected, abs=2e-3)
+    assert s.first_contact_lower is None
+    # the farthest point travels at most max_step_m per sample
+    assert s.step * s.reach_m <= SweepConfig().max_step_m + 1e-9
+    assert s.reach_m == pytest.approx(math.hypot(0.5, 0.01), abs=1e-6)
+
+
+def test_continuous_full_turn_and_sample_density():
+    spec = new_spec()
+    base = add_base(spec, "o", [((-0.2, -0.2, -0.05), (0.2, 0.2, 0.0))])
+    add_part(spec, base, "o", "knob", "hinge", (0, 0, 1), (0, 0, 0), [((-0.02, -0.02, 0.001), (0.02, 0.02, 0.02))])
+    sim = SimModel(spec)
+    s = sweep_joint(sim, "o", "knob", -math.pi, math.pi, joint_type="continuous")
+    assert s.values[0] == pytest.approx(-math.pi) and s.values[-1] == pytest.approx(math.pi)
+    assert s.free_fraction == 1.0 and not s.collided.any()
+    assert np.max(np.diff(s.values)) <= SweepConfig().max_step_rad + 1e-9  # small knob: the angle cap applies
+
+
+def test_thin_wall_does_not_tunnel():
+    spec = new_spec()
+    base = add_base(spec, "o", [((0.3, -0.1, 0.0), (0.303, 0.1, 0.2))])  # a 3 mm wall
+    add_part(spec, base, "o", "slab", "slide", (1, 0, 0), (0, 0, 0), [((-0.002, -0.05, 0.05), (0.002, 0.05, 0.1))])  # 4 mm thick
+    sim = SimModel(spec)
+    s = sweep_joint(sim, "o", "slab", 0.0, 0.6)
+    assert s.step <= 0.002 + 1e-6  # half the thinnest moving hull (float32 vertices)
+    assert s.first_contact_upper is not None and s.first_contact_upper.value == pytest.approx(0.3, abs=0.005)
+
+
+def partner_model() -> SimModel:
+    spec = new_spec()
+    base = add_base(spec, "a", [((-0.3, -0.3, 0.0), (0.3, 0.3, 0.02))])
+    door = add_part(spec, base, "a", "door", "hinge", (0, 0, 1), (0, 0, 0.1), [((0.0, -0.01, 0.03), (0.25, 0.01, 0.2))])
+    add_part(spec, door, "a", "knob", "hinge", (1, 0, 0), (0.2, -0.04, 0.1), [((0.18, -0.04, 0.08), (0.22, -0.01, 0.12))])
+    add_part(spec, base, "a", "lid", "slide", (0, 0, 1), (0, 0, 0.25), [((-0.1, 0.1, 0.03), (0.1, 0.2, 0.05))])
+    add_base(spec, "b", [((0.6, -0.3, 0.0), (1.0, 0.3, 0.5))])
+    add_room_box(spec, "floor", (-2.0, -2.0, -0.1), (2.0, 2.0, -0.05))
+    return SimModel(spec)
+
+
+def test_partner_classes():
+    sim = partner_model()
+    probe = JointProbe(sim, "a", "door", SweepConfig())
+    names = sim.geom_names
+    cls = {names[g]: int(probe.partner_class[g]) for g in range(sim.model.ngeom)}
+    assert cls["a__base__hull0"] == 0  # parent
+    assert cls["a__lid__hull0"] == 1  # sibling
+    assert cls["b__base__hull0"] == 2  # other object
+    assert cls["room__floor"] == 3
+    assert cls["a__door__hull0"] == -1 and cls["a__knob__hull0"] == -1  # moving subtree
+    knob = JointProbe(sim, "a", "knob", SweepConfig())
+    assert int(knob.partner_class[names.index("a__door__hull0")]) == 0  # a non-static parent
+    assert int(knob.partner_class[names.index("a__base__hull0")]) == 1  # the base, not the parent: sibling
+
+
+def test_child_of_moving_parent_contacts_are_reported():
+    sim = partner_model()
+    # the knob (child of the door) turns about x through its front face and sinks into the door
+    s = sweep_joint(sim, "a", "knob", 0.0, math.pi)
+    assert s.first_contact_upper is not None and s.first_contact_upper.partner == "a__door"
+
+
+def test_moving_subtree_carries_children():
+    sim = partner_model()
+    probe = JointProbe(sim, "a", "door", SweepConfig())
+    assert set(sim.geom_names[g] for g in probe.moving_geoms) == {"a__door__hull0", "a__knob__hull0"}
+
+
+def test_direction_values():
+    v = direction_values(1.0, 0.3, 100)
+    assert v[-1] == 1.0 and len(v) == 4 and np.all(np.diff(v) <= 0.3 + 1e-12)
+    assert len(direction_values(0.0, 0.1, 10)) == 0
+    assert len(direction_values(10.0, 0.001, 50)) == 50  # capped
+
+
+def test_negated_is_an_involution():
+    sim = hinge_model()
+    s = sweep_joint(sim, "o", "plate", -0.5, 1.2)
+    n = s.negated()
+    assert n.lower == -1.2 and n.upper == 0.5
+    assert n.first_contact_lower.value == pytest.approx(-s.first_contact_upper.value)
+    assert n.free_range == (-s.free_range[1], -s.free_range[0])
+    nn = n.negated()
+    np.testing.assert_allclose(nn.values, s.values)
+    np.testing.assert_array_equal(nn.collided, s.collided)
+
+
+def test_bad_intervals_raise_clear_errors():
+    sim = hinge_model()
+    with pytest.raises(SimCheckError, match="lower limit must be a finite number"):
+        sweep_joint(sim, "o", "plate", float("nan"), 1.0)
+    with pytest.raises(SimCheckError, match="upper limit must be a finite number"):
+        sweep_joint(sim, "o", "plate", 0.0, float("inf"))
+    with pytest.raises(SimCheckError, match="lower limit 1.0 > upper limit 0.0"):
+        sweep_joint(sim, "o", "plate", 1.0, 0.0)
+    with pytest.raises(SimCheckError, match="no joint 'o__nope'.*o__plate"):
+        sweep_joint(sim, "o", "nope", 0.0, 1.0)
