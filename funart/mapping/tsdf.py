@@ -218,7 +218,8 @@ class InstanceTSDF:
         Zero crossings of the trilinear TSDF on grid edges carrying the instance's fused label.
         An unknown id gives an empty (0, 3) array.
         """
-        return self._instances().get(int(instance_id), np.zeros((0, 3)))
+        pts = self._instances().get(int(instance_id))
+        return np.zeros((0, 3)) if pts is None else pts.copy()
 
     # -- storage -----------------------------------------------------------------------------
     def _alloc(self, capacity: int) -> None:
