@@ -480,7 +480,7 @@ def decompose_scene(
     progress: a progress bar over bodies (quiet when stderr is not a terminal).
     on_body: called after each body (for callers with their own progress display).
     """
-    from funart.export.progress import progress_bar
+    from funart.progress import progress_bar
 
     voxels = voxels or {}
     jobs = [job for obj in scene.objects for job in body_jobs(obj, voxels.get(obj.name))]
