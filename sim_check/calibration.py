@@ -86,7 +86,10 @@ class Case:
     max_penetration_m: float
     flags: tuple[str, ...]
     seconds: float
+    """time of the main sweep (s)"""
     n_samples: int
+    check_seconds: float = 0.0
+    """time of the whole check of the joint: sweep, mirror sweep, geometry checks (s)"""
     predictor: float | None = None
     extras: dict = field(default_factory=dict)
 
@@ -96,12 +99,19 @@ def _with_joint(obj: ArticulatedObject, part_name: str, joint: Joint) -> Articul
     return replace(obj, parts=parts)
 
 
-def _case(obj: ArticulatedObject, part: Part, variant: str, sweep) -> Case:
+def _case(obj: ArticulatedObject, part: Part, variant: str, sweep, check_seconds: float) -> Case:
     return Case(
         object=obj.name, category=obj.category, part=part.name, variant=variant, label=int(variant == "gt"),
         confidence=float(sweep.confidence), free_fraction=sweep.free_fraction, max_penetration_m=sweep.max_penetration_m,
-        flags=tuple(sweep.flags), seconds=sweep.seconds, n_samples=sweep.n_samples,
+        flags=tuple(sweep.flags), seconds=sweep.seconds, n_samples=sweep.n_samples, check_seconds=check_seconds,
+        extras={"joint_type": sweep.joint_type},
     )
+
+
+def _timed_check(sim, obj, part, config):
+    t0 = time.perf_counter()
+    sweep = check_joint(sim, obj, part, config)
+    return sweep, time.perf_counter() - t0
 
 
 def joint_cases(
@@ -122,8 +132,7 @@ def joint_cases(
     scene = SceneGraph(obj.name, [obj])
     sim, _ = build_sim(scene, collision, config)
     for part in obj.movable_parts:
-        sweep = check_joint(sim, obj, part, config)
-        cases.append(_case(obj, part, "gt", sweep))
+        cases.append(_case(obj, part, "gt", *_timed_check(sim, obj, part, config)))
         if on_case:
             on_case(cases[-1])
         for kind in corruptions:
@@ -132,8 +141,7 @@ def joint_cases(
                 continue
             obj_bad = _with_joint(obj, part.name, bad)
             sim_bad, _ = build_sim(SceneGraph(obj.name, [obj_bad]), collision, config)
-            sweep = check_joint(sim_bad, obj_bad, obj_bad.part(part.name), config)
-            cases.append(_case(obj, part, kind, sweep))
+            cases.append(_case(obj, part, kind, *_timed_check(sim_bad, obj_bad, obj_bad.part(part.name), config)))
             if on_case:
                 on_case(cases[-1])
     return cases

@@ -151,6 +151,47 @@ def check_motion(
     )
 
 
+def _joint_sign(sim: SimModel, scene, obj: str, part: str) -> float:
+    """+1 when the model's joint axis is the scene graph joint's axis (world frame), -1 if opposite."""
+    from funart.sim_check.checks import axis_mismatch
+
+    o = scene.object(obj)
+    sim.reset()
+    _, axis_model, _ = sim.joint_frame(sim.joint_id(obj, part))
+    return axis_mismatch(axis_model, o.T_world_obj[:3, :3] @ o.part(part).joint.axis_array)[1]
+
+
+def check_scene_motion(
+    sim: SimModel,
+    scene,
+    obj: str,
+    part: str,
+    target: float,
+    start: Mapping[str, float] | None = None,
+    config: SweepConfig = SweepConfig(),
+) -> MotionCheck:
+    """``check_motion`` with values in the scene graph's joint units (its axis sign and limits),
+    whatever the sign of the model's joint (e.g. after a direction was resolved and written back)."""
+    from dataclasses import replace
+
+    try:
+        p = scene.object(obj).part(part)
+    except KeyError as exc:
+        raise SimCheckError(str(exc)) from None
+    if p.joint.type == "fixed":
+        raise SimCheckError(f"plan {obj}/{part}: the part has a fixed joint; nothing can move")
+    target = _finite(target, f"plan {obj}/{part}: target")
+    sign = _joint_sign(sim, scene, obj, part)
+    start_m = {k: _joint_sign(sim, scene, obj, k) * _finite(v, f"start[{k!r}]") for k, v in (start or {}).items()}
+    r = check_motion(sim, obj, part, sign * target, start_m, config)
+    lim = p.joint.limits
+    within = True if lim is None else bool(lim[0] - 1e-9 <= target <= lim[1] + 1e-9)
+    if sign > 0:
+        return replace(r, within_limits=within)
+    fb = None if r.first_block is None else replace(r.first_block, value=-r.first_block.value)
+    return replace(r, start=-r.start, target=-r.target, reached=-r.reached, first_block=fb, within_limits=within, values=-r.values)
+
+
 def plan_check(
     scene,
     collision,
@@ -162,18 +203,16 @@ def plan_check(
     config: SweepConfig = SweepConfig(),
     include_room: bool = True,
 ) -> MotionCheck:
-    """``check_motion`` on a scene graph + its collision hulls, with extra obstacles.
+    """Is moving ``obj/part`` from ``start`` (default rest) to ``target`` collision-free?
 
-    The joint value is in the scene graph's units (its axis and sign); limits are the part's.
+    scene + its collision hulls (funart.export), extra ``obstacles``; values in the scene graph's
+    joint units (rad or m), limits are the part's.
     """
     from funart.export.mjcf import build_mjspec
 
-    o = scene.object(obj)
-    p = o.part(part)
-    if p.joint.type == "fixed":
-        raise SimCheckError(f"plan {obj}/{part}: the part has a fixed joint; nothing can move")
+    scene.object(obj)  # KeyError with the available names
     sim = SimModel(build_mjspec(scene, collision, include_room=include_room), config.probe_m, obstacles)
-    return check_motion(sim, obj, part, target, start, config, p.joint.limits)
+    return check_scene_motion(sim, scene, obj, part, target, start, config)
 
 
 # ------------------------------------------------------------------------------------------------

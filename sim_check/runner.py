@@ -68,12 +68,14 @@ class ObjectReport:
     category: str
     joints: list[JointSweep] = field(default_factory=list)
     placement: dict[str, Any] = field(default_factory=dict)
+    skipped: dict[str, str] = field(default_factory=dict)
+    """part name -> why its joint could not be checked (e.g. no collision geometry)"""
     seconds: float = 0.0
 
     def to_dict(self) -> dict:
         return {
             "name": self.name, "category": self.category, "seconds": self.seconds, "placement": self.placement,
-            "joints": [j.to_dict() for j in self.joints],
+            "skipped": self.skipped, "joints": [j.to_dict() for j in self.joints],
         }
 
 
@@ -332,7 +334,12 @@ def check_object(sim: SimModel, obj: ArticulatedObject, config: CheckConfig = Ch
     for part in obj.parts:
         if part.joint.type == "fixed":
             continue
-        sweep = check_joint(sim, obj, part, config)
+        try:
+            sweep = check_joint(sim, obj, part, config)
+        except SimCheckError as exc:  # one unusable joint must not sink the scene's check
+            log.warning("%s/%s: not checked: %s", obj.name, part.name, exc)
+            report.skipped[part.name] = str(exc)
+            sweep = None
         if sweep is not None:
             report.joints.append(sweep)
         if on_joint is not None:

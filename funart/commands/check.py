@@ -37,7 +37,8 @@ def _configure_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--write-scene", action="store_true", help="write OUT/scene/ with scores (and clipped / resolved joints) written back")
     p.add_argument("--score-ground-truth", action="store_true", help="also write scores on parts without scores (ground truth)")
     p.add_argument("--swept-volumes", action="store_true", help="write OUT/swept/<obj>__<part>.stl: each joint's swept volume over its free range")
-    p.add_argument("--plan", action="append", default=[], metavar="OBJ/PART=VALUE", help="also check this joint motion (repeatable)")
+    p.add_argument("--plan", action="append", default=[], metavar="OBJ/PART=VALUE",
+                   help="also check this joint motion from rest (repeatable; units of the written-back joint)")
     p.add_argument("--fusion", type=existing_path, default=None, help="fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures of the worst sweeps")
     p.add_argument("--fail-below", type=float, default=None, metavar="CONF", help="exit 1 when a joint's confidence is below CONF")
@@ -66,17 +67,10 @@ def _prepare(args: argparse.Namespace):
 
 
 def _plan(sim, scene, text: str) -> dict:
-    from funart.errors import SimCheckError
-    from funart.sim_check.plan import check_motion, parse_motion
+    from funart.sim_check.plan import check_scene_motion, parse_motion
 
     obj, part, value = parse_motion(text)
-    try:
-        p = scene.object(obj).part(part)
-    except KeyError as exc:
-        raise SimCheckError(str(exc)) from None
-    if p.joint.type == "fixed":
-        raise SimCheckError(f"plan {obj}/{part}: the part has a fixed joint")
-    return check_motion(sim, obj, part, value, limits=p.joint.limits).to_dict()
+    return check_scene_motion(sim, scene, obj, part, value).to_dict()
 
 
 def _plan_line(r: dict) -> str:
@@ -103,7 +97,6 @@ def run_check(args: argparse.Namespace) -> int:
     sim, timings = build_sim(scene, collision, config, obstacles)
     report = check_scene(scene, collision, config, sim=sim, progress=not args.quiet)
     report.timings.update(timings, collision_s=coll_s)
-    plans = [_plan(sim, scene, text) for text in args.plan]
     with atomic_output_dir(args.out) as tmp:
         if args.swept_volumes:
             for js in report.joints:
@@ -118,6 +111,8 @@ def run_check(args: argparse.Namespace) -> int:
             write_scene(scene, tmp / "scene")
             atomic_write_text(tmp / "changes.txt", "\n".join(changes) + ("\n" if changes else ""))
         write_report(report, scene, tmp, pictures=not args.no_pictures)
+        # plans in the units of the written-back joints (a resolved direction flips the axis)
+        plans = [_plan(sim, scene, text) for text in args.plan]
         if plans:
             atomic_write_text(tmp / "plans.json", json.dumps(plans, indent=1) + "\n")
     joints = report.joints

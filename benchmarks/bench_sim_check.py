@@ -1,0 +1,321 @@
+"""Benchmark of funart.sim_check: does the simulation confidence separate correct from corrupted
+joints, how long do sweeps take, and how does MuJoCo compare with trimesh/FCL on the same sweep.
+
+    .venv/bin/python benchmarks/bench_sim_check.py [--smoke] [--seeds 0 1] [--partnet 4] [--cache .cache/coacd]
+
+Cases:
+- ``auc``: ROC AUC (rank formula) of the simulation confidence, ground-truth joints of the
+  procedural library (every category x seed) vs their corruptions (axis rotated 90 degrees,
+  origin on the wrong edge, range sign flipped, prismatic made revolute); per corruption too;
+  and on PartNet-Mobility objects (``funart.datasets.partnet_mobility``) when ../shared exists.
+- ``sweep_joint``: seconds per ground-truth joint (main sweep; and the whole check).
+- ``sample_mujoco`` / ``sample_fcl``: seconds per sample of the same sweep values with
+  mj_kinematics + mj_collision (contacts within the probe) vs trimesh's CollisionManager
+  (python-fcl) in_collision + min_distance over the same convex hulls; their ratio.
+- ``scene_check``: seconds per scene (``funart.procgen.generate_scene``): build, compile, sweeps;
+  and the agreement of the MuJoCo free ranges with the composer's exact-mesh (FCL) free ranges.
+
+Prints a table and writes one JSON record per case (name, params, median, p90, git sha) to
+``--out`` (default benchmarks/results/bench_sim_check.json). CoACD hulls are cached in --cache.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+log = logging.getLogger("bench_sim_check")
+
+
+def git_sha() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
+    except Exception:
+        return "unknown"
+
+
+def stats(values) -> dict:
+    v = np.asarray(list(values), dtype=np.float64)
+    if len(v) == 0:
+        return {"median": None, "p90": None, "n": 0}
+    return {"median": float(np.median(v)), "p90": float(np.percentile(v, 90)), "mean": float(v.mean()), "n": int(len(v))}
+
+
+# ------------------------------------------------------------------------------------------------
+# FCL comparison: the same sweep values through trimesh's CollisionManager
+# ------------------------------------------------------------------------------------------------
+def fcl_sweep(obj, collision, part_name: str, values: np.ndarray, probe_m: float) -> tuple[float, np.ndarray]:
+    """(seconds per sample, (S,) bool new-pair collision) of an FCL sweep over ``values``.
+
+    Static manager: every hull not in the moving subtree (object frame -> world); moving manager:
+    the subtree's hulls. Per sample: set the moving transforms, in_collision_other (names) and
+    min_distance_other (clearance, as MuJoCo's probe gives it). Pairs colliding at rest are
+    subtracted, as in the MuJoCo sweep (FCL gives no usable depth between BVH meshes).
+    """
+    from trimesh.collision import CollisionManager
+
+    from funart.procgen.collision import descendants
+
+    moving_parts = descendants(obj, part_name)
+    T_world = obj.T_world_obj
+    static, moving = CollisionManager(), CollisionManager()
+    for (o, body), res in collision.items():
+        if o != obj.name:
+            continue
+        for i, h in enumerate(res.hulls):
+            name = f"{body}__{i}"
+            if body in moving_parts:
+                moving.add_object(name, h, transform=T_world)
+            else:
+                static.add_object(name, h, transform=T_world)
+    names = {p: [f"{p}__{i}" for i in range(len(collision.hulls(obj.name, p)))] for p in moving_parts}
+
+    def pose(q):
+        qs = {part_name: float(q)}
+        for p in moving_parts:
+            T = T_world @ obj.T_obj_part(p, qs)
+            for n in names[p]:
+                moving.set_transform(n, T)
+
+    pose(0.0)
+    _, rest_pairs = moving.in_collision_other(static, return_names=True)
+    out = np.zeros(len(values), dtype=bool)
+    t0 = time.perf_counter()
+    for k, q in enumerate(values):
+        pose(q)
+        hit, pairs = moving.in_collision_other(static, return_names=True)
+        moving.min_distance_other(static)
+        out[k] = bool(hit and (set(pairs) - set(rest_pairs)))
+    dt = (time.perf_counter() - t0) / max(len(values), 1)
+    return dt, out
+
+
+def mujoco_samples(sim, obj_name: str, part_name: str, values: np.ndarray, sign: float, config) -> tuple[float, np.ndarray]:
+    """(seconds per sample, (S,) collided) of JointProbe.evaluate over the same values."""
+    from funart.sim_check.sweep import JointProbe
+
+    probe = JointProbe(sim, obj_name, part_name, config)
+    out = np.zeros(len(values), dtype=bool)
+    t0 = time.perf_counter()
+    for k, q in enumerate(values):
+        out[k] = probe.evaluate(sign * float(q)).collided
+    dt = (time.perf_counter() - t0) / max(len(values), 1)
+    probe.restore()
+    return dt, out
+
+
+# ------------------------------------------------------------------------------------------------
+def library_objects(args):
+    from funart.procgen import CATEGORIES, generate_object
+
+    cats = args.categories or (list(CATEGORIES)[:2] if args.smoke else list(CATEGORIES))
+    seeds = args.seeds[:1] if args.smoke else args.seeds
+    return [generate_object(c, s, name=f"{c}_{s}") for c in cats for s in seeds]
+
+
+def partnet_objects(n: int):
+    from funart.datasets.partnet_mobility import load_partnet_mobility, read_index
+
+    root = REPO.parent / "shared" / "data" / "partnet-mobility"
+    if n <= 0 or not (root / "INDEX.tsv").is_file():
+        return []
+    entries = read_index(root)
+    # prefer small objects: few movable joints, one per category first
+    entries = sorted(entries, key=lambda e: (e.movable_joints or 1, str(e.id)))
+    seen, picked = set(), []
+    for e in entries:
+        cat = e.category
+        if cat in seen:
+            continue
+        seen.add(cat)
+        picked.append(e)
+        if len(picked) >= n:
+            break
+    out = []
+    for e in picked:
+        try:
+            out.append(load_partnet_mobility(root / str(e.id), name=f"pm_{e.id}"))
+        except Exception as exc:
+            log.warning("partnet %s: %s", e.id, exc)
+    return out
+
+
+def auc_records(cases, prefix: str) -> list[dict]:
+    from funart.sim_check.calibration import CORRUPTIONS
+    from funart.sim_check.confidence import roc_auc
+
+    recs = []
+    y = np.array([c.label for c in cases])
+    s = np.array([c.confidence for c in cases])
+    if y.min() == y.max():
+        return recs
+    gt = s[y == 1]
+    recs.append({"name": f"{prefix}auc", "value": roc_auc(s, y), "n_correct": int(y.sum()), "n_wrong": int((1 - y).sum()),
+                 "gt_conf_median": float(np.median(gt)), "gt_conf_min": float(gt.min()), "gt_pass_rate@0.5": float(np.mean(gt >= 0.5)),
+                 "wrong_detect_rate@0.5": float(np.mean(s[y == 0] < 0.5))})
+    for kind in CORRUPTIONS:
+        sel = np.array([c.variant in ("gt", kind) for c in cases])
+        yk, sk = y[sel], s[sel]
+        if yk.min() == yk.max():
+            continue
+        recs.append({"name": f"{prefix}auc_{kind}", "value": roc_auc(sk, yk), "n_wrong": int((1 - yk).sum()),
+                     "wrong_detect_rate@0.5": float(np.mean(sk[yk == 0] < 0.5)), "wrong_conf_median": float(np.median(sk[yk == 0]))})
+    return recs
+
+
+def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: int):
+    from funart.export.collision import decompose_scene
+    from funart.scene import SceneGraph
+    from funart.sim_check.calibration import joint_cases
+    from funart.sim_check.runner import _ScenePart, build_sim, joint_interval, check_joint
+
+    cases, decomp, fcl_rows = [], [], []
+    for obj in objects:
+        t0 = time.perf_counter()
+        coll = decompose_scene(SceneGraph(obj.name, [obj]), collision_config, cache_dir=cache, progress=False)
+        decomp.append(time.perf_counter() - t0)
+        cs = joint_cases(obj, coll, config)
+        cases.extend(cs)
+        low = [f"{c.part}:{c.confidence:.2f}{list(c.flags)}" for c in cs if c.variant == "gt" and c.confidence < 0.5]
+        high = [f"{c.part}/{c.variant}:{c.confidence:.2f}" for c in cs if c.variant != "gt" and c.confidence >= 0.5]
+        log.info("%s: %d cases, decomposition %.1f s; low GT %s; high corrupted %s", obj.name, len(cs), decomp[-1], low, high)
+        if len(fcl_rows) < fcl_max:
+            sim, _ = build_sim(SceneGraph(obj.name, [obj]), coll, config)
+            for part in obj.movable_parts:
+                if len(fcl_rows) >= fcl_max:
+                    break
+                sweep = check_joint(sim, obj, part, config)
+                sp = _ScenePart(sim, obj, part, config)
+                values = sweep.values
+                t_mj, c_mj = mujoco_samples(sim, obj.name, part.name, values, sp.sign, config.sweep)
+                t_fcl, c_fcl = fcl_sweep(obj, coll, part.name, values, config.sweep.probe_m)
+                fcl_rows.append({"object": obj.name, "part": part.name, "n_samples": int(len(values)), "mujoco_s": t_mj, "fcl_s": t_fcl,
+                                 "agreement": float(np.mean(c_mj == c_fcl)), "ngeom": int(sim.model.ngeom)})
+    return cases, decomp, fcl_rows
+
+
+def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dict:
+    from funart.export.collision import decompose_scene
+    from funart.procgen import generate_scene
+    from funart.sim_check.runner import build_sim, check_scene
+
+    scene = generate_scene(seed, n_objects=n_objects)
+    t0 = time.perf_counter()
+    coll = decompose_scene(scene, collision_config, cache_dir=cache, progress=False)
+    t_dec = time.perf_counter() - t0
+    t0 = time.perf_counter()
+    sim, timings = build_sim(scene, coll, config)
+    rep = check_scene(scene, coll, config, sim=sim)
+    total = time.perf_counter() - t0
+    # agreement with the composer's exact-mesh free ranges (ground truth where set)
+    diffs, conf = [], []
+    for js in rep.joints:
+        part = scene.object(js.object).part(js.part)
+        conf.append(js.confidence)
+        if part.free_range is not None:
+            unit = js.reach_m if js.joint_type != "prismatic" else 1.0
+            diffs.append(max(abs(js.free_range[0] - part.free_range[0]), abs(js.free_range[1] - part.free_range[1])) * unit)
+    return {"n_objects": len(scene.objects), "n_joints": len(rep.joints), "decomposition_s": t_dec, "build_s": timings["build_spec_s"],
+            "compile_s": timings["compile_s"], "sweep_s": rep.timings["sweep_s"], "total_s": total, "ngeom": int(sim.model.ngeom),
+            "free_range_diff_m": stats(diffs), "free_range_within_1cm": float(np.mean(np.asarray(diffs) <= 0.01)) if diffs else None,
+            "confidence": stats(conf)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--smoke", action="store_true", help="two categories, one seed, fast CoACD, one small scene")
+    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    p.add_argument("--categories", nargs="+", default=None)
+    p.add_argument("--partnet", type=int, default=4, help="number of PartNet-Mobility objects (0 = none)")
+    p.add_argument("--scenes", type=int, nargs="*", default=[0], help="procgen scene seeds for the per-scene timing")
+    p.add_argument("--scene-objects", type=int, default=5)
+    p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
+    p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
+    p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sim_check.json")
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
+    logging.getLogger("funart").setLevel(logging.WARNING)
+    sys.path.insert(0, str(REPO))
+
+    from funart.export.collision import FAST_CONFIG, CollisionConfig
+    from funart.fsio import atomic_write_text
+    from funart.sim_check.runner import CheckConfig
+
+    cc = FAST_CONFIG if args.smoke else CollisionConfig()
+    config = CheckConfig(include_room=False)
+    sha = git_sha()
+    t_start = time.perf_counter()
+
+    objects = library_objects(args)
+    cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints)
+    pm_objects = partnet_objects(0 if args.smoke else args.partnet)
+    pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0) if pm_objects else ([], [], [])
+    scenes = [] if args.smoke and not args.scenes else [run_scene(s, 3 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[:1 if args.smoke else None]]
+
+    params = {"collision": "FAST_CONFIG" if args.smoke else "CollisionConfig()", "probe_m": config.sweep.probe_m,
+              "penetration_tol_m": config.sweep.penetration_tol_m, "max_step_m": config.sweep.max_step_m, "device": "cpu",
+              "machine": platform.processor() or platform.machine()}
+    records = []
+
+    def rec(name, extra, **kw):
+        records.append({"name": name, "params": {**params, **extra}, **kw, "git_sha": sha})
+
+    for r in auc_records(cases, "procgen_"):
+        name = r.pop("name")
+        value = r.pop("value")
+        rec(name, {"objects": len(objects), "categories": len({o.category for o in objects})}, median=value, p90=value, **r)
+    for r in auc_records(pm_cases, "partnet_"):
+        name = r.pop("name")
+        value = r.pop("value")
+        rec(name, {"objects": len(pm_objects)}, median=value, p90=value, **r)
+    gt = [c for c in cases if c.variant == "gt"]
+    s = stats(c.seconds for c in gt)
+    rec("sweep_joint_s", {"joints": len(gt)}, median=s["median"], p90=s["p90"], mean=s.get("mean"))
+    s = stats(c.check_seconds for c in gt)
+    rec("check_joint_s", {"joints": len(gt), "note": "sweep + mirror + geometry checks"}, median=s["median"], p90=s["p90"])
+    s = stats(c.n_samples for c in gt)
+    rec("samples_per_joint", {}, median=s["median"], p90=s["p90"])
+    if fcl_rows:
+        mj = stats(r["mujoco_s"] for r in fcl_rows)
+        fc = stats(r["fcl_s"] for r in fcl_rows)
+        ratio = stats(r["fcl_s"] / r["mujoco_s"] for r in fcl_rows)
+        rec("sample_mujoco_s", {"joints": len(fcl_rows)}, median=mj["median"], p90=mj["p90"])
+        rec("sample_fcl_s", {"joints": len(fcl_rows)}, median=fc["median"], p90=fc["p90"])
+        rec("fcl_over_mujoco_ratio", {"joints": len(fcl_rows)}, median=ratio["median"], p90=ratio["p90"],
+            agreement=float(np.mean([r["agreement"] for r in fcl_rows])))
+    s = stats(decomp)
+    rec("coacd_object_s", {"objects": len(objects), "note": "cached after the first run"}, median=s["median"], p90=s["p90"])
+    for i, sc in enumerate(scenes):
+        rec("scene_check_s", {"scene_seed": args.scenes[i], "n_objects": sc["n_objects"], "n_joints": sc["n_joints"], "ngeom": sc["ngeom"]},
+            median=sc["total_s"], p90=sc["total_s"], **{k: sc[k] for k in ("build_s", "compile_s", "sweep_s", "decomposition_s")})
+        rec("scene_free_range_vs_composer_m", {"scene_seed": args.scenes[i]}, median=sc["free_range_diff_m"]["median"],
+            p90=sc["free_range_diff_m"]["p90"], within_1cm=sc["free_range_within_1cm"])
+
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out, "".join(json.dumps(r) + "\n" for r in records))
+    detail = args.out.with_suffix(".cases.json")
+    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
+
+    print(f"\nsim_check benchmark ({'smoke' if args.smoke else 'full'}), git {sha}, {time.perf_counter() - t_start:.0f} s total")
+    print(f"{'case':38s} {'median':>12s} {'p90':>12s}  notes")
+    for r in records:
+        med, p90 = r.get("median"), r.get("p90")
+        notes = {k: v for k, v in r.items() if k not in ("name", "params", "median", "p90", "git_sha")}
+        fmt = (lambda x: "-" if x is None else f"{x:.4g}")
+        print(f"{r['name']:38s} {fmt(med):>12s} {fmt(p90):>12s}  {json.dumps(notes)[:110]}")
+    print(f"\nwrote {args.out} and {detail}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

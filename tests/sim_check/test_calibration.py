@@ -1,0 +1,53 @@
+"""Corruptions of ground-truth joints and the separation of correct from corrupted joints."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from funart.scene import Joint
+from funart.sim_check.calibration import CORRUPTIONS, corrupt_joint, fit_fusion, joint_cases
+from funart.sim_check.confidence import roc_auc
+from funart.sim_check.runner import CheckConfig
+
+from helpers import DOOR_JOINT, DRAWER_JOINT, cabinet, door_boxes, drawer_boxes, scene_of
+
+import trimesh
+
+
+def test_corruptions():
+    rng = np.random.default_rng(0)
+    door_mesh = trimesh.util.concatenate(door_boxes())
+    j = corrupt_joint(DOOR_JOINT, door_mesh, "axis_rot90", rng)
+    assert abs(np.dot(j.axis, DOOR_JOINT.axis)) < 1e-9 and j.origin == DOOR_JOINT.origin
+    j = corrupt_joint(DOOR_JOINT, door_mesh, "origin_wrong_edge", rng)
+    c = door_mesh.bounds.mean(0)
+    assert j.origin[0] == pytest.approx(2 * c[0] - DOOR_JOINT.origin[0]) and j.origin[2] == pytest.approx(DOOR_JOINT.origin[2])
+    j = corrupt_joint(DOOR_JOINT, door_mesh, "range_flipped", rng)
+    assert j.limits == (-math.pi / 2, 0.0)
+    assert corrupt_joint(DOOR_JOINT, door_mesh, "prismatic_to_revolute", rng) is None
+    drawer_mesh = trimesh.util.concatenate(drawer_boxes())
+    j = corrupt_joint(DRAWER_JOINT, drawer_mesh, "prismatic_to_revolute", rng)
+    assert j.type == "revolute" and j.axis == DRAWER_JOINT.axis and j.limits == (0.0, math.pi / 2)
+    assert corrupt_joint(DRAWER_JOINT, drawer_mesh, "origin_wrong_edge", rng) is None
+    assert corrupt_joint(Joint("continuous"), None, "range_flipped", rng) is None
+    with pytest.raises(Exception, match="unknown corruption"):
+        corrupt_joint(DOOR_JOINT, door_mesh, "teleport", rng)
+
+
+def test_correct_joints_outscore_corrupted_ones():
+    obj, res = cabinet()
+    scene, coll = scene_of((obj, res))
+    cases = joint_cases(obj, coll, CheckConfig(include_room=False))
+    variants = {(c.part, c.variant) for c in cases}
+    assert ("door", "gt") in variants and ("drawer", "prismatic_to_revolute") in variants
+    assert len(cases) == 2 + 3 + 3  # door: 3 corruptions apply, drawer: 3
+    gt = [c.confidence for c in cases if c.label == 1]
+    bad = [c.confidence for c in cases if c.label == 0]
+    assert min(gt) > 0.9 and max(bad) < 0.5  # the door spinning in its own plane is free: only axis_far_from_part catches it
+    assert roc_auc([c.confidence for c in cases], [c.label for c in cases]) == 1.0
+    model = fit_fusion(cases)
+    assert model.b > 0 and model.info["n"] == len(cases)
+    assert model.fuse(0.5, max(gt)) > model.fuse(0.5, min(bad))
