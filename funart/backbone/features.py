@@ -265,7 +265,7 @@ def _validated(ov: Any, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
         if not hasattr(ov, attr):
             raise InputError(f"O-Voxel #{index}: has no field {attr!r} (need coords, vertices, flags, resolution)")
     coords = np.asarray(ov.coords)
-    vertices = np.asarray(ov.vertices, dtype=np.float32)
+    vertices = np.array(ov.vertices, dtype=np.float32)
     flags = np.asarray(ov.flags).astype(bool)
     res = int(ov.resolution)
     n = coords.shape[0] if coords.ndim == 2 else -1
@@ -320,12 +320,16 @@ class FeatureExtractor:
 
     max_batch_voxels: objects are grouped greedily so a batch holds at most this many voxels
     (an object larger than that runs alone).
+    threads: torch intra-op threads while extracting (None: leave as is). On a loaded shared
+    CPU use 1: with 2 threads a busy second core can slow the many small parallel regions of the
+    sparse conv by orders of magnitude (benchmarks/bench_backbone.py).
     """
 
     backbone: Backbone
     cache_dir: str | os.PathLike | None = None
     max_batch_voxels: int = 200_000
     max_batch_objects: int = 8
+    threads: int | None = None
     _cache: FeatureCache | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
@@ -350,11 +354,17 @@ class FeatureExtractor:
                 out[i] = self._cache.get(self.cache_key, h)
             if out[i] is None:
                 todo.append(i)
-        for batch in self._batches(todo, items):
-            for i, feats in zip(batch, self._run([items[i] for i in batch])):
-                out[i] = feats
-                if self._cache is not None:
-                    self._cache.put(self.cache_key, hashes[i], feats)
+        threads = torch.get_num_threads()
+        if self.threads is not None:
+            torch.set_num_threads(self.threads)
+        try:
+            for batch in self._batches(todo, items):
+                for i, feats in zip(batch, self._run([items[i] for i in batch])):
+                    out[i] = feats
+                    if self._cache is not None:
+                        self._cache.put(self.cache_key, hashes[i], feats)
+        finally:
+            torch.set_num_threads(threads)
         return out  # type: ignore[return-value]
 
     def _batches(self, todo: list[int], items) -> list[list[int]]:

@@ -130,3 +130,21 @@ def test_native_missing_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(features_mod, "NATIVE_DIR", tmp_path / "absent")
     with pytest.raises(ModelError, match="native SC-VAE is not installed"):
         load_backbone("native", device="cpu")
+
+
+def test_threads_setting_is_restored(backbone, sphere16):
+    torch.set_num_threads(2)  # the autouse fixture restores the session's setting afterwards
+    before = torch.get_num_threads()
+    seen = []
+    orig = FeatureExtractor._run
+
+    def spy(self, items):
+        seen.append(torch.get_num_threads())
+        return orig(self, items)
+
+    FeatureExtractor._run = spy
+    try:
+        FeatureExtractor(backbone, threads=1)(sphere16)
+    finally:
+        FeatureExtractor._run = orig
+    assert before == 2 and seen == [1] and torch.get_num_threads() == 2

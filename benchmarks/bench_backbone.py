@@ -1,0 +1,224 @@
+"""Benchmark of funart.backbone: sparse conv backends, native SC-VAE encode+decode per object,
+and the official TRELLIS.2 architecture (random weights) on a small object, on CPU.
+
+    .venv/bin/python benchmarks/bench_backbone.py --smoke        # small sizes, 1 repeat, no official model
+    .venv/bin/python benchmarks/bench_backbone.py --repeats 5    # the full table
+
+Cases:
+- conv/<backend>/<threads>t/c<C>: one submanifold 3x3x3 conv C -> C on a box shell at R=128
+  (~45 k voxels) - forward for torch gather-GEMM and spconv, forward+backward for torch.
+  spconv's CPU path always runs one thread (it is not thread safe), so "spconv/2t" is spconv
+  called from a 2-thread process.
+- neighbour_map: building the 27-offset map of that shell.
+- native/R<R>: encode + decode (F0 through the encoder's structure) of a procedural cabinet
+  converted at R, with the installed native weights (random ones when absent: same cost).
+  Peak memory = peak RSS of a fresh child process minus its RSS after imports.
+- official/R<R>: the same with the official widths (64..1024, 0/4/8/16/4 blocks; random fp32
+  weights, ~3.3 GB) on a sphere at R (what a CPU can afford; the official model is a GPU path).
+
+Prints a table and writes one JSON record per case (name, params, device, median_s, p90_s, n,
+git sha, extras) to --out (default benchmarks/results/bench_backbone.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing as mp
+import resource
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+
+
+def git_sha() -> str:
+    try:
+        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
+    except Exception:
+        return "unknown"
+
+
+def record(name: str, params: dict, seconds: list[float], sha: str, **extra) -> dict:
+    s = np.asarray(seconds)
+    return {"name": name, "params": params, "device": "cpu", "median_s": float(np.median(s)),
+            "p90_s": float(np.percentile(s, 90)), "n": int(len(s)), "git_sha": sha, **extra}
+
+
+def timed(fn, repeats: int, warmup: int = 1) -> list[float]:
+    for _ in range(warmup):
+        fn()
+    out = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        fn()
+        out.append(time.perf_counter() - t0)
+    return out
+
+
+def box_shell(R: int):
+    import torch
+
+    g = torch.arange(R)
+    X, Y, Z = torch.meshgrid(g, g, g, indexing="ij")
+    lo, hi = R // 6, R - 1 - R // 6
+    inside = (X >= lo) & (X <= hi) & (Y >= lo) & (Y <= hi) & (Z >= lo) & (Z <= hi)
+    inner = (X > lo) & (X < hi) & (Y > lo) & (Y < hi) & (Z > lo) & (Z < hi)
+    c = torch.nonzero(inside & ~inner)
+    return torch.cat([torch.zeros(len(c), 1, dtype=torch.long), c], 1)
+
+
+def conv_cases(smoke: bool, repeats: int, sha: str) -> list[dict]:
+    import torch
+
+    from funart.backbone.conv import spconv_available, submanifold_conv3d
+    from funart.backbone.sparse import SparseVoxelTensor, build_neighbour_map
+
+    R = 64 if smoke else 128
+    coords = box_shell(R)
+    n = len(coords)
+    out = [record("neighbour_map", {"R": R, "voxels": n}, timed(lambda: build_neighbour_map(coords, (R,) * 3), repeats), sha)]
+    channels = (16,) if smoke else (16, 32, 64)
+    for threads in (1, 2):
+        torch.set_num_threads(threads)
+        for c in channels:
+            x = SparseVoxelTensor(coords, torch.randn(n, c), (R,) * 3, 1)
+            w = torch.randn(c, 3, 3, 3, c) * 0.05
+            b = torch.zeros(c)
+            params = {"R": R, "voxels": n, "channels": c, "threads": threads}
+            backends = ["torch"] + (["spconv"] if spconv_available() else [])
+            for be in backends:
+                with torch.no_grad():
+                    out.append(record(f"conv/{be}/{threads}t/c{c}/fwd", params,
+                                      timed(lambda: submanifold_conv3d(x, w, b, backend=be), repeats), sha))
+            xf, wp, bp = x.feats.clone().requires_grad_(), w.clone().requires_grad_(), b.clone().requires_grad_()
+
+            def fwd_bwd():
+                o = submanifold_conv3d(x.replace(xf), wp, bp, backend="torch")
+                o.feats.square().sum().backward()
+
+            out.append(record(f"conv/torch/{threads}t/c{c}/fwd+bwd", params, timed(fwd_bwd, repeats), sha))
+    torch.set_num_threads(1)
+    return out
+
+
+def _rss_mb() -> float:
+    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+
+
+def _model_case(kind: str, R: int, repeats: int, q) -> None:
+    """Child process: build the model, time encode+decode, report peak RSS over the baseline."""
+    import torch
+
+    torch.set_num_threads(1)
+    from funart.backbone.features import backbone_from_modules, load_backbone
+    from funart.backbone.scvae import build_decoder, build_encoder, official_decoder_config, official_encoder_config
+    from funart.backbone.train_vae import NativeArchitecture, model_input
+
+    if kind == "native":
+        from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
+        from funart.procgen import generate_object
+
+        ov = mesh_to_ovoxel(generate_object("base_cabinet", 0).mesh_at(), config=MeshToOVoxelConfig(resolution=R))
+        base = _rss_mb()
+        try:
+            bb = load_backbone("native", device="cpu")
+            weights = "assets/native_scvae"
+        except Exception:
+            arch = NativeArchitecture()
+            bb = backbone_from_modules(build_encoder(arch.encoder_config()), build_decoder(arch.decoder_config(R)))
+            weights = "random"
+    else:
+        import trimesh
+
+        from funart.geometry import Canonicalization
+        from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
+
+        ov = mesh_to_ovoxel(trimesh.creation.icosphere(3, radius=0.4), canonical=Canonicalization(np.zeros(3), 1.0),
+                            config=MeshToOVoxelConfig(resolution=R))
+        base = _rss_mb()
+        torch.manual_seed(0)
+        enc, dec = build_encoder(official_encoder_config()), build_decoder(official_decoder_config(R))
+        bb = backbone_from_modules(enc, dec, "random official widths")
+        weights = "random"
+
+    def run():
+        with torch.no_grad():
+            x = model_input([ov])
+            e = bb.encoder(x)
+            d = bb.decoder(e.z)
+            assert d.f0.shape[0] == len(ov.coords)
+
+    secs = timed(run, repeats)
+    q.put({"seconds": secs, "voxels": int(len(ov.coords)), "peak_rss_mb": _rss_mb(), "base_rss_mb": base,
+           "params_m": (bb.encoder.num_parameters() + bb.decoder.num_parameters()) / 1e6, "weights": weights})
+
+
+def model_cases(smoke: bool, repeats: int, sha: str, official: bool) -> list[dict]:
+    ctx = mp.get_context("spawn")
+    cases = [("native", 32)] if smoke else [("native", 64), ("native", 128)]
+    if official and not smoke:
+        cases.append(("official", 64))
+    out = []
+    for kind, R in cases:
+        q = ctx.Queue()
+        p = ctx.Process(target=_model_case, args=(kind, R, 1 if kind == "official" else repeats, q))
+        p.start()
+        res = q.get()
+        p.join()
+        out.append(record(f"{kind}/R{R}/encode+decode", {"R": R, "voxels": res["voxels"], "threads": 1,
+                                                           "weights": res["weights"], "params_m": round(res["params_m"], 2)},
+                          res["seconds"], sha, peak_mem_mb=round(res["peak_rss_mb"] - res["base_rss_mb"], 1)))
+    return out
+
+
+def official_layout_case(sha: str) -> dict:
+    from funart.backbone.official import official_key_report
+    from funart.backbone.scvae import official_decoder_config, official_encoder_config
+
+    t0 = time.perf_counter()
+    rep = official_key_report(official_encoder_config(), official_decoder_config())
+    dt = time.perf_counter() - t0
+    return record("official/key_report(meta)", {"encoder_tensors": rep["encoder"]["tensors"],
+                                                "decoder_tensors": rep["decoder"]["tensors"],
+                                                "encoder_params_m": round(rep["encoder"]["parameters"] / 1e6, 2),
+                                                "decoder_params_m": round(rep["decoder"]["parameters"] / 1e6, 2)}, [dt], sha)
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--smoke", action="store_true", help="tiny sizes, 1 repeat, no official model")
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--no-official", action="store_true", help="skip the official-widths model run (~3.3 GB RAM)")
+    ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_backbone.json")
+    args = ap.parse_args()
+    repeats = 1 if args.smoke else args.repeats
+    sha = git_sha()
+    import torch
+
+    torch.set_num_threads(1)
+    records = [official_layout_case(sha)]
+    records += conv_cases(args.smoke, repeats, sha)
+    records += model_cases(args.smoke, repeats, sha, official=not args.no_official)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text("\n".join(json.dumps(r, sort_keys=True) for r in records) + "\n")
+    print(f"{'case':40s} {'median s':>10s} {'p90 s':>10s}  params")
+    for r in records:
+        extra = f" peak_mem_mb={r['peak_mem_mb']}" if "peak_mem_mb" in r else ""
+        print(f"{r['name']:40s} {r['median_s']:10.4f} {r['p90_s']:10.4f}  {json.dumps(r['params'], sort_keys=True)}{extra}")
+    fwd = {r["name"]: r["median_s"] for r in records}
+    for t in (1, 2):
+        for c in (16, 32, 64):
+            a, b = fwd.get(f"conv/torch/{t}t/c{c}/fwd"), fwd.get(f"conv/spconv/{t}t/c{c}/fwd")
+            if a and b:
+                print(f"ratio torch/spconv forward, {t} thread(s), C={c}: {a / b:.2f}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
