@@ -93,6 +93,9 @@ def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
     returns the lowest index on ties). Vectorised over points, one loop step per sample.
     When k >= P every point is returned once, in sampling order, then the order repeats to fill
     k (duplicates keep batch shapes fixed; they only re-weight tokens in attention and losses).
+    Runs with one intra-op thread: the loop is latency-bound (small element-wise ops and one
+    host sync per step), and on CPU a thread pool makes it far slower when cores are busy
+    (measured 0.8 s with 1 thread vs 23 s with 2 on a loaded 2-core machine, 1024 of 30 k points).
     """
     import torch
 
@@ -102,18 +105,35 @@ def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
     if k < 1:
         raise ModelError(f"farthest_point_sampling: k must be >= 1, got {k}")
     pts = points.detach().to(torch.float32)
-    m = min(k, P)
-    out = torch.empty(m, dtype=torch.long, device=pts.device)
+    threads = torch.get_num_threads()
+    if pts.device.type == "cpu":
+        torch.set_num_threads(1)
+    try:
+        out = _fps(pts, min(k, P))
+    finally:
+        torch.set_num_threads(threads)
+    if len(out) < k:
+        out = out.repeat((k + len(out) - 1) // len(out))[:k]
+    return out
+
+
+def _fps(pts: "torch.Tensor", m: int) -> "torch.Tensor":
+    import torch
+
+    P = pts.shape[0]
+    chosen: list[int] = []
     centroid = pts.mean(0, keepdim=True)
     cur = int(torch.argmax(((pts - centroid) ** 2).sum(1)))
     dist = torch.full((P,), float("inf"), dtype=torch.float32, device=pts.device)
-    for i in range(m):
-        out[i] = cur
-        dist = torch.minimum(dist, ((pts - pts[cur]) ** 2).sum(1))
+    diff, d = torch.empty_like(pts), torch.empty_like(dist)  # reused buffers: no allocation per step
+    for _ in range(m):
+        chosen.append(cur)
+        torch.sub(pts, pts[cur], out=diff)
+        diff.square_()
+        torch.sum(diff, 1, out=d)
+        torch.minimum(dist, d, out=dist)
         cur = int(torch.argmax(dist))
-    if m < k:
-        out = out.repeat((k + m - 1) // m)[:k]
-    return out
+    return torch.tensor(chosen, dtype=torch.long, device=pts.device)
 
 
 @dataclass(frozen=True)

@@ -30,6 +30,9 @@ class TrainConfig:
     """validate every this many epochs (and after the last)."""
     checkpoint_every: int = 1
     """save checkpoints/last every this many epochs (and after the last)."""
+    torch_threads: int | None = None
+    """intra-op CPU threads for the run (None = torch's default); 1 is much faster on a busy
+    shared machine (the thread pool's barriers stall when other processes hold the cores)."""
     plot_every: int = 5
     """redraw curves.png every this many epochs (and after the last); CSV / JSON every epoch."""
 

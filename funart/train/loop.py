@@ -163,6 +163,8 @@ class Trainer:
             raise ConfigError("Trainer.fit: no training examples")
         run_dir = Path(run_dir)
         cfg = self.cfg
+        if cfg.torch_threads:
+            torch.set_num_threads(cfg.torch_threads)
         train_data, val_data = self.prepare(train), self.prepare(val or [])
         model, opt = self.new_model()
         steps_per_epoch = math.ceil(len(train_data) / cfg.batch_size)

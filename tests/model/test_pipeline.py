@@ -139,3 +139,36 @@ def test_predict_command_errors(cabinet, tmp_path, capsys):
                  "--backbone", str(tmp_path / "nowhere"), "--device", "cpu"]) == 2
     assert "does not exist" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_predict_command_on_a_scene_map(tmp_path, capsys):
+    """capture -> instance TSDF map -> funart predict MAP (direct TSDF -> O-Voxel route)."""
+    import trimesh
+
+    from funart.capture import CaptureConfig, capture_sequence
+    from funart.geometry import make_transform
+    from funart.mapping import MaskSegmenter, TSDFConfig, build_map, save_map
+    from funart.scene import ArticulatedObject, Room, SceneGraph
+
+    mesh = trimesh.creation.box(extents=(0.4, 0.4, 0.45), transform=trimesh.transformations.translation_matrix((0, 0, 0.225)))
+    scene = SceneGraph("one_box", [ArticulatedObject("box_a", "box", base_mesh=mesh, T_world_obj=make_transform(translation=(1.0, 1.2, 0.0)))],
+                       room=Room(2.4, 2.4, 2.2))
+    seq = capture_sequence(scene, CaptureConfig(frames=12, width=64, height=48, seed=3))
+    tsdf, _ = build_map(seq, MaskSegmenter(), TSDFConfig(voxel_size_m=0.02))
+    save_map(tsdf, tmp_path / "map")
+    torch.manual_seed(0)
+    weights = save_weights(FunArtPredictor(get_preset("tiny")), tmp_path / "tiny.safetensors")
+    _write_backbone(tmp_path / "bb")
+    assert main(["predict", str(tmp_path / "map"), "--out", str(tmp_path / "out"), "--weights", str(weights), "--preset", "tiny",
+                 "--backbone", str(tmp_path / "bb"), "--resolution", "32", "--device", "cpu", "--min-score", "0"]) == 0
+    pred = load_scene(tmp_path / "out")
+    assert pred.objects, "no instance predicted"
+    for obj in pred.objects:
+        # a world-aligned object frame at the instance's footprint, origin at its lowest surface point
+        np.testing.assert_allclose(obj.T_world_obj[:3, :3], np.eye(3))
+        if obj.grounding is not None:
+            lo, hi = np.asarray(obj.grounding.bbox_min), np.asarray(obj.grounding.bbox_max)
+            assert lo[2] > -0.03 and np.all(np.abs(lo[:2] + hi[:2]) < 0.1)  # voxels above the origin, centred
+    box = min(pred.objects, key=lambda o: np.linalg.norm(o.T_world_obj[:2, 3] - [1.0, 1.2]))
+    np.testing.assert_allclose(box.T_world_obj[:2, 3], [1.0, 1.2], atol=0.1)
+    capsys.readouterr()

@@ -93,3 +93,28 @@ def test_cosine_schedule():
     assert cosine_lr(10, 100, 1.0, warmup_steps=10) == pytest.approx(1.0)
     assert cosine_lr(100, 100, 1.0, warmup_steps=10, min_lr_ratio=0.01) == pytest.approx(0.01)
     assert cosine_lr(55, 100, 1.0, warmup_steps=10, min_lr_ratio=0.0) == pytest.approx(0.5)
+
+
+def test_examples_round_trip_on_disk(tiny_cfg, tmp_path):
+    from funart.errors import InputError
+    from funart.geometry import Canonicalization
+    from funart.train.store import read_examples, write_examples
+
+    exs = _data(2, 5, tiny_cfg)
+    exs[0] = TrainingExample(exs[0].name, type(exs[0].tokens)(exs[0].tokens.f0, exs[0].tokens.f0_pos, exs[0].tokens.z, exs[0].tokens.z_pos,
+                                                              canon=Canonicalization(np.array([1.0, 2.0, 3.0]), 2.5)),
+                             exs[0].part_instance, exs[0].fie_instance, exs[0].instances)
+    paths = write_examples(tmp_path / "ex", exs)
+    first = paths[0].read_bytes()
+    write_examples(tmp_path / "ex", exs)
+    assert paths[0].read_bytes() == first  # deterministic bytes
+    back = read_examples(tmp_path / "ex")
+    for a, b in zip(exs, back):
+        assert a.name == b.name
+        np.testing.assert_array_equal(a.tokens.f0, b.tokens.f0)
+        np.testing.assert_array_equal(a.part_instance, b.part_instance)
+        np.testing.assert_array_equal(a.instances.limits, b.instances.limits)
+    assert back[0].tokens.canon.scale == 2.5 and back[1].tokens.canon is None
+    paths[1].write_bytes(b"broken")
+    with pytest.raises(InputError, match="not a readable training example"):
+        read_examples(tmp_path / "ex")
