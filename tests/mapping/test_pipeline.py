@@ -84,3 +84,16 @@ def test_capture_and_map_cli(tmp_path):
         assert set(pts.files) == {f"instance_{o['instance_id']}" for o in summary["objects"]}
     assert tsdf.source["segmenter"] == "gt"
     assert main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map2"), "--voxel-size", "-1"]) == 2
+
+
+def test_library_objects_are_recovered():
+    pytest.importorskip("funart.procgen")
+    from funart.capture.demo import library_room_scene
+
+    scene = library_room_scene(1, categories=("base_cabinet", "nightstand"))
+    seq = capture_sequence(scene, CaptureConfig(frames=12, width=80, height=60, seed=2))
+    tsdf, _ = build_map(seq, MaskSegmenter(), TSDFConfig(voxel_size_m=VOXEL))
+    matches = instance_overlap(tsdf, scene)
+    assert all(m.instance_id == m.gt_instance and m.iou > 0.8 for m in matches), matches
+    d, _ = closest_gt(scene, np.concatenate([tsdf.surface_points(int(i)) for i in tsdf.instance_ids()]))
+    assert np.median(d) < 0.25 * VOXEL
