@@ -197,6 +197,21 @@ class SimModel:
             self._children[int(m.body_parentid[b])].append(b)
         self.reset()
 
+    @classmethod
+    def from_mjcf(cls, path, probe_m: float = 0.01, obstacles: Sequence[Obstacle] = ()) -> "SimModel":
+        """A SimModel of an exported MJCF file (``funart.export.mjcf.export_mjcf``'s scene.xml)."""
+        import mujoco
+        from pathlib import Path
+
+        path = Path(path)
+        if not path.is_file():
+            raise SimCheckError(f"{path}: MJCF file not found (expected the exporter's scene.xml)")
+        try:
+            spec = mujoco.MjSpec.from_file(str(path))
+        except Exception as exc:
+            raise SimCheckError(f"{path}: cannot parse the MJCF: {exc}") from exc
+        return cls(spec, probe_m, obstacles)
+
     # -- names ---------------------------------------------------------------------------------
     def _object_index(self, body_name: str) -> int:
         best, best_len = -1, -1
@@ -330,6 +345,16 @@ class SimModel:
     def points_of(self, geoms: Iterable[int]) -> np.ndarray:
         pts = [self.geom_points(g) for g in geoms]
         return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+    def rest_boxes(self) -> dict[int, np.ndarray]:
+        """Geom id -> (2, 3) world axis-aligned box of every collision geom at rest (cached)."""
+        if getattr(self, "_rest_boxes", None) is None:
+            self.reset()
+            self._rest_boxes = {}
+            for g in map(int, self.collision_geoms):
+                p = self.geom_points(g)
+                self._rest_boxes[g] = np.stack([p.min(0), p.max(0)])
+        return self._rest_boxes
 
     def thinnest_extent(self, geoms: Iterable[int]) -> float:
         """Smallest principal-axis extent (m) over the given geoms (inf when there are none)."""

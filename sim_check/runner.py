@@ -301,7 +301,7 @@ def check_placement(sim: SimModel, obj: str, tol_m: float = 0.002) -> dict[str, 
     if len(own) == 0:
         return out
     oi = sim.objects.index(obj)
-    boxes = {int(g): checks.aabb(sim.geom_points(int(g))) for g in sim.collision_geoms}
+    boxes = sim.rest_boxes()
     own_box = checks.aabb(np.concatenate([boxes[int(g)] for g in own]))
     margin = sim.probe_m
 

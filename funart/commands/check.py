@@ -20,7 +20,7 @@ _OBSTACLE_HELP = (
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scene_dir", type=existing_path, help="a scene folder holding scene_graph.json (save_scene)")
+    p.add_argument("scene_dir", type=existing_path, help="a scene folder holding scene_graph.json (save_scene)", metavar="SCENE_DIR")
     p.add_argument("--cache", type=Path, default=None, help="CoACD cache folder (hulls keyed by mesh hash); strongly recommended")
     p.add_argument("--fast-collision", action="store_true", help="coarser, faster CoACD settings (previews; cavities may fill)")
     p.add_argument("--no-room", action="store_true", help="leave the room's floor/walls/ceiling out of the model")
@@ -46,6 +46,7 @@ def _configure_check(p: argparse.ArgumentParser) -> None:
 
 def _configure_plan(p: argparse.ArgumentParser) -> None:
     _common(p)
+    p.description = (p.description or "") + ". SCENE_DIR may also be an exported MJCF scene.xml (values are then the MJCF joints')."
     p.add_argument("motion", nargs="+", metavar="OBJ/PART=VALUE", help="joint motion(s) from rest to VALUE (rad or m)")
     p.add_argument("--json", type=Path, default=None, help="write the answers as JSON here")
 
@@ -134,9 +135,17 @@ def run_plan(args: argparse.Namespace) -> int:
     from funart.fsio import atomic_write_text
     from funart.sim_check.runner import CheckConfig, build_sim
 
-    scene, collision, obstacles, _ = _prepare(args)
-    sim, _ = build_sim(scene, collision, CheckConfig(include_room=not args.no_room), obstacles)
-    results = [_plan(sim, scene, text) for text in args.motion]
+    if args.scene_dir.is_file():  # an exported MJCF: the exporter's naming contract, model units
+        from funart.sim_check.model import SimModel
+        from funart.sim_check.plan import check_motion, load_obstacles, parse_motion, parse_obstacle
+
+        obstacles = [parse_obstacle(s) for s in args.obstacle] + (load_obstacles(args.obstacles) if args.obstacles else [])
+        sim = SimModel.from_mjcf(args.scene_dir, obstacles=obstacles)
+        results = [check_motion(sim, *parse_motion(text)).to_dict() for text in args.motion]
+    else:
+        scene, collision, obstacles, _ = _prepare(args)
+        sim, _ = build_sim(scene, collision, CheckConfig(include_room=not args.no_room), obstacles)
+        results = [_plan(sim, scene, text) for text in args.motion]
     for r in results:
         print(_plan_line(r))
     if args.json is not None:

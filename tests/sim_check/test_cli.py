@@ -67,3 +67,14 @@ def test_cli_errors_are_one_line(tmp_path, cache, capsys):
     assert rc == 2 and "no part 'nope'" in capsys.readouterr().err
     rc = main(["plan", str(tmp_path / "scene"), "chest/lid", "--cache", str(cache), "--quiet"])
     assert rc == 2 and "OBJECT/PART=VALUE" in capsys.readouterr().err
+
+
+def test_plan_cli_on_exported_mjcf(tmp_path, cache, capsys):
+    from funart.export.collision import FAST_CONFIG, decompose_scene
+    from funart.export.mjcf import export_mjcf
+
+    scene = chest(LID)
+    xml = export_mjcf(scene, decompose_scene(scene, FAST_CONFIG, cache_dir=cache, progress=False), tmp_path / "mjcf")
+    assert main(["plan", str(xml), "chest/lid=1.5", "--quiet"]) == 0
+    assert main(["plan", str(xml), "chest/lid=1.5", "--quiet", "--obstacle", "box:arm:0.1,0.05,0.05@0,-0.05,0.5"]) == 1
+    assert "BLOCKED" in capsys.readouterr().out

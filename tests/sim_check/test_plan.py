@@ -150,3 +150,17 @@ def test_duplicate_obstacle_names_and_flat_mesh(cab):
     flat = trimesh.Trimesh(vertices=[[0, 0, 0], [1, 0, 0], [0, 1, 0], [1, 1, 0]], faces=[[0, 1, 2], [1, 3, 2]])
     with pytest.raises(SimCheckError, match="flat"):
         Obstacle("f", "mesh", (), np.eye(4), flat)
+
+
+def test_plan_on_an_exported_mjcf(tmp_path, cab):
+    from funart.export.mjcf import export_mjcf
+
+    scene, coll = cab
+    xml = export_mjcf(scene, coll, tmp_path / "mjcf")
+    box = Obstacle("arm_link", "box", (0.05, 0.05, 0.2), make_transform(translation=(0.1, -0.57, 0.2)))
+    sim = SimModel.from_mjcf(xml, obstacles=[box])
+    r = check_motion(sim, "cab", "door", 1.5)
+    direct = plan_check(scene, coll, "cab", "door", 1.5, obstacles=[box])
+    assert not r.free and r.first_block.value == pytest.approx(direct.first_block.value, abs=1e-6)
+    with pytest.raises(SimCheckError, match="not found"):
+        SimModel.from_mjcf(tmp_path / "missing.xml")
