@@ -54,12 +54,12 @@ def stats(values) -> dict:
 # ------------------------------------------------------------------------------------------------
 # FCL comparison: the same sweep values through trimesh's CollisionManager
 # ------------------------------------------------------------------------------------------------
-def fcl_sweep(obj, collision, part_name: str, values: np.ndarray, probe_m: float) -> tuple[float, np.ndarray]:
+def fcl_sweep(obj, collision, part_name: str, values: np.ndarray, with_distance: bool) -> tuple[float, np.ndarray]:
     """(seconds per sample, (S,) bool new-pair collision) of an FCL sweep over ``values``.
 
     Static manager: every hull not in the moving subtree (object frame -> world); moving manager:
-    the subtree's hulls. Per sample: set the moving transforms, in_collision_other (names) and
-    min_distance_other (clearance, as MuJoCo's probe gives it). Pairs colliding at rest are
+    the subtree's hulls. Per sample: set the moving transforms, in_collision_other (names), and
+    with ``with_distance`` min_distance_other (the clearance). Pairs colliding at rest are
     subtracted, as in the MuJoCo sweep (FCL gives no usable depth between BVH meshes).
     """
     from trimesh.collision import CollisionManager
@@ -94,7 +94,8 @@ def fcl_sweep(obj, collision, part_name: str, values: np.ndarray, probe_m: float
     for k, q in enumerate(values):
         pose(q)
         hit, pairs = moving.in_collision_other(static, return_names=True)
-        moving.min_distance_other(static)
+        if with_distance:
+            moving.min_distance_other(static)
         out[k] = bool(hit and (set(pairs) - set(rest_pairs)))
     dt = (time.perf_counter() - t0) / max(len(values), 1)
     return dt, out
@@ -118,7 +119,7 @@ def mujoco_samples(sim, obj_name: str, part_name: str, values: np.ndarray, sign:
 def library_objects(args):
     from funart.procgen import CATEGORIES, generate_object
 
-    cats = args.categories or (list(CATEGORIES)[:2] if args.smoke else list(CATEGORIES))
+    cats = args.categories or (list(CATEGORIES)[:1] if args.smoke else list(CATEGORIES))
     seeds = args.seeds[:1] if args.smoke else args.seeds
     return [generate_object(c, s, name=f"{c}_{s}") for c in cats for s in seeds]
 
@@ -190,7 +191,13 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
         high = [f"{c.part}/{c.variant}:{c.confidence:.2f}" for c in cs if c.variant != "gt" and c.confidence >= 0.5]
         log.info("%s: %d cases, decomposition %.1f s; low GT %s; high corrupted %s", obj.name, len(cs), decomp[-1], low, high)
         if len(fcl_rows) < fcl_max:
+            from dataclasses import replace
+
+            from funart.sim_check.model import SimModel
+
             sim, _ = build_sim(SceneGraph(obj.name, [obj]), coll, config)
+            cfg0 = replace(config.sweep, probe_m=0.0, rest_touch_m=0.0)
+            sim0 = SimModel(sim.spec, 0.0)  # collisions only: no distance buffer
             for part in obj.movable_parts:
                 if len(fcl_rows) >= fcl_max:
                     break
@@ -198,9 +205,12 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
                 sp = _ScenePart(sim, obj, part, config)
                 values = sweep.values
                 t_mj, c_mj = mujoco_samples(sim, obj.name, part.name, values, sp.sign, config.sweep)
-                t_fcl, c_fcl = fcl_sweep(obj, coll, part.name, values, config.sweep.probe_m)
-                fcl_rows.append({"object": obj.name, "part": part.name, "n_samples": int(len(values)), "mujoco_s": t_mj, "fcl_s": t_fcl,
-                                 "agreement": float(np.mean(c_mj == c_fcl)), "ngeom": int(sim.model.ngeom)})
+                t_mj0, c_mj0 = mujoco_samples(sim0, obj.name, part.name, values, sp.sign, cfg0)
+                t_fcl, c_fcl = fcl_sweep(obj, coll, part.name, values, with_distance=True)
+                t_fcl0, _ = fcl_sweep(obj, coll, part.name, values, with_distance=False)
+                fcl_rows.append({"object": obj.name, "part": part.name, "n_samples": int(len(values)), "ngeom": int(sim.model.ngeom),
+                                 "mujoco_probe_s": t_mj, "mujoco_collision_s": t_mj0, "fcl_distance_s": t_fcl, "fcl_collision_s": t_fcl0,
+                                 "agreement": float(np.mean(c_mj == c_fcl)), "agreement_no_probe": float(np.mean(c_mj0 == c_fcl))})
     return cases, decomp, fcl_rows
 
 
@@ -233,7 +243,7 @@ def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dic
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--smoke", action="store_true", help="two categories, one seed, fast CoACD, one small scene")
+    p.add_argument("--smoke", action="store_true", help="one category, one seed, fast CoACD settings, a 2-object scene, no PartNet")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--categories", nargs="+", default=None)
     p.add_argument("--partnet", type=int, default=4, help="number of PartNet-Mobility objects (0 = none)")
@@ -260,7 +270,7 @@ def main(argv=None) -> int:
     cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints)
     pm_objects = partnet_objects(0 if args.smoke else args.partnet)
     pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0) if pm_objects else ([], [], [])
-    scenes = [] if args.smoke and not args.scenes else [run_scene(s, 3 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[:1 if args.smoke else None]]
+    scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
     params = {"collision": "FAST_CONFIG" if args.smoke else "CollisionConfig()", "probe_m": config.sweep.probe_m,
               "penetration_tol_m": config.sweep.penetration_tol_m, "max_step_m": config.sweep.max_step_m, "device": "cpu",
@@ -286,13 +296,19 @@ def main(argv=None) -> int:
     s = stats(c.n_samples for c in gt)
     rec("samples_per_joint", {}, median=s["median"], p90=s["p90"])
     if fcl_rows:
-        mj = stats(r["mujoco_s"] for r in fcl_rows)
-        fc = stats(r["fcl_s"] for r in fcl_rows)
-        ratio = stats(r["fcl_s"] / r["mujoco_s"] for r in fcl_rows)
-        rec("sample_mujoco_s", {"joints": len(fcl_rows)}, median=mj["median"], p90=mj["p90"])
-        rec("sample_fcl_s", {"joints": len(fcl_rows)}, median=fc["median"], p90=fc["p90"])
-        rec("fcl_over_mujoco_ratio", {"joints": len(fcl_rows)}, median=ratio["median"], p90=ratio["p90"],
-            agreement=float(np.mean([r["agreement"] for r in fcl_rows])))
+        n = {"joints": len(fcl_rows)}
+        for key, note in (("mujoco_probe_s", "mj_kinematics + mj_collision, every pair within the 1 cm probe with its distance"),
+                          ("mujoco_collision_s", "the same with probe 0: collisions only"),
+                          ("fcl_distance_s", "trimesh/FCL in_collision_other + min_distance_other"),
+                          ("fcl_collision_s", "trimesh/FCL in_collision_other only")):
+            st = stats(r[key] for r in fcl_rows)
+            rec(f"sample_{key}", {**n, "note": note}, median=st["median"], p90=st["p90"])
+        for num, den in (("fcl_distance_s", "mujoco_probe_s"), ("fcl_collision_s", "mujoco_collision_s")):
+            st = stats(r[num] / r[den] for r in fcl_rows)
+            rec(f"ratio_{num[:-2]}_over_{den[:-2]}", n, median=st["median"], p90=st["p90"])
+        rec("fcl_mujoco_agreement", {**n, "note": "fraction of samples where both say collided / free"},
+            median=float(np.median([r["agreement"] for r in fcl_rows])), p90=None,
+            mean=float(np.mean([r["agreement"] for r in fcl_rows])))
     s = stats(decomp)
     rec("coacd_object_s", {"objects": len(objects), "note": "cached after the first run"}, median=s["median"], p90=s["p90"])
     for i, sc in enumerate(scenes):

@@ -256,13 +256,17 @@ class SimModel:
             return self.geom_names[geom]
         return self.body_names[int(self.model.geom_bodyid[geom])]
 
-    def set_active(self, geoms: np.ndarray | None) -> None:
+    def set_active(self, geoms: np.ndarray | None, token: object = None) -> None:
         """Restrict collision detection to pairs involving ``geoms`` (None: all collision geoms).
 
         MuJoCo pairs two geoms when (contype1 & conaffinity2) or (contype2 & conaffinity1):
         active geoms get contype 1, every collision geom conaffinity 1, so pairs of two inactive
         geoms (parts not being swept, whose contacts cannot change) are skipped in mj_collision.
         """
+        key = token if token is not None else (None if geoms is None else np.asarray(geoms, dtype=np.int64).tobytes())
+        if getattr(self, "_active_key", 0) is key or getattr(self, "_active_key", 0) == key:  # already set
+            return
+        self._active_key = key
         m, coll = self.model, self._collision_mask
         if geoms is None:
             m.geom_contype[:] = np.where(coll, 1, 0)

@@ -81,6 +81,7 @@ class _ObstacleStrictProbe(JointProbe):
             kind = self.sim.geom_kind
             keep = (kind[g1] != KIND_OBSTACLE) & (kind[g2] != KIND_OBSTACLE)
             ref.keys, ref.dist = ref.keys[keep], ref.dist[keep]
+            self.rest_matrix = self._rest_matrix()
 
 
 def _finite(value, what: str) -> float:

@@ -219,6 +219,15 @@ class _Sample:
     own: int
 
 
+_EMPTY = _Sample(np.inf, np.inf, 0.0, False, -1, -1)
+
+
+def mujoco_collision(sim: SimModel) -> None:
+    import mujoco
+
+    mujoco.mj_collision(sim.model, sim.data)
+
+
 class PairReference:
     """Signed distances of the geom pairs in contact (within the probe) at a reference state.
 
@@ -281,14 +290,34 @@ class JointProbe:
         self.moving_geoms = sim.body_geoms(moving_bodies)
         if len(self.moving_geoms) == 0:
             raise SimCheckError(f"{obj}/{part}: the part has no collision geoms (nothing to sweep)")
+        self.moving_geom = self.moving_body[m.geom_bodyid]  # (G,) bool
+        self.moving_row = np.full(m.ngeom, -1, dtype=np.int64)  # geom -> row of the rest matrix
+        self.moving_row[self.moving_geoms] = np.arange(len(self.moving_geoms))
         self.parent_body = int(m.body_parentid[self.body])
         self.parent_geoms = sim.body_geoms([self.parent_body])
         self.partner_class = self._partner_classes()
-        sim.set_active(self.moving_geoms)  # only pairs with the moving subtree can change
+        self._token = object()  # identifies this probe's collision mask on the model
+        self._qpos_start = [(int(m.jnt_qposadr[j]), float(v)) for j, v in self.q_start.items()]
+        self._qadr = int(m.jnt_qposadr[self.joint])
         self._set_state(self.start_value)
         self.reference = PairReference.at_current_state(sim)
+        self.rest_matrix = self._rest_matrix()
         self.axis_world, self.anchor_world = sim.joint_frame(self.joint)[1:]
         self.rest_points = sim.points_of(self.moving_geoms)
+
+    def _rest_matrix(self) -> np.ndarray:
+        """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
+        G = self.sim.model.ngeom
+        mat = np.full((len(self.moving_geoms), G), np.inf)
+        ref = self.reference
+        if len(ref.keys):
+            a, b = ref.keys // ref.ngeom, ref.keys % ref.ngeom
+            ra, rb = self.moving_row[a], self.moving_row[b]
+            one = (ra >= 0) != (rb >= 0)
+            own = np.where(ra >= 0, ra, rb)[one]
+            other = np.where(ra >= 0, b, a)[one]
+            mat[own, other] = ref.dist[one]
+        return mat
 
     def _partner_classes(self) -> np.ndarray:
         sim, m = self.sim, self.sim.model
@@ -308,13 +337,17 @@ class JointProbe:
         return cls
 
     def _set_state(self, value: float) -> None:
+        import mujoco
+
         sim = self.sim
-        sim.set_active(self.moving_geoms)  # another probe on the same model may have changed it
-        sim.data.qpos[:] = 0.0
-        for j, v in self.q_start.items():
-            sim.set_q(j, v)
-        sim.set_q(self.joint, value)
-        sim.forward_kinematics()
+        # only pairs with the moving subtree can change; another probe may have set its own mask
+        sim.set_active(self.moving_geoms, self._token)
+        qpos = sim.data.qpos
+        qpos[:] = 0.0
+        for adr, v in self._qpos_start:
+            qpos[adr] = v
+        qpos[self._qadr] = value
+        mujoco.mj_kinematics(sim.model, sim.data)
 
     def reach(self) -> float:
         """Largest distance (m) of the moving geometry from the joint axis (1.0 for slides)."""
@@ -334,30 +367,37 @@ class JointProbe:
         return min(step_m / self.reach(), c.max_step_rad)
 
     def evaluate(self, value: float) -> _Sample:
-        """Contacts of the moving subtree at joint value ``value`` reduced to one sample."""
+        """Contacts of the moving subtree at joint value ``value`` reduced to one sample.
+
+        Vectorised over d.contact: (n, 2) geom ids and (n,) dist; a few numpy ops per sample.
+        """
         self._set_state(value)
-        geoms, dist = self.sim.collide()
-        if len(dist) == 0:
-            return _Sample(np.inf, np.inf, 0.0, False, -1, -1)
-        cls0 = self.partner_class[geoms[:, 1]]
-        cls1 = self.partner_class[geoms[:, 0]]
-        mv = self.moving_body[self.sim.model.geom_bodyid[geoms]]  # (n, 2)
-        sel = mv[:, 0] ^ mv[:, 1]
-        partner = np.where(mv[:, 0], geoms[:, 1], geoms[:, 0])
-        own = np.where(mv[:, 0], geoms[:, 0], geoms[:, 1])
-        pcls = np.where(mv[:, 0], cls0, cls1)
-        sel &= pcls >= 0
-        if not sel.any():
-            return _Sample(np.inf, np.inf, 0.0, False, -1, -1)
-        partner, own, dist = partner[sel], own[sel], dist[sel]
-        rest = self.reference.lookup(pair_keys(np.stack([own, partner], 1), self.sim.model.ngeom))
+        d = self.sim.data
+        mujoco_collision(self.sim)
+        n = d.ncon
+        if n == 0:
+            return _EMPTY
+        g = d.contact.geom[:n]
+        dist = d.contact.dist[:n]
+        # the collision mask pairs every contact with a moving geom; when geom[1] moves, it is ours
+        flip = self.moving_geom[g[:, 1]]
+        own = np.where(flip, g[:, 1], g[:, 0])
+        partner = np.where(flip, g[:, 0], g[:, 1])
+        keep = self.partner_class[partner] >= 0  # drops pairs inside the moving subtree
+        if not keep.all():
+            if not keep.any():
+                return _EMPTY
+            own, partner, dist = own[keep], partner[keep], dist[keep]
+        rest = self.rest_matrix[self.moving_row[own], partner]
         excess = np.minimum(rest, 0.0) - dist
-        pen = float(max(excess.max(), 0.0))
+        i_pen = int(excess.argmax())
+        pen = max(float(excess[i_pen]), 0.0)
         collided = pen > self.config.penetration_tol_m
         free = rest > self.config.rest_touch_m
         clearance = float(dist[free].min()) if free.any() else np.inf
-        i = int(np.argmax(excess)) if collided else int(np.argmin(dist))
-        return _Sample(float(dist.min()), clearance, pen, bool(collided), int(partner[i]), int(own[i]))
+        i_min = int(dist.argmin())
+        i = i_pen if collided else i_min
+        return _Sample(float(dist[i_min]), clearance, pen, bool(collided), int(partner[i]), int(own[i]))
 
     def contact(self, value: float, s: _Sample) -> Contact:
         sim = self.sim
