@@ -36,8 +36,9 @@ class PredictionHeads(nn.Module):
 
     def forward(self, q: torch.Tensor, mask_features: torch.Tensor, token_pos: torch.Tensor) -> StageOutput:
         mask_logits = torch.einsum("bkd,bnd->bkn", self.mask_embed(q), mask_features)  # [B, K, d] x [B, N, d] -> [B, K, N]
-        weights = torch.sigmoid(mask_logits.detach().float())  # [B, K, N]
-        centroid = (weights @ token_pos.float()) / weights.sum(-1, keepdim=True).clamp_min(1e-6)  # [B, K, N] x [B, N, 3] -> [B, K, 3]
+        with torch.autocast(device_type=q.device.type, enabled=False):  # positions stay fp32 under bf16 autocast
+            weights = torch.sigmoid(mask_logits.detach().float())  # [B, K, N]
+            centroid = (weights @ token_pos.float()) / weights.sum(-1, keepdim=True).clamp_min(1e-6)  # [B, K, N] x [B, N, 3] -> [B, K, 3]
         axis = F.normalize(self.axis_head(q).float(), dim=-1, eps=1e-6)
         rng = self.range_head(q).float()
         return StageOutput(

@@ -88,3 +88,24 @@ def test_wrong_feature_width_is_a_model_error(tiny_cfg):
     b = random_batch(tiny_cfg)
     with pytest.raises(ModelError, match="expects F0 features"):
         model(TokenBatch(b.f0[..., :3], b.f0_pos, b.z, b.z_pos))
+
+
+def test_runs_under_bf16_autocast(tiny_cfg):
+    """The CUDA training path uses bf16 autocast; CPU autocast exercises the same casts."""
+    from funart.model.criterion import Criterion
+    from funart.train.data import collate, prepare_example
+    from funart.train.synthetic import synthetic_examples
+
+    torch.manual_seed(0)
+    model = FunArtPredictor(tiny_cfg)
+    exs = [prepare_example(e, tiny_cfg) for e in synthetic_examples(2, 0, f0_dim=tiny_cfg.f0_dim, z_dim=tiny_cfg.z_dim, n_points=160, n_latent=24)]
+    tokens, targets = collate(exs)
+    with torch.autocast(device_type="cpu", dtype=torch.bfloat16):
+        out = model(tokens)
+    assert out.final.mask_logits.dtype == torch.bfloat16 and out.final.origin.dtype == torch.float32
+    fp32 = model(tokens).final.origin
+    torch.testing.assert_close(out.final.origin, fp32, atol=0.05, rtol=0.05)
+    loss = Criterion()(out, targets).total
+    assert loss.dtype == torch.float32 and torch.isfinite(loss)
+    loss.backward()
+    assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
