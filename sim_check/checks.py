@@ -18,7 +18,9 @@ Flags (strings written into ``JointSweep.flags`` and the report):
 - ``opens_into_parent``: at its limit the part's centre sits much deeper inside its parent's box
   than at rest (it opens inward; the sweep cannot see this when the cavity is empty);
 - ``penetrating_at_rest``: the part overlaps something by more than ``rest_penetration_m`` at rest;
-- ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug).
+- ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug);
+- ``small_motion``: the part travels less than the hulls resolve (a button's few mm); the
+  runner then gives the neutral confidence instead of the formula.
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ FLAGS: tuple[str, ...] = (
     "opens_into_parent",
     "penetrating_at_rest",
     "axis_mismatch",
+    "small_motion",
 )
 
 

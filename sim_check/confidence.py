@@ -11,7 +11,9 @@ f: collision-free fraction of the swept range (largest free interval containing 
 length), p: largest excess penetration over the range (m), tol: the sweep's penetration
 tolerance, c: smallest clearance over the free interval of pairs not adjacent at rest (m,
 inf when nothing came within the probe). Defaults: eps = 0.2, beta = 0.5, p0 = 0.01 m,
-gamma = 0.1, c0 = 0.002 m, flag weights in ``ConfidenceConfig.flag_weights``.
+gamma = 0.1, c0 = 0.002 m, flag weights in ``ConfidenceConfig.flag_weights``. A joint whose
+farthest point travels less than ``CheckConfig.min_travel_m`` (1 cm: a button) is below the
+hulls' resolution; the runner gives it the neutral 0.5 instead (flag ``small_motion``).
 
 Fusion (``FusionModel``): independent evidence in log-odds. A logistic regression fitted on
 the procedural library (ground-truth joints = correct, corrupted joints = wrong,

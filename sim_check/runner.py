@@ -52,9 +52,16 @@ class CheckConfig:
     """resolve the opening direction of predicted joints (parts with scores)"""
     mirror_sweep: bool = True
     """when a one-sided range is blocked next to rest, also sweep the mirrored range"""
+    min_travel_m: float = 0.01
+    """a joint whose farthest point travels less than this over its range (a button's few mm)
+    is below what convex hulls resolve (CoACD's concavity threshold is 8 mm): it is flagged
+    'small_motion' and gets the neutral ``small_motion_confidence``"""
+    small_motion_confidence: float = 0.5
 
     def __post_init__(self) -> None:
-        for name in ("detach_m", "rest_penetration_m", "axis_far_m", "axis_far_rel"):
+        if not 0.0 <= self.small_motion_confidence <= 1.0:
+            raise SimCheckError(f"CheckConfig.small_motion_confidence: expected a score in [0, 1], got {self.small_motion_confidence!r}")
+        for name in ("detach_m", "rest_penetration_m", "axis_far_m", "axis_far_rel", "min_travel_m"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {v!r}")
@@ -279,7 +286,13 @@ def check_joint(sim: SimModel, obj: ArticulatedObject, part: Part, config: Check
         notes["inward_displacement_m"] = inward
         if checks.opens_into_parent(inward, float(np.ptp(moving_pts, axis=0).max())):
             flags.append("opens_into_parent")
-    conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
+    travel = max(abs(lower), abs(upper)) * main.reach_m
+    notes["travel_m"] = travel
+    if travel < config.min_travel_m:
+        flags.append("small_motion")
+        conf = config.small_motion_confidence
+    else:
+        conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
     log.debug("%s: free %.2f pen %.4f flags %s conf %.3f", where, main.free_fraction, main.max_penetration_m, flags, conf)
     return replace(main, flags=tuple(flags), confidence=conf, rest_parent_distance_m=rest_parent, mirror=mirror, notes=notes)
 

@@ -226,3 +226,9 @@ def test_resolve_direction_of_predicted_joint():
     # ground truth is never resolved
     rep = check_scene(*scene_of(cabinet(drawer=bad_drawer)), CheckConfig(include_room=False, resolve_direction=True))
     assert "direction" not in rep.joint("cab", "drawer").notes
+
+
+def test_small_motion_gets_the_neutral_confidence():
+    # a 'button': the drawer pressed 3 mm into the carcass (blocked), below the hulls' resolution
+    js = run(cabinet(drawer=Joint("prismatic", axis=(0, 1, 0), origin=(0, 0, 0.6), lower=0.0, upper=0.003))).joint("cab", "drawer")
+    assert "small_motion" in js.flags and js.confidence == 0.5 and js.notes["travel_m"] == pytest.approx(0.003)
