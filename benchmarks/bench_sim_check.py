@@ -24,7 +24,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import math
 import platform
 import subprocess
 import sys
@@ -178,7 +177,7 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
     from funart.export.collision import decompose_scene
     from funart.scene import SceneGraph
     from funart.sim_check.calibration import joint_cases
-    from funart.sim_check.runner import _ScenePart, build_sim, joint_interval, check_joint
+    from funart.sim_check.runner import _ScenePart, build_sim, check_joint
 
     cases, decomp, fcl_rows = [], [], []
     for obj in objects:

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from funart.errors import SimCheckError
-from funart.scene import BASE, ArticulatedObject, Joint, Part, SceneGraph, Scores
+from funart.scene import ArticulatedObject, Joint, Part, SceneGraph, Scores
 from funart.sim_check import checks
 from funart.sim_check.confidence import ConfidenceConfig, FusionModel, simulation_confidence
 from funart.sim_check.model import KIND_OBJECT, KIND_ROOM, Obstacle, SimModel

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from funart.scene import Joint
-from funart.sim_check.calibration import CORRUPTIONS, corrupt_joint, fit_fusion, joint_cases
+from funart.sim_check.calibration import corrupt_joint, fit_fusion, joint_cases
 from funart.sim_check.confidence import roc_auc
 from funart.sim_check.runner import CheckConfig
 

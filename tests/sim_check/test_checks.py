@@ -12,7 +12,7 @@ from funart.scene import Joint, Scores
 from funart.sim_check import checks
 from funart.sim_check.runner import CheckConfig, check_scene
 
-from helpers import DOOR_HINGE, DOOR_JOINT, DRAWER_JOINT, assemble, box, cabinet, carcass_boxes, door_boxes, drawer_boxes, scene_of
+from helpers import DOOR_HINGE, DOOR_JOINT, DRAWER_JOINT, assemble, box, cabinet, carcass_boxes, door_boxes, scene_of
 
 CFG = CheckConfig(include_room=False)
 

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
+from funart.export.collision import CollisionConfig, decompose_scene
 from funart.scene import SceneGraph
 from funart.sim_check.calibration import joint_cases
 from funart.sim_check.confidence import roc_auc

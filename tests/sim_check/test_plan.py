@@ -23,7 +23,7 @@ from funart.sim_check.plan import (
     swept_volume,
 )
 
-from helpers import DOOR_HINGE, cabinet, scene_of
+from helpers import cabinet, scene_of
 
 
 @pytest.fixture(scope="module")
