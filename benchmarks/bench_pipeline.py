@@ -37,7 +37,7 @@ def tiny_random_weights(folder: Path) -> tuple[str, str]:
     import torch
 
     sys.path.insert(0, str(REPO / "tests"))
-    from test_pipeline import _write_tiny_backbone
+    from test_run_pipeline import _write_tiny_backbone
 
     from funart.model.checkpoint import save_weights
     from funart.model.config import get_preset
