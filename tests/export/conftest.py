@@ -16,8 +16,9 @@ from funart.scene import single_object_scene
 
 
 @pytest.fixture(scope="session")
-def coacd_cache(request) -> Path:
-    return Path(request.config.cache.mkdir("funart_coacd"))
+def coacd_cache(request, tmp_path_factory) -> Path:
+    cache = getattr(request.config, "cache", None)  # absent under -p no:cacheprovider
+    return Path(cache.mkdir("funart_coacd")) if cache is not None else tmp_path_factory.mktemp("funart_coacd")
 
 
 @pytest.fixture(scope="session")
