@@ -19,6 +19,9 @@ Flags (strings written into ``JointSweep.flags`` and the report):
   than at rest (it opens inward; the sweep cannot see this when the cavity is empty);
 - ``penetrating_at_rest``: the part overlaps something by more than ``rest_penetration_m`` at rest;
 - ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug);
+- ``kind_label_mismatch``: the part's label moves one way only (a drawer, button or sliding door
+  translates; a knob, lid, flap or seat rotates) and the joint moves the other way (a semantic
+  prior, the one check not from geometry: a button spinning about its own axis is collision-free);
 - ``small_motion``: the part travels less than the hulls resolve (a button's few mm); the
   runner then gives the neutral confidence instead of the formula.
 """
@@ -42,8 +45,27 @@ FLAGS: tuple[str, ...] = (
     "opens_into_parent",
     "penetrating_at_rest",
     "axis_mismatch",
+    "kind_label_mismatch",
     "small_motion",
 )
+
+# Labels whose motion kind is unambiguous. "door" and "window" are left out: doors and windows
+# both swing and slide (PartNet-Mobility has translation doors).
+LABEL_KINDS: dict[str, str] = {
+    "drawer": "prismatic",
+    "sliding_door": "prismatic",
+    "button": "prismatic",
+    "knob": "rotational",
+    "lid": "rotational",
+    "flap": "rotational",
+    "seat": "rotational",
+}
+
+
+def kind_label_mismatch(label: str, kind: str) -> bool:
+    """True when ``label`` has one motion kind (LABEL_KINDS) and the joint's kind is another."""
+    expected = LABEL_KINDS.get(label)
+    return expected is not None and kind != "fixed" and kind != expected
 
 
 def rest_outside_range(lower: float, upper: float, tol: float = 1e-9) -> bool:

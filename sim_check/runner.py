@@ -286,11 +286,13 @@ def check_joint(sim: SimModel, obj: ArticulatedObject, part: Part, config: Check
         notes["inward_displacement_m"] = inward
         if checks.opens_into_parent(inward, float(np.ptp(moving_pts, axis=0).max())):
             flags.append("opens_into_parent")
+    if checks.kind_label_mismatch(part.label, joint.kind):
+        flags.append("kind_label_mismatch")
     travel = max(abs(lower), abs(upper)) * main.reach_m
     notes["travel_m"] = travel
     if travel < config.min_travel_m:
         flags.append("small_motion")
-        conf = config.small_motion_confidence
+        conf = config.small_motion_confidence * (config.confidence.flag_weights.get("kind_label_mismatch", 1.0) if "kind_label_mismatch" in flags else 1.0)
     else:
         conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
     log.debug("%s: free %.2f pen %.4f flags %s conf %.3f", where, main.free_fraction, main.max_penetration_m, flags, conf)

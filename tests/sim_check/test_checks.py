@@ -232,3 +232,12 @@ def test_small_motion_gets_the_neutral_confidence():
     # a 'button': the drawer pressed 3 mm into the carcass (blocked), below the hulls' resolution
     js = run(cabinet(drawer=Joint("prismatic", axis=(0, 1, 0), origin=(0, 0, 0.6), lower=0.0, upper=0.003))).joint("cab", "drawer")
     assert "small_motion" in js.flags and js.confidence == 0.5 and js.notes["travel_m"] == pytest.approx(0.003)
+
+
+def test_kind_label_mismatch():
+    assert checks.kind_label_mismatch("drawer", "rotational") and checks.kind_label_mismatch("knob", "prismatic")
+    assert not checks.kind_label_mismatch("door", "prismatic") and not checks.kind_label_mismatch("other", "rotational")
+    assert not checks.kind_label_mismatch("button", "prismatic")
+    spin = Joint("revolute", axis=(0, -1, 0), origin=(0.0, -0.3, 0.6), lower=0.0, upper=0.001)
+    js = run(cabinet(drawer=spin)).joint("cab", "drawer")
+    assert "kind_label_mismatch" in js.flags and "small_motion" in js.flags and js.confidence == 0.25
