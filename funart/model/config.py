@@ -2,7 +2,7 @@
 
 Presets are derived from one base with ``dataclasses.replace`` so they differ only where they
 say so. ``paper`` is the seed's decoder (about 9.5 M parameters, meant for CUDA); ``cpu`` trains
-on a 2-core machine; ``tiny`` exists for tests.
+on a 2-core machine against the native SC-VAE (F0 32 channels); ``tiny`` exists for tests.
 """
 
 from __future__ import annotations
@@ -126,7 +126,10 @@ PRESETS: dict[str, ModelConfig] = {
     "cpu": dataclasses.replace(
         _PAPER,
         name="cpu",
-        num_surface_tokens=1024,
+        # N = 2048 (not 1024): at R = 64 FPS gives small FIEs too few tokens (measured on the
+        # funart-synth-val objects: mean tokens per FIE 1024 -> 2048 grows ~1.7x; see
+        # assets/predictor/MODEL_CARD.md). N does not change the parameter count.
+        num_surface_tokens=2048,
         num_latent_tokens=128,
         d_model=192,
         num_heads=6,
@@ -134,6 +137,7 @@ PRESETS: dict[str, ModelConfig] = {
         num_encoder_layers=3,
         num_decoder_layers=3,
         num_queries=24,
+        f0_dim=32,  # the native SC-VAE's F0 width (assets/native_scvae, decoder channels ... 32)
     ),
     "tiny": dataclasses.replace(
         _PAPER,

@@ -1,0 +1,468 @@
+"""Train the FunArt part predictor (cpu preset) on procedural + PartNet-Mobility GT objects.
+
+Stages (each resumable; a work folder under /tmp holds every intermediate, never the repo)::
+
+    python benchmarks/train_predictor.py prepare  --shard 0/2     # objects -> O-Voxel + GT labels + instances
+    python benchmarks/train_predictor.py features --shard 0/2     # backbone features + token selection
+    python benchmarks/train_predictor.py train --minutes 30        # Trainer.fit (resumable)
+    python benchmarks/train_predictor.py eval --weights W          # Articulate3D protocol on the val objects
+    python benchmarks/train_predictor.py coverage                  # FIE token coverage of token selection
+    python benchmarks/train_predictor.py --smoke ...               # 2 tiny objects per stage
+
+Data (``object_specs``): procedural objects from the funart-synth-train seed range (seeds
+0, 1, ... per category), each at a yaw of 0 deg (half of them) or a random multiple of 90 deg
+(object-frame O-Voxel of the rotated rest mesh; labels and kinematics rotated with it, so the
+predictor also sees the world-aligned, un-yawed objects of ``funart run``); PartNet-Mobility
+objects not held out, at yaw 0 and once more at a random multiple of 90 deg. Validation: the
+funart-synth-val objects (seeds 100000 [, 100001] per category) and the PartNet-Mobility objects
+the native SC-VAE held out (``PM_VAL_IDS``), all at yaw 0 in the object frame: exactly the
+GT-object setting of ``funart.eval.convert.object_eval_scene``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import math
+import sys
+import time
+from dataclasses import asdict, dataclass
+from pathlib import Path
+
+import numpy as np
+
+log = logging.getLogger("train_predictor")
+
+REPO = Path(__file__).resolve().parents[1]
+WORK = Path("/tmp/funart_pred")
+PARTNET = Path("/work/shared/data/partnet-mobility")
+RESOLUTION = 64
+LABEL_DISTANCE_VOXELS = 2.0
+# the PartNet-Mobility objects the native SC-VAE training held out (its manifest's eval split):
+# neither the backbone nor the predictor is trained on them.
+PM_VAL_IDS = ("101917", "44781", "41085", "101924", "10905", "46481", "22339", "7167", "11709", "7263",
+              "102044", "1280", "49182", "41004", "23372")
+VAL_SEEDS = (100000, 100001)
+
+
+@dataclass(frozen=True)
+class Spec:
+    name: str
+    source: str  # procgen | partnet
+    split: str  # train | val_pg | val_pm
+    category: str
+    seed: int = -1
+    pm_id: str = ""
+    yaw_quarters: int = 0
+
+
+def object_specs(per_category: int, pm_variants: int = 2, val_seeds: tuple[int, ...] = VAL_SEEDS, smoke: bool = False) -> list[Spec]:
+    from funart.datasets.partnet_mobility import category_label, read_index
+    from funart.procgen import CATEGORIES
+
+    rng = np.random.default_rng(1234)
+    specs: list[Spec] = []
+    cats = CATEGORIES[:2] if smoke else CATEGORIES
+    for s in range(1 if smoke else per_category):
+        for c in cats:
+            yaw = 0 if rng.random() < 0.5 else int(rng.integers(1, 4))
+            specs.append(Spec(f"pg_{c}_s{s}_y{yaw}", "procgen", "train", c, seed=s, yaw_quarters=yaw))
+    for s in val_seeds[:1] if smoke else val_seeds:
+        for c in cats:
+            specs.append(Spec(f"val_{c}_s{s}", "procgen", "val_pg", c, seed=s))
+    entries = read_index(PARTNET) if PARTNET.is_dir() else []
+    if smoke:
+        entries = entries[:1] + [e for e in entries if e.id == PM_VAL_IDS[0]]
+    for e in entries:
+        cat = category_label(e.category)
+        if e.id in PM_VAL_IDS:
+            specs.append(Spec(f"pmval_{e.id}", "partnet", "val_pm", cat, pm_id=e.id))
+            continue
+        for v in range(pm_variants):
+            yaw = 0 if v == 0 else int(rng.integers(1, 4))
+            specs.append(Spec(f"pm_{e.id}_v{v}_y{yaw}", "partnet", "train", cat, pm_id=e.id, yaw_quarters=yaw))
+    return specs
+
+
+def load_object(spec: Spec):
+    if spec.source == "procgen":
+        from funart.procgen import generate_object
+
+        return generate_object(spec.category, spec.seed, name=spec.category)
+    from funart.datasets.partnet_mobility import iter_partnet_mobility
+
+    return next(iter_partnet_mobility(PARTNET, [spec.pm_id]))
+
+
+def yaw_transform(quarters: int) -> np.ndarray:
+    from funart.geometry import make_transform, rotation_about_axis
+
+    return make_transform(rotation=rotation_about_axis(np.array([0.0, 0.0, 1.0]), quarters * math.pi / 2))
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 1: O-Voxel + labels + instances (no backbone needed)
+# ---------------------------------------------------------------------------------------------
+def prepare_one(spec: Spec, out: Path) -> dict:
+    from funart.fsio import write_npz
+    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
+    from funart.ovoxel.format import write_ovoxel
+    from funart.train.build import instances_from_labels
+
+    obj = load_object(spec)
+    T = yaw_transform(spec.yaw_quarters)
+    mesh = obj.mesh_at().copy()
+    mesh.apply_transform(T)
+    ov = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=RESOLUTION))
+    labels = transfer_labels(ov, obj, LABEL_DISTANCE_VOXELS * ov.voxel_size_m, T_frame_obj=T)
+    inst, part_inst, fie_inst = instances_from_labels(obj, labels.part, labels.fie, ov.canonical, T_frame_obj=T)
+    write_ovoxel(out / f"{spec.name}.ovoxel.npz", ov)
+    write_npz(out / f"{spec.name}.labels.npz", {
+        "part": np.asarray(labels.part), "fie": np.asarray(labels.fie), "distance_m": np.asarray(labels.distance_m), "T": T,
+        "part_instance": part_inst, "fie_instance": fie_inst,
+        "classes": inst.classes, "labels": inst.labels, "axis": inst.axis, "origin": inst.origin, "limits": inst.limits,
+    })
+    fie_sizes = [int((np.asarray(labels.fie) == k).sum()) for k in range(len(obj.all_fies))]
+    return {"name": spec.name, "voxels": len(ov), "instances": int(inst.num_instances), "fie_voxels": fie_sizes,
+            "movable": int(sum(p.kind != "fixed" for p in obj.parts))}
+
+
+def _shard(items: list, shard: str) -> list:
+    i, n = (int(x) for x in shard.split("/"))
+    return items[i::n]
+
+
+def cmd_prepare(args) -> int:
+    out = args.work / "ovox"
+    out.mkdir(parents=True, exist_ok=True)
+    specs = _shard(object_specs(args.per_category, smoke=args.smoke), args.shard)
+    t0 = time.perf_counter()
+    for k, spec in enumerate(specs):
+        meta_path = out / f"{spec.name}.meta.json"
+        if meta_path.is_file():
+            continue
+        t = time.perf_counter()
+        try:
+            meta = prepare_one(spec, out)
+        except Exception as exc:  # record and go on: one bad object must not stop the data build
+            log.warning("prepare %s failed: %s", spec.name, exc)
+            meta = {"name": spec.name, "failed": str(exc)}
+        meta.update(asdict(spec), seconds=time.perf_counter() - t)
+        meta_path.write_text(json.dumps(meta))
+        log.info("[%d/%d] %s: %s voxels, %.1f s", k + 1, len(specs), spec.name, meta.get("voxels"), meta["seconds"])
+    log.info("prepare done: %d specs in %.0f s", len(specs), time.perf_counter() - t0)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 2: features -> TrainingExample (+ the token selection, done once here)
+# ---------------------------------------------------------------------------------------------
+def _example(spec_name: str, ov, feats):
+    from funart.fsio import read_npz
+    from funart.model.adapters import tokens_from_features
+    from funart.model.targets import InstanceTargets
+    from funart.train.data import TrainingExample
+
+    lab = read_npz(args_work() / "ovox" / f"{spec_name}.labels.npz")
+    tokens = tokens_from_features(feats, ov.canonical, meta={"object": spec_name, "resolution": RESOLUTION})
+    inst = InstanceTargets(lab["classes"], lab["labels"], lab["axis"].reshape(-1, 3), lab["origin"].reshape(-1, 3), lab["limits"].reshape(-1, 2))
+    return TrainingExample(spec_name, tokens, lab["part_instance"], lab["fie_instance"], inst)
+
+
+_WORK = [WORK]
+
+
+def args_work() -> Path:
+    return _WORK[0]
+
+
+def model_config(backbone=None, preset: str = "cpu"):
+    from funart.model.config import get_preset
+
+    return get_preset(preset)
+
+
+def cmd_features(args) -> int:
+    import torch
+
+    from funart.backbone import FeatureExtractor, load_backbone
+    from funart.ovoxel.format import read_ovoxel
+    from funart.train.store import write_example
+
+    torch.set_num_threads(1)
+    bb = load_backbone(args.backbone, device="cpu")
+    cfg = model_config(bb, args.preset)
+    if bb.f0_channels != cfg.f0_dim or bb.latent_channels != cfg.z_dim:
+        raise SystemExit(f"backbone gives F0 {bb.f0_channels} / Z {bb.latent_channels} channels, preset {cfg.name} expects {cfg.f0_dim} / {cfg.z_dim}")
+    fx = FeatureExtractor(bb)
+    out = args.work / "examples"
+    specs = _shard(object_specs(args.per_category, smoke=args.smoke), args.shard)
+    t0 = time.perf_counter()
+    for k, spec in enumerate(specs):
+        dst = out / spec.split / f"{spec.name}.npz"
+        sel_path = out / spec.split / f"{spec.name}.sel.npz"
+        if sel_path.is_file() or not (args.work / "ovox" / f"{spec.name}.meta.json").is_file() or not (args.work / "ovox" / f"{spec.name}.ovoxel.npz").is_file():
+            continue
+        t = time.perf_counter()
+        ov = read_ovoxel(args.work / "ovox" / f"{spec.name}.ovoxel.npz")
+        ex = _example(spec.name, ov, fx(ov))
+        write_example(dst, ex)
+        t1 = time.perf_counter()
+        _write_selection(sel_path, ex, cfg)
+        log.info("[%d/%d] %s: features %.1f s, selection %.1f s", k + 1, len(specs), spec.name, t1 - t, time.perf_counter() - t1)
+    log.info("features done: %d specs in %.0f s (backbone %s)", len(specs), time.perf_counter() - t0, bb.backbone_id[:12])
+    (out / "backbone.json").write_text(json.dumps(bb.describe(), default=str))
+    return 0
+
+
+def _write_selection(path: Path, ex, cfg) -> None:
+    from funart.fsio import write_npz
+    from funart.model.tokens import select_tokens
+
+    sel = select_tokens(ex.tokens, cfg.num_surface_tokens, cfg.num_latent_tokens)
+    write_npz(path, {"surface_index": sel.surface_index, "latent_index": sel.latent_index,
+                     "num_surface": np.array(cfg.num_surface_tokens), "num_latent": np.array(cfg.num_latent_tokens)})
+
+
+def load_split(work: Path, split: str):
+    from funart.train.store import read_examples
+
+    folder = work / "examples" / split
+    paths = sorted(p for p in folder.glob("*.npz") if not p.name.endswith(".sel.npz"))
+    from funart.train.store import read_example
+
+    return [read_example(p) for p in paths]
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 3: training
+# ---------------------------------------------------------------------------------------------
+def _cached_trainer_class():
+    from funart.model.targets import object_targets
+    from funart.model.tokens import SelectedTokens
+    from funart.train.data import PreparedExample
+    from funart.train.loop import Trainer
+    from funart.fsio import read_npz
+
+    class CachedSelectionTrainer(Trainer):
+        """Trainer whose token selection is read from the features stage (the same deterministic
+        ``select_tokens`` result) instead of re-running FPS for every example on every start."""
+
+        work: Path = WORK
+
+        def prepare(self, examples):
+            out = []
+            for e in examples:
+                split = "train" if (self.work / "examples" / "train" / f"{e.name}.sel.npz").is_file() else (
+                    "val_pg" if (self.work / "examples" / "val_pg" / f"{e.name}.sel.npz").is_file() else "val_pm")
+                s = read_npz(self.work / "examples" / split / f"{e.name}.sel.npz")
+                if int(s["num_surface"].reshape(-1)[0]) != self.model_cfg.num_surface_tokens or int(s["num_latent"].reshape(-1)[0]) != self.model_cfg.num_latent_tokens:
+                    raise SystemExit(f"{e.name}: cached selection was made for another N / L")
+                si, li = s["surface_index"].astype(np.int64), s["latent_index"].astype(np.int64)
+                t = e.tokens
+                sel = SelectedTokens(t.f0[si], t.f0_pos[si], t.z[li], t.z_pos[li], si, li)
+                out.append(PreparedExample(e.name, sel, object_targets(e.instances, e.part_instance, e.fie_instance, si)))
+            return out
+
+    return CachedSelectionTrainer
+
+
+def cmd_train(args) -> int:
+    import torch
+
+    from funart.train.config import TrainConfig
+
+    torch.set_num_threads(args.threads)
+    cfg = model_config(None, args.preset)
+    train = load_split(args.work, "train")
+    val = load_split(args.work, "val_pg") + load_split(args.work, "val_pm")
+    tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup_steps,
+                       motion_warmup_epochs=args.motion_warmup_epochs, seed=0, device="cpu", torch_threads=args.threads,
+                       eval_every=args.eval_every, plot_every=1)
+    Trainer = _cached_trainer_class()
+    Trainer.work = args.work
+    log.info("train %d examples, val %d; model %s; %s", len(train), len(val), cfg, tcfg)
+    t0 = time.perf_counter()
+    result = Trainer(cfg, tcfg).fit(train, val, args.work / "run", resume=True, stop_after=args.stop_after)
+    log.info("fit returned after %.0f s: epochs %d..%d", time.perf_counter() - t0, result.start_epoch, len(result.history) - 1)
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# stage 4: evaluation (funart.eval, GT-object setting)
+# ---------------------------------------------------------------------------------------------
+def cmd_eval(args) -> int:
+    import torch
+
+    from funart.backbone import FeatureExtractor, load_backbone
+    from funart.eval import evaluate
+    from funart.eval.report import write_report
+    from funart.eval.convert import object_eval_scene
+    from funart.fsio import read_npz
+    from funart.model.inference import InferenceConfig, PartPredictor
+    from funart.model.pipeline import predict_ovoxel
+    from funart.ovoxel.format import read_ovoxel
+    from funart.ovoxel.labels import VoxelLabels
+
+    torch.set_num_threads(1)
+    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score))
+    fx = FeatureExtractor(load_backbone(args.backbone, device="cpu"))
+    results = {}
+    for split in ("val_pg", "val_pm"):
+        specs = [s for s in object_specs(args.per_category, smoke=args.smoke) if s.split == split]
+        scenes = []
+        for spec in specs:
+            ovp = args.work / "ovox" / f"{spec.name}.ovoxel.npz"
+            if not ovp.is_file():
+                continue
+            gt = load_object(spec)
+            ov = read_ovoxel(ovp)
+            lab = read_npz(args.work / "ovox" / f"{spec.name}.labels.npz")
+            labels = _voxel_labels(lab, gt)
+            pred = predict_ovoxel(predictor, fx, ov, gt.name, gt.category).obj
+            scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
+        rep = evaluate(scenes, setting=f"gt-objects/{split}")
+        write_report(rep, Path(args.out).with_name(f"{Path(args.out).stem}_{split}"), title=f"FunArt predictor ({args.weights.name}), {split}")
+        results[split] = {"num_objects": len(scenes), "report": rep.to_dict() if hasattr(rep, "to_dict") else asdict(rep)}
+        log.info("%s: %d objects", split, len(scenes))
+    out = Path(args.out)
+    out.write_text(json.dumps(results, indent=1, default=_json_default))
+    print(json.dumps({k: _headline(v["report"]) for k, v in results.items()}, indent=1, default=_json_default))
+    return 0
+
+
+def _voxel_labels(lab: dict, gt):
+    """The stored transfer_labels result as a VoxelLabels (names from the regenerated GT object)."""
+    from funart.ovoxel.labels import VoxelLabels
+
+    return VoxelLabels(lab["part"], lab["fie"], lab["distance_m"], ("base", *(p.name for p in gt.parts)),
+                       tuple(f.name for _, f in gt.all_fies))
+
+
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.floating, np.integer)):
+        return o.item()
+    return str(o)
+
+
+def _headline(rep: dict) -> dict:
+    """The numbers the model card quotes."""
+    a = rep["articulation"]
+    return {"AP50": a["AP50"]["mean"], "AP50 +axis": a["AP50 +axis"]["mean"], "AP50 +origin": a["AP50 +origin"]["mean"],
+            "AP": rep["segmentation"]["mean"]["AP"],
+            "interactable AP50": (rep.get("interactable") or {}).get("mean", {}).get("AP50"),
+            "motion_range": rep["motion_range"]}
+
+
+# ---------------------------------------------------------------------------------------------
+# export: the shipped weights (fp16 tensors: half the size; they load into the fp32 model)
+# ---------------------------------------------------------------------------------------------
+def export_weights(src: Path, dst: Path, extra: dict[str, str]) -> Path:
+    """Copy a weights file (funart.model.checkpoint format) with fp16 tensors and extra metadata."""
+    import torch
+    from safetensors.torch import save
+
+    from funart.fsio import atomic_write_bytes
+    from funart.model.checkpoint import read_safetensors
+
+    tensors, metadata = read_safetensors(src)
+    half = {k: v.to(torch.float16).contiguous() if v.is_floating_point() else v for k, v in tensors.items()}
+    atomic_write_bytes(dst, save(half, metadata={**metadata, **extra, "dtype": "float16"}))
+    return dst
+
+
+def cmd_export(args) -> int:
+    import hashlib
+
+    from funart.backbone import load_backbone
+    from funart.model.checkpoint import load_weights
+
+    bb = load_backbone(args.backbone, device="cpu")
+    extra = {"backbone_id": bb.backbone_id, "backbone_source": str(args.backbone), "resolution": str(RESOLUTION),
+             "trained_from": str(args.src), "sha256_fp32": hashlib.sha256(Path(args.src).read_bytes()).hexdigest()}
+    dst = export_weights(Path(args.src), args.weights, extra)
+    model = load_weights(dst, args.preset)
+    print(f"{dst}: {dst.stat().st_size / 1e6:.2f} MB, {model.num_parameters()} parameters, backbone {bb.backbone_id[:12]}")
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
+# FIE token coverage of the token selection (the FPS / small-FIE problem)
+# ---------------------------------------------------------------------------------------------
+def cmd_coverage(args) -> int:
+    import torch
+
+    from funart.fsio import read_npz
+    from funart.model.tokens import farthest_point_sampling
+    from funart.ovoxel.format import read_ovoxel
+
+    torch.set_num_threads(1)
+    specs = [s for s in object_specs(args.per_category, smoke=args.smoke) if s.split == "val_pg"][: args.limit]
+    rows = []
+    for spec in specs:
+        ovp = args.work / "ovox" / f"{spec.name}.ovoxel.npz"
+        if not ovp.is_file():
+            continue
+        ov = read_ovoxel(ovp)
+        fie = read_npz(args.work / "ovox" / f"{spec.name}.labels.npz")["fie"]
+        pos = torch.from_numpy(ov.positions_canonical().astype(np.float32))
+        ids = np.unique(fie[fie >= 0])
+        for N in args.n:
+            t = time.perf_counter()
+            idx = farthest_point_sampling(pos, N).numpy()
+            dt = time.perf_counter() - t
+            for g in ids:
+                rows.append({"object": spec.name, "voxels": len(ov), "fie": int(g), "fie_voxels": int((fie == g).sum()),
+                             "N": N, "tokens": int((fie[idx] == g).sum()), "fps_s": dt})
+    table = {}
+    for N in args.n:
+        r = [x for x in rows if x["N"] == N]
+        tok = np.array([x["tokens"] for x in r])
+        table[N] = {"fies": len(r), "mean_tokens": float(tok.mean()), "median_tokens": float(np.median(tok)),
+                    "frac_ge1": float((tok >= 1).mean()), "frac_ge3": float((tok >= 3).mean()),
+                    "median_fie_voxels": float(np.median([x["fie_voxels"] for x in r])),
+                    "fps_s_per_object": float(np.mean([x["fps_s"] for x in r]))}
+        print(f"N={N:5d}: {table[N]}")
+    Path(args.out).write_text(json.dumps({"table": table, "rows": rows}, indent=1))
+    return 0
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("stage", choices=("prepare", "features", "train", "eval", "coverage", "export", "specs"))
+    p.add_argument("--src", type=Path, default=WORK / "run" / "model.safetensors", help="export: the trained fp32 weights")
+    p.add_argument("--work", type=Path, default=WORK)
+    p.add_argument("--smoke", action="store_true")
+    p.add_argument("--per-category", type=int, default=12)
+    p.add_argument("--shard", default="0/1")
+    p.add_argument("--backbone", default="native")
+    p.add_argument("--preset", default="cpu")
+    p.add_argument("--threads", type=int, default=1)
+    p.add_argument("--epochs", type=int, default=8)
+    p.add_argument("--stop-after", type=int, default=None)
+    p.add_argument("--batch-size", type=int, default=4)
+    p.add_argument("--lr", type=float, default=2e-4)
+    p.add_argument("--warmup-steps", type=int, default=30)
+    p.add_argument("--motion-warmup-epochs", type=float, default=1.0)
+    p.add_argument("--eval-every", type=int, default=1)
+    p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
+    p.add_argument("--min-score", type=float, default=0.05)
+    p.add_argument("--out", default="/tmp/funart_pred/eval.json")
+    p.add_argument("--n", type=int, nargs="+", default=[1024, 1536, 2048, 4096])
+    p.add_argument("--limit", type=int, default=19)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    _WORK[0] = args.work
+    if args.stage == "specs":
+        specs = object_specs(args.per_category, smoke=args.smoke)
+        for split in ("train", "val_pg", "val_pm"):
+            print(split, sum(s.split == split for s in specs))
+        return 0
+    return {"prepare": cmd_prepare, "features": cmd_features, "train": cmd_train, "eval": cmd_eval, "coverage": cmd_coverage, "export": cmd_export}[args.stage](args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
