@@ -62,6 +62,11 @@ class ModelConfig:
     num_pos_freqs: int = 8
     """sinusoidal frequencies per coordinate: pi * 2^k, k < num_pos_freqs."""
     dropout: float = 0.0
+    use_latent_tokens: bool = True
+    """False: the decoder attends to the surface (F0) tokens only (the F0-only ablation)."""
+    origin_mode: str = "centroid_offset"
+    """"centroid_offset" (soft-mask centroid + regressed offset) or "absolute" (the origin head
+    regresses the point directly: the absolute-origin ablation)."""
     num_classes: int = len(CLASS_NAMES)
     num_fine_labels: int = len(FINE_LABELS)
 
@@ -85,6 +90,8 @@ class ModelConfig:
             raise ConfigError(f"ModelConfig[{self.name}].num_encoder_layers: expected an integer >= 0, got {self.num_encoder_layers!r}")
         if self.d_model % self.num_heads:
             raise ConfigError(f"ModelConfig[{self.name}]: d_model {self.d_model} is not divisible by num_heads {self.num_heads}")
+        if self.origin_mode not in ("centroid_offset", "absolute"):
+            raise ConfigError(f"ModelConfig[{self.name}].origin_mode: {self.origin_mode!r}, expected 'centroid_offset' or 'absolute'")
         if not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"ModelConfig[{self.name}].dropout: expected 0 <= dropout < 1, got {self.dropout!r}")
         if self.num_classes != len(CLASS_NAMES):

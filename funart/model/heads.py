@@ -5,7 +5,8 @@ token positions (B, N, 3):
 - class: Linear -> 4 logits; mask: MLP(q) . mask_features (dot product per token);
 - axis: MLP -> 3, normalised (direct regression, sign-free);
 - origin: soft-mask-weighted centroid of the token positions (weights = sigmoid(mask logits),
-  detached: masks learn from the mask losses only) + a regressed offset;
+  detached: masks learn from the mask losses only) + a regressed offset (``origin_mode``
+  "absolute", an ablation: the regressed point alone);
 - range: centre (free) and half-width (softplus, >= 0); score: IoU-estimate logit;
 - cardinal: 3-way logits (dominant axis component); label: fine semantic label logits.
 """
@@ -33,6 +34,7 @@ class PredictionHeads(nn.Module):
         self.score_head = MLP(d, d, 1, 2)
         self.cardinal_head = nn.Linear(d, 3)
         self.label_head = nn.Linear(d, cfg.num_fine_labels)
+        self.origin_from_centroid = cfg.origin_mode == "centroid_offset"  # "absolute": the head alone
 
     def forward(self, q: torch.Tensor, mask_features: torch.Tensor, token_pos: torch.Tensor) -> StageOutput:
         mask_logits = torch.einsum("bkd,bnd->bkn", self.mask_embed(q), mask_features)  # [B, K, d] x [B, N, d] -> [B, K, N]
@@ -45,7 +47,7 @@ class PredictionHeads(nn.Module):
             class_logits=self.class_head(q),
             mask_logits=mask_logits,
             axis=axis,
-            origin=centroid + self.origin_head(q).float(),
+            origin=self.origin_head(q).float() + (centroid if self.origin_from_centroid else 0.0),
             range_centre=rng[..., 0],
             range_half_width=F.softplus(rng[..., 1]),
             score_logits=self.score_head(q)[..., 0],

@@ -58,6 +58,8 @@ class FunArtPredictor(nn.Module):
             x = layer(x, surface_pos)
         x = self.encoder_norm(x)
         latent = self.latent_proj(batch.z)
+        if not self.cfg.use_latent_tokens:  # F0-only ablation: no Z tokens in the decoder's memory
+            latent, latent_pos = latent[:, :0], latent_pos[:, :0]
         stages, weights, blocks = self.decoder(
             x, surface_pos, latent, latent_pos, self.mask_features(x), batch.f0_pos, need_weights=need_weights
         )
