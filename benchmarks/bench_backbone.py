@@ -50,7 +50,10 @@ def record(name: str, params: dict, seconds: list[float], sha: str, **extra) -> 
             "p90_s": float(np.percentile(s, 90)), "n": int(len(s)), "git_sha": sha, **extra}
 
 
-def timed(fn, repeats: int, warmup: int = 1) -> list[float]:
+def timed(fn, repeats: int, warmup: int = 1, budget_s: float = 20.0) -> list[float]:
+    """Wall times of ``repeats`` calls after ``warmup``; stops early once ``budget_s`` is spent
+    (a pathologically slow case - e.g. 2 threads on a loaded shared CPU - keeps its first times)."""
+    t_start = time.perf_counter()
     for _ in range(warmup):
         fn()
     out = []
@@ -58,6 +61,8 @@ def timed(fn, repeats: int, warmup: int = 1) -> list[float]:
         t0 = time.perf_counter()
         fn()
         out.append(time.perf_counter() - t0)
+        if time.perf_counter() - t_start > budget_s:
+            break
     return out
 
 

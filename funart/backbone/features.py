@@ -281,6 +281,11 @@ def _validated(ov: Any, index: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
     return coords.astype(np.int64), vertices, flags, res
 
 
+def _quantized(v: np.ndarray) -> np.ndarray:
+    """The data toolkit's uint8 round trip: uint8(clamp(v, 0, 1) * 255) / 255 (truncating)."""
+    return (np.clip(v, 0.0, 1.0) * np.float32(255.0)).astype(np.uint8).astype(np.float32) / np.float32(255.0)
+
+
 def ovoxel_hash(ov: Any) -> str:
     """sha256 of an O-Voxel's geometry (coords, vertices, flags, resolution)."""
     coords, vertices, flags, res = _validated(ov, 0)
@@ -323,6 +328,9 @@ class FeatureExtractor:
     threads: torch intra-op threads while extracting (None: leave as is). On a loaded shared
     CPU use 1: with 2 threads a busy second core can slow the many small parallel regions of the
     sparse conv by orders of magnitude (benchmarks/bench_backbone.py).
+    quantize_vertices: feed the encoder ``uint8(v * 255) / 255`` as the TRELLIS.2 data toolkit
+    does (None: True for official checkpoints, which were trained on quantized vertices; False
+    for native / custom ones). Positions in the output always use the exact vertices.
     """
 
     backbone: Backbone
@@ -330,6 +338,7 @@ class FeatureExtractor:
     max_batch_voxels: int = 200_000
     max_batch_objects: int = 8
     threads: int | None = None
+    quantize_vertices: bool | None = None
     _cache: FeatureCache | None = field(init=False, default=None)
 
     def __post_init__(self) -> None:
@@ -338,7 +347,8 @@ class FeatureExtractor:
 
     @property
     def cache_key(self) -> str:
-        return f"{self.backbone.backbone_id[:16]}-{str(self.backbone.dtype).replace('torch.', '')}"
+        q = self.quantize_vertices if self.quantize_vertices is not None else self.backbone.kind == "official"
+        return f"{self.backbone.backbone_id[:16]}-{str(self.backbone.dtype).replace('torch.', '')}{'-q8' if q else ''}"
 
     def __call__(self, ovoxel: OVoxelLike) -> BackboneFeatures:
         return self.extract_batch([ovoxel])[0]
@@ -390,9 +400,10 @@ class FeatureExtractor:
         bb = self.backbone
         r = items[0][3]
         dev = bb.device
+        quantize = self.quantize_vertices if self.quantize_vertices is not None else bb.kind == "official"
         coords = [torch.from_numpy(c).to(dev) for c, *_ in items]
         feats = [
-            FlexiDualGridVaeEncoder.input_features(torch.from_numpy(v), torch.from_numpy(f)).to(dev)
+            FlexiDualGridVaeEncoder.input_features(torch.from_numpy(_quantized(v) if quantize else v), torch.from_numpy(f)).to(dev)
             for _, v, f, _ in items
         ]
         x = SparseVoxelTensor.from_batch(coords, feats, r)

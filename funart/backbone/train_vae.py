@@ -160,7 +160,9 @@ class DataConfig:
     """Which objects go into the native SC-VAE's training / evaluation sets.
 
     procgen_train / procgen_eval: numbers of procedural objects (categories cycled, seeds
-    drawn from ``seed``; eval seeds never overlap training ones). partnet_dir: the shared
+    drawn from ``seed``; eval seeds never overlap training ones); the eval objects are closed
+    and upright, ``procgen_eval_augmented`` more held-out ones are posed like the training
+    data (random openings and yaw). partnet_dir: the shared
     PartNet-Mobility folder (None: skip); partnet_eval_fraction of its objects are held out.
     open_probability: chance that each movable part of a training object is opened to a random
     value in its range; random_yaw: rotate training objects about Z by a random angle.
@@ -169,6 +171,7 @@ class DataConfig:
     resolution: int = 64
     procgen_train: int = 300
     procgen_eval: int = 24
+    procgen_eval_augmented: int = 24
     partnet_dir: str | None = None
     partnet_eval_fraction: float = 0.25
     partnet_train_variants: int = 2
@@ -234,7 +237,12 @@ def dataset_items(cfg: DataConfig) -> list[dict[str, Any]]:
         cat = CATEGORIES[i % len(CATEGORIES)]
         # Eval seeds live above 2**31: never drawn for training.
         items.append({"split": "eval", "name": f"pg_eval_{i:04d}_{cat}", "kind": "procgen", "category": cat,
-                      "seed": 2**31 + cfg.seed * 100_000 + i, "augment": None})
+                      "seed": 2**31 + cfg.seed * 100_000 + i, "augment": None, "group": "procgen"})
+    for i in range(cfg.procgen_eval_augmented):
+        cat = CATEGORIES[(i + 5) % len(CATEGORIES)]
+        items.append({"split": "eval", "name": f"pg_evalaug_{i:04d}_{cat}", "kind": "procgen", "category": cat,
+                      "seed": 2**31 + cfg.seed * 100_000 + 50_000 + i, "augment": 1_000_000 + i,
+                      "group": "procgen_posed"})
     if cfg.partnet_dir is not None:
         ids = _partnet_ids(Path(cfg.partnet_dir))
         perm = np.random.default_rng([cfg.seed, 7]).permutation(len(ids))
@@ -242,7 +250,8 @@ def dataset_items(cfg: DataConfig) -> list[dict[str, Any]]:
         for rank, k in enumerate(perm):
             pid = ids[k]
             if rank < n_eval:
-                items.append({"split": "eval", "name": f"pm_{pid}", "kind": "partnet", "id": pid, "augment": None})
+                items.append({"split": "eval", "name": f"pm_{pid}", "kind": "partnet", "id": pid, "augment": None,
+                              "group": "partnet"})
             else:
                 for v in range(cfg.partnet_train_variants):
                     items.append({"split": "train", "name": f"pm_{pid}_v{v}", "kind": "partnet", "id": pid,

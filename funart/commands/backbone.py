@@ -46,7 +46,9 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     data.add_argument("--out", type=Path, required=True, help="data folder (train/, eval/, manifest.json)")
     data.add_argument("--resolution", type=_positive_int, default=64, help="O-Voxel grid R (default 64)")
     data.add_argument("--procgen", type=int, default=300, help="procedural training objects (default 300)")
-    data.add_argument("--procgen-eval", type=int, default=24, help="held-out procedural objects (default 24)")
+    data.add_argument("--procgen-eval", type=int, default=24, help="held-out closed, upright procedural objects (default 24)")
+    data.add_argument("--procgen-eval-posed", type=int, default=24,
+                      help="held-out procedural objects posed like the training data: random openings and yaw (default 24)")
     data.add_argument("--partnet", type=existing_path, default=None, help="PartNet-Mobility folder (with INDEX.tsv)")
     data.add_argument("--seed", type=int, default=0, help="data seed (default 0)")
 
@@ -145,6 +147,7 @@ def _data(args: argparse.Namespace) -> int:
 
     cfg = DataConfig(
         resolution=args.resolution, procgen_train=args.procgen, procgen_eval=args.procgen_eval,
+        procgen_eval_augmented=args.procgen_eval_posed,
         partnet_dir=str(args.partnet) if args.partnet else None, seed=args.seed,
     )
     bar = tqdm(total=None, unit="obj", disable=not sys.stderr.isatty(), leave=False)
@@ -176,13 +179,22 @@ def _train(args: argparse.Namespace) -> int:
 
 
 def _eval(args: argparse.Namespace) -> int:
+    import torch
+
     from funart.backbone.features import load_backbone
-    from funart.backbone.train_vae import evaluate_reconstruction, load_ovoxel, split_files
+    from funart.backbone.train_vae import evaluate_reconstruction, load_ovoxel, read_manifest
     from funart.fsio import atomic_write_text
 
+    torch.set_num_threads(1)
     bb = load_backbone(args.spec, device=args.device)
-    ovs = [load_ovoxel(p) for p in split_files(args.data, args.split)]
-    metrics = evaluate_reconstruction(bb, ovs)
+    items = [it for it in read_manifest(args.data)["items"] if it["split"] == args.split]
+    if not items:
+        raise ConfigError(f"{args.data}: no '{args.split}' objects in manifest.json")
+    ovs = {it["name"]: load_ovoxel(Path(args.data) / it["file"]) for it in items}
+    metrics: dict = {"all": evaluate_reconstruction(bb, list(ovs.values()))}
+    groups = sorted({it.get("group", it["kind"]) for it in items})
+    for g in groups:
+        metrics[g] = evaluate_reconstruction(bb, [ovs[it["name"]] for it in items if it.get("group", it["kind"]) == g])
     metrics["backbone"] = {"spec": str(args.spec), "id": bb.backbone_id}
     text = json.dumps(metrics, indent=2, sort_keys=True)
     if args.out:

@@ -148,3 +148,19 @@ def test_threads_setting_is_restored(backbone, sphere16):
     finally:
         FeatureExtractor._run = orig
     assert before == 2 and seen == [1] and torch.get_num_threads() == 2
+
+
+def test_quantized_input_for_official(tmp_path, sphere16):
+    from funart.ovoxel import dequantize_vertices, quantize_vertices
+
+    enc, dec = build_encoder(tiny_encoder_config()), build_decoder(tiny_decoder_config())
+    write_official(tmp_path / "ckpts", enc, dec)
+    bb = load_backbone(tmp_path, device="cpu")
+    auto = FeatureExtractor(bb)(sphere16)  # official: toolkit-quantised vertices by default
+    exact = FeatureExtractor(bb, quantize_vertices=False)(sphere16)
+    q = dataclasses.replace(sphere16, vertices=dequantize_vertices(quantize_vertices(sphere16.vertices)))
+    by_hand = FeatureExtractor(bb, quantize_vertices=False)(q)
+    np.testing.assert_allclose(auto.f0, by_hand.f0, atol=1e-6)
+    assert not np.allclose(auto.f0, exact.f0, atol=1e-6)
+    np.testing.assert_allclose(auto.f0_positions, exact.f0_positions)  # positions use exact vertices
+    assert FeatureExtractor(bb).cache_key.endswith("-q8")

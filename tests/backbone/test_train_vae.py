@@ -97,11 +97,13 @@ def test_loss_weights_are_used(tmp_path, shapes16):
 
 
 def test_dataset_plan_is_deterministic_and_disjoint(tmp_path):
-    cfg = DataConfig(procgen_train=30, procgen_eval=8)
+    cfg = DataConfig(procgen_train=30, procgen_eval=8, procgen_eval_augmented=5)
     a, b = dataset_items(cfg), dataset_items(cfg)
     assert a == b
     train_seeds = {i["seed"] for i in a if i["split"] == "train"}
     eval_seeds = {i["seed"] for i in a if i["split"] == "eval"}
-    assert len(train_seeds) == 30 and not train_seeds & eval_seeds
+    assert len(train_seeds) == 30 and len(eval_seeds) == 13 and not train_seeds & eval_seeds
+    groups = [i["group"] for i in a if i["split"] == "eval"]
+    assert groups.count("procgen") == 8 and groups.count("procgen_posed") == 5
     assert len({i["name"] for i in a}) == len(a)
     assert dataset_items(DataConfig(procgen_train=30, procgen_eval=8, seed=1)) != a
