@@ -12,7 +12,8 @@ Cases:
 - neighbour_map: building the 27-offset map of that shell.
 - native/R<R>: encode + decode (F0 through the encoder's structure) of a procedural cabinet
   converted at R, with the installed native weights (random ones when absent: same cost).
-  Peak memory = peak RSS of a fresh child process minus its RSS after imports.
+  Peak memory = peak RSS during encode+decode (Linux VmHWM, reset after setup) minus the RSS
+  with the model and the input loaded: the activations; the fp32 weights are listed apart.
 - official/R<R>: the same with the official widths (64..1024, 0/4/8/16/4 blocks; random fp32
   weights, ~3.3 GB) on a sphere at R (what a CPU can afford; the official model is a GPU path).
 
@@ -25,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import multiprocessing as mp
-import resource
 import subprocess
 import sys
 import time
@@ -112,8 +112,20 @@ def conv_cases(smoke: bool, repeats: int, sha: str) -> list[dict]:
     return out
 
 
-def _rss_mb() -> float:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0  # Linux: KiB
+def _status_mb(field: str) -> float:
+    """VmRSS / VmHWM of this process from /proc (Linux), MiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith(field + ":"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def _reset_peak() -> None:
+    """Reset the peak-RSS mark (VmHWM) so it measures only what follows (Linux clear_refs 5)."""
+    try:
+        Path("/proc/self/clear_refs").write_text("5")
+    except OSError:
+        pass
 
 
 def _model_case(kind: str, R: int, repeats: int, q) -> None:
@@ -130,7 +142,6 @@ def _model_case(kind: str, R: int, repeats: int, q) -> None:
         from funart.procgen import generate_object
 
         ov = mesh_to_ovoxel(generate_object("base_cabinet", 0).mesh_at(), config=MeshToOVoxelConfig(resolution=R))
-        base = _rss_mb()
         try:
             bb = load_backbone("native", device="cpu")
             weights = "assets/native_scvae"
@@ -146,7 +157,6 @@ def _model_case(kind: str, R: int, repeats: int, q) -> None:
 
         ov = mesh_to_ovoxel(trimesh.creation.icosphere(3, radius=0.4), canonical=Canonicalization(np.zeros(3), 1.0),
                             config=MeshToOVoxelConfig(resolution=R))
-        base = _rss_mb()
         torch.manual_seed(0)
         enc, dec = build_encoder(official_encoder_config()), build_decoder(official_decoder_config(R))
         bb = backbone_from_modules(enc, dec, "random official widths")
@@ -159,8 +169,14 @@ def _model_case(kind: str, R: int, repeats: int, q) -> None:
             d = bb.decoder(e.z)
             assert d.f0.shape[0] == len(ov.coords)
 
+    import gc
+
+    gc.collect()
+    base = _status_mb("VmRSS")  # after the model (weights) and the input exist
+    _reset_peak()
     secs = timed(run, repeats)
-    q.put({"seconds": secs, "voxels": int(len(ov.coords)), "peak_rss_mb": _rss_mb(), "base_rss_mb": base,
+    q.put({"seconds": secs, "voxels": int(len(ov.coords)), "peak_rss_mb": _status_mb("VmHWM"), "base_rss_mb": base,
+           "weights_mb": sum(p.numel() * p.element_size() for m in (bb.encoder, bb.decoder) for p in m.parameters()) / 2**20,
            "params_m": (bb.encoder.num_parameters() + bb.decoder.num_parameters()) / 1e6, "weights": weights})
 
 
@@ -178,7 +194,8 @@ def model_cases(smoke: bool, repeats: int, sha: str, official: bool) -> list[dic
         p.join()
         out.append(record(f"{kind}/R{R}/encode+decode", {"R": R, "voxels": res["voxels"], "threads": 1,
                                                            "weights": res["weights"], "params_m": round(res["params_m"], 2)},
-                          res["seconds"], sha, peak_mem_mb=round(res["peak_rss_mb"] - res["base_rss_mb"], 1)))
+                          res["seconds"], sha, peak_mem_mb=round(res["peak_rss_mb"] - res["base_rss_mb"], 1),
+                          weights_mem_mb=round(res["weights_mb"], 1)))
     return out
 
 
@@ -214,7 +231,7 @@ def main() -> int:
     args.out.write_text("\n".join(json.dumps(r, sort_keys=True) for r in records) + "\n")
     print(f"{'case':40s} {'median s':>10s} {'p90 s':>10s}  params")
     for r in records:
-        extra = f" peak_mem_mb={r['peak_mem_mb']}" if "peak_mem_mb" in r else ""
+        extra = f" peak_mem_mb={r['peak_mem_mb']} weights_mb={r['weights_mem_mb']}" if "peak_mem_mb" in r else ""
         print(f"{r['name']:40s} {r['median_s']:10.4f} {r['p90_s']:10.4f}  {json.dumps(r['params'], sort_keys=True)}{extra}")
     fwd = {r["name"]: r["median_s"] for r in records}
     for t in (1, 2):

@@ -14,10 +14,13 @@ Backends behind one interface:
   pairs cached per level). Forward only on CPU builds (its backward needs CUDA), fp32/fp16.
 
 ``"auto"`` (the default; env ``FUNART_CONV_BACKEND`` or :func:`set_conv_backend` override)
-picks per call: spconv when it is installed, the call needs no gradient, the dtype is
-supported and, on CPU, torch runs one intra-op thread (spconv's CPU path is forced to one
-thread because it is not thread safe; with one thread it is ~10-25% faster than the torch
-gather-GEMM, see benchmarks/bench_backbone.py); torch otherwise.
+picks per call: spconv when it is installed, the call needs no gradient and the dtype is
+supported, torch otherwise. On CPU spconv always runs one thread (its CPU path is not thread
+safe); measured on the shared 2-core machine (benchmarks/bench_backbone.py, two runs) its
+forward takes 0.55-1.25x the time of the 1-thread torch gather-GEMM, and is 4-49x faster than
+the torch gather-GEMM with 2 threads on a loaded CPU (its many small parallel regions stall when
+the other core is busy), so it is the robust inference choice. Training (gradients) always
+uses torch.
 """
 
 from __future__ import annotations
@@ -108,10 +111,6 @@ def resolve_backend(feats: torch.Tensor, weight: torch.Tensor, name: str | None 
                 f"needs_grad={needs_grad}): spconv's CPU build is fp32 forward only; use 'auto' or 'torch'"
             )
         return "spconv"
-    if feats.device.type == "cpu" and torch.get_num_threads() > 1:
-        # spconv's CPU path runs single-threaded (see spconv_conv); with more threads the torch
-        # gather-GEMM is as fast or faster (benchmarks/bench_backbone.py).
-        return "torch"
     return "spconv" if _spconv_supports(feats, needs_grad) else "torch"
 
 
@@ -193,17 +192,17 @@ def spconv_conv(x: SparseVoxelTensor, weight: torch.Tensor, bias: torch.Tensor |
     from spconv.core import ConvAlgo
     from spconv.pytorch import functional as Fsp
 
-    pairs, pair_num, _, n = _spconv_pairs(x)
     feats = x.feats.contiguous()
     w = weight.contiguous()
     # spconv 2.3.8's CPU gather/scatter is not thread safe: with 2 torch threads about 1 call in
     # 10 corrupts an output row (tests/backbone/test_conv.py::test_spconv_cpu_is_repeatable).
-    # Run it with one intra-op thread.
+    # Run it (and its index-pair generation) with one intra-op thread.
     threads = torch.get_num_threads()
     single = x.device.type == "cpu" and threads > 1
     if single:
         torch.set_num_threads(1)
     try:
+        pairs, pair_num, _, n = _spconv_pairs(x)
         out = Fsp.indice_subm_conv(
             feats, w, pairs, pair_num, n, ConvAlgo.Native, None, None, 0.0, 0.0, tv.gemm.Activation.None_
         )

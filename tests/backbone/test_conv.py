@@ -105,16 +105,9 @@ def test_backend_choice():
     x = sparse_input(7)
     w = torch.randn(2, 3, 3, 3, 3, requires_grad=True)
     assert resolve_backend(x.feats, w, "auto") == "torch"  # gradient needed: only torch trains on CPU
-    threads = torch.get_num_threads()
-    try:
-        with torch.no_grad():
-            torch.set_num_threads(1)
-            assert resolve_backend(x.feats, w, "auto") == ("spconv" if spconv_available() else "torch")
-            torch.set_num_threads(2)
-            assert resolve_backend(x.feats, w, "auto") == "torch"
-    finally:
-        torch.set_num_threads(threads)
     with torch.no_grad():
+        assert resolve_backend(x.feats, w, "auto") == ("spconv" if spconv_available() else "torch")
+        assert resolve_backend(x.feats.bfloat16(), w.bfloat16(), "auto") == "torch"  # spconv CPU: fp32 only
         assert resolve_backend(x.feats, w, "torch") == "torch"
     with pytest.raises(ConfigError, match="unknown"):
         resolve_backend(x.feats, w, "cudnn")
