@@ -120,13 +120,33 @@ def face_map(coords: np.ndarray, grid_pos: np.ndarray, flags: np.ndarray, resolu
     inplane = np.zeros((H, W), dtype=bool)
     inplane[cv[turn], cu[turn]] = True
     front = np.where(np.isfinite(front), front, np.nan)
+    return FaceMap(face, front, inplane, behind_steps(front, step), cu, cv, depth, u_off, v_off, resolution)
+
+
+def behind_steps(front: np.ndarray, step: float) -> np.ndarray:
+    """(H, W) bool: columns with a 4-neighbour whose front is nearer by more than ``step``."""
+    H, W = front.shape
     behind = np.zeros((H, W), dtype=bool)
     padded = np.pad(front, 1, constant_values=np.nan)
     for dv, du in ((0, 1), (0, -1), (1, 0), (-1, 0)):
         nb = padded[1 + dv : 1 + dv + H, 1 + du : 1 + du + W]
         with np.errstate(invalid="ignore"):
             behind |= np.nan_to_num(nb - front, nan=-np.inf) > step
-    return FaceMap(face, front, inplane, behind & np.isfinite(front), cu, cv, depth, u_off, v_off, resolution)
+    return behind & np.isfinite(front)
 
 
-__all__ = ["FACES", "FaceMap", "axis_vector", "face_map"]
+def denoised(fm: FaceMap, step: float) -> FaceMap:
+    """A face map for noisy reconstructions (TSDF-route O-Voxels, whose crossing flags turn at
+    every bump of the fused surface): in-plane flags dropped, the front depth median-filtered
+    over 3 x 3 columns (empty columns ignored), depth steps recomputed on it."""
+    from dataclasses import replace
+
+    from scipy import ndimage
+
+    filled = np.where(np.isfinite(fm.front), fm.front, -1e9)
+    med = ndimage.median_filter(filled, size=3, mode="nearest")
+    front = np.where(np.isfinite(fm.front) & (med > -1e8), med, np.where(np.isfinite(fm.front), fm.front, np.nan))
+    return replace(fm, front=front, inplane=np.zeros_like(fm.inplane), behind=behind_steps(front, step))
+
+
+__all__ = ["FACES", "FaceMap", "axis_vector", "behind_steps", "denoised", "face_map"]

@@ -40,7 +40,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funart.baselines.facemap import FACES, FaceMap, face_map
+from funart.baselines.facemap import FACES, FaceMap, denoised, face_map
 from funart.errors import ConfigError
 from funart.geometry import transform_points
 from funart.scene import ArticulatedObject, FunctionalElement, Grounding, Joint, Part, Scores
@@ -56,6 +56,19 @@ class GeometricConfig:
     """candidate fronts (ties go to the first)."""
     band_vox: float = 1.0
     step_vox: float = 0.6
+    surface: str = "auto"
+    """"mesh" (O-Voxel of a mesh: flags mark real edges), "fused" (TSDF route: flags are noise)
+    or "auto" (``is_noisy``: by the share of columns with in-plane flags)."""
+    max_inplane_frac: float = 0.45
+    """auto: faces with in-plane flags on more columns than this are fused surfaces (mesh
+    fronts of the 19 procedural categories reach 0.44, fused ones about 0.5)."""
+    noisy_step_vox: float = 0.8
+    noisy_protrude_vox: float = 1.0
+    recessed_handles: bool = True
+    """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
+    min_handle_cells: int = 1
+    lids: bool = True
+    """look for lids (off on fused surfaces, whose boundary rows are noise)."""
     min_panel_m: float = 0.08
     min_fill: float = 0.6
     protrude_vox: float = 0.45
@@ -91,6 +104,8 @@ class GeometricConfig:
         for name in ("min_panel_m", "panel_band_m", "max_handle_long_m", "max_handle_short_m", "step_vox", "band_vox"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricConfig.{name}: expected > 0, got {getattr(self, name)!r}")
+        if self.surface not in ("auto", "mesh", "fused"):
+            raise ConfigError(f"GeometricConfig.surface: {self.surface!r}, expected auto, mesh or fused")
 
     def score(self, rule: str) -> float:
         return dict(self.scores)[rule]
@@ -194,9 +209,13 @@ def _handles(fm: FaceMap, panel: Panel, comp: np.ndarray, cfg: GeometricConfig, 
         if max(hh, ww) > max(cfg.max_handle_long_m, 6 * voxel_m) or min(hh, ww) > max(cfg.max_handle_short_m, 4.5 * voxel_m):
             continue
         local = lab == i + 1
+        if local.sum() < cfg.min_handle_cells:
+            continue
         cols = np.zeros_like(fm.valid)
         cols[panel.v0 : panel.v1 + 1, panel.u0 : panel.u1 + 1] = local
         kind = "protrusion" if np.nanmax(fm.front[cols]) > panel.depth + cfg.protrude_vox else "recess"
+        if kind == "recess" and not cfg.recessed_handles:
+            continue
         if kind == "recess" and (sl[0].start == 0 or sl[1].start == 0 or sl[0].stop == h or sl[1].stop == w):
             continue  # a flat hole on the border is the panel's outline, not a grip
         vv, uu = np.nonzero(cols)
@@ -288,11 +307,26 @@ def find_lid(front: FaceMap, side: FaceMap, cfg: GeometricConfig) -> float | Non
     return (best + v_hi + 1) / 2.0
 
 
+def is_noisy(fm: FaceMap, cfg: GeometricConfig) -> bool:
+    """In-plane flags on more than ``max_inplane_frac`` of the face's columns: a fused (TSDF)
+    surface, whose flags mark noise rather than gaps."""
+    if cfg.surface != "auto":
+        return cfg.surface == "fused"
+    n = int(fm.valid.sum())
+    return n > 0 and float(fm.inplane.sum()) / n > cfg.max_inplane_frac
+
+
 def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m: float) -> list[Rule]:
     """Steps 2-5 on one face: every predicted part as a Rule, best score first."""
+    if is_noisy(fm, cfg):
+        from dataclasses import replace
+
+        fm = denoised(fm, cfg.noisy_step_vox)
+        side = denoised(side, cfg.noisy_step_vox) if side is not None else None
+        cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False)
     panels = find_panels(fm, cfg, voxel_m)
     rules: list[Rule] = []
-    lid_v = find_lid(fm, side, cfg) if side is not None else None
+    lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
     if lid_v is not None and any(p.v0 >= lid_v - 1 and p.height * voxel_m > cfg.lid_max_strip_m for p in panels):
         lid_v = None  # a tall panel above the line: a door / drawer row, not a lid
     if lid_v is not None:

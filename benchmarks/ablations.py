@@ -1,0 +1,318 @@
+"""Regenerate the ablation table with one command: train every variant, score it on a split.
+
+    .venv/bin/python benchmarks/ablations.py --smoke                      # tiny budget (minutes)
+    .venv/bin/python benchmarks/ablations.py --preset cpu --backbone native --train-objects 380 \\
+        --train-scenes 20 --epochs 40                                     # the real table (GPU-days on CPU)
+    .venv/bin/python benchmarks/ablations.py --variants full,f0_only --epochs 10
+
+Variants (``funart.baselines.ablations.VARIANTS``): full, funusd (plain sparse-conv encoder
+trained from scratch), f0_only, svd_axis (full weights, SVD axes), absolute_origin, no_cardinal,
+no_motion_warmup, no_recon_training. Every variant trains on the same examples (seeded):
+``--train-objects`` procedural objects of the funart-synth-train range through the GT-mesh
+route, plus (all but no_recon_training) the instances of ``--train-scenes`` composed training
+scenes captured virtually and fused (TSDF-route O-Voxels labelled from the placed GT meshes).
+Each is scored with ``benchmarks/accuracy.py``'s code on ``--split`` (default funart-synth-val,
+GT-object setting; ``--setting both`` adds the reconstructed scenes).
+
+``--backbone random-tiny`` uses a seeded random tiny SC-VAE (frozen random features; with the
+``tiny`` preset): it exercises every switch end to end but measures the plumbing, not FunArt.
+Output: ``--out`` (default benchmarks/results/ablations[_smoke]): ``ablations.json`` (meta,
+budget, per-variant training record and report), ``ablations.md`` (the table).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import logging
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
+
+import accuracy  # noqa: E402
+from funart.baselines.ablations import VARIANTS, get_variant, recon_example, svd_axes  # noqa: E402
+from funart.errors import ConfigError, FunArtError  # noqa: E402
+from funart.eval import evaluate  # noqa: E402
+from funart.eval.splits import load_split  # noqa: E402
+from funart.fsio import atomic_write_text  # noqa: E402
+
+log = logging.getLogger("ablations")
+
+
+# ------------------------------------------------------------------------------------------------
+# backbone
+# ------------------------------------------------------------------------------------------------
+def random_tiny_backbone(folder: Path) -> Path:
+    """A seeded random tiny SC-VAE pair (decoder resolution 32, Z 4 / F0 8 channels: the tiny preset)."""
+    import torch
+    from safetensors.torch import save_file
+
+    from funart.backbone import build_decoder, build_encoder
+    from funart.backbone.official import model_json
+    from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME, DecoderConfig, EncoderConfig
+
+    if (folder / "dec.safetensors").is_file():
+        return folder
+    args = tuple({"use_checkpoint": False} for _ in range(3))
+    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
+                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
+    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
+                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
+    folder.mkdir(parents=True, exist_ok=True)
+    torch.manual_seed(0)
+    for stem, name, cfg, build in (("enc", ENCODER_NAME, enc, build_encoder), ("dec", DECODER_NAME, dec, build_decoder)):
+        (folder / f"{stem}.json").write_text(model_json(name, cfg.to_args()))
+        save_file({k: v.contiguous() for k, v in build(cfg).state_dict().items()}, str(folder / f"{stem}.safetensors"))
+    return folder
+
+
+def make_extractor(spec: str, out: Path, device: str):
+    from funart.backbone.features import FeatureExtractor, load_backbone
+
+    path = str(random_tiny_backbone(out / "random_tiny_scvae")) if spec == "random-tiny" else spec
+    backbone = load_backbone(path, device=device)
+    return backbone, FeatureExtractor(backbone, cache_dir=out / "cache" / "features")
+
+
+# ------------------------------------------------------------------------------------------------
+# training data
+# ------------------------------------------------------------------------------------------------
+@dataclasses.dataclass
+class Labelled:
+    """One labelled training O-Voxel: its example for the frozen-feature Trainer and for FunUSD."""
+
+    name: str
+    ov: object
+    example: object  # funart.train.data.TrainingExample
+    route: str  # mesh | tsdf
+
+
+def gt_mesh_data(objs, extractor, resolution: int) -> list[Labelled]:
+    from funart.eval.convert import gt_object_ovoxel
+    from funart.model.adapters import tokens_from_features
+    from funart.ovoxel import transfer_labels
+    from funart.train.build import instances_from_labels
+    from funart.train.data import TrainingExample
+
+    out = []
+    for obj in objs:
+        ov = gt_object_ovoxel(obj, resolution)
+        labels = transfer_labels(ov, obj, 2.0 * ov.voxel_size_m)
+        tokens = tokens_from_features(extractor(ov), ov.canonical, meta={"object": obj.name, "route": "mesh"})
+        inst, pi, fi = instances_from_labels(obj, labels.part, labels.fie, ov.canonical)
+        out.append(Labelled(obj.name, ov, TrainingExample(obj.name, tokens, pi, fi, inst), "mesh"))
+    return out
+
+
+def recon_data(split, n_scenes: int, extractor, args) -> list[Labelled]:
+    """Instances of ``n_scenes`` training scenes (seeds from the split's scene range), captured and fused."""
+    from funart.eval.splits import CaptureSpec, SceneItem
+
+    capture = CaptureSpec(12, 160, 120) if args.smoke else CaptureSpec(30, 320, 240)
+    out = []
+    for k in range(n_scenes):
+        seed = split.scene_seeds.start + k
+        item = SceneItem(f"train_scene_s{seed}", "procgen-scene", seed=seed, n_objects=args.objects_per_scene, capture=capture)
+        gt = split.materialise_scene(item)
+        seq = split.sequence(item, args.out / "cache" / "sequences")
+        objects, ovoxels, _, _, _ = accuracy._recon_objects(seq, args, "auto")
+        by_name = {o.name: o for o in gt.objects}
+        for inst, ov in zip(objects, ovoxels):
+            gt_obj = by_name.get(inst.gt_name or "")
+            if gt_obj is None or len(ov) < 32:
+                continue
+            ex, _ = recon_example(f"{item.id}_{gt_obj.name}", ov, gt_obj, extractor)
+            out.append(Labelled(ex.name, ov, ex, "tsdf"))
+    return out
+
+
+# ------------------------------------------------------------------------------------------------
+# one variant
+# ------------------------------------------------------------------------------------------------
+class ModelMethod(accuracy.Method):
+    """A trained decoder + its feature extractor, optionally with SVD axes (``svd_axes``)."""
+
+    def __init__(self, name: str, model, extractor, svd: bool, min_score: float):
+        from funart.model.inference import InferenceConfig, PartPredictor
+
+        self.name = name
+        self.predictor = PartPredictor(model, "cpu", InferenceConfig(min_score=min_score))
+        self.extractor, self.svd = extractor, svd
+
+    def predict(self, ov, name, category, T_world_obj, T_frame_obj, gt=None, surface="auto"):
+        from funart.geometry import Canonicalization, transform_points
+        from funart.model.pipeline import predict_ovoxel
+
+        t = np.asarray(T_frame_obj)[:3, 3]
+        pred = predict_ovoxel(self.predictor, self.extractor, ov, name, category, T_world_obj, Canonicalization(ov.canonical.centre - t, ov.canonical.scale)).obj
+        if self.svd:
+            pred = svd_axes(pred, transform_points(np.linalg.inv(T_frame_obj), ov.positions_metric()))
+        return pred
+
+    def describe(self) -> dict:
+        return {"name": self.name, "preset": self.predictor.cfg.name, "svd_axes": self.svd}
+
+
+def train_variant(variant, data: list[Labelled], model_cfg, train_cfg, loss, run_dir: Path, max_seconds: float | None):
+    """(model, extractor or None (= the shared backbone), record)."""
+    t0 = time.perf_counter()
+    examples = [d for d in data if variant.recon_training or d.route == "mesh"]
+    if variant.encoder == "funusd":
+        from funart.baselines.funusd import EncoderConfig, FunUSDExtractor, make_example, train_funusd
+
+        enc_cfg = EncoderConfig(latent_stride=max(2, data[0].ov.resolution // 8))
+        fx = [make_example(d.name, d.ov, d.example.instances, d.example.part_instance, d.example.fie_instance, model_cfg, enc_cfg.latent_stride) for d in examples]
+        encoder, model, history = train_funusd(fx, model_cfg, train_cfg, loss, enc_cfg, max_seconds)
+        extractor = FunUSDExtractor(encoder)
+    else:
+        from funart.train.loop import Trainer
+
+        result = Trainer(model_cfg, train_cfg, loss).fit([d.example for d in examples], None, run_dir, resume=False)
+        model, history, extractor = result.model.eval(), result.history, None
+    record = {"train_seconds": time.perf_counter() - t0, "examples": len(examples),
+              "examples_tsdf": sum(d.route == "tsdf" for d in examples), "epochs_run": len(history),
+              "final_train_loss": history[-1].get("train_total") if history else None}
+    return model, extractor, record
+
+
+def headline(report) -> dict:
+    r = report.to_dict()
+    art = r["articulation"]
+    return {
+        "seg_AP": r["segmentation"]["mean"]["AP"], "seg_AP50": r["segmentation"]["mean"]["AP50"],
+        "axis_AP50": art["AP50 +axis"]["mean"], "std_AP50": art["AP50 +origin+axis (standard)"]["mean"],
+        "inter_AP50": (r["interactable"] or {}).get("mean", {}).get("AP50"),
+        "range_recall": r["motion_range"]["all_part_recall"],
+    }
+
+
+def _fmt(v) -> str:
+    return "-" if v is None or (isinstance(v, float) and np.isnan(v)) else f"{100 * v:.1f}"
+
+
+def table(rows: list[dict], settings: list[str]) -> list[str]:
+    cols = [("seg_AP", "AP"), ("seg_AP50", "AP50"), ("axis_AP50", "+axis"), ("std_AP50", "+origin+axis"), ("inter_AP50", "interact AP50"), ("range_recall", "range recall")]
+    lines = []
+    for setting in settings:
+        lines += [f"### {setting}", "", "| variant | " + " | ".join(c for _, c in cols) + " | train s | examples (tsdf) | epochs |",
+                  "|---" * (len(cols) + 4) + "|"]
+        for row in rows:
+            h = row["results"].get(setting, {})
+            tr = row.get("training", {})
+            lines.append(f"| {row['variant']} | " + " | ".join(_fmt(h.get(k)) for k, _ in cols)
+                         + f" | {tr.get('train_seconds', 0):.0f} | {tr.get('examples', '-')} ({tr.get('examples_tsdf', '-')}) | {tr.get('epochs_run', '-')} |")
+        lines.append("")
+    return lines
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--smoke", action="store_true", help="tiny budget: tiny preset, random tiny SC-VAE, R=32, 12 objects, 1 scene, 4 epochs, smoke split")
+    ap.add_argument("--variants", default=",".join(v.name for v in VARIANTS))
+    ap.add_argument("--preset", default="cpu")
+    ap.add_argument("--backbone", default="native", help="native, a checkpoint folder, or random-tiny")
+    ap.add_argument("--resolution", type=int, default=64)
+    ap.add_argument("--train-objects", type=int, default=76)
+    ap.add_argument("--train-scenes", type=int, default=4)
+    ap.add_argument("--objects-per-scene", type=int, default=3)
+    ap.add_argument("--epochs", type=int, default=20)
+    ap.add_argument("--batch-size", type=int, default=4)
+    ap.add_argument("--lr", type=float, default=3e-4)
+    ap.add_argument("--max-minutes", type=float, default=None, help="FunUSD: stop training after this long")
+    ap.add_argument("--split", default="funart-synth-val")
+    ap.add_argument("--setting", default="gt-objects", choices=["gt-objects", "reconstructed", "both"])
+    ap.add_argument("--min-score", type=float, default=0.0)
+    ap.add_argument("--min-frames", type=int, default=3)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
+    if args.smoke:
+        args.preset, args.backbone, args.resolution = "tiny", "random-tiny", 32
+        args.train_objects, args.train_scenes, args.objects_per_scene, args.epochs = 12, 1, 1, 4
+    args.out = args.out or REPO / "benchmarks" / "results" / ("ablations_smoke" if args.smoke else "ablations")
+    args.cache = args.out / "cache"
+    args.rescore_sim, args.limit = False, None
+    variants = [get_variant(v.strip()) for v in args.variants.split(",") if v.strip()]
+    for v in variants:
+        if v.reuse and v.reuse not in {w.name for w in variants}:
+            raise ConfigError(f"variant {v.name} reuses the weights of {v.reuse}: add it to --variants")
+
+    from funart.model.config import get_preset
+    from funart.model.losses import LossWeights
+    from funart.train.config import TrainConfig
+
+    t_start = time.perf_counter()
+    backbone, extractor = make_extractor(args.backbone, args.out, args.device)
+    base_model = get_preset(args.preset)
+    if (backbone.f0_channels, backbone.latent_channels) != (base_model.f0_dim, base_model.z_dim):
+        raise ConfigError(f"preset {args.preset!r} expects F0 {base_model.f0_dim} / Z {base_model.z_dim} channels, backbone {args.backbone} gives "
+                          f"{backbone.f0_channels} / {backbone.latent_channels}")
+    train_split = load_split("funart-synth-train")
+    t0 = time.perf_counter()
+    data = gt_mesh_data(train_split.train_objects(args.train_objects), extractor, args.resolution)
+    t1 = time.perf_counter()
+    if any(v.recon_training for v in variants) and args.train_scenes:
+        data += recon_data(train_split, args.train_scenes, extractor, args)
+    t2 = time.perf_counter()
+    log.info("training data: %d GT-mesh (%.0f s) + %d reconstructed (%.0f s) examples", sum(d.route == "mesh" for d in data), t1 - t0,
+             sum(d.route == "tsdf" for d in data), t2 - t1)
+    base_train = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=min(20, args.epochs),
+                             motion_warmup_epochs=max(0.1 * args.epochs, 0.5), seed=args.seed, device=args.device,
+                             eval_every=args.epochs, checkpoint_every=args.epochs, plot_every=args.epochs)
+    split = load_split(args.split, smoke=args.smoke)
+    settings = ["gt-objects", "reconstructed"] if args.setting == "both" else [args.setting]
+    trained: dict[str, tuple] = {}
+    rows = []
+    for v in variants:
+        log.info("variant %s: %s", v.name, v.description)
+        row: dict = {"variant": v.name, "description": v.description, "results": {}}
+        try:
+            if v.reuse:
+                model, fx, record = trained[v.reuse]
+                row["training"] = {**record, "reused": v.reuse}
+            else:
+                model, fx, record = train_variant(v, data, v.model_config(base_model), v.train_config(base_train), v.loss_weights(LossWeights()),
+                                                  args.out / "runs" / v.name, None if args.max_minutes is None else 60 * args.max_minutes)
+                trained[v.name] = (model, fx, record)
+                row["training"] = record
+            method = ModelMethod(v.name, model, fx or extractor, v.axis_source == "svd", args.min_score)
+            for setting in settings:
+                res = accuracy.run_gt_objects(split, method, args) if setting == "gt-objects" else accuracy.run_reconstructed(split, method, args)
+                report = evaluate(res.scenes, setting=setting)
+                row["results"][setting] = headline(report)
+                row.setdefault("reports", {})[setting] = report.to_dict()
+                row.setdefault("errors", []).extend(res.errors)
+        except FunArtError as exc:
+            row["error"] = str(exc)
+            log.error("variant %s failed: %s", v.name, exc)
+        rows.append(row)
+    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), split, accuracy.Method())
+    meta["method"] = {"name": "ablations", "preset": args.preset, "backbone": backbone.describe()}
+    budget = {k: getattr(args, k) for k in ("preset", "backbone", "resolution", "train_objects", "train_scenes", "objects_per_scene", "epochs",
+                                           "batch_size", "lr", "seed")}
+    budget["total_seconds"] = time.perf_counter() - t_start
+    lines = [f"# Ablations on {split.label}", "", f"`{meta['command']}`  ", f"commit {meta['git_commit']}, {meta['date_utc']}, {meta['machine']['node']} "
+             f"({meta['machine']['cpus']} CPUs)  ", "budget: " + ", ".join(f"{k}={v}" for k, v in budget.items()), ""]
+    if args.backbone == "random-tiny":
+        lines += ["Random tiny SC-VAE features: this table checks that every switch trains and scores, not FunArt's accuracy.", ""]
+    lines += table(rows, settings)
+    print("\n".join(lines))
+    out = {"schema": "funart.ablations", "version": 1, "meta": meta, "budget": budget, "variants": rows}
+    atomic_write_text(args.out / "ablations.json", json.dumps(out, indent=1, default=accuracy._json_default).replace("NaN", "null"))
+    atomic_write_text(args.out / "ablations.md", "\n".join(lines) + "\n")
+    return 0 if not any("error" in r for r in rows) else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,88 @@
+"""``benchmarks/accuracy.py --smoke`` end to end: a tiny random SC-VAE + predictor, and the baseline."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _accuracy_module():
+    spec = importlib.util.spec_from_file_location("accuracy_script", REPO / "benchmarks" / "accuracy.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod  # dataclasses look their module up
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _tiny_weights(folder: Path) -> tuple[Path, Path]:
+    """A random tiny SC-VAE (R = 32) and a random tiny-preset predictor."""
+    import torch
+    from safetensors.torch import save_file
+
+    from funart.backbone import build_decoder, build_encoder
+    from funart.backbone.official import model_json
+    from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME, DecoderConfig, EncoderConfig
+    from funart.model.checkpoint import save_weights
+    from funart.model.config import get_preset
+    from funart.model.predictor import FunArtPredictor
+
+    args = tuple({"use_checkpoint": False} for _ in range(3))
+    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
+                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
+    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
+                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
+    bb = folder / "bb"
+    bb.mkdir(parents=True)
+    torch.manual_seed(0)
+    for stem, name, cfg, build in (("enc", ENCODER_NAME, enc, build_encoder), ("dec", DECODER_NAME, dec, build_decoder)):
+        (bb / f"{stem}.json").write_text(model_json(name, cfg.to_args()))
+        save_file({k: v.contiguous() for k, v in build(cfg).state_dict().items()}, str(bb / f"{stem}.safetensors"))
+    weights = save_weights(FunArtPredictor(get_preset("tiny")), folder / "tiny.safetensors")
+    return bb, Path(weights)
+
+
+def test_smoke_run_with_a_tiny_random_model(tmp_path, capsys):
+    pytest.importorskip("funart.backbone")
+    acc = _accuracy_module()
+    bb, weights = _tiny_weights(tmp_path / "w")
+    out = tmp_path / "out"
+    rc = acc.main(["--split", "funart-synth-val", "--smoke", "--method", "funart", "--weights", str(weights), "--backbone", str(bb),
+                   "--preset", "tiny", "--resolution", "32", "--rescore-sim", "--out", str(out), "--quiet"])
+    assert rc == 0
+    printed = capsys.readouterr().out
+    for table in ("Movable-part segmentation", "Articulation (AP50)", "Interactable segmentation"):
+        assert printed.count(table) == 4  # both settings, predictor and fused scores
+    data = json.loads((out / "accuracy.json").read_text())
+    meta = data["meta"]
+    assert meta["git_commit"] and meta["date_utc"] and meta["machine"]["cpus"] and "--smoke" in meta["command"]
+    assert meta["split"]["name"] == "funart-synth-val" and meta["split"]["smoke"] and meta["method"]["preset"] == "tiny"
+    for setting in ("gt-objects", "reconstructed"):
+        entry = data["settings"][setting]
+        assert entry["num_items"] >= 1 and not entry["errors"], entry["errors"]
+        assert {"segmentation", "articulation", "interactable", "motion_range"} <= set(entry["report"])
+        assert "report_sim" in entry
+        assert (out / f"{setting}.md").is_file() and (out / f"{setting}_sim.json").is_file()
+    assert data["settings"]["reconstructed"]["items"][0]["association"][0]["agrees"]
+    assert "commit" in (out / "accuracy.md").read_text()
+
+
+def test_geometric_baseline_on_the_smoke_objects(tmp_path, capsys):
+    acc = _accuracy_module()
+    assert acc.main(["--split", "funart-synth-val", "--smoke", "--setting", "gt-objects", "--method", "geometric", "--out", str(tmp_path), "--quiet"]) == 0
+    report = json.loads((tmp_path / "accuracy.json").read_text())["settings"]["gt-objects"]["report"]
+    assert report["segmentation"]["mean"]["AP50"] > 0.5  # base cabinet, drawer chest, microwave: mostly found
+    capsys.readouterr()
+
+
+def test_missing_weights_are_named(tmp_path):
+    acc = _accuracy_module()
+    from funart.errors import InputError
+
+    with pytest.raises(InputError, match="nope.safetensors not found"):
+        acc.main(["--split", "funart-synth-val", "--smoke", "--method", "funart", "--weights", str(tmp_path / "nope.safetensors"), "--out", str(tmp_path)])
