@@ -20,7 +20,6 @@ import dataclasses
 import json
 import platform
 import resource
-import subprocess
 import sys
 import tempfile
 import time
@@ -31,13 +30,8 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+from _common import git_sha  # noqa: E402
 
-
-def git_sha() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
-    except Exception:
-        return "unknown"
 
 
 def record(name: str, params: dict, values: list[float], sha: str, unit: str = "s") -> dict:

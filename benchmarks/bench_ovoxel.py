@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
@@ -35,18 +34,13 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
+from _common import git_sha  # noqa: E402
 
 from funart.fsio import atomic_write_text  # noqa: E402
 from funart.geometry import Canonicalization  # noqa: E402
 from funart.ovoxel import MeshToOVoxelConfig, TSDFToOVoxelConfig, mesh_to_ovoxel, tsdf_to_ovoxel  # noqa: E402
 from funart.ovoxel.analytic import BoxSDF, GridTSDF, SphereSDF  # noqa: E402
 
-
-def git_sha() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
-    except Exception:
-        return "unknown"
 
 
 def marching_cubes(values: np.ndarray, mask: np.ndarray, origin: np.ndarray, voxel_m: float):
