@@ -16,7 +16,8 @@ Flags (strings written into ``JointSweep.flags`` and the report):
 - ``axis_far_from_part``: a revolute axis line far from every edge of the part's box that runs
   parallel to it (axis-aligned or oriented box);
 - ``opens_into_parent``: at its limit the part's centre sits much deeper inside its parent's box
-  than at rest (it opens inward; the sweep cannot see this when the cavity is empty);
+  than at rest (it opens inward; the sweep cannot see this when the cavity is empty); checked
+  when rest is a limit of the range (the closed state), as for predicted and procedural joints;
 - ``penetrating_at_rest``: the part overlaps something by more than ``rest_penetration_m`` at rest;
 - ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug);
 - ``kind_label_mismatch``: the part's label moves one way only (a drawer, button or sliding door

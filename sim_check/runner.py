@@ -281,7 +281,8 @@ def check_joint(sim: SimModel, obj: ArticulatedObject, part: Part, config: Check
         notes["axis_edge_distance_m"] = dist
         if dist > thr:
             flags.append("axis_far_from_part")
-    if joint.type in ("revolute", "prismatic") and len(parent):
+    if joint.type in ("revolute", "prismatic") and len(parent) and (lower == 0.0 or upper == 0.0):
+        # only when rest is a limit (the closed state): a two-sided range also closes from rest
         inward = max(sp.inward(lower), sp.inward(upper))
         notes["inward_displacement_m"] = inward
         if checks.opens_into_parent(inward, float(np.ptp(moving_pts, axis=0).max())):

@@ -7,7 +7,8 @@ arrays and reduced per sample. Contacts already present at rest are subtracted: 
 rest_dist = +inf, i.e. reference 0), and a sample *collides* when some pair's excess
 penetration exceeds ``penetration_tol_m``. So a drawer whose hulls overlap its carcass by 3 mm
 at rest is fine while the overlap stays, but a door turning the wrong way into the carcass it
-touches at rest collides as soon as it sinks in by more than the tolerance.
+touches at rest collides as soon as it sinks in by more than the tolerance. Contacts within
+``hinge_zone_m`` of a revolute axis are ignored (hinge hardware and coarse hulls overlap there).
 
 Step size: the farthest point of the moving geometry travels at most ``step_m`` per sample,
 ``step_m = clip(0.5 * thinnest moving hull extent, min_step_m, max_step_m)`` (so nothing
@@ -54,9 +55,12 @@ class SweepConfig:
     """bisection steps refining each direction's first-contact value"""
     near_rest_travel_m: float = 0.02
     """a first contact within this travel of the farthest point counts as 'next to rest'"""
+    hinge_zone_m: float = 0.02
+    """contacts closer than this to a revolute axis are ignored: hinge hardware and hull
+    approximations overlap there, and a point that near the axis barely moves"""
 
     def __post_init__(self) -> None:
-        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m"):
+        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m", "hinge_zone_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SimCheckError(f"SweepConfig.{name}: expected a finite number >= 0, got {v!r}")
@@ -304,6 +308,8 @@ class JointProbe:
         self.rest_matrix = self._rest_matrix()
         self.axis_world, self.anchor_world = sim.joint_frame(self.joint)[1:]
         self.rest_points = sim.points_of(self.moving_geoms)
+        # the axis line in the world is fixed while this joint moves (its parent is at rest)
+        self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0
 
     def _rest_matrix(self) -> np.ndarray:
         """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
@@ -384,6 +390,10 @@ class JointProbe:
         own = np.where(flip, g[:, 1], g[:, 0])
         partner = np.where(flip, g[:, 0], g[:, 1])
         keep = self.partner_class[partner] >= 0  # drops pairs inside the moving subtree
+        if self._hinge:  # ignore the hinge zone around a revolute axis
+            rel = d.contact.pos[:n] - self.anchor_world
+            radial = rel - np.outer(rel @ self.axis_world, self.axis_world)
+            keep &= np.einsum("ij,ij->i", radial, radial) > self.config.hinge_zone_m**2
         if not keep.all():
             if not keep.any():
                 return _EMPTY

@@ -181,3 +181,16 @@ def test_bad_intervals_raise_clear_errors():
         sweep_joint(sim, "o", "plate", 1.0, 0.0)
     with pytest.raises(SimCheckError, match="no joint 'o__nope'.*o__plate"):
         sweep_joint(sim, "o", "nope", 0.0, 1.0)
+
+
+def test_hinge_zone_ignores_overlaps_at_the_axis():
+    """A hinge knuckle on the base overlapping the door's edge around the axis (as hinge hardware
+    and coarse hulls do) must not block the door; with no hinge zone it does."""
+    spec = new_spec()
+    base = add_base(spec, "o", [((-0.2, -0.2, -0.05), (-0.05, 0.2, 0.0)), ((-0.012, -0.012, 0.0), (0.012, 0.012, 0.3))])
+    add_part(spec, base, "o", "plate", "hinge", (0, 0, 1), (0, 0, 0), [((-0.005, -0.01, 0.0), (0.5, 0.01, 0.3))])
+    sim = SimModel(spec)
+    s = sweep_joint(sim, "o", "plate", 0.0, 1.5)
+    assert s.first_contact_upper is None and s.free_fraction == 1.0
+    s0 = sweep_joint(sim, "o", "plate", 0.0, 1.5, SweepConfig(hinge_zone_m=0.0))
+    assert s0.first_contact_upper is not None and s0.first_contact_upper.value < 0.5
