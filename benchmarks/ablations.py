@@ -212,12 +212,23 @@ def table(rows: list[dict], settings: list[str]) -> list[str]:
     return lines
 
 
+def _overrides(text: str) -> dict:
+    out: dict = {}
+    for item in filter(None, (t.strip() for t in text.split(","))):
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise ConfigError(f"--model: expected KEY=VALUE, got {item!r}")
+        out[key] = int(value) if value.lstrip("-").isdigit() else float(value) if value.replace(".", "", 1).isdigit() else value
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--smoke", action="store_true", help="tiny budget: tiny preset, random tiny SC-VAE, R=32, 12 objects, 1 scene, 4 epochs, smoke split")
     ap.add_argument("--variants", default=",".join(v.name for v in VARIANTS))
     ap.add_argument("--preset", default="cpu")
+    ap.add_argument("--model", default="", metavar="K=V,...", help="ModelConfig overrides of the preset, e.g. d_model=64,num_surface_tokens=512")
     ap.add_argument("--backbone", default="native", help="native, a checkpoint folder, or random-tiny")
     ap.add_argument("--resolution", type=int, default=64)
     ap.add_argument("--train-objects", type=int, default=76)
@@ -229,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--max-minutes", type=float, default=None, help="FunUSD: stop training after this long")
     ap.add_argument("--split", default="funart-synth-val")
     ap.add_argument("--setting", default="gt-objects", choices=["gt-objects", "reconstructed", "both"])
+    ap.add_argument("--eval-limit", type=int, default=None, help="score at most this many split items per setting")
     ap.add_argument("--min-score", type=float, default=0.0)
     ap.add_argument("--min-frames", type=int, default=3)
     ap.add_argument("--device", default="cpu")
@@ -242,7 +254,7 @@ def main(argv: list[str] | None = None) -> int:
         args.train_objects, args.train_scenes, args.objects_per_scene, args.epochs = 12, 1, 1, 4
     args.out = args.out or REPO / "benchmarks" / "results" / ("ablations_smoke" if args.smoke else "ablations")
     args.cache = args.out / "cache"
-    args.rescore_sim, args.limit = False, None
+    args.rescore_sim, args.limit = False, args.eval_limit
     variants = [get_variant(v.strip()) for v in args.variants.split(",") if v.strip()]
     for v in variants:
         if v.reuse and v.reuse not in {w.name for w in variants}:
@@ -254,7 +266,7 @@ def main(argv: list[str] | None = None) -> int:
 
     t_start = time.perf_counter()
     backbone, extractor = make_extractor(args.backbone, args.out, args.device)
-    base_model = get_preset(args.preset)
+    base_model = get_preset(args.preset, **_overrides(args.model))
     if (backbone.f0_channels, backbone.latent_channels) != (base_model.f0_dim, base_model.z_dim):
         raise ConfigError(f"preset {args.preset!r} expects F0 {base_model.f0_dim} / Z {base_model.z_dim} channels, backbone {args.backbone} gives "
                           f"{backbone.f0_channels} / {backbone.latent_channels}")
@@ -299,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
         rows.append(row)
     meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), split, accuracy.Method())
     meta["method"] = {"name": "ablations", "preset": args.preset, "backbone": backbone.describe()}
-    budget = {k: getattr(args, k) for k in ("preset", "backbone", "resolution", "train_objects", "train_scenes", "objects_per_scene", "epochs",
+    budget = {k: getattr(args, k) for k in ("preset", "model", "backbone", "resolution", "train_objects", "train_scenes", "objects_per_scene", "epochs",
                                            "batch_size", "lr", "seed")}
     budget["total_seconds"] = time.perf_counter() - t_start
     lines = [f"# Ablations on {split.label}", "", f"`{meta['command']}`  ", f"commit {meta['git_commit']}, {meta['date_utc']}, {meta['machine']['node']} "

@@ -209,6 +209,9 @@ class SettingResult:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
 
 
+_GT_CACHE: dict[tuple, tuple] = {}
+
+
 def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
     from funart.ovoxel import transfer_labels
 
@@ -216,10 +219,13 @@ def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
     items = split.objects[: args.limit] if args.limit else split.objects
     for k, item in enumerate(items):
         t0 = time.perf_counter()
+        key = (split.fingerprint, item.id, args.resolution)
         try:
-            gt = split.materialise_object(item)
-            ov = gt_object_ovoxel(gt, args.resolution)
-            labels = transfer_labels(ov, gt, DEFAULT_LABEL_DISTANCE_VOXELS * ov.voxel_size_m)
+            if key not in _GT_CACHE:  # several methods scored in one process share the ground truth
+                gt = split.materialise_object(item)
+                ov = gt_object_ovoxel(gt, args.resolution)
+                _GT_CACHE[key] = (gt, ov, transfer_labels(ov, gt, DEFAULT_LABEL_DISTANCE_VOXELS * ov.voxel_size_m))
+            gt, ov, labels = _GT_CACHE[key]
         except FunArtError as exc:
             res.errors.append(f"{item.id}: ground truth: {exc}")
             continue

@@ -86,3 +86,79 @@ def test_missing_weights_are_named(tmp_path):
 
     with pytest.raises(InputError, match="nope.safetensors not found"):
         acc.main(["--split", "funart-synth-val", "--smoke", "--method", "funart", "--weights", str(tmp_path / "nope.safetensors"), "--out", str(tmp_path)])
+
+
+def _articulate3d_layout(scene, folder: Path, capture) -> None:
+    """A procedural scene written in the Articulate3D layout (USD parts + articulation JSON + scan
+    points) with its virtual capture as the scan's posed RGB-D sequence (``rgbd/``)."""
+    import numpy as np
+    import trimesh
+    from pxr import Sdf, Usd, UsdGeom
+
+    from funart.capture import capture_to_disk
+    from funart.geometry import transform_points
+
+    folder.mkdir(parents=True)
+    rng = np.random.default_rng(0)
+
+    def samples(mesh, T):
+        pts, _ = trimesh.sample.sample_surface(mesh, max(200, int(mesh.area / 1e-4)), seed=0)
+        return transform_points(T, pts)
+
+    stage = Usd.Stage.CreateNew(str(folder / "scan0.usda"))
+    UsdGeom.Xform.Define(stage, "/Scene")
+    artic, scan, pid = [], [], 1
+
+    def prim(path, pts, **flags):
+        m = UsdGeom.Mesh.Define(stage, path)
+        m.CreatePointsAttr([tuple(p) for p in pts])
+        for k, v in flags.items():
+            m.GetPrim().CreateAttribute(k, Sdf.ValueTypeNames.Bool).Set(v)
+
+    for obj in scene.objects:
+        T = obj.T_world_obj
+        base_pid, pid = pid, pid + 1
+        base = samples(obj.base_mesh, T)
+        scan.append(base)
+        prim(f"/Scene/{obj.name}_{base_pid}", base)
+        for part in obj.parts:
+            pts = samples(part.mesh, T)
+            scan.append(pts)
+            ppid, pid = pid, pid + 1
+            path = f"/Scene/{obj.name}_{base_pid}/{part.name}_{ppid}"
+            prim(path, pts, movable=part.kind != "fixed")
+            if part.kind != "fixed":
+                o = transform_points(T, np.array([part.joint.origin]))[0]
+                artic.append({"pid": ppid, "type": "rotation" if part.kind == "rotational" else "translation",
+                              "axis": (T[:3, :3] @ part.joint.axis_array).tolist(), "origin": o.tolist()})
+            for fie in part.fies:
+                sub = part.mesh.submesh([fie.face_indices], append=True)
+                fpid, pid = pid, pid + 1
+                prim(f"{path}/{fie.name}_{fpid}", samples(sub, T), interactable=True)
+    stage.GetRootLayer().Save()
+    (folder / "scan0_artic.json").write_text(json.dumps({"data": {"articulations": artic}}))
+    pts = np.concatenate(scan) + rng.normal(0, 1e-4, (sum(len(s) for s in scan), 3))
+    trimesh.PointCloud(pts).export(folder / "mesh_aligned_0.05.ply")
+    capture_to_disk(scene, folder / "rgbd", capture)
+
+
+@pytest.mark.slow
+def test_articulate3d_split_runs_unchanged(tmp_path, capsys):
+    """``--split articulate3d:<root>``: the scan's sequence reconstructed, scored on the scan's points."""
+    from funart.capture import CaptureConfig
+    from funart.datasets.articulate3d import read_articulate3d_scene
+    from funart.procgen import generate_scene
+
+    scene = generate_scene(200000, n_objects=1)
+    _articulate3d_layout(scene, tmp_path / "a3d" / "scans" / "scan0", CaptureConfig(frames=12, width=160, height=120, seed=0))
+    a3d = read_articulate3d_scene(tmp_path / "a3d" / "scans" / "scan0")
+    assert a3d.parts  # movable parts with interactables below them
+    acc = _accuracy_module()
+    out = tmp_path / "out"
+    assert acc.main(["--split", f"articulate3d:{tmp_path / 'a3d'}", "--method", "geometric", "--min-frames", "1", "--out", str(out), "--quiet"]) == 0
+    data = json.loads((out / "accuracy.json").read_text())
+    assert list(data["settings"]) == ["reconstructed"]
+    entry = data["settings"]["reconstructed"]
+    assert entry["num_items"] == 1 and not entry["errors"], entry["errors"]
+    assert entry["items"][0]["cells"] > 0 and entry["items"][0]["gt_parts"] == len(a3d.parts)
+    capsys.readouterr()
