@@ -218,6 +218,9 @@ def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dic
     from funart.procgen import generate_scene
     from funart.sim_check.runner import build_sim, check_scene
 
+    from dataclasses import replace
+
+    config = replace(config, include_room=True)
     scene = generate_scene(seed, n_objects=n_objects)
     t0 = time.perf_counter()
     coll = decompose_scene(scene, collision_config, cache_dir=cache, progress=False)
@@ -246,7 +249,7 @@ def main(argv=None) -> int:
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--categories", nargs="+", default=None)
     p.add_argument("--partnet", type=int, default=4, help="number of PartNet-Mobility objects (0 = none)")
-    p.add_argument("--scenes", type=int, nargs="*", default=[0], help="procgen scene seeds for the per-scene timing")
+    p.add_argument("--scenes", type=int, nargs="*", default=[0, 2, 6], help="procgen scene seeds (5 objects each) for the per-scene timing")
     p.add_argument("--scene-objects", type=int, default=5)
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
     p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
@@ -260,7 +263,7 @@ def main(argv=None) -> int:
     from funart.fsio import atomic_write_text
     from funart.sim_check.runner import CheckConfig
 
-    cc = FAST_CONFIG if args.smoke else CollisionConfig()
+    cc = FAST_CONFIG if args.smoke else CollisionConfig(timeout_s=900.0)  # CoACD is slow on a loaded machine; failures are not cached
     config = CheckConfig(include_room=False)
     sha = git_sha()
     t_start = time.perf_counter()

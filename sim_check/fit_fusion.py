@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     seeds = args.seeds[:1] if args.smoke else args.seeds
     objects = procgen_library(args.categories, seeds)
-    cc = FAST_CONFIG if args.smoke else CollisionConfig()
+    cc = FAST_CONFIG if args.smoke else CollisionConfig(timeout_s=900.0)  # CoACD is slow on a loaded machine; failures are not cached
     cases, _ = library_cases(objects, cc, args.cache)
     model = fit_fusion(cases, {"library": "funart.procgen", "categories": sorted({o.category for o in objects}), "seeds": list(seeds),
                                "collision": "FAST_CONFIG" if args.smoke else "CollisionConfig()", "git": _git_sha()})
