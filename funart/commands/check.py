@@ -42,6 +42,8 @@ def _configure_check(p: argparse.ArgumentParser) -> None:
     p.add_argument("--fusion", type=existing_path, default=None, help="fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures of the worst sweeps")
     p.add_argument("--fail-below", type=float, default=None, metavar="CONF", help="exit 1 when a joint's confidence is below CONF")
+    p.add_argument("--tolerance-mm", type=float, default=2.0, help="penetration beyond rest that counts as a collision (default 2 mm)")
+    p.add_argument("--probe-mm", type=float, default=10.0, help="clearance horizon: pairs closer than this report their distance (default 10 mm)")
 
 
 def _configure_plan(p: argparse.ArgumentParser) -> None:
@@ -94,7 +96,11 @@ def run_check(args: argparse.Namespace) -> int:
 
     fusion = load_fusion(args.fusion)
     scene, collision, obstacles, coll_s = _prepare(args)
-    config = CheckConfig(include_room=not args.no_room, resolve_direction=args.resolve_direction)
+    from funart.sim_check.sweep import SweepConfig
+
+    probe = args.probe_mm / 1000.0
+    sweep = SweepConfig(probe_m=probe, penetration_tol_m=args.tolerance_mm / 1000.0, rest_touch_m=min(0.005, probe))
+    config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction)
     sim, timings = build_sim(scene, collision, config, obstacles)
     report = check_scene(scene, collision, config, sim=sim, progress=not args.quiet)
     report.timings.update(timings, collision_s=coll_s)
