@@ -157,7 +157,7 @@ def auc_records(cases, prefix: str) -> list[dict]:
     recs = []
     y = np.array([c.label for c in cases])
     s = np.array([c.confidence for c in cases])
-    if y.min() == y.max():
+    if len(y) == 0 or y.min() == y.max():
         return recs
     gt = s[y == 1]
     recs.append({"name": f"{prefix}auc", "value": roc_auc(s, y), "n_correct": int(y.sum()), "n_wrong": int((1 - y).sum()),

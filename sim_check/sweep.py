@@ -8,7 +8,8 @@ rest_dist = +inf, i.e. reference 0), and a sample *collides* when some pair's ex
 penetration exceeds ``penetration_tol_m``. So a drawer whose hulls overlap its carcass by 3 mm
 at rest is fine while the overlap stays, but a door turning the wrong way into the carcass it
 touches at rest collides as soon as it sinks in by more than the tolerance. Contacts within
-``hinge_zone_m`` of a revolute axis are ignored (hinge hardware and coarse hulls overlap there).
+min(``hinge_zone_m``, ``hinge_zone_rel`` * reach) of a revolute axis are ignored (hinge hardware
+and coarse hulls overlap there).
 
 Step size: the farthest point of the moving geometry travels at most ``step_m`` per sample,
 ``step_m = clip(0.5 * thinnest moving hull extent, min_step_m, max_step_m)`` (so nothing
@@ -56,11 +57,13 @@ class SweepConfig:
     near_rest_travel_m: float = 0.02
     """a first contact within this travel of the farthest point counts as 'next to rest'"""
     hinge_zone_m: float = 0.02
-    """contacts closer than this to a revolute axis are ignored: hinge hardware and hull
-    approximations overlap there, and a point that near the axis barely moves"""
+    """contacts closer than min(hinge_zone_m, hinge_zone_rel * reach) to a revolute axis are
+    ignored: hinge hardware and hull approximations overlap there, and a point that near the
+    axis barely moves (relative, so that a small knob keeps its contacts)"""
+    hinge_zone_rel: float = 0.1
 
     def __post_init__(self) -> None:
-        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m", "hinge_zone_m"):
+        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m", "hinge_zone_m", "hinge_zone_rel"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SimCheckError(f"SweepConfig.{name}: expected a finite number >= 0, got {v!r}")
@@ -309,7 +312,8 @@ class JointProbe:
         self.axis_world, self.anchor_world = sim.joint_frame(self.joint)[1:]
         self.rest_points = sim.points_of(self.moving_geoms)
         # the axis line in the world is fixed while this joint moves (its parent is at rest)
-        self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0
+        self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0 and config.hinge_zone_rel > 0
+        self._hinge_r2 = min(config.hinge_zone_m, config.hinge_zone_rel * self.reach()) ** 2 if self._hinge else 0.0
 
     def _rest_matrix(self) -> np.ndarray:
         """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
@@ -393,7 +397,7 @@ class JointProbe:
         if self._hinge:  # ignore the hinge zone around a revolute axis
             rel = d.contact.pos[:n] - self.anchor_world
             radial = rel - np.outer(rel @ self.axis_world, self.axis_world)
-            keep &= np.einsum("ij,ij->i", radial, radial) > self.config.hinge_zone_m**2
+            keep &= np.einsum("ij,ij->i", radial, radial) > self._hinge_r2
         if not keep.all():
             if not keep.any():
                 return _EMPTY
