@@ -202,18 +202,34 @@ def cmd_features(args) -> int:
     for k, spec in enumerate(specs):
         dst = out / spec.split / f"{spec.name}.npz"
         sel_path = out / spec.split / f"{spec.name}.sel.npz"
-        if sel_path.is_file() or not (args.work / "ovox" / f"{spec.name}.meta.json").is_file() or not (args.work / "ovox" / f"{spec.name}.ovoxel.npz").is_file():
+        if not (args.work / "ovox" / f"{spec.name}.meta.json").is_file() or not (args.work / "ovox" / f"{spec.name}.ovoxel.npz").is_file():
+            continue
+        done = out / spec.split / f"{spec.name}.{bb.backbone_id[:12]}.done"
+        if done.is_file():
             continue
         t = time.perf_counter()
         ov = read_ovoxel(args.work / "ovox" / f"{spec.name}.ovoxel.npz")
         ex = _example(spec.name, ov, fx(ov))
         write_example(dst, ex)
         t1 = time.perf_counter()
-        _write_selection(sel_path, ex, cfg)
+        # the selection depends on the F0 positions only (the O-Voxel's dual vertices), not on the
+        # backbone's weights: a selection made for this N / L is kept when the features are redone
+        if not _selection_fits(sel_path, cfg):
+            _write_selection(sel_path, ex, cfg)
+        done.write_text(bb.backbone_id)
         log.info("[%d/%d] %s: features %.1f s, selection %.1f s", k + 1, len(specs), spec.name, t1 - t, time.perf_counter() - t1)
     log.info("features done: %d specs in %.0f s (backbone %s)", len(specs), time.perf_counter() - t0, bb.backbone_id[:12])
     (out / "backbone.json").write_text(json.dumps(bb.describe(), default=str))
     return 0
+
+
+def _selection_fits(path: Path, cfg) -> bool:
+    from funart.fsio import read_npz
+
+    if not path.is_file():
+        return False
+    s = read_npz(path)
+    return int(s["num_surface"].reshape(-1)[0]) == cfg.num_surface_tokens and int(s["num_latent"].reshape(-1)[0]) == cfg.num_latent_tokens
 
 
 def _write_selection(path: Path, ex, cfg) -> None:
@@ -390,6 +406,44 @@ def cmd_export(args) -> int:
 
 
 # ---------------------------------------------------------------------------------------------
+# summary: assets/predictor/training.json + curves.png from the run folder and the eval / coverage JSON
+# ---------------------------------------------------------------------------------------------
+def cmd_summary(args) -> int:
+    import collections
+    import shutil
+    import subprocess
+
+    run = args.work / "run"
+    metas = [json.loads(p.read_text()) for p in sorted((args.work / "ovox").glob("*.meta.json"))]
+    counts = collections.Counter(f"{m['split']}/{m['source']}/{m['category']}" for m in metas if "failed" not in m)
+    config = json.loads((run / "config.json").read_text())
+    state = json.loads((run / "checkpoints" / "last" / "state.json").read_text())
+    history = state["history"]
+    out = {
+        "git_sha": subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=REPO).stdout.strip(),
+        "resolution": RESOLUTION, "label_distance_voxels": LABEL_DISTANCE_VOXELS,
+        "data": {"counts": dict(sorted(counts.items())), "failed": [m["name"] for m in metas if "failed" in m],
+                 "pm_val_ids": list(PM_VAL_IDS), "val_seeds": list(VAL_SEEDS), "per_category": args.per_category},
+        "backbone": json.loads((args.work / "examples" / "backbone.json").read_text()) if (args.work / "examples" / "backbone.json").is_file() else None,
+        "config": config, "epochs_done": len(history), "global_step": state["global_step"],
+        "train_wall_s": float(sum(h.get("epoch_s", 0.0) for h in history)), "best_val": state.get("best_val"),
+        "history": history,
+    }
+    for name in ("eval", "coverage"):
+        path = args.work / f"{name}.json"
+        if path.is_file():
+            data = json.loads(path.read_text())
+            out[name] = {k: _headline(v["report"]) for k, v in data.items()} if name == "eval" else data["table"]
+    dst = REPO / "assets" / "predictor"
+    dst.mkdir(parents=True, exist_ok=True)
+    (dst / "training.json").write_text(json.dumps(out, indent=1, default=_json_default) + "\n")
+    if (run / "curves.png").is_file():
+        shutil.copyfile(run / "curves.png", dst / "curves.png")
+    print(json.dumps({k: v for k, v in out.items() if k not in ("history", "config", "backbone")}, indent=1, default=_json_default))
+    return 0
+
+
+# ---------------------------------------------------------------------------------------------
 # FIE token coverage of the token selection (the FPS / small-FIE problem)
 # ---------------------------------------------------------------------------------------------
 def cmd_coverage(args) -> int:
@@ -432,7 +486,7 @@ def cmd_coverage(args) -> int:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("stage", choices=("prepare", "features", "train", "eval", "coverage", "export", "specs"))
+    p.add_argument("stage", choices=("prepare", "features", "train", "eval", "coverage", "export", "summary", "specs"))
     p.add_argument("--src", type=Path, default=WORK / "run" / "model.safetensors", help="export: the trained fp32 weights")
     p.add_argument("--work", type=Path, default=WORK)
     p.add_argument("--smoke", action="store_true")
@@ -461,7 +515,7 @@ def main(argv=None) -> int:
         for split in ("train", "val_pg", "val_pm"):
             print(split, sum(s.split == split for s in specs))
         return 0
-    return {"prepare": cmd_prepare, "features": cmd_features, "train": cmd_train, "eval": cmd_eval, "coverage": cmd_coverage, "export": cmd_export}[args.stage](args)
+    return {"prepare": cmd_prepare, "features": cmd_features, "train": cmd_train, "eval": cmd_eval, "coverage": cmd_coverage, "export": cmd_export, "summary": cmd_summary}[args.stage](args)
 
 
 if __name__ == "__main__":

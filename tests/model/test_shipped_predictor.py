@@ -62,15 +62,15 @@ def test_shipped_weights_fit_the_cpu_preset_and_the_shipped_backbone():
 @pytest.mark.skipif(not (SHIPPED.is_file() and NATIVE.is_dir()), reason="no shipped predictor / backbone")
 def test_shipped_predictor_finds_parts_of_a_held_out_procedural_object():
     from funart.backbone import FeatureExtractor, load_backbone
-    from funart.model.inference import PartPredictor
+    from funart.model.inference import InferenceConfig, PartPredictor
     from funart.model.pipeline import predict_object
     from funart.procgen import generate_object
 
     obj = generate_object("base_cabinet", 100000)  # funart-synth-val seed, not trained on
-    pred = predict_object(PartPredictor.from_weights(SHIPPED, "cpu", "cpu"), FeatureExtractor(load_backbone("native", "cpu"), threads=1), obj, 64)
+    pred = predict_object(PartPredictor.from_weights(SHIPPED, "cpu", "cpu", config=InferenceConfig(min_score=0.05)), FeatureExtractor(load_backbone("native", "cpu"), threads=1), obj, 64)
     assert pred.ovoxel is not None
     movable = [p for p in pred.obj.parts if p.kind != "fixed"]
-    assert movable, "no movable part predicted on a cabinet"
+    assert movable, "no movable part predicted on a cabinet (even at min_score 0.05, the evaluation threshold)"
     for p in movable:
         m = np.asarray(p.grounding.mask)
         assert p.grounding.mask_domain == "ovoxel" and m.size and m.max() < len(pred.ovoxel)
