@@ -49,7 +49,7 @@ class EvalReport:
             "| GT parts | matched | correct | all-part recall | matched accuracy | median err rot (deg) | median err trans (m) |",
             "|---|---|---|---|---|---|---|",
             f"| {m.num_gt} | {m.num_matched} | {m.num_correct} | {_f(m.all_part_recall)} | {_f(m.matched_accuracy)} | "
-            f"{_f(m.median_error.get('rotation_deg'))} | {_f(m.median_error.get('translation_m'), 3)} |",
+            f"{_num(m.median_error.get('rotation_deg'), 1)} | {_num(m.median_error.get('translation_m'), 3)} |",
             "",
         ]
         if len(self.per_category) > 1:
@@ -61,10 +61,18 @@ class EvalReport:
         return "\n".join(lines)
 
 
-def _f(v, digits: int = 1) -> str:
+def _f(v) -> str:
+    """A fraction in [0, 1] as a percentage with one decimal; "-" for missing / NaN."""
     if v is None or (isinstance(v, float) and math.isnan(v)):
         return "-"
-    return f"{100 * v:.{digits}f}" if digits == 1 else f"{v:.{digits}f}"
+    return f"{100 * v:.1f}"
+
+
+def _num(v, digits: int) -> str:
+    """A plain number (degrees, metres); "-" for missing / NaN."""
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    return f"{v:.{digits}f}"
 
 
 def _table(title: str, table: dict, cols: list[str]) -> list[str]:

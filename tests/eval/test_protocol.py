@@ -247,3 +247,10 @@ def test_hierarchical_interactable_ignores_movable_iou():
     t = interactable_table([s])
     assert t["hierarchical AP50"]["rotation"] == pytest.approx(1.0)
     assert segmentation_table([s])["rotation"]["AP50"] == 0.0
+
+
+def test_markdown_prints_range_errors_in_degrees_and_metres():
+    gts = {1001: GTInstance(ROTATION, np.zeros(3), Z, span=np.pi / 2)}
+    s = _scene(LABELS, gts, [TP_MASK], [0.9], [ROTATION], pred_spans=np.array([np.pi / 2 + np.radians(4.1)]))
+    text = evaluate([s]).markdown()
+    assert "| 4.1 | - |" in text  # 4.1 degrees, not 410
