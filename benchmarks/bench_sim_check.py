@@ -123,30 +123,23 @@ def library_objects(args):
     return [generate_object(c, s, name=f"{c}_{s}") for c in cats for s in seeds]
 
 
-def partnet_objects(n: int):
-    from funart.datasets.partnet_mobility import load_partnet_mobility, read_index
+PARTNET_IDS = ("100189", "46408", "45963", "11709", "7119")
+"""Small PartNet-Mobility objects (few faces: CoACD finishes on them) of five kinds: a box with a
+lid, two storage units, a fridge, a microwave."""
+
+
+def partnet_objects(ids) -> list:
+    from funart.datasets.partnet_mobility import load_partnet_mobility
 
     root = REPO.parent / "shared" / "data" / "partnet-mobility"
-    if n <= 0 or not (root / "INDEX.tsv").is_file():
+    if not ids or not (root / "INDEX.tsv").is_file():
         return []
-    entries = read_index(root)
-    # prefer small objects: few movable joints, one per category first
-    entries = sorted(entries, key=lambda e: (e.movable_joints or 1, str(e.id)))
-    seen, picked = set(), []
-    for e in entries:
-        cat = e.category
-        if cat in seen:
-            continue
-        seen.add(cat)
-        picked.append(e)
-        if len(picked) >= n:
-            break
     out = []
-    for e in picked:
+    for i in ids:
         try:
-            out.append(load_partnet_mobility(root / str(e.id), name=f"pm_{e.id}"))
+            out.append(load_partnet_mobility(root / str(i), name=f"pm_{i}"))
         except Exception as exc:
-            log.warning("partnet %s: %s", e.id, exc)
+            log.warning("partnet %s: %s", i, exc)
     return out
 
 
@@ -248,7 +241,7 @@ def main(argv=None) -> int:
     p.add_argument("--smoke", action="store_true", help="one category, one seed, fast CoACD settings, a 2-object scene, no PartNet")
     p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
     p.add_argument("--categories", nargs="+", default=None)
-    p.add_argument("--partnet", type=int, default=4, help="number of PartNet-Mobility objects (0 = none)")
+    p.add_argument("--partnet", nargs="*", default=list(PARTNET_IDS), help="PartNet-Mobility object ids (none: skip)")
     p.add_argument("--scenes", type=int, nargs="*", default=[0, 2, 6], help="procgen scene seeds (5 objects each) for the per-scene timing")
     p.add_argument("--scene-objects", type=int, default=5)
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
@@ -270,7 +263,7 @@ def main(argv=None) -> int:
 
     objects = library_objects(args)
     cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints)
-    pm_objects = partnet_objects(0 if args.smoke else args.partnet)
+    pm_objects = partnet_objects([] if args.smoke else args.partnet)
     pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0) if pm_objects else ([], [], [])
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
