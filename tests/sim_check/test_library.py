@@ -33,9 +33,12 @@ def test_procgen_ground_truth_high_corruptions_low(category):
     # buttons travel a few mm, below what the hulls resolve: neutral 0.5 by design
     assert gt and all(c.confidence > 0.8 or "small_motion" in c.flags for c in gt), [(c.part, c.confidence, c.flags) for c in gt]
     assert all(c.confidence == 0.5 for c in gt if "small_motion" in c.flags)
-    bad = [c.confidence for c in cases if c.label == 0 and "small_motion" not in c.flags]
+    # buttons (a few mm of travel) are neutral by design: judge the other parts
+    labels = {p.name: p.label for p in obj.parts}
+    rest = [c for c in cases if labels[c.part] != "button"]
+    bad = [c.confidence for c in rest if c.label == 0]
     assert bad and np.median(bad) < 0.2
-    assert roc_auc([c.confidence for c in cases], [c.label for c in cases]) > 0.9
+    assert roc_auc([c.confidence for c in rest], [c.label for c in rest]) > 0.9
 
 
 @pytest.mark.slow
