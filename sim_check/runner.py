@@ -389,7 +389,7 @@ def check_scene(
     collision: the ``funart.export.collision.SceneCollision`` of the scene (hulls per body);
     or pass a prepared ``sim`` (a SimModel following the export naming contract).
     """
-    from funart.sim_check.progress import progress_bar
+    from funart.progress import progress_bar
 
     timings: dict[str, float] = {}
     if sim is None:
