@@ -37,3 +37,15 @@ def test_room_with_an_origin_offset(tmp_path):
     floor = model.geom("room__floor").id
     np.testing.assert_allclose(model.geom_pos[floor][:2], [6.0, 0.5])
     assert "room__ceiling" not in {model.geom(i).name for i in range(model.ngeom)}
+
+
+@pytest.mark.parametrize("category", procgen.CATEGORIES)
+def test_every_category_exports_in_all_formats_and_validates(category, tmp_path):
+    """Exporters + validators + cross-format agreement on every category (component hulls
+    instead of CoACD keep this fast; the CoACD path is covered above and by sim_check)."""
+    obj = procgen.generate_object(category, 0)
+    obj.T_world_obj = make_transform(translation=(1.5, 1.5, 0.0))
+    scene = SceneGraph(f"pg_{category}", [obj], room=Room(3.0, 3.0))
+    report = export_scene(scene, hull_collision(scene), tmp_path / "out")
+    issues = {f: [(i.check, i.where, i.message) for i in v.issues if i.severity == "error"] for f, v in report.validation.items()}
+    assert report.ok, (issues, [str(d) for d in report.agreement.disagreements])
