@@ -1,0 +1,48 @@
+"""The shared PartNet-Mobility objects through every exporter, validator and the agreement check.
+
+One convex hull per body (thickened when planar, the exporter's own cleaning) keeps this fast;
+CoACD on these non-watertight meshes is exercised by sim_check's benchmark. Skips without ../shared.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from funart.datasets.partnet_mobility import load_partnet_mobility
+from funart.export.bundle import export_scene
+from funart.export.collision import CollisionResult, SceneCollision, clean_hulls
+from funart.scene import single_object_scene
+
+
+def _body_hulls(scene) -> SceneCollision:
+    out = SceneCollision()
+    for obj in scene.objects:
+        for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]:
+            hulls, warnings = clean_hulls([np.asarray(mesh.convex_hull.vertices)], 1e-3) if mesh is not None else ([], [])
+            out.results[(obj.name, body)] = CollisionResult(hulls, "fallback_hull", warnings)
+    return out
+
+
+def _check(partnet_dir, object_id, tmp_path):
+    obj = load_partnet_mobility(partnet_dir / str(object_id))
+    scene = single_object_scene(obj)
+    report = export_scene(scene, _body_hulls(scene), tmp_path / "out")
+    issues = {f: [(i.check, i.where, i.message) for i in v.issues if i.severity == "error"] for f, v in report.validation.items()}
+    assert report.ok, (object_id, issues, [str(d) for d in report.agreement.disagreements])
+
+
+def _ids(partnet_dir):
+    return sorted(p.name for p in partnet_dir.iterdir() if (p / "mobility.urdf").is_file())
+
+
+def test_a_dozen_partnet_objects_export_and_validate(partnet_dir, tmp_path):
+    ids = _ids(partnet_dir)
+    for i, object_id in enumerate(ids[::5]):
+        _check(partnet_dir, object_id, tmp_path / str(i))
+
+
+@pytest.mark.slow
+def test_all_partnet_objects_export_and_validate(partnet_dir, tmp_path):
+    for i, object_id in enumerate(_ids(partnet_dir)):
+        _check(partnet_dir, object_id, tmp_path / str(i))
