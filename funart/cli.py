@@ -67,6 +67,17 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+def positive_int(text: str) -> int:
+    """argparse type: an integer >= 1."""
+    try:
+        value = int(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from exc
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
+    return value
+
+
 def existing_path(text: str) -> Path:
     path = Path(text)
     if not path.exists():

@@ -15,7 +15,7 @@ from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import TypeVar
 
-from funart.cli import command, existing_path
+from funart.cli import command, existing_path, positive_int
 from funart.errors import ConfigError, InputError
 
 log = logging.getLogger(__name__)
@@ -31,16 +31,6 @@ def _progress(items: Iterable[T], total: int | None, desc: str) -> Iterator[T]:
     yield from tqdm(items, total=total, desc=desc, unit="item", disable=not sys.stderr.isatty(), leave=False)
 
 
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from exc
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
-
-
 def _configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="assets_command", metavar="ACTION")
 
@@ -52,8 +42,8 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     )
     what = gen.add_mutually_exclusive_group(required=True)
     what.add_argument("--category", help="object category (see `funart assets list`)")
-    what.add_argument("--scenes", type=_positive_int, metavar="N", help="number of whole scenes to generate")
-    gen.add_argument("--count", type=_positive_int, default=1, help="number of objects (with --category; default 1)")
+    what.add_argument("--scenes", type=positive_int, metavar="N", help="number of whole scenes to generate")
+    gen.add_argument("--count", type=positive_int, default=1, help="number of objects (with --category; default 1)")
     gen.add_argument("--seed", type=int, default=0, help="seed of the first item (default 0)")
     gen.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per item)")
     gen.add_argument("--no-preview", action="store_true", help="skip preview.png")
@@ -77,8 +67,8 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     )
     pre.add_argument("scene_dir", type=existing_path, metavar="SCENE_DIR", help="a folder with scene_graph.json")
     pre.add_argument("--out", type=Path, help=f"PNG to write (default SCENE_DIR/{PREVIEW_FILE})")
-    pre.add_argument("--width", type=_positive_int, default=320, help="tile width in pixels (default 320)")
-    pre.add_argument("--height", type=_positive_int, default=240, help="tile height in pixels (default 240)")
+    pre.add_argument("--width", type=positive_int, default=320, help="tile width in pixels (default 320)")
+    pre.add_argument("--height", type=positive_int, default=240, help="tile height in pixels (default 240)")
     pre.add_argument("--views", nargs="+", default=["front_left"], help="object views (front, front_left, front_right, left, right, back, top)")
     pre.add_argument("--no-axes", action="store_true", help="do not draw joint axes")
 

@@ -9,20 +9,10 @@ import logging
 import sys
 from pathlib import Path
 
-from funart.cli import command, existing_path
+from funart.cli import command, existing_path, positive_int
 from funart.errors import ConfigError
 
 log = logging.getLogger(__name__)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from exc
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
-    return value
 
 
 def _configure(parser: argparse.ArgumentParser) -> None:
@@ -44,7 +34,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         description="Plan and convert the native SC-VAE's training and held-out sets (resumable: existing files are kept).",
     )
     data.add_argument("--out", type=Path, required=True, help="data folder (train/, eval/, manifest.json)")
-    data.add_argument("--resolution", type=_positive_int, default=64, help="O-Voxel grid R (default 64)")
+    data.add_argument("--resolution", type=positive_int, default=64, help="O-Voxel grid R (default 64)")
     data.add_argument("--procgen", type=int, default=300, help="procedural training objects (default 300)")
     data.add_argument("--procgen-eval", type=int, default=24, help="held-out closed, upright procedural objects (default 24)")
     data.add_argument("--procgen-eval-posed", type=int, default=24,
@@ -60,12 +50,12 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     )
     tr.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
     tr.add_argument("--out", type=Path, required=True, help="run folder")
-    tr.add_argument("--steps", type=_positive_int, default=2000, help="optimiser steps (default 2000)")
+    tr.add_argument("--steps", type=positive_int, default=2000, help="optimiser steps (default 2000)")
     tr.add_argument("--minutes", type=float, default=None, help="stop (checkpointed) after this much wall time")
     tr.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
     tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    tr.add_argument("--checkpoint-every", type=_positive_int, default=100, help="steps between checkpoints")
-    tr.add_argument("--threads", type=_positive_int, default=1, help="torch threads (default 1: the CPU is shared)")
+    tr.add_argument("--checkpoint-every", type=positive_int, default=100, help="steps between checkpoints")
+    tr.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1: the CPU is shared)")
     tr.add_argument("--no-resume", action="store_true", help="start from scratch even if a checkpoint exists")
 
     ev = sub.add_parser(
