@@ -11,6 +11,21 @@ from funart.cli import command, existing_path
 
 log = logging.getLogger(__name__)
 
+SEGMENTER_CHOICES = ("auto", "masks", "geometric")
+"""--segmenter of ``funart map`` and ``funart run`` (funart.mapping.segment.SEGMENTER_CHOICES; kept here so
+the CLI starts without importing the mapping stack)"""
+
+
+def add_segmenter_option(p: argparse.ArgumentParser) -> None:
+    """The --segmenter option shared by ``funart map`` and ``funart run`` (and ``funart demo``)."""
+    p.add_argument(
+        "--segmenter",
+        choices=SEGMENTER_CHOICES,
+        default="auto",
+        help="instance labels: 'masks' fuses the sequence's 2D instance masks, 'geometric' segments the map in 3D, "
+        "'auto' uses masks when the sequence has them, else geometric (default auto)",
+    )
+
 
 def _configure_capture(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", type=existing_path, metavar="SCENE_DIR", help="scene folder written by save_scene (scene_graph.json)")
@@ -53,28 +68,19 @@ def _configure_map(p: argparse.ArgumentParser) -> None:
     p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
     p.add_argument("--truncation-voxels", type=float, default=4.0, help="truncation distance in voxels (default 4)")
     p.add_argument("--max-depth", type=float, default=5.0, help="ignore depth beyond this many metres (default 5)")
-    p.add_argument(
-        "--segmenter",
-        choices=("gt", "geometric"),
-        default=None,
-        help="instance labels: 'gt' fuses the sequence's instance masks, 'geometric' segments the map in 3D "
-        "(default: gt when the sequence has instance masks, else geometric)",
-    )
+    add_segmenter_option(p)
 
 
 @command("map", "Fuse an RGB-D sequence into an instance-labelled TSDF and extract its objects.", _configure_map)
 def run_map(args: argparse.Namespace) -> int:
     from funart.datasets.rgbd import read_sequence
-    from funart.errors import ConfigError
     from funart.fsio import npz_bytes
     from funart.mapping import TSDFConfig, build_map, extract_objects, make_segmenter, save_map
 
     seq = read_sequence(args.sequence)
-    seg_name = args.segmenter or ("gt" if seq.has_instance else "geometric")
-    if seg_name == "gt" and not seq.has_instance:
-        raise ConfigError(f"--segmenter gt: {args.sequence} has no instance masks (has_instance false); use --segmenter geometric")
+    segmenter = make_segmenter(args.segmenter, has_masks=seq.has_instance, source=str(args.sequence))
     config = TSDFConfig(voxel_size_m=args.voxel_size, truncation_voxels=args.truncation_voxels, max_depth_m=args.max_depth)
-    tsdf, stats = build_map(seq, make_segmenter(seg_name), config)
+    tsdf, stats = build_map(seq, segmenter, config)
     objects = extract_objects(tsdf)
     summary = {
         "objects": [o.to_dict() for o in objects],
@@ -93,7 +99,7 @@ def run_map(args: argparse.Namespace) -> int:
         args.out,
         extra_files={"objects.json": (json.dumps(summary, indent=1) + "\n").encode(), "objects.npz": npz_bytes(points)},
     )
-    print(f"map of {len(seq)} frames ({seg_name} segmenter): {len(objects)} objects, {tsdf.n_blocks} blocks -> {args.out}")
+    print(f"map of {len(seq)} frames ({segmenter.name} segmenter): {len(objects)} objects, {tsdf.n_blocks} blocks -> {args.out}")
     for o in objects:
         name = f" ({o.gt_name})" if o.gt_name else ""
         print(f"  instance {o.instance_id}{name}: {len(o.points_world)} points, seen in {o.frames_seen} frames")

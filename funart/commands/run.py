@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from funart.cli import command, existing_path
+from funart.commands.capture import add_segmenter_option
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -15,7 +16,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default=None, help="predictor preset the checkpoint must have (e.g. cpu, paper)")
     p.add_argument("--resolution", type=int, default=64, help="O-Voxel resolution R (paper: 512)")
     p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in m")
-    p.add_argument("--segmenter", choices=["auto", "masks", "geometric"], default="auto", help="instance labels: 2D masks, 3D geometric, or masks when present")
+    add_segmenter_option(p)
     p.add_argument("--min-frames", type=int, default=3, help="drop objects seen in fewer frames")
     p.add_argument("--min-score", type=float, default=0.25, help="discard predicted parts / FIEs scoring below this")
     p.add_argument("--no-sim", action="store_true", help="skip the MuJoCo joint sweeps")

@@ -47,7 +47,7 @@ class InstanceSegmenter:
 class MaskSegmenter(InstanceSegmenter):
     """Fuse the per-frame instance images stored with the sequence (``frame.instance``)."""
 
-    name = "gt"
+    name = "masks"
 
     def frame_labels(self, frame: RGBDFrame) -> np.ndarray:
         if frame.instance is None:
@@ -310,11 +310,27 @@ class GeometricSegmenter(InstanceSegmenter):
         return labels
 
 
-SEGMENTERS = {"gt": MaskSegmenter, "geometric": GeometricSegmenter}
+SEGMENTERS = {"masks": MaskSegmenter, "geometric": GeometricSegmenter}
+SEGMENTER_CHOICES = ("auto", "masks", "geometric")
+"""the --segmenter names of ``funart map`` and ``funart run``: 'auto' picks masks when the sequence has them"""
 
 
-def make_segmenter(name: str) -> InstanceSegmenter:
-    """A segmenter by CLI name: 'gt' (fuse the sequence's instance masks) or 'geometric'."""
-    if name not in SEGMENTERS:
-        raise ConfigError(f"segmenter {name!r}: expected one of {sorted(SEGMENTERS)}")
+def make_segmenter(name: str, has_masks: bool | None = None, source: str = "the sequence") -> InstanceSegmenter:
+    """A segmenter by CLI name (one of ``SEGMENTER_CHOICES``).
+
+    'masks' fuses the sequence's 2D instance masks, 'geometric' segments the map in 3D, 'auto' is
+    masks when ``has_masks`` (the sequence's ``has_instance``) else geometric. ``source`` names the
+    sequence in the error raised when masks are asked for but ``has_masks`` is False.
+    """
+    if name not in SEGMENTER_CHOICES:
+        raise ConfigError(f"segmenter {name!r}: expected one of {', '.join(SEGMENTER_CHOICES)}")
+    if name == "auto":
+        if has_masks is None:
+            raise ConfigError("segmenter 'auto' needs has_masks (whether the sequence has instance masks)")
+        name = "masks" if has_masks else "geometric"
+    elif name == "masks" and has_masks is False:
+        raise InputError(
+            f"{source}: --segmenter masks, but the sequence has no instance/ masks (has_instance false); "
+            "use --segmenter geometric or auto"
+        )
     return SEGMENTERS[name]()

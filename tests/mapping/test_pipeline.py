@@ -73,7 +73,7 @@ def test_capture_and_map_cli(tmp_path):
     scene = box_room_scene(2)
     capture_to_disk(scene, tmp_path / "seq", CaptureConfig(frames=8, width=48, height=36, seed=1))
     assert read_sequence(tmp_path / "seq").has_instance
-    rc = main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map"), "--voxel-size", "0.03", "--segmenter", "gt"])
+    rc = main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map"), "--voxel-size", "0.03", "--segmenter", "masks"])
     assert rc == 0
     tsdf = load_map(tmp_path / "map")
     assert tsdf.voxel_size_m == pytest.approx(0.03) and tsdf.frames_integrated == 8
@@ -82,7 +82,7 @@ def test_capture_and_map_cli(tmp_path):
     assert set(names) <= {"cabinet_0", "table_0"} and len(names) >= 1
     with np.load(tmp_path / "map" / "objects.npz") as pts:
         assert set(pts.files) == {f"instance_{o['instance_id']}" for o in summary["objects"]}
-    assert tsdf.source["segmenter"] == "gt"
+    assert tsdf.source["segmenter"] == "masks"
     assert main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map2"), "--voxel-size", "-1"]) == 2
 
 

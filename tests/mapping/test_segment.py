@@ -19,6 +19,7 @@ from funart.mapping import (
     build_map,
     make_segmenter,
 )
+from funart.mapping.segment import SEGMENTER_CHOICES
 from funart.mapping.evaluate import instance_overlap
 from funart.scene import ArticulatedObject, Room, SceneGraph
 
@@ -61,10 +62,18 @@ def test_geometric_segmenter_separates_two_boxes_on_a_floor(two_boxes_sequence):
 
 def test_mask_segmenter_uses_the_sequence_masks(two_boxes_sequence):
     scene, seq = two_boxes_sequence
-    tsdf, _ = build_map(seq, make_segmenter("gt"), TSDFConfig(voxel_size_m=0.02))
+    tsdf, _ = build_map(seq, make_segmenter("masks"), TSDFConfig(voxel_size_m=0.02))
     assert list(tsdf.instance_ids()) == [1, 2]
     assert tsdf.instance_meta[1].gt_name == "box_a" and tsdf.instance_meta[2].gt_name == "box_b"
     assert all(m.iou > 0.8 for m in instance_overlap(tsdf, scene))
+
+
+def test_make_segmenter_names():
+    assert isinstance(make_segmenter("auto", has_masks=True), MaskSegmenter)
+    assert isinstance(make_segmenter("auto", has_masks=False), GeometricSegmenter)
+    assert isinstance(make_segmenter("masks"), MaskSegmenter) and make_segmenter("masks").name == "masks"
+    assert isinstance(make_segmenter("geometric", has_masks=True), GeometricSegmenter)
+    assert SEGMENTER_CHOICES == ("auto", "masks", "geometric")
 
 
 def test_segmenter_errors(two_boxes_sequence):
@@ -75,6 +84,12 @@ def test_segmenter_errors(two_boxes_sequence):
         MaskSegmenter().frame_labels(no_mask.frame(0))
     with pytest.raises(ConfigError, match="segmenter 'learned'"):
         make_segmenter("learned")
+    with pytest.raises(ConfigError, match="segmenter 'gt'.*auto, masks, geometric"):
+        make_segmenter("gt")  # the old name of 'masks' is gone
+    with pytest.raises(InputError, match="seqdir: --segmenter masks, but the sequence has no instance/ masks"):
+        make_segmenter("masks", has_masks=False, source="seqdir")
+    with pytest.raises(ConfigError, match="'auto' needs has_masks"):
+        make_segmenter("auto")
     with pytest.raises(ConfigError):
         GeometricSegmenterConfig(normal_tolerance_deg=95.0)
 
