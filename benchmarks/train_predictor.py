@@ -295,7 +295,7 @@ def cmd_train(args) -> int:
     val = load_split(args.work, "val_pg") + load_split(args.work, "val_pm")
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup_steps,
                        motion_warmup_epochs=args.motion_warmup_epochs, seed=0, device="cpu", torch_threads=args.threads,
-                       eval_every=args.eval_every, plot_every=1)
+                       eval_every=args.eval_every, plot_every=1, log_every=args.log_every)
     Trainer = _cached_trainer_class()
     Trainer.work = args.work
     log.info("train %d examples, val %d; model %s; %s", len(train), len(val), cfg, tcfg)
@@ -502,6 +502,7 @@ def main(argv=None) -> int:
     p.add_argument("--warmup-steps", type=int, default=30)
     p.add_argument("--motion-warmup-epochs", type=float, default=1.0)
     p.add_argument("--eval-every", type=int, default=1)
+    p.add_argument("--log-every", type=int, default=20, help="train: log the running loss every this many steps")
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--out", default="/tmp/funart_pred/eval.json")

@@ -33,6 +33,8 @@ class TrainConfig:
     torch_threads: int | None = None
     """intra-op CPU threads for the run (None = torch's default); 1 is much faster on a busy
     shared machine (the thread pool's barriers stall when other processes hold the cores)."""
+    log_every: int = 0
+    """log the running epoch-mean train loss every this many steps (0 = once per epoch only)."""
     plot_every: int = 5
     """redraw curves.png every this many epochs (and after the last); CSV / JSON every epoch."""
 
@@ -41,6 +43,8 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
+        if isinstance(self.log_every, bool) or not isinstance(self.log_every, int) or self.log_every < 0:
+            raise ConfigError(f"TrainConfig.log_every: expected an integer >= 0, got {self.log_every!r}")
         if not self.lr > 0 or self.weight_decay < 0 or not 0 <= self.min_lr_ratio <= 1 or self.warmup_steps < 0:
             raise ConfigError(f"TrainConfig: invalid optimiser settings lr={self.lr}, weight_decay={self.weight_decay}, min_lr_ratio={self.min_lr_ratio}, warmup_steps={self.warmup_steps}")
 

@@ -123,6 +123,8 @@ class Trainer:
             global_step += 1
             for k, v in losses.as_floats().items():
                 sums[k] = sums.get(k, 0.0) + v
+            if cfg.log_every and global_step % cfg.log_every == 0:
+                log.info("step %d (epoch %d, lr %.2e): train total %.4f, dice %.4f", global_step, epoch, lr, sums["total"] / (i + 1), sums["dice"] / (i + 1))
         record = {f"train_{k}": v / len(batches) for k, v in sums.items()}
         record["lr"] = lr
         record["motion_scale"] = motion

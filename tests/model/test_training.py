@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from funart.errors import ModelError
+from funart.errors import ConfigError, ModelError
 from funart.model.checkpoint import load_weights
 from funart.model.config import get_preset
 from funart.model.predictor import FunArtPredictor
@@ -41,6 +41,15 @@ def test_a_few_epochs_reduce_the_loss(tiny_cfg, tmp_path):
     assert len(json.loads((run / "curves.json").read_text())) == 6
     assert (run / "curves.csv").read_text().splitlines()[0].startswith("epoch,step,train_total")
     assert load_weights(run / "model.safetensors", "tiny").cfg == tiny_cfg
+
+
+def test_step_logging_and_its_validation(tiny_cfg, tmp_path, caplog):
+    cfg = TrainConfig(epochs=1, batch_size=2, log_every=2, plot_every=100, device="cpu")
+    with caplog.at_level("INFO", logger="funart.train.loop"):
+        Trainer(tiny_cfg, cfg).fit(_data(4, 0, tiny_cfg), None, tmp_path / "r")
+    assert [r.getMessage().split(" (")[0] for r in caplog.records if r.getMessage().startswith("step ")] == ["step 2"]
+    with pytest.raises(ConfigError, match="log_every"):
+        TrainConfig(log_every=-1)
 
 
 def test_resume_continues_exactly(tiny_cfg, tmp_path):
