@@ -11,7 +11,12 @@ process with a timeout (self-intersecting meshes can segfault or take a minute);
 out, crashes or returns nothing the body falls back to convex hulls of nearly convex connected
 components and greedy voxel boxes for the rest, with a warning. Planar or needle hulls (Qhull
 fails on them in MuJoCo) are thickened to ``min_thickness_m`` or dropped, with a warning.
-Results are cached in ``cache_dir`` keyed by a SHA-256 of (mesh bytes, config, CoACD version).
+
+Results are cached in ``cache_dir`` (see ``cache_key`` and ``decompose_mesh``): the key is a
+SHA-256 of the mesh (vertices at float32 precision, so a ``save_scene``/``load_scene`` round trip
+through PLY keeps it), the config without ``timeout_s`` and the CoACD version. A CoACD timeout
+is cached too, with the timeout it was hit at: a request with a timeout no larger reuses it, a
+larger one retries CoACD.
 
 Parts without a mesh but with an O-Voxel mask (predictions) are decomposed exactly into boxes of
 their cells when the object's cells are given (``voxels=``, see ``funart.export.voxels``).
@@ -28,7 +33,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Literal
 
@@ -43,6 +48,10 @@ from funart.scene import BASE, ArticulatedObject, SceneGraph
 log = logging.getLogger(__name__)
 
 CACHE_FORMAT = 1
+"""Part of every cache key; bumping it orphans every existing entry, so it stays 1."""
+ENTRY_FORMAT = 2
+"""Format of an entry's ``meta``: 1 (no ``format`` field) = method/warnings/seconds only, written
+before timeouts were cached (never a timeout); 2 adds ``coacd_failure`` and ``coacd_timeout_s``."""
 Method = Literal["coacd", "fallback_hull", "fallback_voxel", "voxel_boxes", "none"]
 # The worker command, a module-level hook so tests can point it at a crashing process.
 WORKER_COMMAND: tuple[str, ...] = (sys.executable, "-m", "funart.export._coacd_worker")
@@ -132,6 +141,10 @@ class CollisionResult:
     hulls: convex, watertight meshes in the same frame as the input (object frame at rest, m).
     method: how they were made. warnings: what went wrong or was repaired, for the report.
     seconds: wall time of the decomposition (of the original run when ``cached``).
+    cached: read from the collision cache (CoACD did not run).
+    coacd_failure: why CoACD gave no hulls ("timeout", "crash", "empty"), None when it succeeded
+    or was not used (voxel boxes) or the result comes from a cache entry that predates the field.
+    coacd_timeout_s: the timeout (s) CoACD was hit at when ``coacd_failure == "timeout"``.
     """
 
     hulls: list[trimesh.Trimesh]
@@ -139,6 +152,8 @@ class CollisionResult:
     warnings: list[str] = field(default_factory=list)
     seconds: float = 0.0
     cached: bool = False
+    coacd_failure: str | None = None
+    coacd_timeout_s: float | None = None
 
     @property
     def volume(self) -> float:
@@ -190,6 +205,11 @@ class SceneCollision:
     @property
     def seconds(self) -> float:
         return float(sum(r.seconds for r in self.results.values()))
+
+    @property
+    def cache_hits(self) -> int:
+        """Number of bodies whose result came from the collision cache (no CoACD run)."""
+        return sum(r.cached for r in self.results.values())
 
 
 # ------------------------------------------------------------------------------------------------
@@ -336,11 +356,31 @@ def _coacd_version() -> str:
         return "unknown"
 
 
+def key_vertices(mesh: trimesh.Trimesh) -> np.ndarray:
+    """(V, 3) float64 vertices rounded to float32 precision, in the mesh's order (the key's view).
+
+    Scene folders store meshes as binary PLY with float32 coordinates (``funart.scene.io``), so
+    ``load_scene`` returns every vertex rounded to the nearest float32 (up to ~3e-8 m off at 0.5 m)
+    while faces and vertex order come back unchanged (``process=False``). Hashing the rounded
+    values keeps the key of a mesh across that round trip; meshes that differ by more than
+    float32 resolution (~1e-7 relative) still get different keys. Values already exact in
+    float32 (manifold3d booleans, anything read from PLY) are unchanged, so their keys are the
+    ones the float64 key of earlier versions gave and old cache entries stay reachable.
+    """
+    return np.asarray(mesh.vertices, dtype=np.float64).astype(np.float32).astype(np.float64)
+
+
 def cache_key(mesh: trimesh.Trimesh, config: CollisionConfig) -> str:
-    """SHA-256 hex of (cache format, CoACD version, config fields, vertex and face bytes)."""
+    """SHA-256 hex of (cache format, CoACD version, config fields but ``timeout_s``, mesh).
+
+    The mesh enters as ``key_vertices`` (float32 precision, stable across save/load) and the
+    faces as int64, both in the mesh's order. ``timeout_s`` is left out on purpose: a successful
+    decomposition does not depend on it, and a cached timeout records the timeout it was hit at
+    (``decompose_mesh`` compares it with the request's).
+    """
     h = hashlib.sha256()
     h.update(json.dumps({"format": CACHE_FORMAT, "coacd": _coacd_version(), "config": config.cache_fields()}, sort_keys=True).encode())
-    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(key_vertices(mesh)).tobytes())
     h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
     return h.hexdigest()
 
@@ -357,7 +397,15 @@ def _cache_load(path: Path) -> CollisionResult | None:
     hulls = []
     for v, f in zip(np.split(vertices, np.cumsum(vcounts)[:-1]), np.split(faces, np.cumsum(fcounts)[:-1])):
         hulls.append(trimesh.Trimesh(v, f, process=False))
-    return CollisionResult(hulls, meta["method"], list(meta["warnings"]), float(meta["seconds"]), cached=True)
+    failure = meta.get("coacd_failure")  # absent in format-1 entries, which are never timeouts
+    timeout = meta.get("coacd_timeout_s")
+    if failure == "timeout" and not (isinstance(timeout, (int, float)) and timeout > 0):
+        log.warning("ignoring collision cache entry %s: a timeout without a valid coacd_timeout_s (%r)", path, timeout)
+        return None
+    return CollisionResult(
+        hulls, meta["method"], list(meta["warnings"]), float(meta["seconds"]), cached=True,
+        coacd_failure=failure, coacd_timeout_s=float(timeout) if failure == "timeout" else None,
+    )
 
 
 def _cache_store(path: Path, result: CollisionResult) -> None:
@@ -367,7 +415,14 @@ def _cache_store(path: Path, result: CollisionResult) -> None:
         "faces": np.concatenate([h.faces for h in hulls]) if hulls else np.zeros((0, 3), np.int64),
         "vertex_counts": np.array([len(h.vertices) for h in hulls], dtype=np.int64),
         "face_counts": np.array([len(h.faces) for h in hulls], dtype=np.int64),
-        "meta": np.array(json.dumps({"method": result.method, "warnings": result.warnings, "seconds": result.seconds})),
+        "meta": np.array(json.dumps({
+            "format": ENTRY_FORMAT,
+            "method": result.method,
+            "warnings": result.warnings,
+            "seconds": result.seconds,
+            "coacd_failure": result.coacd_failure,
+            "coacd_timeout_s": result.coacd_timeout_s,
+        })),
     }
     atomic_write_bytes(path, npz_bytes(arrays))
 
@@ -375,12 +430,45 @@ def _cache_store(path: Path, result: CollisionResult) -> None:
 # ------------------------------------------------------------------------------------------------
 # public API
 # ------------------------------------------------------------------------------------------------
+def _cached_result(path: Path, config: CollisionConfig) -> CollisionResult | None:
+    """The usable cache entry at ``path`` for a request with ``config.timeout_s``, else None.
+
+    A success (or a crash / empty result) is used whatever the timeout; a timeout only when the
+    request's ``timeout_s`` is no larger than the one it was hit at (more time may succeed).
+    """
+    if not path.is_file():
+        return None
+    hit = _cache_load(path)
+    if hit is None:
+        return None
+    if hit.coacd_failure != "timeout":
+        log.debug("collision cache hit %s", path.name)
+        return hit
+    recorded = hit.coacd_timeout_s
+    if config.timeout_s > recorded:
+        log.info("collision cache %s: CoACD timed out at %g s before; retrying with timeout_s=%g s", path.name, recorded, config.timeout_s)
+        return None
+    note = f"reused the cached CoACD timeout at {recorded:g} s (timeout_s={config.timeout_s:g} s is not larger, CoACD not rerun)"
+    log.warning("collision cache %s: %s", path.name, note)
+    return replace(hit, warnings=[*hit.warnings, note])
+
+
 def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionConfig(), cache_dir: Path | None = None) -> CollisionResult:
     """Convex decomposition of one body mesh (any frame; hulls come back in the same frame).
 
     Runs CoACD in a subprocess (``config.timeout_s``), falls back on failure (``fallback_pieces``),
-    repairs degenerate hulls (``clean_hull``) and caches the result under ``cache_dir`` (results
-    of timed-out runs are not cached, a later run may have more time).
+    repairs degenerate hulls (``clean_hull``) and caches the result under ``cache_dir`` as
+    ``<cache_key>.npz``. Cache rules:
+
+    - the key leaves out ``timeout_s``: a success is reused whatever the requested timeout (it
+      does not depend on it), and so is a crash or an empty result;
+    - a timeout is cached as its fallback pieces plus the timeout it was hit at
+      (``coacd_timeout_s``). A request with ``timeout_s`` <= that reuses it at once (same hulls,
+      same warnings, plus one saying it came from the cache; ``cached`` True); a request with a
+      larger ``timeout_s`` reruns CoACD, and its outcome (a success, or a timeout at the larger
+      value) replaces the entry;
+    - the mesh enters the key at float32 precision (``key_vertices``), so a mesh read back by
+      ``load_scene`` hits the entry of the mesh that was saved.
     """
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ExportError(f"decompose_mesh: expected a non-empty trimesh.Trimesh, got {mesh!r}")
@@ -389,13 +477,12 @@ def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionCon
     path = None
     if cache_dir is not None:
         path = Path(cache_dir) / f"{cache_key(mesh, config)}.npz"
-        if path.is_file():
-            hit = _cache_load(path)
-            if hit is not None:
-                return hit
+        hit = _cached_result(path, config)
+        if hit is not None:
+            return hit
     t0 = time.perf_counter()
     warnings: list[str] = []
-    cacheable = True
+    failure, timed_out_at = None, None
     if not mesh.is_watertight:
         warnings.append("mesh is not watertight; CoACD remeshes it (preprocess on)")
     try:
@@ -404,14 +491,16 @@ def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionCon
     except CoacdFailure as exc:
         log.warning("%s; using the fallback decomposition", exc)
         warnings.append(f"{exc}; used the fallback decomposition")
-        cacheable = exc.reason != "timeout"
+        failure = exc.reason
+        timed_out_at = float(config.timeout_s) if exc.reason == "timeout" else None
         pieces, method = fallback_pieces(mesh, config)
     hulls, fixes = clean_hulls(pieces, config.min_thickness_m)
     warnings.extend(fixes)
     if not hulls:
         warnings.append("no usable collision hull: the body has no collision geometry")
-    result = CollisionResult(hulls, method if hulls else "none", warnings, time.perf_counter() - t0)
-    if path is not None and cacheable:
+    result = CollisionResult(hulls, method if hulls else "none", warnings, time.perf_counter() - t0,
+                             coacd_failure=failure, coacd_timeout_s=timed_out_at)
+    if path is not None:
         _cache_store(path, result)
     return result
 

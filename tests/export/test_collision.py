@@ -64,12 +64,13 @@ def test_corrupt_cache_entry_is_a_miss(tmp_path):
     assert not result.cached and result.method == "coacd" and len(result.hulls) == 1
 
 
-def test_timeout_falls_back_with_a_warning_and_is_not_cached(tmp_path):
+def test_timeout_falls_back_with_a_warning_and_is_cached_with_its_timeout(tmp_path):
     carcass = demo_cabinet(with_knob=False).base_mesh
     result = decompose_mesh(carcass, CollisionConfig(timeout_s=0.05), cache_dir=tmp_path)
     assert result.method in ("fallback_voxel", "fallback_hull")
     assert any("timeout" in w for w in result.warnings)
-    assert not list(tmp_path.glob("*.npz"))
+    assert result.coacd_failure == "timeout" and result.coacd_timeout_s == 0.05 and not result.cached
+    assert len(list(tmp_path.glob("*.npz"))) == 1  # the rules of reusing it: test_collision_cache.py
     # the fallback keeps the compartments open (a single convex hull would fill them)
     assert result.method == "fallback_voxel"
     assert not _inside_any(result.hulls, (0.0, 0.0, 0.3))
