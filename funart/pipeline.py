@@ -33,6 +33,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from funart.assets_path import asset_path
 from funart.errors import ConfigError, FunArtError, InputError
 from funart.fsio import atomic_output_dir, atomic_write_text
 from funart.scene import ArticulatedObject, Room, SceneGraph, sanitize_name, write_scene
@@ -40,8 +41,8 @@ from funart.scene import ArticulatedObject, Room, SceneGraph, sanitize_name, wri
 log = logging.getLogger(__name__)
 
 STAGES = ("map", "objects", "features", "predict", "export", "check", "report")
-REPO_ASSETS = Path(__file__).resolve().parents[1] / "assets"
-DEFAULT_WEIGHTS = REPO_ASSETS / "predictor" / "cpu.safetensors"
+DEFAULT_WEIGHTS = asset_path("predictor/cpu.safetensors")
+"""the shipped CPU-preset predictor weights (installed funart.assets, else the checkout's assets/)"""
 
 
 @dataclass(frozen=True)

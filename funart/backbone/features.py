@@ -29,6 +29,7 @@ from typing import Any, Protocol
 import numpy as np
 import torch
 
+from funart.assets_path import asset_path
 from funart.backbone.official import (
     CheckpointFiles,
     find_checkpoints,
@@ -50,8 +51,8 @@ from funart.fsio import read_npz, write_npz
 log = logging.getLogger(__name__)
 
 FEATURES_VERSION = 1
-REPO_ROOT = Path(__file__).resolve().parents[2]
-NATIVE_DIR = Path(os.environ.get("FUNART_NATIVE_SCVAE", REPO_ROOT / "assets" / "native_scvae"))
+NATIVE_DIR = Path(os.environ["FUNART_NATIVE_SCVAE"]) if os.environ.get("FUNART_NATIVE_SCVAE") else asset_path("native_scvae")
+"""the shipped native SC-VAE: $FUNART_NATIVE_SCVAE, else the installed funart.assets, else the checkout's assets/"""
 _DTYPES = {"float32": torch.float32, "fp32": torch.float32, "bfloat16": torch.bfloat16, "bf16": torch.bfloat16,
            "float16": torch.float16, "fp16": torch.float16}
 

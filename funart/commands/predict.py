@@ -6,8 +6,9 @@ INPUT is one of
 - a scene map folder (funart.mapping: map.json + voxels.npz).
 Each output folder holds scene_graph.json (the prediction, see funart.scene.io) and
 ovoxels/<object>.npz (the O-Voxel whose rows the predicted masks index), written atomically.
-Needs trained predictor weights (--weights, default assets/predictor/<preset>.safetensors) and a
-backbone (--backbone native = assets/native_scvae, or a folder of official TRELLIS.2 checkpoints).
+Needs trained predictor weights (--weights, default the shipped assets/predictor/<preset>.safetensors,
+found through funart.assets_path) and a backbone (--backbone native = the shipped assets/native_scvae,
+or a folder of official TRELLIS.2 checkpoints).
 torch and the model are imported inside the handler.
 """
 
@@ -22,8 +23,12 @@ from funart.errors import InputError, ModelError
 
 log = logging.getLogger(__name__)
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-DEFAULT_WEIGHTS_DIR = REPO_ROOT / "assets" / "predictor"
+
+def default_weights(preset: str) -> Path:
+    """The shipped weights of ``preset``: predictor/<preset>.safetensors in the installed funart.assets or the checkout's assets/."""
+    from funart.assets_path import asset_path
+
+    return asset_path(f"predictor/{preset}.safetensors")
 
 
 def _configure(p: argparse.ArgumentParser) -> None:
@@ -75,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
 
     cfg = get_preset(args.preset)  # ConfigError for an unknown preset, before anything heavy
     kind, inputs = _classify_input(args.input)
-    weights = args.weights or DEFAULT_WEIGHTS_DIR / f"{cfg.name}.safetensors"
+    weights = args.weights or default_weights(cfg.name)
     if not Path(weights).is_file():
         raise ModelError(
             f"predictor weights {weights} not found: no trained weights for preset {cfg.name!r} are installed; "
