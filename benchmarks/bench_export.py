@@ -15,26 +15,13 @@ import argparse
 import json
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from _common import git_sha  # noqa: E402
-
-
-
-def timed(fn, repeats: int, warmup: int = 0) -> list[float]:
-    for _ in range(warmup):
-        fn()
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return out
+from _common import git_sha, timed  # noqa: E402
 
 
 def record(name: str, params: dict, seconds: list[float], sha: str) -> dict:
@@ -87,12 +74,12 @@ def main(argv: list[str] | None = None) -> int:
                     with tempfile.TemporaryDirectory() as fresh:
                         cold.result = decompose_mesh(mesh, config, cache_dir=Path(fresh))
 
-                secs = timed(cold, repeats)
+                secs = timed(cold, repeats, warmup=0)
                 params["hulls"] = len(cold.result.hulls)
                 params["method"] = cold.result.method
                 records.append(record("coacd_cold", dict(params), secs, sha))
                 decompose_mesh(mesh, config, cache_dir=Path(cache))
-                records.append(record("coacd_cached", dict(params), timed(lambda mesh=mesh: decompose_mesh(mesh, config, cache_dir=Path(cache)), max(3, repeats)), sha))
+                records.append(record("coacd_cached", dict(params), timed(lambda mesh=mesh: decompose_mesh(mesh, config, cache_dir=Path(cache)), max(3, repeats), warmup=0), sha))
             collision = decompose_scene(scene, config, cache_dir=Path(cache), progress=False)
         n_hulls = sum(len(r.hulls) for _, r in collision.items())
         with tempfile.TemporaryDirectory() as tmp:

@@ -22,27 +22,15 @@ import json
 import os
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-from _common import git_sha  # noqa: E402
+from _common import git_sha, timed  # noqa: E402
+
 SEED_HEAD_GPU_MS = 10.0
-
-
-
-def timed(fn, repeats: int, warmup: int = 1) -> list[float]:
-    for _ in range(warmup):
-        fn()
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return out
 
 
 def record(name: str, params: dict, seconds: list[float], device: str, sha: str) -> dict:
@@ -87,10 +75,10 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
         assemble_object(decode_queries(arrays, predictor.config), sel.f0_pos, tokens.target_pos, tokens.canon, "bench", "object")
 
     recs = [
-        record(f"{preset}/select", params, timed(lambda: select_tokens(tokens, cfg.num_surface_tokens, cfg.num_latent_tokens), repeats), str(device), sha),
-        record(f"{preset}/forward", params, timed(forward, repeats), str(device), sha),
-        record(f"{preset}/assemble", params, timed(assemble, repeats), str(device), sha),
-        record(f"{preset}/total", params, timed(lambda: predictor.predict(tokens, "bench", "object"), repeats), str(device), sha),
+        record(f"{preset}/select", params, timed(lambda: select_tokens(tokens, cfg.num_surface_tokens, cfg.num_latent_tokens), repeats, warmup=1), str(device), sha),
+        record(f"{preset}/forward", params, timed(forward, repeats, warmup=1), str(device), sha),
+        record(f"{preset}/assemble", params, timed(assemble, repeats, warmup=1), str(device), sha),
+        record(f"{preset}/total", params, timed(lambda: predictor.predict(tokens, "bench", "object"), repeats, warmup=1), str(device), sha),
     ]
     if train:
         from funart.model.criterion import Criterion
@@ -109,7 +97,7 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
             opt.step()
             sync()
 
-        recs.append(record(f"{preset}/train_step_b4", {**params, "batch": 4}, timed(step, repeats), str(device), sha))
+        recs.append(record(f"{preset}/train_step_b4", {**params, "batch": 4}, timed(step, repeats, warmup=1), str(device), sha))
     return recs
 
 

@@ -1,0 +1,30 @@
+"""benchmarks/_common.timed: the one timing helper of bench_export (warm-up 0) and bench_model (warm-up 1)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+from _common import timed  # noqa: E402
+
+
+@pytest.mark.parametrize("warmup", [0, 1, 3])
+def test_timed_runs_warmup_untimed_then_repeats(warmup):
+    calls = []
+    secs = timed(lambda: calls.append(1), 4, warmup=warmup)
+    assert len(calls) == warmup + 4 and len(secs) == 4 and all(s >= 0 for s in secs)
+
+
+def test_timed_measures_the_call():
+    import time
+
+    secs = timed(lambda: time.sleep(0.02), 2, warmup=0)
+    assert all(0.015 < s < 1.0 for s in secs)
+
+
+def test_warmup_is_explicit():
+    with pytest.raises(TypeError):
+        timed(lambda: None, 1)  # type: ignore[call-arg]
