@@ -173,14 +173,10 @@ def _key(*parts: Any) -> str:
 def stage_map(seq_dir: Path, cfg: RunConfig, cache: Path):
     """The instance-labelled TSDF (cached); returns (tsdf, sequence, segmenter name)."""
     from funart.datasets.rgbd import read_sequence
-    from funart.mapping import GeometricSegmenter, MaskSegmenter, TSDFConfig, build_map, load_map, save_map
+    from funart.mapping import TSDFConfig, build_map, load_map, make_segmenter, save_map
 
     seq = read_sequence(seq_dir)
-    has_masks = bool(getattr(seq, "has_instance", False))
-    if cfg.segmenter == "masks" and not has_masks:
-        raise InputError(f"{seq_dir}: --segmenter masks, but the sequence has no instance/ masks")
-    use_masks = has_masks and cfg.segmenter in ("auto", "masks")
-    segmenter = MaskSegmenter() if use_masks else GeometricSegmenter()
+    segmenter = make_segmenter(cfg.segmenter, bool(getattr(seq, "has_instance", False)), str(seq_dir))
     folder = cache / f"map_{_key(sequence_fingerprint(seq_dir), cfg.voxel_size_m, segmenter.name)}"
     if (folder / "map.json").is_file() or any(folder.glob("*.json")):
         try:

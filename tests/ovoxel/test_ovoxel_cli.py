@@ -31,7 +31,7 @@ def test_from_mesh_and_back(tmp_path):
 
 def test_from_map(tmp_path):
     capture_to_disk(box_room_scene(1), tmp_path / "seq", CaptureConfig(frames=8, width=48, height=36, seed=1))
-    assert main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map"), "--voxel-size", "0.03", "--segmenter", "gt"]) == 0
+    assert main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map"), "--voxel-size", "0.03", "--segmenter", "masks"]) == 0
     assert main(["ovoxel-from-map", str(tmp_path / "map"), "--out", str(tmp_path / "ov"), "--resolution", "32"]) == 0
     summary = json.loads((tmp_path / "ov" / "ovoxels.json").read_text())
     assert len(summary["objects"]) >= 1
