@@ -39,10 +39,9 @@ WORK = Path("/tmp/funart_pred")
 PARTNET = Path("/work/shared/data/partnet-mobility")
 RESOLUTION = 64
 LABEL_DISTANCE_VOXELS = 2.0
-# the PartNet-Mobility objects the native SC-VAE training held out (its manifest's eval split):
-# neither the backbone nor the predictor is trained on them.
-PM_VAL_IDS = ("101917", "44781", "41085", "101924", "10905", "46481", "22339", "7167", "11709", "7263",
-              "102044", "1280", "49182", "41004", "23372")
+# the PartNet-Mobility objects held out of the native SC-VAE's training and of this one: the
+# pm-val split (funart.eval.splits.PM_HELDOUT_IDS)
+from funart.eval.splits import PM_HELDOUT_IDS as PM_VAL_IDS  # noqa: E402
 VAL_SEEDS = (100000, 100001)
 
 
@@ -229,7 +228,7 @@ def _selection_fits(path: Path, cfg) -> bool:
     if not path.is_file():
         return False
     s = read_npz(path)
-    return int(s["num_surface"].reshape(-1)[0]) == cfg.num_surface_tokens and int(s["num_latent"].reshape(-1)[0]) == cfg.num_latent_tokens
+    return int(s["num_surface"].reshape(-1)[0]) >= cfg.num_surface_tokens and int(s["num_latent"].reshape(-1)[0]) >= cfg.num_latent_tokens
 
 
 def _write_selection(path: Path, ex, cfg) -> None:
@@ -273,9 +272,12 @@ def _cached_trainer_class():
                 split = "train" if (self.work / "examples" / "train" / f"{e.name}.sel.npz").is_file() else (
                     "val_pg" if (self.work / "examples" / "val_pg" / f"{e.name}.sel.npz").is_file() else "val_pm")
                 s = read_npz(self.work / "examples" / split / f"{e.name}.sel.npz")
-                if int(s["num_surface"].reshape(-1)[0]) != self.model_cfg.num_surface_tokens or int(s["num_latent"].reshape(-1)[0]) != self.model_cfg.num_latent_tokens:
-                    raise SystemExit(f"{e.name}: cached selection was made for another N / L")
-                si, li = s["surface_index"].astype(np.int64), s["latent_index"].astype(np.int64)
+                N, L = self.model_cfg.num_surface_tokens, self.model_cfg.num_latent_tokens
+                if int(s["num_surface"].reshape(-1)[0]) < N or int(s["num_latent"].reshape(-1)[0]) < L:
+                    raise SystemExit(f"{e.name}: cached selection has fewer than N = {N} / L = {L} tokens; rerun the features stage")
+                # farthest-point sampling returns its samples in sampling order, so the first N of
+                # a cached N' >= N selection are exactly the N-sample FPS (same for L)
+                si, li = s["surface_index"].astype(np.int64)[:N], s["latent_index"].astype(np.int64)[:L]
                 t = e.tokens
                 sel = SelectedTokens(t.f0[si], t.f0_pos[si], t.z[li], t.z_pos[li], si, li)
                 out.append(PreparedExample(e.name, sel, object_targets(e.instances, e.part_instance, e.fie_instance, si)))

@@ -15,6 +15,9 @@ regenerates the files, and a test checks the committed files equal the definitio
   reconstructed), at seeds far from the training range.
 - ``pm-dev``: the 59 shared PartNet-Mobility objects (GT-object setting) and a fixed subset of
   them, each placed against a wall of a small room and captured virtually (scanned setting).
+- ``pm-val``: the 15 of them held out of every network trained here (``PM_HELDOUT_IDS``: the
+  native SC-VAE's and the predictor's validation objects), GT objects + one scanned room per
+  category: the PartNet-Mobility numbers of a trained model belong on this split, not on pm-dev.
 - ``articulate3d:<root>``: not a file. Real Articulate3D scans (``funart.datasets.articulate3d``)
   whose scan ids are the folders of ``<root>/scans`` (or ``<root>``); see :class:`SceneItem`.
 
@@ -328,6 +331,32 @@ def _pm_dev(root: Path) -> dict:
     }
 
 
+# The PartNet-Mobility objects held out of every network trained here (the native SC-VAE's eval
+# split and the predictor's validation set): pm-val scores models on them; training code must
+# exclude them (benchmarks/train_predictor.py imports this tuple).
+PM_HELDOUT_IDS = ("101917", "44781", "41085", "101924", "10905", "46481", "22339", "7167", "11709", "7263",
+                  "102044", "1280", "49182", "41004", "23372")
+
+
+def _pm_val(root: Path) -> dict:
+    """pm-val: the held-out PartNet-Mobility objects (GT objects) + one scanned room per category."""
+    content = _pm_dev(root)
+    held = set(PM_HELDOUT_IDS)
+    objects = [o for o in content["objects"] if o["pm_id"] in held]
+    firsts: dict[str, str] = {}
+    for o in objects:
+        firsts.setdefault(o["category"], o["pm_id"])
+    capture = CaptureSpec(30, 320, 240)
+    scenes = [SceneItem(f"pm_room_{i}", "pm-room", seed=k, pm_id=i, capture=capture) for k, i in enumerate(sorted(firsts.values()))]
+    smoke = [o for o in objects if o["pm_id"] in ("7167", "44781")]
+    return {
+        "name": "pm-val", "version": 1, "generator": {},
+        "description": "PartNet-Mobility held-out objects (15 ids no network here trains on): GT objects, and one per category scanned in a small room.",
+        "objects": objects, "scenes": [asdict(sc) for sc in scenes],
+        "smoke": {"objects": smoke, "scenes": [asdict(replace(scenes[0], id=f"{scenes[0].id}_smoke", capture=CaptureSpec(12, 160, 120)))]},
+    }
+
+
 def split_definitions(partnet_dir: str | Path | None = None) -> dict[str, dict]:
     """Every split's file content (without fingerprint), from code."""
     defs = {
@@ -340,6 +369,7 @@ def split_definitions(partnet_dir: str | Path | None = None) -> dict[str, dict]:
     root = Path(partnet_dir or PARTNET_DIR)
     if (root / "INDEX.tsv").is_file():
         defs["pm-dev"] = _pm_dev(root)
+        defs["pm-val"] = _pm_val(root)
     return defs
 
 

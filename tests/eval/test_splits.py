@@ -30,7 +30,7 @@ def test_committed_files_match_the_definitions(partnet_dir):
 
 def test_synth_files_match_without_partnet():
     defs = split_definitions("/nonexistent")
-    assert "pm-dev" not in defs
+    assert "pm-dev" not in defs and "pm-val" not in defs
     for name in ("funart-synth-train", "funart-synth-val", "funart-synth-test"):
         assert (SPLITS_DIR / f"{name}.json").read_text() == split_file_text(defs[name])
 
@@ -113,3 +113,14 @@ def test_pm_dev_objects_and_room(partnet_dir):
     assert room.size_y_m - 0.05 < world.max(0)[1] < room.size_y_m  # back against the north wall
     full = load_split("pm-dev", partnet_dir=partnet_dir)
     assert len(full.objects) == 59 and len(full.scenes) >= 8
+
+
+def test_pm_val_is_the_held_out_subset_of_pm_dev(partnet_dir):
+    from funart.eval.splits import PM_HELDOUT_IDS
+
+    dev, val = load_split("pm-dev", partnet_dir=partnet_dir), load_split("pm-val", partnet_dir=partnet_dir)
+    assert sorted(o.pm_id for o in val.objects) == sorted(PM_HELDOUT_IDS)
+    assert {o.id for o in val.objects} <= {o.id for o in dev.objects}
+    assert {s.pm_id for s in val.scenes} <= set(PM_HELDOUT_IDS)
+    assert len({o.category for o in val.objects}) == len(val.scenes)  # one scanned room per category
+
