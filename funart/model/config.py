@@ -133,15 +133,18 @@ PRESETS: dict[str, ModelConfig] = {
     "cpu": dataclasses.replace(
         _PAPER,
         name="cpu",
-        # N = 2048 (not 1024): at R = 64 FPS gives small FIEs too few tokens (measured on the
-        # funart-synth-val objects: mean tokens per FIE 1024 -> 2048 grows ~1.7x; see
-        # assets/predictor/MODEL_CARD.md). N does not change the parameter count.
-        num_surface_tokens=2048,
-        num_latent_tokens=128,
-        d_model=192,
-        num_heads=6,
-        ffn_dim=768,
-        num_encoder_layers=3,
+        # Sized for training on 2 CPU cores: d = 128, 2 encoder layers and N = 1024 make a step of
+        # batch 4 ~6x cheaper than d = 192 / 3 layers / N = 2048 (0.36 vs 2.3 s, one thread), and
+        # that 6x in steps is what made the masks learnable in the time a CPU run has (the larger
+        # model had not learned masks after 550 steps; see assets/predictor/MODEL_CARD.md). The
+        # price is small-FIE coverage: at R = 64, FPS over N = 1024 leaves 38 % of FIEs >= 3 tokens
+        # (52 % at 2048; the card's coverage table).
+        num_surface_tokens=1024,
+        num_latent_tokens=64,
+        d_model=128,
+        num_heads=4,
+        ffn_dim=512,
+        num_encoder_layers=2,
         num_decoder_layers=3,
         num_queries=24,
         f0_dim=32,  # the native SC-VAE's F0 width (assets/native_scvae, decoder channels ... 32)

@@ -65,7 +65,7 @@ def test_paper_preset_parameter_count():
 
 def test_presets_derive_and_validate():
     cpu = get_preset("cpu")
-    assert cpu.f0_dim == 32 and cpu.z_dim == 32 and cpu.num_surface_tokens == 2048  # native SC-VAE widths; N for small FIEs
+    assert cpu.f0_dim == 32 and cpu.z_dim == 32 and cpu.num_surface_tokens == 1024  # native SC-VAE widths; N sized for CPU training
     assert get_preset("cpu", num_queries=16).num_queries == 16
     with pytest.raises(ConfigError, match="unknown model preset 'huge'"):
         get_preset("huge")
