@@ -92,6 +92,8 @@ class Labelled:
     ov: object
     example: object  # funart.train.data.TrainingExample
     route: str  # mesh | tsdf
+    surface_index: np.ndarray | None = None
+    """a cached FPS selection over the example's F0 rows (``--examples``), or None"""
 
 
 def gt_mesh_data(objs, extractor, resolution: int) -> list[Labelled]:
@@ -108,6 +110,30 @@ def gt_mesh_data(objs, extractor, resolution: int) -> list[Labelled]:
         tokens = tokens_from_features(extractor(ov), ov.canonical, meta={"object": obj.name, "route": "mesh"})
         inst, pi, fi = instances_from_labels(obj, labels.part, labels.fie, ov.canonical)
         out.append(Labelled(obj.name, ov, TrainingExample(obj.name, tokens, pi, fi, inst), "mesh"))
+    return out
+
+
+def cached_data(work: Path, model_cfg, resolution: int) -> list[Labelled]:
+    """The training examples of ``benchmarks/train_predictor.py`` (``<work>/examples/train``):
+    GT-mesh examples (procedural + PartNet-Mobility, with their O-Voxels from ``<work>/ovox``) and
+    the reconstructed ones of ``benchmarks/recon_examples.py`` (``rc_*``; their O-Voxels are not
+    stored, so the FunUSD variant, which encodes O-Voxels itself, trains on the GT-mesh ones)."""
+    import train_predictor
+
+    from funart.fsio import read_npz
+    from funart.ovoxel.format import read_ovoxel
+
+    examples = train_predictor.load_split(work, "train")
+    out = []
+    for e in examples:
+        route = "tsdf" if e.name.startswith("rc_") else "mesh"
+        ov_path = work / "ovox" / f"{e.name}.ovoxel.npz"
+        ov = read_ovoxel(ov_path) if route == "mesh" and ov_path.is_file() else None
+        if ov is not None and ov.resolution != resolution:
+            raise ConfigError(f"{ov_path}: O-Voxel resolution {ov.resolution}, --resolution {resolution}")
+        sel = work / "examples" / "train" / f"{e.name}.sel.npz"
+        index = np.asarray(read_npz(sel)["surface_index"], np.int64)[: model_cfg.num_surface_tokens] if sel.is_file() else None
+        out.append(Labelled(e.name, ov, e, route, index))
     return out
 
 
@@ -160,25 +186,47 @@ class ModelMethod(accuracy.Method):
         return {"name": self.name, "preset": self.predictor.cfg.name, "svd_axes": self.svd}
 
 
-def train_variant(variant, data: list[Labelled], model_cfg, train_cfg, loss, run_dir: Path, max_seconds: float | None):
-    """(model, extractor or None (= the shared backbone), record)."""
+def train_variant(variant, data: list[Labelled], model_cfg, train_cfg, loss, run_dir: Path, max_seconds: float | None,
+                  steps: int | None = None, trainer_class=None):
+    """(model, extractor or None (= the shared backbone), record).
+
+    steps: an optimiser-step budget (the same for every variant: the epochs become
+    ceil(steps / batches per epoch), so a variant with fewer examples is not given fewer steps).
+    trainer_class: the Trainer to use (the cached-selection one with ``--examples``).
+    """
+    import math
+
     t0 = time.perf_counter()
     examples = [d for d in data if variant.recon_training or d.route == "mesh"]
     if variant.encoder == "funusd":
+        examples = [d for d in examples if d.ov is not None]
+    if not examples:
+        raise ConfigError(f"variant {variant.name}: no training examples")
+    if steps:
+        train_cfg = dataclasses.replace(train_cfg, epochs=max(1, math.ceil(steps / math.ceil(len(examples) / train_cfg.batch_size))))
+    if variant.encoder == "funusd":
         from funart.baselines.funusd import EncoderConfig, FunUSDExtractor, make_example, train_funusd
 
-        enc_cfg = EncoderConfig(latent_stride=max(2, data[0].ov.resolution // 8))
-        fx = [make_example(d.name, d.ov, d.example.instances, d.example.part_instance, d.example.fie_instance, model_cfg, enc_cfg.latent_stride) for d in examples]
+        enc_cfg = EncoderConfig(latent_stride=max(2, examples[0].ov.resolution // 8))
+        fx = []
+        for d in examples:
+            # the cached selection indexes the example's F0 rows; valid when they are this O-Voxel's cells
+            same_cells = (d.surface_index is not None and len(d.example.tokens.f0_pos) == len(d.ov)
+                          and np.allclose(d.example.tokens.f0_pos, d.ov.positions_canonical(), atol=1e-4))
+            cached = d.surface_index if same_cells else None
+            fx.append(make_example(d.name, d.ov, d.example.instances, d.example.part_instance, d.example.fie_instance, model_cfg,
+                                   enc_cfg.latent_stride, surface_index=cached))
         encoder, model, history = train_funusd(fx, model_cfg, train_cfg, loss, enc_cfg, max_seconds)
         extractor = FunUSDExtractor(encoder)
     else:
         from funart.train.loop import Trainer
 
-        result = Trainer(model_cfg, train_cfg, loss).fit([d.example for d in examples], None, run_dir, resume=False)
+        trainer = (trainer_class or Trainer)(model_cfg, train_cfg, loss)
+        result = trainer.fit([d.example for d in examples], None, run_dir, resume=False)
         model, history, extractor = result.model.eval(), result.history, None
-    record = {"train_seconds": time.perf_counter() - t0, "examples": len(examples),
+    record = {"train_seconds": time.perf_counter() - t0, "examples": len(examples), "epochs": train_cfg.epochs,
               "examples_tsdf": sum(d.route == "tsdf" for d in examples), "epochs_run": len(history),
-              "final_train_loss": history[-1].get("train_total") if history else None}
+              "steps_run": history[-1].get("step") if history else 0, "final_train_loss": history[-1].get("train_total") if history else None}
     return model, extractor, record
 
 
@@ -197,17 +245,21 @@ def _fmt(v) -> str:
     return "-" if v is None or (isinstance(v, float) and np.isnan(v)) else f"{100 * v:.1f}"
 
 
+def column_key(split, setting: str) -> str:
+    return f"{split.label} / {setting}"
+
+
 def table(rows: list[dict], settings: list[str]) -> list[str]:
     cols = [("seg_AP", "AP"), ("seg_AP50", "AP50"), ("axis_AP50", "+axis"), ("std_AP50", "+origin+axis"), ("inter_AP50", "interact AP50"), ("range_recall", "range recall")]
     lines = []
     for setting in settings:
-        lines += [f"### {setting}", "", "| variant | " + " | ".join(c for _, c in cols) + " | train s | examples (tsdf) | epochs |",
-                  "|---" * (len(cols) + 4) + "|"]
+        lines += [f"### {setting}", "", "| variant | " + " | ".join(c for _, c in cols) + " | train s | examples (tsdf) | epochs | steps |",
+                  "|---" * (len(cols) + 5) + "|"]
         for row in rows:
             h = row["results"].get(setting, {})
             tr = row.get("training", {})
             lines.append(f"| {row['variant']} | " + " | ".join(_fmt(h.get(k)) for k, _ in cols)
-                         + f" | {tr.get('train_seconds', 0):.0f} | {tr.get('examples', '-')} ({tr.get('examples_tsdf', '-')}) | {tr.get('epochs_run', '-')} |")
+                         + f" | {tr.get('train_seconds', 0):.0f} | {tr.get('examples', '-')} ({tr.get('examples_tsdf', '-')}) | {tr.get('epochs_run', '-')} | {tr.get('steps_run', '-')} |")
         lines.append("")
     return lines
 
@@ -237,8 +289,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--epochs", type=int, default=20)
     ap.add_argument("--batch-size", type=int, default=4)
     ap.add_argument("--lr", type=float, default=3e-4)
+    ap.add_argument("--motion-warmup-epochs", type=float, default=None, help="motion-loss warm-up (default max(0.1 * epochs, 0.5))")
+    ap.add_argument("--threads", type=int, default=None, help="torch CPU threads (1 is fastest on a busy machine)")
     ap.add_argument("--max-minutes", type=float, default=None, help="FunUSD: stop training after this long")
-    ap.add_argument("--split", default="funart-synth-val")
+    ap.add_argument("--examples", type=Path, default=None, metavar="WORK",
+                    help="train on benchmarks/train_predictor.py's cached examples in WORK (GT-mesh + rc_* reconstructed) instead of building --train-objects / --train-scenes")
+    ap.add_argument("--steps", type=int, default=None, help="about the same optimiser-step budget for every variant: epochs = ceil(steps / batches per epoch) (overrides --epochs; the steps run are recorded)")
+    ap.add_argument("--split", default="funart-synth-val", help="one split or several, comma-separated (e.g. funart-synth-val,pm-val)")
     ap.add_argument("--setting", default="gt-objects", choices=["gt-objects", "reconstructed", "both"])
     ap.add_argument("--eval-limit", type=int, default=None, help="score at most this many split items per setting")
     ap.add_argument("--min-score", type=float, default=0.0)
@@ -272,18 +329,30 @@ def main(argv: list[str] | None = None) -> int:
                           f"{backbone.f0_channels} / {backbone.latent_channels}")
     train_split = load_split("funart-synth-train")
     t0 = time.perf_counter()
-    data = gt_mesh_data(train_split.train_objects(args.train_objects), extractor, args.resolution)
-    t1 = time.perf_counter()
-    if any(v.recon_training for v in variants) and args.train_scenes:
-        data += recon_data(train_split, args.train_scenes, extractor, args)
+    trainer_class = None
+    if args.examples:
+        import train_predictor
+
+        data = cached_data(args.examples, base_model, args.resolution)
+        trainer_class = train_predictor._cached_trainer_class()
+        trainer_class.work = args.examples
+        t1 = time.perf_counter()
+    else:
+        data = gt_mesh_data(train_split.train_objects(args.train_objects), extractor, args.resolution)
+        t1 = time.perf_counter()
+        if any(v.recon_training for v in variants) and args.train_scenes:
+            data += recon_data(train_split, args.train_scenes, extractor, args)
     t2 = time.perf_counter()
     log.info("training data: %d GT-mesh (%.0f s) + %d reconstructed (%.0f s) examples", sum(d.route == "mesh" for d in data), t1 - t0,
              sum(d.route == "tsdf" for d in data), t2 - t1)
-    base_train = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=min(20, args.epochs),
-                             motion_warmup_epochs=max(0.1 * args.epochs, 0.5), seed=args.seed, device=args.device,
+    warmup_steps = min(100, args.steps // 10) if args.steps else min(20, args.epochs)
+    motion_epochs = args.motion_warmup_epochs if args.motion_warmup_epochs is not None else max(0.1 * args.epochs, 0.5)
+    base_train = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=warmup_steps,
+                             motion_warmup_epochs=motion_epochs, seed=args.seed, device=args.device, torch_threads=args.threads,
                              eval_every=args.epochs, checkpoint_every=args.epochs, plot_every=args.epochs)
-    split = load_split(args.split, smoke=args.smoke)
+    splits = [load_split(name.strip(), smoke=args.smoke) for name in args.split.split(",") if name.strip()]
     settings = ["gt-objects", "reconstructed"] if args.setting == "both" else [args.setting]
+    columns = [(split, setting) for split in splits for setting in settings]
     trained: dict[str, tuple] = {}
     rows = []
     for v in variants:
@@ -295,30 +364,34 @@ def main(argv: list[str] | None = None) -> int:
                 row["training"] = {**record, "reused": v.reuse}
             else:
                 model, fx, record = train_variant(v, data, v.model_config(base_model), v.train_config(base_train), v.loss_weights(LossWeights()),
-                                                  args.out / "runs" / v.name, None if args.max_minutes is None else 60 * args.max_minutes)
+                                                  args.out / "runs" / v.name, None if args.max_minutes is None else 60 * args.max_minutes,
+                                                  steps=args.steps, trainer_class=trainer_class)
                 trained[v.name] = (model, fx, record)
                 row["training"] = record
             method = ModelMethod(v.name, model, fx or extractor, v.axis_source == "svd", args.min_score)
-            for setting in settings:
+            for split, setting in columns:
                 res = accuracy.run_gt_objects(split, method, args) if setting == "gt-objects" else accuracy.run_reconstructed(split, method, args)
                 report = evaluate(res.scenes, setting=setting)
-                row["results"][setting] = headline(report)
-                row.setdefault("reports", {})[setting] = report.to_dict()
+                key = column_key(split, setting)
+                row["results"][key] = headline(report)
+                row.setdefault("reports", {})[key] = report.to_dict()
                 row.setdefault("errors", []).extend(res.errors)
         except FunArtError as exc:
             row["error"] = str(exc)
             log.error("variant %s failed: %s", v.name, exc)
         rows.append(row)
-    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), split, accuracy.Method())
+    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), splits[0], accuracy.Method())
+    meta["splits"] = [{"name": sp.label, "fingerprint": sp.fingerprint} for sp in splits]
     meta["method"] = {"name": "ablations", "preset": args.preset, "backbone": backbone.describe()}
     budget = {k: getattr(args, k) for k in ("preset", "model", "backbone", "resolution", "train_objects", "train_scenes", "objects_per_scene", "epochs",
-                                           "batch_size", "lr", "seed")}
+                                           "steps", "batch_size", "lr", "motion_warmup_epochs", "seed", "max_minutes")}
+    budget["examples"] = str(args.examples) if args.examples else None
     budget["total_seconds"] = time.perf_counter() - t_start
-    lines = [f"# Ablations on {split.label}", "", f"`{meta['command']}`  ", f"commit {meta['git_commit']}, {meta['date_utc']}, {meta['machine']['node']} "
+    lines = [f"# Ablations on {', '.join(sp.label for sp in splits)}", "", f"`{meta['command']}`  ", f"commit {meta['git_commit']}, {meta['date_utc']}, {meta['machine']['node']} "
              f"({meta['machine']['cpus']} CPUs)  ", "budget: " + ", ".join(f"{k}={v}" for k, v in budget.items()), ""]
     if args.backbone == "random-tiny":
         lines += ["Random tiny SC-VAE features: this table checks that every switch trains and scores, not FunArt's accuracy.", ""]
-    lines += table(rows, settings)
+    lines += table(rows, [column_key(sp, st) for sp, st in columns])
     print("\n".join(lines))
     out = {"schema": "funart.ablations", "version": 1, "meta": meta, "budget": budget, "variants": rows}
     atomic_write_text(args.out / "ablations.json", json.dumps(out, indent=1, default=accuracy._json_default).replace("NaN", "null"))

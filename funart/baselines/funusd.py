@@ -131,16 +131,29 @@ class FunUSDExample:
     targets: object  # funart.model.targets.ObjectTargets
 
 
-def make_example(name: str, ov, instances, part_instance: np.ndarray, fie_instance: np.ndarray, model_cfg, stride: int) -> FunUSDExample:
-    """Token selection (the same FPS as ``funart.train``) and targets for one labelled O-Voxel."""
+def make_example(name: str, ov, instances, part_instance: np.ndarray, fie_instance: np.ndarray, model_cfg, stride: int,
+                 surface_index: np.ndarray | None = None) -> FunUSDExample:
+    """Token selection (the same FPS as ``funart.train``) and targets for one labelled O-Voxel.
+
+    ``surface_index``: a surface selection already made for this O-Voxel's cells (e.g. the cached
+    one of the frozen-feature route; the same FPS over the same positions), to skip the FPS.
+    """
     from funart.model.targets import object_targets
     from funart.model.tokens import ObjectTokens, select_tokens
 
     inp = EncoderInput.from_ovoxel(ov, stride)
     dummy = ObjectTokens(np.zeros((len(inp.positions), 1), np.float32), inp.positions, np.zeros((len(inp.latent_pos), 1), np.float32), inp.latent_pos)
-    sel = select_tokens(dummy, model_cfg.num_surface_tokens, model_cfg.num_latent_tokens)
-    targets = object_targets(instances, part_instance, fie_instance, sel.surface_index)
-    return FunUSDExample(name, inp, sel.surface_index, sel.latent_index, targets)
+    if surface_index is None:
+        sel = select_tokens(dummy, model_cfg.num_surface_tokens, model_cfg.num_latent_tokens)
+        surface_index, latent_index = sel.surface_index, sel.latent_index
+    else:
+        import torch
+
+        from funart.model.tokens import farthest_point_sampling
+
+        latent_index = farthest_point_sampling(torch.from_numpy(inp.latent_pos), model_cfg.num_latent_tokens).numpy()
+    targets = object_targets(instances, part_instance, fie_instance, surface_index)
+    return FunUSDExample(name, inp, surface_index, latent_index, targets)
 
 
 def _batch(examples: list[FunUSDExample], encoder: PlainSparseEncoder, device):

@@ -151,15 +151,52 @@ def test_funusd_encoder_trains_and_predicts():
     assert pred.obj.extras["prediction"]["status"] == "ok"
 
 
-@pytest.mark.slow
-def test_ablation_runner_smoke(tmp_path):
+def _ablations_script():
     spec = importlib.util.spec_from_file_location("ablations_script", REPO / "benchmarks" / "ablations.py")
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_cached_examples_and_the_equal_step_budget(tmp_path):
+    """--examples reads train_predictor's cached examples (rc_* = reconstructed); --steps gives every
+    variant the same number of optimiser steps, whatever its number of examples."""
+    from funart.model.losses import LossWeights
+    from funart.train.config import TrainConfig
+    from funart.train.store import write_example
+    from funart.train.synthetic import synthetic_examples
+
+    mod = _ablations_script()
+    import train_predictor
+
+    cfg = get_preset("tiny")
+    folder = tmp_path / "examples" / "train"
+    folder.mkdir(parents=True)
+    for k, ex in enumerate(synthetic_examples(6, 0, f0_dim=cfg.f0_dim, z_dim=cfg.z_dim, n_points=160, n_latent=24)):
+        ex = dataclasses.replace(ex, name=f"{'rc' if k < 2 else 'pg'}_{k}")
+        write_example(folder / f"{ex.name}.npz", ex)
+        train_predictor._write_selection(folder / f"{ex.name}.sel.npz", ex, dataclasses.replace(cfg, num_surface_tokens=2 * cfg.num_surface_tokens))
+    data = mod.cached_data(tmp_path, cfg, 64)
+    assert sorted(d.route for d in data) == ["mesh"] * 4 + ["tsdf"] * 2
+    assert all(d.ov is None and len(d.surface_index) == cfg.num_surface_tokens for d in data)  # the prefix of the 2N cache
+    trainer = train_predictor._cached_trainer_class()
+    trainer.work = tmp_path
+    tc = TrainConfig(epochs=1, batch_size=2, plot_every=100, device="cpu")
+    _, _, full = mod.train_variant(get_variant("full"), data, cfg, tc, LossWeights(), tmp_path / "a", None, steps=5, trainer_class=trainer)
+    _, _, gt_only = mod.train_variant(get_variant("no_recon_training"), data, cfg, tc, LossWeights(), tmp_path / "b", None, steps=5, trainer_class=trainer)
+    assert (full["examples"], full["examples_tsdf"], full["epochs"]) == (6, 2, 2)  # ceil(5 / 3 batches)
+    assert (gt_only["examples"], gt_only["examples_tsdf"], gt_only["epochs"]) == (4, 0, 3)  # ceil(5 / 2 batches)
+    with pytest.raises(ConfigError, match="no training examples"):
+        mod.train_variant(get_variant("funusd"), data, cfg, tc, LossWeights(), tmp_path / "c", None, steps=5)  # no O-Voxels stored
+
+
+@pytest.mark.slow
+def test_ablation_runner_smoke(tmp_path):
+    mod = _ablations_script()
     assert mod.main(["--smoke", "--variants", "full,svd_axis,no_cardinal", "--out", str(tmp_path), "--quiet"]) == 0
     data = json.loads((tmp_path / "ablations.json").read_text())
     assert [r["variant"] for r in data["variants"]] == ["full", "svd_axis", "no_cardinal"]
     assert data["variants"][1]["training"]["reused"] == "full"
-    assert all("gt-objects" in r["results"] for r in data["variants"])
+    assert all(any(k.endswith("/ gt-objects") for k in r["results"]) for r in data["variants"])
     assert "| no_cardinal |" in (tmp_path / "ablations.md").read_text()
