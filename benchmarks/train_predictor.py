@@ -324,7 +324,7 @@ def cmd_eval(args) -> int:
     from funart.ovoxel.labels import VoxelLabels
 
     torch.set_num_threads(1)
-    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score))
+    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score, num_surface_tokens=args.infer_tokens))
     fx = FeatureExtractor(load_backbone(args.backbone, device="cpu"))
     results = {}
     for split in ("val_pg", "val_pm"):
@@ -507,6 +507,7 @@ def main(argv=None) -> int:
     p.add_argument("--log-every", type=int, default=20, help="train: log the running loss every this many steps")
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
+    p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")
     p.add_argument("--out", default="/tmp/funart_pred/eval.json")
     p.add_argument("--n", type=int, nargs="+", default=[1024, 1536, 2048, 4096])
     p.add_argument("--limit", type=int, default=19)

@@ -53,6 +53,10 @@ class InferenceConfig:
     min_voxels: int = 32
     min_thickness: float = 1e-3
     """canonical units (object's largest side = 1)."""
+    num_surface_tokens: int | None = None
+    """surface tokens sampled at inference; None = the preset's N. The model has no fixed token
+    count (attention and the mask head are per token), so a larger N than it was trained with
+    gives small FIEs more tokens at the cost of a denser input than training saw."""
 
     def __post_init__(self) -> None:
         for name in ("min_score", "mask_threshold", "fie_part_overlap"):
@@ -61,6 +65,9 @@ class InferenceConfig:
                 raise ConfigError(f"InferenceConfig.{name}: expected a value in [0, 1], got {v!r}")
         if self.nms_iou is not None and not 0.0 < self.nms_iou <= 1.0:
             raise ConfigError(f"InferenceConfig.nms_iou: expected a value in (0, 1] or None, got {self.nms_iou!r}")
+        n = self.num_surface_tokens
+        if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
+            raise ConfigError(f"InferenceConfig.num_surface_tokens: expected a positive integer or None, got {n!r}")
 
 
 @dataclass(frozen=True)
@@ -418,7 +425,7 @@ class PartPredictor:
         reason = degenerate_reason(tokens.f0_pos, tokens.num_latent, self.config)
         if reason is not None:
             return empty_object(name, category, reason, T_world_obj, preset=cfg.name)
-        sel = select_tokens(tokens, cfg.num_surface_tokens, cfg.num_latent_tokens)
+        sel = select_tokens(tokens, self.config.num_surface_tokens or cfg.num_surface_tokens, cfg.num_latent_tokens)
         batch = collate_tokens([sel], self.device)
         with torch.inference_mode():
             if self._autocast:

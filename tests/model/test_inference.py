@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 import torch
 
-from funart.errors import ModelError
+from funart.errors import ConfigError, ModelError
 from funart.geometry import Canonicalization
 from funart.model.config import FIE_LABEL_OFFSET, FINE_LABELS, FUNCTIONAL, NO_PART, PRISMATIC, ROTATIONAL, fine_label_index
 from funart.model.inference import (
@@ -213,6 +213,18 @@ def test_predictor_end_to_end_on_random_weights(tiny_cfg, tmp_path):
     for part in obj.parts:
         assert part.grounding.mask.max() < 300 and part.joint.lower == 0.0
     save_scene(single_object_scene(obj), tmp_path / "p")
+
+
+def test_inference_token_count_can_exceed_the_presets(tiny_cfg):
+    torch.manual_seed(0)
+    model = FunArtPredictor(tiny_cfg)
+    calls = []
+    model.register_forward_pre_hook(lambda m, args: calls.append(args[0].f0.shape[1]))
+    for n in (None, 3 * tiny_cfg.num_surface_tokens):
+        PartPredictor(model, "cpu", InferenceConfig(min_score=0.0, num_surface_tokens=n)).predict(_tokens(), "cab", "cabinet")
+    assert calls == [tiny_cfg.num_surface_tokens, 3 * tiny_cfg.num_surface_tokens]
+    with pytest.raises(ConfigError, match="num_surface_tokens"):
+        InferenceConfig(num_surface_tokens=0)
 
 
 def test_degenerate_objects_give_an_empty_labelled_result(tiny_cfg):
