@@ -286,6 +286,17 @@ def _cached_trainer_class():
     return CachedSelectionTrainer
 
 
+def _keep_train_example(name: str, recon_scenes: str) -> bool:
+    """GT-mesh examples always; reconstructed ones (``rc_s<scene>_<object>``, written by
+    benchmarks/recon_examples.py) when their scene is in ``recon_scenes`` ("all", "none" or "A:B")."""
+    if not name.startswith("rc_") or recon_scenes == "all":
+        return True
+    if recon_scenes == "none":
+        return False
+    lo, hi = (int(x) for x in recon_scenes.split(":"))
+    return lo <= int(name.split("_")[1][1:]) < hi
+
+
 def cmd_train(args) -> int:
     import torch
 
@@ -293,7 +304,7 @@ def cmd_train(args) -> int:
 
     torch.set_num_threads(args.threads)
     cfg = model_config(None, args.preset)
-    train = load_split(args.work, "train")
+    train = [e for e in load_split(args.work, "train") if _keep_train_example(e.name, args.recon_scenes)]
     val = load_split(args.work, "val_pg") + load_split(args.work, "val_pm")
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup_steps,
                        motion_warmup_epochs=args.motion_warmup_epochs, seed=0, device="cpu", torch_threads=args.threads,
@@ -302,7 +313,7 @@ def cmd_train(args) -> int:
     Trainer.work = args.work
     log.info("train %d examples, val %d; model %s; %s", len(train), len(val), cfg, tcfg)
     t0 = time.perf_counter()
-    result = Trainer(cfg, tcfg).fit(train, val, args.work / "run", resume=True, stop_after=args.stop_after)
+    result = Trainer(cfg, tcfg).fit(train, val, args.work / args.run, resume=True, stop_after=args.stop_after, init_from=args.init_from)
     log.info("fit returned after %.0f s: epochs %d..%d", time.perf_counter() - t0, result.start_epoch, len(result.history) - 1)
     return 0
 
@@ -505,6 +516,9 @@ def main(argv=None) -> int:
     p.add_argument("--motion-warmup-epochs", type=float, default=1.0)
     p.add_argument("--eval-every", type=int, default=1)
     p.add_argument("--log-every", type=int, default=20, help="train: log the running loss every this many steps")
+    p.add_argument("--run", default="run", help="train: the run folder under --work")
+    p.add_argument("--init-from", type=Path, default=None, help="train: warm-start a new run from this training checkpoint (e.g. WORK/run/checkpoints/last)")
+    p.add_argument("--recon-scenes", default="all", help="train: reconstructed examples (rc_s<scene>_*) to use: all, none or A:B (scenes A..B-1)")
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")

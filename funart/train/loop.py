@@ -155,11 +155,15 @@ class Trainer:
         run_dir: str | Path,
         resume: bool = True,
         stop_after: int | None = None,
+        init_from: str | Path | None = None,
     ) -> TrainResult:
         """Train for ``cfg.epochs`` epochs (continuing from run_dir/checkpoints/last when ``resume``).
 
         stop_after: train at most this many epochs in this call and return (the run stays
         resumable: a later call continues where this one stopped, on the same schedule).
+        init_from: a training checkpoint folder (another run's checkpoints/last) to warm-start a
+        NEW run from: its weights and optimiser moments, this run's own schedule from step 0
+        (a warm restart). Ignored when run_dir already has a checkpoint to resume.
         """
         if not train:
             raise ConfigError("Trainer.fit: no training examples")
@@ -180,10 +184,14 @@ class Trainer:
             if state.get("train_config") != cfg.to_dict():
                 log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, state.get("train_config"), cfg.to_dict())
             log.info("resumed %s at epoch %d (step %d)", run_dir, start_epoch, global_step)
+        elif init_from is not None:
+            load_training_checkpoint(init_from, model, opt)
+            log.info("warm start of %s from %s (new schedule from step 0)", run_dir, init_from)
         atomic_write_text(
             run_dir / "config.json",
             json.dumps({"model": self.model_cfg.to_dict(), "train": cfg.to_dict(), "loss_weights": self.weights.__dict__,
-                        "num_train": len(train_data), "num_val": len(val_data), "device": str(self.device), "amp_bf16": self.amp}, indent=1),
+                        "num_train": len(train_data), "num_val": len(val_data), "device": str(self.device), "amp_bf16": self.amp,
+                        "init_from": str(init_from) if init_from else None, "train_examples": [e.name for e in train_data]}, indent=1),
         )
         end_epoch = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
         for epoch in range(start_epoch, end_epoch):

@@ -69,6 +69,20 @@ def test_resume_continues_exactly(tiny_cfg, tmp_path):
         load_training_checkpoint(tmp_path / "b" / "checkpoints" / "last", model, opt)  # 1 param group vs 2
 
 
+def test_warm_start_takes_the_weights_and_starts_a_new_schedule(tiny_cfg, tmp_path):
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=1, batch_size=4, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu")
+    first = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "a").model
+    warm = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "b", stop_after=0, init_from=tmp_path / "a" / "checkpoints" / "last")
+    assert warm.start_epoch == 0 and warm.history == []
+    for (name, a), b in zip(first.state_dict().items(), warm.model.state_dict().values()):
+        assert torch.equal(a, b), name
+    config = json.loads((tmp_path / "b" / "config.json").read_text())
+    assert config["init_from"].endswith("last") and len(config["train_examples"]) == 4
+    cold = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "c", stop_after=0).model
+    assert not all(torch.equal(a, b) for a, b in zip(first.state_dict().values(), cold.state_dict().values()))
+
+
 def test_training_checkpoint_of_another_preset_is_refused(tiny_cfg, tmp_path):
     cfg = TrainConfig(epochs=1, batch_size=4, plot_every=100, device="cpu")
     Trainer(tiny_cfg, cfg).fit(_data(4, 0, tiny_cfg), None, tmp_path / "r")
