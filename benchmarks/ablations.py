@@ -132,7 +132,13 @@ def cached_data(work: Path, model_cfg, resolution: int) -> list[Labelled]:
         if ov is not None and ov.resolution != resolution:
             raise ConfigError(f"{ov_path}: O-Voxel resolution {ov.resolution}, --resolution {resolution}")
         sel = work / "examples" / "train" / f"{e.name}.sel.npz"
-        index = np.asarray(read_npz(sel)["surface_index"], np.int64)[: model_cfg.num_surface_tokens] if sel.is_file() else None
+        index = None
+        if sel.is_file():
+            cached = read_npz(sel)
+            if int(cached["num_surface"].reshape(-1)[0]) < model_cfg.num_surface_tokens or int(cached["num_latent"].reshape(-1)[0]) < model_cfg.num_latent_tokens:
+                raise ConfigError(f"{sel}: cached selection of {int(cached['num_surface'].reshape(-1)[0])} / {int(cached['num_latent'].reshape(-1)[0])} tokens, "
+                                  f"the preset needs N = {model_cfg.num_surface_tokens} / L = {model_cfg.num_latent_tokens}; rerun train_predictor.py features")
+            index = np.asarray(cached["surface_index"], np.int64)[: model_cfg.num_surface_tokens]
         out.append(Labelled(e.name, ov, e, route, index))
     return out
 
@@ -203,7 +209,11 @@ def train_variant(variant, data: list[Labelled], model_cfg, train_cfg, loss, run
     if not examples:
         raise ConfigError(f"variant {variant.name}: no training examples")
     if steps:
-        train_cfg = dataclasses.replace(train_cfg, epochs=max(1, math.ceil(steps / math.ceil(len(examples) / train_cfg.batch_size))))
+        # the motion warm-up is given in epochs of the whole data set: keep it the same share of
+        # the steps for a variant that trains on fewer examples (more, shorter epochs)
+        full_epochs = max(1, math.ceil(steps / math.ceil(len(data) / train_cfg.batch_size)))
+        epochs = max(1, math.ceil(steps / math.ceil(len(examples) / train_cfg.batch_size)))
+        train_cfg = dataclasses.replace(train_cfg, epochs=epochs, motion_warmup_epochs=train_cfg.motion_warmup_epochs * epochs / full_epochs)
     if variant.encoder == "funusd":
         from funart.baselines.funusd import EncoderConfig, FunUSDExtractor, make_example, train_funusd
 
@@ -224,7 +234,7 @@ def train_variant(variant, data: list[Labelled], model_cfg, train_cfg, loss, run
         trainer = (trainer_class or Trainer)(model_cfg, train_cfg, loss)
         result = trainer.fit([d.example for d in examples], None, run_dir, resume=False)
         model, history, extractor = result.model.eval(), result.history, None
-    record = {"train_seconds": time.perf_counter() - t0, "examples": len(examples), "epochs": train_cfg.epochs,
+    record = {"train_seconds": time.perf_counter() - t0, "examples": len(examples), "epochs": train_cfg.epochs, "motion_warmup_epochs": train_cfg.motion_warmup_epochs,
               "examples_tsdf": sum(d.route == "tsdf" for d in examples), "epochs_run": len(history),
               "steps_run": history[-1].get("step") if history else 0, "final_train_loss": history[-1].get("train_total") if history else None}
     return model, extractor, record
@@ -305,6 +315,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
+    if args.steps is not None and args.steps < 1:
+        ap.error(f"--steps {args.steps}: expected a positive number of optimiser steps")
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
     if args.smoke:
         args.preset, args.backbone, args.resolution = "tiny", "random-tiny", 32

@@ -378,7 +378,7 @@ def motion_line(report) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--split", required=True, help="funart-synth-val | funart-synth-test | pm-dev | a split .json | articulate3d:<root>")
+    ap.add_argument("--split", required=True, help="funart-synth-val | funart-synth-test | pm-val | pm-dev | a split .json | articulate3d:<root>")
     ap.add_argument("--setting", default="both", choices=[*SETTINGS, "both"])
     ap.add_argument("--method", default="funart", choices=METHODS)
     ap.add_argument("--weights", default=None, help="predictor weights (.safetensors; default assets/predictor/cpu.safetensors)")

@@ -259,7 +259,7 @@ class Builder:
         sel_path = self.out / f"{name}.sel.npz"
         if not self.tp._selection_fits(sel_path, self.model_cfg):
             self.tp._write_selection(sel_path, ex, self.model_cfg)
-        si = read_npz(sel_path)["surface_index"].astype(np.int64)
+        si = read_npz(sel_path)["surface_index"].astype(np.int64)[: self.model_cfg.num_surface_tokens]  # FPS order: the first N
         tok_part = np.asarray(ex.part_instance)[si]
         if not (tok_part >= 0).any():
             sel_path.unlink(missing_ok=True)

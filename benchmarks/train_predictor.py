@@ -286,6 +286,16 @@ def _cached_trainer_class():
     return CachedSelectionTrainer
 
 
+def _recon_scenes_arg(text: str) -> str:
+    """argparse type of --recon-scenes: all, none or A:B with 0 <= A < B."""
+    if text in ("all", "none"):
+        return text
+    lo, sep, hi = text.partition(":")
+    if not (sep and lo.isdigit() and hi.isdigit() and int(lo) < int(hi)):
+        raise argparse.ArgumentTypeError(f"--recon-scenes {text!r}: expected all, none or A:B (integers, 0 <= A < B)")
+    return text
+
+
 def _keep_train_example(name: str, recon_scenes: str) -> bool:
     """GT-mesh examples always; reconstructed ones (``rc_s<scene>_<object>``, written by
     benchmarks/recon_examples.py) when their scene is in ``recon_scenes`` ("all", "none" or "A:B")."""
@@ -353,10 +363,12 @@ def cmd_eval(args) -> int:
             scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
         rep = evaluate(scenes, setting=f"gt-objects/{split}")
         write_report(rep, Path(args.out).with_name(f"{Path(args.out).stem}_{split}"), title=f"FunArt predictor ({args.weights.name}), {split}")
-        results[split] = {"num_objects": len(scenes), "report": rep.to_dict() if hasattr(rep, "to_dict") else asdict(rep)}
+        results[split] = {"num_objects": len(scenes), "weights": str(args.weights), "infer_tokens": args.infer_tokens,
+                          "surface_tokens": args.infer_tokens or predictor.cfg.num_surface_tokens, "report": rep.to_dict() if hasattr(rep, "to_dict") else asdict(rep)}
         log.info("%s: %d objects", split, len(scenes))
-    out = Path(args.out)
-    out.write_text(json.dumps(results, indent=1, default=_json_default))
+    from funart.fsio import atomic_write_text
+
+    atomic_write_text(Path(args.out), json.dumps(results, indent=1, default=_json_default))
     print(json.dumps({k: _headline(v["report"]) for k, v in results.items()}, indent=1, default=_json_default))
     return 0
 
@@ -410,6 +422,7 @@ def cmd_export(args) -> int:
     from funart.model.checkpoint import load_weights
 
     bb = load_backbone(args.backbone, device="cpu")
+    args.src = args.src or args.work / args.run / "model.safetensors"
     extra = {"backbone_id": bb.backbone_id, "backbone_source": str(args.backbone), "resolution": str(RESOLUTION),
              "trained_from": str(args.src), "sha256_fp32": hashlib.sha256(Path(args.src).read_bytes()).hexdigest()}
     dst = export_weights(Path(args.src), args.weights, extra)
@@ -426,7 +439,7 @@ def cmd_summary(args) -> int:
     import shutil
     import subprocess
 
-    run = args.work / "run"
+    run = args.work / args.run
     metas = [json.loads(p.read_text()) for p in sorted((args.work / "ovox").glob("*.meta.json"))]
     counts = collections.Counter(f"{m['split']}/{m['source']}/{m['category']}" for m in metas if "failed" not in m)
     config = json.loads((run / "config.json").read_text())
@@ -500,7 +513,7 @@ def cmd_coverage(args) -> int:
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("stage", choices=("prepare", "features", "train", "eval", "coverage", "export", "summary", "specs"))
-    p.add_argument("--src", type=Path, default=WORK / "run" / "model.safetensors", help="export: the trained fp32 weights")
+    p.add_argument("--src", type=Path, default=None, help="export: the trained fp32 weights (default WORK/RUN/model.safetensors)")
     p.add_argument("--work", type=Path, default=WORK)
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--per-category", type=int, default=12)
@@ -518,7 +531,7 @@ def main(argv=None) -> int:
     p.add_argument("--log-every", type=int, default=20, help="train: log the running loss every this many steps")
     p.add_argument("--run", default="run", help="train: the run folder under --work")
     p.add_argument("--init-from", type=Path, default=None, help="train: warm-start a new run from this training checkpoint (e.g. WORK/run/checkpoints/last)")
-    p.add_argument("--recon-scenes", default="all", help="train: reconstructed examples (rc_s<scene>_*) to use: all, none or A:B (scenes A..B-1)")
+    p.add_argument("--recon-scenes", type=_recon_scenes_arg, default="all", help="train: reconstructed examples (rc_s<scene>_*) to use: all, none or A:B (scenes A..B-1)")
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")

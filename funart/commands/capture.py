@@ -17,7 +17,7 @@ the CLI starts without importing the mapping stack)"""
 
 
 def add_segmenter_option(p: argparse.ArgumentParser) -> None:
-    """The --segmenter option shared by ``funart map`` and ``funart run`` (and ``funart demo``)."""
+    """The --segmenter option shared by ``funart map`` and ``funart run`` (``funart demo`` gets it through run's options)."""
     p.add_argument(
         "--segmenter",
         choices=SEGMENTER_CHOICES,

@@ -436,7 +436,7 @@ class PartPredictor:
         preds = decode_queries(StageArrays.from_stage(out.final, 0), self.config)
         return assemble_object(
             preds, sel.f0_pos, tokens.target_pos, tokens.canon, name, category, T_world_obj, self.labeller, frames, self.config,
-            info={"preset": cfg.name, "queries_kept": [p.query for p in preds]},
+            info={"preset": cfg.name, "surface_tokens": int(len(sel.surface_index)), "queries_kept": [p.query for p in preds]},
         )
 
 

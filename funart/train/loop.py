@@ -184,8 +184,12 @@ class Trainer:
             if state.get("train_config") != cfg.to_dict():
                 log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, state.get("train_config"), cfg.to_dict())
             log.info("resumed %s at epoch %d (step %d)", run_dir, start_epoch, global_step)
+            if init_from is not None:
+                log.warning("%s has a checkpoint to resume: init_from=%s is ignored", run_dir, init_from)
         elif init_from is not None:
             load_training_checkpoint(init_from, model, opt)
+            for group, fresh in zip(opt.param_groups, parameter_groups(model, cfg.weight_decay)):
+                group["weight_decay"] = fresh["weight_decay"]  # this run's settings, not the checkpoint's
             log.info("warm start of %s from %s (new schedule from step 0)", run_dir, init_from)
         atomic_write_text(
             run_dir / "config.json",

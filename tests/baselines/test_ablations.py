@@ -187,6 +187,14 @@ def test_cached_examples_and_the_equal_step_budget(tmp_path):
     _, _, gt_only = mod.train_variant(get_variant("no_recon_training"), data, cfg, tc, LossWeights(), tmp_path / "b", None, steps=5, trainer_class=trainer)
     assert (full["examples"], full["examples_tsdf"], full["epochs"]) == (6, 2, 2)  # ceil(5 / 3 batches)
     assert (gt_only["examples"], gt_only["examples_tsdf"], gt_only["epochs"]) == (4, 0, 3)  # ceil(5 / 2 batches)
+    # the motion warm-up keeps its share of the steps: 5 epochs of the 6-example set = 7.5 of the 4-example set
+    assert (full["motion_warmup_epochs"], gt_only["motion_warmup_epochs"]) == (5.0, 7.5)
+    with pytest.raises(SystemExit):
+        mod.main(["--steps", "0"])
+    small = tmp_path / "examples" / "train" / "pg_5.sel.npz"
+    train_predictor._write_selection(small, data[-1].example, dataclasses.replace(cfg, num_surface_tokens=cfg.num_surface_tokens // 2))
+    with pytest.raises(ConfigError, match="pg_5.sel.npz: cached selection"):
+        mod.cached_data(tmp_path, cfg, 64)
     with pytest.raises(ConfigError, match="no training examples"):
         mod.train_variant(get_variant("funusd"), data, cfg, tc, LossWeights(), tmp_path / "c", None, steps=5)  # no O-Voxels stored
 

@@ -57,7 +57,9 @@ def test_smoke_examples_load_and_select_the_cpu_preset_sizes(smoke_work):
         si, li = sel["surface_index"].astype(np.int64), sel["latent_index"].astype(np.int64)
         assert int(sel["num_surface"].reshape(-1)[0]) == cfg.num_surface_tokens
         assert int(sel["num_latent"].reshape(-1)[0]) == cfg.num_latent_tokens
-        assert len(si) == min(cfg.num_surface_tokens, ex.tokens.num_surface) and len(np.unique(si)) == len(si)
+        # FPS pads with repeats to exactly N when the object has fewer cells
+        assert len(si) == cfg.num_surface_tokens and len(np.unique(si)) == min(cfg.num_surface_tokens, ex.tokens.num_surface)
+        assert len(li) == cfg.num_latent_tokens and len(np.unique(li)) == min(cfg.num_latent_tokens, len(ex.tokens.z))
         assert si.max() < ex.tokens.num_surface and li.max() < len(ex.tokens.z)
         # the instances have masks on the object: movable parts cover some, not all, of its voxels
         movable = np.flatnonzero(np.isin(ex.instances.classes, MOVABLE_CLASSES))

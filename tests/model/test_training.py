@@ -141,3 +141,22 @@ def test_examples_round_trip_on_disk(tiny_cfg, tmp_path):
     paths[1].write_bytes(b"broken")
     with pytest.raises(InputError, match="not a readable training example"):
         read_examples(tmp_path / "ex")
+
+
+def test_train_predictor_recon_scene_filter():
+    import argparse
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "train_predictor.py"
+    spec = importlib.util.spec_from_file_location("train_predictor_for_filter", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    keep = mod._keep_train_example
+    assert keep("pg_cab_s0_y0", "none") and not keep("rc_s3_cab0", "none") and keep("rc_s3_cab0", "all")
+    assert keep("rc_s60_cab0", "0:61") and not keep("rc_s61_cab0", "0:61")
+    for bad in ("5", "0:x", "8:4", "-1:3"):
+        with pytest.raises(argparse.ArgumentTypeError, match="recon-scenes"):
+            mod._recon_scenes_arg(bad)
