@@ -1,0 +1,45 @@
+"""`funart predict` on object folders, then each prediction against its GT (the Articulate3D
+protocol on that one object + a per-part listing): the model card's done-when check.
+
+    funart assets generate --category base_cabinet --seed 100000 --out /tmp/v/pg --no-preview
+    funart assets import ../shared/data/partnet-mobility --ids 41085 --out /tmp/v/pm --no-preview
+    python benchmarks/predict_check.py /tmp/v/pg/base_cabinet_100000 /tmp/v/pm/pm_41085 --out /tmp/v/pred
+"""
+import json, subprocess, sys, time
+import numpy as np
+from pathlib import Path
+from funart.scene import load_scene
+from funart.eval import evaluate
+from funart.eval.convert import object_eval_scene
+from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
+
+ap = __import__("argparse").ArgumentParser(description=__doc__.splitlines()[0])
+ap.add_argument("objects", nargs="+", type=Path, help="scene folders holding one GT object each")
+ap.add_argument("--out", type=Path, required=True, help="predictions go to OUT/<folder name>")
+args = ap.parse_args()
+for src in args.objects:
+    out = args.out / src.name
+    t = time.perf_counter()
+    r = subprocess.run([str(Path(sys.executable).with_name("funart")), "predict", str(src), "--out", str(out), "--device", "cpu"], capture_output=True, text=True)
+    print(f"$ funart predict {src} --out {out}  ({time.perf_counter() - t:.1f} s, rc {r.returncode})")
+    print("  " + (r.stdout.strip().splitlines() or [""])[-1])
+    gt = load_scene(src).objects[0]
+    pred = load_scene(out).objects[0]
+    ov = mesh_to_ovoxel(gt.mesh_at(), config=MeshToOVoxelConfig(resolution=64))
+    scene = object_eval_scene(gt, ov, pred, name=gt.name, category=gt.category)
+    rep = evaluate([scene]).to_dict()
+    a = rep["articulation"]
+    print(f"  protocol: AP50 {a['AP50']['mean']:.3f}, AP50+axis {a['AP50 +axis']['mean']:.3f}, AP50+origin {a['AP50 +origin']['mean']:.3f}, "
+          f"interactable AP50 {(rep.get('interactable') or {}).get('mean', {}).get('AP50')}")
+    gtm = [p for p in gt.parts if p.kind != "fixed"]
+    print(f"  GT movable parts: {[(p.name, p.joint.type, p.label, [f.label for f in p.fies]) for p in gtm]}")
+    for p in pred.parts:
+        if p.kind == "fixed":
+            continue
+        best = None
+        for g in gtm:
+            cos = abs(float(np.dot(p.joint.axis, g.joint.axis)))
+            ang = float(np.degrees(np.arccos(min(1.0, cos))))
+            best = min(best or (1e9, ""), (ang, g.name))
+        print(f"  pred {p.name}: {p.joint.type} label={p.label} score={p.scores.predictor:.2f} FIEs={[f.label for f in p.fies]} "
+              f"axis err to nearest GT axis {best[0]:.1f} deg ({best[1]})")
