@@ -365,6 +365,9 @@ def main(argv: list[str] | None = None) -> int:
     splits = [load_split(name.strip(), smoke=args.smoke) for name in args.split.split(",") if name.strip()]
     settings = ["gt-objects", "reconstructed"] if args.setting == "both" else [args.setting]
     columns = [(split, setting) for split in splits for setting in settings]
+    # the commit and time of the code that runs (read now: the working tree may move on during a long run)
+    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), splits[0], accuracy.Method())
+    meta["splits"] = [{"name": sp.label, "fingerprint": sp.fingerprint} for sp in splits]
     trained: dict[str, tuple] = {}
     rows = []
     for v in variants:
@@ -392,8 +395,6 @@ def main(argv: list[str] | None = None) -> int:
             row["error"] = str(exc)
             log.error("variant %s failed: %s", v.name, exc)
         rows.append(row)
-    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), splits[0], accuracy.Method())
-    meta["splits"] = [{"name": sp.label, "fingerprint": sp.fingerprint} for sp in splits]
     meta["method"] = {"name": "ablations", "preset": args.preset, "backbone": backbone.describe()}
     budget = {k: getattr(args, k) for k in ("preset", "model", "backbone", "resolution", "train_objects", "train_scenes", "objects_per_scene", "epochs",
                                            "steps", "batch_size", "lr", "motion_warmup_epochs", "seed", "max_minutes")}
