@@ -18,8 +18,13 @@ def git_sha() -> str:
         return "unknown"
 
 
-def timed(fn: Callable[[], object], repeats: int, warmup: int) -> list[float]:
-    """Call ``fn`` ``warmup`` times untimed, then ``repeats`` times; the wall-clock seconds of each timed call."""
+def timed(fn: Callable[[], object], repeats: int, warmup: int, budget_s: float | None = None) -> list[float]:
+    """Call ``fn`` ``warmup`` times untimed, then ``repeats`` times; the wall-clock seconds of each timed call.
+
+    ``budget_s``: stop the timed calls early once this long has passed since the start (a
+    pathologically slow case - e.g. 2 threads on a loaded shared CPU - keeps its first times).
+    """
+    t_start = time.perf_counter()
     for _ in range(warmup):
         fn()
     out = []
@@ -27,4 +32,6 @@ def timed(fn: Callable[[], object], repeats: int, warmup: int) -> list[float]:
         t0 = time.perf_counter()
         fn()
         out.append(time.perf_counter() - t0)
+        if budget_s is not None and time.perf_counter() - t_start > budget_s:
+            break
     return out

@@ -34,30 +34,16 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-from _common import git_sha  # noqa: E402
+from _common import git_sha, timed  # noqa: E402
 
+# one untimed warm-up call; a case stops early after 20 s (a pathologically slow case keeps its first times)
+TIMING = dict(warmup=1, budget_s=20.0)
 
 
 def record(name: str, params: dict, seconds: list[float], sha: str, **extra) -> dict:
     s = np.asarray(seconds)
     return {"name": name, "params": params, "device": "cpu", "median_s": float(np.median(s)),
             "p90_s": float(np.percentile(s, 90)), "n": int(len(s)), "git_sha": sha, **extra}
-
-
-def timed(fn, repeats: int, warmup: int = 1, budget_s: float = 20.0) -> list[float]:
-    """Wall times of ``repeats`` calls after ``warmup``; stops early once ``budget_s`` is spent
-    (a pathologically slow case - e.g. 2 threads on a loaded shared CPU - keeps its first times)."""
-    t_start = time.perf_counter()
-    for _ in range(warmup):
-        fn()
-    out = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-        if time.perf_counter() - t_start > budget_s:
-            break
-    return out
 
 
 def box_shell(R: int):
@@ -81,7 +67,7 @@ def conv_cases(smoke: bool, repeats: int, sha: str) -> list[dict]:
     R = 64 if smoke else 128
     coords = box_shell(R)
     n = len(coords)
-    out = [record("neighbour_map", {"R": R, "voxels": n}, timed(lambda: build_neighbour_map(coords, (R,) * 3), repeats), sha)]
+    out = [record("neighbour_map", {"R": R, "voxels": n}, timed(lambda: build_neighbour_map(coords, (R,) * 3), repeats, **TIMING), sha)]
     channels = (16,) if smoke else (16, 32, 64)
     for threads in (1, 2):
         torch.set_num_threads(threads)
@@ -94,14 +80,14 @@ def conv_cases(smoke: bool, repeats: int, sha: str) -> list[dict]:
             for be in backends:
                 with torch.no_grad():
                     out.append(record(f"conv/{be}/{threads}t/c{c}/fwd", params,
-                                      timed(lambda: submanifold_conv3d(x, w, b, backend=be), repeats), sha))
+                                      timed(lambda: submanifold_conv3d(x, w, b, backend=be), repeats, **TIMING), sha))
             xf, wp, bp = x.feats.clone().requires_grad_(), w.clone().requires_grad_(), b.clone().requires_grad_()
 
             def fwd_bwd():
                 o = submanifold_conv3d(x.replace(xf), wp, bp, backend="torch")
                 o.feats.square().sum().backward()
 
-            out.append(record(f"conv/torch/{threads}t/c{c}/fwd+bwd", params, timed(fwd_bwd, repeats), sha))
+            out.append(record(f"conv/torch/{threads}t/c{c}/fwd+bwd", params, timed(fwd_bwd, repeats, **TIMING), sha))
     torch.set_num_threads(1)
     return out
 
@@ -168,7 +154,7 @@ def _model_case(kind: str, R: int, repeats: int, q) -> None:
     gc.collect()
     base = _status_mb("VmRSS")  # after the model (weights) and the input exist
     _reset_peak()
-    secs = timed(run, repeats)
+    secs = timed(run, repeats, **TIMING)
     q.put({"seconds": secs, "voxels": int(len(ov.coords)), "peak_rss_mb": _status_mb("VmHWM"), "base_rss_mb": base,
            "weights_mb": sum(p.numel() * p.element_size() for m in (bb.encoder, bb.decoder) for p in m.parameters()) / 2**20,
            "params_m": (bb.encoder.num_parameters() + bb.decoder.num_parameters()) / 1e6, "weights": weights})

@@ -49,6 +49,8 @@ REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
+from train_predictor import _json_default  # noqa: E402  (numpy -> JSON, shared with the training driver)
+
 log = logging.getLogger("recon_examples")
 
 WORK = Path("/tmp/funart_pred")
@@ -337,14 +339,6 @@ def _until(text: str | None) -> float | None:
 
 def _stat(a: np.ndarray, f) -> float | None:
     return float(f(a)) if len(a) else None
-
-
-def _json_default(o):
-    if isinstance(o, np.ndarray):
-        return o.tolist()
-    if isinstance(o, (np.floating, np.integer)):
-        return o.item()
-    return str(o)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -1,4 +1,4 @@
-"""benchmarks/_common.timed: the one timing helper of bench_export (warm-up 0) and bench_model (warm-up 1)."""
+"""benchmarks/_common.timed: the one timing helper of bench_export (warm-up 0), bench_model (warm-up 1) and bench_backbone (warm-up 1, 20 s budget)."""
 
 from __future__ import annotations
 
@@ -28,3 +28,10 @@ def test_timed_measures_the_call():
 def test_warmup_is_explicit():
     with pytest.raises(TypeError):
         timed(lambda: None, 1)  # type: ignore[call-arg]
+
+
+def test_budget_stops_the_timed_calls_early():
+    import time
+
+    secs = timed(lambda: time.sleep(0.02), 50, warmup=1, budget_s=0.05)
+    assert 1 <= len(secs) < 50  # bench_backbone's 20 s budget, scaled down
