@@ -53,6 +53,11 @@ class InferenceConfig:
     min_voxels: int = 32
     min_thickness: float = 1e-3
     """canonical units (object's largest side = 1)."""
+    none_class: str = "discard"
+    """"discard": drop queries whose most likely class is "none" (the seed). "rank": Mask2Former's
+    instance inference: every query takes its most likely part class (rotational, prismatic,
+    functional), scored p(that class) x IoU estimate, and ``min_score`` alone decides; this keeps
+    parts whose class head hedges towards "none" (a class head that overfits does)."""
     num_surface_tokens: int | None = None
     """surface tokens sampled at inference; None = the preset's N. The model has no fixed token
     count (attention and the mask head are per token), so a larger N than it was trained with
@@ -63,6 +68,8 @@ class InferenceConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"InferenceConfig.{name}: expected a value in [0, 1], got {v!r}")
+        if self.none_class not in ("discard", "rank"):
+            raise ConfigError(f"InferenceConfig.none_class: expected 'discard' or 'rank', got {self.none_class!r}")
         if self.nms_iou is not None and not 0.0 < self.nms_iou <= 1.0:
             raise ConfigError(f"InferenceConfig.nms_iou: expected a value in (0, 1] or None, got {self.nms_iou!r}")
         n = self.num_surface_tokens
@@ -140,6 +147,8 @@ def decode_queries(stage: StageArrays, config: InferenceConfig = InferenceConfig
     out: list[QueryPrediction] = []
     for k in range(len(probs)):
         c = int(np.argmax(probs[k]))
+        if config.none_class == "rank":
+            c = int(np.argmax(probs[k, :NO_PART]))  # CLASS_NAMES puts "none" last
         score = float(probs[k, c] * iou[k])
         if c == NO_PART or score < config.min_score or masks[k].sum() < config.min_mask_tokens:
             continue

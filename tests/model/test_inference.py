@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -239,3 +241,17 @@ def test_degenerate_objects_give_an_empty_labelled_result(tiny_cfg):
     assert degenerate_reason(box_shell_points(400), 12) is None
     with pytest.raises(ModelError, match="expects 8 / 4"):
         predictor.predict(_tokens(f0_dim=6), "wrong", "object")
+
+
+def test_none_class_rank_keeps_a_part_the_class_head_hedges_on():
+    arrays = _stage_arrays(20, [dict(cls=ROTATIONAL, tokens=np.arange(10))])
+    logits = arrays.class_logits.copy()
+    logits[0] = [1.0, -2.0, -2.0, 1.5]  # p(none) 0.59 > p(rotational) 0.36
+    arrays = dataclasses.replace(arrays, class_logits=logits)
+    assert decode_queries(arrays) == []  # the seed's rule drops it
+    kept = decode_queries(arrays, InferenceConfig(none_class="rank"))
+    assert [(p.query, p.kind) for p in kept] == [(0, "rotational")]
+    assert kept[0].score == pytest.approx(kept[0].class_probs["rotational"], rel=1e-4)  # x IoU estimate ~1
+    assert decode_queries(arrays, InferenceConfig(none_class="rank", min_score=0.5)) == []
+    with pytest.raises(ConfigError, match="none_class"):
+        InferenceConfig(none_class="argmax")
