@@ -67,6 +67,18 @@ class ModelConfig:
     origin_mode: str = "centroid_offset"
     """"centroid_offset" (soft-mask centroid + regressed offset) or "absolute" (the origin head
     regresses the point directly: the absolute-origin ablation)."""
+    position_in_tokens: bool = False
+    """True: each token's content is its projected features plus its position embedding (as in
+    ViT), so the per-token mask features know where a token is. False (the seed's DETR style, and
+    every shipped checkpoint): positions enter only the attention queries and keys, so tokens
+    whose features are identical get identical mask logits. Off by default: in a 48-object
+    fitting test it learned masks no faster (benchmarks/RESULTS.md)."""
+    local_context_layers: int = 0
+    """EdgeConv layers (``funart.model.layers.LocalContext``) over each surface token's
+    ``local_context_k`` nearest tokens before the encoder; 0 = none (every shipped checkpoint).
+    Off by default: in the 48-object fitting test two layers raised the rotational-part mask IoU
+    only from 0.27 to 0.32 and doubled the step time (benchmarks/RESULTS.md)."""
+    local_context_k: int = 16
     num_classes: int = len(CLASS_NAMES)
     num_fine_labels: int = len(FINE_LABELS)
 

@@ -153,3 +153,38 @@ class DecoderLayer(nn.Module):
         out, _ = self.self_attn(h + query_pos, h + query_pos, h)
         queries = queries + self.dropout(out)
         return self.ffn(queries), weights
+
+
+def knn_indices(pos: torch.Tensor, k: int) -> torch.Tensor:
+    """(B, N, 3) positions -> (B, N, k) indices of each token's k nearest tokens (itself first)."""
+    k = min(k, pos.shape[1])
+    dist = torch.cdist(pos.float(), pos.float())  # [B, N, N]
+    return dist.topk(k, dim=-1, largest=False).indices
+
+
+class LocalContext(nn.Module):
+    """EdgeConv (DGCNN) over each token's k nearest tokens, residual and pre-norm:
+    x_i + max_j MLP([h_i, h_j - h_i, (p_j - p_i) / r]), h = LayerNorm(x), r = the mean distance
+    to the k-th neighbour.
+
+    Global attention compares tokens anywhere on the object; what tells a door from its frame is
+    local (a gap line, a depth step, a handle next to an edge), so this layer hands every token its
+    neighbourhood's geometry before the encoder."""
+
+    def __init__(self, d_model: int, k: int):
+        super().__init__()
+        self.k = k
+        self.norm = nn.LayerNorm(d_model)
+        self.mlp = MLP(2 * d_model + 3, d_model, d_model, 2)
+
+    def forward(self, x: torch.Tensor, pos: torch.Tensor, neighbours: torch.Tensor) -> torch.Tensor:
+        """x (B, N, d), pos (B, N, 3), neighbours (B, N, k) -> (B, N, d)."""
+        B, N, k = neighbours.shape
+        h = self.norm(x)
+        flat = neighbours.reshape(B, N * k, 1)
+        h_j = torch.gather(h, 1, flat.expand(-1, -1, h.shape[-1])).view(B, N, k, -1)  # [B, N, k, d]
+        p_j = torch.gather(pos, 1, flat.expand(-1, -1, 3)).view(B, N, k, 3)
+        rel = p_j - pos[:, :, None]
+        radius = rel[:, :, -1].norm(dim=-1).mean(-1).clamp_min(1e-6)[:, None, None, None]  # [B, 1, 1, 1]
+        edge = torch.cat([h[:, :, None].expand(-1, -1, k, -1), h_j - h[:, :, None], rel / radius], dim=-1)
+        return x + self.mlp(edge).max(dim=2).values

@@ -15,7 +15,7 @@ from torch import nn
 from funart.errors import ModelError
 from funart.model.config import ModelConfig
 from funart.model.decoder import PartDecoder
-from funart.model.layers import EncoderLayer, PositionEmbedding
+from funart.model.layers import EncoderLayer, LocalContext, PositionEmbedding, knn_indices
 from funart.model.outputs import PredictorOutput
 from funart.model.tokens import TokenBatch
 
@@ -31,6 +31,7 @@ class FunArtPredictor(nn.Module):
         self.latent_proj = nn.Sequential(nn.Linear(cfg.z_dim, d), nn.LayerNorm(d))
         self.pos_embed = PositionEmbedding(cfg.num_pos_freqs, d)  # shared: one canonical frame
         self.token_type = nn.Embedding(2, d)  # 0 = surface (F0), 1 = latent (Z)
+        self.local_context = nn.ModuleList(LocalContext(d, cfg.local_context_k) for _ in range(cfg.local_context_layers))
         self.encoder = nn.ModuleList(EncoderLayer(d, cfg.num_heads, cfg.ffn_dim, cfg.dropout) for _ in range(cfg.num_encoder_layers))
         self.encoder_norm = nn.LayerNorm(d)
         self.mask_features = nn.Linear(d, d)
@@ -54,10 +55,18 @@ class FunArtPredictor(nn.Module):
         surface_pos = self.pos_embed(batch.f0_pos) + self.token_type.weight[0]  # [B, N, d]
         latent_pos = self.pos_embed(batch.z_pos) + self.token_type.weight[1]  # [B, L, d]
         x = self.surface_proj(batch.f0)
+        if self.cfg.position_in_tokens:
+            x = x + surface_pos
+        if len(self.local_context):
+            neighbours = knn_indices(batch.f0_pos, self.cfg.local_context_k)
+            for layer in self.local_context:
+                x = layer(x, batch.f0_pos.float(), neighbours)
         for layer in self.encoder:
             x = layer(x, surface_pos)
         x = self.encoder_norm(x)
         latent = self.latent_proj(batch.z)
+        if self.cfg.position_in_tokens:
+            latent = latent + latent_pos
         if not self.cfg.use_latent_tokens:  # F0-only ablation: no Z tokens in the decoder's memory
             latent, latent_pos = latent[:, :0], latent_pos[:, :0]
         stages, weights, blocks = self.decoder(

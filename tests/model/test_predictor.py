@@ -109,3 +109,44 @@ def test_runs_under_bf16_autocast(tiny_cfg):
     assert loss.dtype == torch.float32 and torch.isfinite(loss)
     loss.backward()
     assert all(torch.isfinite(p.grad).all() for p in model.parameters() if p.grad is not None)
+
+
+@pytest.mark.parametrize("in_tokens", [False, True])
+def test_positions_in_tokens_let_masks_separate_identical_geometry(tiny_cfg, in_tokens):
+    # Every surface token has the same F0 feature (a flat panel looks the same everywhere). With
+    # positions only in the attention keys (weights v1 / v2) every value is identical, so each
+    # query's mask logits are constant over the tokens: two identical doors cannot be told apart.
+    cfg = dataclasses.replace(tiny_cfg, position_in_tokens=in_tokens)
+    torch.manual_seed(0)
+    model = FunArtPredictor(cfg).eval()
+    batch = random_batch(cfg, batch_size=1)
+    batch = TokenBatch(batch.f0[:, :1].expand_as(batch.f0).contiguous(), batch.f0_pos, batch.z, batch.z_pos)
+    with torch.no_grad():
+        logits = model(batch).final.mask_logits[0]  # [K, N]
+    spread = (logits.max(-1).values - logits.min(-1).values).max()
+    if in_tokens:
+        assert spread > 1e-2
+    else:
+        assert spread < 1e-4
+
+
+def test_local_context_sees_only_the_k_nearest_tokens(tiny_cfg):
+    from funart.model.layers import LocalContext, knn_indices
+
+    torch.manual_seed(0)
+    pos = torch.rand(1, 30, 3)
+    x = torch.randn(1, 30, tiny_cfg.d_model)
+    layer = LocalContext(tiny_cfg.d_model, k=4)
+    nb = knn_indices(pos, 4)
+    assert nb.shape == (1, 30, 4) and torch.equal(nb[0, :, 0], torch.arange(30))  # itself first
+    out = layer(x, pos, nb)
+    far = torch.cdist(pos[0, :1], pos[0]).argsort(-1)[0, -1]  # token 0's farthest token
+    x2 = x.clone()
+    x2[0, far] += 10.0
+    out2 = layer(x2, pos, nb)
+    assert torch.allclose(out[0, 0], out2[0, 0])  # a far token does not change token 0
+    assert not torch.allclose(out[0, far], out2[0, far])
+    cfg = dataclasses.replace(tiny_cfg, local_context_layers=1, local_context_k=4)
+    model = FunArtPredictor(cfg)
+    model(random_batch(cfg)).final.mask_logits.sum().backward()
+    assert all(p.grad is not None for p in model.local_context.parameters())
