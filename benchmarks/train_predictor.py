@@ -176,10 +176,36 @@ def args_work() -> Path:
     return _WORK[0]
 
 
-def model_config(backbone=None, preset: str = "cpu"):
+def _overrides(items: list[str] | None, option: str) -> dict:
+    """``FIELD=VALUE`` strings -> {field: value}, VALUE read as JSON where it parses (0.1, false)."""
+    fields = {}
+    for item in items or []:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"{option} {item!r}: expected FIELD=VALUE")
+        try:
+            fields[key] = json.loads(value)
+        except json.JSONDecodeError:
+            fields[key] = value
+    return fields
+
+
+def model_config(backbone=None, preset: str = "cpu", overrides: list[str] | None = None):
+    """The preset, with ``--set FIELD=VALUE`` overrides."""
     from funart.model.config import get_preset
 
-    return get_preset(preset)
+    return get_preset(preset, **_overrides(overrides, "--set"))
+
+
+def loss_weights(overrides: list[str] | None = None):
+    """The default LossWeights, with ``--loss FIELD=VALUE`` overrides."""
+    from funart.errors import ConfigError
+    from funart.model.losses import LossWeights
+
+    try:
+        return LossWeights(**_overrides(overrides, "--loss"))
+    except TypeError as exc:
+        raise ConfigError(f"--loss: {exc}") from None
 
 
 def cmd_features(args) -> int:
@@ -313,7 +339,7 @@ def cmd_train(args) -> int:
     from funart.train.config import TrainConfig
 
     torch.set_num_threads(args.threads)
-    cfg = model_config(None, args.preset)
+    cfg = model_config(None, args.preset, args.set)
     train = [e for e in load_split(args.work, "train") if _keep_train_example(e.name, args.recon_scenes)]
     val = load_split(args.work, "val_pg") + load_split(args.work, "val_pm")
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup_steps,
@@ -323,7 +349,9 @@ def cmd_train(args) -> int:
     Trainer.work = args.work
     log.info("train %d examples, val %d; model %s; %s", len(train), len(val), cfg, tcfg)
     t0 = time.perf_counter()
-    result = Trainer(cfg, tcfg).fit(train, val, args.work / args.run, resume=True, stop_after=args.stop_after, init_from=args.init_from)
+    weights = loss_weights(args.loss)
+    log.info("loss weights %s", weights)
+    result = Trainer(cfg, tcfg, weights).fit(train, val, args.work / args.run, resume=True, stop_after=args.stop_after, init_from=args.init_from)
     log.info("fit returned after %.0f s: epochs %d..%d", time.perf_counter() - t0, result.start_epoch, len(result.history) - 1)
     return 0
 
@@ -345,7 +373,7 @@ def cmd_eval(args) -> int:
     from funart.ovoxel.labels import VoxelLabels
 
     torch.set_num_threads(1)
-    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score, num_surface_tokens=args.infer_tokens))
+    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score, num_surface_tokens=args.infer_tokens, none_class=args.none_class, mask_threshold=args.mask_threshold))
     fx = FeatureExtractor(load_backbone(args.backbone, device="cpu"))
     results = {}
     for split in ("val_pg", "val_pm"):
@@ -520,6 +548,8 @@ def main(argv=None) -> int:
     p.add_argument("--shard", default="0/1")
     p.add_argument("--backbone", default="native")
     p.add_argument("--preset", default="cpu")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="train: override a ModelConfig field of the preset (repeatable)")
+    p.add_argument("--loss", action="append", default=[], metavar="FIELD=VALUE", help="train: override a LossWeights field (repeatable)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--epochs", type=int, default=8)
     p.add_argument("--stop-after", type=int, default=None)
@@ -535,6 +565,8 @@ def main(argv=None) -> int:
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")
+    p.add_argument("--mask-threshold", type=float, default=0.5, help="eval: InferenceConfig.mask_threshold")
+    p.add_argument("--none-class", choices=("discard", "rank"), default="discard", help="eval: InferenceConfig.none_class")
     p.add_argument("--out", default="/tmp/funart_pred/eval.json")
     p.add_argument("--n", type=int, nargs="+", default=[1024, 1536, 2048, 4096])
     p.add_argument("--limit", type=int, default=19)

@@ -10,6 +10,7 @@ Nothing is pickled; loading validates every piece and raises ModelError naming t
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -69,10 +70,19 @@ def save_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimiz
     return folder
 
 
-def load_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimizer: torch.optim.Optimizer | None = None) -> dict:
+# ModelConfig fields a warm start may change: they change what the layers compute, not which
+# tensors exist, so the checkpoint's weights are a valid starting point for the new config.
+WARM_START_MUTABLE_FIELDS = ("position_in_tokens", "dropout")
+
+
+def load_training_checkpoint(
+    folder: str | Path, model: FunArtPredictor, optimizer: torch.optim.Optimizer | None = None, warm_start: bool = False
+) -> dict:
     """Restore ``model`` (and ``optimizer``) from ``folder``; returns the saved state dict.
 
-    The checkpoint's model config must equal ``model.cfg`` (ModelError otherwise).
+    The checkpoint's model config must equal ``model.cfg`` (ModelError otherwise); with
+    ``warm_start`` it may differ in ``WARM_START_MUTABLE_FIELDS`` (e.g. fine-tuning weights
+    trained without positions in the tokens into a model with them).
     """
     folder = Path(folder)
     if not (folder / STATE_FILE).is_file():
@@ -83,6 +93,12 @@ def load_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimiz
         raise ModelError(f"{folder / STATE_FILE}: not valid JSON (corrupted?): {exc}") from None
     tensors, metadata = read_safetensors(folder / MODEL_FILE)
     cfg = read_weights_config(folder / MODEL_FILE, metadata)
+    if warm_start:
+        cfg = dataclasses.replace(cfg, **{k: getattr(model.cfg, k) for k in WARM_START_MUTABLE_FIELDS})
+        changed = {k: (getattr(read_weights_config(folder / MODEL_FILE, metadata), k), getattr(model.cfg, k)) for k in WARM_START_MUTABLE_FIELDS}
+        changed = {k: v for k, v in changed.items() if v[0] != v[1]}
+        if changed:
+            log.warning("warm start from %s changes model fields (checkpoint -> run): %s", folder, changed)
     if cfg != model.cfg:
         raise ModelError(f"{folder}: checkpoint was made with model preset {cfg.name!r} ({cfg}), the run uses {model.cfg.name!r} ({model.cfg})")
     load_state_into(model, {k: v.to(next(model.parameters()).device) for k, v in tensors.items()}, str(folder / MODEL_FILE))

@@ -187,7 +187,7 @@ class Trainer:
             if init_from is not None:
                 log.warning("%s has a checkpoint to resume: init_from=%s is ignored", run_dir, init_from)
         elif init_from is not None:
-            load_training_checkpoint(init_from, model, opt)
+            load_training_checkpoint(init_from, model, opt, warm_start=True)
             for group, fresh in zip(opt.param_groups, parameter_groups(model, cfg.weight_decay)):
                 group["weight_decay"] = fresh["weight_decay"]  # this run's settings, not the checkpoint's
             log.info("warm start of %s from %s (new schedule from step 0)", run_dir, init_from)

@@ -160,3 +160,64 @@ def test_train_predictor_recon_scene_filter():
     for bad in ("5", "0:x", "8:4", "-1:3"):
         with pytest.raises(argparse.ArgumentTypeError, match="recon-scenes"):
             mod._recon_scenes_arg(bad)
+
+
+def test_warm_start_may_change_position_in_tokens_only(tiny_cfg, tmp_path):
+    import dataclasses
+
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=1, batch_size=4, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu")
+    new = dataclasses.replace(tiny_cfg, position_in_tokens=True)
+    first = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "a").model
+    last = tmp_path / "a" / "checkpoints" / "last"
+    warm = Trainer(new, cfg).fit(train, None, tmp_path / "b", stop_after=0, init_from=last)
+    assert warm.model.cfg.position_in_tokens and not first.cfg.position_in_tokens
+    for (name, a), b in zip(first.state_dict().items(), warm.model.state_dict().values()):
+        assert torch.equal(a, b), name
+    with pytest.raises(ModelError, match="checkpoint was made with model preset"):  # resuming is exact
+        load_training_checkpoint(last, FunArtPredictor(new))
+    with pytest.raises(ModelError, match="checkpoint was made with model preset"):  # a size is never mutable
+        Trainer(get_preset("tiny", num_queries=4), cfg).fit(train, None, tmp_path / "c", stop_after=0, init_from=last)
+
+
+def test_checkpoints_from_before_the_token_options_load_with_them_off(tiny_cfg, tmp_path):
+    import dataclasses
+
+    from funart.model.checkpoint import save_weights
+
+    model = FunArtPredictor(tiny_cfg)
+    path = save_weights(model, tmp_path / "w.safetensors")
+    from safetensors import safe_open
+    from safetensors.torch import save_file
+
+    with safe_open(str(path), framework="pt") as fh:
+        meta, tensors = dict(fh.metadata()), {k: fh.get_tensor(k) for k in fh.keys()}
+    config = json.loads(meta["config"])
+    for field in ("position_in_tokens", "local_context_layers", "local_context_k"):
+        del config[field]  # what weights v1 / v2 carry
+    save_file(tensors, str(path), metadata={**meta, "config": json.dumps(config)})
+    assert load_weights(path, preset="tiny").cfg.position_in_tokens is False
+    with pytest.raises(ModelError, match="position_in_tokens"):
+        load_weights(path, preset=dataclasses.replace(tiny_cfg, position_in_tokens=True))
+
+
+def test_train_predictor_model_overrides():
+    import importlib.util
+    import sys
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[2] / "benchmarks" / "train_predictor.py"
+    spec = importlib.util.spec_from_file_location("train_predictor_for_set", path)
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    cfg = mod.model_config(None, "tiny", ["position_in_tokens=false", "dropout=0.1", "origin_mode=absolute"])
+    assert cfg.position_in_tokens is False and cfg.dropout == 0.1 and cfg.origin_mode == "absolute"
+    with pytest.raises(SystemExit, match="FIELD=VALUE"):
+        mod.model_config(None, "tiny", ["dropout"])
+    with pytest.raises(ConfigError, match="dropout"):
+        mod.model_config(None, "tiny", ["dropout=2"])
+    w = mod.loss_weights(["dice=5", "focal_alpha=0.5", "focal_gamma=0"])
+    assert (w.dice, w.focal_alpha, w.focal_gamma, w.mask_focal) == (5, 0.5, 0, 5.0)
+    with pytest.raises(ConfigError, match="--loss.*bce"):
+        mod.loss_weights(["bce=5"])
