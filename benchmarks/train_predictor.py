@@ -192,9 +192,15 @@ def _overrides(items: list[str] | None, option: str) -> dict:
 
 def model_config(backbone=None, preset: str = "cpu", overrides: list[str] | None = None):
     """The preset, with ``--set FIELD=VALUE`` overrides."""
-    from funart.model.config import get_preset
+    import dataclasses
 
-    return get_preset(preset, **_overrides(overrides, "--set"))
+    from funart.errors import ConfigError
+    from funart.model.config import ModelConfig, get_preset
+
+    try:
+        return get_preset(preset, **_overrides(overrides, "--set"))
+    except TypeError as exc:
+        raise ConfigError(f"--set: {exc} (fields: {[f.name for f in dataclasses.fields(ModelConfig)]})") from None
 
 
 def loss_weights(overrides: list[str] | None = None):
@@ -392,6 +398,7 @@ def cmd_eval(args) -> int:
         rep = evaluate(scenes, setting=f"gt-objects/{split}")
         write_report(rep, Path(args.out).with_name(f"{Path(args.out).stem}_{split}"), title=f"FunArt predictor ({args.weights.name}), {split}")
         results[split] = {"num_objects": len(scenes), "weights": str(args.weights), "infer_tokens": args.infer_tokens,
+                          "inference": asdict(predictor.config),
                           "surface_tokens": args.infer_tokens or predictor.cfg.num_surface_tokens, "report": rep.to_dict() if hasattr(rep, "to_dict") else asdict(rep)}
         log.info("%s: %d objects", split, len(scenes))
     from funart.fsio import atomic_write_text

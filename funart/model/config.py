@@ -71,13 +71,14 @@ class ModelConfig:
     """True: each token's content is its projected features plus its position embedding (as in
     ViT), so the per-token mask features know where a token is. False (the seed's DETR style, and
     every shipped checkpoint): positions enter only the attention queries and keys, so tokens
-    whose features are identical get identical mask logits. Off by default: in a 48-object
-    fitting test it learned masks no faster (benchmarks/RESULTS.md)."""
+    whose features are identical get identical mask logits. Off by default: in the 48-object
+    fitting probe (``benchmarks/fit_speed.py``, RESULTS.md) it learned masks no faster."""
     local_context_layers: int = 0
     """EdgeConv layers (``funart.model.layers.LocalContext``) over each surface token's
     ``local_context_k`` nearest tokens before the encoder; 0 = none (every shipped checkpoint).
-    Off by default: in the 48-object fitting test two layers raised the rotational-part mask IoU
-    only from 0.27 to 0.32 and doubled the step time (benchmarks/RESULTS.md)."""
+    Off by default: in the 48-object fitting probe (``benchmarks/fit_speed.py``, RESULTS.md) two
+    layers on top of ``position_in_tokens`` raised the rotational-part mask IoU only from 0.25 to
+    0.32 and doubled the step time."""
     local_context_k: int = 16
     num_classes: int = len(CLASS_NAMES)
     num_fine_labels: int = len(FINE_LABELS)
@@ -98,8 +99,15 @@ class ModelConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"ModelConfig[{self.name}].{name}: expected a positive integer, got {value!r}")
-        if not isinstance(self.num_encoder_layers, int) or self.num_encoder_layers < 0:
-            raise ConfigError(f"ModelConfig[{self.name}].num_encoder_layers: expected an integer >= 0, got {self.num_encoder_layers!r}")
+        if self.local_context_k is True or not isinstance(self.local_context_k, int) or self.local_context_k < 1:
+            raise ConfigError(f"ModelConfig[{self.name}].local_context_k: expected a positive integer, got {self.local_context_k!r}")
+        for name in ("num_encoder_layers", "local_context_layers"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise ConfigError(f"ModelConfig[{self.name}].{name}: expected an integer >= 0, got {value!r}")
+        for name in ("use_latent_tokens", "position_in_tokens"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"ModelConfig[{self.name}].{name}: expected true or false, got {getattr(self, name)!r}")
         if self.d_model % self.num_heads:
             raise ConfigError(f"ModelConfig[{self.name}]: d_model {self.d_model} is not divisible by num_heads {self.num_heads}")
         if self.origin_mode not in ("centroid_offset", "absolute"):

@@ -1,8 +1,9 @@
 """Inference: decoder output -> filtered part / FIE predictions -> a functional scene graph object.
 
 Steps for one object (canonical frame until step 3):
-1. ``decode_queries``: drop queries whose best class is "none", whose predictor score
-   (p(class) x estimated IoU) is below ``min_score``, or whose binarised mask (sigmoid > 0.5) has
+1. ``decode_queries``: drop queries whose best class is "none" (``none_class="discard"``; with
+   "rank" each query takes its best part class instead), whose predictor score (p(class) x
+   estimated IoU) is below ``min_score``, or whose binarised mask (sigmoid > ``mask_threshold``) has
    fewer than ``min_mask_tokens`` tokens; then a greedy same-group mask NMS (movable parts among
    themselves, FIEs among themselves) drops a query whose mask overlaps a better one by IoU >
    ``nms_iou`` (duplicate queries otherwise give two copies of one door).
@@ -54,10 +55,12 @@ class InferenceConfig:
     min_thickness: float = 1e-3
     """canonical units (object's largest side = 1)."""
     none_class: str = "discard"
-    """"discard": drop queries whose most likely class is "none" (the seed). "rank": Mask2Former's
-    instance inference: every query takes its most likely part class (rotational, prismatic,
-    functional), scored p(that class) x IoU estimate, and ``min_score`` alone decides; this keeps
-    parts whose class head hedges towards "none" (a class head that overfits does)."""
+    """"discard": drop queries whose most likely class is "none" (the seed). "rank": close to
+    Mask2Former's instance inference (one class per query here, not its top-k query-class pairs):
+    every query takes its most likely part class (rotational, prismatic, functional), scored
+    p(that class) x IoU estimate, and the "none" probability no longer vetoes it (``min_score``,
+    ``min_mask_tokens`` and NMS still filter); this keeps parts whose class head hedges towards
+    "none" (a class head that overfits does)."""
     num_surface_tokens: int | None = None
     """surface tokens sampled at inference; None = the preset's N. The model has no fixed token
     count (attention and the mask head are per token), so a larger N than it was trained with
@@ -146,9 +149,7 @@ def decode_queries(stage: StageArrays, config: InferenceConfig = InferenceConfig
     labels = _softmax(stage.label_logits)
     out: list[QueryPrediction] = []
     for k in range(len(probs)):
-        c = int(np.argmax(probs[k]))
-        if config.none_class == "rank":
-            c = int(np.argmax(probs[k, :NO_PART]))  # CLASS_NAMES puts "none" last
+        c = int(np.argmax(probs[k, :NO_PART] if config.none_class == "rank" else probs[k]))  # "none" is last
         score = float(probs[k, c] * iou[k])
         if c == NO_PART or score < config.min_score or masks[k].sum() < config.min_mask_tokens:
             continue

@@ -156,9 +156,15 @@ class DecoderLayer(nn.Module):
 
 
 def knn_indices(pos: torch.Tensor, k: int) -> torch.Tensor:
-    """(B, N, 3) positions -> (B, N, k) indices of each token's k nearest tokens (itself first)."""
+    """(B, N, 3) positions -> (B, N, k) indices of each token's k nearest tokens, itself first.
+
+    Exact copies of a token (farthest-point sampling repeats rows of objects smaller than N) come
+    after every distinct neighbour, so they do not fill the neighbourhood with zero offsets."""
     k = min(k, pos.shape[1])
     dist = torch.cdist(pos.float(), pos.float())  # [B, N, N]
+    eye = torch.eye(pos.shape[1], dtype=torch.bool, device=pos.device)
+    far = dist.amax() + 1.0
+    dist = dist.masked_fill((dist <= 1e-9) & ~eye, far).masked_fill(eye, -1.0)  # self first, copies last
     return dist.topk(k, dim=-1, largest=False).indices
 
 
@@ -171,9 +177,8 @@ class LocalContext(nn.Module):
     local (a gap line, a depth step, a handle next to an edge), so this layer hands every token its
     neighbourhood's geometry before the encoder."""
 
-    def __init__(self, d_model: int, k: int):
+    def __init__(self, d_model: int):
         super().__init__()
-        self.k = k
         self.norm = nn.LayerNorm(d_model)
         self.mlp = MLP(2 * d_model + 3, d_model, d_model, 2)
 

@@ -41,6 +41,8 @@ class LossWeights:
     """add the same losses on every earlier decoder stage (Mask2Former's deep supervision)."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.aux, bool):
+            raise ConfigError(f"LossWeights.aux: expected true or false, got {self.aux!r}")
         for name, value in self.__dict__.items():
             if name == "aux":
                 continue

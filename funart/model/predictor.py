@@ -31,7 +31,7 @@ class FunArtPredictor(nn.Module):
         self.latent_proj = nn.Sequential(nn.Linear(cfg.z_dim, d), nn.LayerNorm(d))
         self.pos_embed = PositionEmbedding(cfg.num_pos_freqs, d)  # shared: one canonical frame
         self.token_type = nn.Embedding(2, d)  # 0 = surface (F0), 1 = latent (Z)
-        self.local_context = nn.ModuleList(LocalContext(d, cfg.local_context_k) for _ in range(cfg.local_context_layers))
+        self.local_context = nn.ModuleList(LocalContext(d) for _ in range(cfg.local_context_layers))
         self.encoder = nn.ModuleList(EncoderLayer(d, cfg.num_heads, cfg.ffn_dim, cfg.dropout) for _ in range(cfg.num_encoder_layers))
         self.encoder_norm = nn.LayerNorm(d)
         self.mask_features = nn.Linear(d, d)

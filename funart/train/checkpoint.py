@@ -10,7 +10,6 @@ Nothing is pickled; loading validates every piece and raises ModelError naming t
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 from pathlib import Path
@@ -92,15 +91,18 @@ def load_training_checkpoint(
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ModelError(f"{folder / STATE_FILE}: not valid JSON (corrupted?): {exc}") from None
     tensors, metadata = read_safetensors(folder / MODEL_FILE)
-    cfg = read_weights_config(folder / MODEL_FILE, metadata)
-    if warm_start:
-        cfg = dataclasses.replace(cfg, **{k: getattr(model.cfg, k) for k in WARM_START_MUTABLE_FIELDS})
-        changed = {k: (getattr(read_weights_config(folder / MODEL_FILE, metadata), k), getattr(model.cfg, k)) for k in WARM_START_MUTABLE_FIELDS}
-        changed = {k: v for k, v in changed.items() if v[0] != v[1]}
-        if changed:
-            log.warning("warm start from %s changes model fields (checkpoint -> run): %s", folder, changed)
-    if cfg != model.cfg:
-        raise ModelError(f"{folder}: checkpoint was made with model preset {cfg.name!r} ({cfg}), the run uses {model.cfg.name!r} ({model.cfg})")
+    saved = read_weights_config(folder / MODEL_FILE, metadata).to_dict()
+    wanted = model.cfg.to_dict()
+    differ = {k: (v, wanted.get(k)) for k, v in saved.items() if wanted.get(k) != v}
+    allowed = {k: v for k, v in differ.items() if warm_start and k in WARM_START_MUTABLE_FIELDS}
+    if len(differ) > len(allowed):
+        fixed = {k: v for k, v in differ.items() if k not in allowed}
+        raise ModelError(
+            f"{folder}: checkpoint was made with model preset {saved['name']!r}, the run uses {wanted['name']!r}; "
+            f"differing fields (checkpoint, run): {fixed}" + ("" if warm_start else " (a warm start may change only " + ", ".join(WARM_START_MUTABLE_FIELDS) + ")")
+        )
+    if allowed:
+        log.warning("warm start from %s changes model fields (checkpoint -> run): %s", folder, allowed)
     load_state_into(model, {k: v.to(next(model.parameters()).device) for k, v in tensors.items()}, str(folder / MODEL_FILE))
     if optimizer is not None:
         opt_tensors, _ = read_safetensors(folder / OPTIMIZER_FILE)

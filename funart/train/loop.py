@@ -181,6 +181,9 @@ class Trainer:
             state = load_training_checkpoint(last, model, opt)
             start_epoch, global_step = state["epoch"] + 1, state["global_step"]
             history, best = state.get("history", []), state.get("best_val", float("inf")) or float("inf")
+            if state.get("loss_weights") not in (None, self.weights.__dict__):
+                raise ConfigError(f"{run_dir}: the run was trained with loss weights {state.get('loss_weights')}, this call passes {self.weights.__dict__}; "
+                                  "resume with the same weights or start a new run (init_from warm-starts one)")
             if state.get("train_config") != cfg.to_dict():
                 log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, state.get("train_config"), cfg.to_dict())
             log.info("resumed %s at epoch %d (step %d)", run_dir, start_epoch, global_step)

@@ -130,23 +130,41 @@ def test_positions_in_tokens_let_masks_separate_identical_geometry(tiny_cfg, in_
         assert spread < 1e-4
 
 
-def test_local_context_sees_only_the_k_nearest_tokens(tiny_cfg):
+def test_local_context_sees_exactly_the_k_nearest_tokens(tiny_cfg):
     from funart.model.layers import LocalContext, knn_indices
 
     torch.manual_seed(0)
     pos = torch.rand(1, 30, 3)
     x = torch.randn(1, 30, tiny_cfg.d_model)
-    layer = LocalContext(tiny_cfg.d_model, k=4)
+    layer = LocalContext(tiny_cfg.d_model)
     nb = knn_indices(pos, 4)
+    order = torch.cdist(pos[0], pos[0]).argsort(-1)
     assert nb.shape == (1, 30, 4) and torch.equal(nb[0, :, 0], torch.arange(30))  # itself first
+    assert torch.equal(nb[0].sort(-1).values, order[:, :4].sort(-1).values)
     out = layer(x, pos, nb)
-    far = torch.cdist(pos[0, :1], pos[0]).argsort(-1)[0, -1]  # token 0's farthest token
-    x2 = x.clone()
-    x2[0, far] += 10.0
-    out2 = layer(x2, pos, nb)
-    assert torch.allclose(out[0, 0], out2[0, 0])  # a far token does not change token 0
-    assert not torch.allclose(out[0, far], out2[0, far])
+
+    def changed(token: int) -> bool:
+        x2 = x.clone()
+        x2[0, token] += 10.0
+        return not torch.allclose(out[0, 0], layer(x2, pos, nb)[0, 0])
+
+    assert changed(int(order[0, 3])) and not changed(int(order[0, 4]))  # the 4th nearest counts, the 5th does not
     cfg = dataclasses.replace(tiny_cfg, local_context_layers=1, local_context_k=4)
     model = FunArtPredictor(cfg)
     model(random_batch(cfg)).final.mask_logits.sum().backward()
     assert all(p.grad is not None for p in model.local_context.parameters())
+
+
+def test_knn_puts_copies_of_a_token_after_its_distinct_neighbours():
+    from funart.model.layers import knn_indices
+
+    pos = torch.tensor([[[0.0, 0, 0], [0.0, 0, 0], [0.1, 0, 0], [0.3, 0, 0]]])  # rows 0 and 1 coincide (FPS repeats)
+    nb = knn_indices(pos, 3)
+    assert nb[0, 0].tolist() == [0, 2, 3] and nb[0, 1].tolist() == [1, 2, 3]
+
+
+def test_new_token_options_are_validated(tiny_cfg):
+    for field, bad in (("local_context_layers", -1), ("local_context_layers", 2.0), ("local_context_k", 0),
+                       ("position_in_tokens", "False"), ("use_latent_tokens", 1)):
+        with pytest.raises(ConfigError, match=field):
+            dataclasses.replace(tiny_cfg, **{field: bad})

@@ -176,8 +176,21 @@ def test_warm_start_may_change_position_in_tokens_only(tiny_cfg, tmp_path):
         assert torch.equal(a, b), name
     with pytest.raises(ModelError, match="checkpoint was made with model preset"):  # resuming is exact
         load_training_checkpoint(last, FunArtPredictor(new))
-    with pytest.raises(ModelError, match="checkpoint was made with model preset"):  # a size is never mutable
-        Trainer(get_preset("tiny", num_queries=4), cfg).fit(train, None, tmp_path / "c", stop_after=0, init_from=last)
+    for other in (get_preset("tiny", num_queries=4), dataclasses.replace(tiny_cfg, local_context_layers=1), dataclasses.replace(tiny_cfg, local_context_k=8)):
+        field = next(k for k, v in other.to_dict().items() if tiny_cfg.to_dict()[k] != v)
+        with pytest.raises(ModelError, match=f"differing fields.*{field}"):  # sizes and layers are never mutable
+            Trainer(other, cfg).fit(train, None, tmp_path / "c", stop_after=0, init_from=last)
+
+
+def test_resuming_with_other_loss_weights_is_refused(tiny_cfg, tmp_path):
+    from funart.model.losses import LossWeights
+
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=2, batch_size=4, plot_every=100, device="cpu")
+    Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "r", stop_after=1)
+    with pytest.raises(ConfigError, match="loss weights"):
+        Trainer(tiny_cfg, cfg, LossWeights(dice=5.0)).fit(train, None, tmp_path / "r")
+    assert len(Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "r").history) == 2
 
 
 def test_checkpoints_from_before_the_token_options_load_with_them_off(tiny_cfg, tmp_path):
@@ -215,9 +228,14 @@ def test_train_predictor_model_overrides():
     assert cfg.position_in_tokens is False and cfg.dropout == 0.1 and cfg.origin_mode == "absolute"
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
         mod.model_config(None, "tiny", ["dropout"])
+    with pytest.raises(ConfigError, match="--set.*foo.*fields"):
+        mod.model_config(None, "tiny", ["foo=1"])
     with pytest.raises(ConfigError, match="dropout"):
         mod.model_config(None, "tiny", ["dropout=2"])
     w = mod.loss_weights(["dice=5", "focal_alpha=0.5", "focal_gamma=0"])
     assert (w.dice, w.focal_alpha, w.focal_gamma, w.mask_focal) == (5, 0.5, 0, 5.0)
     with pytest.raises(ConfigError, match="--loss.*bce"):
         mod.loss_weights(["bce=5"])
+    with pytest.raises(ConfigError, match="LossWeights.aux"):
+        mod.loss_weights(["aux=False"])  # JSON spells it false: a string is refused, not read as truthy
+    assert mod.loss_weights(["aux=false"]).aux is False
