@@ -16,11 +16,13 @@ from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
 ap = __import__("argparse").ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("objects", nargs="+", type=Path, help="scene folders holding one GT object each")
 ap.add_argument("--out", type=Path, required=True, help="predictions go to OUT/<folder name>")
+ap.add_argument("--weights", type=Path, default=None, help="predictor weights (default: funart predict's, the shipped ones)")
 args = ap.parse_args()
 for src in args.objects:
     out = args.out / src.name
     t = time.perf_counter()
-    r = subprocess.run([str(Path(sys.executable).with_name("funart")), "predict", str(src), "--out", str(out), "--device", "cpu"], capture_output=True, text=True)
+    cmd = [str(Path(sys.executable).with_name("funart")), "predict", str(src), "--out", str(out), "--device", "cpu"]
+    r = subprocess.run(cmd + (["--weights", str(args.weights)] if args.weights else []), capture_output=True, text=True)
     print(f"$ funart predict {src} --out {out}  ({time.perf_counter() - t:.1f} s, rc {r.returncode})")
     print("  " + (r.stdout.strip().splitlines() or [""])[-1])
     gt = load_scene(src).objects[0]
@@ -43,3 +45,9 @@ for src in args.objects:
             best = min(best or (1e9, ""), (ang, g.name))
         print(f"  pred {p.name}: {p.joint.type} label={p.label} score={p.scores.predictor:.2f} FIEs={[f.label for f in p.fies]} "
               f"axis err to nearest GT axis {best[0]:.1f} deg ({best[1]})")
+    # mask quality: each predicted movable mask against its best-overlapping GT part (voxel IoU)
+    ids = [i for i in np.unique(scene.gt_labels) if i > 0]
+    for k, m in enumerate(scene.pred_masks):
+        ious = [(float((m & (scene.gt_labels == i)).sum() / max((m | (scene.gt_labels == i)).sum(), 1)), int(i)) for i in ids]
+        iou, gid = max(ious) if ious else (0.0, -1)
+        print(f"  pred mask {k} (score {scene.pred_scores[k]:.2f}): best GT part {gid}, voxel IoU {iou:.2f}")
