@@ -143,17 +143,24 @@ def test_examples_round_trip_on_disk(tiny_cfg, tmp_path):
         read_examples(tmp_path / "ex")
 
 
-def test_train_predictor_recon_scene_filter():
-    import argparse
+def _train_predictor_module():
+    """benchmarks/train_predictor.py as a module (benchmarks/ is not a package)."""
     import importlib.util
     import sys
     from pathlib import Path
 
     path = Path(__file__).resolve().parents[2] / "benchmarks" / "train_predictor.py"
-    spec = importlib.util.spec_from_file_location("train_predictor_for_filter", path)
+    spec = importlib.util.spec_from_file_location("train_predictor_under_test", path)
     mod = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = mod
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_train_predictor_recon_scene_filter():
+    import argparse
+
+    mod = _train_predictor_module()
     keep = mod._keep_train_example
     assert keep("pg_cab_s0_y0", "none") and not keep("rc_s3_cab0", "none") and keep("rc_s3_cab0", "all")
     assert keep("rc_s60_cab0", "0:61") and not keep("rc_s61_cab0", "0:61")
@@ -215,15 +222,7 @@ def test_checkpoints_from_before_the_token_options_load_with_them_off(tiny_cfg, 
 
 
 def test_train_predictor_model_overrides():
-    import importlib.util
-    import sys
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "train_predictor.py"
-    spec = importlib.util.spec_from_file_location("train_predictor_for_set", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
+    mod = _train_predictor_module()
     cfg = mod.model_config(None, "tiny", ["position_in_tokens=false", "dropout=0.1", "origin_mode=absolute"])
     assert cfg.position_in_tokens is False and cfg.dropout == 0.1 and cfg.origin_mode == "absolute"
     with pytest.raises(SystemExit, match="FIELD=VALUE"):
