@@ -339,6 +339,14 @@ def _keep_train_example(name: str, recon_scenes: str) -> bool:
     return lo <= int(name.split("_")[1][1:]) < hi
 
 
+def repeat_pm(examples: list, times: int, name=lambda e: e.name) -> list:
+    """Every PartNet-Mobility example (``pm_*``) ``times`` times, in place: the 88 PM examples
+    are 8 % of the training set, and the predictor does not generalise to held-out PM objects."""
+    if isinstance(times, bool) or not isinstance(times, int) or times < 1:
+        raise SystemExit(f"--repeat-pm: expected an integer >= 1, got {times!r}")
+    return [e for e in examples for _ in range(times if name(e).startswith("pm_") else 1)]
+
+
 def cmd_train(args) -> int:
     import torch
 
@@ -346,11 +354,11 @@ def cmd_train(args) -> int:
 
     torch.set_num_threads(args.threads)
     cfg = model_config(None, args.preset, args.set)
-    train = [e for e in load_split(args.work, "train") if _keep_train_example(e.name, args.recon_scenes)]
+    train = repeat_pm([e for e in load_split(args.work, "train") if _keep_train_example(e.name, args.recon_scenes)], args.repeat_pm)
     val = load_split(args.work, "val_pg") + load_split(args.work, "val_pm")
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup_steps,
                        motion_warmup_epochs=args.motion_warmup_epochs, seed=0, device="cpu", torch_threads=args.threads,
-                       eval_every=args.eval_every, plot_every=1, log_every=args.log_every)
+                       eval_every=args.eval_every, plot_every=1, log_every=args.log_every, token_resample=args.token_resample)
     Trainer = _cached_trainer_class()
     Trainer.work = args.work
     log.info("train %d examples, val %d; model %s; %s", len(train), len(val), cfg, tcfg)
@@ -569,6 +577,8 @@ def main(argv=None) -> int:
     p.add_argument("--run", default="run", help="train: the run folder under --work")
     p.add_argument("--init-from", type=Path, default=None, help="train: warm-start a new run from this training checkpoint (e.g. WORK/run/checkpoints/last)")
     p.add_argument("--recon-scenes", type=_recon_scenes_arg, default="all", help="train: reconstructed examples (rc_s<scene>_*) to use: all, none or A:B (scenes A..B-1)")
+    p.add_argument("--token-resample", type=float, default=0.0, help="train: TrainConfig.token_resample (probability of a fresh random token draw per example and epoch)")
+    p.add_argument("--repeat-pm", type=int, default=1, help="train: list every PartNet-Mobility example this many times per epoch (with --token-resample the copies draw different tokens)")
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")

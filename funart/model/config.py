@@ -62,6 +62,9 @@ class ModelConfig:
     num_pos_freqs: int = 8
     """sinusoidal frequencies per coordinate: pi * 2^k, k < num_pos_freqs."""
     dropout: float = 0.0
+    """dropout on the attention outputs and in the FFNs, not on attention weights: on CPU a
+    dropout on the N x N attention probabilities pushes SDPA off its fused kernel and made a
+    training step of the cpu preset 2.5x slower (0.45 -> 1.2 s, measured here)."""
     use_latent_tokens: bool = True
     """False: the decoder attends to the surface (F0) tokens only (the F0-only ablation)."""
     origin_mode: str = "centroid_offset"

@@ -97,7 +97,8 @@ class Criterion:
             tgt_parts.append((tgt, t))
         class_weight = torch.ones(C, device=device)
         class_weight[NO_PART] = w.no_part
-        cls = F.cross_entropy(stage.class_logits.float().transpose(1, 2), target_classes, weight=class_weight)  # [B, C, K] vs [B, K]
+        cls = F.cross_entropy(stage.class_logits.float().transpose(1, 2), target_classes, weight=class_weight,
+                              label_smoothing=w.cls_label_smoothing)  # [B, C, K] vs [B, K]
 
         bi, qi = torch.cat(b_idx), torch.cat(q_idx)
         cat = lambda name: torch.cat([getattr(tgt, name)[t] for tgt, t in tgt_parts])  # noqa: E731

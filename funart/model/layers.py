@@ -56,7 +56,7 @@ class Attention(nn.Module):
     Every query row must keep at least one visible key (callers guarantee it).
     """
 
-    def __init__(self, d_model: int, num_heads: int, dropout: float = 0.0):
+    def __init__(self, d_model: int, num_heads: int):
         super().__init__()
         self.num_heads = num_heads
         self.head_dim = d_model // num_heads
@@ -64,7 +64,6 @@ class Attention(nn.Module):
         self.k_proj = nn.Linear(d_model, d_model)
         self.v_proj = nn.Linear(d_model, d_model)
         self.out_proj = nn.Linear(d_model, d_model)
-        self.dropout = dropout
 
     def _heads(self, x: torch.Tensor) -> torch.Tensor:
         B, T, _ = x.shape
@@ -81,16 +80,15 @@ class Attention(nn.Module):
         """query (B, Tq, d), key/value (B, Tk, d), blocked (B, Tq, Tk) bool -> (B, Tq, d), weights (B, H, Tq, Tk)."""
         q, k, v = self._heads(self.q_proj(query)), self._heads(self.k_proj(key)), self._heads(self.v_proj(value))
         allowed = None if blocked is None else ~blocked[:, None]  # [B, 1, Tq, Tk], broadcast over heads
-        p_drop = self.dropout if self.training else 0.0
         if need_weights:
             logits = q @ k.transpose(-1, -2) / math.sqrt(self.head_dim)  # [B, H, Tq, Tk]
             if allowed is not None:
                 logits = logits.masked_fill(~allowed, float("-inf"))
             weights = logits.softmax(-1)
-            out = F.dropout(weights, p_drop, self.training) @ v
+            out = weights @ v
         else:
             weights = None
-            out = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed, dropout_p=p_drop)
+            out = F.scaled_dot_product_attention(q, k, v, attn_mask=allowed)
         out = out.transpose(1, 2).reshape(query.shape[0], query.shape[1], -1)  # [B, H, Tq, d/H] -> [B, Tq, d]
         return self.out_proj(out), weights
 
@@ -113,7 +111,7 @@ class EncoderLayer(nn.Module):
     def __init__(self, d_model: int, num_heads: int, ffn_dim: int, dropout: float = 0.0):
         super().__init__()
         self.norm = nn.LayerNorm(d_model)
-        self.attn = Attention(d_model, num_heads, dropout)
+        self.attn = Attention(d_model, num_heads)
         self.ffn = FeedForward(d_model, ffn_dim, dropout)
         self.dropout = nn.Dropout(dropout)
 
@@ -130,9 +128,9 @@ class DecoderLayer(nn.Module):
     def __init__(self, d_model: int, num_heads: int, ffn_dim: int, dropout: float = 0.0):
         super().__init__()
         self.cross_norm = nn.LayerNorm(d_model)
-        self.cross_attn = Attention(d_model, num_heads, dropout)
+        self.cross_attn = Attention(d_model, num_heads)
         self.self_norm = nn.LayerNorm(d_model)
-        self.self_attn = Attention(d_model, num_heads, dropout)
+        self.self_attn = Attention(d_model, num_heads)
         self.ffn = FeedForward(d_model, ffn_dim, dropout)
         self.dropout = nn.Dropout(dropout)
 

@@ -37,6 +37,9 @@ class LossWeights:
     label: float = 0.5
     focal_alpha: float = 0.25
     focal_gamma: float = 2.0
+    cls_label_smoothing: float = 0.0
+    """label smoothing of the class cross-entropy (0 = the seed). Regularises the class head,
+    which overfits on this project's small training set (model card, v3)."""
     aux: bool = True
     """add the same losses on every earlier decoder stage (Mask2Former's deep supervision)."""
 
@@ -48,6 +51,8 @@ class LossWeights:
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"LossWeights.{name}: expected a number >= 0, got {value!r}")
+        if not self.cls_label_smoothing < 1:
+            raise ConfigError(f"LossWeights.cls_label_smoothing: expected a value in [0, 1), got {self.cls_label_smoothing!r}")
 
     @property
     def motion_terms(self) -> tuple[str, ...]:

@@ -85,7 +85,7 @@ class ObjectTokens:
         return self.f0_pos if self.voxel_pos is None else self.voxel_pos
 
 
-def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
+def farthest_point_sampling(points: "torch.Tensor", k: int, start: int | None = None) -> "torch.Tensor":
     """Indices (k,) int64 of ``k`` farthest-point samples of ``points`` (P, 3).
 
     Deterministic and independent of the point order up to ties: the first sample is the point
@@ -96,6 +96,7 @@ def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
     Runs with one intra-op thread: the loop is latency-bound (small element-wise ops and one
     host sync per step), and on CPU a thread pool makes it far slower when cores are busy
     (measured 0.8 s with 1 thread vs 23 s with 2 on a loaded 2-core machine, 1024 of 30 k points).
+    ``start`` replaces the first sample (training-time randomisation, ``random_token_selection``).
     """
     import torch
 
@@ -104,12 +105,14 @@ def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
         raise ModelError("farthest_point_sampling: no points")
     if k < 1:
         raise ModelError(f"farthest_point_sampling: k must be >= 1, got {k}")
+    if start is not None and not 0 <= start < P:
+        raise ModelError(f"farthest_point_sampling: start must be in 0..{P - 1}, got {start}")
     pts = points.detach().to(torch.float32)
     threads = torch.get_num_threads()
     if pts.device.type == "cpu":
         torch.set_num_threads(1)
     try:
-        out = _fps(pts, min(k, P))
+        out = _fps(pts, min(k, P), start)
     finally:
         torch.set_num_threads(threads)
     if len(out) < k:
@@ -117,13 +120,15 @@ def farthest_point_sampling(points: "torch.Tensor", k: int) -> "torch.Tensor":
     return out
 
 
-def _fps(pts: "torch.Tensor", m: int) -> "torch.Tensor":
+def _fps(pts: "torch.Tensor", m: int, start: int | None = None) -> "torch.Tensor":
     import torch
 
     P = pts.shape[0]
     chosen: list[int] = []
-    centroid = pts.mean(0, keepdim=True)
-    cur = int(torch.argmax(((pts - centroid) ** 2).sum(1)))
+    if start is None:
+        centroid = pts.mean(0, keepdim=True)
+        start = int(torch.argmax(((pts - centroid) ** 2).sum(1)))
+    cur = start
     dist = torch.full((P,), float("inf"), dtype=torch.float32, device=pts.device)
     diff, d = torch.empty_like(pts), torch.empty_like(dist)  # reused buffers: no allocation per step
     for _ in range(m):
@@ -161,6 +166,35 @@ def select_tokens(tokens: ObjectTokens, num_surface: int, num_latent: int) -> Se
         raise ModelError("select_tokens: the object has no latent (Z) tokens")
     si = farthest_point_sampling(torch.from_numpy(tokens.f0_pos), num_surface).numpy()
     li = farthest_point_sampling(torch.from_numpy(tokens.z_pos), num_latent).numpy()
+    return SelectedTokens(tokens.f0[si], tokens.f0_pos[si], tokens.z[li], tokens.z_pos[li], si, li)
+
+
+def random_token_selection(tokens: ObjectTokens, num_surface: int, num_latent: int, rng: np.random.Generator,
+                           pool_factor: int = 4) -> SelectedTokens:
+    """A randomised ``select_tokens`` for training: FPS from a random start over a random pool of
+    ``pool_factor`` x N rows (all rows when there are fewer).
+
+    Why: with the fixed selection a model sees the same N tokens of an object in every epoch and
+    can memorise them; a fresh, still evenly spread draw per epoch is free augmentation (the F0 /
+    Z features are per row, so no backbone pass is needed). The pool keeps the cost at about
+    50 ms per object instead of FPS over all rows (0.8 s for 30 k rows).
+    """
+    import torch
+
+    if tokens.num_surface == 0:
+        raise ModelError("random_token_selection: the object has no surface (F0) tokens")
+    if tokens.num_latent == 0:
+        raise ModelError("random_token_selection: the object has no latent (Z) tokens")
+    if pool_factor < 1:
+        raise ModelError(f"random_token_selection: pool_factor must be >= 1, got {pool_factor}")
+
+    def draw(pos: np.ndarray, k: int) -> np.ndarray:
+        P = len(pos)
+        pool = np.sort(rng.choice(P, size=pool_factor * k, replace=False)) if P > pool_factor * k else np.arange(P)
+        picked = farthest_point_sampling(torch.from_numpy(pos[pool]), k, start=int(rng.integers(len(pool)))).numpy()
+        return pool[picked]
+
+    si, li = draw(tokens.f0_pos, num_surface), draw(tokens.z_pos, num_latent)
     return SelectedTokens(tokens.f0[si], tokens.f0_pos[si], tokens.z[li], tokens.z_pos[li], si, li)
 
 

@@ -37,6 +37,10 @@ class TrainConfig:
     """log the running epoch-mean train loss every this many steps (0 = once per epoch only)."""
     plot_every: int = 5
     """redraw curves.png every this many epochs (and after the last); CSV / JSON every epoch."""
+    token_resample: float = 0.0
+    """probability that a training example's tokens are redrawn for an epoch (FPS from a random
+    start over a random row pool, ``funart.train.data.resample_example``) instead of its fixed FPS
+    selection: augmentation against memorising one token set per object. 0 = off (the seed)."""
 
     def __post_init__(self) -> None:
         for name in ("epochs", "batch_size", "eval_every", "checkpoint_every", "plot_every"):
@@ -47,6 +51,9 @@ class TrainConfig:
             raise ConfigError(f"TrainConfig.log_every: expected an integer >= 0, got {self.log_every!r}")
         if not self.lr > 0 or self.weight_decay < 0 or not 0 <= self.min_lr_ratio <= 1 or self.warmup_steps < 0:
             raise ConfigError(f"TrainConfig: invalid optimiser settings lr={self.lr}, weight_decay={self.weight_decay}, min_lr_ratio={self.min_lr_ratio}, warmup_steps={self.warmup_steps}")
+
+        if isinstance(self.token_resample, bool) or not isinstance(self.token_resample, (int, float)) or not 0 <= self.token_resample <= 1:
+            raise ConfigError(f"TrainConfig.token_resample: expected a probability in [0, 1], got {self.token_resample!r}")
 
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)

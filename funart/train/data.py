@@ -16,7 +16,7 @@ import numpy as np
 from funart.errors import ModelError
 from funart.model.config import FUNCTIONAL, MOVABLE_CLASSES, ModelConfig
 from funart.model.targets import InstanceTargets, ObjectTargets, object_targets
-from funart.model.tokens import ObjectTokens, SelectedTokens, TokenBatch, collate_tokens, select_tokens
+from funart.model.tokens import ObjectTokens, SelectedTokens, TokenBatch, collate_tokens, random_token_selection, select_tokens
 
 log = logging.getLogger(__name__)
 
@@ -60,15 +60,29 @@ class PreparedExample:
     targets: ObjectTargets
 
 
-def prepare_example(example: TrainingExample, cfg: ModelConfig) -> PreparedExample:
-    """Select tokens (deterministic FPS) and gather the targets on them."""
+def _check_channels(example: TrainingExample, cfg: ModelConfig) -> None:
     if example.tokens.f0.shape[1] != cfg.f0_dim or example.tokens.z.shape[1] != cfg.z_dim:
         raise ModelError(
             f"example {example.name}: features have {example.tokens.f0.shape[1]} F0 / {example.tokens.z.shape[1]} Z channels, "
             f"preset {cfg.name!r} expects {cfg.f0_dim} / {cfg.z_dim}"
         )
-    sel = select_tokens(example.tokens, cfg.num_surface_tokens, cfg.num_latent_tokens)
+
+
+def _with_selection(example: TrainingExample, sel: SelectedTokens) -> PreparedExample:
     return PreparedExample(example.name, sel, object_targets(example.instances, example.part_instance, example.fie_instance, sel.surface_index))
+
+
+def prepare_example(example: TrainingExample, cfg: ModelConfig) -> PreparedExample:
+    """Select tokens (deterministic FPS) and gather the targets on them."""
+    _check_channels(example, cfg)
+    return _with_selection(example, select_tokens(example.tokens, cfg.num_surface_tokens, cfg.num_latent_tokens))
+
+
+def resample_example(example: TrainingExample, cfg: ModelConfig, rng: np.random.Generator) -> PreparedExample:
+    """Like ``prepare_example`` with a randomised token draw (``random_token_selection``): the
+    training-time augmentation of ``TrainConfig.token_resample``."""
+    _check_channels(example, cfg)
+    return _with_selection(example, random_token_selection(example.tokens, cfg.num_surface_tokens, cfg.num_latent_tokens, rng))
 
 
 def collate(batch: list[PreparedExample], device=None) -> tuple[TokenBatch, list[ObjectTargets]]:

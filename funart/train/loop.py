@@ -37,7 +37,7 @@ from funart.model.predictor import FunArtPredictor
 from funart.train.checkpoint import load_training_checkpoint, save_training_checkpoint
 from funart.train.config import TrainConfig
 from funart.train.curves import _clean, write_curves
-from funart.train.data import PreparedExample, TrainingExample, collate, prepare_example
+from funart.train.data import PreparedExample, TrainingExample, collate, prepare_example, resample_example
 from funart.train.metrics import MetricAccumulator
 from funart.train.schedule import cosine_lr
 
@@ -100,18 +100,26 @@ class Trainer:
         opt = torch.optim.AdamW(parameter_groups(model, self.cfg.weight_decay), lr=self.cfg.lr)
         return model, opt
 
-    def train_epoch(self, model, opt, data: list[PreparedExample], epoch: int, global_step: int, total_steps: int) -> tuple[dict, int]:
+    def train_epoch(self, model, opt, data: list[PreparedExample], epoch: int, global_step: int, total_steps: int,
+                    raw: list[TrainingExample] | None = None) -> tuple[dict, int]:
+        """One epoch over ``data``. raw: the TrainingExamples behind ``data`` (same order), needed
+        when ``cfg.token_resample`` > 0 to redraw their tokens."""
         cfg = self.cfg
         model.train()
         torch.manual_seed(cfg.seed * 100_003 + epoch)
         batches = _batches(len(data), cfg.batch_size, np.random.default_rng([cfg.seed, epoch]))
+        if cfg.token_resample > 0 and (raw is None or len(raw) != len(data)):
+            raise ConfigError("Trainer.train_epoch: token_resample needs the raw training examples, one per prepared example")
+        resample_rng = np.random.default_rng([cfg.seed, epoch, 1])
         sums: dict[str, float] = {}
         for i, idx in enumerate(batches):
             lr = cosine_lr(global_step, total_steps, cfg.lr, cfg.warmup_steps, cfg.min_lr_ratio)
             for g in opt.param_groups:
                 g["lr"] = lr
             motion = motion_warmup(epoch + i / len(batches), cfg.motion_warmup_epochs)
-            tokens, targets = collate([data[j] for j in idx], self.device)
+            chosen = [resample_example(raw[j], self.model_cfg, resample_rng) if cfg.token_resample > 0 and resample_rng.random() < cfg.token_resample
+                      else data[j] for j in idx]
+            tokens, targets = collate(chosen, self.device)
             with self._autocast():
                 out = model(tokens)
             losses = self.criterion(out, targets, motion_scale=motion)
@@ -181,8 +189,9 @@ class Trainer:
             state = load_training_checkpoint(last, model, opt)
             start_epoch, global_step = state["epoch"] + 1, state["global_step"]
             history, best = state.get("history", []), state.get("best_val", float("inf")) or float("inf")
-            if state.get("loss_weights") not in (None, self.weights.__dict__):
-                raise ConfigError(f"{run_dir}: the run was trained with loss weights {state.get('loss_weights')}, this call passes {self.weights.__dict__}; "
+            saved_weights = state.get("loss_weights")
+            if saved_weights is not None and {**LossWeights().__dict__, **saved_weights} != self.weights.__dict__:  # fields added later take their defaults
+                raise ConfigError(f"{run_dir}: the run was trained with loss weights {saved_weights}, this call passes {self.weights.__dict__}; "
                                   "resume with the same weights or start a new run (init_from warm-starts one)")
             if state.get("train_config") != cfg.to_dict():
                 log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, state.get("train_config"), cfg.to_dict())
@@ -203,7 +212,7 @@ class Trainer:
         end_epoch = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
         for epoch in range(start_epoch, end_epoch):
             t0 = time.perf_counter()
-            record, global_step = self.train_epoch(model, opt, train_data, epoch, global_step, total_steps)
+            record, global_step = self.train_epoch(model, opt, train_data, epoch, global_step, total_steps, raw=train)
             record = {"epoch": epoch, "step": global_step, **record}
             if val_data and ((epoch + 1) % cfg.eval_every == 0 or epoch == cfg.epochs - 1):
                 record.update(self.evaluate(model, val_data))

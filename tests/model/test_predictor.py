@@ -168,3 +168,14 @@ def test_new_token_options_are_validated(tiny_cfg):
                        ("position_in_tokens", "False"), ("use_latent_tokens", 1)):
         with pytest.raises(ConfigError, match=field):
             dataclasses.replace(tiny_cfg, **{field: bad})
+
+
+def test_dropout_acts_in_training_only(tiny_cfg):
+    torch.manual_seed(0)
+    model = FunArtPredictor(dataclasses.replace(tiny_cfg, dropout=0.3))
+    batch = random_batch(tiny_cfg, batch_size=2)
+    a, b = model(batch).final.mask_logits, model(batch).final.mask_logits
+    assert not torch.equal(a, b)  # training mode: two passes drop different units
+    model.eval()
+    with torch.no_grad():
+        torch.testing.assert_close(model(batch).final.mask_logits, model(batch).final.mask_logits, rtol=0, atol=0)

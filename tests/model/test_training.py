@@ -189,6 +189,64 @@ def test_warm_start_may_change_position_in_tokens_only(tiny_cfg, tmp_path):
             Trainer(other, cfg).fit(train, None, tmp_path / "c", stop_after=0, init_from=last)
 
 
+def test_token_resampling_trains_on_other_draws_and_stays_deterministic(tiny_cfg, tmp_path):
+    train = _data(6, 0, tiny_cfg)
+    plain = TrainConfig(epochs=2, batch_size=3, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu")
+    aug = TrainConfig(epochs=2, batch_size=3, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu", token_resample=1.0)
+    a = Trainer(tiny_cfg, aug).fit(train, None, tmp_path / "a").model
+    b = Trainer(tiny_cfg, aug).fit(train, None, tmp_path / "b").model
+    c = Trainer(tiny_cfg, plain).fit(train, None, tmp_path / "c").model
+    assert all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), b.state_dict().values()))
+    assert not all(torch.equal(x, y) for x, y in zip(a.state_dict().values(), c.state_dict().values()))
+    # the redrawn example carries targets gathered on its own tokens
+    from funart.train.data import resample_example
+
+    ex = train[0]
+    prep = resample_example(ex, tiny_cfg, np.random.default_rng(0))
+    rows = prep.selected.surface_index
+    expected = np.stack([(ex.part_instance[rows] == g) | (ex.fie_instance[rows] == g) for g in range(ex.instances.num_instances)])
+    np.testing.assert_array_equal(prep.targets.masks.numpy().astype(bool), expected[expected.any(1)])
+    for bad in (-0.1, 1.5, True):
+        with pytest.raises(ConfigError, match="token_resample"):
+            TrainConfig(token_resample=bad)
+    trainer = Trainer(tiny_cfg, aug)
+    model, opt = trainer.new_model()
+    with pytest.raises(ConfigError, match="raw training examples"):
+        trainer.train_epoch(model, opt, trainer.prepare(train), 0, 0, 4)
+
+
+def test_label_smoothing_changes_the_class_loss_only():
+    from funart.model.criterion import Criterion
+    from funart.model.losses import LossWeights
+
+    cfg = get_preset("tiny")
+    data = _data(2, 0, cfg)
+    from funart.train.data import collate
+
+    tokens, targets = collate([prepare_example(e, cfg) for e in data])
+    torch.manual_seed(0)
+    with torch.no_grad():
+        out = FunArtPredictor(cfg).eval()(tokens)
+    plain = Criterion(LossWeights()).stage_losses(out.final, targets, Criterion(LossWeights()).matcher(out.final, targets))
+    w = LossWeights(cls_label_smoothing=0.2)
+    smooth = Criterion(w).stage_losses(out.final, targets, Criterion(w).matcher(out.final, targets))
+    assert float(smooth.cls) != pytest.approx(float(plain.cls))
+    assert float(smooth.dice) == pytest.approx(float(plain.dice)) and float(smooth.axis) == pytest.approx(float(plain.axis))
+    with pytest.raises(ConfigError, match="cls_label_smoothing"):
+        LossWeights(cls_label_smoothing=1.0)
+
+
+def test_runs_saved_before_a_loss_field_existed_resume(tiny_cfg, tmp_path):
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=2, batch_size=4, plot_every=100, device="cpu")
+    Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "r", stop_after=1)
+    state_path = tmp_path / "r" / "checkpoints" / "last" / "state.json"
+    state = json.loads(state_path.read_text())
+    del state["loss_weights"]["cls_label_smoothing"]  # what a run of v3's code saved
+    state_path.write_text(json.dumps(state))
+    assert len(Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "r").history) == 2
+
+
 def test_resuming_with_other_loss_weights_is_refused(tiny_cfg, tmp_path):
     from funart.model.losses import LossWeights
 
@@ -219,6 +277,15 @@ def test_checkpoints_from_before_the_token_options_load_with_them_off(tiny_cfg, 
     assert load_weights(path, preset="tiny").cfg.position_in_tokens is False
     with pytest.raises(ModelError, match="position_in_tokens"):
         load_weights(path, preset=dataclasses.replace(tiny_cfg, position_in_tokens=True))
+
+
+def test_train_predictor_repeats_partnet_mobility_examples():
+    mod = _train_predictor_module()
+    names = ["pg_desk_s0_y0", "pm_41085_v0_y0", "rc_s3_oven1"]
+    assert mod.repeat_pm(names, 3, name=str) == ["pg_desk_s0_y0", *["pm_41085_v0_y0"] * 3, "rc_s3_oven1"]
+    assert mod.repeat_pm(names, 1, name=str) == names
+    with pytest.raises(SystemExit, match="--repeat-pm.*>= 1"):
+        mod.repeat_pm(names, 0, name=str)
 
 
 def test_train_predictor_model_overrides():
