@@ -405,14 +405,16 @@ def cmd_eval(args) -> int:
             scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
         rep = evaluate(scenes, setting=f"gt-objects/{split}")
         write_report(rep, Path(args.out).with_name(f"{Path(args.out).stem}_{split}"), title=f"FunArt predictor ({args.weights.name}), {split}")
+        per_object = {s.name: _object_headline(_report_dict(evaluate([s], setting=f"gt-objects/{split}", per_category=False))) for s in scenes}
         results[split] = {"num_objects": len(scenes), "weights": str(args.weights), "infer_tokens": args.infer_tokens,
                           "inference": asdict(predictor.config),
-                          "surface_tokens": args.infer_tokens or predictor.cfg.num_surface_tokens, "report": rep.to_dict() if hasattr(rep, "to_dict") else asdict(rep)}
-        log.info("%s: %d objects", split, len(scenes))
+                          "surface_tokens": args.infer_tokens or predictor.cfg.num_surface_tokens, "report": _report_dict(rep),
+                          "per_object": per_object, "objects_right": objects_right(per_object)}
+        log.info("%s: %d objects, %s", split, len(scenes), results[split]["objects_right"])
     from funart.fsio import atomic_write_text
 
     atomic_write_text(Path(args.out), json.dumps(results, indent=1, default=_json_default))
-    print(json.dumps({k: _headline(v["report"]) for k, v in results.items()}, indent=1, default=_json_default))
+    print(json.dumps({k: {**_headline(v["report"]), "objects_right": v["objects_right"]} for k, v in results.items()}, indent=1, default=_json_default))
     return 0
 
 
@@ -430,6 +432,28 @@ def _json_default(o):
     if isinstance(o, (np.floating, np.integer)):
         return o.item()
     return str(o)
+
+
+def _report_dict(rep) -> dict:
+    return rep.to_dict() if hasattr(rep, "to_dict") else asdict(rep)
+
+
+def _object_headline(rep: dict) -> dict:
+    a = rep["articulation"]
+    return {"AP50": a["AP50"]["mean"], "AP50 +axis": a["AP50 +axis"]["mean"],
+            "interactable AP50": (rep.get("interactable") or {}).get("mean", {}).get("AP50")}
+
+
+def objects_right(per_object: dict[str, dict]) -> dict:
+    """How many objects the predictor gets right by the protocol, one object at a time: every GT
+    movable part found at IoU >= 0.5 with no better-ranked false positive (AP50 = 1), also with the
+    axis (AP50 +axis = 1), and with its interactables (interactable AP50 = 1, objects with
+    interactables only). Objects without movable GT (AP50 None) are not counted."""
+    scored = {k: v for k, v in per_object.items() if v["AP50"] is not None}
+    with_fies = [v for v in scored.values() if v["interactable AP50"] is not None]
+    return {"objects": len(scored), "parts_right": sum(v["AP50"] == 1.0 for v in scored.values()),
+            "parts_and_axes_right": sum(v["AP50 +axis"] == 1.0 for v in scored.values()),
+            "objects_with_fies": len(with_fies), "fies_right": sum(v["interactable AP50"] == 1.0 for v in with_fies)}
 
 
 def _headline(rep: dict) -> dict:

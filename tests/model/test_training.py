@@ -288,6 +288,17 @@ def test_train_predictor_repeats_partnet_mobility_examples():
         mod.repeat_pm(names, 0, name=str)
 
 
+def test_train_predictor_counts_objects_right():
+    mod = _train_predictor_module()
+    per_object = {
+        "all_right": {"AP50": 1.0, "AP50 +axis": 1.0, "interactable AP50": 1.0},
+        "axis_wrong": {"AP50": 1.0, "AP50 +axis": 0.5, "interactable AP50": 0.0},
+        "one_missed": {"AP50": 0.5, "AP50 +axis": 0.5, "interactable AP50": None},
+        "no_movable_gt": {"AP50": None, "AP50 +axis": None, "interactable AP50": None},
+    }
+    assert mod.objects_right(per_object) == {"objects": 3, "parts_right": 2, "parts_and_axes_right": 1, "objects_with_fies": 2, "fies_right": 1}
+
+
 def test_train_predictor_model_overrides():
     mod = _train_predictor_module()
     cfg = mod.model_config(None, "tiny", ["position_in_tokens=false", "dropout=0.1", "origin_mode=absolute"])
