@@ -17,7 +17,7 @@ import torch
 
 from funart.errors import ConfigError, ModelError
 from funart.fsio import atomic_write_bytes
-from funart.model.config import ModelConfig, get_preset
+from funart.model.config import TRAINING_ONLY_FIELDS, ModelConfig, get_preset
 from funart.model.predictor import FunArtPredictor
 
 log = logging.getLogger(__name__)
@@ -94,8 +94,9 @@ def load_weights(path: str | Path, preset: str | ModelConfig | None = None, devi
     cfg = read_weights_config(path, metadata)
     if preset is not None:
         want = get_preset(preset) if isinstance(preset, str) else preset
-        if want != cfg:
-            diff = {k: (cfg.to_dict()[k], v) for k, v in want.to_dict().items() if cfg.to_dict().get(k) != v}
+        # training-only fields (dropout) do not change the network a checkpoint loads into
+        diff = {k: (cfg.to_dict()[k], v) for k, v in want.to_dict().items() if cfg.to_dict().get(k) != v and k not in TRAINING_ONLY_FIELDS}
+        if diff:
             raise ModelError(
                 f"{path}: checkpoint was made with model preset {cfg.name!r}, but preset {want.name!r} was requested "
                 f"(differing fields, checkpoint vs requested: {diff}); pass --preset {cfg.name} or other weights"

@@ -151,6 +151,10 @@ _PAPER = ModelConfig(
     num_queries=32,
 )
 
+TRAINING_ONLY_FIELDS = ("dropout",)
+"""ModelConfig fields that change training only, not the network a checkpoint loads into: a
+checkpoint trained with dropout loads where its preset without dropout is requested."""
+
 PRESETS: dict[str, ModelConfig] = {
     "paper": _PAPER,
     "cpu": dataclasses.replace(

@@ -38,6 +38,15 @@ def test_wrong_preset_is_refused(tiny_cfg, tmp_path):
         PartPredictor.from_weights(path, preset="cpu", device="cpu")
 
 
+def test_weights_trained_with_dropout_load_where_the_preset_is_requested(tiny_cfg, tmp_path):
+    path = save_weights(FunArtPredictor(dataclasses.replace(tiny_cfg, dropout=0.1)), tmp_path / "w.safetensors")
+    model = load_weights(path, "tiny")  # dropout is a training-only field
+    assert model.cfg.dropout == 0.1 and not model.training
+    with pytest.raises(ModelError, match="differing fields.*num_queries") as err:
+        load_weights(path, dataclasses.replace(tiny_cfg, num_queries=7))
+    assert "dropout" not in str(err.value)
+
+
 def test_corrupted_and_foreign_files_are_model_errors(tiny_cfg, tmp_path):
     path = save_weights(FunArtPredictor(tiny_cfg), tmp_path / "w.safetensors")
     data = path.read_bytes()
