@@ -4,11 +4,13 @@
     .venv/bin/python benchmarks/bench_model.py                # cpu preset (+ paper preset once, CPU)
 
 Per object the stages are timed separately: ``select`` (farthest-point sampling of N surface and
-L latent tokens out of all voxels), ``forward`` (the network, batch 1), ``assemble`` (decoding
+L latent tokens out of all voxels; ``random_select`` is the training-time draw of
+``TrainConfig.token_resample``, FPS over a random pool of 4 N rows, for comparison), ``forward`` (the network, batch 1), ``assemble`` (decoding
 queries, nearest-token propagation to every voxel, scene-graph assembly) and ``total``
 (PartPredictor.predict end to end). Random weights: the time does not depend on their values,
 and ``min_score`` is 0 so every query is assembled (the slowest case). ``train_step`` is one
-optimiser step (forward, criterion with matching on every stage, backward) at batch 4.
+optimiser step (forward, criterion with matching on every stage, backward) at batch 4, also
+with dropout 0.1 (``train_step_b4_dropout``).
 The seed reports ~10 ms for its decoder head on its GPU (reference only, not measured here).
 
 Prints a table and writes one JSON record per case (name, params, device, median, p90, n, git
@@ -46,7 +48,7 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
     from funart.model.config import get_preset
     from funart.model.inference import InferenceConfig, PartPredictor, StageArrays, assemble_object, decode_queries
     from funart.model.predictor import FunArtPredictor
-    from funart.model.tokens import ObjectTokens, collate_tokens, select_tokens
+    from funart.model.tokens import ObjectTokens, collate_tokens, random_token_selection, select_tokens
     from funart.train.synthetic import synthetic_example
 
     cfg = get_preset(preset)
@@ -59,6 +61,7 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
     params = {"preset": preset, "voxels": int(tokens.num_surface), "latents": int(tokens.num_latent), "N": cfg.num_surface_tokens,
               "L": cfg.num_latent_tokens, "K": cfg.num_queries, "parameters": model.num_parameters(), "threads": torch.get_num_threads()}
     sel = select_tokens(tokens, cfg.num_surface_tokens, cfg.num_latent_tokens)
+    rng = np.random.default_rng(0)  # random_select: the training-time token draw (TrainConfig.token_resample)
     batch = collate_tokens([sel], device)
     sync = torch.cuda.synchronize if device.type == "cuda" else (lambda: None)
 
@@ -76,6 +79,7 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
 
     recs = [
         record(f"{preset}/select", params, timed(lambda: select_tokens(tokens, cfg.num_surface_tokens, cfg.num_latent_tokens), repeats, warmup=1), str(device), sha),
+        record(f"{preset}/random_select", params, timed(lambda: random_token_selection(tokens, cfg.num_surface_tokens, cfg.num_latent_tokens, rng), repeats, warmup=1), str(device), sha),
         record(f"{preset}/forward", params, timed(forward, repeats, warmup=1), str(device), sha),
         record(f"{preset}/assemble", params, timed(assemble, repeats, warmup=1), str(device), sha),
         record(f"{preset}/total", params, timed(lambda: predictor.predict(tokens, "bench", "object"), repeats, warmup=1), str(device), sha),
@@ -98,6 +102,13 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
             sync()
 
         recs.append(record(f"{preset}/train_step_b4", {**params, "batch": 4}, timed(step, repeats, warmup=1), str(device), sha))
+        # the same step with dropout 0.1 (on attention outputs and FFNs, as ModelConfig.dropout does)
+        import dataclasses
+
+        torch.manual_seed(0)
+        model = FunArtPredictor(dataclasses.replace(cfg, dropout=0.1)).to(device).train()
+        opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
+        recs.append(record(f"{preset}/train_step_b4_dropout", {**params, "batch": 4, "dropout": 0.1}, timed(step, repeats, warmup=1), str(device), sha))
     return recs
 
 
