@@ -94,21 +94,22 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
         prepared = [prepare_example(ex, cfg)] * 4
         tb, targets = collate(prepared, device)
 
-        def step():
+        def step(model, opt):
             loss = crit(model(tb), targets).total
             opt.zero_grad()
             loss.backward()
             opt.step()
             sync()
 
-        recs.append(record(f"{preset}/train_step_b4", {**params, "batch": 4}, timed(step, repeats, warmup=1), str(device), sha))
+        recs.append(record(f"{preset}/train_step_b4", {**params, "batch": 4}, timed(lambda: step(model, opt), repeats, warmup=1), str(device), sha))
         # the same step with dropout 0.1 (on attention outputs and FFNs, as ModelConfig.dropout does)
         import dataclasses
 
         torch.manual_seed(0)
-        model = FunArtPredictor(dataclasses.replace(cfg, dropout=0.1)).to(device).train()
-        opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
-        recs.append(record(f"{preset}/train_step_b4_dropout", {**params, "batch": 4, "dropout": 0.1}, timed(step, repeats, warmup=1), str(device), sha))
+        dropped = FunArtPredictor(dataclasses.replace(cfg, dropout=0.1)).to(device).train()
+        dropped_opt = torch.optim.AdamW(dropped.parameters(), lr=1e-4)
+        recs.append(record(f"{preset}/train_step_b4_dropout", {**params, "batch": 4, "dropout": 0.1},
+                           timed(lambda: step(dropped, dropped_opt), repeats, warmup=1), str(device), sha))
     return recs
 
 

@@ -449,11 +449,14 @@ def objects_right(per_object: dict[str, dict]) -> dict:
     movable part found at IoU >= 0.5 with no better-ranked false positive (AP50 = 1), also with the
     axis (AP50 +axis = 1), and with its interactables (interactable AP50 = 1, objects with
     interactables only). Objects without movable GT (AP50 None) are not counted."""
+    def one(x) -> bool:  # AP of a perfect ranking is 1 up to float rounding (0.9999999999999999 for 3 parts)
+        return x is not None and math.isclose(x, 1.0, abs_tol=1e-9)
+
     scored = {k: v for k, v in per_object.items() if v["AP50"] is not None}
     with_fies = [v for v in scored.values() if v["interactable AP50"] is not None]
-    return {"objects": len(scored), "parts_right": sum(v["AP50"] == 1.0 for v in scored.values()),
-            "parts_and_axes_right": sum(v["AP50 +axis"] == 1.0 for v in scored.values()),
-            "objects_with_fies": len(with_fies), "fies_right": sum(v["interactable AP50"] == 1.0 for v in with_fies)}
+    return {"objects": len(scored), "parts_right": sum(one(v["AP50"]) for v in scored.values()),
+            "parts_and_axes_right": sum(one(v["AP50 +axis"]) for v in scored.values()),
+            "objects_with_fies": len(with_fies), "fies_right": sum(one(v["interactable AP50"]) for v in with_fies)}
 
 
 def _headline(rep: dict) -> dict:

@@ -87,8 +87,9 @@ def load_state_into(model: torch.nn.Module, tensors: dict[str, torch.Tensor], wh
 def load_weights(path: str | Path, preset: str | ModelConfig | None = None, device="cpu") -> FunArtPredictor:
     """A FunArtPredictor (eval mode, on ``device``) from a weights file.
 
-    preset: when given (a preset name or a config), the checkpoint's config must equal it;
-    a mismatch raises ModelError naming both presets and the differing fields.
+    preset: when given (a preset name or a config), the checkpoint's config must equal it up to
+    ``TRAINING_ONLY_FIELDS`` (the model keeps the checkpoint's values of those; dropout has no
+    effect in eval mode); a mismatch raises ModelError naming both presets and the differing fields.
     """
     tensors, metadata = read_safetensors(path)
     cfg = read_weights_config(path, metadata)

@@ -172,7 +172,8 @@ def select_tokens(tokens: ObjectTokens, num_surface: int, num_latent: int) -> Se
 def random_token_selection(tokens: ObjectTokens, num_surface: int, num_latent: int, rng: np.random.Generator,
                            pool_factor: int = 4) -> SelectedTokens:
     """A randomised ``select_tokens`` for training: FPS from a random start over a random pool of
-    ``pool_factor`` x N rows (all rows when there are fewer).
+    ``pool_factor`` x N surface rows (and ``pool_factor`` x L latent rows; all rows when there
+    are fewer).
 
     Why: with the fixed selection a model sees the same N tokens of an object in every epoch and
     can memorise them; a fresh, still evenly spread draw per epoch is free augmentation (the F0 /
@@ -185,8 +186,8 @@ def random_token_selection(tokens: ObjectTokens, num_surface: int, num_latent: i
         raise ModelError("random_token_selection: the object has no surface (F0) tokens")
     if tokens.num_latent == 0:
         raise ModelError("random_token_selection: the object has no latent (Z) tokens")
-    if pool_factor < 1:
-        raise ModelError(f"random_token_selection: pool_factor must be >= 1, got {pool_factor}")
+    if isinstance(pool_factor, bool) or not isinstance(pool_factor, int) or pool_factor < 1:
+        raise ModelError(f"random_token_selection: pool_factor must be an integer >= 1, got {pool_factor!r}")
 
     def draw(pos: np.ndarray, k: int) -> np.ndarray:
         P = len(pos)

@@ -193,8 +193,12 @@ class Trainer:
             if saved_weights is not None and {**LossWeights().__dict__, **saved_weights} != self.weights.__dict__:  # fields added later take their defaults
                 raise ConfigError(f"{run_dir}: the run was trained with loss weights {saved_weights}, this call passes {self.weights.__dict__}; "
                                   "resume with the same weights or start a new run (init_from warm-starts one)")
-            if state.get("train_config") != cfg.to_dict():
-                log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, state.get("train_config"), cfg.to_dict())
+            saved_cfg = state.get("train_config")
+            if saved_cfg is not None and {**TrainConfig().to_dict(), **saved_cfg} != cfg.to_dict():  # fields added later take their defaults
+                log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, saved_cfg, cfg.to_dict())
+            if state.get("num_train", len(train_data)) != len(train_data):
+                raise ConfigError(f"{run_dir}: the run was trained on {state['num_train']} examples per epoch, this call passes {len(train_data)}; "
+                                  "the schedule depends on it: resume with the same examples or start a new run (init_from warm-starts one)")
             log.info("resumed %s at epoch %d (step %d)", run_dir, start_epoch, global_step)
             if init_from is not None:
                 log.warning("%s has a checkpoint to resume: init_from=%s is ignored", run_dir, init_from)
@@ -221,7 +225,7 @@ class Trainer:
             history.append(record)
             log.info("epoch %d: train %.4f%s (%.1f s)", epoch, record["train_total"],
                      f", val {record['val_total']:.4f}" if "val_total" in record else "", record["epoch_s"])
-            state = {"epoch": epoch, "global_step": global_step, "history": history, "train_config": cfg.to_dict(),
+            state = {"epoch": epoch, "global_step": global_step, "history": history, "train_config": cfg.to_dict(), "num_train": len(train_data),
                      "loss_weights": self.weights.__dict__, "scheduler": {"name": "cosine_lr", "step": global_step, "total_steps": total_steps}}
             if "val_total" in record and record["val_total"] < best:
                 best = record["val_total"]

@@ -79,8 +79,9 @@ def test_random_token_selection_draws_spread_out_varied_tokens():
 
     uniform = np.random.default_rng(0).choice(len(pts), 100, replace=False)
     assert coverage(a.surface_index) < 0.8 * coverage(uniform)  # still spread like FPS, not a uniform draw
-    with pytest.raises(ModelError, match="pool_factor"):
-        random_token_selection(tokens, 100, 16, rng, pool_factor=0)
+    for bad in (0, 2.5, True):
+        with pytest.raises(ModelError, match="pool_factor must be an integer >= 1"):
+            random_token_selection(tokens, 100, 16, rng, pool_factor=bad)
 
 
 def test_object_tokens_validation():

@@ -215,6 +215,27 @@ def test_token_resampling_trains_on_other_draws_and_stays_deterministic(tiny_cfg
         trainer.train_epoch(model, opt, trainer.prepare(train), 0, 0, 4)
 
 
+def test_resume_continues_exactly_with_token_resampling_and_dropout(tiny_cfg, tmp_path):
+    import dataclasses
+
+    cfg_model = dataclasses.replace(tiny_cfg, dropout=0.1)
+    train = _data(6, 0, cfg_model)
+    cfg = TrainConfig(epochs=3, batch_size=4, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu", token_resample=0.5)
+    straight = Trainer(cfg_model, cfg).fit(train, None, tmp_path / "a").model
+    Trainer(cfg_model, cfg).fit(train, None, tmp_path / "b", stop_after=1)
+    resumed = Trainer(cfg_model, cfg).fit(train, None, tmp_path / "b").model
+    for (name, a), b in zip(straight.state_dict().items(), resumed.state_dict().values()):
+        assert torch.equal(a, b), name
+
+
+def test_resuming_with_another_training_set_size_is_refused(tiny_cfg, tmp_path):
+    train = _data(6, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=2, batch_size=4, plot_every=100, device="cpu")
+    Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "r", stop_after=1)
+    with pytest.raises(ConfigError, match="trained on 6 examples per epoch, this call passes 8"):
+        Trainer(tiny_cfg, cfg).fit(train + train[:2], None, tmp_path / "r")  # e.g. another --repeat-pm
+
+
 def test_label_smoothing_changes_the_class_loss_only():
     from funart.model.criterion import Criterion
     from funart.model.losses import LossWeights
@@ -295,8 +316,9 @@ def test_train_predictor_counts_objects_right():
         "axis_wrong": {"AP50": 1.0, "AP50 +axis": 0.5, "interactable AP50": 0.0},
         "one_missed": {"AP50": 0.5, "AP50 +axis": 0.5, "interactable AP50": None},
         "no_movable_gt": {"AP50": None, "AP50 +axis": None, "interactable AP50": None},
+        "three_parts_right": {"AP50": 0.9999999999999999, "AP50 +axis": 1.0000000000000002, "interactable AP50": None},  # float rounding of a perfect AP
     }
-    assert mod.objects_right(per_object) == {"objects": 3, "parts_right": 2, "parts_and_axes_right": 1, "objects_with_fies": 2, "fies_right": 1}
+    assert mod.objects_right(per_object) == {"objects": 4, "parts_right": 3, "parts_and_axes_right": 2, "objects_with_fies": 2, "fies_right": 1}
 
 
 def test_train_predictor_model_overrides():
