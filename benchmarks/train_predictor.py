@@ -309,10 +309,8 @@ def _cached_trainer_class():
                     raise SystemExit(f"{e.name}: cached selection has fewer than N = {N} / L = {L} tokens; rerun the features stage")
                 # farthest-point sampling returns its samples in sampling order, so the first N of
                 # a cached N' >= N selection are exactly the N-sample FPS (same for L)
-                si, li = s["surface_index"].astype(np.int64)[:N], s["latent_index"].astype(np.int64)[:L]
-                t = e.tokens
-                sel = SelectedTokens(t.f0[si], t.f0_pos[si], t.z[li], t.z_pos[li], si, li)
-                out.append(PreparedExample(e.name, sel, object_targets(e.instances, e.part_instance, e.fie_instance, si)))
+                sel = SelectedTokens.take(e.tokens, s["surface_index"].astype(np.int64)[:N], s["latent_index"].astype(np.int64)[:L])
+                out.append(PreparedExample(e.name, sel, object_targets(e.instances, e.part_instance, e.fie_instance, sel.surface_index)))
             return out
 
     return CachedSelectionTrainer
@@ -439,9 +437,9 @@ def _report_dict(rep) -> dict:
 
 
 def _object_headline(rep: dict) -> dict:
-    a = rep["articulation"]
-    return {"AP50": a["AP50"]["mean"], "AP50 +axis": a["AP50 +axis"]["mean"],
-            "interactable AP50": (rep.get("interactable") or {}).get("mean", {}).get("AP50")}
+    """The part of ``_headline`` kept per object (what ``objects_right`` counts)."""
+    head = _headline(rep)
+    return {k: head[k] for k in ("AP50", "AP50 +axis", "interactable AP50")}
 
 
 def objects_right(per_object: dict[str, dict]) -> dict:

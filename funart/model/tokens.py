@@ -155,18 +155,28 @@ class SelectedTokens:
     surface_index: np.ndarray
     latent_index: np.ndarray
 
+    @classmethod
+    def take(cls, tokens: ObjectTokens, surface_index: np.ndarray, latent_index: np.ndarray) -> "SelectedTokens":
+        """The rows ``surface_index`` of F0 and ``latent_index`` of Z."""
+        si, li = surface_index, latent_index
+        return cls(tokens.f0[si], tokens.f0_pos[si], tokens.z[li], tokens.z_pos[li], si, li)
+
+
+def _require_tokens(tokens: ObjectTokens, who: str) -> None:
+    if tokens.num_surface == 0:
+        raise ModelError(f"{who}: the object has no surface (F0) tokens")
+    if tokens.num_latent == 0:
+        raise ModelError(f"{who}: the object has no latent (Z) tokens")
+
 
 def select_tokens(tokens: ObjectTokens, num_surface: int, num_latent: int) -> SelectedTokens:
     """Keep ``num_surface`` F0 rows and ``num_latent`` Z rows by farthest-point sampling."""
     import torch
 
-    if tokens.num_surface == 0:
-        raise ModelError("select_tokens: the object has no surface (F0) tokens")
-    if tokens.num_latent == 0:
-        raise ModelError("select_tokens: the object has no latent (Z) tokens")
+    _require_tokens(tokens, "select_tokens")
     si = farthest_point_sampling(torch.from_numpy(tokens.f0_pos), num_surface).numpy()
     li = farthest_point_sampling(torch.from_numpy(tokens.z_pos), num_latent).numpy()
-    return SelectedTokens(tokens.f0[si], tokens.f0_pos[si], tokens.z[li], tokens.z_pos[li], si, li)
+    return SelectedTokens.take(tokens, si, li)
 
 
 def random_token_selection(tokens: ObjectTokens, num_surface: int, num_latent: int, rng: np.random.Generator,
@@ -182,10 +192,7 @@ def random_token_selection(tokens: ObjectTokens, num_surface: int, num_latent: i
     """
     import torch
 
-    if tokens.num_surface == 0:
-        raise ModelError("random_token_selection: the object has no surface (F0) tokens")
-    if tokens.num_latent == 0:
-        raise ModelError("random_token_selection: the object has no latent (Z) tokens")
+    _require_tokens(tokens, "random_token_selection")
     if isinstance(pool_factor, bool) or not isinstance(pool_factor, int) or pool_factor < 1:
         raise ModelError(f"random_token_selection: pool_factor must be an integer >= 1, got {pool_factor!r}")
 
@@ -195,8 +202,7 @@ def random_token_selection(tokens: ObjectTokens, num_surface: int, num_latent: i
         picked = farthest_point_sampling(torch.from_numpy(pos[pool]), k, start=int(rng.integers(len(pool)))).numpy()
         return pool[picked]
 
-    si, li = draw(tokens.f0_pos, num_surface), draw(tokens.z_pos, num_latent)
-    return SelectedTokens(tokens.f0[si], tokens.f0_pos[si], tokens.z[li], tokens.z_pos[li], si, li)
+    return SelectedTokens.take(tokens, draw(tokens.f0_pos, num_surface), draw(tokens.z_pos, num_latent))
 
 
 @dataclass
