@@ -43,6 +43,7 @@ LABEL_DISTANCE_VOXELS = 2.0
 # pm-val split (funart.eval.splits.PM_HELDOUT_IDS)
 from funart.eval.splits import PM_HELDOUT_IDS as PM_VAL_IDS  # noqa: E402
 VAL_SEEDS = (100000, 100001)
+PM_MAX_STRETCH = 1.3  # --pm-scaled copies: each axis stretched by a log-uniform factor in [1/1.3, 1.3]
 
 
 @dataclass(frozen=True)
@@ -54,11 +55,16 @@ class Spec:
     seed: int = -1
     pm_id: str = ""
     yaw_quarters: int = 0
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # funart.train.augment.scale_object factors
 
 
-def object_specs(per_category: int, pm_variants: int = 2, val_seeds: tuple[int, ...] = VAL_SEEDS, smoke: bool = False) -> list[Spec]:
+def object_specs(per_category: int, pm_variants: int = 2, val_seeds: tuple[int, ...] = VAL_SEEDS, smoke: bool = False,
+                 pm_scaled: int = 0) -> list[Spec]:
     from funart.datasets.partnet_mobility import category_label, read_index
     from funart.procgen import CATEGORIES
+    from funart.train.augment import random_scale_factors
+
+    cat_of = lambda e: category_label(e.category)  # noqa: E731
 
     rng = np.random.default_rng(1234)
     specs: list[Spec] = []
@@ -81,6 +87,15 @@ def object_specs(per_category: int, pm_variants: int = 2, val_seeds: tuple[int, 
         for v in range(pm_variants):
             yaw = 0 if v == 0 else int(rng.integers(1, 4))
             specs.append(Spec(f"pm_{e.id}_v{v}_y{yaw}", "partnet", "train", cat, pm_id=e.id, yaw_quarters=yaw))
+    # stretched copies of the PM training objects (funart.train.augment); their own generator, so
+    # the specs above are the same with or without them
+    aug = np.random.default_rng(4321)
+    for e in entries:
+        if e.id in PM_VAL_IDS:
+            continue
+        for k in range(pm_scaled):
+            yaw, scale = int(aug.integers(0, 4)), random_scale_factors(aug, PM_MAX_STRETCH)
+            specs.append(Spec(f"pm_{e.id}_a{k}_y{yaw}", "partnet", "train", cat_of(e), pm_id=e.id, yaw_quarters=yaw, scale=scale))
     return specs
 
 
@@ -110,6 +125,10 @@ def prepare_one(spec: Spec, out: Path) -> dict:
     from funart.train.build import instances_from_labels
 
     obj = load_object(spec)
+    if spec.scale != (1.0, 1.0, 1.0):
+        from funart.train.augment import scale_object
+
+        obj = scale_object(obj, spec.scale)
     T = yaw_transform(spec.yaw_quarters)
     mesh = obj.mesh_at().copy()
     mesh.apply_transform(T)
@@ -135,7 +154,7 @@ def _shard(items: list, shard: str) -> list:
 def cmd_prepare(args) -> int:
     out = args.work / "ovox"
     out.mkdir(parents=True, exist_ok=True)
-    specs = _shard(object_specs(args.per_category, smoke=args.smoke), args.shard)
+    specs = _shard(object_specs(args.per_category, smoke=args.smoke, pm_scaled=args.pm_scaled), args.shard)
     t0 = time.perf_counter()
     for k, spec in enumerate(specs):
         meta_path = out / f"{spec.name}.meta.json"
@@ -223,12 +242,12 @@ def cmd_features(args) -> int:
 
     torch.set_num_threads(1)
     bb = load_backbone(args.backbone, device="cpu")
-    cfg = model_config(bb, args.preset)
+    cfg = model_config(bb, args.preset, args.set)  # --set num_surface_tokens=2048 caches 2048-token selections
     if bb.f0_channels != cfg.f0_dim or bb.latent_channels != cfg.z_dim:
         raise SystemExit(f"backbone gives F0 {bb.f0_channels} / Z {bb.latent_channels} channels, preset {cfg.name} expects {cfg.f0_dim} / {cfg.z_dim}")
     fx = FeatureExtractor(bb)
     out = args.work / "examples"
-    specs = _shard(object_specs(args.per_category, smoke=args.smoke), args.shard)
+    specs = _shard(object_specs(args.per_category, smoke=args.smoke, pm_scaled=args.pm_scaled), args.shard)
     t0 = time.perf_counter()
     for k, spec in enumerate(specs):
         dst = out / spec.split / f"{spec.name}.npz"
@@ -585,10 +604,11 @@ def main(argv=None) -> int:
     p.add_argument("--work", type=Path, default=WORK)
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--per-category", type=int, default=12)
+    p.add_argument("--pm-scaled", type=int, default=0, help="prepare / features: also K stretched copies of every PartNet-Mobility training object (funart.train.augment; PM_MAX_STRETCH)")
     p.add_argument("--shard", default="0/1")
     p.add_argument("--backbone", default="native")
     p.add_argument("--preset", default="cpu")
-    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="train: override a ModelConfig field of the preset (repeatable)")
+    p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE", help="train, features: override a ModelConfig field of the preset (repeatable)")
     p.add_argument("--loss", action="append", default=[], metavar="FIELD=VALUE", help="train: override a LossWeights field (repeatable)")
     p.add_argument("--threads", type=int, default=1)
     p.add_argument("--epochs", type=int, default=8)

@@ -169,18 +169,37 @@ def test_train_predictor_recon_scene_filter():
             mod._recon_scenes_arg(bad)
 
 
-def test_warm_start_may_change_position_in_tokens_only(tiny_cfg, tmp_path):
+def test_train_predictor_stretched_pm_copies_leave_the_other_specs_alone():
+    mod = _train_predictor_module()
+    if not mod.PARTNET.is_dir():
+        pytest.skip(f"{mod.PARTNET} (the shared PartNet-Mobility objects) is absent")
+    plain, more = mod.object_specs(1), mod.object_specs(1, pm_scaled=2)
+    assert more[: len(plain)] == plain
+    extra = more[len(plain):]
+    trained_pm = {s.pm_id for s in plain if s.source == "partnet" and s.split == "train"}
+    assert len(extra) == 2 * len(trained_pm) and {s.pm_id for s in extra} == trained_pm
+    assert all(s.split == "train" and "_a" in s.name and s.scale != (1.0, 1.0, 1.0) for s in extra)
+    assert all(1 / mod.PM_MAX_STRETCH <= f <= mod.PM_MAX_STRETCH for s in extra for f in s.scale)
+    assert len({s.name for s in more}) == len(more)
+
+
+def test_warm_start_may_change_positions_dropout_and_token_counts_only(tiny_cfg, tmp_path):
     import dataclasses
 
     train = _data(4, 0, tiny_cfg)
     cfg = TrainConfig(epochs=1, batch_size=4, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu")
-    new = dataclasses.replace(tiny_cfg, position_in_tokens=True)
+    new = dataclasses.replace(tiny_cfg, position_in_tokens=True, dropout=0.1,
+                              num_surface_tokens=2 * tiny_cfg.num_surface_tokens, num_latent_tokens=tiny_cfg.num_latent_tokens // 2)
     first = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "a").model
     last = tmp_path / "a" / "checkpoints" / "last"
     warm = Trainer(new, cfg).fit(train, None, tmp_path / "b", stop_after=0, init_from=last)
     assert warm.model.cfg.position_in_tokens and not first.cfg.position_in_tokens
+    assert warm.model.cfg.num_surface_tokens == 2 * first.cfg.num_surface_tokens
     for (name, a), b in zip(first.state_dict().items(), warm.model.state_dict().values()):
         assert torch.equal(a, b), name
+    # the denser model trains from there (its examples carry N' tokens)
+    denser = Trainer(new, cfg).fit(train, None, tmp_path / "d", init_from=last)
+    assert np.isfinite(denser.history[-1]["train_total"])
     with pytest.raises(ModelError, match="checkpoint was made with model preset"):  # resuming is exact
         load_training_checkpoint(last, FunArtPredictor(new))
     for other in (get_preset("tiny", num_queries=4), dataclasses.replace(tiny_cfg, local_context_layers=1), dataclasses.replace(tiny_cfg, local_context_k=8)):
