@@ -13,7 +13,10 @@ Data (``object_specs``): procedural objects from the funart-synth-train seed ran
 0, 1, ... per category), each at a yaw of 0 deg (half of them) or a random multiple of 90 deg
 (object-frame O-Voxel of the rotated rest mesh; labels and kinematics rotated with it, so the
 predictor also sees the world-aligned, un-yawed objects of ``funart run``); PartNet-Mobility
-objects not held out, at yaw 0 and once more at a random multiple of 90 deg. Validation: the
+objects not held out, at yaw 0 and once more at a random multiple of 90 deg, and with
+``--pm-scaled K`` (prepare / features) K more copies of each, stretched along x, y and z by
+log-uniform factors in [1/1.3, 1.3] at a random multiple of 90 deg (``funart.train.augment``;
+names ``pm_<id>_a<k>_y<yaw>``; ``train`` uses every example on disk). Validation: the
 funart-synth-val objects (seeds 100000 [, 100001] per category) and the PartNet-Mobility objects
 the native SC-VAE held out (``PM_VAL_IDS``), all at yaw 0 in the object frame: exactly the
 GT-object setting of ``funart.eval.convert.object_eval_scene``.
@@ -64,8 +67,6 @@ def object_specs(per_category: int, pm_variants: int = 2, val_seeds: tuple[int, 
     from funart.procgen import CATEGORIES
     from funart.train.augment import random_scale_factors
 
-    cat_of = lambda e: category_label(e.category)  # noqa: E731
-
     rng = np.random.default_rng(1234)
     specs: list[Spec] = []
     cats = CATEGORIES[:2] if smoke else CATEGORIES
@@ -88,14 +89,15 @@ def object_specs(per_category: int, pm_variants: int = 2, val_seeds: tuple[int, 
             yaw = 0 if v == 0 else int(rng.integers(1, 4))
             specs.append(Spec(f"pm_{e.id}_v{v}_y{yaw}", "partnet", "train", cat, pm_id=e.id, yaw_quarters=yaw))
     # stretched copies of the PM training objects (funart.train.augment); their own generator, so
-    # the specs above are the same with or without them
+    # the specs above are the same with or without them (the copies' draws depend on K: prepare
+    # refuses a copy on disk whose factors differ)
     aug = np.random.default_rng(4321)
     for e in entries:
         if e.id in PM_VAL_IDS:
             continue
         for k in range(pm_scaled):
             yaw, scale = int(aug.integers(0, 4)), random_scale_factors(aug, PM_MAX_STRETCH)
-            specs.append(Spec(f"pm_{e.id}_a{k}_y{yaw}", "partnet", "train", cat_of(e), pm_id=e.id, yaw_quarters=yaw, scale=scale))
+            specs.append(Spec(f"pm_{e.id}_a{k}_y{yaw}", "partnet", "train", category_label(e.category), pm_id=e.id, yaw_quarters=yaw, scale=scale))
     return specs
 
 
@@ -159,6 +161,10 @@ def cmd_prepare(args) -> int:
     for k, spec in enumerate(specs):
         meta_path = out / f"{spec.name}.meta.json"
         if meta_path.is_file():
+            done_scale = tuple(json.loads(meta_path.read_text()).get("scale", (1.0, 1.0, 1.0)))
+            if done_scale != spec.scale:  # a stretched copy prepared with another --pm-scaled K
+                raise SystemExit(f"{meta_path}: prepared with scale {done_scale}, this call wants {spec.scale} "
+                                 "(the copies' factors depend on --pm-scaled K): remove the pm_*_a* files or keep K")
             continue
         t = time.perf_counter()
         try:
@@ -242,7 +248,7 @@ def cmd_features(args) -> int:
 
     torch.set_num_threads(1)
     bb = load_backbone(args.backbone, device="cpu")
-    cfg = model_config(bb, args.preset, args.set)  # --set num_surface_tokens=2048 caches 2048-token selections
+    cfg = model_config(bb, args.preset, args.set)  # --set num_surface_tokens=2048: cache (or extend to) 2048-token selections
     if bb.f0_channels != cfg.f0_dim or bb.latent_channels != cfg.z_dim:
         raise SystemExit(f"backbone gives F0 {bb.f0_channels} / Z {bb.latent_channels} channels, preset {cfg.name} expects {cfg.f0_dim} / {cfg.z_dim}")
     fx = FeatureExtractor(bb)
@@ -256,6 +262,10 @@ def cmd_features(args) -> int:
             continue
         done = out / spec.split / f"{spec.name}.{bb.backbone_id[:12]}.done"
         if done.is_file():
+            if not _selection_fits(sel_path, cfg):  # features are current; only a larger N / L is asked for
+                from funart.train.store import read_example
+
+                _write_selection(sel_path, read_example(dst), cfg)
             continue
         t = time.perf_counter()
         ov = read_ovoxel(args.work / "ovox" / f"{spec.name}.ovoxel.npz")
@@ -357,8 +367,9 @@ def _keep_train_example(name: str, recon_scenes: str) -> bool:
 
 
 def repeat_pm(examples: list, times: int, name=lambda e: e.name) -> list:
-    """Every PartNet-Mobility example (``pm_*``) ``times`` times, in place: the 88 PM examples
-    are 8 % of the training set, and the predictor does not generalise to held-out PM objects."""
+    """Every PartNet-Mobility example (``pm_*``, the ``--pm-scaled`` copies included) ``times``
+    times, in place: without copies the 88 PM examples are 8 % of the training set, and the
+    predictor does not generalise to held-out PM objects."""
     if isinstance(times, bool) or not isinstance(times, int) or times < 1:
         raise SystemExit(f"--repeat-pm: expected an integer >= 1, got {times!r}")
     return [e for e in examples for _ in range(times if name(e).startswith("pm_") else 1)]
@@ -636,7 +647,7 @@ def main(argv=None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     _WORK[0] = args.work
     if args.stage == "specs":
-        specs = object_specs(args.per_category, smoke=args.smoke)
+        specs = object_specs(args.per_category, smoke=args.smoke, pm_scaled=args.pm_scaled)
         for split in ("train", "val_pg", "val_pm"):
             print(split, sum(s.split == split for s in specs))
         return 0

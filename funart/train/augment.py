@@ -7,13 +7,23 @@ wider fridge, a taller cabinet, a flatter drawer: plausible objects of the same 
 joints and functional elements are known exactly.
 
 ``S = diag(factors)`` maps the object frame at rest to itself. Every mesh vertex ``v -> S v``; a
-joint's axis line ``o + t a`` maps to the line ``S o + t S a``, so the new axis is ``S a / |S a|``
-through ``S o``. A prismatic joint's travel along its axis scales by ``|S a|`` (limits and
-free range); a revolute range is an angle and stays. FIEs keep their face indices (the faces are
-the same, moved), and a grasp frame keeps its rotation with its origin moved. At rest the scaled
-object is exactly the scaled mesh; off rest a revolute part rotates rigidly about its new axis
-(the only motion a joint can have), which is not the scaled motion unless the axis is a scaling
-direction: this is augmentation of the rest geometry a predictor sees, not a model of the object.
+joint's axis line ``o + t a`` (object frame at rest, for nested parts too) maps to the line
+``S o + t S a``, so the new axis is ``S a / |S a|`` through ``S o``. What is exact and what is not:
+
+- the rest geometry is exactly the stretched mesh, and its labels (``transfer_labels`` on it)
+  are exact: that is what a predictor trains on;
+- prismatic motion is exact: travel along the axis scales by ``|S a|`` (limits, free range);
+- a revolute part turns rigidly about its new axis, which is the stretched motion only when the
+  stretch is the same in every direction across the hinge; otherwise an open pose of the
+  stretched door is sheared against its frame, and a free range (kept in radians) is no longer
+  guaranteed collision-free. A part that rests open (some PartNet-Mobility doors) is stretched
+  in its open pose, so its closed pose is the sheared one;
+- FIEs keep their face indices (the same faces, moved); a grasp frame keeps its rotation with
+  its origin moved to ``S t``, exact for axis-aligned handles only.
+
+Part ``extras`` (source provenance such as ``rest_offset`` / ``source_limits``, in the source's
+units) are dropped: they describe the unstretched object; ``source["augment_scale"]`` records
+the factors. This is augmentation of the rest geometry a predictor sees, not a physical model.
 """
 
 from __future__ import annotations
@@ -71,7 +81,7 @@ def scale_object(obj: ArticulatedObject, factors, name: str | None = None) -> Ar
         joint, travel = _scaled_joint(p.joint, f)
         free = None if p.free_range is None else (p.free_range[0] * travel, p.free_range[1] * travel)
         parts.append(Part(p.name, p.label, joint, mesh=_scaled_mesh(p.mesh, f), fies=[_scaled_fie(x, f) for x in p.fies],
-                          free_range=free, extras=dict(p.extras)))
+                          free_range=free))
     source = {**obj.source, "augment_scale": [float(x) for x in f]}
     return ArticulatedObject(name or obj.name, obj.category, base_mesh=_scaled_mesh(obj.base_mesh, f), parts=parts,
                              base_fies=[_scaled_fie(x, f) for x in obj.base_fies], T_world_obj=np.array(obj.T_world_obj),

@@ -69,11 +69,9 @@ def save_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimiz
     return folder
 
 
-# ModelConfig fields a warm start may change: they change what the layers compute, not which
-# tensors exist, so the checkpoint's weights are a valid starting point for the new config.
-# fields a warm start may change: none of them changes a weight's shape (the model has no fixed
-# token count: attention and the mask head act per token), so fine-tuning at a denser token
-# sampling, with or without dropout, or with positions in the tokens starts from the same tensors
+# ModelConfig fields a warm start may change: they change what the layers compute or see, not
+# which tensors exist (the model has no fixed token count: attention and the mask head act per
+# token), so the checkpoint's weights are a valid start for, e.g., a denser token sampling.
 WARM_START_MUTABLE_FIELDS = ("position_in_tokens", "dropout", "num_surface_tokens", "num_latent_tokens")
 
 

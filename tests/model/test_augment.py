@@ -40,6 +40,57 @@ def test_scaled_object_is_the_scaled_rest_mesh_with_kinematics_mapped(category):
     assert len(big.all_fies) == len(obj.all_fies) and (category != "drawer_chest" or big.all_fies)
 
 
+def _diagonal_object():
+    """A base box, a drawer sliding along a diagonal, a door on a tilted hinge and a flap nested
+    on the door, FIEs on the base and on the drawer: every case the axis-aligned procedural
+    objects leave out."""
+    import trimesh
+
+    from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part
+
+    box = lambda c, e: trimesh.creation.box(extents=e).apply_translation(c)  # noqa: E731
+    a = np.array([1.0, 2.0, 0.5]) / np.linalg.norm([1.0, 2.0, 0.5])
+    h = np.array([0.3, -0.2, 1.0]) / np.linalg.norm([0.3, -0.2, 1.0])
+    T = np.eye(4)
+    T[:3, 3] = (0.1, -0.2, 0.3)
+    return ArticulatedObject(
+        "diag", "cabinet", base_mesh=box((0, 0, 0.5), (1, 0.6, 1)),
+        parts=[
+            Part("drawer0", "drawer", Joint("prismatic", tuple(a), (0.2, -0.3, 0.4), -0.05, 0.3), mesh=box((0.2, -0.3, 0.4), (0.3, 0.1, 0.1)),
+                 fies=[FunctionalElement("handle0", "handle", face_indices=np.array([0, 1]), T_obj_fie=T)], free_range=(0.0, 0.2)),
+            Part("door0", "door", Joint("revolute", tuple(h), (0.5, -0.3, 0.5), 0.0, 1.5), mesh=box((0.3, -0.32, 0.5), (0.4, 0.02, 0.8))),
+            Part("flap0", "lid", Joint("revolute", (1.0, 0.0, 0.0), (0.3, -0.34, 0.85), -0.5, 0.0, parent="door0"), mesh=box((0.3, -0.34, 0.8), (0.3, 0.02, 0.1))),
+        ],
+        base_fies=[FunctionalElement("knob0", "knob", face_indices=np.array([2]), T_obj_fie=T)],
+        source={"dataset": "handmade"},
+    )
+
+
+def test_diagonal_axes_nested_parts_and_base_fies():
+    obj = _diagonal_object()
+    before = obj.mesh_at().vertices.copy()
+    f = np.array([1.3, 0.8, 1.1])
+    big = scale_object(obj, f, name="diag_big")
+    np.testing.assert_array_equal(obj.mesh_at().vertices, before)  # the input is left alone
+    np.testing.assert_allclose(big.mesh_at().vertices, before * f, atol=1e-12)
+    assert big.name == "diag_big" and obj.source == {"dataset": "handmade"}
+    drawer, door, flap = big.parts
+    a = obj.parts[0].joint.axis_array
+    stretch = np.linalg.norm(f * a)
+    assert not np.isclose(stretch, f).any()  # a diagonal axis: its travel is stretched by none of the factors
+    assert drawer.joint.axis_array @ (f * a) > 0 and door.joint.axis_array @ (f * obj.parts[1].joint.axis_array) > 0
+    assert (drawer.joint.lower, drawer.joint.upper) == pytest.approx((-0.05 * stretch, 0.3 * stretch))
+    assert drawer.free_range == pytest.approx((0.0, 0.2 * stretch))
+    # prismatic motion is exact: the stretched object's drawer at q * |S a| is the stretched drawer at q
+    np.testing.assert_allclose(big.mesh_at({"drawer0": 0.2 * stretch}).vertices, obj.mesh_at({"drawer0": 0.2}).vertices * f, atol=1e-12)
+    assert flap.joint.parent == "door0" and (door.joint.lower, door.joint.upper) == (0.0, 1.5)
+    np.testing.assert_allclose(flap.joint.origin_array, f * obj.parts[2].joint.origin_array)
+    for fie in (drawer.fies[0], big.base_fies[0]):
+        np.testing.assert_allclose(fie.T_obj_fie[:3, 3], f * np.array([0.1, -0.2, 0.3]))
+        np.testing.assert_allclose(fie.T_obj_fie[:3, :3], np.eye(3))
+    big.mesh_at({"door0": 1.0, "flap0": -0.3})  # a valid object in every pose
+
+
 def test_bad_factors_and_draws():
     obj = generate_object("drawer_chest", 0, name="d")
     for bad in ([1.0, 1.0], [1.0, 0.0, 1.0], [1.0, np.nan, 1.0], [-1.0, 1.0, 1.0]):

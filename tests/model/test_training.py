@@ -169,15 +169,21 @@ def test_train_predictor_recon_scene_filter():
             mod._recon_scenes_arg(bad)
 
 
-def test_train_predictor_stretched_pm_copies_leave_the_other_specs_alone():
+def test_train_predictor_stretched_pm_copies_leave_the_other_specs_alone(tmp_path, monkeypatch):
+    from types import SimpleNamespace
+
+    import funart.datasets.partnet_mobility as pm
+
     mod = _train_predictor_module()
-    if not mod.PARTNET.is_dir():
-        pytest.skip(f"{mod.PARTNET} (the shared PartNet-Mobility objects) is absent")
+    held_out = sorted(mod.PM_VAL_IDS)[0]
+    index = [SimpleNamespace(id=i, category=c) for i, c in (("7310", "Microwave"), (held_out, "Refrigerator"), ("45850", "StorageFurniture"))]
+    monkeypatch.setattr(mod, "PARTNET", tmp_path)  # an index instead of ../shared
+    monkeypatch.setattr(pm, "read_index", lambda root: index)
     plain, more = mod.object_specs(1), mod.object_specs(1, pm_scaled=2)
     assert more[: len(plain)] == plain
     extra = more[len(plain):]
     trained_pm = {s.pm_id for s in plain if s.source == "partnet" and s.split == "train"}
-    assert len(extra) == 2 * len(trained_pm) and {s.pm_id for s in extra} == trained_pm
+    assert trained_pm == {"7310", "45850"} and len(extra) == 4 and {s.pm_id for s in extra} == trained_pm
     assert all(s.split == "train" and "_a" in s.name and s.scale != (1.0, 1.0, 1.0) for s in extra)
     assert all(1 / mod.PM_MAX_STRETCH <= f <= mod.PM_MAX_STRETCH for s in extra for f in s.scale)
     assert len({s.name for s in more}) == len(more)
