@@ -631,7 +631,7 @@ def main(argv=None) -> int:
     p.add_argument("--eval-every", type=int, default=1)
     p.add_argument("--log-every", type=int, default=20, help="train: log the running loss every this many steps")
     p.add_argument("--run", default="run", help="train: the run folder under --work")
-    p.add_argument("--init-from", type=Path, default=None, help="train: warm-start a new run from this training checkpoint (e.g. WORK/run/checkpoints/last)")
+    p.add_argument("--init-from", type=Path, default=None, help="train: warm-start a new run from this training checkpoint (e.g. WORK/run/checkpoints/last) or weights file (e.g. assets/predictor/cpu.safetensors: weights only, fresh AdamW moments)")
     p.add_argument("--recon-scenes", type=_recon_scenes_arg, default="all", help="train: reconstructed examples (rc_s<scene>_*) to use: all, none or A:B (scenes A..B-1)")
     p.add_argument("--token-resample", type=float, default=0.0, help="train: TrainConfig.token_resample (probability of a fresh random token draw per example and epoch)")
     p.add_argument("--repeat-pm", type=int, default=1, help="train: list every PartNet-Mobility example this many times per epoch (with --token-resample the copies draw different tokens)")

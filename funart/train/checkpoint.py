@@ -80,19 +80,35 @@ def load_training_checkpoint(
 ) -> dict:
     """Restore ``model`` (and ``optimizer``) from ``folder``; returns the saved state dict.
 
-    The checkpoint's model config must equal ``model.cfg`` (ModelError otherwise); with
+    With ``warm_start``, ``folder`` may also be a weights file (``funart.model.checkpoint``
+    format, e.g. the shipped ``assets/predictor/cpu.safetensors``): the weights load, the
+    optimiser keeps fresh moments, and the returned state is empty. The checkpoint's model config must equal ``model.cfg`` (ModelError otherwise); with
     ``warm_start`` it may differ in ``WARM_START_MUTABLE_FIELDS`` (e.g. fine-tuning weights
     trained without positions in the tokens into a model with them).
     """
     folder = Path(folder)
+    if warm_start and folder.is_file():  # a weights file (e.g. the shipped cpu.safetensors): weights only
+        _load_model_file(folder, model, warm_start)
+        return {}
     if not (folder / STATE_FILE).is_file():
         raise ModelError(f"{folder}: not a training checkpoint ({STATE_FILE} missing)")
     try:
         state = json.loads((folder / STATE_FILE).read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ModelError(f"{folder / STATE_FILE}: not valid JSON (corrupted?): {exc}") from None
-    tensors, metadata = read_safetensors(folder / MODEL_FILE)
-    saved = read_weights_config(folder / MODEL_FILE, metadata).to_dict()
+    _load_model_file(folder / MODEL_FILE, model, warm_start)
+    if optimizer is not None:
+        opt_tensors, _ = read_safetensors(folder / OPTIMIZER_FILE)
+        if "optimizer" not in state:
+            raise ModelError(f"{folder / STATE_FILE}: no optimiser state")
+        optimizer_from_files(optimizer, opt_tensors, state["optimizer"], str(folder / OPTIMIZER_FILE))
+    return state
+
+
+def _load_model_file(path: Path, model: FunArtPredictor, warm_start: bool) -> None:
+    tensors, metadata = read_safetensors(path)
+    folder = path.parent if path.name == MODEL_FILE else path
+    saved = read_weights_config(path, metadata).to_dict()
     wanted = model.cfg.to_dict()
     differ = {k: (v, wanted.get(k)) for k, v in saved.items() if wanted.get(k) != v}
     allowed = {k: v for k, v in differ.items() if warm_start and k in WARM_START_MUTABLE_FIELDS}
@@ -104,10 +120,4 @@ def load_training_checkpoint(
         )
     if allowed:
         log.warning("warm start from %s changes model fields (checkpoint -> run): %s", folder, allowed)
-    load_state_into(model, {k: v.to(next(model.parameters()).device) for k, v in tensors.items()}, str(folder / MODEL_FILE))
-    if optimizer is not None:
-        opt_tensors, _ = read_safetensors(folder / OPTIMIZER_FILE)
-        if "optimizer" not in state:
-            raise ModelError(f"{folder / STATE_FILE}: no optimiser state")
-        optimizer_from_files(optimizer, opt_tensors, state["optimizer"], str(folder / OPTIMIZER_FILE))
-    return state
+    load_state_into(model, {k: v.to(next(model.parameters()).device) for k, v in tensors.items()}, str(path))  # load_state_dict casts fp16 files

@@ -171,7 +171,8 @@ class Trainer:
         resumable: a later call continues where this one stopped, on the same schedule).
         init_from: a training checkpoint folder (another run's checkpoints/last) to warm-start a
         NEW run from: its weights and optimiser moments, this run's own schedule from step 0
-        (a warm restart). Ignored when run_dir already has a checkpoint to resume.
+        (a warm restart); or a weights file (e.g. the shipped predictor) for its weights alone,
+        with fresh AdamW moments. Ignored when run_dir already has a checkpoint to resume.
         """
         if not train:
             raise ConfigError("Trainer.fit: no training examples")

@@ -83,6 +83,25 @@ def test_warm_start_takes_the_weights_and_starts_a_new_schedule(tiny_cfg, tmp_pa
     assert not all(torch.equal(a, b) for a, b in zip(first.state_dict().values(), cold.state_dict().values()))
 
 
+def test_warm_start_from_a_weights_file_takes_the_weights_with_fresh_moments(tiny_cfg, tmp_path):
+    import dataclasses
+
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=1, batch_size=4, lr=1e-3, warmup_steps=1, plot_every=100, device="cpu")
+    first = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "a").model
+    weights = tmp_path / "a" / "model.safetensors"  # what a release ships: no optimiser, no state
+    warm = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "b", stop_after=0, init_from=weights).model
+    for (name, a), b in zip(first.state_dict().items(), warm.state_dict().values()):
+        assert torch.equal(a, b), name
+    trained = Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "c", init_from=weights)
+    assert np.isfinite(trained.history[-1]["train_total"])
+    other = dataclasses.replace(tiny_cfg, num_queries=tiny_cfg.num_queries + 1)
+    with pytest.raises(ModelError, match="differing fields.*num_queries"):
+        Trainer(other, cfg).fit(train, None, tmp_path / "d", stop_after=0, init_from=weights)
+    with pytest.raises(ModelError, match="not a training checkpoint"):  # a plain load still wants the folder
+        load_training_checkpoint(weights, FunArtPredictor(tiny_cfg))
+
+
 def test_training_checkpoint_of_another_preset_is_refused(tiny_cfg, tmp_path):
     cfg = TrainConfig(epochs=1, batch_size=4, plot_every=100, device="cpu")
     Trainer(tiny_cfg, cfg).fit(_data(4, 0, tiny_cfg), None, tmp_path / "r")
