@@ -16,7 +16,7 @@ predictor also sees the world-aligned, un-yawed objects of ``funart run``); Part
 objects not held out, at yaw 0 and once more at a random multiple of 90 deg, and with
 ``--pm-scaled K`` (prepare / features) K more copies of each, stretched along x, y and z by
 log-uniform factors in [1/1.3, 1.3] at a random multiple of 90 deg (``funart.train.augment``;
-names ``pm_<id>_a<k>_y<yaw>``; ``train`` uses every example on disk). Validation: the
+names ``pm_<id>_a<k>_y<yaw>``; ``train --pm-scaled K`` uses copies k < K, 0 none). Validation: the
 funart-synth-val objects (seeds 100000 [, 100001] per category) and the PartNet-Mobility objects
 the native SC-VAE held out (``PM_VAL_IDS``), all at yaw 0 in the object frame: exactly the
 GT-object setting of ``funart.eval.convert.object_eval_scene``.
@@ -28,6 +28,7 @@ import argparse
 import json
 import logging
 import math
+import re
 import sys
 import time
 from dataclasses import asdict, dataclass
@@ -355,9 +356,13 @@ def _recon_scenes_arg(text: str) -> str:
     return text
 
 
-def _keep_train_example(name: str, recon_scenes: str) -> bool:
-    """GT-mesh examples always; reconstructed ones (``rc_s<scene>_<object>``, written by
-    benchmarks/recon_examples.py) when their scene is in ``recon_scenes`` ("all", "none" or "A:B")."""
+def _keep_train_example(name: str, recon_scenes: str, pm_scaled: int = 0) -> bool:
+    """GT-mesh examples, except stretched PM copies (``pm_<id>_a<k>_y<yaw>``) with k >= ``pm_scaled``;
+    reconstructed ones (``rc_s<scene>_<object>``, written by benchmarks/recon_examples.py) when
+    their scene is in ``recon_scenes`` ("all", "none" or "A:B")."""
+    stretched = re.fullmatch(r"pm_\d+_a(\d+)_y\d", name)
+    if stretched:
+        return int(stretched.group(1)) < pm_scaled
     if not name.startswith("rc_") or recon_scenes == "all":
         return True
     if recon_scenes == "none":
@@ -382,7 +387,7 @@ def cmd_train(args) -> int:
 
     torch.set_num_threads(args.threads)
     cfg = model_config(None, args.preset, args.set)
-    train = repeat_pm([e for e in load_split(args.work, "train") if _keep_train_example(e.name, args.recon_scenes)], args.repeat_pm)
+    train = repeat_pm([e for e in load_split(args.work, "train") if _keep_train_example(e.name, args.recon_scenes, args.pm_scaled)], args.repeat_pm)
     val = load_split(args.work, "val_pg") + load_split(args.work, "val_pm")
     tcfg = TrainConfig(epochs=args.epochs, batch_size=args.batch_size, lr=args.lr, warmup_steps=args.warmup_steps,
                        motion_warmup_epochs=args.motion_warmup_epochs, seed=0, device="cpu", torch_threads=args.threads,
@@ -615,7 +620,7 @@ def main(argv=None) -> int:
     p.add_argument("--work", type=Path, default=WORK)
     p.add_argument("--smoke", action="store_true")
     p.add_argument("--per-category", type=int, default=12)
-    p.add_argument("--pm-scaled", type=int, default=0, help="prepare / features: also K stretched copies of every PartNet-Mobility training object (funart.train.augment; PM_MAX_STRETCH)")
+    p.add_argument("--pm-scaled", type=int, default=0, help="prepare / features: also K stretched copies of every PartNet-Mobility training object (funart.train.augment; PM_MAX_STRETCH); train: use copies 0..K-1 (default 0: none)")
     p.add_argument("--shard", default="0/1")
     p.add_argument("--backbone", default="native")
     p.add_argument("--preset", default="cpu")

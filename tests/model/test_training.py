@@ -183,6 +183,9 @@ def test_train_predictor_recon_scene_filter():
     keep = mod._keep_train_example
     assert keep("pg_cab_s0_y0", "none") and not keep("rc_s3_cab0", "none") and keep("rc_s3_cab0", "all")
     assert keep("rc_s60_cab0", "0:61") and not keep("rc_s61_cab0", "0:61")
+    # stretched PM copies pm_<id>_a<k>_y<yaw>: only k < --pm-scaled; the plain PM examples always
+    assert keep("pm_7310_v0_y0", "all") and keep("pm_7310_v1_y2", "all", 0) and not keep("pm_7310_a0_y1", "all")
+    assert keep("pm_7310_a3_y1", "all", 4) and not keep("pm_7310_a4_y1", "all", 4)
     for bad in ("5", "0:x", "8:4", "-1:3"):
         with pytest.raises(argparse.ArgumentTypeError, match="recon-scenes"):
             mod._recon_scenes_arg(bad)
