@@ -15,7 +15,10 @@ Preparation (MuJoCo facts: ../shared/reference/export-and-simulation.md):
 - every collision geom gets ``gap = probe_m / 2`` and ``margin = 0``: MuJoCo then reports pairs
   up to ``probe_m`` apart with their true signed distance (clearance), without inflating them;
 - contact exclusions are removed, so no pair is silently skipped;
-- geoms that are not collision geoms (visual meshes) get contype = conaffinity = 0.
+- geoms that are not collision geoms (visual meshes) get contype = conaffinity = 0;
+- MuJoCo keeps one ``mj_collision``'s contacts in the model's arena and, when it is full, drops
+  the rest with only a warning ("Too many contacts", ``mjWARN_CONTACTFULL``), which would hide
+  collisions in a large scene: ``detect_contacts`` recompiles with 4x the arena and reruns.
 
 Pairs of static bodies (base vs wall, base vs another object's base) are never checked by
 ``mj_collision``; ``geom_distance`` (``mj_geomDistance``) answers those.
@@ -23,6 +26,7 @@ Pairs of static bodies (base vs wall, base vs another object's base) are never c
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import re
 from collections.abc import Iterable, Sequence
@@ -39,6 +43,7 @@ BASE_SUFFIX = "__base"
 ROOM_PREFIX = "room__"
 OBSTACLE_PREFIX = "obstacle__"
 _HULL_RE = re.compile(r"^(?P<body>.+)__hull(?P<i>\d+)$")
+MAX_ARENA_BYTES = 16 << 30  # detect_contacts gives up beyond this (a scene that needs it has a modelling problem)
 
 PartnerClass = Literal["parent", "sibling", "object", "room", "obstacle"]
 # Geom categories (integer codes in SimModel.geom_kind)
@@ -291,11 +296,56 @@ class SimModel:
         # Only positions are needed: mj_kinematics (not mj_forward, ~3x slower) then mj_collision.
         mujoco.mj_kinematics(self.model, self.data)
 
-    def collide(self) -> tuple[np.ndarray, np.ndarray]:
-        """Run collision detection at the current state: ((n, 2) int geom ids, (n,) float dist m)."""
+    def detect_contacts(self) -> None:
+        """``mj_collision`` at the current state with no contact dropped (into ``self.data.contact``).
+
+        When the arena overflows (MuJoCo's contact-full warning, or its out-of-memory error in
+        the narrow phase) the model is recompiled with 4x the arena, keeping this model's
+        collision settings and state, and detection reruns. MuJoCo's own warning text (and its
+        MUJOCO_LOG.TXT in the working folder) is kept out of the way while this runs.
+        """
         import mujoco
 
-        mujoco.mj_collision(self.model, self.data)
+        full = int(mujoco.mjtWarning.mjWARN_CONTACTFULL)
+        while True:
+            before = int(self.data.warning[full].number)
+            try:
+                with _captured_mujoco_warnings():
+                    mujoco.mj_collision(self.model, self.data)
+                overflow = int(self.data.warning[full].number) > before
+            except mujoco.FatalError as exc:
+                if "out of memory" not in str(exc):
+                    raise
+                overflow = True
+            if not overflow:
+                return
+            self._grow_arena()
+
+    def _grow_arena(self) -> None:
+        import mujoco
+
+        old_m, old_d = self.model, self.data
+        size = 4 * int(old_m.narena)
+        if size > MAX_ARENA_BYTES:
+            raise SimCheckError(
+                f"collision detection needs more than {MAX_ARENA_BYTES >> 30} GiB of MuJoCo arena at this state "
+                f"({old_d.ncon} contacts fit in {old_m.narena >> 20} MiB; {len(self.collision_geoms)} collision geoms): "
+                "too many collision parts close together; decompose with fewer convex parts"
+            )
+        self.spec.memory = size
+        m = self.spec.compile()
+        m.opt.disableflags = old_m.opt.disableflags
+        for name in ("geom_contype", "geom_conaffinity", "geom_margin", "geom_gap"):
+            getattr(m, name)[:] = getattr(old_m, name)
+        d = mujoco.MjData(m)
+        d.qpos[:] = old_d.qpos
+        mujoco.mj_kinematics(m, d)
+        self.model, self.data = m, d
+        log.info("MuJoCo arena full at %d contacts: recompiled with %d MiB", old_d.ncon, size >> 20)
+
+    def collide(self) -> tuple[np.ndarray, np.ndarray]:
+        """Run collision detection at the current state: ((n, 2) int geom ids, (n,) float dist m)."""
+        self.detect_contacts()
         n = self.data.ncon
         if n == 0:
             return np.zeros((0, 2), dtype=np.int64), np.zeros(0)
@@ -382,3 +432,17 @@ class SimModel:
         if kind is None:
             raise SimCheckError(f"joint {self.joint_names[joint]!r}: only hinge and slide joints can be swept, got type {t}")
         return kind, np.array(self.data.xaxis[joint]), np.array(self.data.xanchor[joint])
+
+
+@contextlib.contextmanager
+def _captured_mujoco_warnings():
+    """Route MuJoCo's warning text to this module's log (not stderr / MUJOCO_LOG.TXT) for a call;
+    the previous handler, a user's own included, comes back afterwards."""
+    import mujoco
+
+    previous = mujoco.get_mju_user_warning()
+    mujoco.set_mju_user_warning(lambda msg: log.debug("MuJoCo: %s", msg))
+    try:
+        yield
+    finally:
+        mujoco.set_mju_user_warning(previous)

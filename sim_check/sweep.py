@@ -229,12 +229,6 @@ class _Sample:
 _EMPTY = _Sample(np.inf, np.inf, 0.0, False, -1, -1)
 
 
-def mujoco_collision(sim: SimModel) -> None:
-    import mujoco
-
-    mujoco.mj_collision(sim.model, sim.data)
-
-
 class PairReference:
     """Signed distances of the geom pairs in contact (within the probe) at a reference state.
 
@@ -382,8 +376,8 @@ class JointProbe:
         Vectorised over d.contact: (n, 2) geom ids and (n,) dist; a few numpy ops per sample.
         """
         self._set_state(value)
+        self.sim.detect_contacts()  # may swap sim.model / sim.data for ones with a larger arena
         d = self.sim.data
-        mujoco_collision(self.sim)
         n = d.ncon
         if n == 0:
             return _EMPTY

@@ -194,3 +194,48 @@ def test_hinge_zone_ignores_overlaps_at_the_axis():
     assert s.first_contact_upper is None and s.free_fraction == 1.0
     s0 = sweep_joint(sim, "o", "plate", 0.0, 1.5, SweepConfig(hinge_zone_m=0.0))
     assert s0.first_contact_upper is not None and s0.first_contact_upper.value < 0.5
+
+
+def _crowded_slider(memory: int | None) -> SimModel:
+    """A drawer of 60 overlapping hulls inside a carcass of 60 overlapping hulls (every pair
+    in contact): thousands of contacts, more than a small arena holds."""
+    spec = new_spec()
+    if memory is not None:
+        spec.memory = memory
+    carcass = [((-0.5, -0.1, 0.001 * i), (0.5, 0.1, 0.001 * i + 0.1)) for i in range(60)]
+    base = add_base(spec, "o", carcass + [STOP])
+    add_part(spec, base, "o", "drawer", "slide", (1.0, 0.0, 0.0), (0.0, 0.0, 0.05),
+             [((-0.45, -0.09, 0.001 * i), (0.45, 0.09, 0.001 * i + 0.09)) for i in range(60)])
+    return SimModel(spec)
+
+
+@pytest.mark.parametrize("memory", [2 << 20, 1 << 20], ids=["contacts-dropped", "narrowphase-out-of-memory"])
+def test_a_full_contact_arena_grows_instead_of_dropping_contacts(memory, tmp_path, monkeypatch, caplog):
+    """With a 2 MiB arena MuJoCo keeps 1365 of the 14400 contacts and only warns; with 1 MiB its
+    narrow phase fails. SimModel must recompile with a larger arena and report every contact
+    (and leave no MUJOCO_LOG.TXT in the working folder)."""
+    monkeypatch.chdir(tmp_path)
+    roomy, small = _crowded_slider(None), _crowded_slider(memory)
+    assert small.model.narena < roomy.model.narena
+    with caplog.at_level("INFO", logger="funart.sim_check.model"):
+        g_small, d_small = small.collide()
+    g_roomy, d_roomy = roomy.collide()
+    assert len(g_roomy) > 10000 and small.model.narena > memory
+    assert any("arena full" in r.getMessage() for r in caplog.records)
+    order = lambda g, d: sorted(zip(map(tuple, np.sort(g, axis=1)), np.round(d, 9)))
+    assert order(g_small, d_small) == order(g_roomy, d_roomy)
+    # a sweep on the small arena matches the roomy one sample for sample
+    a, b = sweep_joint(_crowded_slider(memory), "o", "drawer", 0.0, 0.2), sweep_joint(roomy, "o", "drawer", 0.0, 0.2)
+    np.testing.assert_array_equal(a.values, b.values)
+    np.testing.assert_array_equal(a.collided, b.collided)
+    np.testing.assert_allclose(a.clearance, b.clearance)
+    assert not (tmp_path / "MUJOCO_LOG.TXT").exists()
+
+
+def test_an_arena_past_the_limit_is_a_clear_error(monkeypatch):
+    import funart.sim_check.model as model_module
+
+    monkeypatch.setattr(model_module, "MAX_ARENA_BYTES", 2 << 20)
+    sim = _crowded_slider(1 << 20)
+    with pytest.raises(SimCheckError, match="more than 0 GiB of MuJoCo arena|fewer convex parts"):
+        sim.collide()
