@@ -96,6 +96,16 @@ class Canonicalization:
             raise ValueError("Canonicalization.from_points: the points have zero extent")
         return cls((lo + hi) / 2, margin / side)
 
+    def in_frame(self, T_world_frame: np.ndarray) -> "Canonicalization":
+        """The same tau taking points of another frame: tau'(x) = tau(T_world_frame @ x).
+
+        Only translations keep the (centre, scale) form; the world-aligned object frames of
+        reconstructed instances are translations (a rotated frame raises ValueError)."""
+        T = np.asarray(T_world_frame, dtype=np.float64)
+        if T.shape != (4, 4) or not np.allclose(T[:3, :3], np.eye(3), atol=1e-9):
+            raise ValueError(f"Canonicalization.in_frame: expected a (4, 4) translation-only transform, got {T.tolist()}")
+        return Canonicalization(self.centre - T[:3, 3], self.scale)
+
     def forward(self, points: np.ndarray) -> np.ndarray:
         """tau: (N, 3) metric points -> canonical [-0.5, 0.5]^3."""
         return (np.asarray(points, dtype=np.float64) - self.centre) * self.scale

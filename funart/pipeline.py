@@ -18,6 +18,7 @@ failed and why (status "failed"), and whatever earlier stages produced.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import html
 import json
@@ -225,7 +226,6 @@ def stage_features(ovoxels, cfg: RunConfig, cache: Path):
 
 def stage_predict(objects, ovoxels, extractor, cfg: RunConfig) -> list[ArticulatedObject]:
     """Parts of every object; object frames are world-aligned at each footprint's centre."""
-    from funart.geometry import Canonicalization
     from funart.model.inference import InferenceConfig, PartPredictor
     from funart.model.pipeline import predict_ovoxel, world_aligned_frame
 
@@ -236,9 +236,7 @@ def stage_predict(objects, ovoxels, extractor, cfg: RunConfig) -> list[Articulat
     out = []
     for i, (obj, ov) in enumerate(zip(objects, ovoxels)):
         T_world_obj = world_aligned_frame(obj.points_world)
-        t = T_world_obj[:3, 3]
-        canon_obj = Canonicalization(ov.canonical.centre - t, ov.canonical.scale)  # tau in the object frame
-        pred = predict_ovoxel(predictor, extractor, ov, f"obj{i}", "object", T_world_obj, canon_obj).obj
+        pred = predict_ovoxel(predictor, extractor, ov, f"obj{i}", "object", T_world_obj, ov.canonical.in_frame(T_world_obj)).obj
         pred.extras.update({"instance_id": obj.instance_id, "gt_name": obj.gt_name, "frames_seen": obj.frames_seen, "num_voxels": len(ov)})
         out.append(pred)
     return out
@@ -262,16 +260,18 @@ def fit_room(tsdf, margin_m: float = 0.02) -> Room | None:
     return Room(float(size[0]), float(size[1]), float(size[2]), origin_m=tuple(float(v) for v in lo), has_ceiling=False)
 
 
-def object_voxels(ov, T_world_obj: np.ndarray):
-    """O-Voxel cell centres in the object frame (m), for mask-only parts."""
+def object_voxels(ov):
+    """The cells of an O-Voxel whose tau is in the object frame (a prediction's), object frame,
+    m: the geometry of mask-only parts."""
     from funart.export.voxels import ObjectVoxels
 
     centres_canonical = (ov.coords.astype(np.float64) + 0.5) / ov.resolution - 0.5
-    return ObjectVoxels(ov.canonical.inverse(centres_canonical) - T_world_obj[:3, 3], ov.voxel_size_m)
+    return ObjectVoxels(ov.canonical.inverse(centres_canonical), ov.voxel_size_m)
 
 
 def attach_meshes(scene: SceneGraph, ovoxels: dict, collision) -> None:
-    """Give predicted bodies visible meshes: voxel surfaces of their masks, O-Voxel mesh for the base."""
+    """Give predicted bodies visible meshes: voxel surfaces of their masks, O-Voxel mesh for the
+    base (``ovoxels``: object name -> O-Voxel with tau in the object frame)."""
     from funart.ovoxel import ovoxel_to_mesh
 
     for obj in scene.objects:
@@ -280,9 +280,8 @@ def attach_meshes(scene: SceneGraph, ovoxels: dict, collision) -> None:
             if part.mesh is None and mesh is not None and len(mesh.faces):
                 part.mesh = mesh
         if obj.base_mesh is None and obj.name in ovoxels:
-            mesh = ovoxel_to_mesh(ovoxels[obj.name], frame="metric")  # world frame
+            mesh = ovoxel_to_mesh(ovoxels[obj.name], frame="metric")  # the object frame
             mesh.remove_unreferenced_vertices()
-            mesh.apply_translation(-obj.T_world_obj[:3, 3])
             if len(mesh.faces):
                 obj.base_mesh = mesh
 
@@ -437,7 +436,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
             if room is None:
                 notes.append("no room box could be fitted to the background: sweeps check objects against each other only")
             scene = SceneGraph(sanitize_name(seq_dir.resolve().name), predicted, room=room, source={"sequence": str(seq_dir), "pipeline": "funart run"})
-            ov_by_name = {p.name: ov for p, ov in zip(predicted, ovoxels)}
+            ov_by_name = {p.name: dataclasses.replace(ov, canonical=ov.canonical.in_frame(p.T_world_obj)) for p, ov in zip(predicted, ovoxels)}
             collision = None
             with stages.run("export") as rec:
                 if not scene.objects:
@@ -448,7 +447,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
 
                     collision = decompose_scene(
                         scene, CollisionConfig(max_convex_hull=config.max_coacd_hulls), cache_dir=cache / "coacd",
-                        progress=config.progress, voxels={p.name: object_voxels(ov_by_name[p.name], p.T_world_obj) for p in predicted},
+                        progress=config.progress, voxels={name: object_voxels(ov) for name, ov in ov_by_name.items()},
                     )
                     export = export_scene(scene, collision, tmp / "_export")
                     for sub in ("urdf", "mjcf", "usd"):

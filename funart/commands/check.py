@@ -9,6 +9,7 @@ plan: is one joint motion (OBJECT/PART=VALUE) collision-free against the scene a
 from __future__ import annotations
 
 import argparse
+import shutil
 from pathlib import Path
 
 from funart.cli import command, existing_path
@@ -57,6 +58,8 @@ def _prepare(args: argparse.Namespace):
     import time
 
     from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
+    from funart.model.pipeline import read_prediction_ovoxels
+    from funart.pipeline import attach_meshes, object_voxels
     from funart.scene import load_scene
     from funart.sim_check.plan import load_obstacles, parse_obstacle
 
@@ -64,8 +67,12 @@ def _prepare(args: argparse.Namespace):
     obstacles = [parse_obstacle(s) for s in args.obstacle]
     if args.obstacles is not None:
         obstacles += load_obstacles(args.obstacles)
+    # a funart predict folder: mask-only parts get their collision geometry from the stored O-Voxels
+    ovoxels = read_prediction_ovoxels(args.scene_dir, scene)
     t0 = time.perf_counter()
-    collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache, progress=not args.quiet)
+    collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache,
+                                progress=not args.quiet, voxels={name: object_voxels(ov) for name, ov in ovoxels.items()})
+    attach_meshes(scene, ovoxels, collision)  # visible meshes for the pictures and a written-back scene
     return scene, collision, tuple(obstacles), time.perf_counter() - t0
 
 
@@ -116,6 +123,11 @@ def run_check(args: argparse.Namespace) -> int:
         if args.write_scene or args.clip_ranges or args.resolve_direction:
             changes = write_back(scene, report, fusion, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth)
             write_scene(scene, tmp / "scene")
+            for obj in scene.objects:  # a predicted scene's O-Voxels (its masks index them) travel with it
+                rel = obj.extras.get("prediction", {}).get("ovoxel")
+                if rel is not None:
+                    (tmp / "scene" / rel).parent.mkdir(parents=True, exist_ok=True)
+                    shutil.copyfile(Path(args.scene_dir) / rel, tmp / "scene" / rel)
             atomic_write_text(tmp / "changes.txt", "\n".join(changes) + ("\n" if changes else ""))
         write_report(report, scene, tmp, pictures=not args.no_pictures)
         # plans in the units of the written-back joints (a resolved direction flips the axis)

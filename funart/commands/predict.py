@@ -58,20 +58,6 @@ def _classify_input(path: Path) -> tuple[str, list[Path]]:
     return "folders", subs
 
 
-def _write(out: Path, graph, preds) -> None:
-    from funart.fsio import atomic_output_dir
-    from funart.ovoxel import write_ovoxel
-    from funart.scene import write_scene
-
-    with atomic_output_dir(out) as tmp:
-        for p in preds:
-            if p.ovoxel is not None:
-                rel = f"ovoxels/{p.obj.name}.npz"
-                write_ovoxel(tmp / rel, p.ovoxel)
-                p.obj.extras.setdefault("prediction", {})["ovoxel"] = rel
-        write_scene(graph, tmp)
-
-
 @command("predict", "predict movable parts, joints and FIEs of objects (scene graphs or a scene map) with the trained part decoder", _configure)
 def run(args: argparse.Namespace) -> int:
     import dataclasses
@@ -102,7 +88,7 @@ def run(args: argparse.Namespace) -> int:
         )
     extractor = FeatureExtractor(backbone)
 
-    from funart.model.pipeline import predict_map, predict_scene
+    from funart.model.pipeline import predict_map, predict_scene, write_prediction
     from funart.scene import load_scene
 
     total = 0
@@ -116,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
             graph, preds = predict_map(predictor, extractor, folder, args.resolution, name="scene")
         else:
             graph, preds = predict_scene(predictor, extractor, load_scene(folder), args.resolution)
-        _write(out, graph, preds)
+        write_prediction(out, graph, preds)
         n_parts = sum(len(o.parts) for o in graph.objects)
         n_fies = sum(len(o.all_fies) for o in graph.objects)
         total += len(graph.objects)

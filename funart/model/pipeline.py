@@ -10,12 +10,16 @@ Two inputs:
   instance's footprint on its lowest point (no yaw is estimated), so
   T_world_obj = translation(t) and the O-Voxel's tau is re-expressed in that frame.
 
-Predicted masks index the rows of the object's O-Voxel, which is returned with the prediction so
-that callers can store it (``funart predict`` writes ``ovoxels/<object>.npz``).
+Predicted masks index the rows of the object's O-Voxel, which is returned with the prediction
+(its tau re-expressed in the object frame, so its cells lie where the object's parts are) so that
+callers can store it: ``write_prediction`` writes ``ovoxels/<object>.npz`` next to the scene
+graph and ``read_prediction_ovoxels`` reads them back, e.g. for ``funart check`` to build
+collision geometry for mask-only parts.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 from dataclasses import dataclass
 
@@ -33,7 +37,8 @@ log = logging.getLogger(__name__)
 
 @dataclass
 class ObjectPrediction:
-    """A predicted object and the O-Voxel its masks index (None when nothing could be voxelised)."""
+    """A predicted object and the O-Voxel its masks index, tau in the object frame (None when
+    nothing could be voxelised)."""
 
     obj: ArticulatedObject
     ovoxel: object | None
@@ -44,11 +49,49 @@ def predict_ovoxel(
     T_world_obj: np.ndarray | None = None, canon_obj: Canonicalization | None = None, frames: list[LabelFrame] | None = None,
 ) -> ObjectPrediction:
     """Predict from one O-Voxel. canon_obj: object frame -> canonical (default: the O-Voxel's own tau)."""
+    in_object_frame = ovoxel if canon_obj is None else dataclasses.replace(ovoxel, canonical=canon_obj)
     if len(ovoxel) < predictor.config.min_voxels:
-        return ObjectPrediction(empty_object(name, category, f"too few voxels: {len(ovoxel)} < {predictor.config.min_voxels}", T_world_obj), ovoxel)
+        return ObjectPrediction(empty_object(name, category, f"too few voxels: {len(ovoxel)} < {predictor.config.min_voxels}", T_world_obj), in_object_frame)
     feats = extractor(ovoxel)
     tokens = tokens_from_features(feats, canon_obj or ovoxel.canonical)
-    return ObjectPrediction(predictor.predict(tokens, name, category, T_world_obj, frames), ovoxel)
+    return ObjectPrediction(predictor.predict(tokens, name, category, T_world_obj, frames), in_object_frame)
+
+
+def write_prediction(out, graph: SceneGraph, preds: list[ObjectPrediction]) -> None:
+    """Write ``graph`` to the folder ``out`` (atomically) with each object's O-Voxel in
+    ``ovoxels/<object>.npz``, recorded as ``extras["prediction"]["ovoxel"]``."""
+    from funart.fsio import atomic_output_dir
+    from funart.ovoxel import write_ovoxel
+    from funart.scene import write_scene
+
+    with atomic_output_dir(out) as tmp:
+        for p in preds:
+            if p.ovoxel is not None:
+                rel = f"ovoxels/{p.obj.name}.npz"
+                write_ovoxel(tmp / rel, p.ovoxel)
+                p.obj.extras.setdefault("prediction", {})["ovoxel"] = rel
+        write_scene(graph, tmp)
+
+
+def read_prediction_ovoxels(scene_dir, scene: SceneGraph) -> dict:
+    """Object name -> its stored O-Voxel (object frame) for the objects ``write_prediction``
+    stored one for; {} for a scene without predictions (e.g. ground truth)."""
+    from pathlib import Path, PurePosixPath
+
+    from funart.ovoxel import read_ovoxel
+
+    out = {}
+    for obj in scene.objects:
+        rel = obj.extras.get("prediction", {}).get("ovoxel")
+        if rel is None:
+            continue
+        if not isinstance(rel, str) or PurePosixPath(rel).is_absolute() or ".." in PurePosixPath(rel).parts:
+            raise SceneFormatError(f"{scene_dir}: object {obj.name!r}: extras.prediction.ovoxel = {rel!r}, expected a path inside the scene folder such as 'ovoxels/{obj.name}.npz'")
+        path = Path(scene_dir) / rel
+        if not path.is_file():
+            raise SceneFormatError(f"{path}: the O-Voxel of predicted object {obj.name!r} is missing (its masks index it; copy the whole folder funart predict wrote)")
+        out[obj.name] = read_ovoxel(path)
+    return out
 
 
 def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, resolution: int) -> ObjectPrediction:
@@ -95,9 +138,7 @@ def predict_map(predictor: PartPredictor, extractor, map_dir, resolution: int, n
         except FunArtError as exc:
             preds.append(ObjectPrediction(empty_object(obj_name, "object", f"cannot voxelise: {exc}", T_world_obj), None))
             continue
-        t = T_world_obj[:3, 3]
-        canon_obj = Canonicalization(ov.canonical.centre - t, ov.canonical.scale)  # tau(x_world) = s (x_obj + t - c)
-        pred = predict_ovoxel(predictor, extractor, ov, obj_name, "object", T_world_obj, canon_obj)
+        pred = predict_ovoxel(predictor, extractor, ov, obj_name, "object", T_world_obj, ov.canonical.in_frame(T_world_obj))
         pred.obj.source = {"map_instance": inst.instance_id, "gt_name": inst.gt_name}
         preds.append(pred)
     out = SceneGraph(name, [p.obj for p in preds], source={"predicted_from": "scene_map", "preset": predictor.cfg.name})

@@ -118,6 +118,31 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
 
     ov = read_ovoxel(tmp_path / "out" / obj.extras["prediction"]["ovoxel"])
     assert obj.grounding.mask.max() == len(ov) - 1
+    from funart.pipeline import object_voxels
+
+    cells = object_voxels(ov).centres  # the stored O-Voxel lies on the object, in its frame
+    lo, hi = cabinet.mesh_at().bounds
+    assert np.all(cells >= lo - ov.voxel_size_m) and np.all(cells <= hi + ov.voxel_size_m)
+    # funart check sweeps the predicted joints of mask-only parts (collision geometry from the O-Voxel)
+    assert obj.parts and all(p.mesh is None for p in obj.parts)
+    assert main(["check", str(tmp_path / "out"), "--out", str(tmp_path / "check"), "--no-pictures", "--quiet", "--write-scene"]) == 0
+    import json
+
+    report = json.loads((tmp_path / "check" / "report.json").read_text())
+    movable = [p for p in obj.parts if p.joint.type != "fixed"]
+    assert len(report["objects"][0]["joints"]) == len(movable) and not report["objects"][0]["skipped"]
+    checked = load_scene(tmp_path / "check" / "scene")
+    assert all(p.mesh is not None for p in checked.objects[0].parts)  # voxel meshes travel with the written-back scene
+    from funart.model.pipeline import read_prediction_ovoxels
+
+    assert len(read_prediction_ovoxels(tmp_path / "check" / "scene", checked)[obj.name]) == len(ov)  # so do its O-Voxels
+    import shutil
+
+    shutil.rmtree(tmp_path / "check" / "scene" / "ovoxels")
+    capsys.readouterr()
+    assert main(["check", str(tmp_path / "check" / "scene"), "--out", str(tmp_path / "check3"), "--quiet"]) == 2
+    assert "ovoxels/cab0.npz: the O-Voxel of predicted object 'cab0' is missing" in capsys.readouterr().err
+    assert not (tmp_path / "check3").exists()
     # a folder of scene folders -> one output folder each
     assert main(["predict", str(tmp_path / "scenes"), "--out", str(tmp_path / "out2"), *common]) == 0
     assert (tmp_path / "out2" / "cab" / "scene_graph.json").is_file()
@@ -171,4 +196,12 @@ def test_predict_command_on_a_scene_map(tmp_path, capsys):
             assert lo[2] > -0.03 and np.all(np.abs(lo[:2] + hi[:2]) < 0.1)  # voxels above the origin, centred
     box = min(pred.objects, key=lambda o: np.linalg.norm(o.T_world_obj[:2, 3] - [1.0, 1.2]))
     np.testing.assert_allclose(box.T_world_obj[:2, 3], [1.0, 1.2], atol=0.1)
+    # its stored O-Voxel is re-expressed in the object frame (cells around the origin, not at the world position)
+    from funart.model.pipeline import read_prediction_ovoxels
+    from funart.pipeline import object_voxels
+
+    stored = object_voxels(read_prediction_ovoxels(tmp_path / "out", pred)[box.name])
+    cells, lo, hi = stored.centres, np.asarray(box.grounding.bbox_min), np.asarray(box.grounding.bbox_max)
+    assert np.all(np.abs(cells[:, :2].mean(0)) < 0.1) and cells[:, 2].min() > -0.05  # near the origin, not at (1.0, 1.2)
+    assert np.all(cells >= lo - stored.voxel_size_m) and np.all(cells <= hi + stored.voxel_size_m)  # where the masks say
     capsys.readouterr()
