@@ -175,8 +175,15 @@ def object_voxels(ov, T_frame_obj: np.ndarray):
     return ObjectVoxels(transform_points(np.linalg.inv(T_frame_obj), centres), ov.voxel_size_m)
 
 
-def sim_rescore(name: str, preds: list, ovoxels: list, T_frames: list, room=None) -> dict:
-    """Sweep every predicted joint (direction resolved) and write the fused scores back in place."""
+def _fusion(args):
+    from funart.sim_check.confidence import load_fusion
+
+    return load_fusion(args.fusion)
+
+
+def sim_rescore(name: str, preds: list, ovoxels: list, T_frames: list, room=None, fusion=None) -> dict:
+    """Sweep every predicted joint (direction resolved) and write the fused scores back in place
+    (``fusion``: a FusionModel, default the shipped sim_check/fusion.json)."""
     from funart.export.collision import decompose_scene
     from funart.scene import SceneGraph
     from funart.sim_check import CheckConfig, check_scene, write_back
@@ -188,7 +195,7 @@ def sim_rescore(name: str, preds: list, ovoxels: list, T_frames: list, room=None
     scene = SceneGraph(name, [p for p, _, _ in movers], room=room)
     collision = decompose_scene(scene, progress=False, voxels={p.name: object_voxels(ov, T) for p, ov, T in movers})
     report = check_scene(scene, collision, CheckConfig(resolve_direction=True))
-    write_back(scene, report)
+    write_back(scene, report, fusion)
     return {"joints": len(report.joints), "seconds": time.perf_counter() - t0, "warnings": len(report.warnings)}
 
 
@@ -243,7 +250,7 @@ def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
                           "status": pred.extras.get("prediction", {}).get("status"), "predict_s": t2 - t1})
         if args.rescore_sim:
             try:
-                info = sim_rescore(item.id, [pred], [ov], [np.eye(4)])
+                info = sim_rescore(item.id, [pred], [ov], [np.eye(4)], fusion=_fusion(args))
                 res.add_time("sim_s", info["seconds"])
                 res.scenes_sim.append(object_eval_scene(gt, ov, pred, category=item.category, labels=labels, score="fused"))
             except FunArtError as exc:
@@ -322,7 +329,7 @@ def run_reconstructed(split: Split, method: Method, args) -> SettingResult:
                           "segmenter": seg_name})
         if args.rescore_sim:
             try:
-                info = sim_rescore(item.id, preds, ovoxels, frames, room)
+                info = sim_rescore(item.id, preds, ovoxels, frames, room, fusion=_fusion(args))
                 res.add_time("sim_s", info["seconds"])
                 res.scenes_sim.append(_score_scene(split, item, gt_scene, recon, "fused"))
             except FunArtError as exc:
@@ -389,6 +396,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--min-score", type=float, default=0.0, help="predictor queries below this score are dropped (default 0: ranking only)")
     ap.add_argument("--min-frames", type=int, default=3, help="reconstructed: instances seen in fewer frames are dropped")
     ap.add_argument("--rescore-sim", action="store_true", help="also score with the fused score after the MuJoCo check")
+    ap.add_argument("--fusion", type=Path, default=None, help="--rescore-sim: fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
     ap.add_argument("--smoke", action="store_true", help="the split's small smoke subset")
     ap.add_argument("--limit", type=int, default=None, help="at most this many items per setting")
     ap.add_argument("--out", type=Path, default=None)

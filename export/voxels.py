@@ -39,6 +39,13 @@ class ObjectVoxels:
             raise ExportError(f"ObjectVoxels.voxel_size_m: expected a positive number of metres, got {self.voxel_size_m!r}")
         object.__setattr__(self, "centres", c)
 
+    @classmethod
+    def from_ovoxel(cls, ov) -> "ObjectVoxels":
+        """The cells of an O-Voxel (``funart.ovoxel.OVoxel``) in the frame its tau maps from: the
+        object frame for a prediction's O-Voxel (``funart.model.pipeline``)."""
+        centres_canonical = (np.asarray(ov.coords, dtype=np.float64) + 0.5) / ov.resolution - 0.5
+        return cls(ov.canonical.inverse(centres_canonical), ov.voxel_size_m)
+
     def select(self, mask: np.ndarray, where: str = "mask") -> np.ndarray:
         """(M, 3) centres of the cells indexed by ``mask`` ((M,) int); errors name ``where``."""
         mask = np.asarray(mask, dtype=np.int64)

@@ -260,15 +260,6 @@ def fit_room(tsdf, margin_m: float = 0.02) -> Room | None:
     return Room(float(size[0]), float(size[1]), float(size[2]), origin_m=tuple(float(v) for v in lo), has_ceiling=False)
 
 
-def object_voxels(ov):
-    """The cells of an O-Voxel whose tau is in the object frame (a prediction's), object frame,
-    m: the geometry of mask-only parts."""
-    from funart.export.voxels import ObjectVoxels
-
-    centres_canonical = (ov.coords.astype(np.float64) + 0.5) / ov.resolution - 0.5
-    return ObjectVoxels(ov.canonical.inverse(centres_canonical), ov.voxel_size_m)
-
-
 def attach_meshes(scene: SceneGraph, ovoxels: dict, collision) -> None:
     """Give predicted bodies visible meshes: voxel surfaces of their masks, O-Voxel mesh for the
     base (``ovoxels``: object name -> O-Voxel with tau in the object frame)."""
@@ -444,10 +435,11 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                 else:
                     from funart.export.bundle import export_scene
                     from funart.export.collision import CollisionConfig, decompose_scene
+                    from funart.export.voxels import ObjectVoxels
 
                     collision = decompose_scene(
                         scene, CollisionConfig(max_convex_hull=config.max_coacd_hulls), cache_dir=cache / "coacd",
-                        progress=config.progress, voxels={name: object_voxels(ov) for name, ov in ov_by_name.items()},
+                        progress=config.progress, voxels={name: ObjectVoxels.from_ovoxel(ov) for name, ov in ov_by_name.items()},
                     )
                     export = export_scene(scene, collision, tmp / "_export")
                     for sub in ("urdf", "mjcf", "usd"):

@@ -1,10 +1,17 @@
 """Refit the fusion coefficients (sim_check/fusion.json) on the procedural library.
 
     python -m funart.sim_check.fit_fusion --cache /tmp/funart_cache [--seeds 0 1 2] [--smoke]
+    python -m funart.sim_check.fit_fusion --predictions [--weights W] [--seeds 12 13 14] --out F
 
-Ground-truth joints of ``funart.procgen`` objects (every category, the given seeds) are the
-correct class, their corruptions (``funart.sim_check.calibration.CORRUPTIONS``) the wrong one;
-the fit is ``funart.sim_check.calibration.fit_fusion``. CoACD hulls are cached in ``--cache``.
+Default: ground-truth joints of ``funart.procgen`` objects (every category, the given seeds) are
+the correct class, their corruptions (``funart.sim_check.calibration.CORRUPTIONS``) the wrong
+one; the fit (``calibration.fit_fusion``) calibrates the simulation confidence alone, and the
+predictor's score enters the fused score uncalibrated. CoACD hulls are cached in ``--cache``.
+
+``--predictions``: the predictor's own joints on procedural objects of seeds it was not
+trained on (the shipped one trained on seeds 0..11 of every category), each labelled a true
+positive or not by the Articulate3D protocol (``calibration.prediction_cases``), fit the
+two-feature fusion ``sigmoid(w0 + w1 logit(predictor) + w2 logit(sim))``.
 """
 
 from __future__ import annotations
@@ -27,6 +34,23 @@ def _git_sha() -> str:
         return "unknown"
 
 
+def _predictor(weights, backbone: str, device: str):
+    """predict(ovoxel, gt_object) with the part predictor, and the weights path."""
+    from funart.backbone import FeatureExtractor, load_backbone
+    from funart.model.inference import PartPredictor
+    from funart.model.pipeline import predict_ovoxel
+    from funart.pipeline import DEFAULT_WEIGHTS
+
+    weights = Path(weights) if weights else DEFAULT_WEIGHTS
+    predictor = PartPredictor.from_weights(weights, device=device)
+    extractor = FeatureExtractor(load_backbone(backbone, device=device))
+
+    def predict(ov, gt):
+        return predict_ovoxel(predictor, extractor, ov, gt.name, gt.category, gt.T_world_obj).obj
+
+    return predict, weights
+
+
 def main(argv: list[str] | None = None) -> int:
     from funart.export.collision import FAST_CONFIG, CollisionConfig
     from funart.sim_check.calibration import fit_fusion, library_cases, procgen_library
@@ -37,16 +61,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cache", type=Path, default=None, help="CoACD cache folder")
     p.add_argument("--out", type=Path, default=FUSION_FILE, help="where to write the coefficients")
     p.add_argument("--smoke", action="store_true", help="one seed, fast CoACD settings; writes nothing unless --out is given")
+    p.add_argument("--predictions", action="store_true", help="fit on the predictor's labelled joints (two-feature fusion) instead of GT vs corrupted joints")
+    p.add_argument("--weights", type=Path, default=None, help="--predictions: predictor weights (default: the shipped cpu preset's)")
+    p.add_argument("--backbone", default="native", help="--predictions: the backbone the weights were trained on")
+    p.add_argument("--criterion", default="+origin+axis (standard)", help="--predictions: the articulation criterion of a true positive ('none': the mask alone)")
+    p.add_argument("--device", default="cpu")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
     seeds = args.seeds[:1] if args.smoke else args.seeds
     objects = procgen_library(args.categories, seeds)
     cc = FAST_CONFIG if args.smoke else CollisionConfig(timeout_s=900.0)  # CoACD is slow on a loaded machine; failures are not cached
-    cases, _ = library_cases(objects, cc, args.cache)
-    model = fit_fusion(cases, {"library": "funart.procgen", "categories": sorted({o.category for o in objects}), "seeds": list(seeds),
-                               "collision": "FAST_CONFIG" if args.smoke else "CollisionConfig()", "git": _git_sha()})
-    print(f"fitted on {model.info['n']} joints ({model.info['n_correct']} correct): a={model.a:.4f} b={model.b:.4f} "
-          f"prior_logit={model.prior_logit:.4f} AUC(sim)={model.info['auc_sim']:.4f}")
+    info = {"library": "funart.procgen", "categories": sorted({o.category for o in objects}), "seeds": list(seeds),
+            "collision": "FAST_CONFIG" if args.smoke else "CollisionConfig()", "git": _git_sha()}
+    if args.predictions:
+        from funart.sim_check.calibration import prediction_cases
+
+        criterion = None if args.criterion == "none" else args.criterion
+        predict, weights = _predictor(args.weights, args.backbone, args.device)
+        cases = prediction_cases(objects, predict, collision_config=cc, criterion=criterion)
+        info.update({"cases": "predictions", "weights": str(weights), "criterion": args.criterion})
+    else:
+        cases, _ = library_cases(objects, cc, args.cache)
+        info["cases"] = "gt vs corrupted"
+    model = fit_fusion(cases, info)
+    coefficients = f"w={model.w}" if model.kind == "logistic2" else f"a={model.a:.4f} b={model.b:.4f} prior_logit={model.prior_logit:.4f}"
+    print(f"fitted on {model.info['n']} joints ({model.info['n_correct']} correct): {coefficients} AUC(sim)={model.info['auc_sim']:.4f}")
     if args.smoke and args.out == FUSION_FILE:
         print("smoke run: not overwriting", FUSION_FILE)
         return 0

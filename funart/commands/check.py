@@ -59,7 +59,8 @@ def _prepare(args: argparse.Namespace):
 
     from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
     from funart.model.pipeline import read_prediction_ovoxels
-    from funart.pipeline import attach_meshes, object_voxels
+    from funart.export.voxels import ObjectVoxels
+    from funart.pipeline import attach_meshes
     from funart.scene import load_scene
     from funart.sim_check.plan import load_obstacles, parse_obstacle
 
@@ -71,7 +72,7 @@ def _prepare(args: argparse.Namespace):
     ovoxels = read_prediction_ovoxels(args.scene_dir, scene)
     t0 = time.perf_counter()
     collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache,
-                                progress=not args.quiet, voxels={name: object_voxels(ov) for name, ov in ovoxels.items()})
+                                progress=not args.quiet, voxels={name: ObjectVoxels.from_ovoxel(ov) for name, ov in ovoxels.items()})
     attach_meshes(scene, ovoxels, collision)  # visible meshes for the pictures and a written-back scene
     return scene, collision, tuple(obstacles), time.perf_counter() - t0
 

@@ -84,6 +84,21 @@ def _ap_over(scenes: Sequence[EvalScene], tau: float, which: str = "movable", cr
     return {c: average_precision(m) for c, m in pooled.items()}
 
 
+def true_positive_predictions(scene: EvalScene, tau: float = 0.5, criterion: str | None = None) -> np.ndarray:
+    """(K,) bool: which movable predictions of ``scene`` the protocol counts as true positives at
+    IoU ``tau`` with an articulation ``criterion`` (a key of ``articulation_criteria``, or None
+    for the mask alone): labels for calibrating scores on predictions."""
+    accept = None if criterion is None else articulation_criteria(scene)[criterion]
+    gt_cls = {g: inst.cls for g, inst in scene.gt_instances.items()}
+    out = np.zeros(len(scene.pred_scores), dtype=bool)
+    for c in CLASS_NAMES:
+        idx = np.flatnonzero(scene.pred_classes == c)
+        gt_ids = sorted(g for g, gc in gt_cls.items() if gc == c)
+        lists = match_scene(scene.gt_labels, gt_ids, scene.pred_masks[idx], scene.pred_scores[idx], tau, accept, idx)
+        out[lists.true_positive_preds] = True
+    return out
+
+
 def _interact_criterion(s: EvalScene, tau: float) -> Criterion:
     """Hierarchical variant (the official ``match_criteria_I``): a movable prediction overlapping
     a GT part is correct when its interaction mask reaches IoU >= tau with that part's

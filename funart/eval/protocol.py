@@ -32,6 +32,8 @@ class MatchLists:
     hard_false_negatives: int = 0
     num_gt: int = 0
     num_pred: int = 0
+    true_positive_preds: list[int] = field(default_factory=list)
+    """``pred_index`` of the predictions that became true positives (one scene's indices)."""
 
     def extend(self, other: "MatchLists") -> None:
         self.y_true += other.y_true
@@ -104,6 +106,7 @@ def match_scene(
                 gt_matched[gi] = True
                 gt_score[gi] = conf
                 visited[k] = True
+                out.true_positive_preds.append(int(pred_index[k]))
         if not gt_matched[gi]:
             out.hard_false_negatives += 1
     out.y_true = [t for t, m in zip(gt_true, gt_matched) if m] + true

@@ -254,3 +254,18 @@ def test_markdown_prints_range_errors_in_degrees_and_metres():
     s = _scene(LABELS, gts, [TP_MASK], [0.9], [ROTATION], pred_spans=np.array([np.pi / 2 + np.radians(4.1)]))
     text = evaluate([s]).markdown()
     assert "| 4.1 | - |" in text  # 4.1 degrees, not 410
+
+
+def test_true_positive_predictions_follow_the_matching():
+    """Per-prediction TP flags (the labels of a score calibration): the first matching
+    prediction in order takes the GT, a duplicate does not, nor a wrong axis under +axis."""
+    from funart.eval.metrics import true_positive_predictions
+
+    X = np.array([1.0, 0.0, 0.0])
+    s = _scene(LABELS, DOOR, [TP_MASK, TP_MASK, [1, 1, 1, 0, 0, 0, 0, 0]], [0.9, 0.8, 0.7], [ROTATION] * 3)
+    np.testing.assert_array_equal(true_positive_predictions(s), [True, False, False])
+    wrong_first = _scene(LABELS, DOOR, [TP_MASK, TP_MASK], [0.9, 0.8], [ROTATION] * 2, axes=[X, Z])
+    np.testing.assert_array_equal(true_positive_predictions(wrong_first), [True, False])  # the mask alone
+    np.testing.assert_array_equal(true_positive_predictions(wrong_first, criterion="+axis"), [False, True])
+    other_class = _scene(LABELS, DOOR, [TP_MASK], [0.9], [TRANSLATION])
+    np.testing.assert_array_equal(true_positive_predictions(other_class), [False])

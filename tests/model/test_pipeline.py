@@ -118,9 +118,9 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
 
     ov = read_ovoxel(tmp_path / "out" / obj.extras["prediction"]["ovoxel"])
     assert obj.grounding.mask.max() == len(ov) - 1
-    from funart.pipeline import object_voxels
+    from funart.export.voxels import ObjectVoxels
 
-    cells = object_voxels(ov).centres  # the stored O-Voxel lies on the object, in its frame
+    cells = ObjectVoxels.from_ovoxel(ov).centres  # the stored O-Voxel lies on the object, in its frame
     lo, hi = cabinet.mesh_at().bounds
     assert np.all(cells >= lo - ov.voxel_size_m) and np.all(cells <= hi + ov.voxel_size_m)
     # funart check sweeps the predicted joints of mask-only parts (collision geometry from the O-Voxel)
@@ -198,9 +198,9 @@ def test_predict_command_on_a_scene_map(tmp_path, capsys):
     np.testing.assert_allclose(box.T_world_obj[:2, 3], [1.0, 1.2], atol=0.1)
     # its stored O-Voxel is re-expressed in the object frame (cells around the origin, not at the world position)
     from funart.model.pipeline import read_prediction_ovoxels
-    from funart.pipeline import object_voxels
+    from funart.export.voxels import ObjectVoxels
 
-    stored = object_voxels(read_prediction_ovoxels(tmp_path / "out", pred)[box.name])
+    stored = ObjectVoxels.from_ovoxel(read_prediction_ovoxels(tmp_path / "out", pred)[box.name])
     cells, lo, hi = stored.centres, np.asarray(box.grounding.bbox_min), np.asarray(box.grounding.bbox_max)
     assert np.all(np.abs(cells[:, :2].mean(0)) < 0.1) and cells[:, 2].min() > -0.05  # near the origin, not at (1.0, 1.2)
     assert np.all(cells >= lo - stored.voxel_size_m) and np.all(cells <= hi + stored.voxel_size_m)  # where the masks say

@@ -51,3 +51,35 @@ def test_correct_joints_outscore_corrupted_ones():
     model = fit_fusion(cases)
     assert model.b > 0 and model.info["n"] == len(cases)
     assert model.fuse(0.5, max(gt)) > model.fuse(0.5, min(bad))
+
+
+def test_prediction_cases_are_labelled_by_the_protocol_and_fit_the_two_feature_fusion():
+    """GT joints written as a prediction are true positives; the same masks with the axis turned
+    90 deg are not (the protocol's +origin+axis criterion); fit_fusion then fits logistic2."""
+    from dataclasses import replace
+
+    from funart.baselines.oracle import oracle_prediction
+    from funart.export.collision import FAST_CONFIG
+    from funart.ovoxel import transfer_labels
+    from funart.procgen import generate_object
+    from funart.scene import Scores
+    from funart.sim_check.calibration import prediction_cases
+
+    gt = generate_object("base_cabinet", 0, name="cab")
+    rng = np.random.default_rng(0)
+
+    def oracle(ov, obj, score=0.8):
+        pred = oracle_prediction(obj, ov, transfer_labels(ov, obj, 2 * ov.voxel_size_m))
+        return replace(pred, parts=[replace(p, scores=Scores(predictor=score)) for p in pred.parts])
+
+    def turned(ov, obj):
+        pred = oracle(ov, obj, 0.6)
+        return replace(pred, parts=[replace(p, joint=corrupt_joint(p.joint, None, "axis_rot90", rng)) for p in pred.parts])
+
+    right = prediction_cases([gt], oracle, resolution=32, collision_config=FAST_CONFIG)
+    wrong = prediction_cases([gt], turned, resolution=32, collision_config=FAST_CONFIG)
+    assert len(right) == len(wrong) == len(gt.movable_parts)
+    assert all(c.label == 1 and c.predictor == 0.8 and c.variant == "prediction" for c in right)
+    assert all(c.label == 0 and c.predictor == 0.6 for c in wrong)
+    model = fit_fusion(right + wrong)
+    assert model.kind == "logistic2" and model.info["auc_predictor"] == 1.0 and model.info["n"] == 2 * len(right)
