@@ -58,9 +58,9 @@ def _prepare(args: argparse.Namespace):
     import time
 
     from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
-    from funart.model.pipeline import read_prediction_ovoxels
     from funart.export.voxels import ObjectVoxels
     from funart.pipeline import attach_meshes
+    from funart.prediction_folder import read_prediction_ovoxels
     from funart.scene import load_scene
     from funart.sim_check.plan import load_obstacles, parse_obstacle
 

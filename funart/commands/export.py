@@ -62,6 +62,7 @@ def run_export(args: argparse.Namespace) -> int:
 
     from funart.export.bundle import REPORT_FILE, export_scene
     from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
+    from funart.prediction_folder import prediction_voxels
     from funart.scene import load_scene
 
     scene_file = args.scene_dir / "scene_graph.json" if args.scene_dir.is_dir() else args.scene_dir
@@ -81,7 +82,8 @@ def run_export(args: argparse.Namespace) -> int:
     except TypeError as exc:
         raise ConfigError(f"export: bad CoACD settings {changes}: {exc}") from exc
     cache = None if args.no_cache else (args.cache or default_cache_dir())
-    collision = decompose_scene(scene, config, cache_dir=cache, progress=True)
+    # a funart predict folder: mask-only parts get their geometry from the stored O-Voxels
+    collision = decompose_scene(scene, config, cache_dir=cache, progress=True, voxels=prediction_voxels(scene_file.parent, scene))
     report = export_scene(scene, collision, args.out, formats=args.formats, validate=not args.no_validate, agreement=not args.no_agreement)
     n_hulls = sum(len(r.hulls) for _, r in collision.items())
     n_cached = sum(r.cached for _, r in collision.items())

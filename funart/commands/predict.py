@@ -88,7 +88,8 @@ def run(args: argparse.Namespace) -> int:
         )
     extractor = FeatureExtractor(backbone)
 
-    from funart.model.pipeline import predict_map, predict_scene, write_prediction
+    from funart.model.pipeline import predict_map, predict_scene
+    from funart.prediction_folder import write_prediction
     from funart.scene import load_scene
 
     total = 0

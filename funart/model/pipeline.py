@@ -12,9 +12,8 @@ Two inputs:
 
 Predicted masks index the rows of the object's O-Voxel, which is returned with the prediction
 (its tau re-expressed in the object frame, so its cells lie where the object's parts are) so that
-callers can store it: ``write_prediction`` writes ``ovoxels/<object>.npz`` next to the scene
-graph and ``read_prediction_ovoxels`` reads them back, e.g. for ``funart check`` to build
-collision geometry for mask-only parts.
+callers can store it (``funart.prediction_folder``: ``ovoxels/<object>.npz`` next to the scene
+graph, read back by ``funart check`` / ``funart export`` for the geometry of mask-only parts).
 """
 
 from __future__ import annotations
@@ -55,43 +54,6 @@ def predict_ovoxel(
     feats = extractor(ovoxel)
     tokens = tokens_from_features(feats, canon_obj or ovoxel.canonical)
     return ObjectPrediction(predictor.predict(tokens, name, category, T_world_obj, frames), in_object_frame)
-
-
-def write_prediction(out, graph: SceneGraph, preds: list[ObjectPrediction]) -> None:
-    """Write ``graph`` to the folder ``out`` (atomically) with each object's O-Voxel in
-    ``ovoxels/<object>.npz``, recorded as ``extras["prediction"]["ovoxel"]``."""
-    from funart.fsio import atomic_output_dir
-    from funart.ovoxel import write_ovoxel
-    from funart.scene import write_scene
-
-    with atomic_output_dir(out) as tmp:
-        for p in preds:
-            if p.ovoxel is not None:
-                rel = f"ovoxels/{p.obj.name}.npz"
-                write_ovoxel(tmp / rel, p.ovoxel)
-                p.obj.extras.setdefault("prediction", {})["ovoxel"] = rel
-        write_scene(graph, tmp)
-
-
-def read_prediction_ovoxels(scene_dir, scene: SceneGraph) -> dict:
-    """Object name -> its stored O-Voxel (object frame) for the objects ``write_prediction``
-    stored one for; {} for a scene without predictions (e.g. ground truth)."""
-    from pathlib import Path, PurePosixPath
-
-    from funart.ovoxel import read_ovoxel
-
-    out = {}
-    for obj in scene.objects:
-        rel = obj.extras.get("prediction", {}).get("ovoxel")
-        if rel is None:
-            continue
-        if not isinstance(rel, str) or PurePosixPath(rel).is_absolute() or ".." in PurePosixPath(rel).parts:
-            raise SceneFormatError(f"{scene_dir}: object {obj.name!r}: extras.prediction.ovoxel = {rel!r}, expected a path inside the scene folder such as 'ovoxels/{obj.name}.npz'")
-        path = Path(scene_dir) / rel
-        if not path.is_file():
-            raise SceneFormatError(f"{path}: the O-Voxel of predicted object {obj.name!r} is missing (its masks index it; copy the whole folder funart predict wrote)")
-        out[obj.name] = read_ovoxel(path)
-    return out
 
 
 def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, resolution: int) -> ObjectPrediction:

@@ -131,9 +131,13 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     report = json.loads((tmp_path / "check" / "report.json").read_text())
     movable = [p for p in obj.parts if p.joint.type != "fixed"]
     assert len(report["objects"][0]["joints"]) == len(movable) and not report["objects"][0]["skipped"]
+    # funart export builds the same geometry: every predicted body gets collision hulls in the MJCF
+    assert main(["export", str(tmp_path / "out"), "--out", str(tmp_path / "export"), "--formats", "mjcf", "--no-cache"]) == 0
+    mjcf = (tmp_path / "export" / "mjcf" / "scene.xml").read_text()
+    assert all(f'name="cab0__{p.name}__hull0"' in mjcf for p in movable) and 'name="cab0__base__hull0"' in mjcf
     checked = load_scene(tmp_path / "check" / "scene")
     assert all(p.mesh is not None for p in checked.objects[0].parts)  # voxel meshes travel with the written-back scene
-    from funart.model.pipeline import read_prediction_ovoxels
+    from funart.prediction_folder import read_prediction_ovoxels
 
     assert len(read_prediction_ovoxels(tmp_path / "check" / "scene", checked)[obj.name]) == len(ov)  # so do its O-Voxels
     import shutil
@@ -197,7 +201,7 @@ def test_predict_command_on_a_scene_map(tmp_path, capsys):
     box = min(pred.objects, key=lambda o: np.linalg.norm(o.T_world_obj[:2, 3] - [1.0, 1.2]))
     np.testing.assert_allclose(box.T_world_obj[:2, 3], [1.0, 1.2], atol=0.1)
     # its stored O-Voxel is re-expressed in the object frame (cells around the origin, not at the world position)
-    from funart.model.pipeline import read_prediction_ovoxels
+    from funart.prediction_folder import read_prediction_ovoxels
     from funart.export.voxels import ObjectVoxels
 
     stored = ObjectVoxels.from_ovoxel(read_prediction_ovoxels(tmp_path / "out", pred)[box.name])
