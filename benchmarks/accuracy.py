@@ -176,9 +176,12 @@ def object_voxels(ov, T_frame_obj: np.ndarray):
 
 
 def _fusion(args):
+    """The --fusion coefficients, loaded once (main checks the file up front)."""
     from funart.sim_check.confidence import load_fusion
 
-    return load_fusion(args.fusion)
+    if not hasattr(args, "_fusion_model"):
+        args._fusion_model = load_fusion(args.fusion)
+    return args._fusion_model
 
 
 def sim_rescore(name: str, preds: list, ovoxels: list, T_frames: list, room=None, fusion=None) -> dict:
@@ -405,6 +408,10 @@ def main(argv: list[str] | None = None) -> int:
     args = ap.parse_args(argv)
     args.argv = argv
     logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(message)s")
+    if args.fusion is not None and not args.rescore_sim:
+        raise InputError("--fusion applies to the --rescore-sim tables: pass --rescore-sim too")
+    if args.rescore_sim:
+        _fusion(args)  # a bad --fusion file fails here, not once per scene
     split = load_split(args.split, smoke=args.smoke)
     safe = split.name.replace(":", "_").replace("/", "_").strip("_")
     args.out = args.out or REPO / "benchmarks" / "results" / "accuracy" / f"{safe}_{args.method}{'_smoke' if args.smoke else ''}"

@@ -260,21 +260,20 @@ def fit_room(tsdf, margin_m: float = 0.02) -> Room | None:
     return Room(float(size[0]), float(size[1]), float(size[2]), origin_m=tuple(float(v) for v in lo), has_ceiling=False)
 
 
-def attach_meshes(scene: SceneGraph, ovoxels: dict, collision) -> None:
-    """Give predicted bodies visible meshes: voxel surfaces of their masks, O-Voxel mesh for the
-    base (``ovoxels``: object name -> O-Voxel with tau in the object frame)."""
-    from funart.ovoxel import ovoxel_to_mesh
+def attach_meshes(scene: SceneGraph, collision) -> None:
+    """Give mask-only bodies of predicted objects visible meshes: the voxel surfaces of their
+    cells (``collision.voxel_meshes``; for the base, the cells no part claims), so the pictures
+    show them and a re-check of the written scene decomposes the same bodies."""
+    from funart.scene import BASE
 
     for obj in scene.objects:
         for part in obj.parts:
             mesh = collision.voxel_meshes.get((obj.name, part.name))
             if part.mesh is None and mesh is not None and len(mesh.faces):
                 part.mesh = mesh
-        if obj.base_mesh is None and obj.name in ovoxels:
-            mesh = ovoxel_to_mesh(ovoxels[obj.name], frame="metric")  # the object frame
-            mesh.remove_unreferenced_vertices()
-            if len(mesh.faces):
-                obj.base_mesh = mesh
+        mesh = collision.voxel_meshes.get((obj.name, BASE))
+        if obj.base_mesh is None and mesh is not None and len(mesh.faces):
+            obj.base_mesh = mesh
 
 
 # ------------------------------------------------------------------------------------------------
@@ -457,7 +456,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                     from funart.sim_check import CheckConfig, check_scene, write_back
                     from funart.sim_check.report import write_report
 
-                    attach_meshes(scene, ov_by_name, collision)  # part meshes for the sweep pictures
+                    attach_meshes(scene, collision)  # part meshes for the sweep pictures
                     sim_report = check_scene(scene, collision, CheckConfig(resolve_direction=True), progress=config.progress)
                     changes = write_back(scene, sim_report)
                     write_report(sim_report, scene, tmp / "sim")
@@ -469,7 +468,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                     rec.detail = f"{len(sim_report.joints)} joints swept, {len(changes)} write-backs"
             with stages.run("report") as rec:
                 if collision is not None:
-                    attach_meshes(scene, ov_by_name, collision)
+                    attach_meshes(scene, collision)
                 write_scene(scene, tmp)
                 write_previews(scene, tmp)
         except FunArtError as exc:

@@ -29,7 +29,7 @@ def write_prediction(out, graph: SceneGraph, preds) -> None:
             if p.ovoxel is not None:
                 rel = f"ovoxels/{p.obj.name}.npz"
                 write_ovoxel(tmp / rel, p.ovoxel)
-                p.obj.extras.setdefault("prediction", {})["ovoxel"] = rel
+                p.obj.extras.setdefault("prediction", {}).update({"ovoxel": rel, "ovoxel_frame": "object"})
         write_scene(graph, tmp)
 
 
@@ -40,11 +40,18 @@ def read_prediction_ovoxels(scene_dir, scene: SceneGraph) -> dict:
 
     out = {}
     for obj in scene.objects:
-        rel = obj.extras.get("prediction", {}).get("ovoxel")
+        info = obj.extras.get("prediction", {})
+        where = f"{Path(scene_dir) / 'scene_graph.json'}: object {obj.name!r}: extras.prediction"
+        if not isinstance(info, dict):
+            raise SceneFormatError(f"{where}: expected an object, got {type(info).__name__}")
+        rel = info.get("ovoxel")
         if rel is None:
             continue
         if not isinstance(rel, str) or PurePosixPath(rel).is_absolute() or ".." in PurePosixPath(rel).parts:
-            raise SceneFormatError(f"{scene_dir}: object {obj.name!r}: extras.prediction.ovoxel = {rel!r}, expected a path inside the scene folder such as 'ovoxels/{obj.name}.npz'")
+            raise SceneFormatError(f"{where}.ovoxel = {rel!r}, expected a path inside the scene folder such as 'ovoxels/{obj.name}.npz'")
+        if info.get("ovoxel_frame") != "object":  # folders of older versions stored scene-map O-Voxels in the world frame
+            raise SceneFormatError(f"{where}.ovoxel_frame = {info.get('ovoxel_frame')!r}, expected 'object' "
+                                   "(written by an older funart predict, whose O-Voxels may be in the world frame: rerun funart predict)")
         path = Path(scene_dir) / rel
         if not path.is_file():
             raise SceneFormatError(f"{path}: the O-Voxel of predicted object {obj.name!r} is missing (its masks index it; copy the whole folder funart predict wrote)")

@@ -250,7 +250,7 @@ def fit_fusion(cases: Sequence[Case], info: dict | None = None):
     y = np.array([c.label for c in cases], dtype=np.float64)
     s = np.array([c.confidence for c in cases])
     if len(cases) == 0 or y.min() == y.max():
-        raise SimCheckError("fit_fusion: need both correct (gt) and corrupted cases")
+        raise SimCheckError("fit_fusion: need cases of both labels (correct and wrong joints: GT and corrupted, or true and false positives)")
     meta = dict(info or {})
     meta.update({"n": len(cases), "n_correct": int(y.sum()), "n_wrong": int(len(y) - y.sum()), "auc_sim": roc_auc(s, y)})
     if all(c.predictor is not None for c in cases):

@@ -161,6 +161,7 @@ class SimModel:
             raise SimCheckError(f"the MuJoCo model does not compile: {exc}") from exc
         self.spec = spec
         self.probe_m = float(probe_m)
+        self._warned: set[str] = set()  # MuJoCo warnings already logged (once each)
         m = self.model
         self.data = mujoco.MjData(m)
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
@@ -309,14 +310,20 @@ class SimModel:
         full = int(mujoco.mjtWarning.mjWARN_CONTACTFULL)
         while True:
             before = int(self.data.warning[full].number)
+            messages: list[str] = []
             try:
-                with _captured_mujoco_warnings():
+                with _captured_mujoco_warnings(messages):
                     mujoco.mj_collision(self.model, self.data)
                 overflow = int(self.data.warning[full].number) > before
             except mujoco.FatalError as exc:
                 if "out of memory" not in str(exc):
                     raise
                 overflow = True
+            for msg in messages:  # e.g. an inexact penetration depth (EPA); the arena is handled here
+                key = msg.split("(")[0].split(".")[0]
+                if not msg.startswith("Too many contacts") and key not in self._warned:
+                    self._warned.add(key)
+                    log.warning("MuJoCo: %s", msg)
             if not overflow:
                 return
             self._grow_arena()
@@ -326,22 +333,37 @@ class SimModel:
 
         old_m, old_d = self.model, self.data
         size = 4 * int(old_m.narena)
-        if size > MAX_ARENA_BYTES:
-            raise SimCheckError(
-                f"collision detection needs more than {MAX_ARENA_BYTES >> 30} GiB of MuJoCo arena at this state "
-                f"({old_d.ncon} contacts fit in {old_m.narena >> 20} MiB; {len(self.collision_geoms)} collision geoms): "
-                "too many collision parts close together; decompose with fewer convex parts"
-            )
-        self.spec.memory = size
-        m = self.spec.compile()
+        try:
+            if size > MAX_ARENA_BYTES:
+                raise SimCheckError(
+                    f"collision detection needs more than {MAX_ARENA_BYTES >> 30} GiB of MuJoCo arena at this state "
+                    f"({old_d.ncon} contacts fit in {old_m.narena >> 20} MiB; {len(self.collision_geoms)} collision geoms): "
+                    "too many collision parts close together; decompose with fewer convex parts"
+                )
+            self.spec.memory = size
+            try:
+                m = self.spec.compile()
+                d = mujoco.MjData(m)
+            except (ValueError, mujoco.FatalError) as exc:
+                raise SimCheckError(f"cannot allocate a MuJoCo arena of {size >> 20} MiB for this scene's contacts: {exc}") from None
+        except SimCheckError:
+            self._fresh_data(old_m)  # an interrupted mj_collision may leave its stack behind: callers may go on
+            raise
         m.opt.disableflags = old_m.opt.disableflags
         for name in ("geom_contype", "geom_conaffinity", "geom_margin", "geom_gap"):
             getattr(m, name)[:] = getattr(old_m, name)
-        d = mujoco.MjData(m)
         d.qpos[:] = old_d.qpos
         mujoco.mj_kinematics(m, d)
         self.model, self.data = m, d
-        log.info("MuJoCo arena full at %d contacts: recompiled with %d MiB", old_d.ncon, size >> 20)
+        (log.warning if size > 1 << 30 else log.info)("MuJoCo arena full at %d contacts: recompiled with %d MiB", old_d.ncon, size >> 20)
+
+    def _fresh_data(self, m) -> None:
+        import mujoco
+
+        d = mujoco.MjData(m)
+        d.qpos[:] = self.data.qpos
+        mujoco.mj_kinematics(m, d)
+        self.data = d
 
     def collide(self) -> tuple[np.ndarray, np.ndarray]:
         """Run collision detection at the current state: ((n, 2) int geom ids, (n,) float dist m)."""
@@ -435,13 +457,14 @@ class SimModel:
 
 
 @contextlib.contextmanager
-def _captured_mujoco_warnings():
-    """Route MuJoCo's warning text to this module's log (not stderr / MUJOCO_LOG.TXT) for a call;
-    the previous handler, a user's own included, comes back afterwards."""
+def _captured_mujoco_warnings(messages: list[str]):
+    """Collect MuJoCo's warning text in ``messages`` for a call (instead of stderr and
+    MUJOCO_LOG.TXT in the working folder); the previous handler, a user's own included, comes
+    back afterwards."""
     import mujoco
 
     previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(lambda msg: log.debug("MuJoCo: %s", msg))
+    mujoco.set_mju_user_warning(messages.append)
     try:
         yield
     finally:

@@ -54,6 +54,11 @@ def _configure_plan(p: argparse.ArgumentParser) -> None:
     p.add_argument("--json", type=Path, default=None, help="write the answers as JSON here")
 
 
+def _scene_folder(path: Path) -> Path:
+    """SCENE_DIR may name the folder or its scene_graph.json."""
+    return path if path.is_dir() else path.parent
+
+
 def _prepare(args: argparse.Namespace):
     import time
 
@@ -69,11 +74,11 @@ def _prepare(args: argparse.Namespace):
     if args.obstacles is not None:
         obstacles += load_obstacles(args.obstacles)
     # a funart predict folder: mask-only parts get their collision geometry from the stored O-Voxels
-    ovoxels = read_prediction_ovoxels(args.scene_dir, scene)
+    ovoxels = read_prediction_ovoxels(_scene_folder(args.scene_dir), scene)
     t0 = time.perf_counter()
     collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache,
                                 progress=not args.quiet, voxels={name: ObjectVoxels.from_ovoxel(ov) for name, ov in ovoxels.items()})
-    attach_meshes(scene, ovoxels, collision)  # visible meshes for the pictures and a written-back scene
+    attach_meshes(scene, collision)  # visible meshes for the pictures and a written-back scene
     return scene, collision, tuple(obstacles), time.perf_counter() - t0
 
 
@@ -125,10 +130,10 @@ def run_check(args: argparse.Namespace) -> int:
             changes = write_back(scene, report, fusion, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth)
             write_scene(scene, tmp / "scene")
             for obj in scene.objects:  # a predicted scene's O-Voxels (its masks index them) travel with it
-                rel = obj.extras.get("prediction", {}).get("ovoxel")
+                rel = obj.extras.get("prediction", {}).get("ovoxel")  # validated by read_prediction_ovoxels
                 if rel is not None:
                     (tmp / "scene" / rel).parent.mkdir(parents=True, exist_ok=True)
-                    shutil.copyfile(Path(args.scene_dir) / rel, tmp / "scene" / rel)
+                    shutil.copyfile(_scene_folder(args.scene_dir) / rel, tmp / "scene" / rel)
             atomic_write_text(tmp / "changes.txt", "\n".join(changes) + ("\n" if changes else ""))
         write_report(report, scene, tmp, pictures=not args.no_pictures)
         # plans in the units of the written-back joints (a resolved direction flips the axis)

@@ -36,6 +36,7 @@ class MatchLists:
     """``pred_index`` of the predictions that became true positives (one scene's indices)."""
 
     def extend(self, other: "MatchLists") -> None:
+        """Pool ``other`` in (``true_positive_preds`` are per-scene indices: not pooled)."""
         self.y_true += other.y_true
         self.y_score += other.y_score
         self.hard_false_negatives += other.hard_false_negatives

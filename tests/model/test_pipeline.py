@@ -126,6 +126,7 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     # funart check sweeps the predicted joints of mask-only parts (collision geometry from the O-Voxel)
     assert obj.parts and all(p.mesh is None for p in obj.parts)
     assert main(["check", str(tmp_path / "out"), "--out", str(tmp_path / "check"), "--no-pictures", "--quiet", "--write-scene"]) == 0
+    assert main(["check", str(tmp_path / "out" / "scene_graph.json"), "--out", str(tmp_path / "check_file"), "--no-pictures", "--quiet"]) == 0
     import json
 
     report = json.loads((tmp_path / "check" / "report.json").read_text())
@@ -142,6 +143,13 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     assert len(read_prediction_ovoxels(tmp_path / "check" / "scene", checked)[obj.name]) == len(ov)  # so do its O-Voxels
     import shutil
 
+    graph_file = tmp_path / "check" / "scene" / "scene_graph.json"
+    legacy = graph_file.read_text()
+    graph_file.write_text(legacy.replace('"ovoxel_frame": "object"', '"ovoxel_frame": "world"'))
+    capsys.readouterr()
+    assert main(["check", str(tmp_path / "check" / "scene"), "--out", str(tmp_path / "check3"), "--quiet"]) == 2
+    assert "extras.prediction.ovoxel_frame = 'world', expected 'object'" in capsys.readouterr().err
+    graph_file.write_text(legacy)
     shutil.rmtree(tmp_path / "check" / "scene" / "ovoxels")
     capsys.readouterr()
     assert main(["check", str(tmp_path / "check" / "scene"), "--out", str(tmp_path / "check3"), "--quiet"]) == 2

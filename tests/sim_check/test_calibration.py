@@ -83,3 +83,21 @@ def test_prediction_cases_are_labelled_by_the_protocol_and_fit_the_two_feature_f
     assert all(c.label == 0 and c.predictor == 0.6 for c in wrong)
     model = fit_fusion(right + wrong)
     assert model.kind == "logistic2" and model.info["auc_predictor"] == 1.0 and model.info["n"] == 2 * len(right)
+
+
+def test_fit_fusion_on_the_shipped_predictors_labelled_predictions(tmp_path, capsys):
+    """fit_fusion --predictions end to end: the shipped predictor on unseen procedural seeds."""
+    from funart.pipeline import DEFAULT_WEIGHTS
+    from funart.sim_check.confidence import load_fusion
+    from funart.sim_check.fit_fusion import main
+
+    if not DEFAULT_WEIGHTS.is_file():
+        pytest.skip("no shipped predictor weights")
+    out = tmp_path / "fusion.json"
+    assert main(["--predictions", "--smoke", "--categories", "base_cabinet", "wardrobe", "--out", str(out)]) == 0
+    model = load_fusion(out)
+    assert model.kind == "logistic2" and model.info["seeds"] == [12] and model.info["cases"] == "predictions"
+    assert 0 < model.info["n_correct"] < model.info["n"]
+    with pytest.raises(SystemExit):
+        main(["--predictions", "--criterion", "+bogus"])
+    capsys.readouterr()
