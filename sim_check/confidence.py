@@ -24,9 +24,12 @@ the procedural library (ground-truth joints = correct, corrupted joints = wrong,
 
     fused = sigmoid(logit(predictor) + llr(sim))      (predictor missing: predictor = 0.5)
 
-When a calibration set with real predictor scores exists, kind "logistic2" fits
-``fused = sigmoid(w0 + w1 * logit(predictor) + w2 * logit(sim))`` directly. Coefficients live
-in ``sim_check/fusion.json``; ``python -m funart.sim_check.fit_fusion`` refits them.
+With a calibration set of real predictions (``calibration.prediction_cases``: a predictor's
+joints labelled true / false positive by the protocol), kind "logistic2" fits
+``fused = sigmoid(w0 + w1 * logit(predictor) + w2 * logit(sim))`` directly; the shipped
+``sim_check/fusion.json`` is such a fit for the shipped predictor
+(``python -m funart.sim_check.fit_fusion --predictions``; without ``--predictions`` it refits the
+naive-Bayes form above on GT vs corrupted joints).
 """
 
 from __future__ import annotations

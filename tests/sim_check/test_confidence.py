@@ -103,11 +103,15 @@ def test_fusion_json_roundtrip(tmp_path):
 
 
 def test_shipped_fusion_file_loads():
+    """The shipped fusion: fitted on the shipped predictor's labelled predictions, both scores
+    raise the fused one, and together they rank true positives better than either alone."""
     m = load_fusion()
     if FUSION_FILE.is_file():
         data = json.loads(FUSION_FILE.read_text())
-        assert m.a == data["a"] and m.b == data["b"] and m.b > 0  # higher sim confidence -> more likely correct
-        assert m.info["auc_sim"] > 0.8
+        assert m.kind == data["kind"] == "logistic2" and list(m.w) == data["w"]
+        assert m.w[1] > 0 and m.w[2] > 0  # higher predictor score / sim confidence -> more likely correct
+        assert m.info["cases"] == "predictions" and m.info["auc_fused"] > max(m.info["auc_predictor"], m.info["auc_sim"])
+        assert m.fuse(0.6, 0.9) > m.fuse(0.6, 0.2) and m.fuse(0.8, 0.5) > m.fuse(0.3, 0.5)
 
 
 def test_fit_logistic_recovers_coefficients():
