@@ -166,6 +166,23 @@ def auc_records(cases, prefix: str) -> list[dict]:
     return recs
 
 
+def collision_call_times(sim, repeats: int = 300) -> tuple[float, float]:
+    """Seconds per collision pass at rest, all collision geoms active: raw ``mj_collision`` vs
+    ``SimModel.detect_contacts`` (the same plus its arena-overflow check)."""
+    import mujoco
+
+    sim.set_active(None)
+    sim.reset()
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        mujoco.mj_collision(sim.model, sim.data)
+    raw = (time.perf_counter() - t0) / repeats
+    t0 = time.perf_counter()
+    for _ in range(repeats):
+        sim.detect_contacts()
+    return raw, (time.perf_counter() - t0) / repeats
+
+
 def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: int):
     from funart.export.collision import decompose_scene
     from funart.scene import SceneGraph
@@ -190,6 +207,7 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
             sim, _ = build_sim(SceneGraph(obj.name, [obj]), coll, config)
             cfg0 = replace(config.sweep, probe_m=0.0, rest_touch_m=0.0)
             sim0 = SimModel(sim.spec, 0.0)  # collisions only: no distance buffer
+            t_raw, t_detect = collision_call_times(sim)
             for part in obj.movable_parts:
                 if len(fcl_rows) >= fcl_max:
                     break
@@ -202,6 +220,7 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
                 t_fcl0, _ = fcl_sweep(obj, coll, part.name, values, with_distance=False)
                 fcl_rows.append({"object": obj.name, "part": part.name, "n_samples": int(len(values)), "ngeom": int(sim.model.ngeom),
                                  "mujoco_probe_s": t_mj, "mujoco_collision_s": t_mj0, "fcl_distance_s": t_fcl, "fcl_collision_s": t_fcl0,
+                                 "raw_mj_collision_s": t_raw, "detect_contacts_s": t_detect,
                                  "agreement": float(np.mean(c_mj == c_fcl)), "agreement_no_probe": float(np.mean(c_mj0 == c_fcl))})
     return cases, decomp, fcl_rows
 
@@ -298,7 +317,11 @@ def main(argv=None) -> int:
                           ("fcl_collision_s", "trimesh/FCL in_collision_other only")):
             st = stats(r[key] for r in fcl_rows)
             rec(f"sample_{key}", {**n, "note": note}, median=st["median"], p90=st["p90"])
-        for num, den in (("fcl_distance_s", "mujoco_probe_s"), ("fcl_collision_s", "mujoco_collision_s")):
+        for key, note in (("raw_mj_collision_s", "one mj_collision at rest, every collision geom active"),
+                          ("detect_contacts_s", "SimModel.detect_contacts: the same plus the arena-overflow check")):
+            st = stats(r[key] for r in fcl_rows)
+            rec(f"call_{key}", {**n, "note": note}, median=st["median"], p90=st["p90"])
+        for num, den in (("fcl_distance_s", "mujoco_probe_s"), ("fcl_collision_s", "mujoco_collision_s"), ("detect_contacts_s", "raw_mj_collision_s")):
             st = stats(r[num] / r[den] for r in fcl_rows)
             rec(f"ratio_{num[:-2]}_over_{den[:-2]}", n, median=st["median"], p90=st["p90"])
         rec("fcl_mujoco_agreement", {**n, "note": "fraction of samples where both say collided / free"},

@@ -18,7 +18,9 @@ Preparation (MuJoCo facts: ../shared/reference/export-and-simulation.md):
 - geoms that are not collision geoms (visual meshes) get contype = conaffinity = 0;
 - MuJoCo keeps one ``mj_collision``'s contacts in the model's arena and, when it is full, drops
   the rest with only a warning ("Too many contacts", ``mjWARN_CONTACTFULL``), which would hide
-  collisions in a large scene: ``detect_contacts`` recompiles with 4x the arena and reruns.
+  collisions in a large scene: ``detect_contacts`` recompiles with 4x the arena and reruns. The
+  warning's counter is what it watches; MuJoCo prints a warning only on its first occurrence, so
+  the counter starts at 1 (no text on stderr or in MUJOCO_LOG.TXT for a case handled here).
 
 Pairs of static bodies (base vs wall, base vs another object's base) are never checked by
 ``mj_collision``; ``geom_distance`` (``mj_geomDistance``) answers those.
@@ -26,7 +28,6 @@ Pairs of static bodies (base vs wall, base vs another object's base) are never c
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import re
 from collections.abc import Iterable, Sequence
@@ -161,9 +162,9 @@ class SimModel:
             raise SimCheckError(f"the MuJoCo model does not compile: {exc}") from exc
         self.spec = spec
         self.probe_m = float(probe_m)
-        self._warned: set[str] = set()  # MuJoCo warnings already logged (once each)
         m = self.model
         self.data = mujoco.MjData(m)
+        self._contact_full = _quiet_contact_full(self.data)  # live view of data.warning[...]
         m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_FILTERPARENT)
 
         self.body_names = [mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_BODY, i) or "" for i in range(m.nbody)]
@@ -302,28 +303,20 @@ class SimModel:
 
         When the arena overflows (MuJoCo's contact-full warning, or its out-of-memory error in
         the narrow phase) the model is recompiled with 4x the arena, keeping this model's
-        collision settings and state, and detection reruns. MuJoCo's own warning text (and its
-        MUJOCO_LOG.TXT in the working folder) is kept out of the way while this runs.
+        collision settings and state, and detection reruns.
         """
         import mujoco
 
-        full = int(mujoco.mjtWarning.mjWARN_CONTACTFULL)
         while True:
-            before = int(self.data.warning[full].number)
-            messages: list[str] = []
+            full = self._contact_full
+            before = full.number
             try:
-                with _captured_mujoco_warnings(messages):
-                    mujoco.mj_collision(self.model, self.data)
-                overflow = int(self.data.warning[full].number) > before
+                mujoco.mj_collision(self.model, self.data)
+                overflow = full.number > before
             except mujoco.FatalError as exc:
                 if "out of memory" not in str(exc):
                     raise
                 overflow = True
-            for msg in messages:  # e.g. an inexact penetration depth (EPA); the arena is handled here
-                key = msg.split("(")[0].split(".")[0]
-                if not msg.startswith("Too many contacts") and key not in self._warned:
-                    self._warned.add(key)
-                    log.warning("MuJoCo: %s", msg)
             if not overflow:
                 return
             self._grow_arena()
@@ -353,6 +346,7 @@ class SimModel:
         for name in ("geom_contype", "geom_conaffinity", "geom_margin", "geom_gap"):
             getattr(m, name)[:] = getattr(old_m, name)
         d.qpos[:] = old_d.qpos
+        self._contact_full = _quiet_contact_full(d)
         mujoco.mj_kinematics(m, d)
         self.model, self.data = m, d
         (log.warning if size > 1 << 30 else log.info)("MuJoCo arena full at %d contacts: recompiled with %d MiB", old_d.ncon, size >> 20)
@@ -362,6 +356,7 @@ class SimModel:
 
         d = mujoco.MjData(m)
         d.qpos[:] = self.data.qpos
+        self._contact_full = _quiet_contact_full(d)
         mujoco.mj_kinematics(m, d)
         self.data = d
 
@@ -456,16 +451,12 @@ class SimModel:
         return kind, np.array(self.data.xaxis[joint]), np.array(self.data.xanchor[joint])
 
 
-@contextlib.contextmanager
-def _captured_mujoco_warnings(messages: list[str]):
-    """Collect MuJoCo's warning text in ``messages`` for a call (instead of stderr and
-    MUJOCO_LOG.TXT in the working folder); the previous handler, a user's own included, comes
-    back afterwards."""
+def _quiet_contact_full(data):
+    """Mark the contact-full warning as already reported on ``data`` (MuJoCo prints a warning
+    only the first time; ``SimModel.detect_contacts`` handles this one) and return its live
+    counter."""
     import mujoco
 
-    previous = mujoco.get_mju_user_warning()
-    mujoco.set_mju_user_warning(messages.append)
-    try:
-        yield
-    finally:
-        mujoco.set_mju_user_warning(previous)
+    full = data.warning[mujoco.mjtWarning.mjWARN_CONTACTFULL]
+    full.number = max(1, full.number)
+    return full
