@@ -87,6 +87,8 @@ def load_training_checkpoint(
     trained without positions in the tokens into a model with them).
     """
     folder = Path(folder)
+    if not folder.exists():
+        raise ModelError(f"{folder}: does not exist (expected a training checkpoint folder{' or a weights file' if warm_start else ''})")
     if warm_start and folder.is_file():  # a weights file (e.g. the shipped cpu.safetensors): weights only
         _load_model_file(folder, model, warm_start)
         return {}

@@ -100,6 +100,8 @@ def test_warm_start_from_a_weights_file_takes_the_weights_with_fresh_moments(tin
         Trainer(other, cfg).fit(train, None, tmp_path / "d", stop_after=0, init_from=weights)
     with pytest.raises(ModelError, match="not a training checkpoint"):  # a plain load still wants the folder
         load_training_checkpoint(weights, FunArtPredictor(tiny_cfg))
+    with pytest.raises(ModelError, match="does not exist .*or a weights file"):
+        Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "e", stop_after=0, init_from=tmp_path / "nowhere.safetensors")
 
 
 def test_training_checkpoint_of_another_preset_is_refused(tiny_cfg, tmp_path):
