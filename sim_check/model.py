@@ -324,34 +324,30 @@ class SimModel:
     def _grow_arena(self) -> None:
         import mujoco
 
-        old_m, old_d = self.model, self.data
+        old_m, ncon = self.model, self.data.ncon
         size = 4 * int(old_m.narena)
-        try:
-            if size > MAX_ARENA_BYTES:
-                raise SimCheckError(
-                    f"collision detection needs more than {MAX_ARENA_BYTES >> 30} GiB of MuJoCo arena at this state "
-                    f"({old_d.ncon} contacts fit in {old_m.narena >> 20} MiB; {len(self.collision_geoms)} collision geoms): "
-                    "too many collision parts close together; decompose with fewer convex parts"
-                )
-            self.spec.memory = size
-            try:
-                m = self.spec.compile()
-                d = mujoco.MjData(m)
-            except (ValueError, mujoco.FatalError) as exc:
-                raise SimCheckError(f"cannot allocate a MuJoCo arena of {size >> 20} MiB for this scene's contacts: {exc}") from None
-        except SimCheckError:
+        if size > MAX_ARENA_BYTES:
             self._fresh_data(old_m)  # an interrupted mj_collision may leave its stack behind: callers may go on
-            raise
+            raise SimCheckError(
+                f"collision detection needs more than {MAX_ARENA_BYTES >> 30} GiB of MuJoCo arena at this state "
+                f"({ncon} contacts fit in {old_m.narena >> 20} MiB; {len(self.collision_geoms)} collision geoms): "
+                "too many collision parts close together; decompose with fewer convex parts"
+            )
+        self.spec.memory = size
+        try:
+            m = self.spec.compile()
+            self._fresh_data(m)
+        except (ValueError, mujoco.FatalError) as exc:
+            self._fresh_data(old_m)
+            raise SimCheckError(f"cannot allocate a MuJoCo arena of {size >> 20} MiB for this scene's contacts: {exc}") from None
         m.opt.disableflags = old_m.opt.disableflags
         for name in ("geom_contype", "geom_conaffinity", "geom_margin", "geom_gap"):
             getattr(m, name)[:] = getattr(old_m, name)
-        d.qpos[:] = old_d.qpos
-        self._contact_full = _quiet_contact_full(d)
-        mujoco.mj_kinematics(m, d)
-        self.model, self.data = m, d
-        (log.warning if size > 1 << 30 else log.info)("MuJoCo arena full at %d contacts: recompiled with %d MiB", old_d.ncon, size >> 20)
+        self.model = m
+        (log.warning if size > 1 << 30 else log.info)("MuJoCo arena full at %d contacts: recompiled with %d MiB", ncon, size >> 20)
 
     def _fresh_data(self, m) -> None:
+        """New MjData of ``m`` at the current joint values (kinematics updated)."""
         import mujoco
 
         d = mujoco.MjData(m)

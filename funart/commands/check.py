@@ -63,9 +63,8 @@ def _prepare(args: argparse.Namespace):
     import time
 
     from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
-    from funart.export.voxels import ObjectVoxels
     from funart.pipeline import attach_meshes
-    from funart.prediction_folder import read_prediction_ovoxels
+    from funart.prediction_folder import prediction_voxels
     from funart.scene import load_scene
     from funart.sim_check.plan import load_obstacles, parse_obstacle
 
@@ -74,10 +73,10 @@ def _prepare(args: argparse.Namespace):
     if args.obstacles is not None:
         obstacles += load_obstacles(args.obstacles)
     # a funart predict folder: mask-only parts get their collision geometry from the stored O-Voxels
-    ovoxels = read_prediction_ovoxels(_scene_folder(args.scene_dir), scene)
+    voxels = prediction_voxels(_scene_folder(args.scene_dir), scene)
     t0 = time.perf_counter()
     collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache,
-                                progress=not args.quiet, voxels={name: ObjectVoxels.from_ovoxel(ov) for name, ov in ovoxels.items()})
+                                progress=not args.quiet, voxels=voxels)
     attach_meshes(scene, collision)  # visible meshes for the pictures and a written-back scene
     return scene, collision, tuple(obstacles), time.perf_counter() - t0
 
@@ -130,7 +129,7 @@ def run_check(args: argparse.Namespace) -> int:
             changes = write_back(scene, report, fusion, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth)
             write_scene(scene, tmp / "scene")
             for obj in scene.objects:  # a predicted scene's O-Voxels (its masks index them) travel with it
-                rel = obj.extras.get("prediction", {}).get("ovoxel")  # validated by read_prediction_ovoxels
+                rel = obj.extras.get("prediction", {}).get("ovoxel")  # validated by prediction_voxels
                 if rel is not None:
                     (tmp / "scene" / rel).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copyfile(_scene_folder(args.scene_dir) / rel, tmp / "scene" / rel)
