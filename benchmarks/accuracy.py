@@ -18,7 +18,9 @@ Settings (``funart.eval.convert``):
   splits the scan's own posed RGB-D sequence is reconstructed (geometric segmenter) and the
   predictions are lifted onto the scan's evaluation points (``points_eval_scene``).
 
-Methods: ``funart`` (the part predictor: --weights, --backbone, --preset), ``geometric`` (the
+Methods: ``funart`` (the part predictor: --weights, --backbone, --preset), ``funart+geometric``
+(the predictor's parts merged with the baseline's, ``funart.model.ensemble``: what ``funart
+predict`` / ``funart run`` do by default), ``geometric`` (the
 training-free baseline, ``funart.baselines``), ``oracle`` (GT as a prediction: 100 on GT objects,
 the reconstruction's ceiling otherwise). ``--rescore-sim`` adds the same tables with each part's
 score replaced by the fused score after the MuJoCo check (``sim_check.check_scene`` +
@@ -65,7 +67,7 @@ from funart.eval.splits import SETTINGS, Split, load_split  # noqa: E402
 from funart.fsio import atomic_write_text  # noqa: E402
 
 log = logging.getLogger("accuracy")
-METHODS = ("funart", "geometric", "oracle")
+METHODS = ("funart", "funart+geometric", "geometric", "oracle")
 
 
 # ------------------------------------------------------------------------------------------------
@@ -127,7 +129,8 @@ class FunArtMethod(Method):
 
     name = "funart"
 
-    def __init__(self, weights: str | None, backbone: str, preset: str | None, device: str, min_score: float, cache_dir: Path | None):
+    def __init__(self, weights: str | None, backbone: str, preset: str | None, device: str, min_score: float, cache_dir: Path | None,
+                 merge=None):
         from funart.backbone.features import FeatureExtractor, load_backbone
         from funart.model.inference import InferenceConfig, PartPredictor
         from funart.pipeline import DEFAULT_WEIGHTS
@@ -135,7 +138,9 @@ class FunArtMethod(Method):
         path = Path(weights) if weights else DEFAULT_WEIGHTS
         if not path.is_file():
             raise InputError(f"predictor weights {path} not found (pass --weights PATH; the shipped CPU weights land at {DEFAULT_WEIGHTS})")
-        self.weights, self.backbone_spec, self.min_score = str(path), backbone, min_score
+        self.weights, self.backbone_spec, self.min_score, self.merge = str(path), backbone, min_score, merge
+        if merge is not None:
+            self.name = "funart+geometric"
         self.predictor = PartPredictor.from_weights(path, preset=preset, device=device, config=InferenceConfig(min_score=min_score))
         self.backbone = load_backbone(backbone, device=device)
         self.extractor = FeatureExtractor(self.backbone, cache_dir=cache_dir)
@@ -146,11 +151,32 @@ class FunArtMethod(Method):
 
         t = np.asarray(T_frame_obj)[:3, 3]
         canon = Canonicalization(ov.canonical.centre - t, ov.canonical.scale)  # tau in the predicted object frame
-        return predict_ovoxel(self.predictor, self.extractor, ov, name, category, T_world_obj, canon).obj
+        return predict_ovoxel(self.predictor, self.extractor, ov, name, category, T_world_obj, canon, merge=self.merge, surface=surface).obj
 
     def describe(self) -> dict:
+        from dataclasses import asdict
+
         return {"name": self.name, "weights": self.weights, "preset": self.predictor.cfg.name, "backbone": self.backbone.describe(),
-                "min_score": self.min_score}
+                "min_score": self.min_score, "merge": None if self.merge is None else asdict(self.merge)}
+
+
+def _merge_config(items: list[str]):
+    """MergeConfig with FIELD=VALUE overrides (numbers)."""
+    from dataclasses import fields
+
+    from funart.model.ensemble import MergeConfig
+
+    names = {f.name for f in fields(MergeConfig)}
+    kw = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or key not in names:
+            raise InputError(f"--merge {item!r}: expected FIELD=VALUE with FIELD one of {sorted(names)}")
+        try:
+            kw[key] = float(value)
+        except ValueError:
+            raise InputError(f"--merge {item!r}: {value!r} is not a number") from None
+    return MergeConfig(**kw)
 
 
 def make_method(args) -> Method:
@@ -158,8 +184,13 @@ def make_method(args) -> Method:
         return GeometricMethod()
     if args.method == "oracle":
         return OracleMethod()
-    if args.method == "funart":
-        return FunArtMethod(args.weights, args.backbone, args.preset, args.device, args.min_score, args.cache / "features")
+    if args.method in ("funart", "funart+geometric"):
+        from funart.model.ensemble import MergeConfig
+
+        merge = _merge_config(args.merge) if args.method == "funart+geometric" else None
+        if args.merge and merge is None:
+            raise InputError("--merge applies to --method funart+geometric")
+        return FunArtMethod(args.weights, args.backbone, args.preset, args.device, args.min_score, args.cache / "features", merge)
     raise InputError(f"--method {args.method!r}: expected one of {list(METHODS)}")
 
 
@@ -391,6 +422,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", required=True, help="funart-synth-val | funart-synth-test | pm-val | pm-dev | a split .json | articulate3d:<root>")
     ap.add_argument("--setting", default="both", choices=[*SETTINGS, "both"])
     ap.add_argument("--method", default="funart", choices=METHODS)
+    ap.add_argument("--merge", action="append", default=[], metavar="FIELD=VALUE",
+                    help="funart+geometric: override a funart.model.ensemble.MergeConfig field (repeatable)")
     ap.add_argument("--weights", default=None, help="predictor weights (.safetensors; default assets/predictor/cpu.safetensors)")
     ap.add_argument("--backbone", default="native", help="native (assets/native_scvae) or a folder of SC-VAE checkpoints")
     ap.add_argument("--preset", default=None, help="predictor preset the weights must have (default: what they declare)")

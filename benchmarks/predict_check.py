@@ -17,12 +17,14 @@ ap = __import__("argparse").ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("objects", nargs="+", type=Path, help="scene folders holding one GT object each")
 ap.add_argument("--out", type=Path, required=True, help="predictions go to OUT/<folder name>")
 ap.add_argument("--weights", type=Path, default=None, help="predictor weights (default: funart predict's, the shipped ones)")
+ap.add_argument("--decoder-only", action="store_true", help="pass --decoder-only to funart predict (the decoder's parts alone)")
 args = ap.parse_args()
 for src in args.objects:
     out = args.out / src.name
     t = time.perf_counter()
     cmd = [str(Path(sys.executable).with_name("funart")), "predict", str(src), "--out", str(out), "--device", "cpu"]
-    r = subprocess.run(cmd + (["--weights", str(args.weights)] if args.weights else []), capture_output=True, text=True)
+    cmd += (["--weights", str(args.weights)] if args.weights else []) + (["--decoder-only"] if args.decoder_only else [])
+    r = subprocess.run(cmd, capture_output=True, text=True)
     print(f"$ funart predict {src} --out {out}  ({time.perf_counter() - t:.1f} s, rc {r.returncode})")
     print("  " + (r.stdout.strip().splitlines() or [""])[-1])
     gt = load_scene(src).objects[0]
@@ -43,7 +45,7 @@ for src in args.objects:
             cos = abs(float(np.dot(p.joint.axis, g.joint.axis)))
             ang = float(np.degrees(np.arccos(min(1.0, cos))))
             best = min(best or (1e9, ""), (ang, g.name))
-        print(f"  pred {p.name}: {p.joint.type} label={p.label} score={p.scores.predictor:.2f} FIEs={[f.label for f in p.fies]} "
+        print(f"  pred {p.name}: {p.joint.type} label={p.label} score={p.scores.predictor:.2f} from={p.extras.get('source', 'decoder')} FIEs={[f.label for f in p.fies]} "
               f"axis err to nearest GT axis {best[0]:.1f} deg ({best[1]})")
     # mask quality: each predicted movable mask against its best-overlapping GT part (voxel IoU)
     ids = [i for i in np.unique(scene.gt_labels) if i > 0]

@@ -422,6 +422,9 @@ def cmd_eval(args) -> int:
     torch.set_num_threads(1)
     predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score, num_surface_tokens=args.infer_tokens, none_class=args.none_class, mask_threshold=args.mask_threshold))
     fx = FeatureExtractor(load_backbone(args.backbone, device="cpu"))
+    from funart.model.ensemble import MergeConfig
+
+    merge = MergeConfig() if args.merge_geometric else None
     results = {}
     for split in ("val_pg", "val_pm"):
         specs = [s for s in object_specs(args.per_category, smoke=args.smoke) if s.split == split]
@@ -434,13 +437,13 @@ def cmd_eval(args) -> int:
             ov = read_ovoxel(ovp)
             lab = read_npz(args.work / "ovox" / f"{spec.name}.labels.npz")
             labels = _voxel_labels(lab, gt)
-            pred = predict_ovoxel(predictor, fx, ov, gt.name, gt.category).obj
+            pred = predict_ovoxel(predictor, fx, ov, gt.name, gt.category, merge=merge, surface="mesh").obj
             scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
         rep = evaluate(scenes, setting=f"gt-objects/{split}")
-        write_report(rep, Path(args.out).with_name(f"{Path(args.out).stem}_{split}"), title=f"FunArt predictor ({args.weights.name}), {split}")
+        write_report(rep, Path(args.out).with_name(f"{Path(args.out).stem}_{split}"), title=f"FunArt predictor ({args.weights.name}{', merged with the geometric rules' if merge else ''}), {split}")
         per_object = {s.name: _object_headline(_report_dict(evaluate([s], setting=f"gt-objects/{split}", per_category=False))) for s in scenes}
         results[split] = {"num_objects": len(scenes), "weights": str(args.weights), "infer_tokens": args.infer_tokens,
-                          "inference": asdict(predictor.config),
+                          "inference": asdict(predictor.config), "merge": None if merge is None else asdict(merge),
                           "surface_tokens": args.infer_tokens or predictor.cfg.num_surface_tokens, "report": _report_dict(rep),
                           "per_object": per_object, "objects_right": objects_right(per_object)}
         log.info("%s: %d objects, %s", split, len(scenes), results[split]["objects_right"])
@@ -643,6 +646,7 @@ def main(argv=None) -> int:
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")
+    p.add_argument("--merge-geometric", action="store_true", help="eval: merge the geometric rules' parts with the decoder's (funart.model.ensemble; funart predict's default)")
     p.add_argument("--mask-threshold", type=float, default=0.5, help="eval: InferenceConfig.mask_threshold")
     p.add_argument("--none-class", choices=("discard", "rank"), default="discard", help="eval: InferenceConfig.none_class")
     p.add_argument("--out", default="/tmp/funart_pred/eval.json")

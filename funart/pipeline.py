@@ -68,6 +68,9 @@ class RunConfig:
     """objects seen in fewer frames are dropped (recorded in the report)"""
     min_score: float = 0.25
     """predicted parts / FIEs scoring below this are discarded"""
+    decoder_only: bool = False
+    """use the learned decoder's parts alone (default: merged with the geometric rules' parts,
+    ``funart.model.ensemble``)"""
     sim: bool = True
     """run the MuJoCo joint sweeps (off: --no-sim)"""
     max_coacd_hulls: int = 16
@@ -226,6 +229,7 @@ def stage_features(ovoxels, cfg: RunConfig, cache: Path):
 
 def stage_predict(objects, ovoxels, extractor, cfg: RunConfig) -> list[ArticulatedObject]:
     """Parts of every object; object frames are world-aligned at each footprint's centre."""
+    from funart.model.ensemble import MergeConfig
     from funart.model.inference import InferenceConfig, PartPredictor
     from funart.model.pipeline import predict_ovoxel, world_aligned_frame
 
@@ -233,10 +237,12 @@ def stage_predict(objects, ovoxels, extractor, cfg: RunConfig) -> list[Articulat
     if not weights.is_file():
         raise InputError(f"predictor weights {weights} not found (pass --weights, or train them: funart train)")
     predictor = PartPredictor.from_weights(weights, preset=cfg.preset, device=cfg.device, config=InferenceConfig(min_score=cfg.min_score))
+    merge = None if cfg.decoder_only else MergeConfig()
     out = []
     for i, (obj, ov) in enumerate(zip(objects, ovoxels)):
         T_world_obj = world_aligned_frame(obj.points_world)
-        pred = predict_ovoxel(predictor, extractor, ov, f"obj{i}", "object", T_world_obj, ov.canonical.in_frame(T_world_obj)).obj
+        pred = predict_ovoxel(predictor, extractor, ov, f"obj{i}", "object", T_world_obj, ov.canonical.in_frame(T_world_obj),
+                              merge=merge, surface="fused").obj
         pred.extras.update({"instance_id": obj.instance_id, "gt_name": obj.gt_name, "frames_seen": obj.frames_seen, "num_voxels": len(ov)})
         out.append(pred)
     return out

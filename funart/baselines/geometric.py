@@ -579,7 +579,8 @@ def predict_geometric(
     return ArticulatedObject(
         name, category, parts=parts, T_world_obj=T_world_obj,
         grounding=Grounding.from_points(pts_obj, mask=np.arange(n), mask_domain="ovoxel"), scores=Scores(),
-        extras={"prediction": {"status": "ok", "method": "geometric", "front": face, "num_parts": len(parts),
+        extras={"prediction": {"status": "ok", "method": "geometric", "front": face, "surface": "fused" if is_noisy(fm, config) else "mesh",
+                               "voxel_size_m": float(vs), "num_parts": len(parts),
                                "num_fies": sum(len(p.fies) for p in parts)}},
     )
 

@@ -39,6 +39,8 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu, cuda or cuda:N (default auto)")
     p.add_argument("--backbone", default="native", metavar="SPEC", help="'native' (assets/native_scvae) or a folder of SC-VAE checkpoints (default native)")
     p.add_argument("--resolution", type=int, default=64, metavar="R", help="O-Voxel resolution (default 64; the paper uses 512)")
+    p.add_argument("--decoder-only", action="store_true",
+                   help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
     p.add_argument("--min-score", type=float, default=None, metavar="S", help="discard queries with p(class) x IoU estimate below S (default 0.25)")
 
 
@@ -88,10 +90,12 @@ def run(args: argparse.Namespace) -> int:
         )
     extractor = FeatureExtractor(backbone)
 
+    from funart.model.ensemble import MergeConfig
     from funart.model.pipeline import predict_map, predict_scene
     from funart.prediction_folder import write_prediction
     from funart.scene import load_scene
 
+    merge = None if args.decoder_only else MergeConfig()
     total = 0
     for folder in inputs:
         out = args.out if kind != "folders" else args.out / folder.name
@@ -100,9 +104,9 @@ def run(args: argparse.Namespace) -> int:
                 import funart.mapping  # noqa: F401
             except ImportError as exc:
                 raise ModelError(f"{folder}: reading a scene map needs funart.mapping, which is not available ({exc})") from None
-            graph, preds = predict_map(predictor, extractor, folder, args.resolution, name="scene")
+            graph, preds = predict_map(predictor, extractor, folder, args.resolution, name="scene", merge=merge)
         else:
-            graph, preds = predict_scene(predictor, extractor, load_scene(folder), args.resolution)
+            graph, preds = predict_scene(predictor, extractor, load_scene(folder), args.resolution, merge)
         write_prediction(out, graph, preds)
         n_parts = sum(len(o.parts) for o in graph.objects)
         n_fies = sum(len(o.all_fies) for o in graph.objects)

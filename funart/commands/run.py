@@ -19,6 +19,8 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     add_segmenter_option(p)
     p.add_argument("--min-frames", type=int, default=3, help="drop objects seen in fewer frames")
     p.add_argument("--min-score", type=float, default=0.25, help="discard predicted parts / FIEs scoring below this")
+    p.add_argument("--decoder-only", action="store_true",
+                   help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
     p.add_argument("--no-sim", action="store_true", help="skip the MuJoCo joint sweeps")
     p.add_argument("--cache", default=None, help="stage cache folder (default: OUT_DIR.cache)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
@@ -30,7 +32,7 @@ def _config(args: argparse.Namespace):
     return RunConfig(
         device=args.device, backbone=args.backbone, weights=args.weights, preset=args.preset, resolution=args.resolution,
         voxel_size_m=args.voxel_size, segmenter=args.segmenter, min_frames_seen=args.min_frames, min_score=args.min_score, sim=not args.no_sim,
-        cache_dir=args.cache, progress=not args.quiet,
+        decoder_only=args.decoder_only, cache_dir=args.cache, progress=not args.quiet,
     )
 
 

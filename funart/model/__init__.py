@@ -3,7 +3,9 @@
 Modules (one per concept): ``config`` (presets, device), ``tokens`` (input type, farthest-point
 sampling), ``layers`` / ``decoder`` / ``heads`` / ``predictor`` (the network), ``outputs`` (typed
 outputs), ``targets`` (ground truth), ``losses`` (weights + loss / cost functions), ``matcher``,
-``criterion``, ``checkpoint`` (weights on disk), ``labelling`` and ``inference`` (scene graph).
+``criterion``, ``checkpoint`` (weights on disk), ``labelling`` and ``inference`` (scene graph),
+``ensemble`` (merging the decoder's parts with the geometric rules'), ``pipeline`` (O-Voxel /
+scene / map -> prediction).
 
 Names are re-exported lazily so importing ``funart.model.config`` does not import torch.
 """
@@ -45,6 +47,8 @@ _EXPORTS = {
     "PartPredictor": "inference",
     "assemble_object": "inference",
     "decode_queries": "inference",
+    "MergeConfig": "ensemble",
+    "merge_predictions": "ensemble",
 }
 
 __all__ = sorted(_EXPORTS)

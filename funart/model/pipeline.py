@@ -10,6 +10,10 @@ Two inputs:
   instance's footprint on its lowest point (no yaw is estimated), so
   T_world_obj = translation(t) and the O-Voxel's tau is re-expressed in that frame.
 
+With ``merge`` (what ``funart predict`` and ``funart run`` pass unless told ``--decoder-only``)
+the geometric rules run on the same O-Voxel and their parts are merged with the decoder's
+(``funart.model.ensemble``).
+
 Predicted masks index the rows of the object's O-Voxel, which is returned with the prediction
 (its tau re-expressed in the object frame, so its cells lie where the object's parts are) so that
 callers can store it (``funart.prediction_folder``: ``ovoxels/<object>.npz`` next to the scene
@@ -27,6 +31,7 @@ import numpy as np
 from funart.errors import FunArtError, SceneFormatError
 from funart.geometry import Canonicalization, make_transform
 from funart.model.adapters import tokens_from_features
+from funart.model.ensemble import MergeConfig, merge_predictions
 from funart.model.inference import PartPredictor, empty_object
 from funart.model.labelling import LabelFrame
 from funart.scene import ArticulatedObject, SceneGraph
@@ -46,17 +51,40 @@ class ObjectPrediction:
 def predict_ovoxel(
     predictor: PartPredictor, extractor, ovoxel, name: str, category: str,
     T_world_obj: np.ndarray | None = None, canon_obj: Canonicalization | None = None, frames: list[LabelFrame] | None = None,
+    merge: MergeConfig | None = None, surface: str = "auto",
 ) -> ObjectPrediction:
-    """Predict from one O-Voxel. canon_obj: object frame -> canonical (default: the O-Voxel's own tau)."""
+    """Predict from one O-Voxel. canon_obj: object frame -> canonical (default: the O-Voxel's own tau).
+
+    merge: also run the geometric rules on the same O-Voxel and merge their parts with the
+    decoder's (``funart.model.ensemble``); surface: the rules' ``GeometricConfig.surface``
+    ("mesh" for GT-mesh O-Voxels, "fused" for the TSDF route, "auto" to detect)."""
     in_object_frame = ovoxel if canon_obj is None else dataclasses.replace(ovoxel, canonical=canon_obj)
     if len(ovoxel) < predictor.config.min_voxels:
         return ObjectPrediction(empty_object(name, category, f"too few voxels: {len(ovoxel)} < {predictor.config.min_voxels}", T_world_obj), in_object_frame)
     feats = extractor(ovoxel)
     tokens = tokens_from_features(feats, canon_obj or ovoxel.canonical)
-    return ObjectPrediction(predictor.predict(tokens, name, category, T_world_obj, frames), in_object_frame)
+    obj = predictor.predict(tokens, name, category, T_world_obj, frames)
+    if merge is not None:
+        obj = merge_predictions(obj, _geometric_prediction(ovoxel, canon_obj, name, category, T_world_obj, surface), merge)
+    if obj.extras.get("prediction", {}).get("status") == "ok":
+        obj.extras["prediction"]["voxel_size_m"] = float(ovoxel.voxel_size_m)  # the geometry's resolution (sim_check's tolerance)
+    return ObjectPrediction(obj, in_object_frame)
 
 
-def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, resolution: int) -> ObjectPrediction:
+def _geometric_prediction(ovoxel, canon_obj: Canonicalization | None, name: str, category: str, T_world_obj, surface: str) -> ArticulatedObject:
+    """The rules' prediction in the same object frame as the decoder's. canon_obj differs from
+    the O-Voxel's tau by a translation (``Canonicalization.in_frame``): centre' = centre - t."""
+    from funart.baselines.geometric import GeometricConfig, predict_geometric
+
+    T_frame_obj = None
+    if canon_obj is not None:
+        if not np.isclose(canon_obj.scale, ovoxel.canonical.scale):
+            raise ValueError("predict_ovoxel: canon_obj must differ from the O-Voxel's tau by a translation only")
+        T_frame_obj = make_transform(translation=np.asarray(ovoxel.canonical.centre) - np.asarray(canon_obj.centre))
+    return predict_geometric(ovoxel, name, category, T_world_obj, T_frame_obj, GeometricConfig(surface=surface))
+
+
+def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, resolution: int, merge: MergeConfig | None = None) -> ObjectPrediction:
     """Predict the parts of an object that has meshes (its geometry at rest, object frame)."""
     from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
 
@@ -68,12 +96,13 @@ def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, 
         ov = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=resolution))
     except (FunArtError, ValueError) as exc:  # degenerate meshes (zero extent) end here
         return ObjectPrediction(empty_object(obj.name, obj.category, f"cannot voxelise: {exc}", obj.T_world_obj), None)
-    return predict_ovoxel(predictor, extractor, ov, obj.name, obj.category, obj.T_world_obj)
+    return predict_ovoxel(predictor, extractor, ov, obj.name, obj.category, obj.T_world_obj, merge=merge, surface="mesh")
 
 
-def predict_scene(predictor: PartPredictor, extractor, scene: SceneGraph, resolution: int) -> tuple[SceneGraph, list[ObjectPrediction]]:
+def predict_scene(predictor: PartPredictor, extractor, scene: SceneGraph, resolution: int,
+                  merge: MergeConfig | None = None) -> tuple[SceneGraph, list[ObjectPrediction]]:
     """Predict every object of a scene graph; the result keeps the scene's name and room."""
-    preds = [predict_object(predictor, extractor, obj, resolution) for obj in scene.objects]
+    preds = [predict_object(predictor, extractor, obj, resolution, merge) for obj in scene.objects]
     out = SceneGraph(scene.name, [p.obj for p in preds], room=scene.room,
                      source={"predicted_from": "scene_graph", "input_scene": scene.name, "preset": predictor.cfg.name})
     return out, preds
@@ -85,7 +114,8 @@ def world_aligned_frame(points_world: np.ndarray) -> np.ndarray:
     return make_transform(translation=np.array([(lo[0] + hi[0]) / 2, (lo[1] + hi[1]) / 2, lo[2]]))
 
 
-def predict_map(predictor: PartPredictor, extractor, map_dir, resolution: int, name: str = "scene") -> tuple[SceneGraph, list[ObjectPrediction]]:
+def predict_map(predictor: PartPredictor, extractor, map_dir, resolution: int, name: str = "scene",
+                merge: MergeConfig | None = None) -> tuple[SceneGraph, list[ObjectPrediction]]:
     """Predict every instance of a scene map (see the module docstring)."""
     from funart.mapping import extract_objects, load_map
     from funart.ovoxel import TSDFToOVoxelConfig, tsdf_to_ovoxel
@@ -100,7 +130,7 @@ def predict_map(predictor: PartPredictor, extractor, map_dir, resolution: int, n
         except FunArtError as exc:
             preds.append(ObjectPrediction(empty_object(obj_name, "object", f"cannot voxelise: {exc}", T_world_obj), None))
             continue
-        pred = predict_ovoxel(predictor, extractor, ov, obj_name, "object", T_world_obj, ov.canonical.in_frame(T_world_obj))
+        pred = predict_ovoxel(predictor, extractor, ov, obj_name, "object", T_world_obj, ov.canonical.in_frame(T_world_obj), merge=merge, surface="fused")
         pred.obj.source = {"map_instance": inst.instance_id, "gt_name": inst.gt_name}
         preds.append(pred)
     out = SceneGraph(name, [p.obj for p in preds], source={"predicted_from": "scene_map", "preset": predictor.cfg.name})

@@ -80,6 +80,28 @@ def test_geometric_baseline_on_the_smoke_objects(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_decoder_merged_with_the_rules_on_the_smoke_objects(tmp_path, capsys):
+    pytest.importorskip("funart.backbone")
+    from funart.errors import InputError
+
+    acc = _accuracy_module()
+    bb, weights = _tiny_weights(tmp_path / "w")
+    common = ["--split", "funart-synth-val", "--smoke", "--setting", "gt-objects", "--weights", str(weights), "--backbone", str(bb),
+              "--preset", "tiny", "--resolution", "32", "--quiet"]
+    assert acc.main([*common, "--method", "funart+geometric", "--merge", "decoder_weight_mesh=0.5", "--out", str(tmp_path / "m")]) == 0
+    data = json.loads((tmp_path / "m" / "accuracy.json").read_text())
+    assert data["meta"]["method"]["name"] == "funart+geometric" and data["meta"]["method"]["merge"]["decoder_weight_mesh"] == 0.5
+    assert acc.main([*common, "--method", "funart", "--out", str(tmp_path / "d")]) == 0
+    alone = json.loads((tmp_path / "d" / "accuracy.json").read_text())
+    ap50 = lambda d: d["settings"]["gt-objects"]["report"]["segmentation"]["mean"]["AP50"]  # noqa: E731
+    assert ap50(data) > ap50(alone) + 0.1  # the rules' parts survive a random decoder and add what it misses
+    with pytest.raises(InputError, match="--merge 'weight=1': expected FIELD=VALUE"):
+        acc.main([*common, "--method", "funart+geometric", "--merge", "weight=1", "--out", str(tmp_path / "x")])
+    with pytest.raises(InputError, match="--merge applies to --method funart\\+geometric"):
+        acc.main([*common, "--method", "funart", "--merge", "decoder_weight_mesh=0.5", "--out", str(tmp_path / "x")])
+    capsys.readouterr()
+
+
 def test_missing_weights_are_named(tmp_path):
     acc = _accuracy_module()
     from funart.errors import InputError

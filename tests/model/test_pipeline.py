@@ -114,6 +114,14 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     pred = load_scene(tmp_path / "out")
     obj = pred.objects[0]
     assert pred.name == "cab_scene" and obj.name == "cab0" and pred.is_prediction
+    # by default the geometric rules' parts are merged in (funart.model.ensemble); --decoder-only leaves them out
+    assert obj.extras["prediction"]["method"] == "decoder+geometric"
+    assert {p.extras["source"] for p in obj.parts} == {"decoder", "geometric"}
+    assert main(["predict", str(scene_dir), "--out", str(tmp_path / "dec"), *common, "--min-score", "0", "--decoder-only"]) == 0
+    alone = load_scene(tmp_path / "dec").objects[0]
+    assert alone.parts and not any("source" in p.extras for p in alone.parts) and "method" not in alone.extras["prediction"]
+    alone_masks = [p.grounding.mask.tolist() for p in alone.parts]
+    assert all(p.grounding.mask.tolist() in alone_masks for p in obj.parts if p.extras["source"] == "decoder")
     from funart.ovoxel import read_ovoxel
 
     ov = read_ovoxel(tmp_path / "out" / obj.extras["prediction"]["ovoxel"])

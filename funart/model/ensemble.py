@@ -1,0 +1,130 @@
+"""Merging the learned decoder's parts with the training-free geometric rules' parts.
+
+Why: the two find different parts. On FunArt-Synth val GT objects the rules
+(:mod:`funart.baselines.geometric`) reach AP50 41 and the cpu decoder 26, but they are right on
+different objects; merged they reach 53 (``benchmarks/RESULTS.md``). In reconstructed scenes the
+decoder is the stronger one, which the weights below respect.
+
+How: every movable part of both predictions is a candidate, ranked by its weighted score. On
+mesh surfaces (GT-mesh O-Voxels) the decoder's scores are multiplied by ``decoder_weight_mesh``
+and the rules' confidences kept; on fused (TSDF) surfaces, where the rules are weak, the
+decoder's are kept and the rules' multiplied by ``geometric_weight_fused``; all scores stay in
+[0, 1]. The surface is the one the rules detected (``extras["prediction"]["surface"]``). A greedy mask NMS keeps a candidate unless a kept part covers it at mask IoU >=
+``iou_threshold``; when the part that suppresses it comes from the other source, the two agree
+and the kept part's score becomes their noisy-or, 1 - (1 - a)(1 - b). Each kept part keeps its
+own joint, mask and FIEs; the decoder's FIEs on the base are kept. Both predictions must index
+the rows of the same O-Voxel (mask_domain "ovoxel") in the same object frame.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from funart.errors import ConfigError, InputError
+from funart.scene import ArticulatedObject, FunctionalElement, Part, Scores
+
+DECODER, GEOMETRIC = "decoder", "geometric"
+
+
+@dataclass(frozen=True)
+class MergeConfig:
+    """How the two sources are weighed (chosen on FunArt-Synth val and pm-val, see RESULTS.md)."""
+
+    decoder_weight_mesh: float = 2.0 / 3.0
+    """mesh surfaces: multiplies the decoder's part scores before ranking (a rule part outranks a
+    decoder part unless the decoder is 1.5x as confident)"""
+    geometric_weight_fused: float = 0.25
+    """fused surfaces: multiplies the rules' part scores before ranking"""
+    iou_threshold: float = 0.5
+    """mask IoU at which two candidates are the same part"""
+
+    def __post_init__(self) -> None:
+        for name in ("decoder_weight_mesh", "geometric_weight_fused"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
+                raise ConfigError(f"MergeConfig.{name}: expected a number in (0, 1], got {v!r}")
+        if not (isinstance(self.iou_threshold, (int, float)) and 0.0 < self.iou_threshold <= 1.0):
+            raise ConfigError(f"MergeConfig.iou_threshold: expected a number in (0, 1], got {self.iou_threshold!r}")
+
+
+def mask_iou(a: np.ndarray, b: np.ndarray) -> float:
+    """IoU of two index masks (sorted unique int arrays)."""
+    inter = np.intersect1d(a, b, assume_unique=True).size
+    union = a.size + b.size - inter
+    return inter / union if union else 0.0
+
+
+def _mask(node, owner: str) -> np.ndarray:
+    g = node.grounding
+    if g is None or g.mask is None or g.mask_domain != "ovoxel":
+        raise InputError(f"merge_predictions: {owner} {node.name!r} has no O-Voxel mask (grounding.mask_domain 'ovoxel' expected)")
+    return np.unique(g.mask)
+
+
+@dataclass
+class _Candidate:
+    source: str
+    part: Part
+    score: float
+    mask: np.ndarray
+    agreed: bool = False
+
+
+def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, config: MergeConfig = MergeConfig()) -> ArticulatedObject:
+    """One prediction from the decoder's and the rules' (see the module docstring).
+
+    The result keeps the decoder object's name, frame, grounding and extras; every part records
+    ``extras["source"]`` ("decoder" / "geometric") and ``extras["agreed"]`` (the other source
+    found it too). Names that clash get a numeric suffix.
+    """
+    if decoder.extras.get("prediction", {}).get("status") == "empty" and geometric.extras.get("prediction", {}).get("status") == "empty":
+        return decoder
+    surface = geometric.extras.get("prediction", {}).get("surface", "mesh")
+    w_dec, w_geo = (config.decoder_weight_mesh, 1.0) if surface == "mesh" else (1.0, config.geometric_weight_fused)
+    cands = [_Candidate(DECODER, p, w_dec * (p.scores.predictor or 0.0), _mask(p, "decoder part")) for p in decoder.movable_parts]
+    cands += [_Candidate(GEOMETRIC, p, w_geo * (p.scores.predictor or 0.0), _mask(p, "geometric part")) for p in geometric.movable_parts]
+    cands.sort(key=lambda c: -c.score)  # stable: ties keep the decoder first
+    kept: list[_Candidate] = []
+    for c in cands:
+        hit = next((k for k in kept if mask_iou(c.mask, k.mask) >= config.iou_threshold), None)
+        if hit is None:
+            kept.append(c)
+        elif hit.source != c.source:
+            hit.score = 1.0 - (1.0 - hit.score) * (1.0 - c.score)
+            hit.agreed = True
+
+    used: set[str] = set()
+
+    def unique(name: str) -> str:
+        out, i = name, 1
+        while out in used:
+            out, i = f"{name}_{i}", i + 1
+        used.add(out)
+        return out
+
+    def copy_fie(f: FunctionalElement) -> FunctionalElement:
+        return dataclasses.replace(f, name=unique(f.name), extras={**f.extras})
+
+    parts = []
+    for c in kept:
+        p = c.part
+        parts.append(dataclasses.replace(
+            p, name=unique(p.name), fies=[copy_fie(f) for f in p.fies],
+            scores=dataclasses.replace(p.scores, predictor=float(np.clip(c.score, 0.0, 1.0))),
+            extras={**p.extras, "source": c.source, "agreed": c.agreed},
+        ))
+    base_fies = [copy_fie(f) for f in decoder.base_fies]
+    info = dict(decoder.extras.get("prediction", {})) if decoder.extras.get("prediction", {}).get("status") != "empty" else {}
+    info.update(status="ok", method="decoder+geometric", num_parts=len(parts), num_fies=sum(len(p.fies) for p in parts) + len(base_fies),
+                num_from_geometric=sum(c.source == GEOMETRIC for c in kept), num_agreed=sum(c.agreed for c in kept),
+                geometric_front=geometric.extras.get("prediction", {}).get("front"), surface=surface)
+    grounding = decoder.grounding if decoder.grounding is not None else geometric.grounding
+    return ArticulatedObject(decoder.name, decoder.category, parts=parts, base_fies=base_fies, T_world_obj=decoder.T_world_obj,
+                             source=dict(decoder.source), grounding=grounding, scores=decoder.scores or Scores(),
+                             extras={**decoder.extras, "prediction": info})
+
+
+__all__ = ["MergeConfig", "mask_iou", "merge_predictions"]
