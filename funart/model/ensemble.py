@@ -9,11 +9,16 @@ How: every movable part of both predictions is a candidate, ranked by its weight
 mesh surfaces (GT-mesh O-Voxels) the decoder's scores are multiplied by ``decoder_weight_mesh``
 and the rules' confidences kept; on fused (TSDF) surfaces, where the rules are weak, the
 decoder's are kept and the rules' multiplied by ``geometric_weight_fused``; all scores stay in
-[0, 1]. The surface is the one the rules detected (``extras["prediction"]["surface"]``). A greedy mask NMS keeps a candidate unless a kept part covers it at mask IoU >=
+[0, 1], and a part's FIEs are weighted like it. The surface is the one the rules were told or
+detected (their ``extras["prediction"]["surface"]``). A greedy mask NMS keeps a candidate unless a kept part covers it at mask IoU >=
 ``iou_threshold``; when the part that suppresses it comes from the other source, the two agree
 and the kept part's score becomes their noisy-or, 1 - (1 - a)(1 - b). Each kept part keeps its
-own joint, mask and FIEs; the decoder's FIEs on the base are kept. Both predictions must index
-the rows of the same O-Voxel (mask_domain "ovoxel") in the same object frame.
+own joint, mask and FIEs (a suppressed part's FIEs go with it); the decoder's FIEs on the base
+are kept. Parts and FIEs whose final score is below ``min_score`` are dropped, so a caller's
+threshold means the same with and without the merge. Both predictions must index the rows of the
+same O-Voxel (mask_domain "ovoxel") in the same object frame. Parts of the two sources that
+overlap by less than ``iou_threshold`` are both kept and may share cells (the decoder's own NMS
+allows that too); stripping shared cells from the lower-ranked part cost val AP50 1.5 points.
 """
 
 from __future__ import annotations
@@ -73,7 +78,12 @@ class _Candidate:
     agreed: bool = False
 
 
-def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, config: MergeConfig = MergeConfig()) -> ArticulatedObject:
+def _score(node) -> float:
+    return (node.scores.predictor if node.scores is not None else None) or 0.0
+
+
+def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, config: MergeConfig = MergeConfig(),
+                      min_score: float = 0.0) -> ArticulatedObject:
     """One prediction from the decoder's and the rules' (see the module docstring).
 
     The result keeps the decoder object's name, frame, grounding and extras; every part records
@@ -84,8 +94,9 @@ def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, 
         return decoder
     surface = geometric.extras.get("prediction", {}).get("surface", "mesh")
     w_dec, w_geo = (config.decoder_weight_mesh, 1.0) if surface == "mesh" else (1.0, config.geometric_weight_fused)
-    cands = [_Candidate(DECODER, p, w_dec * (p.scores.predictor or 0.0), _mask(p, "decoder part")) for p in decoder.movable_parts]
-    cands += [_Candidate(GEOMETRIC, p, w_geo * (p.scores.predictor or 0.0), _mask(p, "geometric part")) for p in geometric.movable_parts]
+    weight = {DECODER: w_dec, GEOMETRIC: w_geo}
+    cands = [_Candidate(DECODER, p, w_dec * _score(p), _mask(p, "decoder part")) for p in decoder.movable_parts]
+    cands += [_Candidate(GEOMETRIC, p, w_geo * _score(p), _mask(p, "geometric part")) for p in geometric.movable_parts]
     cands.sort(key=lambda c: -c.score)  # stable: ties keep the decoder first
     kept: list[_Candidate] = []
     for c in cands:
@@ -105,21 +116,29 @@ def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, 
         used.add(out)
         return out
 
-    def copy_fie(f: FunctionalElement) -> FunctionalElement:
-        return dataclasses.replace(f, name=unique(f.name), extras={**f.extras})
+    def copy_fies(fies: list[FunctionalElement], w: float) -> list[FunctionalElement]:
+        out = []
+        for f in fies:
+            score = w * _score(f)
+            if score >= min_score:
+                scores = dataclasses.replace(f.scores or Scores(), predictor=float(np.clip(score, 0.0, 1.0)))
+                out.append(dataclasses.replace(f, name=unique(f.name), scores=scores, extras={**f.extras}))
+        return out
 
     parts = []
     for c in kept:
+        if c.score < min_score:
+            continue
         p = c.part
         parts.append(dataclasses.replace(
-            p, name=unique(p.name), fies=[copy_fie(f) for f in p.fies],
-            scores=dataclasses.replace(p.scores, predictor=float(np.clip(c.score, 0.0, 1.0))),
+            p, name=unique(p.name), fies=copy_fies(p.fies, weight[c.source]),
+            scores=dataclasses.replace(p.scores or Scores(), predictor=float(np.clip(c.score, 0.0, 1.0))),
             extras={**p.extras, "source": c.source, "agreed": c.agreed},
         ))
-    base_fies = [copy_fie(f) for f in decoder.base_fies]
+    base_fies = copy_fies(decoder.base_fies, w_dec)
     info = dict(decoder.extras.get("prediction", {})) if decoder.extras.get("prediction", {}).get("status") != "empty" else {}
     info.update(status="ok", method="decoder+geometric", num_parts=len(parts), num_fies=sum(len(p.fies) for p in parts) + len(base_fies),
-                num_from_geometric=sum(c.source == GEOMETRIC for c in kept), num_agreed=sum(c.agreed for c in kept),
+                num_from_geometric=sum(p.extras["source"] == GEOMETRIC for p in parts), num_agreed=sum(p.extras["agreed"] for p in parts),
                 geometric_front=geometric.extras.get("prediction", {}).get("front"), surface=surface)
     grounding = decoder.grounding if decoder.grounding is not None else geometric.grounding
     return ArticulatedObject(decoder.name, decoder.category, parts=parts, base_fies=base_fies, T_world_obj=decoder.T_world_obj,

@@ -65,9 +65,10 @@ def predict_ovoxel(
     tokens = tokens_from_features(feats, canon_obj or ovoxel.canonical)
     obj = predictor.predict(tokens, name, category, T_world_obj, frames)
     if merge is not None:
-        obj = merge_predictions(obj, _geometric_prediction(ovoxel, canon_obj, name, category, T_world_obj, surface), merge)
+        obj = merge_predictions(obj, _geometric_prediction(ovoxel, canon_obj, name, category, T_world_obj, surface), merge,
+                                predictor.config.min_score)
     if obj.extras.get("prediction", {}).get("status") == "ok":
-        obj.extras["prediction"]["voxel_size_m"] = float(ovoxel.voxel_size_m)  # the geometry's resolution (sim_check's tolerance)
+        obj.extras["prediction"]["voxel_size_m"] = float(ovoxel.voxel_size_m)  # the resolution of the masks' geometry
     return ObjectPrediction(obj, in_object_frame)
 
 

@@ -119,3 +119,19 @@ def test_on_fused_surfaces_the_rules_are_down_weighted_and_the_decoder_kept():
     geo.extras["prediction"]["surface"] = "mesh"
     out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5, geometric_weight_fused=0.25))
     assert [(p.name, p.scores.predictor) for p in out.parts] == [("drawer0", pytest.approx(0.8)), ("door0", pytest.approx(0.25))]
+
+
+def test_min_score_applies_to_the_weighted_scores_of_parts_and_fies():
+    dec = _obj([_part("door0", np.arange(0, 20), 0.45, fies=["handle0"])],
+               base_fies=[FunctionalElement("button0", "button", grounding=_g(np.arange(90, 95)), scores=Scores(predictor=0.9))])
+    geo = _obj([_part("drawer0", np.arange(40, 60), 0.8, fies=["drawer0_handle0"])])
+    out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5), min_score=0.25)
+    # door0: 0.45 x 0.5 < 0.25 goes; its FIE with it; the base FIE 0.9 x 0.5 stays, weighted like the decoder's parts
+    assert [p.name for p in out.parts] == ["drawer0"] and [f.name for f in out.parts[0].fies] == ["drawer0_handle0"]
+    assert out.parts[0].fies[0].scores.predictor == pytest.approx(0.5)  # the rules' FIEs keep their score on mesh surfaces
+    assert [(f.name, f.scores.predictor) for f in out.base_fies] == [("button0", pytest.approx(0.45))]
+    assert out.extras["prediction"]["num_parts"] == 1 and out.extras["prediction"]["num_fies"] == 2
+    geo.extras["prediction"]["surface"] = "fused"
+    fused = merge_predictions(dec, geo, MergeConfig(geometric_weight_fused=0.5), min_score=0.3)
+    assert [p.name for p in fused.parts] == ["door0", "drawer0"]  # 0.45 and 0.8 x 0.5
+    assert fused.parts[1].fies == []  # the rules' handle 0.5 x 0.5 < 0.3
