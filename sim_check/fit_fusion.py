@@ -11,7 +11,9 @@ predictor's score enters the fused score uncalibrated. CoACD hulls are cached in
 ``--predictions``: the predictor's own joints on procedural objects of seeds it was not
 trained on (the shipped one trained on seeds 0..11 of every category), each labelled a true
 positive or not by the Articulate3D protocol (``calibration.prediction_cases``), fit the
-two-feature fusion ``sigmoid(w0 + w1 logit(predictor) + w2 logit(sim))``.
+two-feature fusion ``sigmoid(w0 + w1 logit(predictor) + w2 logit(sim))``. The predictions are
+made as ``funart run`` makes them: the decoder's parts merged with the geometric rules'
+(``funart.model.ensemble``; ``--decoder-only`` for the decoder alone).
 """
 
 from __future__ import annotations
@@ -40,8 +42,10 @@ def _git_sha() -> str:
         return "unknown"
 
 
-def _predictor(weights, backbone: str, device: str, min_score: float):
-    """predict(ovoxel, gt_object) with the part predictor, and the weights path."""
+def _predictor(weights, backbone: str, device: str, min_score: float, decoder_only: bool = False):
+    """predict(ovoxel, gt_object) with the part predictor (merged with the geometric rules
+    unless decoder_only, as ``funart run`` predicts), and the weights path."""
+    from funart.model.ensemble import MergeConfig
     from funart.backbone import FeatureExtractor, load_backbone
     from funart.model.inference import InferenceConfig, PartPredictor
     from funart.model.pipeline import predict_ovoxel
@@ -51,8 +55,10 @@ def _predictor(weights, backbone: str, device: str, min_score: float):
     predictor = PartPredictor.from_weights(weights, device=device, config=InferenceConfig(min_score=min_score))
     extractor = FeatureExtractor(load_backbone(backbone, device=device))
 
+    merge = None if decoder_only else MergeConfig()
+
     def predict(ov, gt):
-        return predict_ovoxel(predictor, extractor, ov, gt.name, gt.category, gt.T_world_obj).obj
+        return predict_ovoxel(predictor, extractor, ov, gt.name, gt.category, gt.T_world_obj, merge=merge, surface="mesh").obj
 
     return predict, weights
 
@@ -73,6 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--backbone", default="native", help="--predictions: the backbone the weights were trained on")
     p.add_argument("--criterion", default="+origin+axis (standard)", choices=CRITERIA, help="--predictions: the articulation criterion of a true positive ('none': the mask alone)")
     p.add_argument("--min-score", type=float, default=0.25, help="--predictions: the predictor's min_score (default 0.25, funart run's)")
+    p.add_argument("--decoder-only", action="store_true", help="--predictions: the decoder's parts alone (default: merged with the geometric rules', as funart run predicts)")
     p.add_argument("--device", default="cpu")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(levelname)s %(name)s: %(message)s")
@@ -89,9 +96,10 @@ def main(argv: list[str] | None = None) -> int:
         from funart.sim_check.calibration import prediction_cases
 
         criterion = None if args.criterion == "none" else args.criterion
-        predict, weights = _predictor(args.weights, args.backbone, args.device, args.min_score)
+        predict, weights = _predictor(args.weights, args.backbone, args.device, args.min_score, args.decoder_only)
         cases = prediction_cases(objects, predict, collision_config=cc, criterion=criterion)
         info.update({"cases": "predictions", "weights": str(weights), "criterion": args.criterion, "min_score": args.min_score,
+                     "parts": "decoder" if args.decoder_only else "decoder+geometric",
                      "resolution": 64, "collision": "O-Voxel cell boxes (mask-only parts; no CoACD)"})
     else:
         cases, _ = library_cases(objects, cc, args.cache)
