@@ -11,7 +11,7 @@ from pathlib import Path
 from funart.scene import load_scene
 from funart.eval import evaluate
 from funart.eval.convert import object_eval_scene
-from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
+from funart.prediction_folder import read_prediction_ovoxels
 
 ap = __import__("argparse").ArgumentParser(description=__doc__.splitlines()[0])
 ap.add_argument("objects", nargs="+", type=Path, help="scene folders holding one GT object each")
@@ -27,9 +27,11 @@ for src in args.objects:
     r = subprocess.run(cmd, capture_output=True, text=True)
     print(f"$ funart predict {src} --out {out}  ({time.perf_counter() - t:.1f} s, rc {r.returncode})")
     print("  " + (r.stdout.strip().splitlines() or [""])[-1])
+    if r.returncode != 0:
+        sys.exit(f"funart predict failed: {r.stderr.strip()[-2000:]}")
     gt = load_scene(src).objects[0]
     pred = load_scene(out).objects[0]
-    ov = mesh_to_ovoxel(gt.mesh_at(), config=MeshToOVoxelConfig(resolution=64))
+    ov = read_prediction_ovoxels(out, load_scene(out))[pred.name]  # the O-Voxel the masks index (object frame), at predict's resolution
     scene = object_eval_scene(gt, ov, pred, name=gt.name, category=gt.category)
     rep = evaluate([scene]).to_dict()
     a = rep["articulation"]

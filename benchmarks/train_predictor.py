@@ -431,12 +431,17 @@ def cmd_eval(args) -> int:
         scenes = []
         for spec in specs:
             ovp = args.work / "ovox" / f"{spec.name}.ovoxel.npz"
-            if not ovp.is_file():
+            if args.eval_resolution is not None:  # voxelise the GT object here (labels by transfer_labels in object_eval_scene)
+                from funart.eval.convert import gt_object_ovoxel
+
+                gt = load_object(spec)
+                ov, labels = gt_object_ovoxel(gt, args.eval_resolution), None
+            elif not ovp.is_file():
                 continue
-            gt = load_object(spec)
-            ov = read_ovoxel(ovp)
-            lab = read_npz(args.work / "ovox" / f"{spec.name}.labels.npz")
-            labels = _voxel_labels(lab, gt)
+            else:
+                gt = load_object(spec)
+                ov = read_ovoxel(ovp)
+                labels = _voxel_labels(read_npz(args.work / "ovox" / f"{spec.name}.labels.npz"), gt)
             pred = predict_ovoxel(predictor, fx, ov, gt.name, gt.category, merge=merge, surface="mesh").obj
             scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
         rep = evaluate(scenes, setting=f"gt-objects/{split}")
@@ -444,6 +449,7 @@ def cmd_eval(args) -> int:
         per_object = {s.name: _object_headline(_report_dict(evaluate([s], setting=f"gt-objects/{split}", per_category=False))) for s in scenes}
         results[split] = {"num_objects": len(scenes), "weights": str(args.weights), "infer_tokens": args.infer_tokens,
                           "inference": asdict(predictor.config), "merge": None if merge is None else asdict(merge),
+                          "resolution": args.eval_resolution or 64,
                           "surface_tokens": args.infer_tokens or predictor.cfg.num_surface_tokens, "report": _report_dict(rep),
                           "per_object": per_object, "objects_right": objects_right(per_object)}
         log.info("%s: %d objects, %s", split, len(scenes), results[split]["objects_right"])
@@ -646,6 +652,7 @@ def main(argv=None) -> int:
     p.add_argument("--weights", type=Path, default=REPO / "assets" / "predictor" / "cpu.safetensors")
     p.add_argument("--min-score", type=float, default=0.05)
     p.add_argument("--infer-tokens", type=int, default=None, help="eval: surface tokens at inference (default: the preset's N)")
+    p.add_argument("--eval-resolution", type=int, default=None, metavar="R", help="eval: voxelise each GT object at R (default: the prepared R = 64 O-Voxels)")
     p.add_argument("--merge-geometric", action="store_true", help="eval: merge the geometric rules' parts with the decoder's (funart.model.ensemble; funart predict's default)")
     p.add_argument("--mask-threshold", type=float, default=0.5, help="eval: InferenceConfig.mask_threshold")
     p.add_argument("--none-class", choices=("discard", "rank"), default="discard", help="eval: InferenceConfig.none_class")

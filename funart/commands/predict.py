@@ -24,6 +24,19 @@ from funart.errors import InputError, ModelError
 log = logging.getLogger(__name__)
 
 
+NATIVE_RESOLUTION = 64
+MESH_RESOLUTION = 128
+"""funart predict's default on objects with meshes, merged with the rules: FunArt-Synth val
+GT-object AP50 59.5 against 53.2 at 64, pm-val 17.0 against 13.6 (benchmarks/RESULTS.md). On
+scene maps (the TSDF route) 128 is worse (reconstructed val AP50 +axis 5.6 against 16.4), and
+the decoder alone is trained at 64."""
+
+
+def default_resolution(kind: str, decoder_only: bool) -> int:
+    """The O-Voxel resolution ``funart predict`` uses when --resolution is not given."""
+    return NATIVE_RESOLUTION if kind == "map" or decoder_only else MESH_RESOLUTION
+
+
 def default_weights(preset: str) -> Path:
     """The shipped weights of ``preset``: predictor/<preset>.safetensors in the installed funart.assets or the checkout's assets/."""
     from funart.assets_path import asset_path
@@ -38,7 +51,10 @@ def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("--preset", default="cpu", help="model preset the weights were trained with: paper, cpu or tiny (default cpu)")
     p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu, cuda or cuda:N (default auto)")
     p.add_argument("--backbone", default="native", metavar="SPEC", help="'native' (assets/native_scvae) or a folder of SC-VAE checkpoints (default native)")
-    p.add_argument("--resolution", type=int, default=64, metavar="R", help="O-Voxel resolution (default 64; the paper uses 512)")
+    p.add_argument("--resolution", type=int, default=None, metavar="R",
+                   help=f"O-Voxel resolution (default {MESH_RESOLUTION} for objects with meshes, where the geometric rules find far more "
+                   f"than at {NATIVE_RESOLUTION}; {NATIVE_RESOLUTION}, the native backbone's training resolution, for scene maps and "
+                   "with --decoder-only; the paper uses 512)")
     p.add_argument("--decoder-only", action="store_true",
                    help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
     p.add_argument("--min-score", type=float, default=None, metavar="S", help="discard queries with p(class) x IoU estimate below S (default 0.25)")
@@ -96,6 +112,7 @@ def run(args: argparse.Namespace) -> int:
     from funart.scene import load_scene
 
     merge = None if args.decoder_only else MergeConfig()
+    resolution = default_resolution(kind, args.decoder_only) if args.resolution is None else args.resolution
     total = 0
     for folder in inputs:
         out = args.out if kind != "folders" else args.out / folder.name
@@ -104,9 +121,9 @@ def run(args: argparse.Namespace) -> int:
                 import funart.mapping  # noqa: F401
             except ImportError as exc:
                 raise ModelError(f"{folder}: reading a scene map needs funart.mapping, which is not available ({exc})") from None
-            graph, preds = predict_map(predictor, extractor, folder, args.resolution, name="scene", merge=merge)
+            graph, preds = predict_map(predictor, extractor, folder, resolution, name="scene", merge=merge)
         else:
-            graph, preds = predict_scene(predictor, extractor, load_scene(folder), args.resolution, merge)
+            graph, preds = predict_scene(predictor, extractor, load_scene(folder), resolution, merge)
         write_prediction(out, graph, preds)
         n_parts = sum(len(o.parts) for o in graph.objects)
         n_fies = sum(len(o.all_fies) for o in graph.objects)

@@ -225,3 +225,12 @@ def test_predict_command_on_a_scene_map(tmp_path, capsys):
     assert np.all(np.abs(cells[:, :2].mean(0)) < 0.1) and cells[:, 2].min() > -0.05  # near the origin, not at (1.0, 1.2)
     assert np.all(cells >= lo - stored.voxel_size_m) and np.all(cells <= hi + stored.voxel_size_m)  # where the masks say
     capsys.readouterr()
+
+
+def test_predict_default_resolution():
+    """128 for objects with meshes merged with the rules, 64 (the native backbone's) for maps and the decoder alone."""
+    from funart.commands.predict import default_resolution
+
+    assert default_resolution("scene", decoder_only=False) == 128 and default_resolution("folders", decoder_only=False) == 128
+    assert default_resolution("map", decoder_only=False) == 64
+    assert default_resolution("scene", decoder_only=True) == 64 and default_resolution("map", decoder_only=True) == 64
