@@ -1,0 +1,93 @@
+"""Per-object prediction time of what `funart predict` runs, against the decoder alone.
+
+    .venv/bin/python benchmarks/bench_predict.py            # 3 held-out procedural objects, 3 repeats
+    .venv/bin/python benchmarks/bench_predict.py --smoke    # 1 object, 1 repeat
+
+Cases (shipped cpu weights, native SC-VAE, CPU): the decoder alone at R = 64 (`--decoder-only`),
+the decoder merged with the geometric rules at R = 64, and the merge at R = 128 (`funart
+predict`'s default for objects with meshes). Each is ``funart.model.pipeline.predict_object``
+end to end: voxelise the rest mesh, backbone features (no cache), the decoder, and for the
+merges the rules and ``funart.model.ensemble.merge_predictions``. The rules' own time is also
+timed alone (``rules``). Prints a table with the ratio to the decoder alone and writes one JSON
+record per case to --out (default benchmarks/results/bench_predict.json).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+from _common import git_sha  # noqa: E402
+
+OBJECTS = (("base_cabinet", 100000), ("drawer_chest", 100000), ("fridge", 100001))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--smoke", action="store_true", help="one object, one repeat")
+    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1)")
+    parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_predict.json")
+    args = parser.parse_args(argv)
+
+    import torch
+
+    from funart.backbone import FeatureExtractor, load_backbone
+    from funart.baselines.geometric import GeometricConfig, predict_geometric
+    from funart.eval.convert import gt_object_ovoxel
+    from funart.fsio import atomic_write_text
+    from funart.model.ensemble import MergeConfig
+    from funart.model.inference import InferenceConfig, PartPredictor
+    from funart.model.pipeline import predict_object
+    from funart.pipeline import DEFAULT_WEIGHTS
+    from funart.procgen import generate_object
+
+    torch.set_num_threads(args.threads)
+    predictor = PartPredictor.from_weights(DEFAULT_WEIGHTS, device="cpu", config=InferenceConfig())
+    extractor = FeatureExtractor(load_backbone("native", device="cpu"))  # no cache dir: features are computed every time
+    objects = [generate_object(c, s, name=f"{c}_{s}") for c, s in (OBJECTS[:1] if args.smoke else OBJECTS)]
+    repeats = 1 if args.smoke else args.repeats
+    cases = {"decoder alone, R = 64": (64, None), "decoder + rules, R = 64": (64, MergeConfig()),
+             "decoder + rules, R = 128 (predict's default)": (128, MergeConfig())}
+    sha, records = git_sha(), []
+    for obj in objects:
+        predict_object(predictor, extractor, obj, 64)  # warm-up
+        for name, (res, merge) in cases.items():
+            times = []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                pred = predict_object(predictor, extractor, obj, res, merge)
+                times.append(time.perf_counter() - t)
+            records.append({"name": name, "object": obj.name, "resolution": res, "cells": len(pred.ovoxel), "parts": len(pred.obj.parts),
+                            "median_s": float(np.median(times)), "n": repeats})
+        for res in (64, 128):
+            ov = gt_object_ovoxel(obj, res)
+            times = []
+            for _ in range(repeats):
+                t = time.perf_counter()
+                predict_geometric(ov, obj.name, obj.category, config=GeometricConfig(surface="mesh"))
+                times.append(time.perf_counter() - t)
+            records.append({"name": f"rules alone on the O-Voxel, R = {res}", "object": obj.name, "resolution": res, "cells": len(ov),
+                            "median_s": float(np.median(times)), "n": repeats})
+    print(f"| case | object | cells | parts | median s | x decoder alone |")
+    print("|---|---|---|---|---|---|")
+    base = {r["object"]: r["median_s"] for r in records if r["name"] == "decoder alone, R = 64"}
+    for r in records:
+        print(f"| {r['name']} | {r['object']} | {r['cells']} | {r.get('parts', '-')} | {r['median_s']:.2f} | {r['median_s'] / base[r['object']]:.2f} |")
+    meta = {"git": sha, "machine": platform.platform(), "threads": args.threads, "smoke": args.smoke}
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(args.out, json.dumps({"meta": meta, "records": records}, indent=1))
+    print("wrote", args.out)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
