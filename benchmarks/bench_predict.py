@@ -3,7 +3,8 @@
     .venv/bin/python benchmarks/bench_predict.py            # 3 held-out procedural objects, 3 repeats
     .venv/bin/python benchmarks/bench_predict.py --smoke    # 1 object, 1 repeat
 
-Cases (shipped cpu weights, native SC-VAE, CPU): the decoder alone at R = 64 (`--decoder-only`),
+Cases (shipped cpu weights, native SC-VAE, CPU, --threads torch threads; `funart predict` uses
+torch's default): the decoder alone at R = 64 (`--decoder-only`),
 the decoder merged with the geometric rules at R = 64, and the merge at R = 128 (`funart
 predict`'s default for objects with meshes). Each is ``funart.model.pipeline.predict_object``
 end to end: voxelise the rest mesh, backbone features (no cache), the decoder, and for the
@@ -59,8 +60,8 @@ def main(argv: list[str] | None = None) -> int:
              "decoder + rules, R = 128 (predict's default)": (128, MergeConfig())}
     sha, records = git_sha(), []
     for obj in objects:
-        predict_object(predictor, extractor, obj, 64)  # warm-up
         for name, (res, merge) in cases.items():
+            predict_object(predictor, extractor, obj, res, merge)  # warm-up (first use of a resolution allocates)
             times = []
             for _ in range(repeats):
                 t = time.perf_counter()

@@ -434,6 +434,8 @@ def cmd_eval(args) -> int:
             if args.eval_resolution is not None:  # voxelise the GT object here (labels by transfer_labels in object_eval_scene)
                 from funart.eval.convert import gt_object_ovoxel
 
+                if spec.yaw_quarters or spec.scale != (1.0, 1.0, 1.0):
+                    raise SystemExit(f"--eval-resolution: {spec.name} is yawed or stretched; only the validation objects (yaw 0, scale 1) are supported")
                 gt = load_object(spec)
                 ov, labels = gt_object_ovoxel(gt, args.eval_resolution), None
             elif not ovp.is_file():
