@@ -19,14 +19,13 @@ import argparse
 import json
 import platform
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-from _common import git_sha  # noqa: E402
+from _common import git_sha, timed  # noqa: E402
 
 OBJECTS = (("base_cabinet", 100000), ("drawer_chest", 100000), ("fridge", 100001))
 
@@ -61,24 +60,16 @@ def main(argv: list[str] | None = None) -> int:
     sha, records = git_sha(), []
     for obj in objects:
         for name, (res, merge) in cases.items():
-            predict_object(predictor, extractor, obj, res, merge)  # warm-up (first use of a resolution allocates)
-            times = []
-            for _ in range(repeats):
-                t = time.perf_counter()
-                pred = predict_object(predictor, extractor, obj, res, merge)
-                times.append(time.perf_counter() - t)
+            pred = predict_object(predictor, extractor, obj, res, merge)  # also the warm-up (a resolution's first use allocates)
+            times = timed(lambda: predict_object(predictor, extractor, obj, res, merge), repeats, warmup=0)
             records.append({"name": name, "object": obj.name, "resolution": res, "cells": len(pred.ovoxel), "parts": len(pred.obj.parts),
                             "median_s": float(np.median(times)), "n": repeats})
         for res in (64, 128):
             ov = gt_object_ovoxel(obj, res)
-            times = []
-            for _ in range(repeats):
-                t = time.perf_counter()
-                predict_geometric(ov, obj.name, obj.category, config=GeometricConfig(surface="mesh"))
-                times.append(time.perf_counter() - t)
+            times = timed(lambda: predict_geometric(ov, obj.name, obj.category, config=GeometricConfig(surface="mesh")), repeats, warmup=1)
             records.append({"name": f"rules alone on the O-Voxel, R = {res}", "object": obj.name, "resolution": res, "cells": len(ov),
                             "median_s": float(np.median(times)), "n": repeats})
-    print(f"| case | object | cells | parts | median s | x decoder alone |")
+    print("| case | object | cells | parts | median s | x decoder alone |")
     print("|---|---|---|---|---|---|")
     base = {r["object"]: r["median_s"] for r in records if r["name"] == "decoder alone, R = 64"}
     for r in records:

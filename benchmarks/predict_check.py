@@ -30,8 +30,9 @@ for src in args.objects:
     if r.returncode != 0:
         sys.exit(f"funart predict failed: {r.stderr.strip()[-2000:]}")
     gt = load_scene(src).objects[0]
-    pred = load_scene(out).objects[0]
-    ov = read_prediction_ovoxels(out, load_scene(out))[pred.name]  # the O-Voxel the masks index (object frame), at predict's resolution
+    graph = load_scene(out)
+    pred = graph.objects[0]
+    ov = read_prediction_ovoxels(out, graph)[pred.name]  # the O-Voxel the masks index (object frame), at predict's resolution
     scene = object_eval_scene(gt, ov, pred, name=gt.name, category=gt.category)
     rep = evaluate([scene]).to_dict()
     a = rep["articulation"]

@@ -90,9 +90,10 @@ def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, 
     ``extras["source"]`` ("decoder" / "geometric") and ``extras["agreed"]`` (the other source
     found it too). Names that clash get a numeric suffix.
     """
-    if decoder.extras.get("prediction", {}).get("status") == "empty" and geometric.extras.get("prediction", {}).get("status") == "empty":
+    dec_info, geo_info = decoder.extras.get("prediction", {}), geometric.extras.get("prediction", {})
+    if dec_info.get("status") == "empty" and geo_info.get("status") == "empty":
         return decoder
-    surface = geometric.extras.get("prediction", {}).get("surface", "mesh")
+    surface = geo_info.get("surface", "mesh")
     w_dec, w_geo = (config.decoder_weight_mesh, 1.0) if surface == "mesh" else (1.0, config.geometric_weight_fused)
     weight = {DECODER: w_dec, GEOMETRIC: w_geo}
     cands = [_Candidate(DECODER, p, w_dec * _score(p), _mask(p, "decoder part")) for p in decoder.movable_parts]
@@ -136,10 +137,10 @@ def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, 
             extras={**p.extras, "source": c.source, "agreed": c.agreed},
         ))
     base_fies = copy_fies(decoder.base_fies, w_dec)
-    info = dict(decoder.extras.get("prediction", {})) if decoder.extras.get("prediction", {}).get("status") != "empty" else {}
+    info = dict(dec_info) if dec_info.get("status") != "empty" else {}
     info.update(status="ok", method="decoder+geometric", num_parts=len(parts), num_fies=sum(len(p.fies) for p in parts) + len(base_fies),
                 num_from_geometric=sum(p.extras["source"] == GEOMETRIC for p in parts), num_agreed=sum(p.extras["agreed"] for p in parts),
-                geometric_front=geometric.extras.get("prediction", {}).get("front"), surface=surface)
+                geometric_front=geo_info.get("front"), surface=surface)
     grounding = decoder.grounding if decoder.grounding is not None else geometric.grounding
     return ArticulatedObject(decoder.name, decoder.category, parts=parts, base_fies=base_fies, T_world_obj=decoder.T_world_obj,
                              source=dict(decoder.source), grounding=grounding, scores=decoder.scores or Scores(),

@@ -65,24 +65,19 @@ def predict_ovoxel(
     tokens = tokens_from_features(feats, canon_obj or ovoxel.canonical)
     obj = predictor.predict(tokens, name, category, T_world_obj, frames)
     if merge is not None:
-        obj = merge_predictions(obj, _geometric_prediction(ovoxel, canon_obj, name, category, T_world_obj, surface), merge,
+        obj = merge_predictions(obj, _geometric_prediction(in_object_frame, name, category, T_world_obj, surface), merge,
                                 predictor.config.min_score)
     if obj.extras.get("prediction", {}).get("status") == "ok":
         obj.extras["prediction"]["voxel_size_m"] = float(ovoxel.voxel_size_m)  # the resolution of the masks' geometry
     return ObjectPrediction(obj, in_object_frame)
 
 
-def _geometric_prediction(ovoxel, canon_obj: Canonicalization | None, name: str, category: str, T_world_obj, surface: str) -> ArticulatedObject:
-    """The rules' prediction in the same object frame as the decoder's. canon_obj differs from
-    the O-Voxel's tau by a translation (``Canonicalization.in_frame``): centre' = centre - t."""
+def _geometric_prediction(ovoxel_obj, name: str, category: str, T_world_obj, surface: str) -> ArticulatedObject:
+    """The rules' prediction on the O-Voxel with tau in the object frame, so their joints and
+    masks are in the decoder's object frame."""
     from funart.baselines.geometric import GeometricConfig, predict_geometric
 
-    T_frame_obj = None
-    if canon_obj is not None:
-        if not np.isclose(canon_obj.scale, ovoxel.canonical.scale):
-            raise ValueError("predict_ovoxel: canon_obj must differ from the O-Voxel's tau by a translation only")
-        T_frame_obj = make_transform(translation=np.asarray(ovoxel.canonical.centre) - np.asarray(canon_obj.centre))
-    return predict_geometric(ovoxel, name, category, T_world_obj, T_frame_obj, GeometricConfig(surface=surface))
+    return predict_geometric(ovoxel_obj, name, category, T_world_obj, config=GeometricConfig(surface=surface))
 
 
 def predict_object(predictor: PartPredictor, extractor, obj: ArticulatedObject, resolution: int, merge: MergeConfig | None = None) -> ObjectPrediction:

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -96,11 +98,11 @@ def test_rules_on_a_map_instance_predict_in_the_object_frame():
 
     mesh = generate_object("base_cabinet", 3).mesh_at()
     at_origin = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=32))
-    ref = _geometric_prediction(at_origin, None, "c", "cabinet", None, "mesh")
+    ref = _geometric_prediction(at_origin, "c", "cabinet", None, "mesh")
     assert ref.parts, "the rules find no part on a base cabinet"
     T = make_transform(translation=(1.5, -0.7, 0.0))
     world = mesh_to_ovoxel(mesh.copy().apply_transform(T), config=MeshToOVoxelConfig(resolution=32))
-    moved = _geometric_prediction(world, world.canonical.in_frame(T), "c", "cabinet", T, "mesh")
+    moved = _geometric_prediction(dataclasses.replace(world, canonical=world.canonical.in_frame(T)), "c", "cabinet", T, "mesh")
     assert [p.name for p in moved.parts] == [p.name for p in ref.parts]
     for a, b in zip(moved.parts, ref.parts):
         np.testing.assert_allclose(a.joint.origin, b.joint.origin, atol=1e-6)
