@@ -77,6 +77,21 @@ class RunConfig:
     cache_dir: str | None = None
     """stage cache; default ``<OUT>.cache`` next to the output folder"""
     progress: bool = True
+    layout: str | None = None
+    """sequence folder layout (``funart.datasets.rgbd.LAYOUTS``); default: detected from its files"""
+    intrinsics: str | None = None
+    """intrinsics where the sequence has none (TUM) or to replace its own (``SequenceOptions.intrinsics``)"""
+    depth_scale: float | None = None
+    """raw depth units per metre of 16-bit depth PNGs; default: the layout's"""
+    up: str = "auto"
+    """the sequence world's up axis ("auto": the layout's, else estimated from the poses)"""
+    force: bool = False
+    """fuse a sequence that fails the plausibility checks (``funart.datasets.rgbd.plausibility``)"""
+
+    def sequence_options(self):
+        from funart.datasets.rgbd import SequenceOptions
+
+        return SequenceOptions(layout=self.layout, intrinsics=self.intrinsics, depth_scale=self.depth_scale, up=self.up)
 
     def __post_init__(self) -> None:
         if self.segmenter not in ("auto", "masks", "geometric"):
@@ -85,6 +100,7 @@ class RunConfig:
             raise ConfigError(f"RunConfig.resolution: expected a power of two >= 16, got {self.resolution!r}")
         if not (0 < self.voxel_size_m <= 0.1):
             raise ConfigError(f"RunConfig.voxel_size_m: expected (0, 0.1] m, got {self.voxel_size_m!r}")
+        self.sequence_options()  # bad --up / --depth-scale fail before any work
 
 
 @dataclass
@@ -177,11 +193,14 @@ def _key(*parts: Any) -> str:
 def stage_map(seq_dir: Path, cfg: RunConfig, cache: Path):
     """The instance-labelled TSDF (cached); returns (tsdf, sequence, segmenter name)."""
     from funart.datasets.rgbd import read_sequence
+    from funart.datasets.rgbd.plausibility import require_plausible
     from funart.mapping import TSDFConfig, build_map, load_map, make_segmenter, save_map
 
-    seq = read_sequence(seq_dir)
+    seq = read_sequence(seq_dir, cfg.sequence_options())
+    plausibility = require_plausible(seq, cfg.force)
+    seq = dataclasses.replace(seq, reader={**seq.reader, "plausibility": plausibility.to_dict()})
     segmenter = make_segmenter(cfg.segmenter, bool(getattr(seq, "has_instance", False)), str(seq_dir))
-    folder = cache / f"map_{_key(sequence_fingerprint(seq_dir), cfg.voxel_size_m, segmenter.name)}"
+    folder = cache / f"map_{_key(sequence_fingerprint(seq_dir), cfg.voxel_size_m, segmenter.name, cfg.sequence_options().key())}"
     if (folder / "map.json").is_file() or any(folder.glob("*.json")):
         try:
             return load_map(folder), seq, segmenter.name, True
@@ -411,7 +430,8 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                 tsdf, seq, seg_name, cached = stage_map(seq_dir, config, cache)
                 rec.status = "cached" if cached else "ok"
                 rec.detail = f"{len(seq)} frames, {len(tsdf.instance_ids())} instances ({seg_name} labels)"
-            map_key = _key(sequence_fingerprint(seq_dir), config.voxel_size_m, seg_name)
+            notes.extend(f"fused despite implausible input (--force): {p}" for p in seq.reader["plausibility"]["problems"])
+            map_key = _key(sequence_fingerprint(seq_dir), config.voxel_size_m, seg_name, config.sequence_options().key())
             with stages.run("objects") as rec:
                 objects, ovoxels, dropped = stage_objects(tsdf, config, cache, map_key)
                 rec.detail = f"{len(objects)} objects at R={config.resolution}"

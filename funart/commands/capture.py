@@ -8,6 +8,7 @@ import logging
 from pathlib import Path
 
 from funart.cli import command, existing_path
+from funart.commands.sequence_options import add_sequence_options, sequence_fields
 
 log = logging.getLogger(__name__)
 
@@ -63,21 +64,24 @@ def run_capture(args: argparse.Namespace) -> int:
 
 
 def _configure_map(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sequence", type=existing_path, metavar="SEQ_DIR", help="RGB-D sequence folder (sequence.json)")
+    p.add_argument("sequence", type=existing_path, metavar="SEQ_DIR", help="RGB-D sequence folder (FunArt, ScanNet, ScanNet++, TUM or Replica layout)")
     p.add_argument("--out", type=Path, required=True, metavar="MAP_DIR", help="output map folder (replaced atomically)")
     p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
     p.add_argument("--truncation-voxels", type=float, default=4.0, help="truncation distance in voxels (default 4)")
     p.add_argument("--max-depth", type=float, default=5.0, help="ignore depth beyond this many metres (default 5)")
     add_segmenter_option(p)
+    add_sequence_options(p)
 
 
 @command("map", "Fuse an RGB-D sequence into an instance-labelled TSDF and extract its objects.", _configure_map)
 def run_map(args: argparse.Namespace) -> int:
-    from funart.datasets.rgbd import read_sequence
+    from funart.datasets.rgbd import SequenceOptions, read_sequence
+    from funart.datasets.rgbd.plausibility import require_plausible
     from funart.fsio import npz_bytes
     from funart.mapping import TSDFConfig, build_map, extract_objects, make_segmenter, save_map
 
-    seq = read_sequence(args.sequence)
+    seq = read_sequence(args.sequence, SequenceOptions(**sequence_fields(args)))
+    require_plausible(seq, args.force)
     segmenter = make_segmenter(args.segmenter, has_masks=seq.has_instance, source=str(args.sequence))
     config = TSDFConfig(voxel_size_m=args.voxel_size, truncation_voxels=args.truncation_voxels, max_depth_m=args.max_depth)
     tsdf, stats = build_map(seq, segmenter, config)

@@ -7,6 +7,7 @@ from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.commands.capture import add_segmenter_option
+from funart.commands.sequence_options import add_sequence_options, sequence_fields
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -33,13 +34,15 @@ def _config(args: argparse.Namespace):
         device=args.device, backbone=args.backbone, weights=args.weights, preset=args.preset, resolution=args.resolution,
         voxel_size_m=args.voxel_size, segmenter=args.segmenter, min_frames_seen=args.min_frames, min_score=args.min_score, sim=not args.no_sim,
         decoder_only=args.decoder_only, cache_dir=args.cache, progress=not args.quiet,
+        **sequence_fields(args), force=getattr(args, "force", False),
     )
 
 
 def _configure_run(p: argparse.ArgumentParser) -> None:
-    p.add_argument("sequence", type=existing_path, help="RGB-D sequence folder (layout: funart.datasets.rgbd)")
+    p.add_argument("sequence", type=existing_path, help="RGB-D sequence folder (FunArt, ScanNet, ScanNet++, TUM or Replica layout)")
     p.add_argument("--out", required=True, type=Path, help="output folder (written atomically)")
     _add_run_options(p)
+    add_sequence_options(p)
 
 
 @command("run", "Posed RGB-D frames -> functional scene graph + URDF/MJCF/USD twins checked in MuJoCo + report", _configure_run)

@@ -91,8 +91,10 @@ def test_missing_frame_files(tmp_path):
         read_sequence(root)
     root = _write(tmp_path)
     (root / "sequence.json").unlink()
-    with pytest.raises(InputError, match="sequence.json: missing"):
+    with pytest.raises(InputError, match=r"seq: not an RGB-D sequence folder of any accepted layout: funart \(sequence\.json.*; tum \("):
         read_sequence(root)
+    with pytest.raises(InputError, match="sequence.json: missing"):
+        read_sequence(root, layout="funart")
 
 
 def test_single_pose_file_with_too_few_poses(tmp_path):
