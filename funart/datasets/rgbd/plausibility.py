@@ -94,9 +94,11 @@ def _invert(T: np.ndarray) -> np.ndarray:
     return out
 
 
-def _conventions(poses: np.ndarray) -> list[np.ndarray]:
+def _conventions(poses: np.ndarray, T_zup_world: np.ndarray) -> list[np.ndarray]:
+    """The poses under each of ``CONVENTIONS``. Inverting happens in the layout's own world (before the
+    reader's Z-up rotation), where the file's numbers live."""
     flip = np.diag([1.0, -1.0, -1.0, 1.0])
-    inv = _invert(poses)
+    inv = _invert(np.einsum("ij,njk->nik", np.linalg.inv(T_zup_world), poses))
     return [poses, inv, poses @ flip, inv @ flip]
 
 
@@ -167,7 +169,7 @@ def check_plausibility(seq: RGBDSequence, max_pairs: int = 10, check_up: bool = 
     spread = float(np.max(centres.max(0) - centres.min(0)))
 
     usable = [(i, j) for i, j in pairs if len(samples[i][1]) and (depths[j] > 0).any()]
-    convs = _conventions(poses)
+    convs = _conventions(poses, np.asarray(seq.reader.get("T_zup_world", np.eye(4)), dtype=np.float64))
 
     def score(ci: int, s: float) -> float:
         good = total = 0
@@ -212,8 +214,10 @@ def _scale_hint(seq: RGBDSequence, factor: float) -> str:
         return f"depth {'smaller' if factor < 1 else 'larger'} by {1 / factor if factor < 1 else factor:.2g}x"
     implied = float(scale) / factor
     known = min(KNOWN_SCALES, key=lambda k: abs(np.log(k / implied)))
-    name = f" = {KNOWN_SCALES[known]}" if abs(np.log(known / implied)) < np.log(1.25) else ""
-    return f"depth scale ~{implied:.4g}{name} instead of {float(scale):g} ({seq.reader.get('depth_scale_source', 'the layout')})"
+    was = f"instead of {float(scale):g} ({seq.reader.get('depth_scale_source', 'the layout')})"
+    if abs(np.log(known / implied)) < np.log(1.1):
+        return f"depth scale {known:g} ({KNOWN_SCALES[known]}; measured ~{implied:.4g}) {was}"
+    return f"depth scale ~{implied:.4g} {was}"
 
 
 def _findings(seq, valid_fraction, median, extent, spread, agreement, best_conv, best_scale, best, observable, up_tilt, poses) -> list[str]:
