@@ -85,13 +85,16 @@ class RunConfig:
     """raw depth units per metre of 16-bit depth PNGs; default: the layout's"""
     up: str = "auto"
     """the sequence world's up axis ("auto": the layout's, else estimated from the poses)"""
+    max_time_diff_s: float = 0.02
+    """timestamped layouts (TUM): the most associated colour / depth / pose samples may differ in time"""
     force: bool = False
     """fuse a sequence that fails the plausibility checks (``funart.datasets.rgbd.plausibility``)"""
 
     def sequence_options(self):
         from funart.datasets.rgbd import SequenceOptions
 
-        return SequenceOptions(layout=self.layout, intrinsics=self.intrinsics, depth_scale=self.depth_scale, up=self.up)
+        return SequenceOptions(layout=self.layout, intrinsics=self.intrinsics, depth_scale=self.depth_scale, up=self.up,
+                               max_time_diff_s=self.max_time_diff_s)
 
     def __post_init__(self) -> None:
         if self.segmenter not in ("auto", "masks", "geometric"):

@@ -16,7 +16,7 @@ UP_CHOICES = ("auto", "x", "-x", "y", "-y", "z", "-z")
 
 
 def add_sequence_options(p: argparse.ArgumentParser) -> None:
-    """--layout, --intrinsics, --depth-scale, --up, --force."""
+    """--layout, --intrinsics, --depth-scale, --up, --max-time-diff, --force."""
     g = p.add_argument_group("sequence folder")
     g.add_argument("--layout", choices=LAYOUT_CHOICES, default=None,
                    help="read the folder as this layout (default: detect it from its files; see the README's RGB-D layouts)")
@@ -28,6 +28,8 @@ def add_sequence_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--up", choices=UP_CHOICES, default="auto",
                    help="the axis of the folder's world that points up; FunArt rotates it onto +Z (default auto: the layout's "
                         "documented axis, else estimated from the camera poses)")
+    g.add_argument("--max-time-diff", type=float, default=0.02, metavar="SECONDS",
+                   help="timestamped layouts (TUM): the most a depth frame's colour frame and pose may be apart in time (default 0.02)")
     g.add_argument("--force", action="store_true",
                    help="fuse even when the plausibility checks (depth units, pose convention, up axis) fail")
 
@@ -35,4 +37,5 @@ def add_sequence_options(p: argparse.ArgumentParser) -> None:
 def sequence_fields(args: argparse.Namespace) -> dict:
     """The RunConfig / SequenceOptions fields of the parsed options (their defaults where a command has none of them)."""
     return {"layout": getattr(args, "layout", None), "intrinsics": getattr(args, "intrinsics", None),
-            "depth_scale": getattr(args, "depth_scale", None), "up": getattr(args, "up", "auto")}
+            "depth_scale": getattr(args, "depth_scale", None), "up": getattr(args, "up", "auto"),
+            "max_time_diff_s": getattr(args, "max_time_diff", 0.02)}

@@ -47,6 +47,7 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
+from funart.datasets.rgbd.files import read_json
 from funart.datasets.rgbd.images import color_image, float_depth, instance_image, u16_depth
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
@@ -157,12 +158,7 @@ def read_native(root: Path, options: SequenceOptions | None = None) -> RGBDSeque
     """Open a FunArt sequence folder (module docstring). Frames load lazily on iteration."""
     opts = options or SequenceOptions()
     json_path = root / SEQUENCE_JSON
-    if not json_path.is_file():
-        raise InputError(f"{json_path}: missing (expected an RGB-D sequence folder with a {SEQUENCE_JSON})")
-    try:
-        meta = json.loads(json_path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{json_path}: not valid JSON ({exc})") from exc
+    meta = read_json(json_path, f"expected an RGB-D sequence folder with a {SEQUENCE_JSON}")
     where = str(json_path)
     if not isinstance(meta, dict):
         raise InputError(f"{where}: expected a JSON object")

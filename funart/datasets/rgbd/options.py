@@ -6,12 +6,12 @@ The same options reach every command that reads sequences (``funart run``, ``fun
 
 from __future__ import annotations
 
-import json
 import math
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
+from funart.datasets.rgbd.files import read_json
 from funart.datasets.rgbd.poses import UP_AXES
 from funart.datasets.rgbd.sequence import CameraIntrinsics
 from funart.errors import InputError
@@ -77,10 +77,7 @@ def resolve_intrinsics(spec: str, width: int, height: int) -> tuple[CameraIntrin
         raise InputError(
             f"--intrinsics: {spec!r} is neither a calibration name ({', '.join(NAMED_INTRINSICS)}), nor 'fx,fy,cx,cy', nor a JSON file"
         )
-    try:
-        d = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from exc
+    d = read_json(path, "intrinsics")
     if isinstance(d, dict) and isinstance(d.get("intrinsics"), dict):
         d = d["intrinsics"]
     if not isinstance(d, dict) or not all(isinstance(d.get(k), (int, float)) and not isinstance(d.get(k), bool) for k in ("fx", "fy", "cx", "cy")):

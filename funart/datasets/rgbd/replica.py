@@ -18,13 +18,12 @@ FunArt estimates it from the camera poses unless ``--up`` names it.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
 
 from funart.datasets.rgbd.images import color_image, image_size, u16_depth
-from funart.datasets.rgbd.listing import common_frames, numbered_files
+from funart.datasets.rgbd.files import common_frames, numbered_files, read_json
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
@@ -38,10 +37,7 @@ WORLD_UP = None  # not documented by the release: estimated from the poses
 def _cam_params(root: Path) -> tuple[dict | None, Path | None]:
     for path in (root / CAM_PARAMS, root.parent / CAM_PARAMS):
         if path.is_file():
-            try:
-                d = json.loads(path.read_text(encoding="utf-8"))
-            except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-                raise InputError(f"{path}: not valid JSON ({exc})") from exc
+            d = read_json(path, "camera parameters")
             cam = d.get("camera") if isinstance(d, dict) else None
             if not isinstance(cam, dict):
                 raise InputError(f"{path}: expected {{\"camera\": {{\"w\", \"h\", \"fx\", \"fy\", \"cx\", \"cy\", \"scale\"}}}}")

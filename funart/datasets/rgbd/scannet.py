@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from funart.datasets.rgbd.images import color_image, color_in_depth_camera, image_size, u16_depth
-from funart.datasets.rgbd.listing import common_frames, numbered_files
+from funart.datasets.rgbd.files import common_frames, numbered_files
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, matrix_file
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence

@@ -21,14 +21,13 @@ subset) are left out and counted. Depth scale 1000 unless ``--depth-scale``.
 
 from __future__ import annotations
 
-import json
 import logging
 from pathlib import Path
 
 import numpy as np
 
 from funart.datasets.rgbd.images import check_shape, color_image, color_in_depth_camera, image_size, u16_depth
-from funart.datasets.rgbd.listing import numbered_files
+from funart.datasets.rgbd.files import numbered_files, read_json
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
@@ -48,12 +47,7 @@ def iphone_folder(path: Path) -> Path:
 
 
 def _frame_entries(path: Path) -> dict[int, dict]:
-    if not path.is_file():
-        raise InputError(f"{path}: missing (ScanNet++ iPhone poses and intrinsics)")
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from exc
+    data = read_json(path, "ScanNet++ iPhone poses and intrinsics")
     if not isinstance(data, dict) or not data:
         raise InputError(f"{path}: expected an object mapping frame names (frame_000000) to pose and intrinsic entries")
     out: dict[int, dict] = {}
@@ -131,7 +125,7 @@ def read_scannetpp(path: Path, options: SequenceOptions | None = None) -> RGBDSe
         color_size = image_size(color_files[numbers[0]])
     elif (root / "rgb.mp4").is_file():
         video = _Video(root / "rgb.mp4")
-        if video.count != len(entries):
+        if video.count and video.count != len(entries):  # 0: the container does not say
             raise InputError(f"{root / 'rgb.mp4'}: mismatched frame counts: the video has {video.count} frames, {json_path.name} {len(entries)}")
         color_files, numbers, color_size = {}, list(entries), video.size
     else:

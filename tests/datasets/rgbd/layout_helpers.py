@@ -140,3 +140,24 @@ def write_replica(seq: RGBDSequence, dataset: Path, scene: str = "room0", world_
         _png16(root / "results" / f"depth{i:06d}.png", f.depth_m, 6553.5)
     (root / "traj.txt").write_text("".join(" ".join(repr(float(v)) for v in T.reshape(-1)) + "\n" for T in poses))
     return root
+
+
+def encode_rgb_video(iphone: Path) -> Path:
+    """Replace iphone/rgb/frame_*.jpg by rgb.mp4 (MPEG-4 part 2, as PyAV ships it), as the ScanNet++ release has them."""
+    import av
+
+    frames = sorted((iphone / "rgb").glob("frame_*.jpg"))
+    first = np.asarray(Image.open(frames[0]))
+    with av.open(str(iphone / "rgb.mp4"), "w") as out:
+        stream = out.add_stream("mpeg4", rate=10)
+        stream.width, stream.height, stream.pix_fmt = first.shape[1], first.shape[0], "yuv420p"
+        stream.options = {"qscale": "2"}
+        for p in frames:
+            for packet in stream.encode(av.VideoFrame.from_ndarray(np.asarray(Image.open(p)), format="rgb24")):
+                out.mux(packet)
+        for packet in stream.encode():
+            out.mux(packet)
+    for p in frames:
+        p.unlink()
+    (iphone / "rgb").rmdir()
+    return iphone / "rgb.mp4"

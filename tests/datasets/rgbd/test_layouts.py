@@ -93,5 +93,40 @@ def test_tum_interpolates_ground_truth_between_samples(native, tmp_path):
 
 
 def test_every_layout_is_registered_with_its_expected_files():
-    assert set(LAYOUTS) == {"funart", "scannet", "scannetpp", "tum", "replica"}
+    from funart.commands.sequence_options import LAYOUT_CHOICES
+
+    assert set(LAYOUTS) == {"funart", "scannet", "scannetpp", "tum", "replica"} == set(LAYOUT_CHOICES)
     assert all(lay.expects for lay in LAYOUTS.values())
+
+
+def test_map_cli_reads_tum_with_intrinsics_from_a_json_file(native, tmp_path, capsys):
+    import json
+
+    from funart.cli import main
+    from funart.mapping import load_map
+
+    _, ref, _ = native
+    tum = write_tum(ref, tmp_path / "tum")
+    i = ref.intrinsics
+    (tmp_path / "calib.json").write_text(json.dumps({"fx": i.fx, "fy": i.fy, "cx": i.cx, "cy": i.cy, "width": i.width, "height": i.height}))
+    assert main(["map", str(tum), "--out", str(tmp_path / "map"), "--voxel-size", "0.04", "--intrinsics", str(tmp_path / "calib.json")]) == 0
+    assert load_map(tmp_path / "map").frames_integrated == len(ref)
+    assert main(["map", str(tum), "--out", str(tmp_path / "map2")]) == 2
+    assert "the TUM layout carries no intrinsics" in capsys.readouterr().err
+
+
+def test_scannetpp_colour_from_the_video(native, tmp_path):
+    pytest.importorskip("av")
+    from layout_helpers import encode_rgb_video
+
+    _, ref, _ = native
+    scene = write_scannetpp(ref, tmp_path / "scene")
+    encode_rgb_video(scene / "iphone")
+    seq = read_sequence(scene)
+    frames = [seq.frame(k) for k in (5, 2, 6)]  # out of order: the decoder reopens the video
+    for k, f in zip((5, 2, 6), frames):
+        assert np.abs(f.color.astype(int) - ref.frame(k).color.astype(int)).mean() < 8
+        np.testing.assert_array_equal(f.depth_m, ref.frame(k).depth_m)
+    (scene / "iphone" / "depth" / "frame_000013.png").unlink()
+    with pytest.raises(Exception, match=r"depth/ lacks frame_000013"):
+        read_sequence(scene)
