@@ -138,7 +138,7 @@ def read_scannetpp(path: Path, options: SequenceOptions | None = None) -> RGBDSe
     left_out = [n for n in depth_files if n not in set(numbers)]
     if left_out:
         log.info("%s: %d depth frames have no colour frame and are left out", root, len(left_out))
-    Ks = np.stack([_matrix(entries[n], "intrinsic", (3, 3), f"{json_path} {n:06d}") for n in numbers])
+    Ks = np.stack([_matrix(entries[n], "intrinsic", (3, 3), f"{json_path} frame_{n:06d}") for n in numbers])
     K = np.median(Ks, axis=0)
     deviation = float(np.abs(Ks[:, :2, :] - K[:2, :]).max())
     color_intr = CameraIntrinsics.from_matrix(K, color_size[0], color_size[1], f"{json_path} (median intrinsic)")
