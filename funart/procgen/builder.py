@@ -3,19 +3,20 @@
 Category generators describe an object as a base solid plus parts (solid, label, joint) and
 FIE specifications; every FIE's faces are the faces whose manifold provenance carries the FIE's
 name (see ``csg.tagged``). ``ObjectBuilder.build`` converts, validates (watertight, consistently
-wound, positive volume, one connected body) and computes each FIE's grasp frame.
+wound, positive volume, one connected body) and computes each FIE's grasp frame
+(``funart.geometry.grasp_frame``, z = the spec's normal).
 """
 
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
-import trimesh
 
 from funart.errors import ConfigError
+from funart.geometry import grasp_frame, triangle_samples
 from funart.procgen.csg import Solid, TaggedMesh, to_trimesh
 from funart.scene.joint import BASE, Joint
 from funart.scene.objects import ArticulatedObject, FunctionalElement, Grounding, Part
@@ -51,36 +52,19 @@ class PartSpec:
 
 
 def shift_fie(spec: FIESpec, offset: np.ndarray) -> FIESpec:
-    from dataclasses import replace
-
+    """The same FIE with its tool box moved by ``offset`` (m)."""
     lo, hi = (np.asarray(v) + offset for v in spec.tool_bounds)
     return replace(spec, tool_bounds=(tuple(lo.tolist()), tuple(hi.tolist())))
 
 
-def grasp_frame(mesh: trimesh.Trimesh, faces: np.ndarray, normal: np.ndarray) -> np.ndarray:
-    """(4, 4) grasp frame of a face region: origin at its area-weighted centroid, z = ``normal``,
-    x along the region's longest in-plane extent (principal axis of its vertices)."""
-    tris = mesh.triangles[faces]  # (M, 3, 3)
-    area = trimesh.triangles.area(tris)
-    cent = tris.mean(axis=1)
-    origin = (cent * area[:, None]).sum(0) / max(float(area.sum()), 1e-18)
-    z = np.asarray(normal, dtype=np.float64)
-    z = z / np.linalg.norm(z)
-    pts = tris.reshape(-1, 3) - origin
-    pts = pts - np.outer(pts @ z, z)
-    evals, evecs = np.linalg.eigh(pts.T @ pts)
-    x = evecs[:, 2]
-    if evals[2] <= 1.1 * evals[1]:  # round region: no longest extent, pick a fixed in-plane axis
-        ref = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 0.0, 1.0])
-        x = ref - (ref @ z) * z
-    x = x - (x @ z) * z
-    x = x / np.linalg.norm(x)
-    if x[np.argmax(np.abs(x))] < 0:
-        x = -x
-    y = np.cross(z, x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, origin
-    return T
+def translate_part(spec: PartSpec, offset: np.ndarray) -> PartSpec:
+    """The same part moved by ``offset`` (solid, joint origin and FIE tool boxes)."""
+    if not np.any(offset):
+        return spec
+    j = spec.joint
+    joint = Joint(j.type, j.axis, tuple((np.asarray(j.origin) + offset).tolist()), j.lower, j.upper, j.parent)
+    fies = [shift_fie(f, offset) for f in spec.fies]
+    return PartSpec(spec.name, spec.label, spec.solid.translate(offset), joint, fies, dict(spec.extras))
 
 
 def _checked_mesh(solid: Solid, what: str) -> TaggedMesh:
@@ -99,7 +83,8 @@ def _make_fie(spec: FIESpec, tm: TaggedMesh, owner: str) -> FunctionalElement:
     faces = tm.faces_of(spec.name)
     if faces.size == 0:
         raise ConfigError(f"{owner}: FIE {spec.name!r} has no faces in the generated mesh")
-    T = grasp_frame(tm.mesh, faces, np.asarray(spec.normal))
+    points, weights = triangle_samples(tm.mesh.triangles[faces])
+    T = grasp_frame(points, np.asarray(spec.normal), weights)
     verts = tm.mesh.vertices[np.unique(tm.mesh.faces[faces])]
     return FunctionalElement(
         name=spec.name,
@@ -137,8 +122,6 @@ class ObjectBuilder:
     def recentre(self) -> np.ndarray:
         """Shift everything so the base footprint is centred on the origin with its bottom at
         z = 0 (the object-frame convention); returns the applied (3,) offset."""
-        from funart.procgen.carcass import translate_part
-
         lo, hi = self.base.bounds
         offset = np.array([-(lo[0] + hi[0]) / 2, -(lo[1] + hi[1]) / 2, -lo[2]])
         self.base = self.base.translate(offset)
@@ -165,4 +148,4 @@ class ObjectBuilder:
                                  base_fies=base_fies, source=source)
 
 
-__all__ = ["BASE", "FIESpec", "ObjectBuilder", "PartSpec", "grasp_frame"]
+__all__ = ["BASE", "FIESpec", "ObjectBuilder", "PartSpec", "shift_fie", "translate_part"]

@@ -18,10 +18,9 @@ from typing import Literal
 import numpy as np
 
 from funart.errors import ConfigError
-from funart.procgen.builder import ObjectBuilder, PartSpec, shift_fie
+from funart.procgen.builder import ObjectBuilder, translate_part
 from funart.procgen.components import HandleParams, drawer, free_edge_gap, hinged_front
 from funart.procgen.csg import Solid, box, subtract_all
-from funart.scene.joint import Joint
 
 BayKind = Literal["drawer", "door", "door_pair", "flap_up", "flap_down", "open"]
 BAY_KINDS: tuple[str, ...] = ("drawer", "door", "door_pair", "flap_up", "flap_down", "open")
@@ -212,16 +211,6 @@ def build_carcass(b: ObjectBuilder, spec: CarcassSpec, offset=(0.0, 0.0, 0.0)) -
     for i in range(n_before, len(b.parts)):
         b.parts[i] = translate_part(b.parts[i], offset)
     return layout
-
-
-def translate_part(spec: PartSpec, offset: np.ndarray) -> PartSpec:
-    """The same part moved by ``offset`` (solid, joint origin and FIE tool boxes)."""
-    if not np.any(offset):
-        return spec
-    j = spec.joint
-    joint = Joint(j.type, j.axis, tuple((np.asarray(j.origin) + offset).tolist()), j.lower, j.upper, j.parent)
-    fies = [shift_fie(f, offset) for f in spec.fies]
-    return PartSpec(spec.name, spec.label, spec.solid.translate(offset), joint, fies, dict(spec.extras))
 
 
 def _add_fronts(b: ObjectBuilder, spec: CarcassSpec, layout: list[BayGeom]) -> None:
