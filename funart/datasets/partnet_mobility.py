@@ -86,7 +86,8 @@ import numpy as np
 import trimesh
 
 from funart.errors import InputError
-from funart.geometry import make_transform, rotation_about_axis
+from funart.geometry import grasp_frame as geometry_grasp_frame
+from funart.geometry import make_transform, rotation_about_axis, triangle_samples
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Joint, Part, sanitize_name
 
 log = logging.getLogger(__name__)
@@ -814,34 +815,6 @@ def _front_rotation(cues: list[tuple[np.ndarray, float]]) -> tuple[np.ndarray, s
 # ------------------------------------------------------------------------------------------------
 # FIEs
 # ------------------------------------------------------------------------------------------------
-def _orthonormal_frame(z: np.ndarray, points: np.ndarray) -> np.ndarray | None:
-    """(3, 3) columns x, y, z: z given, x the longest extent of ``points`` orthogonal to z."""
-    zn = float(np.linalg.norm(z))
-    if zn < 1e-9:
-        return None
-    z = z / zn
-    centred = points - points.mean(0)
-    flat = centred - np.outer(centred @ z, z)
-    if len(points) < 2 or not np.any(np.abs(flat) > 1e-12):
-        helper = np.array([1.0, 0, 0]) if abs(z[0]) < 0.9 else np.array([0, 1.0, 0])
-        x = helper - (helper @ z) * z
-    else:
-        _, _, vt = np.linalg.svd(flat, full_matrices=False)
-        x = vt[0] - (vt[0] @ z) * z
-    xn = float(np.linalg.norm(x))
-    if xn < 1e-9:
-        return None
-    x = x / xn
-    # deterministic sign: x points towards +X, else +Y, else +Z of the object frame
-    for k in range(3):
-        if abs(x[k]) > 1e-6:
-            if x[k] < 0:
-                x = -x
-            break
-    y = np.cross(z, x)
-    return np.column_stack([x, y, z])
-
-
 def _support_normal(triangles: np.ndarray, centre: np.ndarray, hint: np.ndarray | None, flush_m: float = 1e-6) -> np.ndarray | None:
     """Unit normal of the surface ``triangles`` (T, 3, 3) nearest to ``centre``, or None.
 
@@ -894,22 +867,16 @@ def grasp_frame(
     outward_hint (3,): a direction out of the object, deciding the sign of z for elements whose
     centroid lies within 20% of their middle extent from the support (flush or sunk in), unless
     ``standing_off`` (a separate knob / button body always sits outside its support).
-    Origin: area-weighted centroid of the region. z: the support's normal nearest the origin,
-    pointing towards the element. x: the region's longest extent orthogonal to z; y = z x x.
+    The frame is ``funart.geometry.grasp_frame`` of the region with z = the support's normal
+    nearest the centroid, pointing towards the element (identity rotation when there is none).
     """
     rf = faces[region]
-    centroid = _centroid(vertices, rf)
-    T = make_transform(translation=centroid)
-    if support is None or len(support) == 0:
-        return T
-    middle = float(np.median(np.ptp(vertices[rf].reshape(-1, 3), axis=0)))
-    z = _support_normal(support, centroid, outward_hint, flush_m=1e-9 if standing_off else 0.2 * middle)
-    if z is None:
-        return T
-    R = _orthonormal_frame(z, vertices[np.unique(rf)])
-    if R is not None:
-        T[:3, :3] = R
-    return T
+    z = None
+    if support is not None and len(support):
+        middle = float(np.median(np.ptp(vertices[rf].reshape(-1, 3), axis=0)))
+        z = _support_normal(support, _centroid(vertices, rf), outward_hint, flush_m=1e-9 if standing_off else 0.2 * middle)
+    points, weights = triangle_samples(vertices[rf])
+    return geometry_grasp_frame(points, z, weights)
 
 
 # ------------------------------------------------------------------------------------------------
