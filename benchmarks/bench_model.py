@@ -45,8 +45,10 @@ def bench_preset(preset: str, voxels: int, repeats: int, device, sha: str, train
     import torch
 
     from funart.geometry import Canonicalization
+    from funart.model.assemble import assemble_object
     from funart.model.config import get_preset
-    from funart.model.inference import InferenceConfig, PartPredictor, StageArrays, assemble_object, decode_queries
+    from funart.model.decoding import InferenceConfig, StageArrays, decode_queries
+    from funart.model.inference import PartPredictor
     from funart.model.predictor import FunArtPredictor
     from funart.model.tokens import ObjectTokens, collate_tokens, random_token_selection, select_tokens
     from funart.train.synthetic import synthetic_example

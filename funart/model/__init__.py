@@ -3,9 +3,10 @@
 Modules (one per concept): ``config`` (presets, device), ``tokens`` (input type, farthest-point
 sampling), ``layers`` / ``decoder`` / ``heads`` / ``predictor`` (the network), ``outputs`` (typed
 outputs), ``targets`` (ground truth), ``losses`` (weights + loss / cost functions), ``matcher``,
-``criterion``, ``checkpoint`` (weights on disk), ``labelling`` and ``inference`` (scene graph),
-``ensemble`` (merging the decoder's parts with the geometric rules'), ``pipeline`` (O-Voxel /
-scene / map -> prediction).
+``criterion``, ``checkpoint`` (weights on disk), ``decoding`` (outputs -> kept queries), ``masks``
+(mask NMS, propagation, FIE ownership), ``assemble`` and ``labelling`` (scene graph), ``inference``
+(``PartPredictor``), ``rules`` (the training-free geometric rules), ``ensemble`` (merging the
+decoder's parts with the rules'), ``pipeline`` (O-Voxel / scene / map -> prediction).
 
 Names are re-exported lazily so importing ``funart.model.config`` does not import torch.
 """
@@ -43,10 +44,10 @@ _EXPORTS = {
     "LabelFrame": "labelling",
     "LabelRequest": "labelling",
     "Labeller": "labelling",
-    "InferenceConfig": "inference",
+    "InferenceConfig": "decoding",
     "PartPredictor": "inference",
-    "assemble_object": "inference",
-    "decode_queries": "inference",
+    "assemble_object": "assemble",
+    "decode_queries": "decoding",
     "MergeConfig": "ensemble",
     "merge_predictions": "ensemble",
 }

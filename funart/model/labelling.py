@@ -1,5 +1,6 @@
-"""Open-vocabulary labelling hook: a ``Labeller`` names a predicted node from the RGB frame where
-its mask projects largest; the default ``HeadLabeller`` returns the fine-label head's answer.
+"""Labelling a predicted node: the open-vocabulary hook (a ``Labeller`` names a node from the RGB
+frame where its mask projects largest; the default ``HeadLabeller`` returns the fine-label head's
+answer) and ``label_node``, which asks the labeller and checks its answer.
 
 Cameras follow the OpenCV convention: x right, y down, z forward (looking along +z);
 ``T_world_cam`` maps camera coordinates into the world frame (m); K is the (3, 3) pinhole matrix.
@@ -8,13 +9,19 @@ Cameras follow the OpenCV convention: x right, y down, z forward (looking along 
 from __future__ import annotations
 
 import logging
+import re
 from dataclasses import dataclass
-from typing import Literal, Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Literal, Protocol, runtime_checkable
 
 import numpy as np
 
 from funart.errors import InputError
 from funart.geometry import transform_points
+from funart.model.config import FIE_LABEL_OFFSET, PART_LABEL_OFFSET
+from funart.scene.objects import FIE_LABELS, PART_LABELS
+
+if TYPE_CHECKING:
+    from funart.model.decoding import QueryPrediction
 
 log = logging.getLogger(__name__)
 
@@ -107,3 +114,44 @@ def best_frame(points_world: np.ndarray, frames: list[LabelFrame]) -> tuple[int 
             lo, hi = vis.min(0), vis.max(0)
             best = (i, count, (int(lo[0]), int(lo[1]), int(hi[0]) + 1, int(hi[1]) + 1))
     return best
+
+
+def _vocab_block(pred: "QueryPrediction") -> tuple[tuple[str, ...], np.ndarray]:
+    """The labels allowed for the prediction's class and the head's renormalised probabilities."""
+    if pred.is_fie:
+        names, p = FIE_LABELS, pred.label_probs[FIE_LABEL_OFFSET : FIE_LABEL_OFFSET + len(FIE_LABELS)]
+    else:
+        names, p = PART_LABELS, pred.label_probs[PART_LABEL_OFFSET : PART_LABEL_OFFSET + len(PART_LABELS)]
+    return names, p / max(p.sum(), 1e-12)
+
+
+def label_node(
+    pred: "QueryPrediction", points_obj: np.ndarray, labeller: Labeller, frames: list[LabelFrame] | None, T_world_obj: np.ndarray
+) -> str:
+    """The node's label: the labeller's answer when it is a valid label for the node's kind
+    (a lowercase name; for FIEs one of FIE_LABELS), else the fine-label head's best label in
+    the node's vocabulary. points_obj: (M, 3) object frame, m."""
+    names, p = _vocab_block(pred)
+    head_label = names[int(np.argmax(p))]
+    frame = idx = bbox = None
+    if frames:
+        idx, _, bbox = best_frame(transform_points(T_world_obj, points_obj), frames)
+        frame = frames[idx] if idx is not None else None
+    request = LabelRequest(
+        node_kind="fie" if pred.is_fie else "part",
+        motion_class=pred.kind,
+        head_label=head_label,
+        label_probs={n: float(v) for n, v in zip(names, p)},
+        points_obj=points_obj,
+        frame=frame,
+        frame_index=idx,
+        pixel_bbox=bbox,
+    )
+    label = labeller(request)
+    if label is None:
+        return head_label
+    if not isinstance(label, str) or not re.match(r"^[a-z][a-z0-9_]*$", label) or (pred.is_fie and label not in FIE_LABELS):
+        allowed = f"one of {list(FIE_LABELS)}" if pred.is_fie else "a lowercase [a-z][a-z0-9_]* label"
+        log.warning("labeller returned %r for a %s (expected %s); keeping the head's %r", label, request.node_kind, allowed, head_label)
+        return head_label
+    return label

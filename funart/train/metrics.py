@@ -14,7 +14,7 @@ import numpy as np
 import torch
 
 from funart.model.config import PRISMATIC, ROTATIONAL
-from funart.model.inference import InferenceConfig, StageArrays, decode_queries
+from funart.model.decoding import InferenceConfig, StageArrays, decode_queries
 from funart.model.losses import mask_iou, point_to_line_loss
 from funart.model.matcher import Match
 from funart.model.outputs import StageOutput

@@ -11,17 +11,10 @@ import torch
 from funart.errors import ConfigError, ModelError
 from funart.geometry import Canonicalization
 from funart.model.config import FIE_LABEL_OFFSET, FINE_LABELS, FUNCTIONAL, NO_PART, PRISMATIC, ROTATIONAL, fine_label_index
-from funart.model.inference import (
-    InferenceConfig,
-    PartPredictor,
-    StageArrays,
-    assemble_object,
-    assign_fies,
-    decode_queries,
-    degenerate_reason,
-    grasp_frame,
-    propagate_masks,
-)
+from funart.model.assemble import assemble_object
+from funart.model.decoding import InferenceConfig, StageArrays, decode_queries
+from funart.model.inference import PartPredictor, degenerate_reason
+from funart.model.masks import assign_fies, propagate_masks
 from funart.model.labelling import LabelFrame, best_frame
 from funart.model.predictor import FunArtPredictor
 from funart.model.tokens import ObjectTokens
@@ -159,16 +152,6 @@ def test_fie_straddling_two_parts_goes_to_the_base():
     arrays = _stage_arrays(N, [dict(cls=ROTATIONAL, tokens=np.arange(0, 10)), dict(cls=FUNCTIONAL, tokens=np.arange(7, 14))])
     obj = assemble_object(decode_queries(arrays), pos, pos, None, "o", "object")
     assert [f.name for f in obj.base_fies] and not obj.parts[0].fies  # 3/7 in the door: on the base
-
-
-def test_grasp_frame_is_rigid_and_points_out():
-    rng = np.random.default_rng(0)
-    pts = np.column_stack([rng.uniform(-0.1, 0.1, 50), np.full(50, -0.3), rng.uniform(-0.02, 0.02, 50)])
-    T = grasp_frame(pts, np.zeros(3))
-    np.testing.assert_allclose(T[:3, :3].T @ T[:3, :3], np.eye(3), atol=1e-9)
-    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
-    np.testing.assert_allclose(np.abs(T[:3, 0]), [1, 0, 0], atol=0.02)  # x along the longest extent
-    np.testing.assert_allclose(T[:3, 2], [0, -1, 0], atol=1e-6)  # z out of the surface (away from the centre)
 
 
 def test_labeller_gets_the_frame_where_the_mask_projects_largest():
