@@ -41,7 +41,7 @@ def main(argv: list[str] | None = None) -> int:
     import torch
 
     from funart.backbone import FeatureExtractor, load_backbone
-    from funart.baselines.geometric import GeometricConfig, predict_geometric
+    from funart.model.rules import GeometricConfig, predict_geometric
     from funart.eval.convert import gt_object_ovoxel
     from funart.fsio import atomic_write_text
     from funart.model.ensemble import MergeConfig

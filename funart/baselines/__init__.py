@@ -1,7 +1,8 @@
 """Baselines scored by the same converter and evaluator as the FunArt model.
 
-- ``geometric``: training-free planar panels + rules (doors, drawers, flaps, sliding doors, lids,
-  handles) on an object's O-Voxel;
+- ``geometric``: the training-free geometric rules alone (``funart.model.rules``, which ship inside
+  ``funart predict``; re-exported here under the name ``benchmarks/accuracy.py --method
+  geometric`` uses);
 - ``oracle``: ground truth written as a prediction (the scoring path's self-check and the
   ceiling a reconstruction allows).
 
@@ -9,7 +10,7 @@ The learned ablations (FunUSD-style encoder, F0-only features, ...) are configur
 training pipeline, run by ``benchmarks/ablations.py``.
 """
 
-from funart.baselines.geometric import GeometricConfig, predict_geometric
 from funart.baselines.oracle import oracle_prediction
+from funart.model.rules import GeometricConfig, predict_geometric
 
 __all__ = ["GeometricConfig", "oracle_prediction", "predict_geometric"]

@@ -1,9 +1,8 @@
 """Merging the learned decoder's parts with the training-free geometric rules' parts.
 
-Why: the two find different parts. On FunArt-Synth val GT objects the rules
-(:mod:`funart.baselines.geometric`) reach AP50 41 and the cpu decoder 26, but they are right on
-different objects; merged they reach 53 (``benchmarks/RESULTS.md``). In reconstructed scenes the
-decoder is the stronger one, which the weights below respect.
+Why: the two find different parts: the rules (:mod:`funart.model.rules`) and the decoder are
+right on different objects, and merged they beat either alone (numbers: ``benchmarks/RESULTS.md``).
+In reconstructed scenes the decoder is the stronger one, which the weights below respect.
 
 How: every movable part of both predictions is a candidate, ranked by its weighted score. On
 mesh surfaces (GT-mesh O-Voxels) the decoder's scores are multiplied by ``decoder_weight_mesh``
@@ -18,7 +17,7 @@ are kept. Parts and FIEs whose final score is below ``min_score`` are dropped, s
 threshold means the same with and without the merge. Both predictions must index the rows of the
 same O-Voxel (mask_domain "ovoxel") in the same object frame. Parts of the two sources that
 overlap by less than ``iou_threshold`` are both kept and may share cells (the decoder's own NMS
-allows that too); stripping shared cells from the lower-ranked part cost val AP50 1.5 points.
+allows that too; stripping shared cells from the lower-ranked part scored worse on val).
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ from funart.errors import FunArtError, SceneFormatError
 from funart.geometry import Canonicalization, make_transform
 from funart.model.adapters import tokens_from_features
 from funart.model.ensemble import MergeConfig, merge_predictions
-from funart.model.inference import PartPredictor, empty_object
+from funart.model.assemble import empty_object
+from funart.model.inference import PartPredictor
 from funart.model.labelling import LabelFrame
 from funart.scene import ArticulatedObject, SceneGraph
 
@@ -75,7 +76,7 @@ def predict_ovoxel(
 def _geometric_prediction(ovoxel_obj, name: str, category: str, T_world_obj, surface: str) -> ArticulatedObject:
     """The rules' prediction on the O-Voxel with tau in the object frame, so their joints and
     masks are in the decoder's object frame."""
-    from funart.baselines.geometric import GeometricConfig, predict_geometric
+    from funart.model.rules import GeometricConfig, predict_geometric
 
     return predict_geometric(ovoxel_obj, name, category, T_world_obj, config=GeometricConfig(surface=surface))
 

@@ -1,15 +1,16 @@
-"""The geometric baseline finds doors, drawers and handles of procedural cabinets."""
+"""The geometric rules (funart.model.rules) find doors, drawers and handles of procedural cabinets."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from funart.baselines import GeometricConfig, oracle_prediction, predict_geometric
+from funart.baselines import oracle_prediction
 from funart.errors import ConfigError
 from funart.eval import evaluate
 from funart.eval.convert import gt_object_ovoxel, object_eval_scene
 from funart.geometry import make_transform, rotation_about_axis
+from funart.model.rules import GeometricConfig, predict_geometric
 from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
 from funart.procgen import generate_object
 

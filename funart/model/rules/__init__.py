@@ -1,0 +1,40 @@
+"""The training-free geometric rules: planar front panels + rules -> doors, drawers, flaps, lids.
+
+``funart predict`` / ``funart run`` merge their parts with the decoder's (``funart.model.ensemble``);
+``benchmarks/accuracy.py --method geometric`` scores them alone (``funart.baselines`` re-exports
+``predict_geometric`` under that name).
+
+Input: one object's O-Voxel (GT-mesh route, object frame; or reconstructed, world frame).
+Output: a predicted ``ArticulatedObject`` with the model's conventions (part / FIE ``Grounding``
+masks over the O-Voxel rows, mask_domain "ovoxel"; ``Scores.predictor`` = the rule confidence;
+joints in the object frame, m / rad; FIE grasp frames by ``funart.geometry.grasp_frame`` with z
+the front's normal), so the same converter and evaluator score it.
+
+Steps, all on face maps (grid units, 1 = one cell), one module each:
+
+1. ``facemap``: for every candidate front (the horizontal axis directions; objects stand upright
+   and are axis-aligned in their frame, and reconstructed ones are world-aligned) the object seen
+   orthographically as 2D images; ``predict.analyse`` runs steps 2-5 on each and keeps the face
+   whose rules score highest.
+2. ``panels``: planar segments of the face (the candidate fronts).
+3. ``handles``: handles / knobs (FIEs) inside a panel, protruding or recessed.
+4. ``decide``: the rule per panel (door, drawer, flap, sliding pair, or nothing) and per face.
+5. ``lids``: a boundary line near the top that continues round a side face.
+
+Then ``masks`` cuts each part's and handle's cells (higher-scored parts claim cells first),
+``joints`` gives each rule's joint with its opening direction resolved (doors and flaps swing
+outwards, drawers pull out, lids lift: ``part.extras["range_direction"] = "rule"``), and
+``predict.predict_geometric`` assembles the object. Thresholds live in ``config.GeometricConfig``.
+"""
+
+from funart.model.rules.config import GeometricConfig
+from funart.model.rules.decide import Rule, face_rules, rule_for_panel, sliding_pairs
+from funart.model.rules.handles import Handle
+from funart.model.rules.joints import rule_joint
+from funart.model.rules.lids import find_lid
+from funart.model.rules.masks import panel_thickness, rule_cells
+from funart.model.rules.panels import Panel, find_panels
+from funart.model.rules.predict import analyse, predict_geometric
+
+__all__ = ["GeometricConfig", "Handle", "Panel", "Rule", "analyse", "face_rules", "find_lid", "find_panels",
+           "panel_thickness", "predict_geometric", "rule_cells", "rule_for_panel", "rule_joint", "sliding_pairs"]

@@ -1,0 +1,75 @@
+"""Settings of the geometric rules: thresholds in m and rad (``*_vox`` in O-Voxel cells) and the
+score each rule gives its parts."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from funart.errors import ConfigError
+from funart.model.rules.facemap import FACES
+
+
+@dataclass(frozen=True)
+class GeometricConfig:
+    """Rules and thresholds (m, rad; ``*_vox`` in O-Voxel cells)."""
+
+    faces: tuple[str, ...] = ("-y", "+y", "-x", "+x")
+    """candidate fronts (ties go to the first)."""
+    band_vox: float = 1.0
+    step_vox: float = 0.6
+    surface: str = "auto"
+    """"mesh" (O-Voxel of a mesh: flags mark real edges), "fused" (TSDF route: flags are noise)
+    or "auto" (``is_noisy``: by the share of columns with in-plane flags)."""
+    max_inplane_frac: float = 0.45
+    """auto: faces with in-plane flags on more columns than this are fused surfaces (set between
+    what the mesh fronts of the procedural categories and fused TSDF surfaces reach)."""
+    noisy_step_vox: float = 0.8
+    noisy_protrude_vox: float = 1.0
+    recessed_handles: bool = True
+    """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
+    min_handle_cells: int = 1
+    lids: bool = True
+    """look for lids (off on fused surfaces, whose boundary rows are noise)."""
+    min_panel_m: float = 0.08
+    min_fill: float = 0.6
+    protrude_vox: float = 0.45
+    max_handle_long_m: float = 0.9
+    max_handle_short_m: float = 0.12
+    panel_band_m: float = 0.035
+    max_protrude_m: float = 0.08
+    edge_frac: float = 0.3
+    min_door_m: float = 0.15
+    """narrower panels (control strips, stiles) are not doors."""
+    lid_max_strip_m: float = 0.15
+    max_panel_thickness_m: float = 0.1
+    """appliance doors (fridges, dishwashers) are thick: their back face is searched this deep."""
+    min_door_height_m: float = 0.2
+    """a lid's front strip (above its line) is at most this tall."""
+    drawer_aspect: float = 1.6
+    door_span_rad: float = 1.75
+    flap_span_rad: float = 1.5
+    lid_span_rad: float = 1.5
+    drawer_travel_frac: float = 0.7
+    lid_line_frac: float = 0.7
+    lid_side_frac: float = 0.6
+    lid_top_frac: float = 0.3
+    scores: tuple[tuple[str, float], ...] = (
+        ("door", 0.85), ("drawer", 0.8), ("flap", 0.6), ("sliding", 0.6), ("lid", 0.55),
+        ("door_nohandle", 0.3), ("drawer_nohandle", 0.3), ("handle", 0.8), ("recess", 0.6),
+    )
+
+    def __post_init__(self) -> None:
+        bad = [f for f in self.faces if f not in FACES or f == "+z"]
+        if bad or not self.faces:
+            raise ConfigError(f"GeometricConfig.faces: {list(self.faces)}, expected a non-empty subset of {[f for f in FACES if f != '+z']}")
+        for name in ("min_panel_m", "panel_band_m", "max_handle_long_m", "max_handle_short_m", "step_vox", "band_vox"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"GeometricConfig.{name}: expected > 0, got {getattr(self, name)!r}")
+        if self.surface not in ("auto", "mesh", "fused"):
+            raise ConfigError(f"GeometricConfig.surface: {self.surface!r}, expected auto, mesh or fused")
+
+    def score(self, rule: str) -> float:
+        return dict(self.scores)[rule]
+
+
+__all__ = ["GeometricConfig"]

@@ -1,0 +1,130 @@
+"""What each panel is: the rules that turn panels and their handles into doors, drawers, flaps,
+sliding doors and lids.
+
+Per panel (``rule_for_panel``): a handle near a vertical edge -> a door hinged on the opposite
+edge (revolute about z); a wide panel (width / height >= ``drawer_aspect``) with a centred handle
+-> a drawer (prismatic along the front normal); a centred handle near the top / bottom edge of a
+non-wide panel -> a flap hinged at the bottom / top; two side-by-side panels at different depths
+with handles at their outer edges -> sliding doors (``sliding_pairs``, prismatic along u);
+panels without a handle: a drawer when wide, else a door hinged on the side away from the
+object's centre line, both with a low score. ``face_rules`` adds the lid (``find_lid``) and, on
+fused (TSDF) surfaces, first denoises the face maps and relaxes the handle tests.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from funart.model.rules.config import GeometricConfig
+from funart.model.rules.facemap import FaceMap, denoised
+from funart.model.rules.handles import Handle
+from funart.model.rules.lids import find_lid
+from funart.model.rules.panels import Panel, find_panels
+
+
+@dataclass
+class Rule:
+    """One predicted part: what the rules decided about a panel (or the lid)."""
+
+    kind: str  # door | drawer | flap | sliding | lid
+    rule: str
+    score: float
+    panel: Panel | None
+    hinge: str = ""  # door: u0 / u1; flap: v0 (bottom) / v1 (top); sliding: +u / -u
+    handles: list[Handle] = field(default_factory=list)
+    lid_z: float = 0.0
+
+
+def rule_for_panel(panel: Panel, cfg: GeometricConfig, centre_u: float, voxel_m: float) -> Rule | None:
+    """The rule for one panel (sliding pairs are decided in ``sliding_pairs``); None for narrow
+    upright strips (stiles, control panels), which are neither doors nor drawers."""
+    aspect = panel.width / panel.height
+    if aspect < cfg.drawer_aspect and (panel.width * voxel_m < cfg.min_door_m or panel.height * voxel_m < cfg.min_door_height_m):
+        return None
+    if len(panel.handles) >= 3:
+        return None  # a row of knobs / buttons: a control panel
+    q = min(1.0, panel.fill)
+    handle = panel.main_handle
+    if handle is None:
+        if aspect >= cfg.drawer_aspect:
+            return Rule("drawer", "drawer_nohandle", cfg.score("drawer_nohandle") * q, panel)
+        mid = (panel.u0 + panel.u1 + 1) / 2
+        return Rule("door", "door_nohandle", cfg.score("door_nohandle") * q, panel, "u0" if mid < centre_u else "u1")
+    hu, hv = panel.relative(handle.centre)
+    if min(hu, 1 - hu) < cfg.edge_frac:
+        return Rule("door", "door", cfg.score("door") * q, panel, "u1" if hu < 0.5 else "u0", [handle])
+    if aspect >= cfg.drawer_aspect:
+        return Rule("drawer", "drawer", cfg.score("drawer") * q, panel, handles=[handle])
+    if hv > 1 - cfg.edge_frac:
+        return Rule("flap", "flap", cfg.score("flap") * q, panel, "v0", [handle])
+    if hv < cfg.edge_frac:
+        return Rule("flap", "flap", cfg.score("flap") * q, panel, "v1", [handle])
+    if aspect >= 1.0:
+        return Rule("drawer", "drawer", cfg.score("drawer") * q * 0.7, panel, handles=[handle])
+    mid = (panel.u0 + panel.u1 + 1) / 2
+    return Rule("door", "door", cfg.score("door") * q * 0.5, panel, "u0" if mid < centre_u else "u1", [handle])
+
+
+def sliding_pairs(panels: list[Panel], cfg: GeometricConfig) -> dict[int, Rule]:
+    """Two side-by-side panels of about the same height at different depths whose handles sit at
+    their outer edges: sliding doors, each moving towards the other."""
+    out: dict[int, Rule] = {}
+    for i, a in enumerate(panels):
+        for j, b in enumerate(panels):
+            if j <= i or i in out or j in out:
+                continue
+            left, right = (a, b) if a.u0 < b.u0 else (b, a)
+            li, ri = (i, j) if a.u0 < b.u0 else (j, i)
+            overlap_v = min(left.v1, right.v1) - max(left.v0, right.v0) + 1
+            if right.u0 - left.u1 > 3 or overlap_v < 0.8 * max(left.height, right.height):
+                continue
+            if abs(left.depth - right.depth) < 0.15 or left.main_handle is None or right.main_handle is None:
+                continue
+            hl, hr = left.relative(left.main_handle.centre)[0], right.relative(right.main_handle.centre)[0]
+            if hl < cfg.edge_frac and hr > 1 - cfg.edge_frac:
+                s = cfg.score("sliding") * min(left.fill, right.fill)
+                out[li] = Rule("sliding", "sliding", s, left, "+u", [left.main_handle])
+                out[ri] = Rule("sliding", "sliding", s, right, "-u", [right.main_handle])
+    return out
+
+
+def is_noisy(fm: FaceMap, cfg: GeometricConfig) -> bool:
+    """In-plane flags on more than ``max_inplane_frac`` of the face's columns: a fused (TSDF)
+    surface, whose flags mark noise rather than gaps."""
+    if cfg.surface != "auto":
+        return cfg.surface == "fused"
+    n = int(fm.valid.sum())
+    return n > 0 and float(fm.inplane.sum()) / n > cfg.max_inplane_frac
+
+
+def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m: float) -> list[Rule]:
+    """Every part predicted on one face as a Rule, best score first (panels, lid, rules)."""
+    if is_noisy(fm, cfg):
+        fm = denoised(fm, cfg.noisy_step_vox)
+        side = denoised(side, cfg.noisy_step_vox) if side is not None else None
+        cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False)
+    panels = find_panels(fm, cfg, voxel_m)
+    rules: list[Rule] = []
+    lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
+    if lid_v is not None and any(p.v0 >= lid_v - 1 and p.height * voxel_m > cfg.lid_max_strip_m for p in panels):
+        lid_v = None  # a tall panel above the line: a door / drawer row, not a lid
+    if lid_v is not None:
+        lid_panels = [p for p in panels if p.v0 >= lid_v - 1]
+        handles = [h for p in lid_panels for h in p.handles]
+        panels = [p for p in panels if p not in lid_panels]
+        s = cfg.score("lid") + (0.15 if handles else 0.0)
+        rules.append(Rule("lid", "lid", s, None, handles=handles, lid_z=lid_v))
+    valid_u = np.flatnonzero(fm.valid.any(0))
+    centre_u = (valid_u.min() + valid_u.max() + 1) / 2 if len(valid_u) else 0.0
+    sliding = sliding_pairs(panels, cfg)
+    for i, p in enumerate(panels):
+        rule = sliding.get(i) or rule_for_panel(p, cfg, centre_u, voxel_m)
+        if rule is not None:
+            rules.append(rule)
+    rules.sort(key=lambda r: -r.score)
+    return rules
+
+
+__all__ = ["Rule", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs"]
