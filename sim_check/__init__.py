@@ -7,7 +7,8 @@ Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the function
 - ``checks``: the plausibility flags (detached, wrong direction, leaves parent, axis far...);
 - ``confidence``: the simulation confidence formula, fusion with the predictor's score;
 - ``runner``: ``check_scene`` / ``write_back`` over a scene graph built through funart.export;
-- ``plan``: ``check_motion`` / ``plan_check`` with obstacles, ``swept_volume`` meshes;
+- ``plan``: ``check_motion`` / ``plan_check`` with obstacles, ``swept_volume`` meshes; ``plan_cli``:
+  the motion / obstacle text forms the CLI reads;
 - ``report``: JSON + Markdown summary + pictures; ``calibration``: corruptions, AUC, fusion fit.
 """
 

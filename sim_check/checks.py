@@ -249,3 +249,17 @@ def axis_mismatch(axis_model: np.ndarray, axis_scene: np.ndarray, tol_rad: float
     c = float(np.dot(axis_model, axis_scene) / (np.linalg.norm(axis_model) * np.linalg.norm(axis_scene)))
     sign = 1.0 if c >= 0 else -1.0
     return bool(abs(c) < np.cos(tol_rad)), sign
+
+
+def scene_joint_sign(sim, obj, part: str, axis: np.ndarray | None = None) -> tuple[bool, float]:
+    """(mismatch, sign) of the MuJoCo joint ``{obj}__{part}`` against the scene graph's joint, the
+    one place the two are related: q_model = sign * q_scene (and an interval [lo, hi] becomes
+    [-hi, -lo] when sign < 0). ``obj``: the ArticulatedObject; ``axis``: the scene axis to compare
+    (object frame; default the part's joint axis, e.g. a direction-resolved one before it is
+    written back). The model's axis is read at rest (``sim.reset()``)."""
+    from funart.geometry import transform_directions
+
+    sim.reset()
+    _, axis_model, _ = sim.joint_frame(sim.joint_id(obj.name, part))
+    axis_obj = obj.part(part).joint.axis_array if axis is None else np.asarray(axis, dtype=np.float64)
+    return axis_mismatch(axis_model, transform_directions(obj.T_world_obj, axis_obj))

@@ -37,6 +37,7 @@ from typing import Literal
 import numpy as np
 
 from funart.errors import SimCheckError
+from funart.geometry import is_rigid, quat_from_matrix
 
 log = logging.getLogger(__name__)
 
@@ -79,8 +80,6 @@ class Obstacle:
             raise SimCheckError(f"obstacle[{self.name}].size: expected {need[self.kind]} positive finite numbers for a {self.kind}, got {self.size!r}")
         object.__setattr__(self, "size", size)
         T = np.asarray(self.T_world_geom, dtype=np.float64)
-        from funart.geometry import is_rigid
-
         if not is_rigid(T):
             raise SimCheckError(f"obstacle[{self.name}].T_world_geom: expected a (4, 4) rigid transform")
         object.__setattr__(self, "T_world_geom", T)
@@ -91,14 +90,6 @@ class Obstacle:
                 raise SimCheckError(f"obstacle[{self.name}].mesh: expected a trimesh.Trimesh with >= 4 vertices")
             if np.linalg.matrix_rank(self.mesh.vertices - self.mesh.vertices.mean(0), tol=1e-6) < 3:
                 raise SimCheckError(f"obstacle[{self.name}].mesh: the mesh is flat (MuJoCo's hull needs volume)")
-
-
-def _quat_wxyz(R: np.ndarray) -> list[float]:
-    import mujoco
-
-    q = np.zeros(4)
-    mujoco.mju_mat2Quat(q, np.ascontiguousarray(R, dtype=np.float64).ravel())
-    return q.tolist()
 
 
 def add_obstacles(spec, obstacles: Iterable[Obstacle]) -> None:
@@ -112,7 +103,7 @@ def add_obstacles(spec, obstacles: Iterable[Obstacle]) -> None:
         g = spec.worldbody.add_geom()
         g.name = f"{OBSTACLE_PREFIX}{ob.name}__0"
         g.pos = ob.T_world_geom[:3, 3].tolist()
-        g.quat = _quat_wxyz(ob.T_world_geom[:3, :3])
+        g.quat = quat_from_matrix(ob.T_world_geom[:3, :3]).tolist()
         g.rgba = [0.9, 0.3, 0.1, 0.5]
         if ob.kind == "box":
             g.type = mujoco.mjtGeom.mjGEOM_BOX

@@ -27,7 +27,8 @@ import numpy as np
 
 from funart.errors import SimCheckError
 from funart.sim_check.model import KIND_OBSTACLE, Obstacle, SimModel
-from funart.sim_check.sweep import Contact, JointProbe, SweepConfig, _check_interval, direction_values
+from funart.sim_check.checks import scene_joint_sign
+from funart.sim_check.sweep import Contact, JointProbe, SweepConfig, _check_interval, direction_values, refine_first_contact
 
 log = logging.getLogger(__name__)
 
@@ -84,7 +85,8 @@ class _ObstacleStrictProbe(JointProbe):
             self.rest_matrix = self._rest_matrix()
 
 
-def _finite(value, what: str) -> float:
+def check_finite(value, what: str) -> float:
+    """``value`` as a float; SimCheckError naming ``what`` unless it is a finite number."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(float(value)):
         raise SimCheckError(f"{what}: expected a finite number, got {value!r}")
     return float(value)
@@ -93,7 +95,7 @@ def _finite(value, what: str) -> float:
 def _start_state(sim: SimModel, obj: str, start: Mapping[str, float] | None) -> dict[int, float]:
     out: dict[int, float] = {}
     for part, v in (start or {}).items():
-        out[sim.joint_id(obj, part)] = _finite(v, f"start[{part!r}]")
+        out[sim.joint_id(obj, part)] = check_finite(v, f"start[{part!r}]")
     return out
 
 
@@ -113,7 +115,7 @@ def check_motion(
     reported in ``within_limits``.
     """
     t0 = time.perf_counter()
-    target = _finite(target, f"plan {obj}/{part}: target")
+    target = check_finite(target, f"plan {obj}/{part}: target")
     probe = _ObstacleStrictProbe(sim, obj, part, config, _start_state(sim, obj, start))
     q0 = probe.start_value
     if limits is None and bool(sim.model.jnt_limited[probe.joint]):
@@ -133,15 +135,8 @@ def check_motion(
         s = probe.evaluate(q)
         samples.append((q, s))
         if s.collided:
-            lo, hi, hit = reached, q, s
-            for _ in range(config.refine_iters):
-                mid = 0.5 * (lo + hi)
-                sm = probe.evaluate(mid)
-                if sm.collided:
-                    hi, hit = mid, sm
-                else:
-                    lo = mid
-            first, reached = probe.contact(hi, hit), lo
+            reached, hi, hit = refine_first_contact(probe, reached, q, s, config.refine_iters)
+            first = probe.contact(hi, hit)
         else:
             reached = q
     probe.restore()
@@ -150,16 +145,6 @@ def check_motion(
         within_limits=within, values=np.array([q for q, _ in samples]), min_distance=np.array([s.min_distance for _, s in samples]),
         penetration=np.array([s.penetration for _, s in samples]), seconds=time.perf_counter() - t0,
     )
-
-
-def _joint_sign(sim: SimModel, scene, obj: str, part: str) -> float:
-    """+1 when the model's joint axis is the scene graph joint's axis (world frame), -1 if opposite."""
-    from funart.sim_check.checks import axis_mismatch
-
-    o = scene.object(obj)
-    sim.reset()
-    _, axis_model, _ = sim.joint_frame(sim.joint_id(obj, part))
-    return axis_mismatch(axis_model, o.T_world_obj[:3, :3] @ o.part(part).joint.axis_array)[1]
 
 
 def check_scene_motion(
@@ -181,9 +166,10 @@ def check_scene_motion(
         raise SimCheckError(str(exc)) from None
     if p.joint.type == "fixed":
         raise SimCheckError(f"plan {obj}/{part}: the part has a fixed joint; nothing can move")
-    target = _finite(target, f"plan {obj}/{part}: target")
-    sign = _joint_sign(sim, scene, obj, part)
-    start_m = {k: _joint_sign(sim, scene, obj, k) * _finite(v, f"start[{k!r}]") for k, v in (start or {}).items()}
+    target = check_finite(target, f"plan {obj}/{part}: target")
+    o = scene.object(obj)
+    sign = scene_joint_sign(sim, o, part)[1]
+    start_m = {k: scene_joint_sign(sim, o, k)[1] * check_finite(v, f"start[{k!r}]") for k, v in (start or {}).items()}
     r = check_motion(sim, obj, part, sign * target, start_m, config)
     lim = p.joint.limits
     within = True if lim is None else bool(lim[0] - 1e-9 <= target <= lim[1] + 1e-9)
@@ -206,7 +192,8 @@ def plan_check(
 ) -> MotionCheck:
     """Is moving ``obj/part`` from ``start`` (default rest) to ``target`` collision-free?
 
-    scene + its collision hulls (funart.export), extra ``obstacles``; values in the scene graph's
+    scene + its collision hulls (funart.export), extra ``obstacles`` (text and JSON forms:
+    ``funart.sim_check.plan_cli``); values in the scene graph's
     joint units (rad or m), limits are the part's.
     """
     from funart.export.mjcf import build_mjspec
@@ -316,7 +303,7 @@ def swept_volume(
     """The union of the part's (and its children's) hulls over [lower, upper] (model joint units)."""
     t0 = time.perf_counter()
     lower, upper = _check_interval(lower, upper, f"swept volume {obj}/{part}")
-    _finite(chord_tol_m, "chord_tol_m")
+    check_finite(chord_tol_m, "chord_tol_m")
     if chord_tol_m <= 0:
         raise SimCheckError(f"swept volume: chord_tol_m must be > 0, got {chord_tol_m}")
     probe = JointProbe(sim, obj, part, SweepConfig(probe_m=sim.probe_m, rest_touch_m=min(sim.probe_m, 0.005)))
@@ -324,104 +311,3 @@ def swept_volume(
     pieces = swept_pieces(sim, obj, part, values)
     mesh, watertight = union_pieces(pieces)
     return SweptVolume(obj, part, lower, upper, values, mesh, watertight, len(pieces), time.perf_counter() - t0)
-
-
-# ------------------------------------------------------------------------------------------------
-# text forms (CLI)
-# ------------------------------------------------------------------------------------------------
-def parse_motion(text: str) -> tuple[str, str, float]:
-    """``"obj/part=value"`` -> (obj, part, value); value in rad or m."""
-    head, sep, value = str(text).partition("=")
-    obj, slash, part = head.partition("/")
-    if not sep or not slash or not obj or not part:
-        raise SimCheckError(f"motion {text!r}: expected OBJECT/PART=VALUE, e.g. cab/door=1.2")
-    try:
-        v = float(value)
-    except ValueError:
-        raise SimCheckError(f"motion {text!r}: value {value!r} is not a number") from None
-    return obj, part, _finite(v, f"motion {text!r}: value")
-
-
-def _floats(text: str, where: str) -> list[float]:
-    try:
-        return [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise SimCheckError(f"{where}: {text!r} is not a comma-separated list of numbers") from None
-
-
-def _pose(pos: list[float], quat: list[float] | None, where: str) -> np.ndarray:
-    from funart.geometry import make_transform
-
-    if len(pos) != 3:
-        raise SimCheckError(f"{where}: a position needs 3 numbers, got {pos}")
-    R = np.eye(3)
-    if quat:
-        import mujoco
-
-        q = np.asarray(quat, dtype=np.float64)
-        if q.shape != (4,) or not np.linalg.norm(q) > 0:
-            raise SimCheckError(f"{where}: a quaternion needs 4 numbers (w, x, y, z), not all zero, got {quat}")
-        mat = np.zeros(9)
-        mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
-        R = mat.reshape(3, 3)
-    return make_transform(R, np.asarray(pos, dtype=np.float64))
-
-
-def parse_obstacle(text: str) -> Obstacle:
-    """``KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ]`` -> Obstacle (world frame, m).
-
-    box SIZE = half extents hx,hy,hz; sphere SIZE = r; capsule SIZE = r,half_length (local z);
-    mesh SIZE = a mesh file path (its convex hull is used). Example: ``box:arm:0.05,0.05,0.3@0.2,-0.6,0.5``.
-    """
-    import trimesh
-
-    where = f"obstacle {text!r}"
-    parts = str(text).split(":", 2)
-    if len(parts) != 3 or "@" not in parts[2]:
-        raise SimCheckError(f"{where}: expected KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ]")
-    kind, name, rest = parts
-    size_text, pose_text = rest.rsplit("@", 1)
-    pose = _floats(pose_text, where)
-    T = _pose(pose[:3], pose[3:] or None, where)
-    if kind == "mesh":
-        try:
-            mesh = trimesh.load(size_text, force="mesh")
-        except Exception as exc:
-            raise SimCheckError(f"{where}: cannot read mesh {size_text!r}: {exc}") from exc
-        return Obstacle(name, "mesh", (), T, mesh)
-    return Obstacle(name, kind, tuple(_floats(size_text, where)), T)  # type: ignore[arg-type]
-
-
-def load_obstacles(path) -> list[Obstacle]:
-    """Obstacles from a JSON file: a list of {"name", "kind", "size", "pos", "quat" (w,x,y,z),
-    "mesh" (path, for kind "mesh", relative to the file)} or {"T_world_geom": 4x4}."""
-    import json
-    from pathlib import Path
-
-    import trimesh
-
-    path = Path(path)
-    try:
-        items = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
-        raise SimCheckError(f"{path}: cannot read obstacles JSON: {exc}") from exc
-    if not isinstance(items, list):
-        raise SimCheckError(f"{path}: expected a JSON list of obstacles")
-    out = []
-    for i, it in enumerate(items):
-        where = f"{path}[{i}]"
-        if not isinstance(it, dict) or "name" not in it or "kind" not in it:
-            raise SimCheckError(f"{where}: expected an object with 'name' and 'kind'")
-        if "T_world_geom" in it:
-            T = np.asarray(it["T_world_geom"], dtype=np.float64)
-        else:
-            T = _pose(list(it.get("pos", [0, 0, 0])), it.get("quat"), where)
-        mesh = None
-        if it["kind"] == "mesh":
-            mesh_path = path.parent / str(it.get("mesh", ""))
-            try:
-                mesh = trimesh.load(mesh_path, force="mesh")
-            except Exception as exc:
-                raise SimCheckError(f"{where}: cannot read mesh {mesh_path}: {exc}") from exc
-        out.append(Obstacle(str(it["name"]), it["kind"], tuple(it.get("size", ())), T, mesh))
-    return out

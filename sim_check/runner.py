@@ -131,10 +131,6 @@ def joint_interval(joint: Joint) -> tuple[float, float]:
     return joint.limits
 
 
-def _world_axis(obj: ArticulatedObject, joint: Joint) -> np.ndarray:
-    return obj.T_world_obj[:3, :3] @ joint.axis_array
-
-
 def _base_frame(sim: SimModel, obj: str) -> tuple[np.ndarray, np.ndarray]:
     b = sim.body_id(f"{obj}__base")
     return np.array(sim.data.xmat[b]).reshape(3, 3), np.array(sim.data.xpos[b])
@@ -151,9 +147,7 @@ class _ScenePart:
     def __init__(self, sim: SimModel, obj: ArticulatedObject, part: Part, config: CheckConfig):
         self.sim, self.obj, self.part, self.config = sim, obj, part, config
         self.jid = jid = sim.joint_id(obj.name, part.name)
-        sim.reset()
-        _, axis_model, _ = sim.joint_frame(jid)
-        self.mismatch, self.sign = checks.axis_mismatch(axis_model, _world_axis(obj, part.joint))
+        self.mismatch, self.sign = checks.scene_joint_sign(sim, obj, part.name)
         body = int(sim.model.jnt_bodyid[jid])
         self.own = sim.body_geoms([body])
         self.moving = sim.body_geoms(sim.subtree(body))
@@ -491,7 +485,5 @@ def model_interval(sim: SimModel, scene: SceneGraph, js: JointSweep, interval: t
     axis = np.asarray(d["axis"] if d is not None else part.joint.axis, dtype=np.float64)
     if d is not None and tuple(d["original"]["axis"]) != tuple(part.joint.axis):  # already written back
         axis = np.asarray(part.joint.axis, dtype=np.float64)
-    sim.reset()
-    _, axis_model, _ = sim.joint_frame(sim.joint_id(js.object, js.part))
     lo, hi = interval if interval is not None else js.free_range
-    return (lo, hi) if float(np.dot(axis_model, obj.T_world_obj[:3, :3] @ axis)) >= 0 else (-hi, -lo)
+    return (lo, hi) if checks.scene_joint_sign(sim, obj, js.part, axis)[1] > 0 else (-hi, -lo)

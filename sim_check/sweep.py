@@ -438,6 +438,20 @@ def _check_interval(lower: float, upper: float, where: str) -> tuple[float, floa
     return lower, upper
 
 
+def refine_first_contact(probe: JointProbe, free: float, hit: float, hit_sample: _Sample, iters: int) -> tuple[float, float, _Sample]:
+    """Bisect ``iters`` times between a free joint value and a colliding one (the first contact
+    lies between two samples): (last free value, first colliding value, its sample)."""
+    lo, hi = free, hit
+    for _ in range(iters):
+        mid = 0.5 * (lo + hi)
+        sm = probe.evaluate(mid)
+        if sm.collided:
+            hi, hit_sample = mid, sm
+        else:
+            lo = mid
+    return lo, hi, hit_sample
+
+
 def _sweep_direction(probe: JointProbe, values: np.ndarray, sign: int, samples: list, refine_iters: int) -> tuple[float, Contact | None]:
     """Walk ``sign * values`` outward from the start; append (q, _Sample); return (last free q, first contact)."""
     start = probe.start_value
@@ -448,16 +462,8 @@ def _sweep_direction(probe: JointProbe, values: np.ndarray, sign: int, samples: 
         s = probe.evaluate(q)
         samples.append((q, s))
         if s.collided and first is None:
-            lo, hi, hit = last_free, q, s
-            for _ in range(refine_iters):
-                mid = 0.5 * (lo + hi)
-                sm = probe.evaluate(mid)
-                if sm.collided:
-                    hi, hit = mid, sm
-                else:
-                    lo = mid
+            last_free, hi, hit = refine_first_contact(probe, last_free, q, s, refine_iters)
             first = probe.contact(hi, hit)
-            last_free = lo
         if first is None:
             last_free = q
     return last_free, first

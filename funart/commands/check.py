@@ -66,7 +66,7 @@ def _prepare(args: argparse.Namespace):
     from funart.pipeline import attach_meshes
     from funart.prediction_folder import prediction_voxels
     from funart.scene import load_scene
-    from funart.sim_check.plan import load_obstacles, parse_obstacle
+    from funart.sim_check.plan_cli import load_obstacles, parse_obstacle
 
     scene = load_scene(args.scene_dir)
     obstacles = [parse_obstacle(s) for s in args.obstacle]
@@ -82,7 +82,8 @@ def _prepare(args: argparse.Namespace):
 
 
 def _plan(sim, scene, text: str) -> dict:
-    from funart.sim_check.plan import check_scene_motion, parse_motion
+    from funart.sim_check.plan import check_scene_motion
+    from funart.sim_check.plan_cli import parse_motion
 
     obj, part, value = parse_motion(text)
     return check_scene_motion(sim, scene, obj, part, value).to_dict()
@@ -160,7 +161,8 @@ def run_plan(args: argparse.Namespace) -> int:
 
     if args.scene_dir.is_file():  # an exported MJCF: the exporter's naming contract, model units
         from funart.sim_check.model import SimModel
-        from funart.sim_check.plan import check_motion, load_obstacles, parse_motion, parse_obstacle
+        from funart.sim_check.plan import check_motion
+        from funart.sim_check.plan_cli import load_obstacles, parse_motion, parse_obstacle
 
         obstacles = [parse_obstacle(s) for s in args.obstacle] + (load_obstacles(args.obstacles) if args.obstacles else [])
         sim = SimModel.from_mjcf(args.scene_dir, obstacles=obstacles)

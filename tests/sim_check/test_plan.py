@@ -12,16 +12,8 @@ from funart.errors import SimCheckError
 from funart.export.mjcf import build_mjspec
 from funart.geometry import make_transform
 from funart.sim_check.model import Obstacle, SimModel
-from funart.sim_check.plan import (
-    check_motion,
-    dedupe_points,
-    load_obstacles,
-    parse_motion,
-    parse_obstacle,
-    plan_check,
-    swept_samples,
-    swept_volume,
-)
+from funart.sim_check.plan import check_motion, dedupe_points, plan_check, swept_samples, swept_volume
+from funart.sim_check.plan_cli import load_obstacles, parse_motion, parse_obstacle
 
 from helpers import cabinet, scene_of
 
