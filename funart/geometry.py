@@ -282,14 +282,16 @@ ROUND_RATIO = 1.1
 
 
 def triangle_samples(triangles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Points and weights of a triangle soup for ``grasp_frame``: the (3T, 3) corners, each weighted
-    by a third of its triangle's area, so the weighted centroid is the area-weighted centroid and
-    the second moment does not depend on how finely the surface is tessellated (uniform weights
-    when the area is zero)."""
+    """Points and weights of a triangle soup for ``grasp_frame``: each triangle's three edge
+    midpoints, each weighted by a third of its area. That quadrature rule is exact for
+    polynomials of degree 2 over a triangle, so the weighted centroid and second moment are the
+    surface's own: how finely or along which diagonals the region is triangulated does not move
+    the frame. (3T, 3) points, (3T,) weights (uniform when the total area is zero)."""
     tri = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
     area = 0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=1)
+    mid = 0.5 * (tri + tri[:, [1, 2, 0]])  # (T, 3, 3) edge midpoints
     w = np.repeat(area / 3.0, 3) if area.sum() > 0 else np.ones(3 * len(tri))
-    return tri.reshape(-1, 3), w
+    return mid.reshape(-1, 3), w
 
 
 def outward_normal(points: np.ndarray, away_from: np.ndarray) -> np.ndarray | None:
@@ -318,8 +320,8 @@ def grasp_frame(points: np.ndarray, normal: np.ndarray | None, weights: np.ndarr
     """(4, 4) ``T_obj_fie`` of a functional element's region (object frame, m); the one rule for
     ground truth and predictions.
 
-    points: (N, 3) samples of the region: mesh corners with ``triangle_samples`` weights (ground
-    truth) or O-Voxel cells (predictions, uniform weights). normal: (3,) direction out of the
+    points: (N, 3) samples of the region: a mesh region's ``triangle_samples`` with their area
+    weights (ground truth) or O-Voxel cells (predictions, uniform weights). normal: (3,) direction out of the
     surface the element is mounted on, the grasp approach direction (procedural objects: the
     generator's; PartNet-Mobility: the support surface's; the geometric rules: the front face's;
     the decoder: ``outward_normal``); None: unknown, identity rotation.
