@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from funart.errors import ExportError
-from funart.geometry import point_line_distance, transform_points
+from funart.geometry import as_transform, matrix_from_quat, point_line_distance, transform_points
 from funart.scene import SceneGraph
 
 log = logging.getLogger(__name__)
@@ -127,7 +127,7 @@ def joints_from_mujoco(model, T_world_model: np.ndarray | None = None) -> dict[s
     """Hinge and slide joints of a compiled ``MjModel`` at qpos0, mapped by ``T_world_model``."""
     import mujoco
 
-    T = np.eye(4) if T_world_model is None else T_world_model
+    T = as_transform(T_world_model)
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     out = {}
@@ -178,8 +178,7 @@ def joints_from_usd(path: str | Path) -> dict[str, JointRecord]:
     """
     from pxr import Usd, UsdPhysics
 
-    from funart.export.frames import quat_to_matrix
-    from funart.export.validate import load_usd_physics
+    from funart.export.validate import load_usd_physics, quat_from_gf
 
     stage = Usd.Stage.Open(str(path))
     if stage is None:
@@ -189,7 +188,7 @@ def joints_from_usd(path: str | Path) -> dict[str, JointRecord]:
     if UsdPhysics.ObjectType.RigidBody in parsed:
         for p, d in zip(*parsed[UsdPhysics.ObjectType.RigidBody]):
             T = np.eye(4)
-            T[:3, :3] = quat_to_matrix(_quat(d.rotation))
+            T[:3, :3] = matrix_from_quat(quat_from_gf(d.rotation))
             T[:3, 3] = np.array(d.position, dtype=np.float64)
             poses[str(p)] = T
     axes = {UsdPhysics.Axis.X: np.array([1.0, 0, 0]), UsdPhysics.Axis.Y: np.array([0, 1.0, 0]), UsdPhysics.Axis.Z: np.array([0, 0, 1.0])}
@@ -201,7 +200,7 @@ def joints_from_usd(path: str | Path) -> dict[str, JointRecord]:
             body0 = str(d.body0) if not d.body0.isEmpty else None
             T_world_body = poses.get(body0, np.eye(4)) if body0 else np.eye(4)
             local = np.eye(4)
-            local[:3, :3] = quat_to_matrix(_quat(d.localPose0Orientation))
+            local[:3, :3] = matrix_from_quat(quat_from_gf(d.localPose0Orientation))
             local[:3, 3] = np.array(d.localPose0Position, dtype=np.float64)
             frame = T_world_body @ local
             axis = frame[:3, :3] @ axes[d.axis]
@@ -218,11 +217,6 @@ def joints_from_usd(path: str | Path) -> dict[str, JointRecord]:
             name = p.name
             out[name] = JointRecord(name, jtype, _vec(axis), _vec(frame[:3, 3]), lo, hi)
     return out
-
-
-def _quat(q) -> np.ndarray:
-    im = q.GetImaginary()
-    return np.array([q.GetReal(), im[0], im[1], im[2]], dtype=np.float64)
 
 
 # ------------------------------------------------------------------------------------------------

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from funart.geometry import make_transform, rotation_between
+from funart.geometry import as_transform, frame_from_xz, make_transform, rotation_between
 from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part, Room, SceneGraph
 
 
@@ -34,14 +34,6 @@ def _faces_in_box(mesh: trimesh.Trimesh, lo, hi) -> np.ndarray:
     c = mesh.triangles_center
     inside = np.all((c >= np.asarray(lo) - 1e-9) & (c <= np.asarray(hi) + 1e-9), axis=1)
     return np.flatnonzero(inside).astype(np.int64)
-
-
-def _grasp_frame(centre, x_dir, z_dir) -> np.ndarray:
-    """(4, 4) FIE frame: origin ``centre``, x along ``x_dir``, z along ``z_dir`` (orthonormalised)."""
-    z = np.asarray(z_dir, float) / np.linalg.norm(z_dir)
-    x = np.asarray(x_dir, float) - np.dot(x_dir, z) * z
-    x /= np.linalg.norm(x)
-    return make_transform(np.column_stack([x, np.cross(z, x), z]), np.asarray(centre, float))
 
 
 def demo_cabinet(name: str = "cab", with_knob: bool = True, T_world_obj: np.ndarray | None = None) -> ArticulatedObject:
@@ -86,7 +78,7 @@ def demo_cabinet(name: str = "cab", with_knob: bool = True, T_world_obj: np.ndar
         fies=[
             FunctionalElement(
                 "door_handle", "handle", face_indices=handle_faces,
-                T_obj_fie=_grasp_frame((hx, dy0 - 0.0275, 0.33), (0, 0, 1), (0, -1, 0)),
+                T_obj_fie=frame_from_xz((0, 0, 1), (0, -1, 0), (hx, dy0 - 0.0275, 0.33)),
             )
         ],
     )
@@ -115,7 +107,7 @@ def demo_cabinet(name: str = "cab", with_knob: bool = True, T_world_obj: np.ndar
         fies=[
             FunctionalElement(
                 "drawer_handle", "handle", face_indices=_faces_in_box(drawer_mesh, dh_lo, dh_hi),
-                T_obj_fie=_grasp_frame((0.0, dy0 - 0.025, zh), (1, 0, 0), (0, -1, 0)),
+                T_obj_fie=frame_from_xz((1, 0, 0), (0, -1, 0), (0.0, dy0 - 0.025, zh)),
             )
         ],
     )
@@ -129,12 +121,12 @@ def demo_cabinet(name: str = "cab", with_knob: bool = True, T_world_obj: np.ndar
                 joint=Joint("continuous", axis=(0.0, 0.0, 1.0), origin=(0.2, 0.0, H)),
                 mesh=knob_mesh,
                 fies=[FunctionalElement("knob_grip", "knob", face_indices=np.arange(len(knob_mesh.faces)),
-                                        T_obj_fie=_grasp_frame((0.2, 0.0, H + 0.011), (1, 0, 0), (0, 0, 1)))],
+                                        T_obj_fie=frame_from_xz((1, 0, 0), (0, 0, 1), (0.2, 0.0, H + 0.011)))],
             )
         )
     return ArticulatedObject(
         name=name, category="cabinet", base_mesh=carcass, parts=parts,
-        T_world_obj=np.eye(4) if T_world_obj is None else T_world_obj,
+        T_world_obj=as_transform(T_world_obj),
         source={"generator": "funart.export.fixtures.demo_cabinet"},
     )
 
@@ -160,7 +152,7 @@ def tilted_flap(name: str = "flap_box", axis=(1.0, 0.35, 0.2), T_world_obj: np.n
     )
     return ArticulatedObject(
         name=name, category="box", base_mesh=base, parts=[flap],
-        T_world_obj=np.eye(4) if T_world_obj is None else T_world_obj,
+        T_world_obj=as_transform(T_world_obj),
         source={"generator": "funart.export.fixtures.tilted_flap"},
     )
 

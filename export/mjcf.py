@@ -30,11 +30,11 @@ import trimesh
 
 from funart.errors import ExportError
 from funart.export.collision import SceneCollision
-from funart.export.frames import quat_wxyz
 from funart.export.inertia import DEFAULT_DENSITY, body_inertial
 from funart.export.meshfile import obj_bytes
 from funart.export.names import body_name, fie_name, hull_name, joint_name, room_name, safe_name, scene_names, visual_name
 from funart.fsio import atomic_output_dir, atomic_write_bytes, atomic_write_text
+from funart.geometry import quat_from_matrix
 from funart.scene import BASE, ArticulatedObject, Part, SceneGraph
 
 log = logging.getLogger(__name__)
@@ -151,7 +151,7 @@ def _build(scene: SceneGraph, collision: SceneCollision, options: MjcfOptions, f
         body.mass = inertial.mass_kg
         moments, R = inertial.principal()
         body.ipos = inertial.com.tolist()
-        body.iquat = quat_wxyz(R).tolist()
+        body.iquat = quat_from_matrix(R).tolist()
         body.inertia = moments.tolist()
 
     def add_sites(body, obj: ArticulatedObject, mesh, fies) -> None:
@@ -161,13 +161,13 @@ def _build(scene: SceneGraph, collision: SceneCollision, options: MjcfOptions, f
                 warnings.append(f"{obj.name}/{fie.name}: no frame, no site written")
                 continue
             body.add_site(
-                name=fie_name(obj.name, fie.name), pos=T[:3, 3].tolist(), quat=quat_wxyz(T[:3, :3]).tolist(),
+                name=fie_name(obj.name, fie.name), pos=T[:3, 3].tolist(), quat=quat_from_matrix(T[:3, :3]).tolist(),
                 size=[options.site_size_m, 0, 0], group=SITE_GROUP,
             )
 
     for obj in scene.objects:
         T = obj.T_world_obj
-        base = spec.worldbody.add_body(name=body_name(obj.name, BASE), pos=T[:3, 3].tolist(), quat=quat_wxyz(T[:3, :3]).tolist())
+        base = spec.worldbody.add_body(name=body_name(obj.name, BASE), pos=T[:3, 3].tolist(), quat=quat_from_matrix(T[:3, :3]).tolist())
         add_body_geometry(base, obj, BASE, [0.7, 0.6, 0.5, 1.0])
         add_sites(base, obj, obj.base_mesh, obj.base_fies)
         bodies = {BASE: base}

@@ -22,7 +22,6 @@ relative to the URDF file (``strippath="false"``). MuJoCo does not schema-check 
 from __future__ import annotations
 
 import logging
-import math
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass
 from pathlib import Path
@@ -35,7 +34,7 @@ from funart.export.meshfile import obj_bytes
 from funart.export.mjcf import FormatExport, part_order
 from funart.export.names import ROOM, body_name, hull_name, joint_name, room_name, safe_name, scene_names, visual_name
 from funart.fsio import atomic_output_dir, atomic_write_bytes, atomic_write_text
-from funart.geometry import make_transform
+from funart.geometry import make_transform, rpy_from_matrix
 from funart.scene import BASE, ArticulatedObject, SceneGraph
 
 log = logging.getLogger(__name__)
@@ -55,19 +54,6 @@ class UrdfOptions:
     density_kg_m3: float = DEFAULT_DENSITY
     effort: float = 50.0
     velocity: float = 2.0
-
-
-def rpy_from_matrix(R: np.ndarray) -> np.ndarray:
-    """URDF roll-pitch-yaw (R = Rz(yaw) Ry(pitch) Rx(roll)) of a (3, 3) rotation, radians."""
-    R = np.asarray(R, dtype=np.float64)
-    pitch = math.asin(-max(-1.0, min(1.0, R[2, 0])))
-    if abs(R[2, 0]) < 1.0 - 1e-9:
-        roll = math.atan2(R[2, 1], R[2, 2])
-        yaw = math.atan2(R[1, 0], R[0, 0])
-    else:  # gimbal lock: put everything in yaw
-        roll = 0.0
-        yaw = math.atan2(-R[0, 1], R[1, 1])
-    return np.array([roll, pitch, yaw])
 
 
 def _fmt(values) -> str:

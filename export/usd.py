@@ -34,11 +34,11 @@ import numpy as np
 import trimesh
 
 from funart.export.collision import SceneCollision
-from funart.export.frames import quat_wxyz, x_onto
 from funart.export.inertia import DEFAULT_DENSITY, body_inertial
 from funart.export.mjcf import FormatExport, fie_frame, part_order
 from funart.export.names import ROOM, body_name, fie_name, hull_name, joint_name, room_name, scene_names
 from funart.fsio import atomic_output_dir, atomic_write_text
+from funart.geometry import quat_from_matrix, rotation_between
 from funart.scene import BASE, ArticulatedObject, SceneGraph, single_object_scene
 
 log = logging.getLogger(__name__)
@@ -58,10 +58,15 @@ class UsdOptions:
     density_kg_m3: float = DEFAULT_DENSITY
 
 
+def x_onto(axis: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation taking +X onto the unit ``axis`` (a USD joint's axis is X, Y or Z of its frame)."""
+    return rotation_between(np.array([1.0, 0.0, 0.0]), np.asarray(axis, dtype=np.float64))
+
+
 def _gf_quat(R: np.ndarray):
     from pxr import Gf
 
-    w, x, y, z = quat_wxyz(R)
+    w, x, y, z = quat_from_matrix(R)
     return Gf.Quatf(float(w), Gf.Vec3f(float(x), float(y), float(z)))
 
 

@@ -30,6 +30,7 @@ import numpy as np
 import trimesh
 
 from funart.export.collision import principal_extents
+from funart.geometry import matrix_from_quat
 
 log = logging.getLogger(__name__)
 
@@ -337,7 +338,8 @@ def load_usd_physics(stage) -> dict:
             return UsdPhysics.LoadUsdPhysicsFromRange(stage, ["/"])
 
 
-def _gf_to_np_quat(q) -> np.ndarray:
+def quat_from_gf(q) -> np.ndarray:
+    """(4,) float64 (w, x, y, z) of a USD ``Gf.Quat*`` (real part first, as funart.geometry)."""
     im = q.GetImaginary()
     return np.array([q.GetReal(), im[0], im[1], im[2]], dtype=np.float64)
 
@@ -346,8 +348,6 @@ def joint_world_frames(stage, joint_prim) -> tuple[np.ndarray | None, np.ndarray
     """(4, 4) world frames of a joint's frame 0 (in body0) and frame 1 (in body1); a missing body
     means the world. None where a target does not exist."""
     from pxr import Usd, UsdGeom, UsdPhysics
-
-    from funart.export.frames import quat_to_matrix
 
     joint = UsdPhysics.Joint(joint_prim)
     cache = UsdGeom.XformCache(Usd.TimeCode.Default())
@@ -373,7 +373,7 @@ def joint_world_frames(stage, joint_prim) -> tuple[np.ndarray | None, np.ndarray
         if pos is not None:
             local[:3, 3] = np.array(pos, dtype=np.float64)
         if rot is not None:
-            local[:3, :3] = quat_to_matrix(_gf_to_np_quat(rot))
+            local[:3, :3] = matrix_from_quat(quat_from_gf(rot))
         frames.append(T_world_body @ local)
     return frames[0], frames[1]
 
@@ -487,7 +487,7 @@ def validate_usd(path: str | Path) -> ValidationReport:
             for attr in ("physics:localRot0", "physics:localRot1"):
                 q = p.GetAttribute(attr).Get()
                 if q is not None:
-                    n = float(np.linalg.norm(_gf_to_np_quat(q)))
+                    n = float(np.linalg.norm(quat_from_gf(q)))
                     if abs(n - 1.0) > 1e-5:
                         out.append(Issue("axis", f"{attr} is not a unit quaternion (norm {n:.6g})", str(p.GetPath())))
         return out

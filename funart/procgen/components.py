@@ -13,6 +13,7 @@ from typing import Literal
 import numpy as np
 
 from funart.errors import ConfigError
+from funart.geometry import frame_from_xz
 from funart.procgen.builder import FIESpec, PartSpec
 from funart.procgen.csg import Solid, box, cylinder, tagged, union_all
 from funart.scene.joint import BASE, Joint
@@ -64,16 +65,6 @@ def sample_handle(rng: np.random.Generator, style: str | None = None, scale: flo
     )
 
 
-def _frame(along: np.ndarray, normal: np.ndarray, centre: np.ndarray) -> np.ndarray:
-    """(4, 4) local frame: x = along, z = normal (out of the surface), origin on the surface."""
-    z = np.asarray(normal, float) / np.linalg.norm(normal)
-    x = np.asarray(along, float) - (np.asarray(along, float) @ z) * z
-    x = x / np.linalg.norm(x)
-    T = np.eye(4)
-    T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, np.cross(z, x), z, centre
-    return T
-
-
 def handle_tool(hp: HandleParams, centre, along, normal, fie_name: str, panel_depth_m: float,
                 label: str = "handle") -> tuple[Solid, bool, FIESpec]:
     """A handle solid tagged ``fie_name`` on the surface point ``centre`` (object frame).
@@ -81,7 +72,7 @@ def handle_tool(hp: HandleParams, centre, along, normal, fie_name: str, panel_de
     Returns (tool, is_cut, spec): union ``tool`` onto the panel, or subtract it when ``is_cut``
     (recessed grips: the FIE is the recess surface the tool leaves behind).
     """
-    T = _frame(np.asarray(along, float), np.asarray(normal, float), np.asarray(centre, float))
+    T = frame_from_xz(along, normal, centre)  # x = along, z = out of the surface
     L = hp.length_m
     if hp.style == "bar":
         overhang = min(0.2 * L, 0.03)
@@ -242,7 +233,7 @@ def rotary_knob(name: str, centre, normal, radius_m: float, height_m: float, gap
     """
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     up = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
-    T = _frame(up, n, np.asarray(centre, float))
+    T = frame_from_xz(up, n, centre)
     r_shaft = 0.3 * radius_m
     cap = cylinder((0, 0, gap_m), (0, 0, gap_m + height_m), radius_m, 32)
     ridge = box((-0.8 * radius_m, -0.18 * radius_m, gap_m + 0.5 * height_m), (0.8 * radius_m, 0.18 * radius_m, gap_m + height_m + 0.004))
@@ -264,7 +255,7 @@ def push_button(name: str, centre, normal, size_xy: tuple[float, float], travel_
     """
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     up = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    T = _frame(up, n, np.asarray(centre, float))
+    T = frame_from_xz(up, n, centre)
     plunge = 0.008
     sx, sy = size_xy
     if round_:

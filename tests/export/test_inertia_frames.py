@@ -6,7 +6,6 @@ import numpy as np
 import trimesh
 
 from funart.export.fixtures import box
-from funart.export.frames import quat_to_matrix, quat_wxyz
 from funart.export.inertia import body_inertial, repair_inertia
 from funart.geometry import rotation_about_axis
 
@@ -50,13 +49,3 @@ def test_tiny_and_flat_bodies_get_valid_inertias():
     fixed, changed = repair_inertia(1.0, bad, 0.005)
     w = np.sort(np.linalg.eigvalsh(fixed))
     assert changed and w[0] + w[1] >= w[2] - 1e-12
-
-
-def test_quaternion_round_trip():
-    rng = np.random.default_rng(3)
-    for _ in range(50):
-        R = rotation_about_axis(rng.normal(size=3), rng.uniform(-np.pi, np.pi))
-        q = quat_wxyz(R)
-        assert q[0] >= 0 and np.isclose(np.linalg.norm(q), 1.0)
-        np.testing.assert_allclose(quat_to_matrix(q), R, atol=1e-12)
-    np.testing.assert_allclose(quat_wxyz(rotation_about_axis([0, 0, 1], np.pi)), [0, 0, 0, 1], atol=1e-12)

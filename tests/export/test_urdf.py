@@ -11,8 +11,7 @@ import yourdfpy
 
 from funart.errors import ExportError, SceneFormatError
 from funart.export.fixtures import box, demo_cabinet, tilted_flap
-from funart.export.urdf import export_urdf, rpy_from_matrix, write_urdf
-from funart.geometry import rotation_about_axis
+from funart.export.urdf import export_urdf, write_urdf
 from funart.scene import ArticulatedObject, Joint, Part, SceneGraph
 
 from .conftest import hull_collision
@@ -61,18 +60,6 @@ def test_mujoco_keeps_the_base_and_places_links(room_scene, room_collision, tmp_
     # collision geoms only (discardvisual), one per hull, room boxes included
     n_hulls = sum(len(r.hulls) for _, r in room_collision.items())
     assert model.ngeom == n_hulls + len(room_scene.room.static_meshes())
-
-
-def test_rpy_round_trip():
-    rng = np.random.default_rng(0)
-    for _ in range(20):
-        axis = rng.normal(size=3)
-        R = rotation_about_axis(axis, rng.uniform(-np.pi, np.pi))
-        r, p, y = rpy_from_matrix(R)
-        Rz = rotation_about_axis([0, 0, 1], y)
-        Ry = rotation_about_axis([0, 1, 0], p)
-        Rx = rotation_about_axis([1, 0, 0], r)
-        np.testing.assert_allclose(Rz @ Ry @ Rx, R, atol=1e-9)
 
 
 def test_nested_parts_chain_link_offsets(tmp_path):

@@ -8,19 +8,14 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom, UsdPhysics
 
-from funart.export.frames import quat_to_matrix, x_onto
-from funart.export.usd import UsdOptions, export_usd, write_usd
-from funart.export.validate import joint_world_frames
+from funart.export.usd import UsdOptions, export_usd, write_usd, x_onto
+from funart.export.validate import joint_world_frames, quat_from_gf
+from funart.geometry import matrix_from_quat
 
 
 @pytest.fixture(scope="module")
 def stage_path(room_scene, room_collision, tmp_path_factory):
     return write_usd(room_scene, room_collision, tmp_path_factory.mktemp("usd") / "usd", UsdOptions(per_object=True))
-
-
-def _q(q):
-    im = q.GetImaginary()
-    return np.array([q.GetReal(), *im])
 
 
 def test_stage_metadata_and_layout(stage_path, room_collision):
@@ -65,7 +60,7 @@ def test_joints_axis_limits_and_frames(stage_path, room_scene):
     assert [str(t) for t in rj.GetBody1Rel().GetTargets()] == ["/World/cab/cab__door"]
     flap_obj = room_scene.object("flapbox")
     flap = stage.GetPrimAtPath("/World/flapbox/joints/flapbox__flap")
-    R = quat_to_matrix(_q(UsdPhysics.Joint(flap).GetLocalRot0Attr().Get()))
+    R = matrix_from_quat(quat_from_gf(UsdPhysics.Joint(flap).GetLocalRot0Attr().Get()))
     np.testing.assert_allclose(R @ [1, 0, 0], flap_obj.part("flap").joint.axis_array, atol=1e-6)
     for prim in stage.Traverse():
         if prim.IsA(UsdPhysics.Joint):
