@@ -126,7 +126,7 @@ def label_coverage(ov, part_labels: np.ndarray, gt_obj, cfg: ReconExamplesConfig
     import trimesh
     from scipy.spatial import cKDTree
 
-    from funart.geometry import transform_points
+    from funart.geometry import canonical_to_grid, transform_points
 
     R = ov.resolution
     part_labels = np.asarray(part_labels)
@@ -138,7 +138,7 @@ def label_coverage(ov, part_labels: np.ndarray, gt_obj, cfg: ReconExamplesConfig
         n = int(np.clip(cfg.coverage_samples_per_cell * part.mesh.area / ov.voxel_size_m**2, 256, 400_000))
         pts, _ = trimesh.sample.sample_surface(part.mesh, n, seed=seed + i)
         c = ov.canonical.forward(transform_points(gt_obj.T_world_obj, np.asarray(pts)))
-        cells = np.floor((c + 0.5) * R).astype(np.int64)
+        cells = np.floor(canonical_to_grid(c, R)).astype(np.int64)
         cells = np.unique(cells[np.all((cells >= 0) & (cells < R), axis=1)], axis=0)
         mine = np.asarray(ov.coords, dtype=np.int64)[part_labels == i + 1]
         hit = exact = 0

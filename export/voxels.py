@@ -20,6 +20,7 @@ import numpy as np
 import trimesh
 
 from funart.errors import ExportError
+from funart.geometry import cell_centres
 
 log = logging.getLogger(__name__)
 
@@ -43,8 +44,7 @@ class ObjectVoxels:
     def from_ovoxel(cls, ov) -> "ObjectVoxels":
         """The cells of an O-Voxel (``funart.ovoxel.OVoxel``) in the frame its tau maps from: the
         object frame for a prediction's O-Voxel (``funart.model.pipeline``)."""
-        centres_canonical = (np.asarray(ov.coords, dtype=np.float64) + 0.5) / ov.resolution - 0.5
-        return cls(ov.canonical.inverse(centres_canonical), ov.voxel_size_m)
+        return cls(ov.canonical.inverse(cell_centres(ov.coords, ov.resolution)), ov.voxel_size_m)
 
     def select(self, mask: np.ndarray, where: str = "mask") -> np.ndarray:
         """(M, 3) centres of the cells indexed by ``mask`` ((M,) int); errors name ``where``."""

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from funart.geometry import transform_points
+from funart.geometry import as_transform, transform_points
 from funart.scene import ArticulatedObject, FunctionalElement, Grounding, Joint, Part, Scores
 
 
@@ -35,7 +35,7 @@ def oracle_prediction(
     ``gt_obj.T_world_obj`` for a world-frame TSDF). T_world_pred: the predicted object's frame
     (default the GT object's); joints and groundings are re-expressed in it.
     """
-    T_frame_obj = np.eye(4) if T_frame_obj is None else np.asarray(T_frame_obj, dtype=np.float64)
+    T_frame_obj = as_transform(T_frame_obj)
     T_world_pred = gt_obj.T_world_obj if T_world_pred is None else np.asarray(T_world_pred, dtype=np.float64)
     T_pred_world = np.linalg.inv(T_world_pred)
     T_pred_frame = T_pred_world @ gt_obj.T_world_obj @ np.linalg.inv(T_frame_obj)

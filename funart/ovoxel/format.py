@@ -35,7 +35,7 @@ import numpy as np
 
 from funart.errors import InputError
 from funart.fsio import read_npz, write_npz
-from funart.geometry import Canonicalization
+from funart.geometry import Canonicalization, grid_to_canonical
 from funart.ovoxel.grid import encode
 
 log = logging.getLogger(__name__)
@@ -163,7 +163,7 @@ class OVoxel:
 
     def positions_canonical(self) -> np.ndarray:
         """(N, 3) float64 dual vertices in the canonical cube: (coords + v) / R - 0.5."""
-        return self.positions_grid() / self.resolution - 0.5
+        return grid_to_canonical(self.positions_grid(), self.resolution)
 
     def positions_metric(self) -> np.ndarray:
         """(N, 3) float64 dual vertices in the metric frame (tau^-1 of the canonical positions), m."""

@@ -35,7 +35,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from funart.errors import ConfigError, InputError
-from funart.geometry import Canonicalization
+from funart.geometry import Canonicalization, canonical_to_grid, cell_centres, grid_to_canonical
 from funart.ovoxel.format import TRELLIS_MARGIN, OVoxel
 from funart.ovoxel.grid import (
     AXES,
@@ -163,7 +163,7 @@ def tsdf_to_ovoxel_with_stats(
     R = config.resolution
 
     # 1. Candidate cells: point-occupied cells, dilated.
-    g = np.floor((canonical.forward(pts) + 0.5) * R).astype(np.int64)
+    g = np.floor(canonical_to_grid(canonical.forward(pts), R)).astype(np.int64)
     inside = in_range(g, R)
     if not inside.all():
         log.debug("tsdf_to_ovoxel: %d of %d surface points lie outside the canonical cube", int((~inside).sum()), len(g))
@@ -181,7 +181,7 @@ def tsdf_to_ovoxel_with_stats(
         while steps < config.max_grow_steps:
             new = _outside_cells(_crossed_edges(frontier, corners, R), cells, R)
             if len(new):
-                centre_world = canonical.inverse((decode(new, R) + 0.5) / R - 0.5)
+                centre_world = canonical.inverse(cell_centres(decode(new, R), R))
                 dist, _ = tree.query(centre_world, distance_upper_bound=config.grow_m)
                 new = new[np.isfinite(dist)]
             if len(new) == 0:
@@ -268,7 +268,7 @@ class _Corners:
         new = want[lookup(self.keys, want) < 0]
         if len(new) == 0:
             return
-        d, obs = _sample_chunked(self.tsdf, self.canonical.inverse(decode(new, Rc) / R - 0.5), self.chunk)
+        d, obs = _sample_chunked(self.tsdf, self.canonical.inverse(grid_to_canonical(decode(new, Rc), R)), self.chunk)
         keys = np.concatenate([self.keys, new])
         order = np.argsort(keys, kind="stable")
         self.keys = keys[order]

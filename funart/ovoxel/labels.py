@@ -28,7 +28,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from funart.errors import InputError
-from funart.geometry import is_rigid, transform_points
+from funart.geometry import as_transform, is_rigid, transform_points
 from funart.ovoxel.format import OVoxel
 from funart.scene import ArticulatedObject
 
@@ -143,7 +143,7 @@ def transfer_labels(
     """
     if not np.isfinite(max_distance_m) or max_distance_m <= 0:
         raise InputError(f"transfer_labels: max_distance_m must be positive, got {max_distance_m!r}")
-    T = np.eye(4) if T_frame_obj is None else np.asarray(T_frame_obj, dtype=np.float64)
+    T = as_transform(T_frame_obj)
     if not is_rigid(T):
         raise InputError("transfer_labels: T_frame_obj must be a (4, 4) rigid transform")
     part_names = ("base", *(p.name for p in obj.parts))

@@ -20,7 +20,7 @@ from collections.abc import Callable, Iterable
 import numpy as np
 
 from funart.errors import ModelError
-from funart.geometry import Canonicalization
+from funart.geometry import Canonicalization, as_transform
 from funart.model.adapters import tokens_from_features
 from funart.model.config import FUNCTIONAL, PRISMATIC, ROTATIONAL, fine_label_index
 from funart.model.targets import InstanceTargets
@@ -45,7 +45,7 @@ def instances_from_labels(
     metric frame (identity when the O-Voxel was built in the object frame).
     Returns (InstanceTargets, part_instance (N,), fie_instance (N,)).
     """
-    T = np.eye(4) if T_frame_obj is None else np.asarray(T_frame_obj, dtype=np.float64)
+    T = as_transform(T_frame_obj)
     R, t = T[:3, :3], T[:3, 3]
     part_labels, fie_labels = np.asarray(part_labels), np.asarray(fie_labels)
     classes, labels, axes, origins, limits = [], [], [], [], []
