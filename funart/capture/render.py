@@ -1,6 +1,6 @@
 """Ray-cast rendering of a SceneGraph: clean depth, instance ids, normals and Lambert-shaded RGB.
 
-Uses ``open3d.t.geometry.RaycastingScene`` (Embree, CPU). Instance ids: object index in
+Ray casting is ``funart.raycast.Raycaster`` (open3d's Embree scene, CPU). Instance ids: object index in
 ``scene.objects`` + 1; 0 for the room structure (floor, walls, ceiling) and for pixels that hit
 nothing. Every object is rendered at rest (all joints q = 0), placed by ``T_world_obj``; its base
 and each part are separate geometries sharing the object's id, FIE faces (handles, knobs, ...)
@@ -25,6 +25,7 @@ import trimesh
 
 from funart.datasets.rgbd import CameraIntrinsics
 from funart.errors import ConfigError, InputError
+from funart.raycast import Raycaster
 from funart.scene import SceneGraph
 
 log = logging.getLogger(__name__)
@@ -93,12 +94,9 @@ class SceneRenderer:
     """Holds the ray-casting scene of one SceneGraph; ``render`` draws a view from a camera pose."""
 
     def __init__(self, scene: SceneGraph, shading: ShadingConfig | None = None):
-        import open3d as o3d
-
         self.scene = scene
         self.shading = shading or ShadingConfig()
-        self._o3d = o3d
-        self._rc = o3d.t.geometry.RaycastingScene()
+        arrays: list[tuple[np.ndarray, np.ndarray]] = []
         geom_instance: list[int] = []
         face_albedo: list[np.ndarray] = []
         offsets: list[int] = []
@@ -107,12 +105,7 @@ class SceneRenderer:
 
         def add(mesh: trimesh.Trimesh, instance: int, albedo: np.ndarray, phase: np.ndarray) -> None:
             nonlocal n_faces
-            gid = self._rc.add_triangles(
-                o3d.core.Tensor(np.ascontiguousarray(mesh.vertices, dtype=np.float32)),
-                o3d.core.Tensor(np.ascontiguousarray(mesh.faces, dtype=np.uint32)),
-            )
-            if gid != len(geom_instance):
-                raise RuntimeError(f"open3d RaycastingScene returned geometry id {gid}, expected {len(geom_instance)}")
+            arrays.append((mesh.vertices, mesh.faces))
             geom_instance.append(instance)
             offsets.append(n_faces)
             face_albedo.append(albedo)
@@ -147,6 +140,7 @@ class SceneRenderer:
         self._phases = np.stack(self._phase) if self._phase else np.zeros((0, 3))
         if not geom_instance:
             raise InputError(f"scene {scene.name!r}: nothing to render (no room and no objects)")
+        self._caster = Raycaster(arrays)
 
     @property
     def instance_names(self) -> dict[int, str]:
@@ -162,7 +156,6 @@ class SceneRenderer:
 
     def cast(self, T_world_cam: np.ndarray, intrinsics: CameraIntrinsics) -> RenderResult:
         """Ray-cast one view (no shading): depth, ids, normals, albedo."""
-        o3d = self._o3d
         H, W = intrinsics.shape
         T = np.asarray(T_world_cam, dtype=np.float64)
         R = T[:3, :3].astype(np.float32)
@@ -172,15 +165,12 @@ class SceneRenderer:
         rays = np.empty((len(rc), 6), dtype=np.float32)
         rays[:, :3] = origin
         rays[:, 3:] = dirs
-        ans = self._rc.cast_rays(o3d.core.Tensor(rays))
-        t = ans["t_hit"].numpy()  # parameter along the z = 1 ray: the depth
-        gid = ans["geometry_ids"].numpy()
-        hit = np.isfinite(t) & (gid != o3d.t.geometry.RaycastingScene.INVALID_ID)
-        idx = np.flatnonzero(hit)
-        g = gid[idx].astype(np.int64)
-        prim = ans["primitive_ids"].numpy()[idx].astype(np.int64)
-        nrm = ans["primitive_normals"].numpy()[idx]
-        th = t[idx]
+        hits = self._caster.cast(rays)  # t: the parameter along the z = 1 ray, i.e. the depth
+        idx = np.flatnonzero(hits.hit)
+        g = hits.mesh[idx]
+        prim = hits.face[idx]
+        nrm = hits.normal[idx]
+        th = hits.t[idx]
         d = dirs[idx]
         n_pix = H * W
         depth = np.zeros(n_pix, dtype=np.float32)
@@ -235,10 +225,6 @@ class SceneRenderer:
 
     def closest_surface(self, points_world: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(N,) float64 distance (m) from world points to the nearest scene surface, (N,) uint16 its instance id."""
-        o3d = self._o3d
-        q = o3d.core.Tensor(np.ascontiguousarray(np.asarray(points_world, dtype=np.float32).reshape(-1, 3)))
-        ans = self._rc.compute_closest_points(q)
-        closest = ans["points"].numpy().astype(np.float64)
-        gid = ans["geometry_ids"].numpy().astype(np.int64)
+        closest, mesh = self._caster.closest_points(points_world)
         dist = np.linalg.norm(closest - np.asarray(points_world, dtype=np.float64).reshape(-1, 3), axis=1)
-        return dist, self._geom_instance[np.clip(gid, 0, len(self._geom_instance) - 1)]
+        return dist, self._geom_instance[np.clip(mesh, 0, len(self._geom_instance) - 1)]
