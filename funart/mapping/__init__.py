@@ -20,7 +20,8 @@ from funart.mapping.segment import (
     MaskSegmenter,
     make_segmenter,
 )
-from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, SurfaceConfig, SurfaceCrossings, TSDFConfig
+from funart.mapping.surface import SurfaceConfig, SurfaceCrossings
+from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, TSDFConfig
 
 __all__ = [
     "BuildStats",

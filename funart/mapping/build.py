@@ -27,7 +27,8 @@ import numpy as np
 
 from funart.datasets.rgbd import CameraIntrinsics, RGBDSequence
 from funart.mapping.segment import InstanceSegmenter, MaskSegmenter
-from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, SurfaceConfig, TSDFConfig
+from funart.mapping.surface import SurfaceConfig
+from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, TSDFConfig
 
 log = logging.getLogger(__name__)
 

@@ -6,7 +6,7 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from funart.mapping.tsdf import pack_coords
+from funart.mapping.keys import pack_coords
 
 
 def _forward_offsets(radius: int) -> np.ndarray:

@@ -15,7 +15,8 @@ from pathlib import Path
 
 from funart.errors import InputError
 from funart.fsio import atomic_output_dir, npz_bytes, read_npz
-from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, SurfaceConfig, TSDFConfig
+from funart.mapping.surface import SurfaceConfig
+from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, TSDFConfig
 
 MAP_FORMAT = "funart-instance-tsdf"
 MAP_VERSION = 1

@@ -25,6 +25,8 @@ import numpy as np
 from funart.datasets.rgbd import RGBDFrame
 from funart.errors import ConfigError, InputError
 from funart.mapping.components import cell_components
+from funart.mapping.keys import pack_coords
+from funart.mapping.surface import surface_normals
 from funart.mapping.tsdf import InstanceTSDF
 
 log = logging.getLogger(__name__)
@@ -133,7 +135,7 @@ class GeometricSegmenter(InstanceSegmenter):
         cr = tsdf.crossings()
         if len(cr.points) == 0:
             return
-        labels = self.segment_points(cr.points, cr.cells, tsdf.surface_normals(cr.points), tsdf.voxel_size_m)
+        labels = self.segment_points(cr.points, cr.cells, surface_normals(tsdf, cr.points), tsdf.voxel_size_m)
         # background first, then objects, so an object wins a voxel two crossings share
         bg = labels == 0
         tsdf.set_labels(cr.voxels[bg], np.zeros(int(bg.sum()), dtype=np.int64))
@@ -286,8 +288,6 @@ class GeometricSegmenter(InstanceSegmenter):
     @staticmethod
     def _regrow(labels: np.ndarray, boundary: np.ndarray, cells: np.ndarray, steps: int) -> np.ndarray:
         """Give boundary points to a labelled neighbour cell (26-neighbourhood), ``steps`` times."""
-        from funart.mapping.tsdf import pack_coords
-
         labels = labels.copy()
         offs = np.stack(np.meshgrid([-1, 0, 1], [-1, 0, 1], [-1, 0, 1], indexing="ij"), axis=-1).reshape(-1, 3)
         for _ in range(steps):

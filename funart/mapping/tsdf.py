@@ -29,36 +29,25 @@ a false rim.
 Distances are projective (along the optical axis, as in KinectFusion / open3d): exact at the
 surface, and larger than the Euclidean distance away from it by up to 1 / cos(viewing angle);
 the zero level set, which is what surfaces and O-Voxels use, is unaffected.
+
+Surfaces (zero crossings, cleaned instance labels, normals) are extracted by
+``funart.mapping.surface``; block keys are ``funart.mapping.keys``.
 """
 
 from __future__ import annotations
 
 import logging
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
 from funart.datasets.rgbd import CameraIntrinsics
 from funart.errors import ConfigError, InputError
+from funart.mapping.keys import pack_coords, unpack_keys
+from funart.mapping.surface import SurfaceConfig, SurfaceCrossings, clean_instance_labels, edge_crossings
 
 log = logging.getLogger(__name__)
-
-_OFF = 1 << 20  # packed coordinates hold -2^20 .. 2^20 - 1 per axis
-_MASK = (1 << 21) - 1
-
-
-def pack_coords(c: np.ndarray) -> np.ndarray:
-    """(N, 3) int coordinates in [-2^20, 2^20) -> (N,) int64 keys whose order is lexicographic."""
-    c = np.asarray(c, dtype=np.int64) + _OFF
-    return (c[:, 0] << 42) | (c[:, 1] << 21) | c[:, 2]
-
-
-def unpack_keys(k: np.ndarray) -> np.ndarray:
-    """Inverse of ``pack_coords``: (N,) int64 -> (N, 3) int64."""
-    k = np.asarray(k, dtype=np.int64)
-    return np.stack([(k >> 42) & _MASK, (k >> 21) & _MASK, k & _MASK], axis=1) - _OFF
-
 
 @dataclass(frozen=True)
 class TSDFConfig:
@@ -90,46 +79,6 @@ class TSDFConfig:
     @property
     def truncation_m(self) -> float:
         return self.truncation_voxels * self.voxel_size_m
-
-
-@dataclass(frozen=True)
-class SurfaceConfig:
-    """How surfaces and object point sets come out of the TSDF.
-
-    A zero crossing is kept on a grid edge whose two voxels are observed, not clamped
-    (|tsdf| < truncation) and differ by at most ``max_jump_voxels`` voxel sizes (larger jumps are
-    occlusion boundaries, not surfaces). An instance's surface points are split into connected
-    components (26-neighbourhood of their grid cells); components with fewer than
-    ``min_component_fraction`` of the instance's points are removed (stray mislabelled splinters),
-    and instances with fewer than ``min_instance_points`` points left are dropped.
-    """
-
-    max_jump_voxels: float = 4.0
-    min_component_fraction: float = 0.05
-    min_instance_points: int = 20
-
-    def __post_init__(self) -> None:
-        if not self.max_jump_voxels > 0:
-            raise ConfigError(f"SurfaceConfig.max_jump_voxels: expected > 0, got {self.max_jump_voxels!r}")
-        if not 0 <= self.min_component_fraction < 1:
-            raise ConfigError(f"SurfaceConfig.min_component_fraction: expected [0, 1), got {self.min_component_fraction!r}")
-        if self.min_instance_points < 1:
-            raise ConfigError(f"SurfaceConfig.min_instance_points: expected >= 1, got {self.min_instance_points!r}")
-
-
-@dataclass(frozen=True, eq=False)
-class SurfaceCrossings:
-    """Zero crossings of the TSDF on grid edges (all labels).
-
-    points: (P, 3) float64 world, m. labels: (P,) int64 fused instance label (0 = background).
-    cells: (P, 3) int64 voxel coordinates of the edge's lower end. voxels: (P,) int64 flat
-    storage index of the end nearer the surface (the voxel whose label the crossing carries).
-    """
-
-    points: np.ndarray
-    labels: np.ndarray
-    cells: np.ndarray
-    voxels: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -476,85 +425,18 @@ class InstanceTSDF:
         sl[flat] = L
         sc[flat] = C
 
-    # -- surfaces ----------------------------------------------------------------------------
+    # -- surfaces (funart.mapping.surface) ------------------------------------------------------
     def crossings(self) -> SurfaceCrossings:
-        """All zero crossings of the TSDF on grid edges (cached until the map changes)."""
-        if "crossings" in self._cache:
-            return self._cache["crossings"]
-        trunc = np.float32(self.truncation_m)
-        max_jump = self.surface_config.max_jump_voxels * self.voxel_size_m
-        tsdf_f = self._tsdf.reshape(-1)
-        w_f = self._weight.reshape(-1)
-        n_flat = self._n * self._B3
-        cand = np.flatnonzero((w_f[:n_flat] > 0) & (np.abs(tsdf_f[:n_flat]) < trunc))
-        coords = self.voxel_coords(cand)
-        d0 = tsdf_f[cand].astype(np.float64)
-        pts, cells, vox = [], [], []
-        for axis in range(3):
-            e = np.zeros(3, dtype=np.int64)
-            e[axis] = 1
-            nb = self.lookup(coords + e)
-            ok = nb >= 0
-            safe = np.where(ok, nb, 0)
-            d1 = tsdf_f[safe].astype(np.float64)
-            ok &= (w_f[safe] > 0) & (np.abs(d1) < trunc)
-            ok &= (d0 >= 0) != (d1 >= 0)
-            ok &= np.abs(d0 - d1) <= max_jump
-            i = np.flatnonzero(ok)
-            lam = d0[i] / (d0[i] - d1[i])
-            p = coords[i].astype(np.float64)
-            p[:, axis] += lam
-            pts.append(p * self.voxel_size_m)
-            cells.append(coords[i])
-            vox.append(np.where(np.abs(d0[i]) <= np.abs(d1[i]), cand[i], nb[i]))
-        points = np.concatenate(pts) if pts else np.zeros((0, 3))
-        voxels = np.concatenate(vox).astype(np.int64) if vox else np.zeros(0, np.int64)
-        out = SurfaceCrossings(
-            points=points,
-            labels=self.labels_at(voxels),
-            cells=np.concatenate(cells) if cells else np.zeros((0, 3), np.int64),
-            voxels=voxels,
-        )
-        self._cache["crossings"] = out
-        return out
-
-    def surface_normals(self, points_world: np.ndarray) -> np.ndarray:
-        """(N, 3) unit normals (pointing to free space) from the TSDF gradient; NaN where unobserved."""
-        p = np.asarray(points_world, dtype=np.float64).reshape(-1, 3)
-        h = 0.5 * self.voxel_size_m
-        grad = np.zeros_like(p)
-        ok = np.ones(len(p), dtype=bool)
-        for a in range(3):
-            e = np.zeros(3)
-            e[a] = h
-            dp, op = self.sample(p + e)
-            dm, om = self.sample(p - e)
-            grad[:, a] = (dp.astype(np.float64) - dm) / (2 * h)
-            ok &= op & om
-        norm = np.linalg.norm(grad, axis=1)
-        ok &= norm > 1e-6
-        out = np.full_like(p, np.nan)
-        out[ok] = grad[ok] / norm[ok, None]
-        return out
+        """All zero crossings of the TSDF on grid edges (``edge_crossings``; cached until the map changes)."""
+        if "crossings" not in self._cache:
+            self._cache["crossings"] = edge_crossings(self)
+        return self._cache["crossings"]
 
     def crossing_instance_labels(self) -> np.ndarray:
-        """(P,) int64 instance label of every crossing after cleaning (0 = background or removed)."""
-        if "clean_labels" in self._cache:
-            return self._cache["clean_labels"]
-        from funart.mapping.components import keep_major_components
-
-        cr = self.crossings()
-        cfg = self.surface_config
-        clean = np.zeros(len(cr.labels), dtype=np.int64)
-        for lab in np.unique(cr.labels):
-            if lab <= 0:
-                continue
-            sel = np.flatnonzero(cr.labels == lab)
-            kept = sel[keep_major_components(cr.cells[sel], cfg.min_component_fraction)]
-            if len(kept) >= cfg.min_instance_points:
-                clean[kept] = lab
-        self._cache["clean_labels"] = clean
-        return clean
+        """(P,) int64 instance label of every crossing after cleaning (``clean_instance_labels``; cached)."""
+        if "clean_labels" not in self._cache:
+            self._cache["clean_labels"] = clean_instance_labels(self.crossings(), self.surface_config)
+        return self._cache["clean_labels"]
 
     def _instances(self) -> dict[int, np.ndarray]:
         if "instances" in self._cache:
@@ -606,4 +488,4 @@ class InstanceTSDF:
         return m
 
 
-__all__ = ["InstanceMeta", "InstanceTSDF", "SurfaceConfig", "SurfaceCrossings", "TSDFConfig", "pack_coords", "unpack_keys"]
+__all__ = ["InstanceMeta", "InstanceTSDF", "TSDFConfig"]

@@ -11,7 +11,7 @@ from funart.datasets.rgbd import CameraIntrinsics
 from funart.errors import ConfigError, InputError
 from funart.geometry import rotation_about_axis
 from funart.mapping import InstanceTSDF, TSDFConfig, load_map, save_map
-from funart.mapping.tsdf import pack_coords, unpack_keys
+from funart.mapping.keys import pack_coords, unpack_keys
 from funart.scene import ArticulatedObject, SceneGraph
 
 VOXEL = 0.02
