@@ -11,7 +11,7 @@ import numpy as np
 import trimesh
 
 from funart.errors import InputError
-from funart.geometry import as_transform
+from funart.geometry import as_transform, transform_points
 from funart.render.camera import VIEW_DIRECTIONS, fit_camera, intrinsics
 from funart.render.images import draw_segments, label_image, tile_images
 from funart.render.raster import RGB, raycast_arrays, shade
@@ -159,6 +159,14 @@ def box_corners(bounds: np.ndarray) -> np.ndarray:
     return np.array([[bounds[i][0], bounds[j][1], bounds[k][2]] for i in (0, 1) for j in (0, 1) for k in (0, 1)])
 
 
+def enclosing_bounds(point_sets: Sequence[np.ndarray], empty: str) -> np.ndarray:
+    """(2, 3) axis-aligned bounds of (N_i, 3) point sets; InputError ``empty`` when there are none."""
+    if not point_sets:
+        raise InputError(empty)
+    p = np.concatenate(point_sets)
+    return np.stack([p.min(0), p.max(0)])
+
+
 def state_bounds(obj: ArticulatedObject, states: Sequence[Mapping[str, float]] = ({},)) -> np.ndarray:
     """(2, 3) object-frame bounds enclosing the object at every state (from posed part boxes)."""
     pts = []
@@ -166,13 +174,8 @@ def state_bounds(obj: ArticulatedObject, states: Sequence[Mapping[str, float]] =
         pts.append(box_corners(obj.base_mesh.bounds))
     part_corners = {p.name: box_corners(p.mesh.bounds) for p in obj.parts if p.mesh is not None}
     for q in states:
-        for name, c in part_corners.items():
-            T = obj.T_obj_part(name, q)
-            pts.append(c @ T[:3, :3].T + T[:3, 3])
-    if not pts:
-        raise InputError(f"render: object {obj.name!r} has no geometry")
-    p = np.concatenate(pts)
-    return np.stack([p.min(0), p.max(0)])
+        pts += [transform_points(obj.T_obj_part(name, q), c) for name, c in part_corners.items()]
+    return enclosing_bounds(pts, f"render: object {obj.name!r} has no geometry")
 
 
 def render_object_states(
@@ -228,5 +231,5 @@ def render_object_states(
     return tile_images(tiles, cols=len(states))
 
 
-__all__ = ["AXIS_COLORS", "FIE_COLORS", "KIND_COLORS", "AxisSegment", "box_corners", "default_states", "joint_axis_segments",
+__all__ = ["AXIS_COLORS", "FIE_COLORS", "KIND_COLORS", "AxisSegment", "box_corners", "default_states", "enclosing_bounds", "joint_axis_segments",
            "object_face_colors", "object_meshes", "open_value", "posed_arrays", "render_object_states", "state_bounds"]

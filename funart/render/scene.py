@@ -8,10 +8,18 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 import trimesh
 
-from funart.errors import InputError
+from funart.geometry import transform_points
 from funart.render.camera import fit_camera, intrinsics
 from funart.render.images import draw_segments, label_image, tile_images
-from funart.render.objects import AXIS_COLORS, box_corners, joint_axis_segments, object_face_colors, posed_arrays, state_bounds
+from funart.render.objects import (
+    AXIS_COLORS,
+    box_corners,
+    enclosing_bounds,
+    joint_axis_segments,
+    object_face_colors,
+    posed_arrays,
+    state_bounds,
+)
 from funart.render.raster import RGB, face_colors, raycast_arrays, shade
 from funart.scene import SceneGraph
 
@@ -43,14 +51,8 @@ def scene_bounds(scene: SceneGraph) -> np.ndarray:
     if scene.room is not None:
         r = scene.room
         return np.array([[0.0, 0.0, 0.0], [r.size_x_m, r.size_y_m, r.height_m]])
-    pts = []
-    for obj in scene.objects:
-        corners = box_corners(state_bounds(obj))
-        pts.append(corners @ obj.T_world_obj[:3, :3].T + obj.T_world_obj[:3, 3])
-    if not pts:
-        raise InputError(f"render_scene: scene {scene.name!r} has no room and no objects")
-    p = np.concatenate(pts)
-    return np.stack([p.min(0), p.max(0)])
+    pts = [transform_points(obj.T_world_obj, box_corners(state_bounds(obj))) for obj in scene.objects]
+    return enclosing_bounds(pts, f"render_scene: scene {scene.name!r} has no room and no objects")
 
 
 def render_scene(
