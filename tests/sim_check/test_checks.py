@@ -89,6 +89,23 @@ def test_axis_mismatch():
     assert checks.axis_mismatch(np.array([0, 0, 1.0]), np.array([0, 1.0, 0]))[0]
 
 
+def test_scene_joint_sign_relates_scene_and_mujoco_values():
+    """A turned cabinet: the exported joint follows the scene axis (+1); the opposite axis, as a
+    resolved direction before write-back, is -1; an axis the model does not have is a mismatch."""
+    from funart.geometry import rotation_about_axis
+    from funart.sim_check.runner import build_sim
+
+    T = make_transform(rotation_about_axis((0, 0, 1), 0.7), (1.0, 2.0, 0.0))
+    scene, coll = scene_of(cabinet(T_world_obj=T))
+    sim, _ = build_sim(scene, coll)
+    obj = scene.object("cab")
+    door = obj.part("door").joint.axis_array
+    assert checks.scene_joint_sign(sim, obj, "door") == (False, 1.0)
+    assert checks.scene_joint_sign(sim, obj, "door", -door) == (False, -1.0)
+    assert checks.scene_joint_sign(sim, obj, "drawer")[1] == 1.0
+    assert checks.scene_joint_sign(sim, obj, "door", np.array([1.0, 0.0, 0.0]))[0]
+
+
 # ---- flags in a full check ----------------------------------------------------------------------
 def test_ground_truth_cabinet_is_clean():
     rep = run(cabinet())

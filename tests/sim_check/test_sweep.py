@@ -9,7 +9,7 @@ import pytest
 
 from funart.errors import SimCheckError
 from funart.sim_check.model import SimModel
-from funart.sim_check.sweep import JointProbe, SweepConfig, direction_values, sweep_joint
+from funart.sim_check.sweep import JointProbe, SweepConfig, direction_values, refine_first_contact, sweep_joint
 
 from helpers import add_base, add_part, add_room_box, new_spec
 
@@ -41,6 +41,19 @@ def test_slide_first_contact_partner_and_free_range():
     assert not s.collided[s.values < 0.449].any() and s.collided[(s.values > 0.453) & (s.values < 0.56)].all()
     assert not s.collided[s.values > 0.575].any()  # past the stop (it is 20 mm thick)
     assert np.all(np.diff(s.values) > 0) and 0.0 in s.values
+
+
+def test_refine_first_contact_bisects_to_the_contact():
+    sim = slider_model()
+    probe = JointProbe(sim, "o", "cube", SweepConfig())
+    hit = probe.evaluate(0.5)
+    assert hit.collided and not probe.evaluate(0.4).collided
+    for iters, tol in ((0, 0.1), (6, 0.1 / 2**6), (12, 0.1 / 2**12)):
+        free, blocked, sample = refine_first_contact(probe, 0.4, 0.5, hit, iters)
+        # the cube collides once it is 2 mm past the stop face at q = 0.45
+        assert free <= 0.452 + 1e-6 <= blocked + 1e-6 and blocked - free == pytest.approx(tol)
+        assert sample.collided and sample.penetration > probe.config.penetration_tol_m
+    probe.restore()
 
 
 def test_clearance_from_geom_gap():
