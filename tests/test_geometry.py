@@ -21,6 +21,7 @@ from funart.geometry import (
     matrix_from_quat,
     matrix_from_rpy,
     outward_normal,
+    point_line_distance,
     quat_from_matrix,
     rotation_about_axis,
     rotation_between,
@@ -86,6 +87,15 @@ def test_points_move_directions_only_turn():
     np.testing.assert_allclose(transform_directions(T, [[1.0, 0, 0], [0, 0, 2.0]]), [[0, 1.0, 0], [0, 0, 2.0]], atol=1e-12)
     pts = np.random.default_rng(2).normal(size=(5, 3))
     np.testing.assert_allclose(transform_points(invert_transform(T), transform_points(T, pts)), pts, atol=1e-12)
+
+
+def test_point_line_distance_and_is_rigid():
+    d = point_line_distance(np.array([[0, 3.0, 4.0], [7.0, 0, 0]]), (5.0, 0, 0), (2.0, 0, 0))  # the x axis
+    np.testing.assert_allclose(d, [5.0, 0.0])
+    assert point_line_distance(np.array([1.0, 1.0, 0]), np.zeros(3), (0, 0, 1.0)) == pytest.approx(np.sqrt(2))
+    assert is_rigid(make_transform(rotation_about_axis((1, 2, 3), 0.4), (1, 2, 3)))
+    assert not is_rigid(np.diag([1.0, 1.0, -1.0, 1.0]))  # a reflection
+    assert not is_rigid(np.diag([2.0, 1.0, 1.0, 1.0])) and not is_rigid(np.eye(3))
 
 
 def test_unit_and_frame_from_xz():
