@@ -9,8 +9,9 @@ of a procedural object) every cell falls into a column (u, v) of the face's imag
 - depth of a cell = its dual vertex's coordinate along f in grid units (larger = nearer the
   viewer); ``front[v, u]`` = the largest depth in the column (NaN where the column is empty).
 - ``inplane[v, u]``: a cell of the column's front band (within ``band`` grid units of its front,
-  one more for faces looking along +x / +y / +z, see ``face_map``) has an edge-crossing flag along u or v: the surface turns into the face there (gaps between
-  panels, grooves, the silhouette). TRELLIS.2's flags record crossings at voxel resolution, so a
+  one more for faces looking along +x / +y / +z, see ``face_map``) has an edge-crossing flag
+  along u or v: the surface turns into the face there (gaps between panels, grooves, the
+  silhouette). TRELLIS.2's flags record crossings at voxel resolution, so a
   2 mm gap between two doors shows up at R = 64 (1.7 cm cells) as a line of such columns.
 - ``behind[v, u]``: some 4-neighbour's front is nearer by more than ``step`` grid units (the far
   side of a depth step: the edge of an overlay door, around a protruding handle).
@@ -56,26 +57,6 @@ class FaceMap:
     u_offset: int
     v_offset: int
     resolution: int
-
-    @property
-    def f_axis(self) -> int:
-        return FACES[self.face][0]
-
-    @property
-    def f_sign(self) -> int:
-        return FACES[self.face][1]
-
-    @property
-    def u_axis(self) -> int:
-        return FACES[self.face][2]
-
-    @property
-    def u_sign(self) -> int:
-        return FACES[self.face][3]
-
-    @property
-    def v_axis(self) -> int:
-        return FACES[self.face][4]
 
     @property
     def valid(self) -> np.ndarray:
