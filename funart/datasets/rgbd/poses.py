@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from funart.errors import InputError
-from funart.geometry import is_rigid, make_transform, rotation_between
+from funart.geometry import is_rigid, make_transform, matrix_from_quat, rotation_between
 
 log = logging.getLogger(__name__)
 
@@ -69,14 +69,13 @@ def matrix_file(path: Path) -> np.ndarray:
 
 
 def quaternion_pose(t_xyz: np.ndarray, q_xyzw: np.ndarray, where: str) -> np.ndarray:
-    """(4, 4) from a translation and a unit quaternion (x, y, z, w; Hamilton, scalar last)."""
-    from scipy.spatial.transform import Rotation
-
+    """(4, 4) from a translation and a unit quaternion (x, y, z, w; Hamilton, scalar last, as TUM
+    writes it; reordered to funart.geometry's scalar-first (w, x, y, z))."""
     q = np.asarray(q_xyzw, dtype=np.float64)
     n = float(np.linalg.norm(q))
     if not np.all(np.isfinite(q)) or abs(n - 1.0) > 1e-2:
         raise InputError(f"{where}: expected a unit quaternion qx qy qz qw, got norm {n:.4g}")
-    return make_transform(Rotation.from_quat(q / n).as_matrix(), np.asarray(t_xyz, dtype=np.float64))
+    return make_transform(matrix_from_quat(np.r_[q[3], q[:3]]), np.asarray(t_xyz, dtype=np.float64))
 
 
 def opengl_to_opencv(T_world_glcam: np.ndarray) -> np.ndarray:
