@@ -58,7 +58,10 @@ def main(argv: list[str] | None = None) -> int:
         parser.print_help()
         return 1
     try:
-        return int(args._run(args) or 0)
+        from funart.manifest import cli_spec, output_context
+
+        with output_context(cli_spec(parser, sys.argv[1:] if argv is None else argv, args)):
+            return int(args._run(args) or 0)
     except FunArtError as exc:
         print(f"funart {args.command}: error: {exc}", file=sys.stderr)
         return 2

@@ -36,7 +36,7 @@ import numpy as np
 
 from funart.assets_path import asset_path
 from funart.errors import ConfigError, FunArtError, InputError
-from funart.fsio import atomic_output_dir, atomic_write_text
+from funart.fsio import atomic_output_dir, atomic_write_text, set_output_status
 from funart.scene import ArticulatedObject, Room, SceneGraph, sanitize_name, write_scene
 
 log = logging.getLogger(__name__)
@@ -509,6 +509,8 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
         report = build_report(seq_dir, config, stages, scene, notes, error)
         atomic_write_text(tmp / "report.json", json.dumps(report, indent=1, default=str))
         atomic_write_text(tmp / "report.html", report_html(report, sim_pictures))
+        if error is not None:
+            set_output_status(tmp, "failed", error)
     return RunResult(out_dir, report["status"], list(stages.records.values()), error, report)
 
 

@@ -22,6 +22,7 @@ from funart.backbone.train_vae import (
     train,
 )
 from funart.errors import ConfigError
+from funart.manifest import MANIFEST_NAME
 
 TINY = NativeArchitecture(
     encoder_channels=(8, 8, 16, 16, 16),
@@ -76,7 +77,7 @@ def test_export_loads_as_backbone_and_evaluates(tmp_path, shapes16):
     res = train(tiny_cfg(steps=4), shapes16, tmp_path / "run")
     model = tmp_path / "run" / "model"
     assert sorted(p.name for p in model.iterdir()) == [
-        "decoder.json", "decoder.safetensors", "encoder.json", "encoder.safetensors", "training.json"
+        "decoder.json", "decoder.safetensors", "encoder.json", "encoder.safetensors", MANIFEST_NAME, "training.json"
     ]
     assert all(v.dtype == torch.float16 for v in load_file(str(model / "encoder.safetensors")).values())
     bb = load_backbone(model, device="cpu")

@@ -28,6 +28,7 @@ from funart.cli import main
 from funart.datasets.rgbd import CameraIntrinsics, read_sequence
 from funart.errors import ConfigError
 from funart.scene import ArticulatedObject, Room, SceneGraph, save_scene
+from funart.manifest import MANIFEST_NAME
 
 SMALL = dict(frames=12, width=64, height=48)
 
@@ -149,7 +150,7 @@ def test_capture_is_deterministic(scene, tmp_path):
     cfg = CaptureConfig(seed=7, **SMALL)
     capture_to_disk(scene, tmp_path / "a", cfg)
     capture_to_disk(scene, tmp_path / "b", cfg)
-    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file() and p.name != MANIFEST_NAME)
     assert len(files) == 1 + 4 * cfg.frames
     for f in files:
         assert (tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes(), f

@@ -13,12 +13,13 @@ from funart.export import FORMATS, get_format
 from funart.export.bundle import REPORT_FILE, export_scene
 from funart.export.collision import CollisionResult, SceneCollision
 from funart.scene import save_scene
+from funart.manifest import MANIFEST_NAME
 
 
 def test_export_scene_writes_all_formats_and_a_report(room_scene, room_collision, tmp_path):
     report = export_scene(room_scene, room_collision, tmp_path / "out")
     assert report.ok
-    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [REPORT_FILE, "mjcf", "urdf", "usd"]
+    assert sorted(p.name for p in (tmp_path / "out").iterdir()) == [REPORT_FILE, MANIFEST_NAME, "mjcf", "urdf", "usd"]
     data = json.loads((tmp_path / "out" / REPORT_FILE).read_text())
     assert data["ok"] and data["schema"] == "funart.export_report"
     assert data["formats"]["usd"]["main"] == "usd/scene.usda"
@@ -49,7 +50,7 @@ def test_cli_export(room_scene, coacd_cache, tmp_path, capsys):
     out = tmp_path / "export"
     rc = main(["export", str(tmp_path / "scene"), "--out", str(out), "--fast", "--cache", str(coacd_cache), "--formats", "mjcf,usd"])
     assert rc == 0
-    assert sorted(p.name for p in out.iterdir()) == [REPORT_FILE, "mjcf", "usd"]
+    assert sorted(p.name for p in out.iterdir()) == [REPORT_FILE, MANIFEST_NAME, "mjcf", "usd"]
     assert "agreement: ok" in capsys.readouterr().err
     data = json.loads((out / REPORT_FILE).read_text())
     assert data["ok"] and set(data["formats"]) == {"mjcf", "usd"}

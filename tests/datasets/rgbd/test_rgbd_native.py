@@ -11,6 +11,7 @@ from PIL import Image
 from funart.datasets.rgbd import CameraIntrinsics, RGBDFrame, RGBDSequence, read_sequence, write_sequence
 from funart.errors import InputError
 from funart.geometry import make_transform, rotation_about_axis
+from funart.manifest import MANIFEST_NAME
 
 W, H = 16, 12
 
@@ -57,7 +58,7 @@ def test_write_is_deterministic_and_replaces(tmp_path):
     seq = make_sequence(2)
     write_sequence(seq, tmp_path / "a")
     write_sequence(seq, tmp_path / "b")
-    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file())
+    files = sorted(p.relative_to(tmp_path / "a") for p in (tmp_path / "a").rglob("*") if p.is_file() and p.name != MANIFEST_NAME)
     assert files and all((tmp_path / "a" / f).read_bytes() == (tmp_path / "b" / f).read_bytes() for f in files)
     write_sequence(make_sequence(1), tmp_path / "a")
     assert len(read_sequence(tmp_path / "a")) == 1
