@@ -26,5 +26,6 @@ fi
 .venv/bin/python -m pip install -q --upgrade pip
 # The CPU build of torch first (a plain `torch` requirement would pull a multi-GB CUDA build).
 .venv/bin/python -c "import torch" 2>/dev/null || .venv/bin/python -m pip install -q "torch==2.13.0"
-.venv/bin/python -m pip install -q -e ".[dev]"
+# The ray extra too: the tests run `funart batch --backend ray` on a local Ray instance.
+.venv/bin/python -m pip install -q -e ".[dev,ray]"
 echo "FunArt is set up in $(pwd)/.venv"
