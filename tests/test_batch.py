@@ -254,6 +254,20 @@ def test_generate_capture_run_on_ray_equal_the_process_pool(ray_local, tmp_path,
     capsys.readouterr()
 
 
+@needs_ray
+def test_ray_address_connects_to_a_running_cluster(ray_local, tmp_path):
+    """--ray-address: a separate ``funart batch`` process joins the module's Ray instance
+    (started here, so a cluster is tested only locally) instead of starting its own."""
+    address = ray_local.get_runtime_context().gcs_address
+    cmd = [str(Path(sys.executable).with_name("funart")), "batch", "generate", "--scenes", "2", "--objects", "1", "--out", str(tmp_path / "gen"),
+           "--backend", "ray", "--ray-address", address, "--cpus-per-item", "0.5", "--quiet"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    assert "2 items: 2 ok, 0 failed" in proc.stdout
+    assert read_manifest(tmp_path / "gen").config["ray_address"] == address
+    assert run_batch(_square, [{"x": 3}], BatchConfig(backend="ray"))[0].output == {"y": 9}  # the cluster it joined still serves
+
+
 def test_cli_resume_and_a_failed_item(tmp_path, capsys):
     from funart.procgen import generate_object
     from funart.scene import Room, SceneGraph, save_scene
