@@ -25,5 +25,5 @@ setup(
         "funart.sim_check": "sim_check",
         "funart.assets": "assets",
     },
-    package_data={"funart.assets": ["*", "**/*"], "funart.viewer": ["static/*", "static/vendor/*"]},
+    package_data={"funart.assets": ["*", "**/*"], "funart.viewer": ["static/*", "static/vendor/*"], "funart.train": ["recipes/*.toml"]},
 )

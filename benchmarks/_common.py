@@ -2,20 +2,13 @@
 
 from __future__ import annotations
 
-import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 
-
-def git_sha() -> str:
-    """Short commit of the checkout the benchmark ran on ("unknown" outside git)."""
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
-    except Exception:
-        return "unknown"
+from funart.provenance import git_sha  # noqa: E402,F401  (re-exported for the bench scripts)
 
 
 def timed(fn: Callable[[], object], repeats: int, warmup: int, budget_s: float | None = None) -> list[float]:

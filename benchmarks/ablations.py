@@ -114,16 +114,15 @@ def gt_mesh_data(objs, extractor, resolution: int) -> list[Labelled]:
 
 
 def cached_data(work: Path, model_cfg, resolution: int) -> list[Labelled]:
-    """The training examples of ``benchmarks/train_predictor.py`` (``<work>/examples/train``):
-    GT-mesh examples (procedural + PartNet-Mobility, with their O-Voxels from ``<work>/ovox``) and
-    the reconstructed ones of ``benchmarks/recon_examples.py`` (``rc_*``; their O-Voxels are not
-    stored, so the FunUSD variant, which encodes O-Voxels itself, trains on the GT-mesh ones)."""
-    import train_predictor
-
+    """The training examples of ``funart train`` (``<work>/examples/train``): GT-mesh examples
+    (procedural + PartNet-Mobility, with their O-Voxels from ``<work>/ovox``) and the reconstructed
+    ones of ``funart train recon`` (``rc_*``; their O-Voxels are not stored, so the FunUSD
+    variant, which encodes O-Voxels itself, trains on the GT-mesh ones)."""
     from funart.fsio import read_npz
     from funart.ovoxel.format import read_ovoxel
+    from funart.train.prepare import split_examples
 
-    examples = train_predictor.load_split(work, "train")
+    examples = split_examples(work, "train")
     out = []
     for e in examples:
         route = "tsdf" if e.name.startswith("rc_") else "mesh"
@@ -137,7 +136,7 @@ def cached_data(work: Path, model_cfg, resolution: int) -> list[Labelled]:
             cached = read_npz(sel)
             if int(cached["num_surface"].reshape(-1)[0]) < model_cfg.num_surface_tokens or int(cached["num_latent"].reshape(-1)[0]) < model_cfg.num_latent_tokens:
                 raise ConfigError(f"{sel}: cached selection of {int(cached['num_surface'].reshape(-1)[0])} / {int(cached['num_latent'].reshape(-1)[0])} tokens, "
-                                  f"the preset needs N = {model_cfg.num_surface_tokens} / L = {model_cfg.num_latent_tokens}; rerun train_predictor.py features")
+                                  f"the preset needs N = {model_cfg.num_surface_tokens} / L = {model_cfg.num_latent_tokens}; rerun funart train features")
             index = np.asarray(cached["surface_index"], np.int64)[: model_cfg.num_surface_tokens]
         out.append(Labelled(e.name, ov, e, route, index))
     return out
@@ -154,7 +153,8 @@ def recon_data(split, n_scenes: int, extractor, args) -> list[Labelled]:
         item = SceneItem(f"train_scene_s{seed}", "procgen-scene", seed=seed, n_objects=args.objects_per_scene, capture=capture)
         gt = split.materialise_scene(item)
         seq = split.sequence(item, args.out / "cache" / "sequences")
-        objects, ovoxels, _, _, _ = accuracy._recon_objects(seq, args, "auto")
+        recon = accuracy._reconstruct(seq, args, "auto")
+        objects, ovoxels = recon.instances, recon.ovoxels
         by_name = {o.name: o for o in gt.objects}
         for inst, ov in zip(objects, ovoxels):
             gt_obj = by_name.get(inst.gt_name or "")
@@ -168,24 +168,23 @@ def recon_data(split, n_scenes: int, extractor, args) -> list[Labelled]:
 # ------------------------------------------------------------------------------------------------
 # one variant
 # ------------------------------------------------------------------------------------------------
-class ModelMethod(accuracy.Method):
-    """A trained decoder + its feature extractor, optionally with SVD axes (``svd_axes``)."""
+class ModelMethod:
+    """A trained decoder + its feature extractor (``funart.pipeline.methods.DecoderMethod``),
+    optionally with SVD axes (``svd_axes``)."""
 
     def __init__(self, name: str, model, extractor, svd: bool, min_score: float):
         from funart.model.inference import InferenceConfig, PartPredictor
+        from funart.pipeline.methods import DecoderMethod
 
         self.name = name
         self.predictor = PartPredictor(model, "cpu", InferenceConfig(min_score=min_score))
+        self.decoder = DecoderMethod(self.predictor, extractor)
         self.extractor, self.svd = extractor, svd
 
-    def predict(self, ov, name, category, T_world_obj, T_frame_obj, gt=None, surface="auto"):
-        from funart.geometry import Canonicalization, transform_points
-        from funart.model.pipeline import predict_ovoxel
-
-        t = np.asarray(T_frame_obj)[:3, 3]
-        pred = predict_ovoxel(self.predictor, self.extractor, ov, name, category, T_world_obj, Canonicalization(ov.canonical.centre - t, ov.canonical.scale)).obj
+    def predict(self, ov, name, category, T_world_obj, surface="auto", gt=None):
+        pred = self.decoder.predict(ov, name, category, T_world_obj, surface)
         if self.svd:
-            pred = svd_axes(pred, transform_points(np.linalg.inv(T_frame_obj), ov.positions_metric()))
+            pred = svd_axes(pred, ov.positions_metric())  # ov's tau is in the object frame
         return pred
 
     def describe(self) -> dict:
@@ -303,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--threads", type=int, default=None, help="torch CPU threads (1 is fastest on a busy machine)")
     ap.add_argument("--max-minutes", type=float, default=None, help="FunUSD: stop training after this long")
     ap.add_argument("--examples", type=Path, default=None, metavar="WORK",
-                    help="train on benchmarks/train_predictor.py's cached examples in WORK (GT-mesh + rc_* reconstructed) instead of building --train-objects / --train-scenes")
+                    help="train on funart train's cached examples in WORK (GT-mesh + rc_* reconstructed) instead of building --train-objects / --train-scenes")
     ap.add_argument("--steps", type=int, default=None, help="about the same optimiser-step budget for every variant: epochs = ceil(steps / batches per epoch) (overrides --epochs; the steps run are recorded)")
     ap.add_argument("--split", default="funart-synth-val", help="one split or several, comma-separated (e.g. funart-synth-val,pm-val)")
     ap.add_argument("--setting", default="gt-objects", choices=["gt-objects", "reconstructed", "both"])
@@ -343,11 +342,12 @@ def main(argv: list[str] | None = None) -> int:
     t0 = time.perf_counter()
     trainer_class = None
     if args.examples:
-        import train_predictor
+        from functools import partial
+
+        from funart.train.fit import SelectionTrainer, selections_in
 
         data = cached_data(args.examples, base_model, args.resolution)
-        trainer_class = train_predictor._cached_trainer_class()
-        trainer_class.work = args.examples
+        trainer_class = partial(SelectionTrainer, selections=selections_in(args.examples, ["train", "val_pg", "val_pm"]))
         t1 = time.perf_counter()
     else:
         data = gt_mesh_data(train_split.train_objects(args.train_objects), extractor, args.resolution)
@@ -366,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
     settings = ["gt-objects", "reconstructed"] if args.setting == "both" else [args.setting]
     columns = [(split, setting) for split in splits for setting in settings]
     # the commit and time of the code that runs (read now: the working tree may move on during a long run)
-    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), splits[0], accuracy.Method())
+    meta = accuracy.meta(argparse.Namespace(argv=argv, resolution=args.resolution), splits[0], accuracy.OracleMethod())
     meta["splits"] = [{"name": sp.label, "fingerprint": sp.fingerprint} for sp in splits]
     trained: dict[str, tuple] = {}
     rows = []

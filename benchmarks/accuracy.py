@@ -40,7 +40,6 @@ import math
 import os
 import platform
 import shlex
-import subprocess
 import sys
 import time
 from dataclasses import dataclass, field
@@ -65,55 +64,24 @@ from funart.eval.convert import (  # noqa: E402
 )
 from funart.eval.splits import SETTINGS, Split, load_split  # noqa: E402
 from funart.fsio import atomic_write_text  # noqa: E402
+from funart.pipeline.predict import predict_instances, predict_ovoxel  # noqa: E402
+from funart.provenance import git_dirty, git_sha  # noqa: E402
+from funart.pipeline.reconstruct import fit_room  # noqa: E402
 
 log = logging.getLogger("accuracy")
 METHODS = ("funart", "funart+geometric", "geometric", "oracle")
 
 
 # ------------------------------------------------------------------------------------------------
-# methods
+# methods (funart.pipeline.methods, plus the oracle that only a benchmark has)
 # ------------------------------------------------------------------------------------------------
-class Method:
-    """Predicts one object from its O-Voxel. ``T_frame_obj``: predicted object frame -> the
-    O-Voxel's metric frame (identity on GT objects; translation(t) for a map instance)."""
-
-    name = "method"
-
-    def predict(self, ov, name: str, category: str, T_world_obj: np.ndarray, T_frame_obj: np.ndarray, gt=None, surface: str = "auto"):
-        """surface: "mesh" (GT-mesh O-Voxel) or "fused" (TSDF route), for methods that care."""
-        raise NotImplementedError
-
-    def describe(self) -> dict:
-        return {"name": self.name}
-
-
-class GeometricMethod(Method):
-    name = "geometric"
-
-    def __init__(self):
-        from funart.baselines import GeometricConfig
-
-        self.config = GeometricConfig()
-
-    def predict(self, ov, name, category, T_world_obj, T_frame_obj, gt=None, surface: str = "auto"):
-        from dataclasses import replace
-
-        from funart.baselines import predict_geometric
-
-        return predict_geometric(ov, name, category, T_world_obj, T_frame_obj, replace(self.config, surface=surface))
-
-    def describe(self) -> dict:
-        from dataclasses import asdict
-
-        return {"name": self.name, "config": asdict(self.config)}
-
-
-class OracleMethod(Method):
-    """GT written as a prediction. ``gt`` = (gt object, its labels on this O-Voxel, T_frame_gtobj)."""
+class OracleMethod:
+    """GT written as a prediction. ``gt`` = (gt object, its labels on this O-Voxel, T_frame_gtobj:
+    GT object frame -> the O-Voxel's metric frame, the predicted object's)."""
 
     name = "oracle"
 
-    def predict(self, ov, name, category, T_world_obj, T_frame_obj, gt=None, surface="auto"):
+    def predict(self, ov, name, category, T_world_obj, surface="auto", gt=None):
         from funart.baselines import oracle_prediction
         from funart.scene import ArticulatedObject, Scores
 
@@ -123,41 +91,8 @@ class OracleMethod(Method):
         gt_obj, labels, T_frame_gt = gt
         return oracle_prediction(gt_obj, ov, labels, name=name, T_frame_obj=T_frame_gt, T_world_pred=T_world_obj)
 
-
-class FunArtMethod(Method):
-    """The part predictor on frozen backbone features (``funart.model.pipeline.predict_ovoxel``)."""
-
-    name = "funart"
-
-    def __init__(self, weights: str | None, backbone: str, preset: str | None, device: str, min_score: float, cache_dir: Path | None,
-                 merge=None):
-        from funart.backbone.features import FeatureExtractor, load_backbone
-        from funart.model.inference import InferenceConfig, PartPredictor
-        from funart.pipeline import DEFAULT_WEIGHTS
-
-        path = Path(weights) if weights else DEFAULT_WEIGHTS
-        if not path.is_file():
-            raise InputError(f"predictor weights {path} not found (pass --weights PATH; the shipped CPU weights land at {DEFAULT_WEIGHTS})")
-        self.weights, self.backbone_spec, self.min_score, self.merge = str(path), backbone, min_score, merge
-        if merge is not None:
-            self.name = "funart+geometric"
-        self.predictor = PartPredictor.from_weights(path, preset=preset, device=device, config=InferenceConfig(min_score=min_score))
-        self.backbone = load_backbone(backbone, device=device)
-        self.extractor = FeatureExtractor(self.backbone, cache_dir=cache_dir)
-
-    def predict(self, ov, name, category, T_world_obj, T_frame_obj, gt=None, surface="auto"):
-        from funart.geometry import Canonicalization
-        from funart.model.pipeline import predict_ovoxel
-
-        t = np.asarray(T_frame_obj)[:3, 3]
-        canon = Canonicalization(ov.canonical.centre - t, ov.canonical.scale)  # tau in the predicted object frame
-        return predict_ovoxel(self.predictor, self.extractor, ov, name, category, T_world_obj, canon, merge=self.merge, surface=surface).obj
-
     def describe(self) -> dict:
-        from dataclasses import asdict
-
-        return {"name": self.name, "weights": self.weights, "preset": self.predictor.cfg.name, "backbone": self.backbone.describe(),
-                "min_score": self.min_score, "merge": None if self.merge is None else asdict(self.merge)}
+        return {"name": self.name}
 
 
 def _merge_config(items: list[str]):
@@ -179,33 +114,24 @@ def _merge_config(items: list[str]):
     return MergeConfig(**kw)
 
 
-def make_method(args) -> Method:
+def make_method(args):
+    from funart.pipeline.methods import DecoderMethod, RulesMethod
+
     if args.method == "geometric":
-        return GeometricMethod()
+        return RulesMethod()
     if args.method == "oracle":
         return OracleMethod()
     if args.method in ("funart", "funart+geometric"):
-        from funart.model.ensemble import MergeConfig
-
-        merge = _merge_config(args.merge) if args.method == "funart+geometric" else None
-        if args.merge and merge is None:
+        if args.merge and args.method != "funart+geometric":
             raise InputError("--merge applies to --method funart+geometric")
-        return FunArtMethod(args.weights, args.backbone, args.preset, args.device, args.min_score, args.cache / "features", merge)
+        return DecoderMethod.load(args.weights, args.backbone, args.preset, args.device, args.min_score,
+                                  decoder_only=args.method == "funart", merge=_merge_config(args.merge), cache_dir=args.cache / "features")
     raise InputError(f"--method {args.method!r}: expected one of {list(METHODS)}")
 
 
 # ------------------------------------------------------------------------------------------------
 # the simulation check on predicted objects (re-scoring)
 # ------------------------------------------------------------------------------------------------
-def object_voxels(ov, T_frame_obj: np.ndarray):
-    """O-Voxel cell centres in the predicted object's frame (for mask-only collision bodies)."""
-    from funart.export.voxels import ObjectVoxels
-    from funart.geometry import transform_points
-
-    centres = ov.canonical.inverse((ov.coords.astype(np.float64) + 0.5) / ov.resolution - 0.5)
-    return ObjectVoxels(transform_points(np.linalg.inv(T_frame_obj), centres), ov.voxel_size_m)
-
-
 def _fusion(args):
     """The --fusion coefficients, loaded once (main checks the file up front)."""
     from funart.sim_check.confidence import load_fusion
@@ -215,22 +141,21 @@ def _fusion(args):
     return args._fusion_model
 
 
-def sim_rescore(name: str, preds: list, ovoxels: list, T_frames: list, room=None, fusion=None) -> dict:
-    """Sweep every predicted joint (direction resolved) and write the fused scores back in place
+def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
+    """``funart.pipeline.verify`` on the predicted objects (``ObjectPrediction``s; mask-only parts
+    from their O-Voxels, directions resolved): the fused scores are written back in place
     (``fusion``: a FusionModel, default the shipped sim_check/fusion.json)."""
-    from funart.export.collision import decompose_scene
+    from funart.export.voxels import ObjectVoxels
+    from funart.pipeline.verify import verify
     from funart.scene import SceneGraph
-    from funart.sim_check import CheckConfig, check_scene, write_back
 
-    movers = [(p, ov, T) for p, ov, T in zip(preds, ovoxels, T_frames) if p.parts]
+    movers = [p for p in preds if p.obj.parts]
     if not movers:
         return {"joints": 0, "seconds": 0.0}
     t0 = time.perf_counter()
-    scene = SceneGraph(name, [p for p, _, _ in movers], room=room)
-    collision = decompose_scene(scene, progress=False, voxels={p.name: object_voxels(ov, T) for p, ov, T in movers})
-    report = check_scene(scene, collision, CheckConfig(resolve_direction=True))
-    write_back(scene, report, fusion)
-    return {"joints": len(report.joints), "seconds": time.perf_counter() - t0, "warnings": len(report.warnings)}
+    scene = SceneGraph(name, [p.obj for p in movers], room=room)
+    found = verify(scene, voxels={p.obj.name: ObjectVoxels.from_ovoxel(p.ovoxel) for p in movers}, fusion=fusion)
+    return {"joints": len(found.report.joints), "seconds": time.perf_counter() - t0, "warnings": len(found.report.warnings)}
 
 
 # ------------------------------------------------------------------------------------------------
@@ -253,7 +178,7 @@ class SettingResult:
 _GT_CACHE: dict[tuple, tuple] = {}
 
 
-def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
+def run_gt_objects(split: Split, method, args) -> SettingResult:
     from funart.ovoxel import transfer_labels
 
     res = SettingResult("gt-objects")
@@ -273,7 +198,8 @@ def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
         t1 = time.perf_counter()
         res.add_time("ground_truth_s", t1 - t0)
         try:
-            pred = method.predict(ov, item.id, item.category, gt.T_world_obj, np.eye(4), gt=(gt, labels, np.eye(4)), surface="mesh")
+            prediction = predict_ovoxel(method, ov, item.id, item.category, gt.T_world_obj, surface="mesh", gt=(gt, labels, np.eye(4)))
+            pred = prediction.obj
         except FunArtError as exc:
             res.errors.append(f"{item.id}: {method.name}: {exc}")
             continue
@@ -284,7 +210,7 @@ def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
                           "status": pred.extras.get("prediction", {}).get("status"), "predict_s": t2 - t1})
         if args.rescore_sim:
             try:
-                info = sim_rescore(item.id, [pred], [ov], [np.eye(4)], fusion=_fusion(args))
+                info = sim_rescore(item.id, [prediction], fusion=_fusion(args))
                 res.add_time("sim_s", info["seconds"])
                 res.scenes_sim.append(object_eval_scene(gt, ov, pred, category=item.category, labels=labels, score="fused"))
             except FunArtError as exc:
@@ -295,21 +221,35 @@ def run_gt_objects(split: Split, method: Method, args) -> SettingResult:
     return res
 
 
-def _recon_objects(seq_dir: Path, args, segmenter: str):
-    """Map + extracted instances + O-Voxels, through ``funart run``'s own (cached) stages."""
-    from funart.pipeline import RunConfig, _key, fit_room, sequence_fingerprint, stage_map, stage_objects
+def _reconstruct(seq_dir: Path, args, segmenter: str):
+    """Map + extracted instances + O-Voxels through ``funart run``'s own (cached) stages."""
+    from funart.pipeline.config import RunConfig
+    from funart.pipeline.reconstruct import reconstruct
 
     cfg = RunConfig(device=args.device, resolution=args.resolution, segmenter=segmenter, min_frames_seen=args.min_frames, progress=False)
-    (args.cache / "stages").mkdir(parents=True, exist_ok=True)
-    tsdf, _seq, seg_name, _cached = stage_map(seq_dir, cfg, args.cache / "stages")
-    map_key = _key(sequence_fingerprint(seq_dir), cfg.voxel_size_m, seg_name)
-    objects, ovoxels, dropped = stage_objects(tsdf, cfg, args.cache / "stages", map_key)
-    return objects, ovoxels, dropped, fit_room(tsdf), seg_name
+    return reconstruct(seq_dir, cfg, args.cache / "stages")
 
 
-def run_reconstructed(split: Split, method: Method, args) -> SettingResult:
-    from funart.model.pipeline import world_aligned_frame
+def _oracle_gt(gt_scene, recon) -> list:
+    """Per instance (GT object by majority of its labelled cells, its labels on the O-Voxel,
+    GT object frame -> predicted object frame), or None."""
+    from funart.ovoxel import transfer_labels
+    from funart.pipeline.predict import world_aligned_frame
 
+    ovoxels = recon.ovoxels
+    gt_for = [None] * len(ovoxels)
+    _, _, obj_index, _ = scene_labels(gt_scene, ovoxels, 0.03)
+    offsets = np.cumsum([0] + [len(ov) for ov in ovoxels])
+    for i, (inst, ov) in enumerate(zip(recon.instances, ovoxels)):
+        oi = obj_index[offsets[i] : offsets[i + 1]]
+        if (oi >= 0).any():
+            g = gt_scene.objects[int(np.bincount(oi[oi >= 0]).argmax())]
+            labels = transfer_labels(ov, g, max(0.03, 2 * ov.voxel_size_m), T_frame_obj=g.T_world_obj)
+            gt_for[i] = (g, labels, np.linalg.inv(world_aligned_frame(inst.points_world)) @ g.T_world_obj)
+    return gt_for
+
+
+def run_reconstructed(split: Split, method, args) -> SettingResult:
     res = SettingResult("reconstructed")
     items = split.scenes[: args.limit] if args.limit else split.scenes
     for k, item in enumerate(items):
@@ -318,54 +258,37 @@ def run_reconstructed(split: Split, method: Method, args) -> SettingResult:
             gt_scene = split.materialise_scene(item)
             seq = split.sequence(item, args.cache / "sequences")
             t1 = time.perf_counter()
-            objects, ovoxels, dropped, room, seg_name = _recon_objects(seq, args, "geometric" if item.source == "articulate3d" else "auto")
+            recon = _reconstruct(seq, args, "geometric" if item.source == "articulate3d" else "auto")
         except FunArtError as exc:
             res.errors.append(f"{item.id}: reconstruction: {exc}")
             continue
         t2 = time.perf_counter()
         res.add_time("capture_s", t1 - t0)
         res.add_time("reconstruct_s", t2 - t1)
-        if dropped:
-            res.notes.append(f"{item.id}: map instances {dropped} dropped (seen in < {args.min_frames} frames)")
-        # oracle: each instance's GT object by majority of its labelled cells
-        gt_for = [None] * len(ovoxels)
-        if isinstance(method, OracleMethod) and gt_scene is not None:
-            from funart.ovoxel import transfer_labels
-
-            _, _, obj_index, _ = scene_labels(gt_scene, ovoxels, 0.03)
-            offsets = np.cumsum([0] + [len(ov) for ov in ovoxels])
-            for i, ov in enumerate(ovoxels):
-                oi = obj_index[offsets[i] : offsets[i + 1]]
-                if (oi >= 0).any():
-                    g = gt_scene.objects[int(np.bincount(oi[oi >= 0]).argmax())]
-                    gt_for[i] = (g, transfer_labels(ov, g, max(0.03, 2 * ov.voxel_size_m), T_frame_obj=g.T_world_obj), g.T_world_obj)
-        preds, frames = [], []
-        for i, (obj, ov) in enumerate(zip(objects, ovoxels)):
-            T = world_aligned_frame(obj.points_world)
-            try:
-                pred = method.predict(ov, f"obj{i}", "object", T, T, gt=gt_for[i], surface="fused")
-            except FunArtError as exc:
-                res.errors.append(f"{item.id}/obj{i}: {method.name}: {exc}")
-                from funart.scene import ArticulatedObject, Scores
-
-                pred = ArticulatedObject(f"obj{i}", "object", T_world_obj=T, scores=Scores())
-            pred.extras["gt_name"] = obj.gt_name
-            preds.append(pred)
-            frames.append(T)
+        objects, ovoxels = recon.instances, recon.ovoxels
+        if recon.dropped:
+            res.notes.append(f"{item.id}: map instances {recon.dropped} dropped (seen in < {args.min_frames} frames)")
+        gt_for = _oracle_gt(gt_scene, recon) if isinstance(method, OracleMethod) and gt_scene is not None else None
+        errors: list[str] = []
+        predictions = predict_instances(method, objects, ovoxels, gt=gt_for, errors=errors)
+        res.errors.extend(f"{item.id}/{e}" for e in errors)
+        preds = [p.obj for p in predictions]
+        for p, obj in zip(preds, objects):
+            p.extras["gt_name"] = obj.gt_name
         t3 = time.perf_counter()
         res.add_time("predict_s", t3 - t2)
-        recon = [ReconObject(ov, p, o.gt_name) for o, ov, p in zip(objects, ovoxels, preds)]
-        res.scenes.append(_score_scene(split, item, gt_scene, recon, "predictor"))
+        recon_objects = [ReconObject(ov, p, o.gt_name) for o, ov, p in zip(objects, ovoxels, preds)]
+        res.scenes.append(_score_scene(split, item, gt_scene, recon_objects, "predictor"))
         ev = res.scenes[-1]
         res.items.append({"id": item.id, "instances": len(objects), "cells": ev.num_points, "gt_parts": len(ev.gt_instances),
                           "pred_parts": sum(len(p.parts) for p in preds), "unobserved_gt": ev.extras.get("unobserved_gt", []),
                           "missed_objects": ev.extras.get("missed_objects", []), "association": ev.extras.get("association", []),
-                          "segmenter": seg_name})
+                          "segmenter": recon.map.segmenter})
         if args.rescore_sim:
             try:
-                info = sim_rescore(item.id, preds, ovoxels, frames, room, fusion=_fusion(args))
+                info = sim_rescore(item.id, predictions, fit_room(recon.map.tsdf), fusion=_fusion(args))
                 res.add_time("sim_s", info["seconds"])
-                res.scenes_sim.append(_score_scene(split, item, gt_scene, recon, "fused"))
+                res.scenes_sim.append(_score_scene(split, item, gt_scene, recon_objects, "fused"))
             except FunArtError as exc:
                 res.errors.append(f"{item.id}: simulation check: {exc}")
                 res.scenes_sim.append(ev)
@@ -385,19 +308,11 @@ def _score_scene(split: Split, item, gt_scene, recon: list, score: str) -> EvalS
 # ------------------------------------------------------------------------------------------------
 # output
 # ------------------------------------------------------------------------------------------------
-def _git(*cmd: str) -> str:
-    try:
-        return subprocess.run(["git", *cmd], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
-    except Exception:
-        return "unknown"
-
-
-def meta(args, split: Split, method: Method) -> dict:
-    dirty = _git("status", "--porcelain", "--untracked-files=no")
+def meta(args, split: Split, method) -> dict:
     return {
         "command": " ".join(shlex.quote(a) for a in [Path(sys.argv[0]).name if sys.argv else "accuracy.py", *args.argv]),
-        "git_commit": _git("rev-parse", "HEAD"),
-        "git_dirty": bool(dirty) if dirty != "unknown" else None,
+        "git_commit": git_sha(short=False),
+        "git_dirty": git_dirty(),
         "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "machine": {"node": platform.node(), "platform": platform.platform(), "python": platform.python_version(),
                     "cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},

@@ -6,7 +6,7 @@
 Cases (shipped cpu weights, native SC-VAE, CPU, --threads torch threads; `funart predict` uses
 torch's default): the decoder alone at R = 64 (`--decoder-only`),
 the decoder merged with the geometric rules at R = 64, and the merge at R = 128 (`funart
-predict`'s default for objects with meshes). Each is ``funart.model.pipeline.predict_object``
+predict`'s default for objects with meshes). Each is ``funart.pipeline.predict_object``
 end to end: voxelise the rest mesh, backbone features (no cache), the decoder, and for the
 merges the rules and ``funart.model.ensemble.merge_predictions``. The rules' own time is also
 timed alone (``rules``). Prints a table with the ratio to the decoder alone and writes one JSON
@@ -46,8 +46,9 @@ def main(argv: list[str] | None = None) -> int:
     from funart.fsio import atomic_write_text
     from funart.model.ensemble import MergeConfig
     from funart.model.inference import InferenceConfig, PartPredictor
-    from funart.model.pipeline import predict_object
     from funart.pipeline import DEFAULT_WEIGHTS
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_object
     from funart.procgen import generate_object
 
     torch.set_num_threads(args.threads)
@@ -60,8 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     sha, records = git_sha(), []
     for obj in objects:
         for name, (res, merge) in cases.items():
-            pred = predict_object(predictor, extractor, obj, res, merge)  # also the warm-up (a resolution's first use allocates)
-            times = timed(lambda: predict_object(predictor, extractor, obj, res, merge), repeats, warmup=0)
+            method = DecoderMethod(predictor, extractor, merge)
+            pred = predict_object(method, obj, res)  # also the warm-up (a resolution's first use allocates)
+            times = timed(lambda: predict_object(method, obj, res), repeats, warmup=0)
             records.append({"name": name, "object": obj.name, "resolution": res, "cells": len(pred.ovoxel), "parts": len(pred.obj.parts),
                             "median_s": float(np.median(times)), "n": repeats})
         for res in (64, 128):

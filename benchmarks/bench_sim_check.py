@@ -25,22 +25,16 @@ import argparse
 import json
 import logging
 import platform
-import subprocess
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
+from funart.provenance import git_sha
+
 REPO = Path(__file__).resolve().parents[1]
 log = logging.getLogger("bench_sim_check")
-
-
-def git_sha() -> str:
-    try:
-        return subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=REPO, capture_output=True, text=True, check=True).stdout.strip()
-    except Exception:
-        return "unknown"
 
 
 def stats(values) -> dict:

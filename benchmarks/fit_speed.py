@@ -4,7 +4,7 @@
 
 A cheap probe for design choices on a CPU budget: every variant trains from scratch (seed 0, cpu
 preset, one thread) on the same ``--objects`` GT-mesh training examples of
-``train_predictor.py features`` for ``--epochs`` epochs (batch 4, lr 1e-3, cosine), and is then
+``funart train features`` for ``--epochs`` epochs (batch 4, lr 1e-3, cosine), and is then
 scored on those same objects: the Hungarian-matched mask IoU per class and its share >= 0.5 on the
 selected tokens. It measures fitting speed, not generalisation: a variant that cannot fit 48
 objects in a few hundred steps will not fit a thousand in a CPU run. Prints a table and writes
@@ -24,7 +24,6 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-import train_predictor as tp  # noqa: E402
 from _common import git_sha  # noqa: E402
 
 log = logging.getLogger("fit_speed")
@@ -73,7 +72,7 @@ def main(argv=None) -> int:
     from funart.train.store import read_example
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--work", type=Path, default=tp.WORK, help="train_predictor.py's work folder (examples/train)")
+    p.add_argument("--work", type=Path, default=Path("/tmp/funart_pred"), help="funart train's work folder (examples/train)")
     p.add_argument("--variants", nargs="+", default=list(VARIANTS), choices=list(VARIANTS))
     p.add_argument("--objects", type=int, default=48)
     p.add_argument("--epochs", type=int, default=32)
@@ -84,11 +83,14 @@ def main(argv=None) -> int:
     folder = args.work / "examples" / "train"
     paths = sorted(q for q in folder.glob("*.npz") if not q.name.endswith(".sel.npz") and not q.name.startswith("rc_"))
     if len(paths) < args.objects:
-        raise SystemExit(f"{folder}: {len(paths)} GT-mesh examples, --objects {args.objects} wanted (run train_predictor.py prepare + features)")
+        raise SystemExit(f"{folder}: {len(paths)} GT-mesh examples, --objects {args.objects} wanted (run funart train prepare + features)")
     random.Random(0).shuffle(paths)
     examples = [read_example(q) for q in paths[: args.objects]]
-    trainer_class = tp._cached_trainer_class()
-    trainer_class.work = args.work
+    from functools import partial
+
+    from funart.train.fit import SelectionTrainer, selections_in
+
+    trainer_class = partial(SelectionTrainer, selections=selections_in(args.work, ["train"]))
     rows = []
     for name in args.variants:
         model_over, loss_over = VARIANTS[name]

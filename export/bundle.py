@@ -98,29 +98,44 @@ def export_scene(
     agreement: bool = True,
 ) -> ExportReport:
     """Write ``scene`` in every format of ``formats`` under ``out_dir`` (atomically, as a whole)."""
-    specs = [get_format(f) for f in dict.fromkeys(formats)]
-    out_dir = Path(out_dir)
-    report = ExportReport(scene.name, out_dir, collision=collision_summary(collision))
-    report.warnings["collision"] = collision.warnings
     with atomic_output_dir(out_dir) as tmp:
-        written: dict[str, Path] = {}
-        for spec in specs:
+        report = write_bundle(scene, collision, tmp, formats, validate, agreement)
+    report.out_dir = Path(out_dir)
+    return report
+
+
+def write_bundle(
+    scene: SceneGraph,
+    collision: SceneCollision,
+    folder: str | Path,
+    formats: tuple[str, ...] = ("urdf", "mjcf", "usd"),
+    validate: bool = True,
+    agreement: bool = True,
+) -> ExportReport:
+    """``export_scene`` into ``folder`` as it is (not atomic by itself: for a caller whose own
+    output folder is atomic, such as ``funart run``'s)."""
+    specs = [get_format(f) for f in dict.fromkeys(formats)]
+    tmp = Path(folder)
+    report = ExportReport(scene.name, tmp, collision=collision_summary(collision))
+    report.warnings["collision"] = collision.warnings
+    written: dict[str, Path] = {}
+    for spec in specs:
+        t0 = time.perf_counter()
+        result = spec.write(scene, collision, tmp / spec.folder)
+        report.seconds[spec.name] = time.perf_counter() - t0
+        written[spec.name] = result.path
+        report.main_files[spec.name] = str(result.path.relative_to(tmp))
+        report.files[spec.name] = [f"{spec.folder}/{f}" for f in result.files]
+        report.warnings[spec.name] = result.warnings
+        if validate:
             t0 = time.perf_counter()
-            result = spec.write(scene, collision, tmp / spec.folder)
-            report.seconds[spec.name] = time.perf_counter() - t0
-            written[spec.name] = result.path
-            report.main_files[spec.name] = str(result.path.relative_to(tmp))
-            report.files[spec.name] = [f"{spec.folder}/{f}" for f in result.files]
-            report.warnings[spec.name] = result.warnings
-            if validate:
-                t0 = time.perf_counter()
-                report.validation[spec.name] = spec.validate(result.path)
-                report.seconds[f"validate_{spec.name}"] = time.perf_counter() - t0
-                for issue in report.validation[spec.name].issues:
-                    log.warning("%s validation: %s %s: %s", spec.name, issue.check, issue.where, issue.message)
-        if agreement and written:
-            t0 = time.perf_counter()
-            report.agreement = check_agreement(scene, written)
-            report.seconds["agreement"] = time.perf_counter() - t0
-        atomic_write_text(tmp / REPORT_FILE, json.dumps(_finite(report.to_dict()), indent=1, default=str, allow_nan=False))
+            report.validation[spec.name] = spec.validate(result.path)
+            report.seconds[f"validate_{spec.name}"] = time.perf_counter() - t0
+            for issue in report.validation[spec.name].issues:
+                log.warning("%s validation: %s %s: %s", spec.name, issue.check, issue.where, issue.message)
+    if agreement and written:
+        t0 = time.perf_counter()
+        report.agreement = check_agreement(scene, written)
+        report.seconds["agreement"] = time.perf_counter() - t0
+    atomic_write_text(tmp / REPORT_FILE, json.dumps(_finite(report.to_dict()), indent=1, default=str, allow_nan=False))
     return report

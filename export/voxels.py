@@ -43,7 +43,7 @@ class ObjectVoxels:
     @classmethod
     def from_ovoxel(cls, ov) -> "ObjectVoxels":
         """The cells of an O-Voxel (``funart.ovoxel.OVoxel``) in the frame its tau maps from: the
-        object frame for a prediction's O-Voxel (``funart.model.pipeline``)."""
+        object frame for a prediction's O-Voxel (``funart.pipeline.predict``)."""
         return cls(ov.canonical.inverse(cell_centres(ov.coords, ov.resolution)), ov.voxel_size_m)
 
     def select(self, mask: np.ndarray, where: str = "mask") -> np.ndarray:

@@ -19,7 +19,7 @@ def write_prediction(out, graph: SceneGraph, preds) -> None:
     ``ovoxels/<object>.npz``, recorded as ``extras["prediction"]["ovoxel"]``.
 
     preds: objects with ``.obj`` (a node of ``graph``) and ``.ovoxel`` (None: nothing stored),
-    e.g. ``funart.model.pipeline.ObjectPrediction``."""
+    e.g. ``funart.pipeline.ObjectPrediction``."""
     from funart.fsio import atomic_output_dir
     from funart.ovoxel import write_ovoxel
     from funart.scene import write_scene

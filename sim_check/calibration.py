@@ -13,11 +13,11 @@ Corruptions of a ground-truth joint (the errors a joint predictor makes):
 ``joint_cases`` sweeps each ground-truth joint and each applicable corruption (only the one
 joint is changed; the hulls are the ground truth's) and returns one ``Case`` per joint variant.
 
-``prediction_cases`` is the calibration set with real predictor scores: a predictor's joints
-on GT objects it was not trained on, swept as ``funart run`` sweeps them (mask-only parts,
-direction resolved), each labelled by the Articulate3D protocol (a true positive at IoU 0.5
-with the articulation criterion, or not). ``fit_fusion`` on such cases fits the two-feature
-fusion (kind "logistic2") instead of calibrating the simulation alone.
+The calibration set with real predictor scores (a predictor's joints labelled by the evaluator)
+is built where the predictions are made, ``funart.train.fusion.prediction_cases``, so this
+checker does not depend on what it checks; ``fit_fusion`` on such cases (every ``Case`` with a
+``predictor`` score) fits the two-feature fusion (kind "logistic2") instead of calibrating the
+simulation alone.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from __future__ import annotations
 import logging
 import math
 import time
-from collections.abc import Callable, Iterable, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -153,18 +153,6 @@ def joint_cases(
     return cases
 
 
-def procgen_library(categories: Iterable[str] | None = None, seeds: Iterable[int] = (0, 1)) -> list[ArticulatedObject]:
-    """Procedural objects (``funart.procgen``) of every category and seed."""
-    from funart.procgen import CATEGORIES, generate_object
-
-    cats = list(categories) if categories is not None else list(CATEGORIES)
-    out = []
-    for c in cats:
-        for s in seeds:
-            out.append(generate_object(c, int(s), name=f"{c}_{s}"))
-    return out
-
-
 def library_cases(
     objects: Sequence[ArticulatedObject],
     collision_config=None,
@@ -187,56 +175,6 @@ def library_cases(
         cases.extend(joint_cases(obj, collision, config, seed=seed + i))
         log.info("%s: %d cases (%.1f s decomposition)", obj.name, len(cases), decomp[obj.name])
     return cases, decomp
-
-
-def prediction_cases(
-    objects: Sequence[ArticulatedObject],
-    predict: Callable[[object, ArticulatedObject], ArticulatedObject],
-    resolution: int = 64,
-    collision_config=None,
-    config: CheckConfig = CheckConfig(include_room=False, resolve_direction=True),
-    criterion: str | None = "+origin+axis (standard)",
-) -> list[Case]:
-    """Labelled predictions (see the module docstring): one Case per swept predicted joint.
-
-    predict(ovoxel, gt_object) -> the predicted object on that O-Voxel (object frame, masks
-    indexing its cells, ``scores.predictor`` set). Label 1 = a protocol true positive at IoU 0.5
-    with ``criterion`` (``funart.eval.metrics.articulation_criteria``; None = the mask alone),
-    judged after the direction was resolved, as the fused ranking sees the joint.
-    """
-    from funart.eval.convert import gt_object_ovoxel, object_eval_scene
-    from funart.eval.metrics import true_positive_predictions
-    from funart.export.collision import CollisionConfig, decompose_scene
-    from funart.export.voxels import ObjectVoxels
-    from funart.sim_check.runner import check_scene, write_back
-
-    cases: list[Case] = []
-    for gt in objects:
-        ov = gt_object_ovoxel(gt, resolution)
-        pred = predict(ov, gt)
-        if not pred.movable_parts:
-            log.info("%s: no movable part predicted", gt.name)
-            continue
-        scene = SceneGraph(gt.name, [pred])
-        collision = decompose_scene(scene, collision_config or CollisionConfig(), progress=False, voxels={pred.name: ObjectVoxels.from_ovoxel(ov)})
-        report = check_scene(scene, collision, config)
-        write_back(scene, report)
-        evaluated = object_eval_scene(gt, ov, pred)
-        tp = true_positive_predictions(evaluated, 0.5, criterion)
-        sweeps = {js.part: js for js in report.joints}
-        for k, name in enumerate(evaluated.extras["pred_names"]):
-            part = pred.part(name.split("/", 1)[1])
-            js = sweeps.get(part.name)
-            if js is None:  # not checked (see the report's skipped)
-                continue
-            cases.append(Case(
-                object=gt.name, category=gt.category, part=part.name, variant="prediction", label=int(tp[k]),
-                confidence=float(js.confidence), free_fraction=js.free_fraction, max_penetration_m=js.max_penetration_m,
-                flags=tuple(js.flags), seconds=js.seconds, n_samples=js.n_samples, predictor=float(part.scores.predictor),
-                extras={"joint_type": js.joint_type},
-            ))
-        log.info("%s: %d predicted joints, %d true positives", gt.name, len(sweeps), int(tp.sum()))
-    return cases
 
 
 def fit_fusion(cases: Sequence[Case], info: dict | None = None):

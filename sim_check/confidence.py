@@ -28,7 +28,7 @@ With a calibration set of real predictions (``calibration.prediction_cases``: a 
 joints labelled true / false positive by the protocol), kind "logistic2" fits
 ``fused = sigmoid(w0 + w1 * logit(predictor) + w2 * logit(sim))`` directly; the shipped
 ``sim_check/fusion.json`` is such a fit for the shipped predictor
-(``python -m funart.sim_check.fit_fusion --predictions``; without ``--predictions`` it refits the
+(``funart train fusion --predictions``; without ``--predictions`` it refits the
 naive-Bayes form above on GT vs corrupted joints).
 """
 

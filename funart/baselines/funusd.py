@@ -10,7 +10,7 @@ selection, schedule and motion warm-up as ``funart.train``; only the gradient pa
 encoder is new, which the frozen-feature ``Trainer`` does not have (it trains on cached tokens).
 
 At inference ``FunUSDExtractor`` plays the backbone's role (O-Voxel -> features with the fields
-of ``BackboneFeatures``), so ``funart.model.pipeline.predict_ovoxel`` runs unchanged.
+of ``BackboneFeatures``), so ``funart.pipeline.methods.DecoderMethod`` runs it unchanged.
 
 torch is imported at module level: import this module only where it is used.
 """

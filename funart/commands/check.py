@@ -59,11 +59,8 @@ def _scene_folder(path: Path) -> Path:
     return path if path.is_dir() else path.parent
 
 
-def _prepare(args: argparse.Namespace):
-    import time
-
-    from funart.export.collision import FAST_CONFIG, CollisionConfig, decompose_scene
-    from funart.pipeline import attach_meshes
+def _inputs(args: argparse.Namespace):
+    """The scene, the O-Voxel cells of its mask-only parts (a funart predict folder), the obstacles."""
     from funart.prediction_folder import prediction_voxels
     from funart.scene import load_scene
     from funart.sim_check.plan_cli import load_obstacles, parse_obstacle
@@ -72,13 +69,13 @@ def _prepare(args: argparse.Namespace):
     obstacles = [parse_obstacle(s) for s in args.obstacle]
     if args.obstacles is not None:
         obstacles += load_obstacles(args.obstacles)
-    # a funart predict folder: mask-only parts get their collision geometry from the stored O-Voxels
-    voxels = prediction_voxels(_scene_folder(args.scene_dir), scene)
-    t0 = time.perf_counter()
-    collision = decompose_scene(scene, FAST_CONFIG if args.fast_collision else CollisionConfig(), cache_dir=args.cache,
-                                progress=not args.quiet, voxels=voxels)
-    attach_meshes(scene, collision)  # visible meshes for the pictures and a written-back scene
-    return scene, collision, tuple(obstacles), time.perf_counter() - t0
+    return scene, prediction_voxels(_scene_folder(args.scene_dir), scene), tuple(obstacles)
+
+
+def _collision_config(args: argparse.Namespace):
+    from funart.export.collision import FAST_CONFIG, CollisionConfig
+
+    return FAST_CONFIG if args.fast_collision else CollisionConfig()
 
 
 def _plan(sim, scene, text: str) -> dict:
@@ -101,22 +98,24 @@ def run_check(args: argparse.Namespace) -> int:
     import json
 
     from funart.fsio import atomic_output_dir, atomic_write_text
+    from funart.pipeline.verify import verify
     from funart.scene import write_scene
     from funart.sim_check.confidence import load_fusion
     from funart.sim_check.plan import swept_volume
     from funart.sim_check.report import write_report
-    from funart.sim_check.runner import CheckConfig, build_sim, check_scene, model_interval, write_back
-
-    fusion = load_fusion(args.fusion)
-    scene, collision, obstacles, coll_s = _prepare(args)
+    from funart.sim_check.runner import CheckConfig, model_interval
     from funart.sim_check.sweep import SweepConfig
 
+    fusion = load_fusion(args.fusion)
+    scene, voxels, obstacles = _inputs(args)
     probe = args.probe_mm / 1000.0
     sweep = SweepConfig(probe_m=probe, penetration_tol_m=args.tolerance_mm / 1000.0, rest_touch_m=min(0.005, probe))
     config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction)
-    sim, timings = build_sim(scene, collision, config, obstacles)
-    report = check_scene(scene, collision, config, sim=sim, progress=not args.quiet)
-    report.timings.update(timings, collision_s=coll_s)
+    written = args.write_scene or args.clip_ranges or args.resolve_direction
+    found = verify(scene, voxels=voxels, collision_config=_collision_config(args), cache_dir=args.cache, check=config, obstacles=obstacles,
+                   fusion=fusion, write_back=written, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth,
+                   meshes=True, progress=not args.quiet)  # meshes: visible bodies for the pictures and a written-back scene
+    report, sim = found.report, found.sim
     with atomic_output_dir(args.out) as tmp:
         if args.swept_volumes:
             for js in report.joints:
@@ -125,16 +124,14 @@ def run_check(args: argparse.Namespace) -> int:
                 path = tmp / "swept" / f"{js.object}__{js.part}.stl"
                 path.parent.mkdir(parents=True, exist_ok=True)
                 sv.mesh.export(path)
-        changes: list[str] = []
-        if args.write_scene or args.clip_ranges or args.resolve_direction:
-            changes = write_back(scene, report, fusion, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth)
+        if written:
             write_scene(scene, tmp / "scene")
             for obj in scene.objects:  # a predicted scene's O-Voxels (its masks index them) travel with it
                 rel = obj.extras.get("prediction", {}).get("ovoxel")  # validated by prediction_voxels
                 if rel is not None:
                     (tmp / "scene" / rel).parent.mkdir(parents=True, exist_ok=True)
                     shutil.copyfile(_scene_folder(args.scene_dir) / rel, tmp / "scene" / rel)
-            atomic_write_text(tmp / "changes.txt", "\n".join(changes) + ("\n" if changes else ""))
+            atomic_write_text(tmp / "changes.txt", "\n".join(found.changes) + ("\n" if found.changes else ""))
         write_report(report, scene, tmp, pictures=not args.no_pictures)
         # plans in the units of the written-back joints (a resolved direction flips the axis)
         plans = [_plan(sim, scene, text) for text in args.plan]
@@ -168,7 +165,12 @@ def run_plan(args: argparse.Namespace) -> int:
         sim = SimModel.from_mjcf(args.scene_dir, obstacles=obstacles)
         results = [check_motion(sim, *parse_motion(text)).to_dict() for text in args.motion]
     else:
-        scene, collision, obstacles, _ = _prepare(args)
+        from funart.export.collision import decompose_scene
+        from funart.pipeline.verify import attach_meshes
+
+        scene, voxels, obstacles = _inputs(args)
+        collision = decompose_scene(scene, _collision_config(args), cache_dir=args.cache, progress=not args.quiet, voxels=voxels)
+        attach_meshes(scene, collision)
         sim, _ = build_sim(scene, collision, CheckConfig(include_room=not args.no_room), obstacles)
         results = [_plan(sim, scene, text) for text in args.motion]
     for r in results:

@@ -19,6 +19,7 @@ import logging
 from pathlib import Path
 
 from funart.cli import command, existing_path
+from funart.cli_options import add_predictor_options, config_default
 from funart.errors import InputError, ModelError
 
 log = logging.getLogger(__name__)
@@ -47,17 +48,13 @@ def default_weights(preset: str) -> Path:
 def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", type=existing_path, metavar="INPUT", help="a scene folder / scene_graph.json, a folder of them, or a scene map folder")
     p.add_argument("--out", type=Path, required=True, metavar="OUT", help="output folder (replaced atomically)")
-    p.add_argument("--weights", type=Path, default=None, metavar="PATH", help="predictor weights (.safetensors; default assets/predictor/<preset>.safetensors)")
-    p.add_argument("--preset", default="cpu", help="model preset the weights were trained with: paper, cpu or tiny (default cpu)")
-    p.add_argument("--device", default="auto", help="auto (CUDA if available), cpu, cuda or cuda:N (default auto)")
-    p.add_argument("--backbone", default="native", metavar="SPEC", help="'native' (assets/native_scvae) or a folder of SC-VAE checkpoints (default native)")
-    p.add_argument("--resolution", type=int, default=None, metavar="R",
-                   help=f"O-Voxel resolution (default {MESH_RESOLUTION} for objects with meshes, where the geometric rules find far more "
-                   f"than at {NATIVE_RESOLUTION}; {NATIVE_RESOLUTION}, the native backbone's training resolution, for scene maps and "
-                   "with --decoder-only; the paper uses 512)")
+    add_predictor_options(p, preset="cpu", resolution=None, min_score=None,
+                          resolution_help=f"default {MESH_RESOLUTION} for objects with meshes, where the geometric rules find far more "
+                          f"than at {NATIVE_RESOLUTION}; {NATIVE_RESOLUTION}, the native backbone's training resolution, for scene maps and "
+                          "with --decoder-only",
+                          min_score_help=f"default {config_default('min_score')}")
     p.add_argument("--decoder-only", action="store_true",
                    help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
-    p.add_argument("--min-score", type=float, default=None, metavar="S", help="discard queries with p(class) x IoU estimate below S (default 0.25)")
 
 
 def _classify_input(path: Path) -> tuple[str, list[Path]]:
@@ -78,8 +75,6 @@ def _classify_input(path: Path) -> tuple[str, list[Path]]:
 
 @command("predict", "predict movable parts, joints and FIEs of objects (scene graphs or a scene map) with the trained part decoder", _configure)
 def run(args: argparse.Namespace) -> int:
-    import dataclasses
-
     from funart.model.config import get_preset
 
     cfg = get_preset(args.preset)  # ConfigError for an unknown preset, before anything heavy
@@ -88,42 +83,27 @@ def run(args: argparse.Namespace) -> int:
     if not Path(weights).is_file():
         raise ModelError(
             f"predictor weights {weights} not found: no trained weights for preset {cfg.name!r} are installed; "
-            "train them (funart.train.loop.Trainer, see funart/train) and pass --weights PATH"
+            "train them (funart train, see funart/train) and pass --weights PATH"
         )
-    from funart.model.inference import InferenceConfig, PartPredictor
-
-    inference = InferenceConfig() if args.min_score is None else dataclasses.replace(InferenceConfig(), min_score=args.min_score)
-    predictor = PartPredictor.from_weights(weights, preset=cfg.name, device=args.device, config=inference)
-    try:
-        from funart.backbone import FeatureExtractor, load_backbone
-    except ImportError as exc:
-        raise ModelError(f"the backbone module is not available in this installation ({exc}); predict needs funart.backbone") from None
-    backbone = load_backbone(args.backbone, device=args.device)
-    if backbone.f0_channels != cfg.f0_dim or backbone.latent_channels != cfg.z_dim:
-        raise ModelError(
-            f"backbone {args.backbone!r} gives {backbone.f0_channels} F0 / {backbone.latent_channels} Z channels, "
-            f"preset {cfg.name!r} expects {cfg.f0_dim} / {cfg.z_dim}"
-        )
-    extractor = FeatureExtractor(backbone)
-
-    from funart.model.ensemble import MergeConfig
-    from funart.model.pipeline import predict_map, predict_scene
+    if kind == "map":
+        try:
+            import funart.mapping  # noqa: F401
+        except ImportError as exc:
+            raise ModelError(f"{inputs[0]}: reading a scene map needs funart.mapping, which is not available ({exc})") from None
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_map, predict_scene
     from funart.prediction_folder import write_prediction
     from funart.scene import load_scene
 
-    merge = None if args.decoder_only else MergeConfig()
+    method = DecoderMethod.load(weights, args.backbone, cfg.name, args.device, args.min_score, decoder_only=args.decoder_only)
     resolution = default_resolution(kind, args.decoder_only) if args.resolution is None else args.resolution
     total = 0
     for folder in inputs:
         out = args.out if kind != "folders" else args.out / folder.name
         if kind == "map":
-            try:
-                import funart.mapping  # noqa: F401
-            except ImportError as exc:
-                raise ModelError(f"{folder}: reading a scene map needs funart.mapping, which is not available ({exc})") from None
-            graph, preds = predict_map(predictor, extractor, folder, resolution, name="scene", merge=merge)
+            graph, preds = predict_map(method, folder, resolution, name="scene")
         else:
-            graph, preds = predict_scene(predictor, extractor, load_scene(folder), resolution, merge)
+            graph, preds = predict_scene(method, load_scene(folder), resolution)
         write_prediction(out, graph, preds)
         n_parts = sum(len(o.parts) for o in graph.objects)
         n_fies = sum(len(o.all_fies) for o in graph.objects)

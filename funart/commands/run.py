@@ -6,20 +6,16 @@ import argparse
 from pathlib import Path
 
 from funart.cli import command, existing_path
+from funart.cli_options import add_predictor_options, config_default
 from funart.commands.capture import add_segmenter_option
 from funart.commands.sequence_options import add_sequence_options, sequence_fields
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--device", default="auto", help="auto (CUDA when available), cpu or cuda[:i]")
-    p.add_argument("--backbone", default="native", help="'native' (shipped SC-VAE) or a folder with official TRELLIS.2 checkpoints")
-    p.add_argument("--weights", default=None, help="predictor checkpoint (.safetensors); default: the shipped CPU weights")
-    p.add_argument("--preset", default=None, help="predictor preset the checkpoint must have (e.g. cpu, paper)")
-    p.add_argument("--resolution", type=int, default=64, help="O-Voxel resolution R (paper: 512)")
-    p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in m")
+    add_predictor_options(p)
+    p.add_argument("--voxel-size", type=float, default=config_default("voxel_size_m"), help="TSDF voxel size in m")
     add_segmenter_option(p)
-    p.add_argument("--min-frames", type=int, default=3, help="drop objects seen in fewer frames")
-    p.add_argument("--min-score", type=float, default=0.25, help="discard predicted parts / FIEs scoring below this")
+    p.add_argument("--min-frames", type=int, default=config_default("min_frames_seen"), help="drop objects seen in fewer frames")
     p.add_argument("--decoder-only", action="store_true",
                    help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
     p.add_argument("--no-sim", action="store_true", help="skip the MuJoCo joint sweeps")

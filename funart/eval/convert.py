@@ -266,7 +266,7 @@ def _eval_scene(name: str, gt: GTPoints, pred: PredArrays, category: str, extras
 # ------------------------------------------------------------------------------------------------
 def gt_object_ovoxel(gt_obj, resolution: int):
     """The GT-object setting's evaluation O-Voxel: ``mesh_to_ovoxel`` of the rest mesh (object
-    frame), exactly as ``funart.model.pipeline.predict_object`` builds it."""
+    frame), exactly as ``funart.pipeline.predict_object`` builds it."""
     from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
 
     return mesh_to_ovoxel(gt_obj.mesh_at(), config=MeshToOVoxelConfig(resolution=resolution))

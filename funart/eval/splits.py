@@ -333,7 +333,7 @@ def _pm_dev(root: Path) -> dict:
 
 # The PartNet-Mobility objects held out of every network trained here (the native SC-VAE's eval
 # split and the predictor's validation set): pm-val scores models on them; training code must
-# exclude them (benchmarks/train_predictor.py imports this tuple).
+# exclude them (the training recipes name this list as "pm-val").
 PM_HELDOUT_IDS = ("101917", "44781", "41085", "101924", "10905", "46481", "22339", "7167", "11709", "7263",
                   "102044", "1280", "49182", "41004", "23372")
 

@@ -123,7 +123,8 @@ def test_funusd_encoder_trains_and_predicts():
     from funart.eval.convert import gt_object_ovoxel
     from funart.model.inference import InferenceConfig, PartPredictor
     from funart.model.losses import LossWeights
-    from funart.model.pipeline import predict_ovoxel
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_ovoxel
     from funart.ovoxel import transfer_labels
     from funart.procgen import generate_object
     from funart.train.build import instances_from_labels
@@ -147,7 +148,7 @@ def test_funusd_encoder_trains_and_predicts():
     assert len(history) == 4 and all(np.isfinite(h["train_total"]) for h in history)
     assert history[-1]["train_total"] < history[0]["train_total"]
     assert not torch.equal(init["stem.weight"], encoder.state_dict()["stem.weight"])  # trained, not frozen
-    pred = predict_ovoxel(PartPredictor(model, "cpu", InferenceConfig(min_score=0.0)), FunUSDExtractor(encoder), ov, "obj", "drawer_chest")
+    pred = predict_ovoxel(DecoderMethod(PartPredictor(model, "cpu", InferenceConfig(min_score=0.0)), FunUSDExtractor(encoder)), ov, "obj", "drawer_chest")
     assert pred.obj.extras["prediction"]["status"] == "ok"
 
 
@@ -160,7 +161,7 @@ def _ablations_script():
 
 
 def test_cached_examples_and_the_equal_step_budget(tmp_path):
-    """--examples reads train_predictor's cached examples (rc_* = reconstructed); --steps gives every
+    """--examples reads funart train's cached examples (rc_* = reconstructed); --steps gives every
     variant the same number of optimiser steps, whatever its number of examples."""
     from funart.model.losses import LossWeights
     from funart.train.config import TrainConfig
@@ -168,7 +169,10 @@ def test_cached_examples_and_the_equal_step_budget(tmp_path):
     from funart.train.synthetic import synthetic_examples
 
     mod = _ablations_script()
-    import train_predictor
+    from functools import partial
+
+    from funart.train.fit import SelectionTrainer, selections_in
+    from funart.train.prepare import write_selection
 
     cfg = get_preset("tiny")
     folder = tmp_path / "examples" / "train"
@@ -176,12 +180,11 @@ def test_cached_examples_and_the_equal_step_budget(tmp_path):
     for k, ex in enumerate(synthetic_examples(6, 0, f0_dim=cfg.f0_dim, z_dim=cfg.z_dim, n_points=160, n_latent=24)):
         ex = dataclasses.replace(ex, name=f"{'rc' if k < 2 else 'pg'}_{k}")
         write_example(folder / f"{ex.name}.npz", ex)
-        train_predictor._write_selection(folder / f"{ex.name}.sel.npz", ex, dataclasses.replace(cfg, num_surface_tokens=2 * cfg.num_surface_tokens))
+        write_selection(folder / f"{ex.name}.sel.npz", ex, dataclasses.replace(cfg, num_surface_tokens=2 * cfg.num_surface_tokens))
     data = mod.cached_data(tmp_path, cfg, 64)
     assert sorted(d.route for d in data) == ["mesh"] * 4 + ["tsdf"] * 2
     assert all(d.ov is None and len(d.surface_index) == cfg.num_surface_tokens for d in data)  # the prefix of the 2N cache
-    trainer = train_predictor._cached_trainer_class()
-    trainer.work = tmp_path
+    trainer = partial(SelectionTrainer, selections=selections_in(tmp_path, ["train"]))
     tc = TrainConfig(epochs=1, batch_size=2, plot_every=100, device="cpu")
     _, _, full = mod.train_variant(get_variant("full"), data, cfg, tc, LossWeights(), tmp_path / "a", None, steps=5, trainer_class=trainer)
     _, _, gt_only = mod.train_variant(get_variant("no_recon_training"), data, cfg, tc, LossWeights(), tmp_path / "b", None, steps=5, trainer_class=trainer)
@@ -192,7 +195,7 @@ def test_cached_examples_and_the_equal_step_budget(tmp_path):
     with pytest.raises(SystemExit):
         mod.main(["--steps", "0"])
     small = tmp_path / "examples" / "train" / "pg_5.sel.npz"
-    train_predictor._write_selection(small, data[-1].example, dataclasses.replace(cfg, num_surface_tokens=cfg.num_surface_tokens // 2))
+    write_selection(small, data[-1].example, dataclasses.replace(cfg, num_surface_tokens=cfg.num_surface_tokens // 2))
     with pytest.raises(ConfigError, match="pg_5.sel.npz: cached selection"):
         mod.cached_data(tmp_path, cfg, 64)
     with pytest.raises(ConfigError, match="no training examples"):

@@ -89,20 +89,20 @@ def test_empty_inputs_and_bad_masks():
 
 
 def test_rules_on_a_map_instance_predict_in_the_object_frame():
-    """The TSDF route hands predict_ovoxel a world-frame O-Voxel and tau in the object frame; the
+    """The TSDF route hands the methods a world-frame O-Voxel with tau in the object frame; the
     rules' joints must come out in the object frame, as on the same object voxelised there."""
     from funart.geometry import make_transform
-    from funart.model.pipeline import _geometric_prediction
+    from funart.pipeline.methods import RulesMethod
     from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
     from funart.procgen import generate_object
 
     mesh = generate_object("base_cabinet", 3).mesh_at()
     at_origin = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=32))
-    ref = _geometric_prediction(at_origin, "c", "cabinet", None, "mesh")
+    ref = RulesMethod().predict(at_origin, "c", "cabinet", None, "mesh")
     assert ref.parts, "the rules find no part on a base cabinet"
     T = make_transform(translation=(1.5, -0.7, 0.0))
     world = mesh_to_ovoxel(mesh.copy().apply_transform(T), config=MeshToOVoxelConfig(resolution=32))
-    moved = _geometric_prediction(dataclasses.replace(world, canonical=world.canonical.in_frame(T)), "c", "cabinet", T, "mesh")
+    moved = RulesMethod().predict(dataclasses.replace(world, canonical=world.canonical.in_frame(T)), "c", "cabinet", T, "mesh")
     assert [p.name for p in moved.parts] == [p.name for p in ref.parts]
     for a, b in zip(moved.parts, ref.parts):
         np.testing.assert_allclose(a.joint.origin, b.joint.origin, atol=1e-6)

@@ -66,7 +66,8 @@ def test_instances_from_voxel_labels(cabinet, ovoxel_and_labels):
 def test_build_example_and_predict_object(cabinet):
     from funart.backbone import FeatureExtractor, backbone_from_modules, build_decoder, build_encoder
     from funart.model.inference import InferenceConfig, PartPredictor
-    from funart.model.pipeline import predict_object
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_object
     from funart.train.build import build_example
     from funart.train.data import prepare_example
 
@@ -80,7 +81,7 @@ def test_build_example_and_predict_object(cabinet):
     prep = prepare_example(ex, cfg)
     assert prep.targets.num_instances >= 1
     predictor = PartPredictor(FunArtPredictor(cfg), "cpu", InferenceConfig(min_score=0.0, min_mask_tokens=1))
-    pred = predict_object(predictor, fx, cabinet, resolution=32)
+    pred = predict_object(DecoderMethod(predictor, fx), cabinet, resolution=32)
     assert pred.obj.name == "cab0" and pred.obj.category == cabinet.category
     for part in pred.obj.parts:
         assert part.grounding.mask.max() < len(pred.ovoxel)

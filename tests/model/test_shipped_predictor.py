@@ -13,25 +13,18 @@ import torch
 
 from funart.model.checkpoint import load_weights, read_safetensors, save_weights
 from funart.model.predictor import FunArtPredictor
+from funart.train.ship import export_weights
 
 REPO = Path(__file__).resolve().parents[2]
 SHIPPED = REPO / "assets" / "predictor" / "cpu.safetensors"
 NATIVE = REPO / "assets" / "native_scvae"
 
 
-def _driver():
-    spec = importlib.util.spec_from_file_location("train_predictor", REPO / "benchmarks" / "train_predictor.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses resolve their module through sys.modules
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def test_fp16_export_loads_into_the_fp32_model(tmp_path, tiny_cfg):
     torch.manual_seed(0)
     model = FunArtPredictor(tiny_cfg)
     src = save_weights(model, tmp_path / "m.safetensors")
-    dst = _driver().export_weights(src, tmp_path / "m16.safetensors", {"backbone_id": "abc"})
+    dst = export_weights(src, tmp_path / "m16.safetensors", {"backbone_id": "abc"})
     tensors, meta = read_safetensors(dst)
     assert meta["backbone_id"] == "abc" and meta["dtype"] == "float16"
     assert all(v.dtype == torch.float16 for v in tensors.values() if v.is_floating_point())
@@ -63,11 +56,13 @@ def test_shipped_weights_fit_the_cpu_preset_and_the_shipped_backbone():
 def test_shipped_predictor_finds_parts_of_a_held_out_procedural_object():
     from funart.backbone import FeatureExtractor, load_backbone
     from funart.model.inference import InferenceConfig, PartPredictor
-    from funart.model.pipeline import predict_object
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_object
     from funart.procgen import generate_object
 
     obj = generate_object("base_cabinet", 100000)  # funart-synth-val seed, not trained on
-    pred = predict_object(PartPredictor.from_weights(SHIPPED, "cpu", "cpu", config=InferenceConfig(min_score=0.05)), FeatureExtractor(load_backbone("native", "cpu"), threads=1), obj, 64)
+    method = DecoderMethod(PartPredictor.from_weights(SHIPPED, "cpu", "cpu", config=InferenceConfig(min_score=0.05)), FeatureExtractor(load_backbone("native", "cpu"), threads=1))
+    pred = predict_object(method, obj, 64)
     assert pred.ovoxel is not None
     movable = [p for p in pred.obj.parts if p.kind != "fixed"]
     assert movable, "no movable part predicted on a cabinet (even at min_score 0.05, the evaluation threshold)"

@@ -164,55 +164,6 @@ def test_examples_round_trip_on_disk(tiny_cfg, tmp_path):
         read_examples(tmp_path / "ex")
 
 
-def _train_predictor_module():
-    """benchmarks/train_predictor.py as a module (benchmarks/ is not a package)."""
-    import importlib.util
-    import sys
-    from pathlib import Path
-
-    path = Path(__file__).resolve().parents[2] / "benchmarks" / "train_predictor.py"
-    spec = importlib.util.spec_from_file_location("train_predictor_under_test", path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
-def test_train_predictor_recon_scene_filter():
-    import argparse
-
-    mod = _train_predictor_module()
-    keep = mod._keep_train_example
-    assert keep("pg_cab_s0_y0", "none") and not keep("rc_s3_cab0", "none") and keep("rc_s3_cab0", "all")
-    assert keep("rc_s60_cab0", "0:61") and not keep("rc_s61_cab0", "0:61")
-    # stretched PM copies pm_<id>_a<k>_y<yaw>: only k < --pm-scaled; the plain PM examples always
-    assert keep("pm_7310_v0_y0", "all") and keep("pm_7310_v1_y2", "all", 0) and not keep("pm_7310_a0_y1", "all")
-    assert keep("pm_7310_a3_y1", "all", 4) and not keep("pm_7310_a4_y1", "all", 4)
-    for bad in ("5", "0:x", "8:4", "-1:3"):
-        with pytest.raises(argparse.ArgumentTypeError, match="recon-scenes"):
-            mod._recon_scenes_arg(bad)
-
-
-def test_train_predictor_stretched_pm_copies_leave_the_other_specs_alone(tmp_path, monkeypatch):
-    from types import SimpleNamespace
-
-    import funart.datasets.partnet_mobility as pm
-
-    mod = _train_predictor_module()
-    held_out = sorted(mod.PM_VAL_IDS)[0]
-    index = [SimpleNamespace(id=i, category=c) for i, c in (("7310", "Microwave"), (held_out, "Refrigerator"), ("45850", "StorageFurniture"))]
-    monkeypatch.setattr(mod, "PARTNET", tmp_path)  # an index instead of ../shared
-    monkeypatch.setattr(pm, "read_index", lambda root: index)
-    plain, more = mod.object_specs(1), mod.object_specs(1, pm_scaled=2)
-    assert more[: len(plain)] == plain
-    extra = more[len(plain):]
-    trained_pm = {s.pm_id for s in plain if s.source == "partnet" and s.split == "train"}
-    assert trained_pm == {"7310", "45850"} and len(extra) == 4 and {s.pm_id for s in extra} == trained_pm
-    assert all(s.split == "train" and "_a" in s.name and s.scale != (1.0, 1.0, 1.0) for s in extra)
-    assert all(1 / mod.PM_MAX_STRETCH <= f <= mod.PM_MAX_STRETCH for s in extra for f in s.scale)
-    assert len({s.name for s in more}) == len(more)
-
-
 def test_warm_start_may_change_positions_dropout_and_token_counts_only(tiny_cfg, tmp_path):
     import dataclasses
 
@@ -347,43 +298,3 @@ def test_checkpoints_from_before_the_token_options_load_with_them_off(tiny_cfg, 
     assert load_weights(path, preset="tiny").cfg.position_in_tokens is False
     with pytest.raises(ModelError, match="position_in_tokens"):
         load_weights(path, preset=dataclasses.replace(tiny_cfg, position_in_tokens=True))
-
-
-def test_train_predictor_repeats_partnet_mobility_examples():
-    mod = _train_predictor_module()
-    names = ["pg_desk_s0_y0", "pm_41085_v0_y0", "rc_s3_oven1"]
-    assert mod.repeat_pm(names, 3, name=str) == ["pg_desk_s0_y0", *["pm_41085_v0_y0"] * 3, "rc_s3_oven1"]
-    assert mod.repeat_pm(names, 1, name=str) == names
-    with pytest.raises(SystemExit, match="--repeat-pm.*>= 1"):
-        mod.repeat_pm(names, 0, name=str)
-
-
-def test_train_predictor_counts_objects_right():
-    mod = _train_predictor_module()
-    per_object = {
-        "all_right": {"AP50": 1.0, "AP50 +axis": 1.0, "interactable AP50": 1.0},
-        "axis_wrong": {"AP50": 1.0, "AP50 +axis": 0.5, "interactable AP50": 0.0},
-        "one_missed": {"AP50": 0.5, "AP50 +axis": 0.5, "interactable AP50": None},
-        "no_movable_gt": {"AP50": None, "AP50 +axis": None, "interactable AP50": None},
-        "three_parts_right": {"AP50": 0.9999999999999999, "AP50 +axis": 1.0000000000000002, "interactable AP50": None},  # float rounding of a perfect AP
-    }
-    assert mod.objects_right(per_object) == {"objects": 4, "parts_right": 3, "parts_and_axes_right": 2, "objects_with_fies": 2, "fies_right": 1}
-
-
-def test_train_predictor_model_overrides():
-    mod = _train_predictor_module()
-    cfg = mod.model_config(None, "tiny", ["position_in_tokens=false", "dropout=0.1", "origin_mode=absolute"])
-    assert cfg.position_in_tokens is False and cfg.dropout == 0.1 and cfg.origin_mode == "absolute"
-    with pytest.raises(SystemExit, match="FIELD=VALUE"):
-        mod.model_config(None, "tiny", ["dropout"])
-    with pytest.raises(ConfigError, match="--set.*foo.*fields"):
-        mod.model_config(None, "tiny", ["foo=1"])
-    with pytest.raises(ConfigError, match="dropout"):
-        mod.model_config(None, "tiny", ["dropout=2"])
-    w = mod.loss_weights(["dice=5", "focal_alpha=0.5", "focal_gamma=0"])
-    assert (w.dice, w.focal_alpha, w.focal_gamma, w.mask_focal) == (5, 0.5, 0, 5.0)
-    with pytest.raises(ConfigError, match="--loss.*bce"):
-        mod.loss_weights(["bce=5"])
-    with pytest.raises(ConfigError, match="LossWeights.aux"):
-        mod.loss_weights(["aux=False"])  # JSON spells it false: a string is refused, not read as truthy
-    assert mod.loss_weights(["aux=false"]).aux is False

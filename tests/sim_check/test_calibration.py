@@ -63,21 +63,28 @@ def test_prediction_cases_are_labelled_by_the_protocol_and_fit_the_two_feature_f
     from funart.ovoxel import transfer_labels
     from funart.procgen import generate_object
     from funart.scene import Scores
-    from funart.sim_check.calibration import prediction_cases
+    from funart.train.fusion import prediction_cases
 
     gt = generate_object("base_cabinet", 0, name="cab")
     rng = np.random.default_rng(0)
 
-    def oracle(ov, obj, score=0.8):
-        pred = oracle_prediction(obj, ov, transfer_labels(ov, obj, 2 * ov.voxel_size_m))
-        return replace(pred, parts=[replace(p, scores=Scores(predictor=score)) for p in pred.parts])
+    class Oracle:
+        """A method (funart.pipeline.methods protocol) writing the GT object passed as ``gt``."""
 
-    def turned(ov, obj):
-        pred = oracle(ov, obj, 0.6)
-        return replace(pred, parts=[replace(p, joint=corrupt_joint(p.joint, None, "axis_rot90", rng)) for p in pred.parts])
+        name = "oracle"
 
-    right = prediction_cases([gt], oracle, resolution=32, collision_config=FAST_CONFIG)
-    wrong = prediction_cases([gt], turned, resolution=32, collision_config=FAST_CONFIG)
+        def __init__(self, score: float, turn: bool = False):
+            self.score, self.turn = score, turn
+
+        def predict(self, ov, name, category, T_world_obj=None, surface="auto", gt=None):
+            pred = oracle_prediction(gt, ov, transfer_labels(ov, gt, 2 * ov.voxel_size_m))
+            parts = [replace(p, scores=Scores(predictor=self.score)) for p in pred.parts]
+            if self.turn:
+                parts = [replace(p, joint=corrupt_joint(p.joint, None, "axis_rot90", rng)) for p in parts]
+            return replace(pred, parts=parts)
+
+    right = prediction_cases([gt], Oracle(0.8), resolution=32, collision_config=FAST_CONFIG)
+    wrong = prediction_cases([gt], Oracle(0.6, turn=True), resolution=32, collision_config=FAST_CONFIG)
     assert len(right) == len(wrong) == len(gt.movable_parts)
     assert all(c.label == 1 and c.predictor == 0.8 and c.variant == "prediction" for c in right)
     assert all(c.label == 0 and c.predictor == 0.6 for c in wrong)
@@ -86,18 +93,18 @@ def test_prediction_cases_are_labelled_by_the_protocol_and_fit_the_two_feature_f
 
 
 def test_fit_fusion_on_the_shipped_predictors_labelled_predictions(tmp_path, capsys):
-    """fit_fusion --predictions end to end: the shipped predictor on unseen procedural seeds."""
+    """funart train fusion --predictions end to end: the shipped predictor on unseen procedural seeds."""
+    from funart.cli import main
     from funart.pipeline import DEFAULT_WEIGHTS
     from funart.sim_check.confidence import load_fusion
-    from funart.sim_check.fit_fusion import main
 
     if not DEFAULT_WEIGHTS.is_file():
         pytest.skip("no shipped predictor weights")
     out = tmp_path / "fusion.json"
-    assert main(["--predictions", "--smoke", "--categories", "base_cabinet", "wardrobe", "--out", str(out)]) == 0
+    assert main(["train", "fusion", "--predictions", "--smoke", "--categories", "base_cabinet", "wardrobe", "--out", str(out)]) == 0
     model = load_fusion(out)
     assert model.kind == "logistic2" and model.info["seeds"] == [12] and model.info["cases"] == "predictions"
     assert 0 < model.info["n_correct"] < model.info["n"]
     with pytest.raises(SystemExit):
-        main(["--predictions", "--criterion", "+bogus"])
+        main(["train", "fusion", "--predictions", "--criterion", "+bogus"])
     capsys.readouterr()

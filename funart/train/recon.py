@@ -1,29 +1,28 @@
 """Reconstructed-TSDF training examples for the part predictor (the seed's second training domain).
 
-    nice -n 15 env OMP_NUM_THREADS=1 MKL_NUM_THREADS=1 .venv/bin/python benchmarks/recon_examples.py \\
-        --work /tmp/funart_pred --scenes 0:4            # funart-synth-train scenes 0, 1, 2, 3
-    .venv/bin/python benchmarks/recon_examples.py --work /tmp/x --smoke   # 1 scene of 1 object, short capture
+    funart train recon --recipe cpu_v4 --scenes 0:4        # funart-synth-train scenes 0, 1, 2, 3
+    funart train recon --recipe smoke --smoke              # 1 scene of 1 object, short capture
 
 Each scene ``s`` of the funart-synth-train scene range is composed (``generate_scene(s, n)``, the
 scene spec of the funart-synth-val/test splits: 4 objects, 40 frames of 320 x 240), captured
 virtually (``Split.sequence``), fused and split into instances by ``funart run``'s own stages
-(``benchmarks/accuracy.py: _recon_objects``: ``RunConfig`` defaults, segmenter auto = the
-capture's 2D instance masks, TSDF-route O-Voxels at R = 64). Every map instance the mapper
-matched to a placed GT object (``gt_name``) becomes a TrainingExample
-(``funart.baselines.ablations.recon_example``: labels from the placed GT object, kinematics in
-the O-Voxel's canonical frame, features of the shipped native SC-VAE), written like
-``benchmarks/train_predictor.py features`` writes the GT-mesh ones::
+(``funart.pipeline.reconstruct``: ``RunConfig`` defaults, segmenter auto = the capture's 2D
+instance masks, TSDF-route O-Voxels at R = 64). Every map instance the mapper matched to a
+placed GT object (``gt_name``) becomes a TrainingExample (``funart.baselines.ablations.recon_example``:
+labels from the placed GT object, kinematics in the O-Voxel's canonical frame, features of the
+recipe's backbone), written like ``funart train features`` writes the GT-mesh ones::
 
     <work>/examples/train/rc_s<scene>_<object>.npz                  funart.train.store format
-    <work>/examples/train/rc_s<scene>_<object>.sel.npz              token selection (cpu preset N / L)
+    <work>/examples/train/rc_s<scene>_<object>.sel.npz              token selection (preset N / L)
     <work>/examples/train/rc_s<scene>_<object>.<backbone_id[:12]>.done
 
-so ``train_predictor.py train`` picks them up with the GT-mesh examples. Skipped (and recorded):
+so ``funart train fit`` picks them up with the GT-mesh examples. Skipped (and recorded):
 instances with no GT match, a second smaller instance of an already matched GT object, fewer
-than ``--min-voxels`` voxels, GT objects without a movable part, and examples whose selected
+than ``min_voxels`` voxels, GT objects without a movable part, and examples whose selected
 tokens carry no instance. Bookkeeping lives under ``<work>/recon/`` (per-scene records, per-example
 metadata, ``manifest.json`` with counts, label coverage and timings; a scene that raises is
-recorded under ``failed/`` and retried on a rerun); finished scenes are skipped on a rerun, so chunks (``--scenes 0:4``, then ``4:12``) resume and each finished chunk is usable.
+recorded under ``failed/`` and retried on a rerun); finished scenes are skipped on a rerun, so
+chunks (``--scenes 0:4``, then ``4:12``) resume and each finished chunk is usable.
 
 Label coverage of an example: the fraction of the GT movable-part surface cells (the movable
 parts' rest meshes, placed in the world, sampled and binned into the O-Voxel's R^3 grid) that
@@ -33,27 +32,20 @@ never seen by the camera, so a perfect reconstruction stays below 1.
 
 from __future__ import annotations
 
-import argparse
 import collections
 import json
 import logging
 import shutil
-import sys
 import time
 from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
-sys.path.insert(0, str(REPO / "benchmarks"))
+from funart.train.evaluate import json_default as _json_default
 
-from train_predictor import _json_default  # noqa: E402  (numpy -> JSON, shared with the training driver)
+log = logging.getLogger(__name__)
 
-log = logging.getLogger("recon_examples")
-
-WORK = Path("/tmp/funart_pred")
 TRAIN_SPLIT = "funart-synth-train"
 HELD_OUT_SPLITS = ("funart-synth-val", "funart-synth-test")
 PREFIX = "rc_"
@@ -94,6 +86,21 @@ def parse_scenes(text: str) -> range:
     if r.start < 0 or len(r) == 0:
         raise ConfigError(f"--scenes {text!r}: expected 0 <= A < B")
     return r
+
+
+def recon_config(recipe, smoke: bool = False) -> "ReconExamplesConfig":
+    """The recipe's reconstructed source settings (backbone / preset from its data table)."""
+    from dataclasses import fields, replace
+
+    from funart.errors import ConfigError
+
+    src = recipe.reconstructed()
+    given = dict(src.config) if src is not None else {}
+    names = {f.name for f in fields(ReconExamplesConfig)}
+    if set(given) - names:
+        raise ConfigError(f"{recipe.path}: reconstructed source: unknown fields {sorted(set(given) - names)}; allowed: {sorted(names)}")
+    base = SMOKE if smoke else ReconExamplesConfig()
+    return replace(base, **{"backbone": recipe.backbone, "preset": recipe.preset, **given})
 
 
 def example_name(seed: int, object_name: str) -> str:
@@ -160,17 +167,16 @@ class Builder:
     """The split, the backbone, the preset: loaded once; ``scene(seed)`` builds one scene."""
 
     def __init__(self, work: Path, cfg: ReconExamplesConfig, keep_cache: bool = False):
-        import train_predictor as tp
-
         from funart.backbone import FeatureExtractor, load_backbone
         from funart.errors import ConfigError
         from funart.eval.splits import load_split
+        from funart.train.prepare import model_config
 
-        self.work, self.cfg, self.keep_cache, self.tp = work, cfg, keep_cache, tp
+        self.work, self.cfg, self.keep_cache = work, cfg, keep_cache
         self.split = load_split(TRAIN_SPLIT)
         self.held_out = held_out_scene_seeds()
         self.backbone = load_backbone(cfg.backbone, device="cpu")
-        self.model_cfg = tp.model_config(self.backbone, cfg.preset)
+        self.model_cfg = model_config(cfg.preset)
         if (self.backbone.f0_channels, self.backbone.latent_channels) != (self.model_cfg.f0_dim, self.model_cfg.z_dim):
             raise ConfigError(f"backbone {cfg.backbone} gives F0 {self.backbone.f0_channels} / Z {self.backbone.latent_channels} channels, "
                               f"preset {cfg.preset} expects {self.model_cfg.f0_dim} / {self.model_cfg.z_dim}")
@@ -201,10 +207,12 @@ class Builder:
         gt = self.split.materialise_scene(item)
         seq = self.split.sequence(item, cache / "sequences")
         t1 = time.perf_counter()
-        import accuracy
+        from funart.pipeline.config import RunConfig
+        from funart.pipeline.reconstruct import reconstruct
 
-        ns = argparse.Namespace(device="cpu", resolution=self.cfg.resolution, min_frames=self.cfg.min_frames_seen, cache=cache)
-        objects, ovoxels, dropped, _room, seg_name = accuracy._recon_objects(seq, ns, "auto")
+        run_cfg = RunConfig(device="cpu", resolution=self.cfg.resolution, segmenter="auto", min_frames_seen=self.cfg.min_frames_seen, progress=False)
+        recon = reconstruct(seq, run_cfg, cache / "stages")
+        objects, ovoxels, dropped, seg_name = recon.instances, recon.ovoxels, recon.dropped, recon.map.segmenter
         t2 = time.perf_counter()
         by_name = {o.name: o for o in gt.objects}
         examples, skipped = [], []
@@ -259,8 +267,10 @@ class Builder:
         ex, labels = recon_example(name, ov, gt_obj, self.extractor, label_distance_m=self.cfg.label_distance_m)
         t_feat = time.perf_counter() - t
         sel_path = self.out / f"{name}.sel.npz"
-        if not self.tp._selection_fits(sel_path, self.model_cfg):
-            self.tp._write_selection(sel_path, ex, self.model_cfg)
+        from funart.train.prepare import selection_fits, write_selection
+
+        if not selection_fits(sel_path, self.model_cfg):
+            write_selection(sel_path, ex, self.model_cfg)
         si = read_npz(sel_path)["surface_index"].astype(np.int64)[: self.model_cfg.num_surface_tokens]  # FPS order: the first N
         tok_part = np.asarray(ex.part_instance)[si]
         if not (tok_part >= 0).any():
@@ -341,38 +351,16 @@ def _stat(a: np.ndarray, f) -> float | None:
     return float(f(a)) if len(a) else None
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--work", type=Path, default=WORK, help="train_predictor work folder (examples land in <work>/examples/train)")
-    ap.add_argument("--scenes", default="0:4", help="funart-synth-train scene seeds A:B (B exclusive)")
-    ap.add_argument("--smoke", action="store_true", help="one scene (the first of --scenes) of 1 object, 12 frames of 160 x 120")
-    ap.add_argument("--objects-per-scene", type=int, default=None)
-    ap.add_argument("--frames", type=int, default=None)
-    ap.add_argument("--min-voxels", type=int, default=None)
-    ap.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
-    ap.add_argument("--keep-cache", action="store_true", help="keep the per-scene capture / map cache under <work>/recon/cache")
-    ap.add_argument("--until", default=None, metavar="HH:MM", help="start no scene after this UTC wall-clock time (today)")
-    ap.add_argument("--quiet", action="store_true")
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=logging.WARNING if args.quiet else logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    import torch
+def build(work: Path, cfg: ReconExamplesConfig, seeds, keep_cache: bool = False, until: str | None = None) -> dict:
+    """Build every scene of ``seeds`` not built yet (resumable); returns the manifest."""
+    from funart.fsio import atomic_write_text
 
-    torch.set_num_threads(args.threads)
-    cfg = SMOKE if args.smoke else ReconExamplesConfig()
-    over = {k: v for k, v in (("objects_per_scene", args.objects_per_scene), ("frames", args.frames), ("min_voxels", args.min_voxels)) if v is not None}
-    if over:
-        from dataclasses import replace
-
-        cfg = replace(cfg, **over)
-    seeds = parse_scenes(args.scenes)
-    if args.smoke:
-        seeds = seeds[:1]
-    builder = Builder(args.work, cfg, keep_cache=args.keep_cache)
+    builder = Builder(work, cfg, keep_cache=keep_cache)
     t0 = time.perf_counter()
-    stop = _until(args.until)
+    stop = _until(until)
     for k, seed in enumerate(seeds):
         if stop is not None and time.time() >= stop:
-            log.info("--until %s reached: stopping before scene %d", args.until, seed)
+            log.info("--until %s reached: stopping before scene %d", until, seed)
             break
         if builder.scene_record_path(seed).is_file():
             log.info("[%d/%d] scene %d: done before, skipped", k + 1, len(seeds), seed)
@@ -381,23 +369,17 @@ def main(argv: list[str] | None = None) -> int:
             r = builder.scene(seed)
         except Exception as exc:  # one bad scene must not stop the chunk: recorded, retried on a rerun
             log.exception("scene %d failed", seed)
-            from funart.fsio import atomic_write_text
-
-            (args.work / "recon" / "failed").mkdir(parents=True, exist_ok=True)
-            atomic_write_text(args.work / "recon" / "failed" / f"s{seed}.json", json.dumps({"scene": seed, "error": f"{type(exc).__name__}: {exc}"}))
+            (work / "recon" / "failed").mkdir(parents=True, exist_ok=True)
+            atomic_write_text(work / "recon" / "failed" / f"s{seed}.json", json.dumps({"scene": seed, "error": f"{type(exc).__name__}: {exc}"}))
             continue
-        (args.work / "recon" / "failed" / f"s{seed}.json").unlink(missing_ok=True)
+        (work / "recon" / "failed" / f"s{seed}.json").unlink(missing_ok=True)
         log.info("[%d/%d] scene %d: %d objects, %d instances -> %d examples, %d skipped (%.0f s: capture %.0f, map %.0f, examples %.0f)",
                  k + 1, len(seeds), seed, r["objects"], r["instances"], len(r["examples"]), len(r["skipped"]), r["seconds"], r["capture_s"],
                  r["reconstruct_s"], r["examples_s"])
-        write_manifest(args.work)
-    m = write_manifest(args.work)
+        write_manifest(work)
+    m = write_manifest(work)
     s = m["summary"]
     print(f"{s['scenes']} scenes, {s['examples']} examples ({s['examples_per_scene']:.2f} / scene), {s['skipped']} skipped; "
           f"{s['seconds_per_scene']['mean'] or 0:.0f} s / scene; label coverage median {s['label_coverage']['median']}; "
-          f"per category {s['per_category']}; this run {time.perf_counter() - t0:.0f} s -> {args.work / 'recon' / 'manifest.json'}")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
+          f"per category {s['per_category']}; this run {time.perf_counter() - t0:.0f} s -> {work / 'recon' / 'manifest.json'}")
+    return m

@@ -1,25 +1,18 @@
-"""``benchmarks/recon_examples.py --smoke``: one small funart-synth-train scene captured, fused and
-turned into reconstructed-TSDF training examples the predictor's training reads."""
+"""``funart train recon --smoke``: one small funart-synth-train scene captured, fused and turned
+into reconstructed-TSDF training examples the predictor's training reads."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from funart.cli import main as cli
+from funart.train import recon as mod
+
 REPO = Path(__file__).resolve().parents[2]
-
-
-def _module(name: str, path: Path):
-    spec = importlib.util.spec_from_file_location(name, path)
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
 
 
 @pytest.fixture(scope="module")
@@ -28,9 +21,8 @@ def smoke_work(tmp_path_factory):
     pytest.importorskip("funart.backbone")
     if not (REPO / "assets" / "native_scvae" / "encoder.safetensors").is_file():
         pytest.skip("the shipped native SC-VAE (assets/native_scvae) is absent")
-    mod = _module("recon_examples_script", REPO / "benchmarks" / "recon_examples.py")
     work = tmp_path_factory.mktemp("rc_work")
-    assert mod.main(["--work", str(work), "--scenes", "0:1", "--smoke", "--quiet"]) == 0
+    assert cli(["train", "recon", "--recipe", "smoke", "--work", str(work), "--scenes", "0:1", "--smoke"]) == 0
     return mod, work
 
 
@@ -80,17 +72,16 @@ def test_rerun_skips_finished_scenes_and_the_trainer_reads_the_selection(smoke_w
     mod, work = smoke_work
     train = work / "examples" / "train"
     before = {p.name: p.stat().st_mtime_ns for p in train.iterdir()}
-    assert mod.main(["--work", str(work), "--scenes", "0:1", "--smoke", "--quiet"]) == 0
+    assert cli(["train", "recon", "--recipe", "smoke", "--work", str(work), "--scenes", "0:1", "--smoke"]) == 0
     assert {p.name: p.stat().st_mtime_ns for p in train.iterdir()} == before
 
-    tp = _module("train_predictor_for_rc", REPO / "benchmarks" / "train_predictor.py")
     from funart.train.config import TrainConfig
+    from funart.train.fit import SelectionTrainer, selections_in
+    from funart.train.prepare import model_config, split_examples
 
-    trainer_cls = tp._cached_trainer_class()
-    trainer_cls.work = work
-    examples = tp.load_split(work, "train")
-    cfg = tp.model_config(None, "cpu")
-    prepared = trainer_cls(cfg, TrainConfig(device="cpu")).prepare(examples)
+    examples = split_examples(work, "train")
+    cfg = model_config("cpu")
+    prepared = SelectionTrainer(cfg, TrainConfig(device="cpu"), selections=selections_in(work, ["train"])).prepare(examples)
     for p in prepared:
         assert p.selected.f0.shape == (cfg.num_surface_tokens, cfg.f0_dim) or p.selected.f0.shape[0] < cfg.num_surface_tokens
         assert p.targets.masks.shape[0] >= 1 and bool((p.targets.masks.sum(1) > 0).all())
@@ -99,7 +90,6 @@ def test_rerun_skips_finished_scenes_and_the_trainer_reads_the_selection(smoke_w
 def test_scene_ranges_and_held_out_seeds():
     from funart.errors import ConfigError
 
-    mod = _module("recon_examples_script_b", REPO / "benchmarks" / "recon_examples.py")
     assert mod.parse_scenes("4:12") == range(4, 12) and mod.parse_scenes("7") == range(7, 8)
     for bad in ("5:5", "x:3", "-1:2"):
         with pytest.raises(ConfigError):

@@ -1,0 +1,68 @@
+"""Shared command-line option groups; every default comes from ``RunConfig``'s fields.
+
+``add_predictor_options`` declares --device, --backbone, --weights, --preset, --min-score and
+--resolution once for ``funart run`` / ``demo`` / ``predict`` / ``batch run`` / ``train``
+and the benchmarks. A command that needs another default (a benchmark ranks every query:
+``min_score=0.0``) passes it here, so the difference is written where it is made. Light imports
+only (``funart --help`` builds every parser).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+
+from funart.pipeline.config import RunConfig
+
+_FROM_CONFIG = object()
+"""sentinel: take the default from RunConfig"""
+
+HELP = {
+    "device": "auto (CUDA when available), cpu, cuda or cuda:N",
+    "backbone": "'native' (the shipped SC-VAE, assets/native_scvae) or a folder of official TRELLIS.2 SC-VAE checkpoints",
+    "weights": "predictor weights (.safetensors); default: the shipped ones (assets/predictor/<preset>.safetensors)",
+    "preset": "model preset the weights must have: paper, cpu or tiny (default: what the weights declare)",
+    "min_score": "discard predicted parts / FIEs scoring below this (p(class) x IoU estimate)",
+    "resolution": "O-Voxel resolution R (the paper uses 512; the native backbone is trained at 64)",
+}
+
+
+def config_default(name: str):
+    """The default of the RunConfig field ``name``."""
+    return {f.name: f.default for f in dataclasses.fields(RunConfig)}[name]
+
+
+def _add(p, flag: str, name: str, value, help_extra: str = "", **kw) -> None:
+    default = config_default(name) if value is _FROM_CONFIG else value
+    text = HELP[name] + (f"; {help_extra}" if help_extra else "")
+    if default is not None:
+        text += f" (default {default})"
+    p.add_argument(flag, default=default, help=text, **kw)
+
+
+def add_predictor_options(
+    p: argparse.ArgumentParser,
+    *,
+    device=_FROM_CONFIG,
+    backbone=_FROM_CONFIG,
+    weights=_FROM_CONFIG,
+    preset=_FROM_CONFIG,
+    min_score=_FROM_CONFIG,
+    resolution=_FROM_CONFIG,
+    resolution_help: str = "",
+    min_score_help: str = "",
+    only: tuple[str, ...] = ("device", "backbone", "weights", "preset", "min_score", "resolution"),
+) -> None:
+    """--device --backbone --weights --preset --min-score --resolution (those in ``only``)."""
+    if "device" in only:
+        _add(p, "--device", "device", device)
+    if "backbone" in only:
+        _add(p, "--backbone", "backbone", backbone, metavar="SPEC")
+    if "weights" in only:
+        _add(p, "--weights", "weights", weights, metavar="PATH")
+    if "preset" in only:
+        _add(p, "--preset", "preset", preset)
+    if "min_score" in only:
+        _add(p, "--min-score", "min_score", min_score, min_score_help, type=float, metavar="S")
+    if "resolution" in only:
+        _add(p, "--resolution", "resolution", resolution, resolution_help, type=int, metavar="R")

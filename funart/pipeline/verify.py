@@ -1,0 +1,87 @@
+"""A scene (+ its collision parts) -> MuJoCo verdicts written back: the only way to verify.
+
+``verify`` decomposes the bodies when no collision is given (mask-only parts of predicted
+objects from their O-Voxel cells, ``voxels``), builds the MuJoCo model through funart.export,
+sweeps every joint and writes the verdicts back into the scene (``sim_check.write_back``:
+scores, resolved directions, clipped ranges). ``funart run``, ``funart check``, the accuracy
+benchmark's ``--rescore-sim`` and the fusion fit on predictions all call it.
+``attach_meshes`` gives mask-only bodies visible meshes for pictures and written scenes.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from funart.scene import SceneGraph
+
+@dataclass
+class Verification:
+    """What ``verify`` found: the sweep report, the collision parts and MuJoCo model it used,
+    and the write-back's changes (one line each; empty without write-back)."""
+
+    report: object
+    collision: object
+    sim: object
+    changes: list[str] = field(default_factory=list)
+
+
+def attach_meshes(scene: SceneGraph, collision) -> None:
+    """Give mask-only bodies of predicted objects visible meshes: the voxel surfaces of their
+    cells (``collision.voxel_meshes``; for the base, the cells no part claims), so the pictures
+    show them and a re-check of the written scene decomposes the same bodies."""
+    from funart.scene import BASE
+
+    for obj in scene.objects:
+        for part in obj.parts:
+            mesh = collision.voxel_meshes.get((obj.name, part.name))
+            if part.mesh is None and mesh is not None and len(mesh.faces):
+                part.mesh = mesh
+        mesh = collision.voxel_meshes.get((obj.name, BASE))
+        if obj.base_mesh is None and mesh is not None and len(mesh.faces):
+            obj.base_mesh = mesh
+
+
+def verify(
+    scene: SceneGraph,
+    collision=None,
+    *,
+    voxels: Mapping | None = None,
+    collision_config=None,
+    cache_dir=None,
+    check=None,
+    obstacles: tuple = (),
+    fusion=None,
+    write_back: bool = True,
+    clip_ranges: bool = False,
+    score_ground_truth: bool = False,
+    meshes: bool = False,
+    progress: bool = False,
+) -> Verification:
+    """Sweep every joint of ``scene`` in MuJoCo and (``write_back``) store the verdicts in it.
+
+    collision: the scene's ``SceneCollision``; None: decompose here (``collision_config``,
+    default ``CollisionConfig()``; ``cache_dir`` for CoACD; ``voxels``: object name ->
+    ``ObjectVoxels`` for mask-only bodies). check: the ``CheckConfig`` (default: directions of
+    predicted joints resolved). fusion: the ``FusionModel`` (default the shipped one).
+    meshes: attach the voxel meshes of mask-only bodies (``attach_meshes``) before the check.
+    """
+    from funart.sim_check.runner import CheckConfig, build_sim, check_scene
+    from funart.sim_check.runner import write_back as store
+
+    timings: dict[str, float] = {}
+    if collision is None:
+        from funart.export.collision import CollisionConfig, decompose_scene
+
+        t0 = time.perf_counter()
+        collision = decompose_scene(scene, collision_config or CollisionConfig(), cache_dir=cache_dir, progress=progress, voxels=voxels)
+        timings["collision_s"] = time.perf_counter() - t0
+    if meshes:
+        attach_meshes(scene, collision)
+    check = check or CheckConfig(resolve_direction=True)
+    sim, build = build_sim(scene, collision, check, tuple(obstacles))
+    report = check_scene(scene, collision, check, sim=sim, progress=progress)
+    report.timings.update(build, **timings)
+    changes = store(scene, report, fusion, clip_ranges=clip_ranges, score_ground_truth=score_ground_truth) if write_back else []
+    return Verification(report, collision, sim, changes)

@@ -1,0 +1,205 @@
+"""``funart train``: recipes, data sources with explicit splits, resumable stages, and the
+reproduction of the old training script's runs at the same seed."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from pathlib import Path
+from types import SimpleNamespace
+
+import pytest
+
+from funart.cli import main as cli
+from funart.errors import ConfigError
+from funart.train.evaluate import objects_right
+from funart.train.fit import keep_train_example, repeat_pm
+from funart.train.recipe import load_recipe
+
+pytest.importorskip("torch")
+
+REFERENCE = Path(__file__).with_name("data") / "old_script_reference.json"
+SHARED = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "partnet-mobility"
+
+TINY_RECIPE = """
+[data]
+preset = "tiny"
+
+[[data.sources]]
+kind = "synthetic"
+split = "train"
+count = 6
+prefix = "pg"
+
+[[data.sources]]
+kind = "synthetic"
+split = "val_pg"
+count = 2
+seed = 1
+prefix = "val"
+
+[[stages]]
+name = "a"
+train = { epochs = 2, batch_size = 2, lr = 1e-3, warmup_steps = 2, motion_warmup_epochs = 1.0, log_every = 0 }
+
+[[stages]]
+name = "b"
+init_from = "previous"
+loss = { dice = 5 }
+model = { dropout = 0.1 }
+train = { epochs = 1, batch_size = 2, lr = 5e-4, warmup_steps = 1, motion_warmup_epochs = 0.0, token_resample = 0.5, log_every = 0 }
+"""
+
+
+def _run_record(run: Path) -> dict:
+    from safetensors.numpy import load_file
+
+    state = json.loads((run / "checkpoints" / "last" / "state.json").read_text())
+    hist = [{k: v for k, v in h.items() if not k.endswith("_s") and k != "lr"} for h in state["history"]]
+    t = load_file(str(run / "model.safetensors"))
+    return {"history": hist, "global_step": state["global_step"],
+            "weights_sha256": hashlib.sha256(b"".join(t[k].tobytes() for k in sorted(t))).hexdigest()}
+
+
+def test_a_tiny_two_stage_recipe_reproduces_the_old_training_script(tmp_path):
+    """The reference was made by benchmarks/train_predictor.py (removed; commit 5a7668c) on the
+    same synthetic examples: ``train --preset tiny --batch-size 2 --threads 1 --log-every 0 --run a
+    --epochs 2 --lr 1e-3 --warmup-steps 2 --motion-warmup-epochs 1``, then ``--run b --epochs 1
+    --lr 5e-4 --warmup-steps 1 --motion-warmup-epochs 0 --init-from a/checkpoints/last --loss
+    dice=5 --set dropout=0.1 --token-resample 0.5``. Same seed, same data: the same losses at every
+    epoch and the same weights."""
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_RECIPE)
+    work = tmp_path / "work"
+    assert cli(["train", "features", "--recipe", str(recipe), "--work", str(work)]) == 0
+    assert cli(["train", "fit", "--recipe", str(recipe), "--work", str(work), "--all"]) == 0
+    ref = json.loads(REFERENCE.read_text())
+    for run in ("a", "b"):
+        got = _run_record(work / run)
+        assert got["global_step"] == ref[run]["global_step"]
+        for mine, old in zip(got["history"], ref[run]["history"], strict=True):
+            assert mine.keys() == old.keys()
+            for k in mine:
+                if old[k] is None:
+                    assert mine[k] is None, (run, mine["epoch"], k)
+                else:
+                    assert mine[k] == pytest.approx(old[k], rel=1e-5, abs=1e-7, nan_ok=True), (run, mine["epoch"], k)
+        assert got["weights_sha256"] == ref[run]["weights_sha256"], f"stage {run}: the weights differ from the old script's"
+    # resumable: a second call trains nothing more and leaves the weights as they are
+    before = _run_record(work / "b")
+    assert cli(["train", "fit", "--recipe", str(recipe), "--work", str(work), "--stage", "b"]) == 0
+    assert _run_record(work / "b") == before
+
+
+def test_the_shipped_recipe_is_the_model_cards_five_stages():
+    r = load_recipe("cpu_v4")
+    assert [s.name for s in r.stages] == [f"stage{i}" for i in range(1, 6)]
+    s1, s2, s5 = r.stage("stage1"), r.stage("stage2"), r.stage("stage5")
+    assert (s1.train.epochs, s1.stop_after, s1.train.lr, s1.train.warmup_steps, s1.recon_scenes) == (50, 22, 1e-3, 100, "0:61")
+    assert s1.init_from is None and all(s.init_from == "previous" for s in r.stages[1:])
+    assert keep_train_example("rc_s240_oven0", s2.recon_scenes) and not keep_train_example("rc_s241_oven0", s2.recon_scenes)
+    assert s5.model == {"dropout": 0.1} and s5.loss["cls_label_smoothing"] == 0.1 and s5.train.token_resample == 0.5
+    assert r.val_splits == ["val_pg", "val_pm"] and r.reconstructed().scenes == [*range(199), *range(240, 244)]
+    assert all(s.train.seed == 0 and s.train.device == "cpu" and s.train.torch_threads == 1 for s in r.stages)
+
+
+@pytest.mark.shared
+@pytest.mark.skipif(not SHARED.is_dir(), reason="../shared is absent")
+def test_the_shipped_recipe_makes_the_model_cards_examples():
+    import collections
+
+    specs = load_recipe("cpu_v4").specs()
+    counts = collections.Counter((s.split, s.source) for s in specs)
+    assert counts == {("train", "procgen"): 228, ("val_pg", "procgen"): 38, ("val_pm", "partnet"): 15, ("train", "partnet"): 88}
+    assert len({s.name for s in specs}) == len(specs)
+
+
+def test_bad_recipes_name_the_field(tmp_path):
+    bad = tmp_path / "bad.toml"
+    for text, match in (
+        ('[data]\nbackbon = "native"\n', r"\[data\]: unknown fields \['backbon'\]"),
+        ('[[data.sources]]\nkind = "lidar"\nsplit = "train"\n', "data.sources\\[0\\].kind: 'lidar'"),
+        ('[[data.sources]]\nkind = "procedural"\nseeds = "0:2"\n', "data.sources\\[0\\].split"),
+        ('[[data.sources]]\nkind = "procedural"\nsplit = "train"\nseeds = "3:1"\n', "seeds: '3:1'"),
+        ('[[stages]]\nname = "a"\ntrain = { epoch = 3 }\n', r"stages\[0\].train: unknown fields \['epoch'\]"),
+        ('[[stages]]\nname = "a"\nrepeat_pm = 0\n', "repeat_pm: expected an integer >= 1"),
+        ('[[stages]]\nname = "a"\n[[stages]]\nname = "a"\n', "unique"),
+    ):
+        bad.write_text(text)
+        with pytest.raises(ConfigError, match=match):
+            load_recipe(str(bad))
+    with pytest.raises(ConfigError, match="not a shipped recipe"):
+        load_recipe("no_such_recipe")
+    assert cli(["train", "specs", "--recipe", "no_such_recipe"]) == 2
+
+
+def test_stage_overrides_are_checked_when_the_stage_runs(tmp_path):
+    from funart.train.fit import loss_weights
+    from funart.train.prepare import model_config
+
+    cfg = model_config("tiny", {"position_in_tokens": False, "dropout": 0.1, "origin_mode": "absolute"})
+    assert cfg.position_in_tokens is False and cfg.dropout == 0.1 and cfg.origin_mode == "absolute"
+    with pytest.raises(ConfigError, match="model overrides.*foo.*fields"):
+        model_config("tiny", {"foo": 1})
+    with pytest.raises(ConfigError, match="dropout"):
+        model_config("tiny", {"dropout": 2})
+    w = loss_weights({"dice": 5, "focal_alpha": 0.5, "focal_gamma": 0})
+    assert (w.dice, w.focal_alpha, w.focal_gamma, w.mask_focal) == (5, 0.5, 0, 5.0)
+    with pytest.raises(ConfigError, match="loss.*bce"):
+        loss_weights({"bce": 5})
+    with pytest.raises(ConfigError, match="LossWeights.aux"):
+        loss_weights({"aux": "False"})  # a string is refused, not read as truthy
+
+
+def test_recon_scene_and_stretched_copy_filters():
+    keep = keep_train_example
+    assert keep("pg_cab_s0_y0", "none") and not keep("rc_s3_cab0", "none") and keep("rc_s3_cab0", "all")
+    assert keep("rc_s60_cab0", "0:61") and not keep("rc_s61_cab0", "0:61")
+    # stretched PM copies pm_<id>_a<k>_y<yaw>: only k < pm_scaled; the plain PM examples always
+    assert keep("pm_7310_v0_y0", "all") and keep("pm_7310_v1_y2", "all", 0) and not keep("pm_7310_a0_y1", "all")
+    assert keep("pm_7310_a3_y1", "all", 4) and not keep("pm_7310_a4_y1", "all", 4)
+    for bad in ("5:x", "8:4"):
+        with pytest.raises(ConfigError, match="recon_scenes"):
+            keep("rc_s3_cab0", bad)
+
+
+def test_stretched_pm_copies_leave_the_other_specs_alone(tmp_path, monkeypatch):
+    import funart.datasets.partnet_mobility as pm
+    from funart.eval.splits import PM_HELDOUT_IDS
+    from funart.train.sources import PartNetSource
+
+    held_out = sorted(PM_HELDOUT_IDS)[0]
+    index = [SimpleNamespace(id=i, category=c) for i, c in (("7310", "Microwave"), (held_out, "Refrigerator"), ("45850", "StorageFurniture"))]
+    monkeypatch.setattr(pm, "read_index", lambda root: index)
+    import numpy as np
+
+    def specs(scaled):
+        src = PartNetSource("train", tmp_path, exclude=list(PM_HELDOUT_IDS), variants=2, scaled=scaled)
+        return src.specs(np.random.default_rng(1234))
+
+    plain, more = specs(0), specs(2)
+    assert more[: len(plain)] == plain
+    extra = more[len(plain):]
+    assert {s.pm_id for s in plain} == {"7310", "45850"} and len(extra) == 4 and {s.pm_id for s in extra} == {"7310", "45850"}
+    assert all(s.split == "train" and "_a" in s.name and s.scale != (1.0, 1.0, 1.0) for s in extra)
+    assert all(1 / 1.3 <= f <= 1.3 for s in extra for f in s.scale)
+    assert len({s.name for s in more}) == len(more)
+
+
+def test_repeats_partnet_mobility_examples():
+    names = ["pg_desk_s0_y0", "pm_41085_v0_y0", "rc_s3_oven1"]
+    assert repeat_pm(names, 3, name=str) == ["pg_desk_s0_y0", *["pm_41085_v0_y0"] * 3, "rc_s3_oven1"]
+    assert repeat_pm(names, 1, name=str) == names
+    with pytest.raises(ConfigError, match="repeat_pm.*>= 1"):
+        repeat_pm(names, 0, name=str)
+
+
+def test_counts_objects_right():
+    per_object = {
+        "all_right": {"AP50": 1.0, "AP50 +axis": 1.0, "interactable AP50": 1.0},
+        "axis_wrong": {"AP50": 1.0, "AP50 +axis": 0.5, "interactable AP50": 0.0},
+        "one_missed": {"AP50": 0.5, "AP50 +axis": 0.5, "interactable AP50": None},
+        "no_movable_gt": {"AP50": None, "AP50 +axis": None, "interactable AP50": None},
+        "three_parts_right": {"AP50": 0.9999999999999999, "AP50 +axis": 1.0000000000000002, "interactable AP50": None},
+    }
+    assert objects_right(per_object) == {"objects": 4, "parts_right": 3, "parts_and_axes_right": 2, "objects_with_fies": 2, "fies_right": 1}
