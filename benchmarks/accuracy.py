@@ -51,6 +51,7 @@ import numpy as np
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
 
+from funart.cli_options import add_predictor_options  # noqa: E402
 from funart.errors import FunArtError, InputError  # noqa: E402
 from funart.eval import EvalScene, evaluate, write_report  # noqa: E402
 from funart.eval.convert import (  # noqa: E402
@@ -339,12 +340,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--method", default="funart", choices=METHODS)
     ap.add_argument("--merge", action="append", default=[], metavar="FIELD=VALUE",
                     help="funart+geometric: override a funart.model.ensemble.MergeConfig field (repeatable)")
-    ap.add_argument("--weights", default=None, help="predictor weights (.safetensors; default assets/predictor/cpu.safetensors)")
-    ap.add_argument("--backbone", default="native", help="native (assets/native_scvae) or a folder of SC-VAE checkpoints")
-    ap.add_argument("--preset", default=None, help="predictor preset the weights must have (default: what they declare)")
-    ap.add_argument("--device", default="cpu")
-    ap.add_argument("--resolution", type=int, default=64, help="O-Voxel resolution R (default 64)")
-    ap.add_argument("--min-score", type=float, default=0.0, help="predictor queries below this score are dropped (default 0: ranking only)")
+    add_predictor_options(ap, device="cpu", min_score=0.0, min_score_help="0 here: the protocol ranks every query")
     ap.add_argument("--min-frames", type=int, default=3, help="reconstructed: instances seen in fewer frames are dropped")
     ap.add_argument("--rescore-sim", action="store_true", help="also score with the fused score after the MuJoCo check")
     ap.add_argument("--fusion", type=Path, default=None, help="--rescore-sim: fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
