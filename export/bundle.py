@@ -96,26 +96,19 @@ def export_scene(
     formats: tuple[str, ...] = ("urdf", "mjcf", "usd"),
     validate: bool = True,
     agreement: bool = True,
+    atomic: bool = True,
 ) -> ExportReport:
-    """Write ``scene`` in every format of ``formats`` under ``out_dir`` (atomically, as a whole)."""
-    with atomic_output_dir(out_dir) as tmp:
-        report = write_bundle(scene, collision, tmp, formats, validate, agreement)
-    report.out_dir = Path(out_dir)
-    return report
+    """Write ``scene`` in every format of ``formats`` under ``out_dir`` (atomically, as a whole).
 
-
-def write_bundle(
-    scene: SceneGraph,
-    collision: SceneCollision,
-    folder: str | Path,
-    formats: tuple[str, ...] = ("urdf", "mjcf", "usd"),
-    validate: bool = True,
-    agreement: bool = True,
-) -> ExportReport:
-    """``export_scene`` into ``folder`` as it is (not atomic by itself: for a caller whose own
-    output folder is atomic, such as ``funart run``'s)."""
+    atomic=False writes into ``out_dir`` as it is, for a caller whose own output folder is
+    atomic (``funart run``'s), instead of a second atomic folder moved up by hand."""
+    if atomic:
+        with atomic_output_dir(out_dir) as tmp:
+            report = export_scene(scene, collision, tmp, formats, validate, agreement, atomic=False)
+        report.out_dir = Path(out_dir)
+        return report
     specs = [get_format(f) for f in dict.fromkeys(formats)]
-    tmp = Path(folder)
+    tmp = Path(out_dir)
     report = ExportReport(scene.name, tmp, collision=collision_summary(collision))
     report.warnings["collision"] = collision.warnings
     written: dict[str, Path] = {}

@@ -54,15 +54,10 @@ def add_predictor_options(
     only: tuple[str, ...] = ("device", "backbone", "weights", "preset", "min_score", "resolution"),
 ) -> None:
     """--device --backbone --weights --preset --min-score --resolution (those in ``only``)."""
-    if "device" in only:
-        _add(p, "--device", "device", device)
-    if "backbone" in only:
-        _add(p, "--backbone", "backbone", backbone, metavar="SPEC")
-    if "weights" in only:
-        _add(p, "--weights", "weights", weights, metavar="PATH")
-    if "preset" in only:
-        _add(p, "--preset", "preset", preset)
-    if "min_score" in only:
-        _add(p, "--min-score", "min_score", min_score, min_score_help, type=float, metavar="S")
-    if "resolution" in only:
-        _add(p, "--resolution", "resolution", resolution, resolution_help, type=int, metavar="R")
+    given = {"device": device, "backbone": backbone, "weights": weights, "preset": preset, "min_score": min_score, "resolution": resolution}
+    extra = {"min_score": min_score_help, "resolution": resolution_help}
+    kind = {"backbone": {"metavar": "SPEC"}, "weights": {"metavar": "PATH"}, "min_score": {"type": float, "metavar": "S"},
+            "resolution": {"type": int, "metavar": "R"}}
+    for name in ("device", "backbone", "weights", "preset", "min_score", "resolution"):
+        if name in only:
+            _add(p, "--" + name.replace("_", "-"), name, given[name], extra.get(name, ""), **kind.get(name, {}))

@@ -205,14 +205,14 @@ def _predict(method, recon) -> list:
 def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp: Path):
     """Collision parts (mask-only bodies from the O-Voxels) and the URDF / MJCF / USD bundle,
     written straight into the run's (atomic) folder; returns (collision, valid)."""
-    from funart.export.bundle import write_bundle
+    from funart.export.bundle import export_scene
     from funart.export.collision import CollisionConfig, decompose_scene
     from funart.export.voxels import ObjectVoxels
 
     voxels = {p.obj.name: ObjectVoxels.from_ovoxel(p.ovoxel) for p in preds}
     collision = decompose_scene(scene, CollisionConfig(max_convex_hull=config.max_coacd_hulls), cache_dir=cache / "coacd",
                                 progress=config.progress, voxels=voxels)
-    return collision, write_bundle(scene, collision, tmp).ok
+    return collision, export_scene(scene, collision, tmp, atomic=False).ok
 
 
 def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path) -> tuple[dict[str, str], str]:
