@@ -42,6 +42,8 @@ from funart.errors import ConfigError, FunArtError  # noqa: E402
 from funart.eval import evaluate  # noqa: E402
 from funart.eval.splits import load_split  # noqa: E402
 from funart.fsio import atomic_write_text  # noqa: E402
+from funart.pipeline.config import RunConfig  # noqa: E402
+from funart.pipeline.reconstruct import reconstruct  # noqa: E402
 
 log = logging.getLogger("ablations")
 
@@ -153,7 +155,8 @@ def recon_data(split, n_scenes: int, extractor, args) -> list[Labelled]:
         item = SceneItem(f"train_scene_s{seed}", "procgen-scene", seed=seed, n_objects=args.objects_per_scene, capture=capture)
         gt = split.materialise_scene(item)
         seq = split.sequence(item, args.out / "cache" / "sequences")
-        recon = accuracy._reconstruct(seq, args, "auto")
+        recon = reconstruct(seq, RunConfig(device=args.device, resolution=args.resolution, min_frames_seen=args.min_frames, progress=False),
+                            args.cache / "stages")
         objects, ovoxels = recon.instances, recon.ovoxels
         by_name = {o.name: o for o in gt.objects}
         for inst, ov in zip(objects, ovoxels):
@@ -407,7 +410,7 @@ def main(argv: list[str] | None = None) -> int:
     lines += table(rows, [column_key(sp, st) for sp, st in columns])
     print("\n".join(lines))
     out = {"schema": "funart.ablations", "version": 1, "meta": meta, "budget": budget, "variants": rows}
-    atomic_write_text(args.out / "ablations.json", json.dumps(out, indent=1, default=accuracy._json_default).replace("NaN", "null"))
+    atomic_write_text(args.out / "ablations.json", json.dumps(out, indent=1, default=accuracy.json_default).replace("NaN", "null"))
     atomic_write_text(args.out / "ablations.md", "\n".join(lines) + "\n")
     return 0 if not any("error" in r for r in rows) else 1
 

@@ -392,13 +392,13 @@ def main(argv: list[str] | None = None) -> int:
             md += ["Errors:", *[f"- {e}" for e in res.errors], ""]
             print(f"{len(res.errors)} errors in {setting}:", *res.errors[:10], sep="\n  ")
         out["settings"][setting] = entry
-    atomic_write_text(args.out / "accuracy.json", json.dumps(out, indent=1, default=_json_default).replace("NaN", "null"))
+    atomic_write_text(args.out / "accuracy.json", json.dumps(out, indent=1, default=json_default).replace("NaN", "null"))
     atomic_write_text(args.out / "accuracy.md", "\n".join(md) + "\n")
     print(f"wrote {args.out / 'accuracy.json'} and {args.out / 'accuracy.md'}")
     return 0
 
 
-def _json_default(v):
+def json_default(v):
     if isinstance(v, (np.integer,)):
         return int(v)
     if isinstance(v, (np.floating,)):
