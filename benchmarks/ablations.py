@@ -37,6 +37,7 @@ sys.path.insert(0, str(REPO))
 sys.path.insert(0, str(REPO / "benchmarks"))
 
 import accuracy  # noqa: E402
+from funart.cli_options import add_predictor_options  # noqa: E402
 from funart.baselines.ablations import VARIANTS, get_variant, recon_example, svd_axes  # noqa: E402
 from funart.errors import ConfigError, FunArtError  # noqa: E402
 from funart.eval import evaluate  # noqa: E402
@@ -294,7 +295,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--preset", default="cpu")
     ap.add_argument("--model", default="", metavar="K=V,...", help="ModelConfig overrides of the preset, e.g. d_model=64,num_surface_tokens=512")
     ap.add_argument("--backbone", default="native", help="native, a checkpoint folder, or random-tiny")
-    ap.add_argument("--resolution", type=int, default=64)
+    add_predictor_options(ap, device="cpu", min_score=0.0, only=("device", "min_score", "resolution"), min_score_help="0: the protocol ranks every query")
     ap.add_argument("--train-objects", type=int, default=76)
     ap.add_argument("--train-scenes", type=int, default=4)
     ap.add_argument("--objects-per-scene", type=int, default=3)
@@ -310,9 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--split", default="funart-synth-val", help="one split or several, comma-separated (e.g. funart-synth-val,pm-val)")
     ap.add_argument("--setting", default="gt-objects", choices=["gt-objects", "reconstructed", "both"])
     ap.add_argument("--eval-limit", type=int, default=None, help="score at most this many split items per setting")
-    ap.add_argument("--min-score", type=float, default=0.0)
     ap.add_argument("--min-frames", type=int, default=3)
-    ap.add_argument("--device", default="cpu")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quiet", action="store_true")
