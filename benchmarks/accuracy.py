@@ -146,8 +146,7 @@ def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
     """``funart.pipeline.verify`` on the predicted objects (``ObjectPrediction``s; mask-only parts
     from their O-Voxels, directions resolved): the fused scores are written back in place
     (``fusion``: a FusionModel, default the shipped sim_check/fusion.json)."""
-    from funart.export.voxels import ObjectVoxels
-    from funart.pipeline.verify import verify
+    from funart.pipeline.verify import verify, voxels_of
     from funart.scene import SceneGraph
 
     movers = [p for p in preds if p.obj.parts]
@@ -155,7 +154,7 @@ def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
         return {"joints": 0, "seconds": 0.0}
     t0 = time.perf_counter()
     scene = SceneGraph(name, [p.obj for p in movers], room=room)
-    found = verify(scene, voxels={p.obj.name: ObjectVoxels.from_ovoxel(p.ovoxel) for p in movers}, fusion=fusion)
+    found = verify(scene, voxels=voxels_of(movers), fusion=fusion)
     return {"joints": len(found.report.joints), "seconds": time.perf_counter() - t0, "warnings": len(found.report.warnings)}
 
 

@@ -23,7 +23,7 @@ _EXPORTS = {
     "DecoderMethod": "methods", "RulesMethod": "methods", "Method": "methods",
     "ObjectPrediction": "predict", "predict_instances": "predict", "predict_map": "predict", "predict_scene": "predict",
     "predict_object": "predict", "predict_ovoxel": "predict", "world_aligned_frame": "predict",
-    "Verification": "verify", "verify": "verify", "attach_meshes": "verify",
+    "Verification": "verify", "verify": "verify", "attach_meshes": "verify", "voxels_of": "verify",
     "RunResult": "run", "StageRecord": "run", "run_pipeline": "run", "print_summary": "run",
 }
 

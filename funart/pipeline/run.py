@@ -207,11 +207,10 @@ def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp:
     written straight into the run's (atomic) folder; returns (collision, valid)."""
     from funart.export.bundle import export_scene
     from funart.export.collision import CollisionConfig, decompose_scene
-    from funart.export.voxels import ObjectVoxels
+    from funart.pipeline.verify import voxels_of
 
-    voxels = {p.obj.name: ObjectVoxels.from_ovoxel(p.ovoxel) for p in preds}
     collision = decompose_scene(scene, CollisionConfig(max_convex_hull=config.max_coacd_hulls), cache_dir=cache / "coacd",
-                                progress=config.progress, voxels=voxels)
+                                progress=config.progress, voxels=voxels_of(preds))
     return collision, export_scene(scene, collision, tmp, atomic=False).ok
 
 

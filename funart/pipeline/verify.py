@@ -27,6 +27,14 @@ class Verification:
     changes: list[str] = field(default_factory=list)
 
 
+def voxels_of(predictions) -> dict:
+    """Object name -> its O-Voxel cells (``ObjectVoxels``, object frame) for ``verify(voxels=...)``,
+    from ``ObjectPrediction``s (those without an O-Voxel are left out)."""
+    from funart.export.voxels import ObjectVoxels
+
+    return {p.obj.name: ObjectVoxels.from_ovoxel(p.ovoxel) for p in predictions if p.ovoxel is not None}
+
+
 def attach_meshes(scene: SceneGraph, collision) -> None:
     """Give mask-only bodies of predicted objects visible meshes: the voxel surfaces of their
     cells (``collision.voxel_meshes``; for the base, the cells no part claims), so the pictures

@@ -53,9 +53,8 @@ def prediction_cases(objects: Sequence, method, resolution: int = 64, collision_
     from funart.eval.convert import gt_object_ovoxel, object_eval_scene
     from funart.eval.metrics import true_positive_predictions
     from funart.export.collision import CollisionConfig
-    from funart.export.voxels import ObjectVoxels
     from funart.pipeline.predict import predict_ovoxel
-    from funart.pipeline.verify import verify
+    from funart.pipeline.verify import verify, voxels_of
     from funart.scene import SceneGraph
     from funart.sim_check.calibration import Case
     from funart.sim_check.runner import CheckConfig
@@ -63,11 +62,12 @@ def prediction_cases(objects: Sequence, method, resolution: int = 64, collision_
     cases: list = []
     for gt in objects:
         ov = gt_object_ovoxel(gt, resolution)
-        pred = predict_ovoxel(method, ov, gt.name, gt.category, gt.T_world_obj, surface="mesh", gt=gt).obj
+        prediction = predict_ovoxel(method, ov, gt.name, gt.category, gt.T_world_obj, surface="mesh", gt=gt)
+        pred = prediction.obj
         if not pred.movable_parts:
             log.info("%s: no movable part predicted", gt.name)
             continue
-        found = verify(SceneGraph(gt.name, [pred]), voxels={pred.name: ObjectVoxels.from_ovoxel(ov)},
+        found = verify(SceneGraph(gt.name, [pred]), voxels=voxels_of([prediction]),
                        collision_config=collision_config or CollisionConfig(),
                        check=check or CheckConfig(include_room=False, resolve_direction=True))
         evaluated = object_eval_scene(gt, ov, pred)
