@@ -44,7 +44,7 @@ from funart.eval import evaluate  # noqa: E402
 from funart.eval.splits import load_split  # noqa: E402
 from funart.fsio import atomic_write_text  # noqa: E402
 from funart.pipeline.config import RunConfig  # noqa: E402
-from funart.pipeline.reconstruct import reconstruct  # noqa: E402
+from funart.pipeline.reconstruction import reconstruct  # noqa: E402
 
 log = logging.getLogger("ablations")
 

@@ -67,7 +67,7 @@ from funart.eval.splits import SETTINGS, Split, load_split  # noqa: E402
 from funart.fsio import atomic_write_text  # noqa: E402
 from funart.pipeline.predict import predict_instances, predict_ovoxel  # noqa: E402
 from funart.provenance import git_dirty, git_sha  # noqa: E402
-from funart.pipeline.reconstruct import fit_room  # noqa: E402
+from funart.pipeline.reconstruction import fit_room  # noqa: E402
 
 log = logging.getLogger("accuracy")
 METHODS = ("funart", "funart+geometric", "geometric", "oracle")
@@ -146,7 +146,7 @@ def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
     """``funart.pipeline.verify`` on the predicted objects (``ObjectPrediction``s; mask-only parts
     from their O-Voxels, directions resolved): the fused scores are written back in place
     (``fusion``: a FusionModel, default the shipped sim_check/fusion.json)."""
-    from funart.pipeline.verify import verify, voxels_of
+    from funart.pipeline.verification import verify, voxels_of
     from funart.scene import SceneGraph
 
     movers = [p for p in preds if p.obj.parts]
@@ -224,7 +224,7 @@ def run_gt_objects(split: Split, method, args) -> SettingResult:
 def _reconstruct(seq_dir: Path, args, segmenter: str):
     """Map + extracted instances + O-Voxels through ``funart run``'s own (cached) stages."""
     from funart.pipeline.config import RunConfig
-    from funart.pipeline.reconstruct import reconstruct
+    from funart.pipeline.reconstruction import reconstruct
 
     cfg = RunConfig(device=args.device, resolution=args.resolution, segmenter=segmenter, min_frames_seen=args.min_frames, progress=False)
     return reconstruct(seq_dir, cfg, args.cache / "stages")

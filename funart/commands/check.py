@@ -98,7 +98,7 @@ def run_check(args: argparse.Namespace) -> int:
     import json
 
     from funart.fsio import atomic_output_dir, atomic_write_text
-    from funart.pipeline.verify import verify
+    from funart.pipeline.verification import verify
     from funart.scene import write_scene
     from funart.sim_check.confidence import load_fusion
     from funart.sim_check.plan import swept_volume
@@ -166,7 +166,7 @@ def run_plan(args: argparse.Namespace) -> int:
         results = [check_motion(sim, *parse_motion(text)).to_dict() for text in args.motion]
     else:
         from funart.export.collision import decompose_scene
-        from funart.pipeline.verify import attach_meshes
+        from funart.pipeline.verification import attach_meshes
 
         scene, voxels, obstacles = _inputs(args)
         collision = decompose_scene(scene, _collision_config(args), cache_dir=args.cache, progress=not args.quiet, voxels=voxels)

@@ -2,12 +2,12 @@
 
 - ``config``: ``RunConfig`` (``funart run``'s settings; the prediction defaults' one home),
   ``DEFAULT_WEIGHTS``;
-- ``reconstruct``: sequence -> instance map -> map instances + O-Voxels (cached), ``fit_room``;
+- ``reconstruction``: ``reconstruct``, sequence -> instance map -> map instances + O-Voxels (cached), ``fit_room``;
 - ``methods``: what predicts one object from its O-Voxel (``DecoderMethod``: the part decoder,
   merged with the geometric rules unless decoder-only; ``RulesMethod``: the rules alone);
 - ``predict``: ``predict_instances`` / ``predict_map`` / ``predict_scene`` / ``predict_object`` /
   ``predict_ovoxel``: the only way from maps, objects or O-Voxels to predicted objects;
-- ``verify``: ``verify``: a scene (+ collision) -> MuJoCo verdicts written back; ``attach_meshes``;
+- ``verification``: ``verify``, a scene (+ collision) -> MuJoCo verdicts written back; ``attach_meshes``;
 - ``run``: ``run_pipeline`` (``funart run``'s stages); ``report``: report.json / report.html.
 
 Names are imported on first use, so ``import funart.pipeline`` stays light (``funart --help``).
@@ -19,11 +19,11 @@ import importlib
 
 _EXPORTS = {
     "RunConfig": "config", "DEFAULT_WEIGHTS": "config",
-    "Reconstruction": "reconstruct", "reconstruct": "reconstruct", "fit_room": "reconstruct", "sequence_fingerprint": "reconstruct",
+    "Reconstruction": "reconstruction", "reconstruct": "reconstruction", "fit_room": "reconstruction", "sequence_fingerprint": "reconstruction",
     "DecoderMethod": "methods", "RulesMethod": "methods", "Method": "methods",
     "ObjectPrediction": "predict", "predict_instances": "predict", "predict_map": "predict", "predict_scene": "predict",
     "predict_object": "predict", "predict_ovoxel": "predict", "world_aligned_frame": "predict",
-    "Verification": "verify", "verify": "verify", "attach_meshes": "verify", "voxels_of": "verify",
+    "Verification": "verification", "verify": "verification", "attach_meshes": "verification", "voxels_of": "verification",
     "RunResult": "run", "StageRecord": "run", "run_pipeline": "run", "print_summary": "run",
 }
 

@@ -115,7 +115,7 @@ def _method(config: RunConfig, extractor):
 
 def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = RunConfig()) -> RunResult:
     """Run every stage on a sequence folder; the output folder is written atomically."""
-    from funart.pipeline.reconstruct import build_map, extract_instances, fit_room
+    from funart.pipeline.reconstruction import build_map, extract_instances, fit_room
     from funart.pipeline.report import build_report, report_html, write_previews
 
     seq_dir, out_dir = Path(seq_dir), Path(out_dir)
@@ -164,7 +164,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                     collision, ok = _export(scene, preds, config, cache, tmp)
                     rec.detail = "valid" if ok else "validation issues: see export_report.json"
             if collision is not None:
-                from funart.pipeline.verify import attach_meshes
+                from funart.pipeline.verification import attach_meshes
 
                 attach_meshes(scene, collision)  # after the export (its visuals are the inputs'): pictures, scene_graph
             with stages.run("check") as rec:
@@ -207,7 +207,7 @@ def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp:
     written straight into the run's (atomic) folder; returns (collision, valid)."""
     from funart.export.bundle import export_scene
     from funart.export.collision import CollisionConfig, decompose_scene
-    from funart.pipeline.verify import voxels_of
+    from funart.pipeline.verification import voxels_of
 
     collision = decompose_scene(scene, CollisionConfig(max_convex_hull=config.max_coacd_hulls), cache_dir=cache / "coacd",
                                 progress=config.progress, voxels=voxels_of(preds))
@@ -216,7 +216,7 @@ def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp:
 
 def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path) -> tuple[dict[str, str], str]:
     """``verify`` with directions resolved; the sweep report and pictures under sim/."""
-    from funart.pipeline.verify import verify
+    from funart.pipeline.verification import verify
     from funart.sim_check.report import write_report
 
     found = verify(scene, collision, progress=config.progress)

@@ -54,7 +54,7 @@ def prediction_cases(objects: Sequence, method, resolution: int = 64, collision_
     from funart.eval.metrics import true_positive_predictions
     from funart.export.collision import CollisionConfig
     from funart.pipeline.predict import predict_ovoxel
-    from funart.pipeline.verify import verify, voxels_of
+    from funart.pipeline.verification import verify, voxels_of
     from funart.scene import SceneGraph
     from funart.sim_check.calibration import Case
     from funart.sim_check.runner import CheckConfig

@@ -208,7 +208,7 @@ class Builder:
         seq = self.split.sequence(item, cache / "sequences")
         t1 = time.perf_counter()
         from funart.pipeline.config import RunConfig
-        from funart.pipeline.reconstruct import reconstruct
+        from funart.pipeline.reconstruction import reconstruct
 
         run_cfg = RunConfig(device="cpu", resolution=self.cfg.resolution, segmenter="auto", min_frames_seen=self.cfg.min_frames_seen, progress=False)
         recon = reconstruct(seq, run_cfg, cache / "stages")
