@@ -1,0 +1,40 @@
+"""The shared option groups take their defaults from RunConfig, and building every parser
+(``funart --help``) imports no heavy library."""
+
+from __future__ import annotations
+
+import dataclasses
+import subprocess
+import sys
+
+from funart.cli import build_parser
+from funart.pipeline.config import RunConfig
+
+
+def _sub(name: str):
+    parser = build_parser()
+    action = next(a for a in parser._actions if a.dest == "command")
+    return action.choices[name]
+
+
+def test_run_and_demo_defaults_are_run_configs():
+    defaults = {f.name: f.default for f in dataclasses.fields(RunConfig)}
+    for name in ("run", "demo"):
+        args = _sub(name).parse_args([".", "--out", "o"] if name == "run" else [])
+        assert (args.device, args.backbone, args.weights, args.preset, args.resolution, args.min_score) == tuple(
+            defaults[k] for k in ("device", "backbone", "weights", "preset", "resolution", "min_score"))
+        assert (args.voxel_size, args.min_frames) == (defaults["voxel_size_m"], defaults["min_frames_seen"])
+
+
+def test_commands_that_differ_say_so_where_they_are_declared():
+    predict = _sub("predict").parse_args([".", "--out", "o"])
+    assert (predict.preset, predict.resolution, predict.min_score, predict.device) == ("cpu", None, None, RunConfig.device)
+    batch = _sub("batch").parse_args(["run", ".", "--out", "o"])
+    assert (batch.device, batch.resolution, batch.backbone) == ("cpu", RunConfig.resolution, RunConfig.backbone)
+
+
+def test_building_the_parsers_imports_no_heavy_library():
+    code = ("import sys; from funart.cli import build_parser; build_parser(); "
+            "print(sorted(m for m in ('torch', 'mujoco', 'pxr', 'open3d', 'trimesh', 'coacd') if m in sys.modules))")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
+    assert out == "[]"
