@@ -40,24 +40,21 @@ def _add(p, flag: str, name: str, value, help_extra: str = "", **kw) -> None:
     p.add_argument(flag, default=default, help=text, **kw)
 
 
-def add_predictor_options(
-    p: argparse.ArgumentParser,
-    *,
-    device=_FROM_CONFIG,
-    backbone=_FROM_CONFIG,
-    weights=_FROM_CONFIG,
-    preset=_FROM_CONFIG,
-    min_score=_FROM_CONFIG,
-    resolution=_FROM_CONFIG,
-    resolution_help: str = "",
-    min_score_help: str = "",
-    only: tuple[str, ...] = ("device", "backbone", "weights", "preset", "min_score", "resolution"),
-) -> None:
-    """--device --backbone --weights --preset --min-score --resolution (those in ``only``)."""
-    given = {"device": device, "backbone": backbone, "weights": weights, "preset": preset, "min_score": min_score, "resolution": resolution}
+OPTIONS = ("device", "backbone", "weights", "preset", "min_score", "resolution")
+_KIND = {"backbone": {"metavar": "SPEC"}, "weights": {"metavar": "PATH"}, "min_score": {"type": float, "metavar": "S"},
+         "resolution": {"type": int, "metavar": "R"}}
+
+
+def add_predictor_options(p: argparse.ArgumentParser, only: tuple[str, ...] = OPTIONS, resolution_help: str = "",
+                          min_score_help: str = "", **defaults) -> None:
+    """--device --backbone --weights --preset --min-score --resolution (those in ``only``).
+
+    defaults: FIELD=VALUE for a command whose default differs from RunConfig's (e.g.
+    ``min_score=0.0``); every other default is RunConfig's."""
+    unknown = set(defaults) - set(OPTIONS)
+    if unknown:
+        raise TypeError(f"add_predictor_options: unknown options {sorted(unknown)}; expected some of {OPTIONS}")
     extra = {"min_score": min_score_help, "resolution": resolution_help}
-    kind = {"backbone": {"metavar": "SPEC"}, "weights": {"metavar": "PATH"}, "min_score": {"type": float, "metavar": "S"},
-            "resolution": {"type": int, "metavar": "R"}}
-    for name in ("device", "backbone", "weights", "preset", "min_score", "resolution"):
+    for name in OPTIONS:
         if name in only:
-            _add(p, "--" + name.replace("_", "-"), name, given[name], extra.get(name, ""), **kind.get(name, {}))
+            _add(p, "--" + name.replace("_", "-"), name, defaults.get(name, _FROM_CONFIG), extra.get(name, ""), **_KIND.get(name, {}))
