@@ -203,3 +203,58 @@ def test_counts_objects_right():
         "three_parts_right": {"AP50": 0.9999999999999999, "AP50 +axis": 1.0000000000000002, "interactable AP50": None},
     }
     assert objects_right(per_object) == {"objects": 4, "parts_right": 3, "parts_and_axes_right": 2, "objects_with_fies": 2, "fies_right": 1}
+
+
+REAL_RECIPE = """
+[data]
+resolution = 32
+preset = "cpu"
+
+[[data.sources]]
+kind = "procedural"
+split = "train"
+seeds = "0:1"
+categories = ["base_cabinet", "wall_cabinet"]
+yaw = "half-random"
+
+[[data.sources]]
+kind = "procedural"
+split = "val_pg"
+seeds = [100000]
+categories = ["base_cabinet"]
+
+[[stages]]
+name = "only"
+train = { epochs = 1, batch_size = 2, lr = 1e-3, warmup_steps = 1, motion_warmup_epochs = 0.0 }
+"""
+
+
+def test_every_step_runs_on_real_objects(tmp_path):
+    """prepare -> features -> fit -> eval -> coverage -> export -> summary on two procedural
+    objects (R = 32, the shipped native SC-VAE), each step resumable."""
+    from funart.model.checkpoint import load_weights
+
+    if not (Path(__file__).resolve().parents[2] / "assets" / "native_scvae" / "encoder.safetensors").is_file():
+        pytest.skip("the shipped native SC-VAE is absent")
+    recipe = tmp_path / "real.toml"
+    recipe.write_text(REAL_RECIPE)
+    work = tmp_path / "work"
+    base = ["--recipe", str(recipe), "--work", str(work)]
+    for step in ("prepare", "features", "prepare"):  # the second prepare finds everything done
+        assert cli(["train", step, *base]) == 0
+    metas = sorted(p.name for p in (work / "ovox").glob("*.meta.json"))
+    assert len(metas) == 3 and all(not json.loads((work / "ovox" / m).read_text()).get("failed") for m in metas)
+    assert {p.parent.name for p in (work / "examples").glob("*/*.sel.npz")} == {"train", "val_pg"}
+    assert cli(["train", "fit", *base, "--stage", "only"]) == 0
+    weights = work / "only" / "model.safetensors"
+    assert cli(["train", "eval", *base, "--weights", str(weights), "--out", str(tmp_path / "eval.json")]) == 0
+    ev = json.loads((tmp_path / "eval.json").read_text())
+    assert list(ev) == ["val_pg"] and ev["val_pg"]["num_objects"] == 1 and ev["val_pg"]["resolution"] == 32
+    assert cli(["train", "coverage", *base, "--n", "64", "--limit", "1"]) == 0
+    assert json.loads((work / "coverage.json").read_text())["table"]
+    assert cli(["train", "export", *base, "--weights", str(tmp_path / "shipped.safetensors")]) == 0
+    assert load_weights(tmp_path / "shipped.safetensors", "cpu").cfg.name == "cpu"
+    assert cli(["train", "summary", *base, "--dst", str(tmp_path / "card")]) == 0
+    summary = json.loads((tmp_path / "card" / "training.json").read_text())
+    assert summary["epochs_done"] == 1 and summary["data"]["counts"] == {"train/procgen/base_cabinet": 1, "train/procgen/wall_cabinet": 1,
+                                                                          "val_pg/procgen/base_cabinet": 1}
