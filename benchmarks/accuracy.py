@@ -18,13 +18,14 @@ Settings (``funart.eval.convert``):
   splits the scan's own posed RGB-D sequence is reconstructed (geometric segmenter) and the
   predictions are lifted onto the scan's evaluation points (``points_eval_scene``).
 
-Methods: ``funart`` (the part predictor: --weights, --backbone, --preset), ``funart+geometric``
-(the predictor's parts merged with the baseline's, ``funart.model.ensemble``: what ``funart
-predict`` / ``funart run`` do by default), ``geometric`` (the
-training-free baseline, ``funart.baselines``), ``oracle`` (GT as a prediction: 100 on GT objects,
-the reconstruction's ceiling otherwise). ``--rescore-sim`` adds the same tables with each part's
-score replaced by the fused score after the MuJoCo check (``sim_check.check_scene`` +
-``write_back``), to show whether verification improves precision.
+Methods (``funart.pipeline.methods``; every prediction goes through ``funart.pipeline.predict``
+as in ``funart predict`` / ``funart run``): ``funart`` (the part predictor: --weights, --backbone,
+--preset), ``funart+geometric`` (the predictor's parts merged with the baseline's,
+``funart.model.ensemble``: what ``funart predict`` / ``funart run`` do by default), ``geometric``
+(the training-free baseline, ``funart.baselines``), ``oracle`` (GT as a prediction: 100 on GT
+objects, the reconstruction's ceiling otherwise). ``--rescore-sim`` adds the same tables with each
+part's score replaced by the fused score after ``funart.pipeline.verify`` (the MuJoCo check with
+directions resolved, written back), to show whether verification improves precision.
 
 Output (--out, default benchmarks/results/accuracy/<split>_<method>): ``accuracy.json`` (meta:
 command, git commit, machine, date, split fingerprint; per setting the report, notes, timings),
