@@ -105,9 +105,10 @@ def test_the_shipped_recipe_is_the_model_cards_five_stages():
 
 @pytest.mark.shared
 @pytest.mark.skipif(not SHARED.is_dir(), reason="../shared is absent")
-def test_the_shipped_recipe_makes_the_model_cards_examples():
+def test_the_shipped_recipe_makes_the_model_cards_examples(monkeypatch):
     import collections
 
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])  # the recipe's root is ../shared/..., read from the checkout
     specs = load_recipe("cpu_v4").specs()
     counts = collections.Counter((s.split, s.source) for s in specs)
     assert counts == {("train", "procgen"): 228, ("val_pg", "procgen"): 38, ("val_pm", "partnet"): 15, ("train", "partnet"): 88}
