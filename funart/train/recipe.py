@@ -50,28 +50,39 @@ STAGE_DEFAULT_TRAIN = {"seed": 0, "device": "cpu", "plot_every": 1, "torch_threa
 
 @dataclass(frozen=True)
 class Stage:
+    """One training run of a recipe (its run folder is ``<work>/<name>``)."""
+
     name: str
     train: TrainConfig
     loss: dict = field(default_factory=dict)
+    """LossWeights fields over the defaults"""
     model: dict = field(default_factory=dict)
+    """ModelConfig fields over the preset"""
     init_from: str | None = None
+    """"previous" (the stage before's checkpoints/last), a checkpoint / weights path, or None"""
     stop_after: int | None = None
     recon_scenes: str | list = "all"
+    """reconstructed examples of these scenes: "all", "none", "A:B" or a list of ints / ranges"""
     pm_scaled: int = 0
     repeat_pm: int = 1
 
 
 @dataclass
 class Recipe:
+    """A loaded recipe (``load_recipe``): the data it builds and the stages that train on it."""
+
     name: str
     path: Path
     work: Path
+    """where every intermediate and run folder lives"""
     resolution: int = 64
     label_distance_voxels: float = 2.0
     seed: int = 1234
+    """the one generator the sources draw from, in recipe order"""
     backbone: str = "native"
     preset: str = "cpu"
     sources: list = field(default_factory=list)
+    """``funart.train.sources`` objects, each with its split"""
     stages: list[Stage] = field(default_factory=list)
     raw: dict = field(default_factory=dict)
 
