@@ -6,6 +6,7 @@ from funart.scene.joint import BASE, JOINT_TYPES, PART_KINDS, Joint
 from funart.scene.objects import (
     FIE_LABELS,
     PART_LABELS,
+    VOID_PART_LABELS,
     ArticulatedObject,
     FunctionalElement,
     Grounding,
@@ -21,6 +22,7 @@ __all__ = [
     "PART_KINDS",
     "PART_LABELS",
     "SCHEMA_VERSION",
+    "VOID_PART_LABELS",
     "ArticulatedObject",
     "Edge",
     "FunctionalElement",

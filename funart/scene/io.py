@@ -9,6 +9,11 @@ Layout of a scene folder::
 Paths inside the JSON are relative to the folder. ``save_scene`` replaces the folder atomically;
 ``write_scene`` writes into an existing folder (for callers that manage atomicity themselves).
 Every field is validated on load; errors name the file, the JSON path and the expected value.
+
+Versions: 2 adds ``joint`` to FIEs (knobs, buttons and switches are FIEs with their own joint,
+never parts). Version-1 files are still read: ``funart.scene.migrate.upgrade_v1_object`` turns
+their knob / button / switch parts into jointed FIEs of the parent body and their wheel parts
+into void parts, and records what it did in ``object.extras["migrated_from_v1"]``.
 """
 
 from __future__ import annotations
@@ -29,7 +34,8 @@ from funart.scene.joint import Joint
 from funart.scene.objects import ArticulatedObject, FunctionalElement, Grounding, Part, Scores
 
 SCHEMA_NAME = "funart.scene_graph"
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 SCENE_FILE = "scene_graph.json"
 ARRAYS_FILE = "arrays.npz"
 
@@ -87,6 +93,7 @@ def _fie(f: FunctionalElement, w: _Writer, node_key: str) -> dict:
         "grounding": _grounding(f.grounding, w, node_key),
         "scores": _scores(f.scores),
         "extras": f.extras,
+        "joint": None if f.joint is None else _joint(f.joint),
     }
 
 
@@ -298,8 +305,22 @@ def _read_grounding(r: _Reader, d: dict | None, where: str) -> Grounding | None:
     )
 
 
+def _read_joint(r: _Reader, jd: dict, jw: str) -> Joint:
+    return r.build(
+        jw,
+        Joint,
+        type=r.get(jd, "type", jw, str),
+        axis=r.get(jd, "axis", jw, list),
+        origin=r.get(jd, "origin", jw, list),
+        lower=r.get(jd, "lower", jw, (int, float), optional=True),
+        upper=r.get(jd, "upper", jw, (int, float), optional=True),
+        parent=r.get(jd, "parent", jw, str, optional=True) or "base",
+    )
+
+
 def _read_fie(r: _Reader, d: dict, where: str) -> FunctionalElement:
     T = r.get(d, "T_obj_fie", where, list, optional=True)
+    jd = r.get(d, "joint", where, dict, optional=True)
     return r.build(
         where,
         FunctionalElement,
@@ -310,22 +331,12 @@ def _read_fie(r: _Reader, d: dict, where: str) -> FunctionalElement:
         grounding=_read_grounding(r, r.get(d, "grounding", where, dict, optional=True), f"{where}.grounding"),
         scores=_read_scores(r, r.get(d, "scores", where, dict, optional=True), f"{where}.scores"),
         extras=r.get(d, "extras", where, dict, optional=True) or {},
+        joint=None if jd is None else _read_joint(r, jd, f"{where}.joint"),
     )
 
 
 def _read_part(r: _Reader, d: dict, where: str) -> Part:
-    jd = r.get(d, "joint", where, dict)
-    jw = f"{where}.joint"
-    joint = r.build(
-        jw,
-        Joint,
-        type=r.get(jd, "type", jw, str),
-        axis=r.get(jd, "axis", jw, list),
-        origin=r.get(jd, "origin", jw, list),
-        lower=r.get(jd, "lower", jw, (int, float), optional=True),
-        upper=r.get(jd, "upper", jw, (int, float), optional=True),
-        parent=r.get(jd, "parent", jw, str, optional=True) or "base",
-    )
+    joint = _read_joint(r, r.get(d, "joint", where, dict), f"{where}.joint")
     kind = r.get(d, "kind", where, str, optional=True)
     if kind is not None and kind != joint.kind:
         raise r.fail(f"{where}.kind", f"{kind!r} contradicts joint type {joint.type!r} (expected {joint.kind!r})")
@@ -378,8 +389,8 @@ def scene_from_dict(data: Any, json_path: Path) -> SceneGraph:
     if schema != SCHEMA_NAME:
         raise r.fail("schema", f"expected {SCHEMA_NAME!r}, got {schema!r}")
     version = data.get("version")
-    if version != SCHEMA_VERSION:
-        raise r.fail("version", f"this FunArt reads version {SCHEMA_VERSION}, got {version!r}")
+    if isinstance(version, bool) or version not in READABLE_VERSIONS:
+        raise r.fail("version", f"this FunArt reads versions {list(READABLE_VERSIONS)}, got {version!r}")
     room = None
     rd = r.get(data, "room", "scene", dict, optional=True)
     if rd is not None:
@@ -394,6 +405,10 @@ def scene_from_dict(data: Any, json_path: Path) -> SceneGraph:
             origin_m=tuple(r.get(rd, "origin_m", "room", list, optional=True) or (0.0, 0.0, 0.0)),
         )
     objects = [_read_object(r, o, f"objects[{i}]") for i, o in enumerate(r.get(data, "objects", "scene", list))]
+    if version == 1:
+        from funart.scene.migrate import upgrade_v1_object
+
+        objects = [r.build(f"objects[{i}]", upgrade_v1_object, o) for i, o in enumerate(objects)]
     return r.build(
         "scene",
         SceneGraph,

@@ -2,6 +2,13 @@
 
 Every geometry is in the object frame at rest (q = 0 for all joints), metres, Z up.
 Ground truth and predictions share these types; predictions carry ``Scores``.
+
+Movable parts, functional elements, void (README "Conventions"): a movable part is what a robot
+opens (door, drawer, lid, flap, sliding panel, window). Knobs, buttons, switches and handles are
+functional elements (FIEs), regions of their owner's mesh, even when they move: such an FIE keeps
+its own small joint (``FunctionalElement.joint``) and is never a part. Wheels and casters are
+parts with a void label (``VOID_PART_LABELS``): exported as the source says, ignored by the
+evaluator and by training targets, not in ``movable_parts``.
 """
 
 from __future__ import annotations
@@ -24,6 +31,8 @@ FIE_LABELS: tuple[str, ...] = get_args(FIELabel)
 
 # Fine semantic labels of movable parts the asset library produces (the predictor's vocabulary).
 # Other lowercase labels are accepted (open-vocabulary labellers, imported datasets).
+# "knob", "button" and "switch" stay in this vocabulary only because the shipped predictor's
+# label head was trained on it; importers and the procedural library never make such parts.
 PART_LABELS: tuple[str, ...] = (
     "door",
     "drawer",
@@ -37,6 +46,9 @@ PART_LABELS: tuple[str, ...] = (
     "seat",
     "other",
 )
+
+VOID_PART_LABELS: tuple[str, ...] = ("wheel", "caster")
+"""Labels of parts that are neither movable parts nor FIEs (ignored by the evaluator)."""
 
 MaskDomain = Literal["ovoxel", "points", "faces"]
 MASK_DOMAINS: tuple[str, ...] = get_args(MaskDomain)
@@ -169,6 +181,11 @@ class FunctionalElement:
     mesh for elements on the base); exact on ground truth, None on predictions that only carry a
     voxel mask. T_obj_fie: (4, 4) grasp frame in the object frame at rest (origin at the region's
     centroid, x along its longest extent, z out of the surface), or None when unknown.
+    joint: the element's own motion relative to its owner (a knob's continuous turn, a button's
+    press, a rocker's tilt, a lever handle's turn), in the object frame at rest like every joint,
+    with ``joint.parent`` = the owner (a part name or ``"base"``); None for an element rigid with
+    its owner. The faces of a jointed element (``face_indices``) are all the faces that move with
+    it, so exporters can cut them out as a child link.
     """
 
     name: str
@@ -178,6 +195,7 @@ class FunctionalElement:
     grounding: Grounding | None = None
     scores: Scores | None = None
     extras: dict[str, Any] = field(default_factory=dict)
+    joint: Joint | None = None
 
     def __post_init__(self) -> None:
         check_name(self.name, "fie.name")
@@ -194,6 +212,18 @@ class FunctionalElement:
             if not is_rigid(T):
                 raise SceneFormatError(f"fie[{self.name}].T_obj_fie: expected a (4, 4) rigid transform")
             self.T_obj_fie = T
+        if self.joint is not None:
+            if not isinstance(self.joint, Joint):
+                raise SceneFormatError(f"fie[{self.name}].joint: expected a Joint or None, got {type(self.joint).__name__}")
+            if self.joint.type == "fixed":
+                raise SceneFormatError(f"fie[{self.name}].joint: a fixed joint is no motion; leave the joint out (None)")
+
+
+def _check_fie_owner(fie: FunctionalElement, owner: str, where: str) -> None:
+    if fie.joint is not None and fie.joint.parent != owner:
+        raise SceneFormatError(
+            f"{where}.fie[{fie.name}].joint.parent: {fie.joint.parent!r}, expected its owner {owner!r} (an FIE's joint moves it relative to its owner)"
+        )
 
 
 @dataclass
@@ -228,10 +258,17 @@ class Part:
         if self.mesh is not None:
             for fie in self.fies:
                 _check_faces_in_mesh(fie, self.mesh, f"part[{self.name}]")
+        for fie in self.fies:
+            _check_fie_owner(fie, self.name, f"part[{self.name}]")
 
     @property
     def kind(self) -> PartKind:
         return self.joint.kind
+
+    @property
+    def is_void(self) -> bool:
+        """A wheel / caster: neither a movable part nor an FIE (``VOID_PART_LABELS``)."""
+        return self.label in VOID_PART_LABELS
 
 
 def _check_faces_in_mesh(fie: FunctionalElement, mesh: trimesh.Trimesh, owner: str) -> None:
@@ -284,6 +321,8 @@ class ArticulatedObject:
         if self.base_mesh is not None:
             for fie in self.base_fies:
                 _check_faces_in_mesh(fie, self.base_mesh, f"object[{self.name}].base")
+        for fie in self.base_fies:
+            _check_fie_owner(fie, BASE, f"object[{self.name}].base")
 
     def _check_acyclic(self) -> None:
         parent = {p.name: p.joint.parent for p in self.parts}
@@ -303,12 +342,18 @@ class ArticulatedObject:
 
     @property
     def movable_parts(self) -> list[Part]:
-        return [p for p in self.parts if p.kind != "fixed"]
+        """Parts with a non-fixed joint that are not void (wheels / casters are not counted)."""
+        return [p for p in self.parts if p.kind != "fixed" and not p.is_void]
 
     @property
     def all_fies(self) -> list[tuple[Part | None, FunctionalElement]]:
         """Every FIE with its owning part (None for FIEs on the base)."""
         return [(None, f) for f in self.base_fies] + [(p, f) for p in self.parts for f in p.fies]
+
+    @property
+    def jointed_fies(self) -> list[tuple[Part | None, FunctionalElement]]:
+        """The FIEs with their own joint (knobs, buttons, switches, lever handles), with owners."""
+        return [(p, f) for p, f in self.all_fies if f.joint is not None]
 
     # -- kinematics ----------------------------------------------------------------------------
     def T_obj_part(self, name: str, q: Mapping[str, float] | None = None) -> np.ndarray:
