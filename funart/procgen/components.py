@@ -14,7 +14,7 @@ import numpy as np
 
 from funart.errors import ConfigError
 from funart.geometry import frame_from_xz
-from funart.procgen.builder import FIESpec, PartSpec
+from funart.procgen.builder import ElementSpec, FIESpec, PartSpec
 from funart.procgen.csg import Solid, box, cylinder, tagged, union_all
 from funart.scene.joint import BASE, Joint
 
@@ -222,14 +222,15 @@ def drawer(name: str, front_lo, front_hi, cavity_lo, cavity_hi, hp: HandleParams
 
 
 # ------------------------------------------------------------------------------------------------
-# rotary knobs and push buttons (separate parts sitting in holes of their parent)
+# rotary knobs and push buttons (elements: FIEs with a joint, sitting in holes of their owner)
 # ------------------------------------------------------------------------------------------------
 def rotary_knob(name: str, centre, normal, radius_m: float, height_m: float, gap_m: float = 0.0015,
-                shaft_depth_m: float = 0.012, parent: str = BASE) -> tuple[PartSpec, Solid]:
-    """A continuous control knob on a surface: cap + grip ridge (the FIE) and a shaft into a hole.
+                shaft_depth_m: float = 0.012, parent: str = BASE) -> tuple[ElementSpec, Solid]:
+    """A continuous control knob on a surface: cap + grip ridge (the grip) and a shaft into a hole.
 
-    centre: point on the mounting surface; normal: out of the surface. Returns the part and the
-    hole tool to subtract from the parent (shaft radius + 0.6 mm clearance).
+    centre: point on the mounting surface; normal: out of the surface. Returns the element (an
+    FIE of ``parent`` with a continuous joint about the normal) and the hole tool to subtract
+    from the parent (shaft radius + 0.6 mm clearance).
     """
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     up = np.array([0.0, 0.0, 1.0]) if abs(n[2]) < 0.9 else np.array([1.0, 0.0, 0.0])
@@ -237,21 +238,22 @@ def rotary_knob(name: str, centre, normal, radius_m: float, height_m: float, gap
     r_shaft = 0.3 * radius_m
     cap = cylinder((0, 0, gap_m), (0, 0, gap_m + height_m), radius_m, 32)
     ridge = box((-0.8 * radius_m, -0.18 * radius_m, gap_m + 0.5 * height_m), (0.8 * radius_m, 0.18 * radius_m, gap_m + height_m + 0.004))
-    grip = tagged((cap + ridge).transform(T), f"{name}_knob")
+    grip = tagged((cap + ridge).transform(T), name)
     shaft = cylinder((0, 0, -shaft_depth_m), (0, 0, gap_m + 0.001), r_shaft, 16).transform(T)
     hole = cylinder((0, 0, -shaft_depth_m - 0.004), (0, 0, 0.002), r_shaft + 0.0006, 16).transform(T)
     b = grip.bounds
-    spec = FIESpec(f"{name}_knob", "knob", tuple(n.tolist()), (tuple(b[0].tolist()), tuple(b[1].tolist())), "rotary")
+    spec = FIESpec(name, "knob", tuple(n.tolist()), (tuple(b[0].tolist()), tuple(b[1].tolist())), "rotary")
     joint = Joint("continuous", tuple(n.tolist()), tuple(np.asarray(centre, float).tolist()), None, None, parent)
-    return PartSpec(name, "knob", grip + shaft, joint, [spec]), hole
+    return ElementSpec(spec, grip + shaft, joint), hole
 
 
 def push_button(name: str, centre, normal, size_xy: tuple[float, float], travel_m: float, round_: bool = True,
-                protrude_m: float = 0.004, parent: str = BASE) -> tuple[PartSpec, Solid]:
-    """A push button in a pocket: a cap protruding from the surface (the FIE) on a plunger.
+                protrude_m: float = 0.004, parent: str = BASE) -> tuple[ElementSpec, Solid]:
+    """A push button in a pocket: a cap protruding from the surface (the grip) on a plunger.
 
-    Prismatic along -normal (pressing), range [0, travel_m]. Returns the part and the pocket tool
-    (1 mm clearance around the plunger, deep enough for the full travel plus 3 mm).
+    An FIE of ``parent``, prismatic along -normal (pressing), range [0, travel_m]. Returns the
+    element and the pocket tool (1 mm clearance around the plunger, deep enough for the full
+    travel plus 3 mm).
     """
     n = np.asarray(normal, float) / np.linalg.norm(normal)
     up = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
@@ -267,8 +269,8 @@ def push_button(name: str, centre, normal, size_xy: tuple[float, float], travel_
         cap = box((-sx / 2 - 0.0004, -sy / 2 - 0.0004, 0.0), (sx / 2 + 0.0004, sy / 2 + 0.0004, protrude_m))
         stem = box((-sx / 2, -sy / 2, -plunge), (sx / 2, sy / 2, 0.0005))
         pocket = box((-sx / 2 - 0.001, -sy / 2 - 0.001, -plunge - travel_m - 0.003), (sx / 2 + 0.001, sy / 2 + 0.001, 0.003))
-    top = tagged(cap.transform(T), f"{name}_button")
+    top = tagged(cap.transform(T), name)
     b = top.bounds
-    spec = FIESpec(f"{name}_button", "button", tuple(n.tolist()), (tuple(b[0].tolist()), tuple(b[1].tolist())), "push")
+    spec = FIESpec(name, "button", tuple(n.tolist()), (tuple(b[0].tolist()), tuple(b[1].tolist())), "push")
     joint = Joint("prismatic", tuple((-n).tolist()), tuple(np.asarray(centre, float).tolist()), 0.0, float(travel_m), parent)
-    return PartSpec(name, "button", top + stem.transform(T), joint, [spec]), pocket.transform(T)
+    return ElementSpec(spec, top + stem.transform(T), joint), pocket.transform(T)

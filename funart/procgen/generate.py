@@ -13,7 +13,13 @@ from funart.scene.objects import ArticulatedObject, check_name
 log = logging.getLogger(__name__)
 
 GENERATOR_NAME = "funart.procgen"
-GENERATOR_VERSION = 1
+GENERATOR_VERSION = 2
+"""Version of what the generator outputs (2: knobs, buttons and rockers are FIEs with a joint, not
+parts). Recorded in ``obj.source`` and in the benchmark split files."""
+RNG_STREAM = 1
+"""Seeds the sampling stream with the seed; kept at 1 while every category draws the same random
+numbers in the same order, so a seed keeps its shape across output versions (version 2 changed
+only how the same solids are labelled and grouped)."""
 CATEGORIES: tuple[str, ...] = tuple(GENERATORS)
 
 
@@ -36,7 +42,7 @@ def generate_object(category: str, seed: int | np.random.Generator, name: str | 
         raise ConfigError(f"generate_object: unknown category {category!r}. Available categories: {list(CATEGORIES)}")
     seed_int = _seed_of(seed)
     name = check_name(name or category, "generate_object.name")
-    rng = np.random.default_rng([seed_int, GENERATOR_VERSION])
+    rng = np.random.default_rng([seed_int, RNG_STREAM])
     builder, params = GENERATORS[category](rng)
     source = {"generator": GENERATOR_NAME, "version": GENERATOR_VERSION, "category": category, "seed": seed_int, "params": params}
     obj = builder.build(name, source)

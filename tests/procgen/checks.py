@@ -10,14 +10,18 @@ from trimesh.collision import CollisionManager
 
 from funart.procgen.collision import Sweeper, object_obstacles, rest_contacts
 from funart.procgen.csg import intersection_volume
+from funart.scene.bodies import fie_bodies_as_parts
 
-# parts that must collide when their joint is wrong (buttons move freely outward, knobs spin)
+# parts (and jointed FIEs, as bodies) that must collide when their joint is wrong (buttons move
+# freely outward, knobs spin)
 WRONG_MUST_COLLIDE = {"door", "drawer", "lid", "flap", "sliding_door", "window", "seat", "switch"}
 
 
 def bodies(obj):
-    out = [("base", obj.base_mesh)]
-    out += [(p.name, p.mesh) for p in obj.parts]
+    """Every rigid body: the base and parts with their jointed FIEs cut out, and those FIEs."""
+    split = fie_bodies_as_parts(obj)
+    out = [("base", split.base_mesh)]
+    out += [(p.name, p.mesh) for p in split.parts]
     return out
 
 
@@ -42,14 +46,20 @@ def assert_no_rest_overlap(obj) -> None:
 
 
 def assert_fie_faces(obj) -> None:
+    """Rigid FIEs: exactly the faces inside their tool's box. Jointed FIEs: a closed body whose
+    grip (the tool's box) holds no face of the owner."""
     for part, fie in obj.all_fies:
         mesh = obj.base_mesh if part is None else part.mesh
         where = f"{obj.category}.{fie.name}"
         lo, hi = (np.asarray(v) for v in fie.extras["tool_bbox_m"])
-        faces = fie.face_indices
+        if fie.joint is not None:
+            body = mesh.vertices[mesh.faces[fie.face_indices]].reshape(-1, 3)
+            assert np.all(body.min(0) <= lo + 1e-6) and np.all(body.max(0) >= hi - 1e-6), f"{where}: the element does not hold its grip"
+            assert np.isin(fie.extras["grip_faces"], fie.face_indices).all(), f"{where}: grip faces outside the element"
+        faces = fie.face_indices if fie.joint is None else np.asarray(fie.extras["grip_faces"])
         verts = mesh.vertices[mesh.faces[faces]].reshape(-1, 3)
         assert np.all(verts >= lo - 1e-6) and np.all(verts <= hi + 1e-6), f"{where}: FIE faces outside the tool's box"
-        others = np.setdiff1d(np.arange(len(mesh.faces)), faces)
+        others = np.setdiff1d(np.arange(len(mesh.faces)), fie.face_indices)
         cent = mesh.triangles_center[others]
         inside = np.all((cent > lo + 0.002) & (cent < hi - 0.002), axis=1)
         assert not inside.any(), f"{where}: {int(inside.sum())} non-FIE faces inside the tool's box"

@@ -11,6 +11,7 @@ from funart.errors import ConfigError
 from funart.procgen import CATEGORIES, generate_object
 from funart.procgen.collision import Sweeper, object_obstacles
 from funart.scene import FIE_LABELS, PART_LABELS, Joint, load_scene, save_scene, single_object_scene
+from funart.scene.bodies import fie_bodies_as_parts
 
 from .checks import (
     WRONG_MUST_COLLIDE,
@@ -45,9 +46,9 @@ def test_unknown_category_lists_available():
 def test_structure_and_labels(obj):
     assert obj.category in CATEGORIES
     assert obj.source["generator"] == "funart.procgen" and obj.source["category"] == obj.category
-    assert obj.movable_parts, "every category has at least one movable part"
+    assert obj.movable_parts or obj.jointed_fies, "every category has a movable part or a jointed FIE"
     for p in obj.parts:
-        assert p.label in PART_LABELS
+        assert p.label in PART_LABELS and p.label not in ("knob", "button", "switch"), f"{p.name}: an FIE made a part"
         assert abs(np.linalg.norm(p.joint.axis_array) - 1) < 1e-9
         if p.joint.limits is not None:
             lo, hi = p.joint.limits
@@ -55,9 +56,11 @@ def test_structure_and_labels(obj):
             assert lo == 0 or hi == 0, f"{p.name}: range must hold only the opening side, got {p.joint.limits}"
         for f in p.fies:
             assert f.label in FIE_LABELS
+    for owner, f in obj.jointed_fies:
+        assert f.label in ("knob", "button", "switch") and f.joint.parent == (owner.name if owner else "base")
     lo, hi = obj.bounds()
     assert abs(lo[2]) < 1e-9, "object bottom at z = 0"
-    blo, bhi = obj.base_mesh.bounds
+    blo, bhi = fie_bodies_as_parts(obj).base_mesh.bounds  # the base body without its knobs / buttons
     assert np.all(np.abs((blo + bhi)[:2] / 2) < 1e-6), f"base footprint not centred on the origin: {blo}, {bhi}"
     assert 0.02 < (hi - lo).max() < 2.5, f"implausible size {hi - lo}"
 
@@ -76,8 +79,10 @@ def test_round_trip(obj, tmp_path):
 
 
 def test_meshes_closed(obj):
-    assert_closed_mesh(obj.base_mesh, f"{obj.category}.base")
-    for p in obj.parts:
+    """Every rigid body and every jointed FIE's body is one closed solid."""
+    split = fie_bodies_as_parts(obj)
+    assert_closed_mesh(split.base_mesh, f"{obj.category}.base")
+    for p in split.parts:
         assert_closed_mesh(p.mesh, f"{obj.category}.{p.name}")
 
 
@@ -89,8 +94,15 @@ def test_no_overlap_at_rest(obj):
     assert_no_rest_overlap(obj)
 
 
+def _moving(obj):
+    """The object with jointed FIEs as bodies, and the names of everything that moves."""
+    split = fie_bodies_as_parts(obj)
+    return split, [p for p in split.parts if p.kind != "fixed" and not p.is_void]
+
+
 def test_parts_move_freely_over_their_range(obj):
-    for p in obj.movable_parts:
+    obj, moving = _moving(obj)
+    for p in moving:
         T = np.eye(4)
         sweeper = Sweeper(obj, p.name, object_obstacles(obj, p.name, T), T)
         if p.joint.type == "continuous":
@@ -103,7 +115,8 @@ def test_parts_move_freely_over_their_range(obj):
 
 
 def test_wrong_joints_collide(obj):
-    for p in obj.movable_parts:
+    obj, moving = _moving(obj)
+    for p in moving:
         if p.label not in WRONG_MUST_COLLIDE:
             continue
         j = p.joint

@@ -73,8 +73,8 @@ def _controls(b: ObjectBuilder, rng: np.random.Generator, x0: float, x1: float, 
         for i in range(n):
             t = (i + 0.5) / n
             c = (x0 + w / 2, y, z1 - t * h) if vertical else (x0 + t * w, y, z0 + h / 2)
-            part, hole = rotary_knob(f"knob{b.count('knob')}", c, FRONT, r, uni(rng, 0.015, 0.025), parent=parent)
-            b.add_part(part)
+            element, hole = rotary_knob(f"knob{b.count('knob')}", c, FRONT, r, uni(rng, 0.015, 0.025), parent=parent)
+            b.add_element(element)
             tools.append(hole)
         return tools, {"kind": kind, "count": n, "radius_m": r}
     size = min(uni(rng, 0.012, 0.02), 0.35 * h, 0.35 * w)
@@ -85,8 +85,8 @@ def _controls(b: ObjectBuilder, rng: np.random.Generator, x0: float, x1: float, 
     for r_ in range(rows):
         for c_ in range(cols):
             c = (x0 + (c_ + 0.5) * w / cols, y, z1 - (r_ + 0.5) * h / rows)
-            part, pocket = push_button(f"button{b.count('button')}", c, FRONT, (size, size), travel, round_, parent=parent)
-            b.add_part(part)
+            element, pocket = push_button(f"button{b.count('button')}", c, FRONT, (size, size), travel, round_, parent=parent)
+            b.add_element(element)
             tools.append(pocket)
     return tools, {"kind": kind, "rows": rows, "cols": cols, "size_m": size, "travel_m": travel, "round": round_}
 
@@ -165,7 +165,7 @@ def oven(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
 
 def dishwasher(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     """Built-under dishwasher ~0.45-0.6 x 0.58 x 0.85 m: a full-height drop-down door with a
-    handle and buttons (children of the door) on its top strip, on a toe-kick plinth."""
+    handle and buttons (FIEs of the door) on its top strip, on a toe-kick plinth."""
     w, d, h = uni(rng, 0.45, 0.6), uni(rng, 0.55, 0.62), uni(rng, 0.82, 0.87)
     wall, plinth, kick = uni(rng, 0.02, 0.03), uni(rng, 0.08, 0.11), uni(rng, 0.04, 0.06)
     td, gap, bumper = uni(rng, 0.05, 0.07), uni(rng, 0.002, 0.004), uni(rng, 0.0015, 0.003)
@@ -230,8 +230,8 @@ def washing_machine(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     tools = [drum]
     z_s0, z_s1 = h - strip, h
     knob_x = uni(rng, 0.0, 0.15)
-    part, hole = rotary_knob("knob0", (knob_x, yf, (z_s0 + z_s1) / 2), FRONT, uni(rng, 0.022, 0.032), uni(rng, 0.02, 0.03))
-    b.add_part(part)
+    element, hole = rotary_knob("knob0", (knob_x, yf, (z_s0 + z_s1) / 2), FRONT, uni(rng, 0.022, 0.032), uni(rng, 0.02, 0.03))
+    b.add_element(element)
     tools.append(hole)
     btools, controls = _controls(b, rng, knob_x + 0.06, w / 2 - 0.03, z_s0 + 0.02, z_s1 - 0.02, yf, "buttons")
     tools += btools

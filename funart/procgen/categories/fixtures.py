@@ -11,7 +11,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from funart.procgen.builder import FIESpec, ObjectBuilder, PartSpec
+from funart.procgen.builder import ElementSpec, FIESpec, ObjectBuilder, PartSpec
 from funart.procgen.components import FRONT, HandleParams, attach_handle, free_edge_gap, hinge_joint, sample_handle
 from funart.procgen.csg import Solid, box, subtract_all, tagged
 from funart.procgen.sampling import choice, deg, to_jsonable, uni
@@ -159,9 +159,10 @@ def window_sliding(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
 
 
 def light_switch(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
-    """Wall plate with one or two rocker switches: each rocker is a revolute part about a
-    horizontal axis through its centre with a small range (from one tilt to the other), sitting
-    in a pocket that stops it beyond that range."""
+    """Wall plate with one or two rocker switches: each rocker is a switch FIE of the plate with
+    its own revolute joint about a horizontal axis through its centre and a small range (from
+    one tilt to the other), sitting in a pocket that stops it beyond that range; its finger pad
+    carries the grasp frame."""
     n = int(choice(rng, [1, 2], [0.7, 0.3]))
     wr, hr, dr = uni(rng, 0.022, 0.032), uni(rng, 0.035, 0.05), uni(rng, 0.008, 0.012)
     t = uni(rng, 0.012, 0.02)
@@ -186,15 +187,15 @@ def light_switch(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
         c, s = math.cos(-tilt), math.sin(-tilt)
         R[:3, :3] = [[1, 0, 0], [0, c, -s], [0, s, c]]
         R[:3, 3] = (xc, yc, zc)
-        pad = 0.0008  # the finger pad: a slightly raised face, the switch's FIE
+        pad = 0.0008  # the finger pad: a slightly raised face, the switch's grip
         inset = min(0.002, wr / 8)
         face = tagged(box((-wr / 2 + inset, -dr / 2 - pad, -hr / 2 + inset), (wr / 2 - inset, -dr / 2 + 0.0005, hr / 2 - inset)).transform(R),
-                      f"switch{i}_rocker")
+                      f"switch{i}")
         body = box((-wr / 2, -dr / 2, -hr / 2), (wr / 2, dr / 2, hr / 2)).transform(R)
         bb = face.bounds
-        spec = FIESpec(f"switch{i}_rocker", "switch", (0.0, -1.0, 0.0), (tuple(bb[0].tolist()), tuple(bb[1].tolist())), "rocker")
+        spec = FIESpec(f"switch{i}", "switch", (0.0, -1.0, 0.0), (tuple(bb[0].tolist()), tuple(bb[1].tolist())), "rocker")
         joint = Joint("revolute", (1.0, 0.0, 0.0), (xc, yc, zc), 0.0, 2 * tilt, BASE)
-        b.add_part(PartSpec(f"switch{i}", "switch", face + body, joint, [spec], {"rest_tilt_rad": -tilt}))
+        b.add_element(ElementSpec(spec, face + body, joint, {"rest_tilt_rad": -tilt}))
     b.add_base(subtract_all(plate, pockets))
     params = {"rockers": n, "plate_m": [pw, t, ph], "rocker_m": [wr, dr, hr], "tilt_rad": tilt, "protrude_m": protrude}
     return b, to_jsonable(params)

@@ -63,7 +63,7 @@ def _max_tilt(length_m: float, above_m: float, clearance_m: float, hi_rad: float
 def toilet(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     """Toilet: a bowl on a pedestal with a tank behind; a seat (ring) and/or a lid hinged at the
     back of the bowl (the lid is the seat's child when both exist, as on a real hinge), and one
-    or two flush buttons on the tank (prismatic, a few mm of travel)."""
+    or two flush buttons on the tank (FIEs with a prismatic joint, a few mm of travel)."""
     a, bb = uni(rng, 0.17, 0.2), uni(rng, 0.22, 0.27)  # bowl semi-axes (x, y)
     z_rim = uni(rng, 0.38, 0.43)
     rim = uni(rng, 0.035, 0.05)
@@ -89,9 +89,9 @@ def toilet(rng: np.random.Generator) -> tuple[ObjectBuilder, dict]:
     tools = []
     for i in range(n_btn):
         x = (i - (n_btn - 1) / 2) * (2 * btn_r + 0.015)
-        part, pocket = push_button(f"button{i}", (x, y_tank0 + tank_d / 2, z_tank1), (0.0, 0.0, 1.0), (2 * btn_r, 2 * btn_r),
-                                   travel, True, protrude_m=uni(rng, 0.003, 0.006))
-        b.add_part(part)
+        element, pocket = push_button(f"button{i}", (x, y_tank0 + tank_d / 2, z_tank1), (0.0, 0.0, 1.0), (2 * btn_r, 2 * btn_r),
+                                      travel, True, protrude_m=uni(rng, 0.003, 0.006))
+        b.add_element(element)
         tools.append(pocket)
     b.add_base(subtract_all(base, tools))
     hi_rad = deg(rng, 95, 110)
