@@ -10,6 +10,7 @@ import pytest
 REPO = Path(__file__).resolve().parents[1]
 SHARED = Path(os.environ.get("FUNART_SHARED", REPO.parent / "shared"))
 PARTNET_DIR = SHARED / "data" / "partnet-mobility"
+PARTNET_EXTRA_DIR = SHARED / "data" / "partnet-mobility-extra"
 
 
 def pytest_collection_modifyitems(config, items):
@@ -27,3 +28,11 @@ def partnet_dir() -> Path:
     if not (PARTNET_DIR / "INDEX.tsv").is_file():
         pytest.skip(f"shared PartNet-Mobility data not found at {PARTNET_DIR}")
     return PARTNET_DIR
+
+
+@pytest.fixture(scope="session")
+def partnet_extra_dir() -> Path:
+    """The shared extra PartNet-Mobility set (doors, lamps, switches); skips the test when absent."""
+    if not (PARTNET_EXTRA_DIR / "INDEX.tsv").is_file():
+        pytest.skip(f"shared PartNet-Mobility extra data not found at {PARTNET_EXTRA_DIR}")
+    return PARTNET_EXTRA_DIR

@@ -100,7 +100,7 @@ def test_import_object_and_root(partnet_dir, tmp_path, capsys):
     assert [p.label for p in obj.parts] == ["door"] and obj.parts[0].fies
     assert _png_size(out / "pm_41004" / "preview.png")[0] > 900
     assert main(["assets", "import", str(partnet_dir), "--ids", "7310", "12249", "--out", str(out), "--no-preview"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["pm_12249", "pm_41004", "pm_7310"]
+    assert sorted(p.name for p in out.iterdir()) == ["import_report.json", "pm_12249", "pm_41004", "pm_7310"]
     assert not (out / "pm_7310" / "preview.png").exists()
     assert "imported 2 object(s)" in capsys.readouterr().out
     assert main(["assets", "import", str(partnet_dir / "41004"), "--ids", "1", "--out", str(out)]) == 2

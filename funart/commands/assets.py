@@ -1,13 +1,15 @@
 """``funart assets``: generate procedural objects / scenes, import PartNet-Mobility, render previews.
 
 Every item becomes one scene folder (``scene_graph.json`` + meshes, see ``funart.scene.io``)
-with a ``preview.png`` next to it, written atomically (the folder appears complete or not at all).
+with a ``preview.png`` next to it, written atomically (the folder appears complete or not at all);
+``import`` also writes ``OUT/import_report.json`` (every object's import report and a summary).
 Heavy modules (the generator, the importer, the renderer) are imported inside the handlers.
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 import time
@@ -130,7 +132,16 @@ def _generate(args: argparse.Namespace) -> int:
 
 
 def _import(args: argparse.Namespace) -> int:
-    from funart.datasets.partnet_mobility import INDEX_FILE, URDF_FILE, iter_partnet_mobility, load_partnet_mobility, read_index
+    from funart.datasets.partnet_mobility import (
+        INDEX_FILE,
+        REPORT_KEY,
+        URDF_FILE,
+        iter_partnet_mobility,
+        load_partnet_mobility,
+        read_index,
+        summarise,
+    )
+    from funart.fsio import atomic_write_text
     from funart.scene import single_object_scene
 
     src: Path = args.source
@@ -144,12 +155,19 @@ def _import(args: argparse.Namespace) -> int:
         objects = iter_partnet_mobility(src, ids=args.ids)
     else:
         raise InputError(f"{src}: neither an object folder ({URDF_FILE}) nor a root ({INDEX_FILE})")
-    n, t0, render_s = 0, time.perf_counter(), 0.0
+    n, t0, render_s, reports = 0, time.perf_counter(), 0.0, []
     for obj in _progress(objects, total, "import"):
         render_s += _write_item(args.out / obj.name, single_object_scene(obj), not args.no_preview)
+        reports.append(obj.extras[REPORT_KEY])
         n += 1
         log.debug("%s: %s (%s), %d parts, %d FIEs, %.3f m/unit", obj.name, obj.source.get("id"), obj.category, len(obj.parts), len(obj.all_fies), obj.source["scale_m_per_unit"])
-    print(f"imported {n} object(s) to {args.out} in {time.perf_counter() - t0:.1f} s (previews {render_s:.1f} s)")
+    summary = summarise(reports)
+    atomic_write_text(args.out / "import_report.json", json.dumps({"summary": summary, "objects": reports}, indent=1))
+    print(f"imported {n} object(s) to {args.out} in {time.perf_counter() - t0:.1f} s (previews {render_s:.1f} s): "
+          f"{summary['parts']} movable parts, {summary['jointed_fies']} jointed FIEs, {summary['void']} void parts")
+    if summary["missing_files"]:
+        print("annotation files absent (labels from the category and joint types; notes in import_report.json): "
+              + ", ".join(f"missing {k}: {v}" for k, v in summary["missing_files"].items()))
     return 0
 
 
