@@ -307,3 +307,45 @@ def test_errors_on_a_copy_of_a_real_object(partnet_dir, tmp_path):
     (folder / "mobility_v2.json").write_text('[{"id": 0, "jointData": ')
     with pytest.raises(InputError, match=r"41004/mobility_v2\.json: malformed JSON"):
         load_partnet_mobility(folder)
+
+
+# ------------------------------------------------------------------------------------------------
+# the extra set: doors, lamps, switches, mostly without annotation files
+# ------------------------------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def extra_objects(partnet_extra_dir: Path):
+    return {obj.source["id"]: obj for obj in iter_partnet_mobility(partnet_extra_dir)}
+
+
+def test_extra_set_imports_upright_with_the_conventions(extra_objects, partnet_extra_dir):
+    index = read_index(partnet_extra_dir)
+    assert len(extra_objects) == len(index) == 34
+    for entry in index:
+        obj = extra_objects[entry.id]
+        report = obj.extras["import_report"]
+        assert len(report["links"]) == entry.movable_joints == len(jointed(obj)), entry.id
+        if entry.id != "9128":  # the one copy with full annotations
+            assert set(report["missing_files"]) == {"result.json", "semantics.txt", "mobility_v2.json", "meta.json"}, entry.id
+        lo, hi = obj.bounds()
+        assert lo[2] == pytest.approx(0.0, abs=1e-9), entry.id
+        if entry.category == "Switch":  # every moving element is a switch FIE on the plate; the plate faces -Y
+            assert obj.parts == [] and obj.base_fies and all(f.label == "switch" and f.joint is not None for f in obj.base_fies), entry.id
+            assert all(f.T_obj_fie[1, 2] < -0.5 for f in obj.base_fies), entry.id
+            ext = obj.base_mesh.bounds[1] - obj.base_mesh.bounds[0]
+            assert ext[2] == pytest.approx(size_for("Switch").size_m), entry.id
+        elif entry.category == "Door":  # leaves on vertical hinges, levers as jointed handle FIEs
+            doors = obj.movable_parts
+            assert doors and all(p.label == "door" and abs(p.joint.axis[2]) > 0.99 for p in doors), entry.id
+            assert all(f.label == "handle" and f.joint.parent.startswith("door") for _, f in obj.jointed_fies), entry.id
+            assert max(hi - lo) == pytest.approx(size_for("Door").size_m), entry.id
+        else:  # lamps: the shade swivels about the vertical, a movable part as the URDF says
+            (shade,) = obj.parts
+            assert shade.label == "other" and shade.joint.type == "continuous" and abs(shade.joint.axis[2]) > 0.99, entry.id
+            assert hi[2] - lo[2] == pytest.approx(size_for("Lamp").size_m), entry.id
+    handles = [f for p in extra_objects["9128"].parts for f in p.fies]
+    assert len(handles) == 4 and {f.extras["source_name"] for f in handles} == {"handle"}  # non-leaf handle nodes
+    assert [f.joint.type for _, f in extra_objects["8994"].jointed_fies] == ["continuous"]  # a knob-type door handle
+
+
+def test_extra_set_kinematics_match_yourdfpy(extra_objects, partnet_extra_dir):
+    _check_forward_kinematics_matches_yourdfpy(extra_objects, partnet_extra_dir)

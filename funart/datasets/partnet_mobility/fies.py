@@ -16,7 +16,8 @@ Sources of FIEs on one body (the base or a movable part), in this order:
 FIE names are ``<owner>_<label><k>`` (``door0_handle0``, ``base_knob3``). The grasp frame
 ``T_obj_fie`` (``grasp_frame``) is ``funart.geometry.grasp_frame`` of the region (the one rule for
 ground truth and predictions) with z along the normal of the nearest support surface (the owner
-without the region) pointing out towards the element.
+without the region) pointing out towards the element (for a jointed element, a direction its
+owner leaves open: a rocker sunk in a pocket faces out of the plate, not into a pocket wall).
 """
 
 from __future__ import annotations
@@ -72,6 +73,54 @@ def _support_normal(triangles: np.ndarray, centre: np.ndarray, hint: np.ndarray 
     return z / zn if zn > 1e-12 else None
 
 
+_AXIS_DIRECTIONS = np.array([[0, -1.0, 0], [0, 0, 1.0], [-1.0, 0, 0], [1.0, 0, 0], [0, 1.0, 0], [0, 0, -1.0]])
+
+
+def _blocked(support: trimesh.Trimesh, points: np.ndarray, d: np.ndarray, reach_m: float) -> bool:
+    """Whether most of 5 rays leaving the element ``points`` (P, 3) along ``d`` hit ``support``
+    within ``reach_m`` (rays start on the element's far side along d)."""
+    c = points.mean(0)
+    helper = np.array([1.0, 0, 0]) if abs(d[0]) < 0.9 else np.array([0, 1.0, 0])
+    u = np.cross(d, helper)
+    u /= np.linalg.norm(u)
+    v = np.cross(d, u)
+    rel = points - c
+    far = float(np.max(rel @ d)) + 1e-4 * reach_m
+    su, sv = 0.3 * np.ptp(rel @ u), 0.3 * np.ptp(rel @ v)
+    origins = c + far * d + np.array([[0, 0], [su, 0], [-su, 0], [0, sv], [0, -sv]]) @ np.stack([u, v])
+    locations, index, _ = support.ray.intersects_location(origins, np.broadcast_to(d, origins.shape), multiple_hits=False)
+    hits = np.zeros(len(origins), bool)
+    if len(index):
+        hits[index[np.linalg.norm(locations - origins[index], axis=1) <= reach_m]] = True
+    return int(hits.sum()) >= 3
+
+
+def exposed_normal(support: np.ndarray, vertices: np.ndarray, faces: np.ndarray, z: np.ndarray | None) -> np.ndarray | None:
+    """The direction a jointed element is reached from: open in front of it, its support behind.
+
+    ``z`` (the support normal) is kept when the support does not block it and does block -z;
+    else the first object axis of -Y (the object front), +Z, -X, +X, +Y, -Z that is open with
+    the support behind; else the first open one; else ``z``.
+
+    support (T, 3, 3): the owner without its elements; vertices / faces: the element's triangles.
+    Why: a rocker sunk into a pocket, or filling a window, of its plate has the pocket's walls as
+    the nearest support, whose normal points sideways, into the plate or through the window.
+    """
+    if len(support) == 0:
+        return z
+    mesh = trimesh.Trimesh(support.reshape(-1, 3), np.arange(3 * len(support)).reshape(-1, 3), process=False)
+    points = vertices[np.unique(faces)]
+    reach = 3.0 * float(np.max(np.ptp(points, axis=0))) + 1e-9
+
+    def open_(d: np.ndarray) -> bool:
+        return not _blocked(mesh, points, d, reach)
+
+    if z is not None and open_(z) and not open_(-z):
+        return z
+    free = [d for d in _AXIS_DIRECTIONS if open_(d)]
+    return next((d for d in free if not open_(-d)), free[0] if free else z)
+
+
 def grasp_frame(
     vertices: np.ndarray,
     faces: np.ndarray,
@@ -87,15 +136,18 @@ def grasp_frame(
     region); None or empty: identity rotation.
     outward_hint (3,): a direction out of the object, deciding the sign of z for elements whose
     centroid lies within 20% of their middle extent from the support (flush or sunk in), unless
-    ``standing_off`` (a jointed knob / button body always sits outside its support).
-    The frame is ``funart.geometry.grasp_frame`` of the region with z = the support's normal
-    nearest the centroid, pointing towards the element (identity rotation when there is none).
+    ``standing_off`` (a jointed element: its own body, whose z must also be a direction the
+    support leaves open, ``exposed_normal``).
+    The frame is ``funart.geometry.grasp_frame`` of the region with that z (identity rotation
+    when there is none).
     """
     rf = faces[region]
     z = None
     if support is not None and len(support):
         middle = float(np.median(np.ptp(vertices[rf].reshape(-1, 3), axis=0)))
         z = _support_normal(support, centroid(vertices, rf), outward_hint, flush_m=1e-9 if standing_off else 0.2 * middle)
+        if standing_off:
+            z = exposed_normal(support, vertices, rf, z)
     points, weights = triangle_samples(vertices[rf])
     return geometry_grasp_frame(points, z, weights)
 
