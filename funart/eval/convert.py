@@ -11,6 +11,10 @@ Two input settings (README "Evaluation"):
   interactables of any movable part and stay void. Predictions must be made on the SAME O-Voxel
   (pass it to the method): a predicted part's ``grounding.mask`` (mask_domain "ovoxel") indexes
   its rows. Axes / origins are compared in the GT object's frame (m).
+  Conventions: only movable parts are GT instances; void parts (wheels, casters:
+  ``Part.is_void``) are void like the base; an FIE is an interactable of the movable part it
+  sits on whether or not it has its own joint (a knob, button or switch is never a movable
+  part), and FIEs on the base are void.
 - Reconstructed scenes (``scene_eval_scene``): the evaluation points are the cells of every
   reconstructed object's O-Voxel (world frame, concatenated in object order); GT labels come
   from the placed GT meshes (``transfer_labels`` with ``T_frame_obj = obj.T_world_obj``; a cell
@@ -24,6 +28,10 @@ span = upper - lower of the predicted joint range (NaN when it has none). Scores
 (the method's own), ``fused`` (after the simulation check, ``sim_check.write_back``; parts the
 check did not score keep their predictor score and are counted in ``extras["score_fallbacks"]``),
 or ``best`` (``Scores.best``).
+
+Every GT-object and reconstructed scene also carries ``extras["anatomy"]``
+(``funart.eval.anatomy.AnatomyInputs``: static points, every GT FIE, every predicted FIE) for the
+failure-anatomy table.
 
 Inconsistent inputs (a mask index beyond the O-Voxel, a mask in another domain, a predicted part
 without a mask) raise ``InputError`` naming the scene, object, part and field.
@@ -39,6 +47,7 @@ from typing import Literal
 import numpy as np
 
 from funart.errors import InputError
+from funart.eval.anatomy import AnatomyInputs, FIERef
 from funart.eval.data import KIND_TO_CLASS, EvalScene, GTInstance
 from funart.geometry import transform_points
 
@@ -88,13 +97,15 @@ class GTPoints:
     names: dict[int, str] = field(default_factory=dict)
     unobserved: list[str] = field(default_factory=list)
     """GT parts with no evaluation point (occluded / not reconstructed): not counted."""
+    anatomy: AnatomyInputs | None = None
+    """the GT side of the failure anatomy (``pred_fies`` filled by ``_eval_scene``)."""
 
 
 def _movable(obj, require_interactable: bool) -> list[int]:
     """Indices of ``obj.parts`` that are GT instances."""
     out = []
     for i, part in enumerate(obj.parts):
-        if part.kind == "fixed" or part.joint.kind not in KIND_TO_CLASS:
+        if part.kind == "fixed" or part.is_void or part.joint.kind not in KIND_TO_CLASS:
             continue
         if require_interactable and not part.fies:
             continue
@@ -125,10 +136,15 @@ def gt_points_from_labels(
     instances: dict[int, GTInstance] = {}
     names: dict[int, str] = {}
     unobserved: list[str] = []
+    anatomy = AnatomyInputs([o.category for o in objects], np.asarray(object_index, np.int64), np.zeros(P, bool), {})
     k = 0
     for oi, obj in enumerate(objects):
         on_obj = object_index == oi
         fie_owner = {j: p for j, (p, _) in enumerate(obj.all_fies)}
+        static_parts = [0] + [i + 1 for i, p in enumerate(obj.parts) if p.kind == "fixed"]
+        anatomy.static |= on_obj & np.isin(part_labels, static_parts) & (fie_labels < 0)
+        for j, (_, fie) in enumerate(obj.all_fies):
+            anatomy.gt_fies.append(FIERef(oi, f"{obj.name}/{fie.name}", fie.label, np.flatnonzero(on_obj & (fie_labels == j))))
         for i in _movable(obj, require_interactable):
             part = obj.parts[i]
             cls = KIND_TO_CLASS[part.kind]
@@ -147,7 +163,8 @@ def gt_points_from_labels(
             origin, axis = joint_in_frame(part.joint, T_frame_objs[oi])
             instances[gid] = GTInstance(cls, origin, axis, joint_span(part.joint))
             names[gid] = name
-    return GTPoints(labels, interact, instances, names, unobserved)
+            anatomy.gt_part_object[gid] = oi
+    return GTPoints(labels, interact, instances, names, unobserved, anatomy)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -166,6 +183,8 @@ class PredArrays:
     interact_masks: np.ndarray
     names: list[str] = field(default_factory=list)
     score_fallbacks: int = 0
+    fie_cells: list[np.ndarray] = field(default_factory=list)
+    """point indices of every predicted FIE (on parts and on the base), for the anatomy."""
 
     @classmethod
     def empty(cls, P: int) -> "PredArrays":
@@ -180,7 +199,7 @@ class PredArrays:
             np.concatenate([p.classes for p in parts]), np.concatenate([p.origins for p in parts]),
             np.concatenate([p.axes for p in parts]), np.concatenate([p.spans for p in parts]),
             np.concatenate([p.interact_masks for p in parts]), [n for p in parts for n in p.names],
-            sum(p.score_fallbacks for p in parts),
+            sum(p.score_fallbacks for p in parts), [c for p in parts for c in p.fie_cells],
         )
 
 
@@ -230,6 +249,8 @@ def predicted_arrays(
     T_eval_obj = (np.eye(4) if T_frame_world is None else np.asarray(T_frame_world, float)) @ pred_obj.T_world_obj
     rows = []
     fallbacks = 0
+    fie_cells = [offset + _mask_rows(f.grounding, n_cells, f"scene {scene!r}: object {pred_obj.name}.fie[{f.name}]")
+                 for _, f in pred_obj.all_fies if f.grounding is not None and f.grounding.mask is not None]
     for part in pred_obj.parts:
         if part.kind == "fixed":
             continue
@@ -245,12 +266,18 @@ def predicted_arrays(
         span = joint_span(part.joint)
         rows.append((m, s, KIND_TO_CLASS[part.kind], origin, axis, np.nan if span is None else span, im, f"{pred_obj.name}/{part.name}"))
     if not rows:
-        return PredArrays.empty(num_points)
+        empty = PredArrays.empty(num_points)
+        empty.fie_cells = fie_cells
+        return empty
     m, s, c, o, a, sp, im, names = zip(*rows)
-    return PredArrays(np.stack(m), np.array(s), np.array(c, np.int64), np.stack(o), np.stack(a), np.array(sp, float), np.stack(im), list(names), fallbacks)
+    return PredArrays(np.stack(m), np.array(s), np.array(c, np.int64), np.stack(o), np.stack(a), np.array(sp, float), np.stack(im), list(names),
+                      fallbacks, fie_cells)
 
 
 def _eval_scene(name: str, gt: GTPoints, pred: PredArrays, category: str, extras: dict) -> EvalScene:
+    if gt.anatomy is not None:
+        gt.anatomy.pred_fies = pred.fie_cells
+        extras = {**extras, "anatomy": gt.anatomy}
     return EvalScene(
         name=name, gt_labels=gt.labels, gt_instances=gt.instances,
         pred_masks=pred.masks, pred_scores=pred.scores, pred_classes=pred.classes,

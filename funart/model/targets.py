@@ -4,6 +4,13 @@ An instance is a movable part (class rotational / prismatic) or an FIE (class fu
 Per surface token an object stores two instance ids, because an FIE is a region of its owner's
 mesh: a handle token belongs to the handle instance AND to the door instance.
 
+Conventions (README "Conventions"): only movable parts (doors, drawers, lids, flaps, sliding
+panels, windows) are rotational / prismatic queries. Knobs, buttons and switches are FIEs, i.e.
+functional queries, even when they carry their own joint (``FunctionalElement.joint``); their
+tokens are also tokens of the body they sit on. Void parts (wheels, casters) are no instance:
+their tokens are background for the part queries. ``funart.train.build.instances_from_labels``
+applies this to ground-truth objects.
+
 Kinematics are canonical: axes unchanged, origins tau(o), prismatic limits scaled by s,
 revolute limits in rad. The axis prediction is sign-free, so the range target is made sign-free
 too: with the axis flipped when |lower| > |upper|, the range becomes [-upper, -lower] and its

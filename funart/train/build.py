@@ -9,7 +9,9 @@ Steps: the object's rest mesh (object frame) -> ``funart.ovoxel.mesh_to_ovoxel``
 ``instances_from_labels``: movable parts (revolute / continuous -> rotational, prismatic) and
 every FIE become instances; kinematics are mapped into the canonical frame (origin tau(o),
 prismatic limits x s, axes and revolute limits unchanged; continuous joints have no limits).
-Fixed parts count as base.
+Fixed parts count as base. By the conventions (``funart.model.targets``) only movable parts are
+rotational / prismatic queries: an FIE is a functional query even when it has its own joint (a
+knob's turn is not a movable part), and void parts (wheels, casters) are no instance at all.
 """
 
 from __future__ import annotations
@@ -52,7 +54,7 @@ def instances_from_labels(
     part_instance = np.full(len(part_labels), -1, dtype=np.int64)
     fie_instance = np.full(len(fie_labels), -1, dtype=np.int64)
     for i, part in enumerate(obj.parts):
-        if part.kind == "fixed":
+        if part.kind == "fixed" or part.is_void:
             continue
         g = len(classes)
         part_instance[part_labels == i + 1] = g

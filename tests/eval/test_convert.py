@@ -157,3 +157,70 @@ def test_lift_to_points():
     masks = np.array([[True, False], [False, True]])
     pts = np.array([[0.01, 0, 0], [0.98, 0, 0], [5.0, 0, 0]])
     np.testing.assert_array_equal(lift_to_points(cells, masks, pts, 0.05), [[True, False, False], [False, True, False]])
+
+
+# ------------------------------------------------------------------------------------------------
+# conventions: jointed FIEs are interactables, void parts and base FIEs are void; the anatomy
+# ------------------------------------------------------------------------------------------------
+def _oven(name: str = "oven") -> ArticulatedObject:
+    """A body with a knob FIE (continuous joint) on its base, a drop-down door whose lever handle
+    has its own revolute joint, and a wheel (void)."""
+    body = trimesh.util.concatenate([_box((-0.3, -0.25, 0.05), (0.3, 0.25, 0.9)), _box((0.2, -0.29, 0.8), (0.26, -0.25, 0.86))])
+    knob = FunctionalElement("base_knob0", "knob", face_indices=np.arange(12, 24), joint=Joint("continuous", (0, -1, 0), (0.23, -0.27, 0.83)))
+    door = trimesh.util.concatenate([_box((-0.29, -0.28, 0.07), (0.29, -0.25, 0.7)), _box((-0.2, -0.33, 0.6), (0.2, -0.28, 0.64))])
+    lever = FunctionalElement("door0_handle0", "handle", face_indices=np.arange(12, 24),
+                              joint=Joint("revolute", (0, -1, 0), (-0.2, -0.3, 0.62), 0.0, 0.6, parent="door0"))
+    parts = [Part("door0", "door", Joint("revolute", (1, 0, 0), (0.0, -0.265, 0.07), 0.0, 1.5), mesh=door, fies=[lever]),
+             Part("wheel0", "wheel", Joint("continuous", (1, 0, 0), (0.2, 0.2, 0.025)), mesh=_box((0.19, 0.175, 0.0), (0.21, 0.225, 0.05)))]
+    return ArticulatedObject(name, "oven", base_mesh=body, parts=parts, base_fies=[knob])
+
+
+def test_conventions_jointed_fies_and_void_parts():
+    obj = _oven()
+    ov = gt_object_ovoxel(obj, R)
+    labels = transfer_labels(ov, obj, 2 * ov.voxel_size_m)
+    ev = object_eval_scene(obj, ov, ArticulatedObject("pred", "oven", scores=Scores()))
+    (gid,) = ev.gt_instances  # the door only: the wheel is void, the knob an FIE
+    assert ev.gt_instances[gid].cls == ROTATION
+    lever_rows = labels.fie == labels.fie_names.index("door0_handle0")
+    knob_rows = labels.fie == labels.fie_names.index("base_knob0")
+    wheel_rows = labels.part == 2
+    assert lever_rows.any() and knob_rows.any() and wheel_rows.any()
+    assert (ev.gt_interact[lever_rows] == gid).all()  # the jointed lever is the door's interactable
+    assert (ev.gt_interact[knob_rows] == 0).all() and (ev.gt_labels[knob_rows | wheel_rows] == 0).all()
+    anatomy = ev.extras["anatomy"]
+    assert [f.name for f in anatomy.gt_fies] == ["oven/base_knob0", "oven/door0_handle0"]
+    assert not anatomy.static[knob_rows].any() and not anatomy.static[wheel_rows].any()
+    assert anatomy.static[labels.part == 0].sum() > 0.5 * (labels.part == 0).sum()
+
+
+def test_anatomy_counts_found_merged_spurious_hinges_and_fies(cabinet):
+    from funart.eval.anatomy import anatomy_table
+
+    obj, ov, labels = cabinet
+    pts = ov.positions_metric()
+    good = _perfect(obj, ov, labels)
+    door, drawer = good.parts
+    rows = lambda m: Grounding.from_points(pts[m], m, "ovoxel")  # noqa: E731
+    both = np.flatnonzero((labels.part == 1) | (labels.part == 2))
+    static = np.flatnonzero(labels.part == 0)[:20]
+    j = door.joint
+    flap_axis = Joint("revolute", (1.0, 0.0, 0.0), j.origin, -1.0, 0.0)  # horizontal where the door's hinge is vertical
+    extra = [
+        Part("merged", "door", j, grounding=rows(both), scores=Scores(predictor=0.5)),
+        Part("static", "door", j, grounding=rows(static), scores=Scores(predictor=0.5)),
+    ]
+    pred = ArticulatedObject("pred", "cabinet", parts=[Part("door0", "door", flap_axis, fies=door.fies, grounding=door.grounding, scores=door.scores),
+                                                        drawer, *extra])
+    ev = object_eval_scene(obj, ov, pred, category="cabinet")
+    table = anatomy_table([ev])
+    c = table.rows["cabinet"]
+    assert (c.objects, c.gt_parts, c.found, c.predictions, c.merged, c.spurious_static) == (1, 2, 2, 4, 1, 1)
+    assert (c.hinge_checked, c.wrong_hinge) == (1, 1)
+    assert (c.gt_fies, c.fies_found) == (2, 2)
+    assert "| cabinet | 1 | 2 | 2 | 4 | 1 | 1 | 1 / 1 | 2 | 2 |" in table.markdown("test")
+    assert table.to_dict()["all"]["found"] == 2
+    # the right hinge and no FIE predictions
+    pred2 = ArticulatedObject("pred", "cabinet", parts=[Part(p.name, p.label, p.joint, grounding=p.grounding, scores=p.scores) for p in good.parts])
+    c2 = anatomy_table([object_eval_scene(obj, ov, pred2, category="cabinet")]).rows["cabinet"]
+    assert (c2.found, c2.wrong_hinge, c2.hinge_checked, c2.fies_found, c2.merged, c2.spurious_static) == (2, 0, 1, 0, 0, 0)

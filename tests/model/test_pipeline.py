@@ -63,6 +63,27 @@ def test_instances_from_voxel_labels(cabinet, ovoxel_and_labels):
             assert (part_instance[rows] == movable.index(owner)).all()
 
 
+def test_instances_follow_the_conventions():
+    """A dishwasher's buttons are functional queries (with their own joint), never movable; a
+    wheel added to it is no instance at all."""
+    import trimesh
+
+    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel, transfer_labels
+    from funart.scene import ArticulatedObject, Joint, Part
+
+    dw = generate_object("dishwasher", 0, name="dw")
+    wheel = Part("wheel0", "wheel", Joint("continuous", (1, 0, 0), (0.0, 0.0, 0.02)), mesh=trimesh.creation.box((0.02, 0.04, 0.04)))
+    obj = ArticulatedObject("dw", dw.category, dw.base_mesh, [*dw.parts, wheel], dw.base_fies)
+    ov = mesh_to_ovoxel(obj.mesh_at(), config=MeshToOVoxelConfig(resolution=32))
+    labels = transfer_labels(ov, obj, 2 * ov.voxel_size_m)
+    inst, part_instance, _ = instances_from_labels(obj, labels.part, labels.fie, ov.canonical)
+    buttons = [f for _, f in obj.jointed_fies]
+    assert buttons and all(f.label == "button" for f in buttons)
+    assert inst.num_instances == len(obj.movable_parts) + len(obj.all_fies) == 1 + len(obj.all_fies)
+    assert list(inst.classes) == [ROTATIONAL] + [FUNCTIONAL] * len(obj.all_fies)
+    assert (part_instance[labels.part == len(obj.parts)] == -1).all()  # the wheel's cells are no part
+
+
 def test_build_example_and_predict_object(cabinet):
     from funart.backbone import FeatureExtractor, backbone_from_modules, build_decoder, build_encoder
     from funart.model.inference import InferenceConfig, PartPredictor
