@@ -107,16 +107,17 @@ def _vec(v) -> tuple[float, float, float]:
 # readers
 # ------------------------------------------------------------------------------------------------
 def joints_from_scene(scene: SceneGraph) -> dict[str, JointRecord]:
-    """The reference: every non-fixed joint of the scene graph in the world frame."""
+    """The reference: every non-fixed joint of the scene graph in the world frame, parts' and
+    those of the jointed FIEs the exporters write as links (``funart.export.fie_links``)."""
     from funart.export.names import joint_name
 
     out = {}
     for obj in scene.objects:
-        for part in obj.parts:
-            j = part.joint
-            if j.type == "fixed":
-                continue
-            name = joint_name(obj.name, part.name)
+        moving = [(p.name, p.joint) for p in obj.parts if p.joint.type != "fixed"]
+        moving += [(f.name, f.joint) for owner, f in obj.jointed_fies
+                   if f.face_indices is not None and (obj.base_mesh if owner is None else owner.mesh) is not None]
+        for key, j in moving:
+            name = joint_name(obj.name, key)
             out[name] = JointRecord(
                 name, j.type, _vec(obj.T_world_obj[:3, :3] @ j.axis_array), _vec(transform_points(obj.T_world_obj, j.origin_array)), j.lower, j.upper
             )

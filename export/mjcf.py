@@ -13,6 +13,9 @@ Model layout (the naming contract of ``funart.export.names``, relied on by ``sim
 - one mesh geom ``{obj}__{body}__hull{i}`` per convex hull (group 3, ``maxhullvert``), optional
   visual geoms ``{obj}__{body}__visual`` (group 2, contype = conaffinity = 0);
 - explicit inertials (``funart.export.inertia``); sites ``{obj}__{fie}`` at the FIE frames;
+- a jointed FIE (knob, button, rocker, lever handle; ``funart.export.fie_links``): body
+  ``{obj}__{fie}`` under its owner's body, with joint ``{obj}__{fie}``, one hull of its faces, and
+  its site; the owner's visual leaves its faces out;
 - room boxes ``room__floor``, ``room__wall_south``... as static worldbody geoms.
 
 ``build_mjspec`` keeps meshes inline (vertex lists), for in-memory use; ``export_mjcf`` writes
@@ -30,6 +33,7 @@ import trimesh
 
 from funart.errors import ExportError
 from funart.export.collision import SceneCollision
+from funart.export.fie_links import fie_links, rigid_visual
 from funart.export.inertia import DEFAULT_DENSITY, body_inertial
 from funart.export.meshfile import obj_bytes
 from funart.export.names import body_name, fie_name, hull_name, joint_name, room_name, safe_name, scene_names, visual_name
@@ -135,17 +139,16 @@ def _build(scene: SceneGraph, collision: SceneCollision, options: MjcfOptions, f
     sink = _MeshSink(spec, folder, options.max_hull_vertices)
     warnings: list[str] = []
 
-    def add_body_geometry(body, obj: ArticulatedObject, name: str, rgba) -> None:
-        for i, hull in enumerate(collision.hulls(obj.name, name)):
+    def add_geometry(body, obj: ArticulatedObject, name: str, hulls, mesh, visual, rgba) -> None:
+        for i, hull in enumerate(hulls):
             gname = hull_name(obj.name, name, i)
             sink.add(gname, hull)
             body.add_geom(name=gname, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=gname, group=COLLISION_GROUP, rgba=rgba)
-        mesh = collision.body_mesh(obj, name)
-        if options.include_visual and mesh is not None:
+        if options.include_visual and visual is not None:
             vname = visual_name(obj.name, name)
-            sink.add(vname, mesh, shell=True)
+            sink.add(vname, visual, shell=True)
             body.add_geom(name=vname, type=mujoco.mjtGeom.mjGEOM_MESH, meshname=vname, group=VISUAL_GROUP, contype=0, conaffinity=0, rgba=rgba)
-        inertial, inertial_warnings = body_inertial(mesh, collision.hulls(obj.name, name), options.density_kg_m3)
+        inertial, inertial_warnings = body_inertial(mesh, hulls, options.density_kg_m3)
         warnings.extend(f"{obj.name}/{name}: {w}" for w in inertial_warnings)
         body.explicitinertial = True
         body.mass = inertial.mass_kg
@@ -153,6 +156,9 @@ def _build(scene: SceneGraph, collision: SceneCollision, options: MjcfOptions, f
         body.ipos = inertial.com.tolist()
         body.iquat = quat_from_matrix(R).tolist()
         body.inertia = moments.tolist()
+
+    def add_body_geometry(body, obj: ArticulatedObject, name: str, rgba) -> None:
+        add_geometry(body, obj, name, collision.hulls(obj.name, name), collision.body_mesh(obj, name), rigid_visual(obj, name, collision), rgba)
 
     def add_sites(body, obj: ArticulatedObject, mesh, fies) -> None:
         for fie in fies:
@@ -165,26 +171,37 @@ def _build(scene: SceneGraph, collision: SceneCollision, options: MjcfOptions, f
                 size=[options.site_size_m, 0, 0], group=SITE_GROUP,
             )
 
+    def add_joint(body, obj: ArticulatedObject, name: str, j) -> None:
+        if j.type == "fixed":
+            return
+        jtype = mujoco.mjtJoint.mjJNT_SLIDE if j.type == "prismatic" else mujoco.mjtJoint.mjJNT_HINGE
+        joint = body.add_joint(name=joint_name(obj.name, name), type=jtype, pos=list(j.origin), axis=list(j.axis))
+        if j.limits is not None:
+            joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
+            joint.range = [j.lower, j.upper]
+        else:
+            joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+
     for obj in scene.objects:
         T = obj.T_world_obj
+        links = fie_links(obj, collision)
+        on_links = {fl.name for fl in links}
         base = spec.worldbody.add_body(name=body_name(obj.name, BASE), pos=T[:3, 3].tolist(), quat=quat_from_matrix(T[:3, :3]).tolist())
         add_body_geometry(base, obj, BASE, [0.7, 0.6, 0.5, 1.0])
-        add_sites(base, obj, obj.base_mesh, obj.base_fies)
+        add_sites(base, obj, obj.base_mesh, [f for f in obj.base_fies if f.name not in on_links])
         bodies = {BASE: base}
         for part in part_order(obj):
             body = bodies[part.joint.parent].add_body(name=body_name(obj.name, part.name))
             bodies[part.name] = body
-            j = part.joint
-            if j.type != "fixed":
-                jtype = mujoco.mjtJoint.mjJNT_SLIDE if j.type == "prismatic" else mujoco.mjtJoint.mjJNT_HINGE
-                joint = body.add_joint(name=joint_name(obj.name, part.name), type=jtype, pos=list(j.origin), axis=list(j.axis))
-                if j.limits is not None:
-                    joint.limited = mujoco.mjtLimited.mjLIMITED_TRUE
-                    joint.range = [j.lower, j.upper]
-                else:
-                    joint.limited = mujoco.mjtLimited.mjLIMITED_FALSE
+            add_joint(body, obj, part.name, part.joint)
             add_body_geometry(body, obj, part.name, [0.3, 0.5, 0.8, 1.0])
-            add_sites(body, obj, collision.body_mesh(obj, part.name), part.fies)
+            add_sites(body, obj, collision.body_mesh(obj, part.name), [f for f in part.fies if f.name not in on_links])
+        for fl in links:
+            body = bodies[fl.owner].add_body(name=body_name(obj.name, fl.name))
+            add_joint(body, obj, fl.name, fl.joint)
+            warnings.extend(fl.warnings)
+            add_geometry(body, obj, fl.name, list(fl.hulls), fl.mesh, fl.mesh, [0.2, 0.8, 0.8, 1.0])
+            add_sites(body, obj, collision.body_mesh(obj, fl.owner), [fl.fie])
 
     if options.include_room and scene.room is not None:
         for key, box in scene.room.static_meshes().items():

@@ -2,7 +2,9 @@
 
 Contract (sim_check relies on it): bodies ``{obj}__base`` and ``{obj}__{part}``; joints
 ``{obj}__{part}``; collision geoms ``{obj}__{body}__hull{i}``; room geoms ``room__{key}``
-(``room__floor``, ``room__wall_south``...); FIE sites / frames ``{obj}__{fie}``. Data-model
+(``room__floor``, ``room__wall_south``...); FIE sites / frames ``{obj}__{fie}``; a jointed FIE's
+link / body and joint are ``{obj}__{fie}`` too (one name per FIE, in the link and joint
+namespaces; FIE and part names never clash within an object). Data-model
 names already match ``[A-Za-z_][A-Za-z0-9_]*`` (valid XML names and USD prim names), so the
 flattened names are valid too; ``check_unique`` catches the rare clash that flattening can make
 (object ``a__b`` with part ``c`` against object ``a`` with part ``b__c``).

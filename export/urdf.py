@@ -12,6 +12,9 @@ translated to ``Joint.origin`` (axis-aligned with the object frame, rpy = 0), so
 ``<origin>`` is the offset between the parent's and the child's origins and ``<axis>`` is
 ``Joint.axis``. Mesh files are written in their link frame. Continuous joints are
 ``continuous`` (no ``<limit>``); revolute / prismatic limits carry ``effort`` and ``velocity``.
+A jointed FIE (knob, button, rocker, lever handle) is a link ``{obj}__{fie}`` with its joint
+``{obj}__{fie}`` under its owner's link (``funart.export.fie_links``), its link frame at the
+FIE joint's origin.
 Inertials come from ``funart.export.inertia`` (full tensor about the centre of mass).
 
 The ``<mujoco><compiler .../></mujoco>`` block makes MuJoCo keep the base link
@@ -29,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from funart.export.collision import SceneCollision
+from funart.export.fie_links import FieLink, fie_links, rigid_visual
 from funart.export.inertia import DEFAULT_DENSITY, body_inertial
 from funart.export.meshfile import obj_bytes
 from funart.export.mjcf import FormatExport, part_order
@@ -91,46 +95,62 @@ class _ObjectWriter:
         self.files.append(f"{self.obj.name}/{rel}")
         return rel
 
-    def link(self, robot: ET.Element, body: str, prefix: str) -> None:
+    def _link(self, robot: ET.Element, key: str, offset: np.ndarray, mesh, hulls, visual, prefix: str) -> None:
+        """One link: ``key`` a body or jointed-FIE name, ``offset`` its frame's origin (object frame);
+        ``mesh`` for inertia, ``visual`` drawn, ``hulls`` the colliders (object frame)."""
         obj = self.obj
-        offset = link_origin(obj, body)
-        link = ET.SubElement(robot, "link", name=body_name(obj.name, body))
-        hulls = self.collision.hulls(obj.name, body)
-        mesh = self.collision.body_mesh(obj, body)
+        link = ET.SubElement(robot, "link", name=body_name(obj.name, key))
         inertial, warnings = body_inertial(mesh, hulls, self.opts.density_kg_m3)
-        self.warnings.extend(f"{obj.name}/{body}: {w}" for w in warnings)
+        self.warnings.extend(f"{obj.name}/{key}: {w}" for w in warnings)
         el = ET.SubElement(link, "inertial")
         _origin(el, inertial.com - offset)
         ET.SubElement(el, "mass", value=f"{inertial.mass_kg:.12g}")
         I = inertial.inertia
         ET.SubElement(el, "inertia", ixx=f"{I[0, 0]:.12g}", ixy=f"{I[0, 1]:.12g}", ixz=f"{I[0, 2]:.12g}",
                       iyy=f"{I[1, 1]:.12g}", iyz=f"{I[1, 2]:.12g}", izz=f"{I[2, 2]:.12g}")
-        if self.opts.include_visual and mesh is not None:
-            vis = ET.SubElement(link, "visual", name=visual_name(obj.name, body))
+        if self.opts.include_visual and visual is not None:
+            vis = ET.SubElement(link, "visual", name=visual_name(obj.name, key))
             _origin(vis, (0, 0, 0))
-            ET.SubElement(ET.SubElement(vis, "geometry"), "mesh", filename=prefix + self._mesh_file(visual_name(obj.name, body), mesh, offset))
+            ET.SubElement(ET.SubElement(vis, "geometry"), "mesh", filename=prefix + self._mesh_file(visual_name(obj.name, key), visual, offset))
         for i, hull in enumerate(hulls):
-            name = hull_name(obj.name, body, i)
+            name = hull_name(obj.name, key, i)
             c = ET.SubElement(link, "collision", name=name)
             _origin(c, (0, 0, 0))
             ET.SubElement(ET.SubElement(c, "geometry"), "mesh", filename=prefix + self._mesh_file(name, hull, offset))
 
-    def joint(self, robot: ET.Element, part) -> None:
-        obj, j = self.obj, part.joint
-        el = ET.SubElement(robot, "joint", name=joint_name(obj.name, part.name), type=j.type)
-        _origin(el, link_origin(obj, part.name) - link_origin(obj, j.parent))
+    def link(self, robot: ET.Element, body: str, prefix: str) -> None:
+        obj = self.obj
+        mesh = self.collision.body_mesh(obj, body)
+        self._link(robot, body, link_origin(obj, body), mesh, self.collision.hulls(obj.name, body), rigid_visual(obj, body, self.collision), prefix)
+
+    def _joint(self, robot: ET.Element, key: str, j, offset: np.ndarray) -> None:
+        obj = self.obj
+        el = ET.SubElement(robot, "joint", name=joint_name(obj.name, key), type=j.type)
+        _origin(el, offset - link_origin(obj, j.parent))
         ET.SubElement(el, "parent", link=body_name(obj.name, j.parent))
-        ET.SubElement(el, "child", link=body_name(obj.name, part.name))
+        ET.SubElement(el, "child", link=body_name(obj.name, key))
         if j.type != "fixed":
             ET.SubElement(el, "axis", xyz=_fmt(j.axis))
         if j.limits is not None:
             ET.SubElement(el, "limit", lower=f"{j.lower:.12g}", upper=f"{j.upper:.12g}", effort=f"{self.opts.effort:g}", velocity=f"{self.opts.velocity:g}")
+
+    def joint(self, robot: ET.Element, part) -> None:
+        self._joint(robot, part.name, part.joint, link_origin(self.obj, part.name))
+
+    def fie_link(self, robot: ET.Element, fl: FieLink, prefix: str) -> None:
+        """A jointed FIE: its link (frame at the FIE joint's origin) and its joint to the owner."""
+        offset = fl.joint.origin_array
+        self.warnings.extend(fl.warnings)
+        self._link(robot, fl.name, offset, fl.mesh, list(fl.hulls), fl.mesh, prefix)
+        self._joint(robot, fl.name, fl.joint, offset)
 
     def elements(self, robot: ET.Element, prefix: str = "") -> None:
         self.link(robot, BASE, prefix)
         for part in part_order(self.obj):
             self.link(robot, part.name, prefix)
             self.joint(robot, part)
+        for fl in fie_links(self.obj, self.collision):
+            self.fie_link(robot, fl, prefix)
 
 
 def _to_text(robot: ET.Element) -> str:

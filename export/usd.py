@@ -9,9 +9,12 @@ Stage: Z up, metersPerUnit 1, kilogramsPerUnit 1, defaultPrim ``/World`` with a
             collision/<obj>__base__hull<i>   Mesh, CollisionAPI + MeshCollisionAPI "convexHull" (guide)
             <obj>__<fie>              Xform at T_obj_fie (a FIE frame)
         <obj>__<part>                 Xform, RigidBodyAPI + MassAPI (same children)
+        <obj>__<fie>                  a jointed FIE (``funart.export.fie_links``): its faces, one
+                                      hull, its frame; the owner's visual leaves its faces out
         joints/                       Scope
             <obj>__root               PhysicsFixedJoint, no body0, body1 = base
             <obj>__<part>             PhysicsRevoluteJoint / PhysicsPrismaticJoint / PhysicsFixedJoint
+            <obj>__<fie>              the jointed FIE's joint, body0 = its owner
     /World/room/room__floor ...       static colliders (CollisionAPI, no rigid body)
 
 Every body prim has the identity transform under its object, i.e. body frames are the object
@@ -34,6 +37,7 @@ import numpy as np
 import trimesh
 
 from funart.export.collision import SceneCollision
+from funart.export.fie_links import fie_links, rigid_visual
 from funart.export.inertia import DEFAULT_DENSITY, body_inertial
 from funart.export.mjcf import FormatExport, fie_frame, part_order
 from funart.export.names import ROOM, body_name, fie_name, hull_name, joint_name, room_name, scene_names
@@ -100,35 +104,33 @@ def _collider(stage, path: str, mesh: trimesh.Trimesh):
     return prim
 
 
-def _body(stage, path: str, obj: ArticulatedObject, body: str, collision: SceneCollision, opts: UsdOptions, warnings: list[str]):
+def _body(stage, path: str, key: str, obj: ArticulatedObject, mesh, hulls, visual, opts: UsdOptions, warnings: list[str]):
+    """A rigid body prim: ``mesh`` for mass properties, ``visual`` drawn, ``hulls`` colliders."""
     from pxr import Gf, UsdGeom, UsdPhysics
 
     xf = UsdGeom.Xform.Define(stage, path)
     prim = xf.GetPrim()
     UsdPhysics.RigidBodyAPI.Apply(prim)
-    hulls = collision.hulls(obj.name, body)
-    mesh = collision.body_mesh(obj, body)
     inertial, inertial_warnings = body_inertial(mesh, hulls, opts.density_kg_m3)
-    warnings.extend(f"{obj.name}/{body}: {w}" for w in inertial_warnings)
+    warnings.extend(f"{obj.name}/{key}: {w}" for w in inertial_warnings)
     mass = UsdPhysics.MassAPI.Apply(prim)
     moments, R = inertial.principal()
     mass.CreateMassAttr(float(inertial.mass_kg))
     mass.CreateCenterOfMassAttr(Gf.Vec3f(*map(float, inertial.com)))
     mass.CreateDiagonalInertiaAttr(Gf.Vec3f(*map(float, moments)))
     mass.CreatePrincipalAxesAttr(_gf_quat(R))
-    if opts.include_visual and mesh is not None:
-        _mesh_prim(stage, f"{path}/visual", mesh, UsdGeom.Tokens.render)
+    if opts.include_visual and visual is not None:
+        _mesh_prim(stage, f"{path}/visual", visual, UsdGeom.Tokens.render)
     if hulls:
         UsdGeom.Scope.Define(stage, f"{path}/collision")
         for i, hull in enumerate(hulls):
-            _collider(stage, f"{path}/collision/{hull_name(obj.name, body, i)}", hull)
+            _collider(stage, f"{path}/collision/{hull_name(obj.name, key, i)}", hull)
     return prim
 
 
-def _joint(stage, path: str, part, body0: str, body1: str):
+def _joint(stage, path: str, j, body0: str, body1: str):
     from pxr import Gf, UsdPhysics
 
-    j = part.joint
     if j.type in ("revolute", "continuous"):
         joint = UsdPhysics.RevoluteJoint.Define(stage, path)
     elif j.type == "prismatic":
@@ -178,16 +180,24 @@ def build_stage(scene: SceneGraph, collision: SceneCollision, options: UsdOption
         bodies: dict[str, str] = {}
         for body in [BASE, *(p.name for p in part_order(obj))]:
             path = f"{root}/{body_name(obj.name, body)}"
-            _body(stage, path, obj, body, collision, opts, warnings)
+            _body(stage, path, body, obj, collision.body_mesh(obj, body), collision.hulls(obj.name, body), rigid_visual(obj, body, collision), opts, warnings)
             bodies[body] = path
+        links = fie_links(obj, collision)
+        for fl in links:
+            path = f"{root}/{body_name(obj.name, fl.name)}"
+            _body(stage, path, fl.name, obj, fl.mesh, list(fl.hulls), fl.mesh, opts, warnings)
+            warnings.extend(fl.warnings)
+            bodies[fl.name] = path
         UsdPhysics.ArticulationRootAPI.Apply(stage.GetPrimAtPath(bodies[BASE]))
+        on_links = {fl.name for fl in links}
         for owner, fie in obj.all_fies:
             body = BASE if owner is None else owner.name
             T = fie_frame(collision.body_mesh(obj, body), fie)
             if T is None:
                 warnings.append(f"{obj.name}/{fie.name}: no frame, no FIE Xform written")
                 continue
-            UsdGeom.Xform.Define(stage, f"{bodies[body]}/{fie_name(obj.name, fie.name)}").AddTransformOp().Set(_matrix4d(T))
+            parent = bodies[fie.name] if fie.name in on_links else bodies[body]
+            UsdGeom.Xform.Define(stage, f"{parent}/{fie_name(obj.name, fie.name)}").AddTransformOp().Set(_matrix4d(T))
         UsdGeom.Scope.Define(stage, f"{root}/joints")
         fixed = UsdPhysics.FixedJoint.Define(stage, f"{root}/joints/{obj.name}__root")
         fixed.CreateBody1Rel().SetTargets([bodies[BASE]])
@@ -195,7 +205,9 @@ def build_stage(scene: SceneGraph, collision: SceneCollision, options: UsdOption
         fixed.CreateLocalPos0Attr(Gf.Vec3f(*map(float, obj.T_world_obj[:3, 3])))
         fixed.CreateLocalRot0Attr(_gf_quat(obj.T_world_obj[:3, :3]))
         for part in obj.parts:
-            _joint(stage, f"{root}/joints/{joint_name(obj.name, part.name)}", part, bodies[part.joint.parent], bodies[part.name])
+            _joint(stage, f"{root}/joints/{joint_name(obj.name, part.name)}", part.joint, bodies[part.joint.parent], bodies[part.name])
+        for fl in links:
+            _joint(stage, f"{root}/joints/{joint_name(obj.name, fl.name)}", fl.joint, bodies[fl.owner], bodies[fl.name])
 
     if opts.include_room and scene.room is not None:
         UsdGeom.Xform.Define(stage, f"{WORLD}/{ROOM}")

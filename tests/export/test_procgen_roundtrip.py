@@ -26,7 +26,8 @@ def test_procedural_object_exports_valid_and_agreeing(category, coacd_cache, tmp
     report = export_scene(scene, collision, tmp_path / "out")
     issues = {f: [(i.check, i.where, i.message) for i in v.issues if i.severity == "error"] for f, v in report.validation.items()}
     assert report.ok, (issues, [str(d) for d in report.agreement.disagreements])
-    assert set(report.agreement.records["usd"]) == {f"{obj.name}__{p.name}" for p in obj.movable_parts}
+    moving = {f"{obj.name}__{p.name}" for p in obj.movable_parts} | {f"{obj.name}__{f.name}" for _, f in obj.jointed_fies}
+    assert set(report.agreement.records["usd"]) == set(report.agreement.records["urdf"]) == moving  # knobs, buttons, rockers too
 
 
 def test_room_with_an_origin_offset(tmp_path):
