@@ -55,6 +55,7 @@ sys.path.insert(0, str(REPO))
 from funart.cli_options import add_predictor_options  # noqa: E402
 from funart.errors import FunArtError, InputError  # noqa: E402
 from funart.eval import EvalScene, evaluate, write_report  # noqa: E402
+from funart.eval.anatomy import anatomy_table  # noqa: E402
 from funart.eval.convert import (  # noqa: E402
     DEFAULT_LABEL_DISTANCE_VOXELS,
     ReconObject,
@@ -335,7 +336,7 @@ def motion_line(report) -> str:
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("--split", required=True, help="funart-synth-val | funart-synth-test | pm-val | pm-dev | a split .json | articulate3d:<root>")
+    ap.add_argument("--split", required=True, help="funart-synth-val | funart-synth-test | pm-val | pm-extra-val | pm-dev | a split .json (e.g. a pm-user file) | articulate3d:<root>")
     ap.add_argument("--setting", default="both", choices=[*SETTINGS, "both"])
     ap.add_argument("--method", default="funart", choices=METHODS)
     ap.add_argument("--merge", action="append", default=[], metavar="FIELD=VALUE",
@@ -384,10 +385,10 @@ def main(argv: list[str] | None = None) -> int:
             write_report(report, args.out / f"{setting}{suffix}", title=title)
             entry["report" + suffix] = report.to_dict()
             text = report.markdown(title)
-            md += [text, motion_line(report), ""]
-            print(text)
-            print(motion_line(report))
-            print()
+            anatomy = anatomy_table(scenes)  # funart.eval.anatomy: where the parts and FIEs are lost, per category
+            entry["anatomy" + suffix] = anatomy.to_dict()
+            md += [text, motion_line(report), "", anatomy.markdown(f"{title}, {label}"), ""]
+            print(text, motion_line(report), "", anatomy.markdown(f"{title}, {label}"), "", sep="\n")
         if res.errors:
             md += ["Errors:", *[f"- {e}" for e in res.errors], ""]
             print(f"{len(res.errors)} errors in {setting}:", *res.errors[:10], sep="\n  ")

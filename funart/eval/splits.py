@@ -16,8 +16,15 @@ regenerates the files, and a test checks the committed files equal the definitio
 - ``pm-dev``: the 59 shared PartNet-Mobility objects (GT-object setting) and a fixed subset of
   them, each placed against a wall of a small room and captured virtually (scanned setting).
 - ``pm-val``: the 15 of them held out of every network trained here (``PM_HELDOUT_IDS``: the
-  native SC-VAE's and the predictor's validation objects), GT objects + one scanned room per
-  category: the PartNet-Mobility numbers of a trained model belong on this split, not on pm-dev.
+  native SC-VAE's and the predictor's validation objects), GT objects + every one of them
+  scanned, two to a room, against walls and in corners at varied yaw (``funart.eval.pm_rooms``):
+  the PartNet-Mobility numbers of a trained model belong on this split, not on pm-dev.
+- ``pm-extra-val``: the 10 objects of the extra set (doors, a lamp, switches) held out of every
+  network (``PM_EXTRA_HELDOUT_IDS``), GT objects + all of them scanned, three to a room, the
+  switches mounted on the walls.
+- ``pm-user``: written instead of pm-dev / pm-val for a PartNet-Mobility root that does not hold
+  the pm-val objects (a user's own data, ``--partnet-dir ROOT``): every object of its INDEX.tsv
+  as GT objects and all of them scanned, two to a room; the file records the root.
 - ``articulate3d:<root>``: not a file. Real Articulate3D scans (``funart.datasets.articulate3d``)
   whose scan ids are the folders of ``<root>/scans`` (or ``<root>``); see :class:`SceneItem`.
 
@@ -35,14 +42,16 @@ import hashlib
 import json
 import logging
 import os
+import sys
 from collections.abc import Iterator
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
-from typing import Any, Literal
-
-import numpy as np
+from typing import Any
 
 from funart.errors import ConfigError, InputError
+from funart.eval.pm_rooms import Placement, pm_room_scene
+from funart.eval.pm_splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS, holds, pm_dev, pm_extra_val, pm_user, pm_val
+from funart.eval.split_items import SETTINGS, CaptureSpec, ObjectItem, SceneItem, SeedRange, Setting  # noqa: F401 (re-exported)
 from funart.fsio import atomic_write_text
 
 log = logging.getLogger(__name__)
@@ -52,79 +61,12 @@ SPLIT_SCHEMA_VERSION = 1
 REPO_ROOT = Path(__file__).resolve().parents[2]
 SPLITS_DIR = Path(os.environ.get("FUNART_SPLITS_DIR", REPO_ROOT / "benchmarks" / "splits"))
 PARTNET_DIR = Path(os.environ.get("FUNART_PARTNET_DIR", REPO_ROOT.parent / "shared" / "data" / "partnet-mobility"))
+PARTNET_EXTRA_DIR = Path(os.environ.get("FUNART_PARTNET_EXTRA_DIR", REPO_ROOT.parent / "shared" / "data" / "partnet-mobility-extra"))
+# split files name their PartNet-Mobility root by one of these keys, or by an absolute path
+PARTNET_ROOTS = {"partnet-mobility": PARTNET_DIR, "partnet-mobility-extra": PARTNET_EXTRA_DIR}
 ARTICULATE3D_PREFIX = "articulate3d:"
 
-ObjectSource = Literal["procgen", "partnet-mobility"]
-SceneSource = Literal["procgen-scene", "pm-room", "articulate3d"]
-Setting = Literal["gt-objects", "reconstructed"]
-SETTINGS: tuple[str, ...] = ("gt-objects", "reconstructed")
-
-
-# ------------------------------------------------------------------------------------------------
-# items
-# ------------------------------------------------------------------------------------------------
-@dataclass(frozen=True)
-class ObjectItem:
-    """One object of the GT-object setting. ``id`` is also the object's name."""
-
-    id: str
-    source: ObjectSource
-    category: str
-    seed: int | None = None
-    """procgen: the ``generate_object`` seed."""
-    pm_id: str | None = None
-    """partnet-mobility: the object id (a row of INDEX.tsv)."""
-
-
-@dataclass(frozen=True)
-class CaptureSpec:
-    """The virtual capture of a scene (``funart.capture.CaptureConfig``; seed = the item's)."""
-
-    frames: int = 40
-    width: int = 320
-    height: int = 240
-
-    def __post_init__(self) -> None:
-        for name in ("frames", "width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"CaptureSpec.{name}: expected a positive integer, got {v!r}")
-
-
-@dataclass(frozen=True)
-class SceneItem:
-    """One scene of the end-to-end (reconstructed) setting.
-
-    procgen-scene: ``generate_scene(seed, n_objects)``; pm-room: PartNet-Mobility object ``pm_id``
-    against the north wall of a small room; both are captured with ``capture`` (seed = ``seed``).
-    articulate3d: ``path`` is the scan's annotation folder (``read_articulate3d_scene``); the
-    method needs a posed RGB-D sequence of the scan in the funart-rgbd layout at ``path/rgbd``
-    (e.g. converted from the ScanNet++ iPhone stream, in the scan's frame): see
-    ``articulate3d_sequence``.
-    """
-
-    id: str
-    source: SceneSource
-    seed: int = 0
-    n_objects: int | None = None
-    pm_id: str | None = None
-    path: str | None = None
-    capture: CaptureSpec = field(default_factory=CaptureSpec)
-
-
-@dataclass(frozen=True)
-class SeedRange:
-    """Half-open seed range [start, stop) of a training split."""
-
-    start: int
-    stop: int
-
-    def __post_init__(self) -> None:
-        if not 0 <= self.start < self.stop:
-            raise ConfigError(f"SeedRange: expected 0 <= start < stop, got [{self.start}, {self.stop})")
-
-    def __contains__(self, seed: int) -> bool:
-        return self.start <= seed < self.stop
+# the item types live in funart.eval.split_items, the PartNet-Mobility definitions in funart.eval.pm_splits
 
 
 # ------------------------------------------------------------------------------------------------
@@ -147,6 +89,17 @@ class Split:
     smoke: bool = False
     path: str | None = None
     partnet_dir: str | None = None
+    """PartNet-Mobility root overriding the file's ``partnet_root`` (``load_split(partnet_dir=...)``)."""
+    partnet_root: str | None = None
+    """the file's root: a key of ``PARTNET_ROOTS`` or an absolute path (user splits)."""
+
+    @property
+    def pm_root(self) -> Path:
+        """The PartNet-Mobility root the objects of this split are read from."""
+        if self.partnet_dir:
+            return Path(self.partnet_dir)
+        root = self.partnet_root or "partnet-mobility"
+        return PARTNET_ROOTS.get(root, Path(root))
 
     @property
     def label(self) -> str:
@@ -185,8 +138,9 @@ class Split:
 
             return generate_scene(int(item.seed), n_objects=item.n_objects)
         if item.source == "pm-room":
-            obj = self.materialise_object(ObjectItem(f"pm_{item.pm_id}", "partnet-mobility", "object", pm_id=item.pm_id))
-            return pm_room_scene(obj, item.id)
+            placements = item.pm_placements
+            objects = [self.materialise_object(ObjectItem(f"pm_{p.pm_id}", "partnet-mobility", "object", pm_id=p.pm_id)) for p in placements]
+            return pm_room_scene(objects, placements, item.id)
         if item.source == "articulate3d":
             return None
         raise InputError(f"split {self.name}: scene {item.id}: unknown source {item.source!r}")
@@ -229,10 +183,11 @@ class Split:
         return out
 
     def _pm_entry(self, pm_id: str | None):
-        root = Path(self.partnet_dir or PARTNET_DIR)
+        root = self.pm_root
         if not (root / "INDEX.tsv").is_file():
+            env = "FUNART_PARTNET_EXTRA_DIR" if self.partnet_root == "partnet-mobility-extra" else "FUNART_PARTNET_DIR"
             raise InputError(
-                f"split {self.name}: PartNet-Mobility data not found at {root} (expected INDEX.tsv; set FUNART_PARTNET_DIR)"
+                f"split {self.name}: PartNet-Mobility data not found at {root} (expected INDEX.tsv; set {env} or pass partnet_dir)"
             )
         from funart.datasets.partnet_mobility import read_index
 
@@ -241,20 +196,6 @@ class Split:
                 folder = root / entry.id
                 return (folder if folder.is_dir() else root / entry.source_folder), entry
         raise InputError(f"split {self.name}: PartNet-Mobility object {pm_id!r} is not listed in {root / 'INDEX.tsv'}")
-
-
-def pm_room_scene(obj, name: str, margin_m: float = 1.2, gap_m: float = 0.02):
-    """A small room with ``obj`` centred against its north wall, front facing into the room."""
-    from funart.geometry import make_transform
-    from funart.scene import Room, SceneGraph
-
-    lo, hi = obj.bounds()
-    w, d, h = hi - lo
-    sx = float(np.ceil(max(2.5, w + 2 * margin_m) * 10) / 10)
-    sy = float(np.ceil(max(2.5, d + 2 * margin_m + 0.6) * 10) / 10)
-    room = Room(sx, sy, float(max(2.6, np.ceil((h + 0.6) * 10) / 10)))
-    obj.T_world_obj = make_transform(translation=(sx / 2, sy - hi[1] - gap_m, -lo[2]))
-    return SceneGraph(name, [obj], room=room, source={"split_scene": "pm-room", "object": obj.name})
 
 
 def articulate3d_sequence(item: SceneItem) -> Path:
@@ -298,78 +239,44 @@ def _synth_train() -> dict:
     from funart.procgen import CATEGORIES
 
     return {
-        "name": "funart-synth-train", "version": 1, "generator": _procgen_versions(),
+        "name": "funart-synth-train", "version": 2, "generator": _procgen_versions(),
         "description": "FunArt-Synth training range: procedural objects of every category and composed scenes, seeds [0, 100000).",
         "categories": list(CATEGORIES), "object_seeds": [0, 100000], "scene_seeds": [0, 100000],
         "smoke": {"object_seeds": [0, 100000], "scene_seeds": [0, 100000]},
     }
 
 
-def _pm_dev(root: Path) -> dict:
-    """pm-dev from the shared INDEX.tsv: all objects (GT-object setting) + a scanned subset."""
-    from funart.datasets.partnet_mobility import category_label, read_index
+def split_definitions(partnet_dir: str | Path | None = None, partnet_extra_dir: str | Path | None = None) -> dict[str, dict]:
+    """Every split's file content (without fingerprint), from code.
 
-    entries = read_index(root)
-    objects = [ObjectItem(f"pm_{e.id}", "partnet-mobility", category_label(e.category), pm_id=e.id) for e in entries]
-    by_cat: dict[str, list[str]] = {}
-    for e in entries:
-        by_cat.setdefault(e.category, []).append(e.id)
-    # the scanned subset: the first object of every category, plus a second of the two largest
-    scanned = [ids[0] for _, ids in sorted(by_cat.items())]
-    scanned += [ids[1] for cat, ids in sorted(by_cat.items(), key=lambda kv: -len(kv[1]))[:2] if len(ids) > 1]
-    capture = CaptureSpec(30, 320, 240)
-    scenes = [SceneItem(f"pm_room_{i}", "pm-room", seed=k, pm_id=i, capture=capture) for k, i in enumerate(scanned)]
-    smoke_ids = [by_cat[c][0] for c in ("StorageFurniture", "Microwave") if c in by_cat]
-    return {
-        "name": "pm-dev", "version": 1, "generator": {},
-        "description": "PartNet-Mobility development objects (59 shared ids): GT objects, and a subset scanned in a small room.",
-        "objects": [asdict(o) for o in objects], "scenes": [asdict(s) for s in scenes],
-        "smoke": {
-            "objects": [asdict(o) for o in objects if o.pm_id in smoke_ids],
-            "scenes": [asdict(replace(scenes[0], id=f"pm_room_{smoke_ids[0]}_smoke", pm_id=smoke_ids[0], capture=CaptureSpec(12, 160, 120)))],
-        },
-    }
-
-
-# The PartNet-Mobility objects held out of every network trained here (the native SC-VAE's eval
-# split and the predictor's validation set): pm-val scores models on them; training code must
-# exclude them (the training recipes name this list as "pm-val").
-PM_HELDOUT_IDS = ("101917", "44781", "41085", "101924", "10905", "46481", "22339", "7167", "11709", "7263",
-                  "102044", "1280", "49182", "41004", "23372")
-
-
-def _pm_val(root: Path) -> dict:
-    """pm-val: the held-out PartNet-Mobility objects (GT objects) + one scanned room per category."""
-    content = _pm_dev(root)
-    held = set(PM_HELDOUT_IDS)
-    objects = [o for o in content["objects"] if o["pm_id"] in held]
-    firsts: dict[str, str] = {}
-    for o in objects:
-        firsts.setdefault(o["category"], o["pm_id"])
-    capture = CaptureSpec(30, 320, 240)
-    scenes = [SceneItem(f"pm_room_{i}", "pm-room", seed=k, pm_id=i, capture=capture) for k, i in enumerate(sorted(firsts.values()))]
-    smoke = [o for o in objects if o["pm_id"] in ("7167", "44781")]
-    return {
-        "name": "pm-val", "version": 1, "generator": {},
-        "description": "PartNet-Mobility held-out objects (15 ids no network here trains on): GT objects, and one per category scanned in a small room.",
-        "objects": objects, "scenes": [asdict(sc) for sc in scenes],
-        "smoke": {"objects": smoke, "scenes": [asdict(replace(scenes[0], id=f"{scenes[0].id}_smoke", capture=CaptureSpec(12, 160, 120)))]},
-    }
-
-
-def split_definitions(partnet_dir: str | Path | None = None) -> dict[str, dict]:
-    """Every split's file content (without fingerprint), from code."""
+    partnet_dir: a root holding the pm-val objects gives pm-dev and pm-val, any other root
+    pm-user (absent: no PartNet-Mobility split). partnet_extra_dir: the extra set's root gives
+    pm-extra-val (absent: skipped; present without the pm-extra-val objects: an error).
+    """
     defs = {
         "funart-synth-train": _synth_train(),
-        "funart-synth-val": _synth("funart-synth-val", 1, (100000, 100001), tuple(range(200000, 200005)),
+        "funart-synth-val": _synth("funart-synth-val", 2, (100000, 100001), tuple(range(200000, 200005)),
                                    "FunArt-Synth validation: 2 procedural objects per category (GT objects) and 5 composed scenes of 4 objects (captured + reconstructed)."),
-        "funart-synth-test": _synth("funart-synth-test", 1, (300000, 300001), tuple(range(400000, 400005)),
+        "funart-synth-test": _synth("funart-synth-test", 2, (300000, 300001), tuple(range(400000, 400005)),
                                     "FunArt-Synth test: 2 procedural objects per category and 5 composed scenes of 4 objects; held out."),
     }
     root = Path(partnet_dir or PARTNET_DIR)
     if (root / "INDEX.tsv").is_file():
-        defs["pm-dev"] = _pm_dev(root)
-        defs["pm-val"] = _pm_val(root)
+        if holds(root, PM_HELDOUT_IDS):
+            defs["pm-dev"] = pm_dev(root)
+            defs["pm-val"] = pm_val(root)
+        else:
+            log.info("%s does not hold the pm-val objects: writing pm-user (all its objects)", root)
+            defs["pm-user"] = pm_user(root)
+    elif partnet_dir is not None:
+        raise InputError(f"--partnet-dir {root}: no INDEX.tsv (expected a PartNet-Mobility root)")
+    extra = Path(partnet_extra_dir or PARTNET_EXTRA_DIR)
+    if (extra / "INDEX.tsv").is_file():
+        if not holds(extra, PM_EXTRA_HELDOUT_IDS):
+            raise InputError(f"{extra / 'INDEX.tsv'}: lacks some pm-extra-val objects {list(PM_EXTRA_HELDOUT_IDS)}")
+        defs["pm-extra-val"] = pm_extra_val(extra)
+    elif partnet_extra_dir is not None:
+        raise InputError(f"--partnet-extra-dir {extra}: no INDEX.tsv (expected the PartNet-Mobility extra set)")
     return defs
 
 
@@ -385,10 +292,10 @@ def split_file_text(content: dict) -> str:
     return json.dumps(full, indent=1) + "\n"
 
 
-def write_split_files(folder: str | Path = SPLITS_DIR, partnet_dir: str | Path | None = None) -> list[Path]:
+def write_split_files(folder: str | Path = SPLITS_DIR, partnet_dir: str | Path | None = None, partnet_extra_dir: str | Path | None = None) -> list[Path]:
     """(Re)write every split file from ``split_definitions`` (atomic); returns the paths."""
     out = []
-    for name, content in split_definitions(partnet_dir).items():
+    for name, content in split_definitions(partnet_dir, partnet_extra_dir).items():
         path = Path(folder) / f"{name}.json"
         atomic_write_text(path, split_file_text(content))
         out.append(path)
@@ -408,9 +315,11 @@ def _items(data: list, cls, where: str) -> tuple:
         if not isinstance(d, dict):
             raise InputError(f"{where}[{i}]: expected an object, got {type(d).__name__}")
         d = dict(d)
-        if cls is SceneItem and isinstance(d.get("capture"), dict):
-            d["capture"] = CaptureSpec(**d["capture"])
         try:
+            if cls is SceneItem and isinstance(d.get("capture"), dict):
+                d["capture"] = CaptureSpec(**d["capture"])
+            if cls is SceneItem and isinstance(d.get("placements"), list):
+                d["placements"] = tuple(Placement(**pl) for pl in d["placements"])
             out.append(cls(**d))
         except (TypeError, ConfigError) as exc:
             raise InputError(f"{where}[{i}]: {exc}") from None
@@ -470,6 +379,7 @@ def read_split(path: str | Path, smoke: bool = False, check_generator: bool = Tr
         fingerprint=str(data["fingerprint"]),
         smoke=smoke,
         path=str(path),
+        partnet_root=data.get("partnet_root"),
     )
 
 
@@ -504,10 +414,17 @@ def load_split(name: str, smoke: bool = False, folder: str | Path | None = None,
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m funart.eval.splits", description="Write or list the benchmark split files.")
     ap.add_argument("--write", type=Path, metavar="DIR", help="(re)write every split file into DIR")
-    ap.add_argument("--partnet-dir", type=Path, default=None, help=f"PartNet-Mobility root for pm-dev (default {PARTNET_DIR})")
+    ap.add_argument("--partnet-dir", type=Path, default=None,
+                    help=f"PartNet-Mobility root (default {PARTNET_DIR}): pm-dev + pm-val when it holds the pm-val objects, else pm-user (all its objects)")
+    ap.add_argument("--partnet-extra-dir", type=Path, default=None, help=f"the extra set's root for pm-extra-val (default {PARTNET_EXTRA_DIR})")
     args = ap.parse_args(argv)
     if args.write:
-        for p in write_split_files(args.write, args.partnet_dir):
+        try:
+            paths = write_split_files(args.write, args.partnet_dir, args.partnet_extra_dir)
+        except InputError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        for p in paths:
             print(p)
         return 0
     for name in available_splits():
@@ -522,6 +439,8 @@ if __name__ == "__main__":
 
 __all__ = [
     "ARTICULATE3D_PREFIX",
+    "PM_EXTRA_HELDOUT_IDS",
+    "PM_HELDOUT_IDS",
     "SETTINGS",
     "CaptureSpec",
     "ObjectItem",
@@ -532,7 +451,6 @@ __all__ = [
     "available_splits",
     "fingerprint",
     "load_split",
-    "pm_room_scene",
     "read_split",
     "split_definitions",
     "write_split_files",
