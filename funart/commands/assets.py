@@ -64,8 +64,8 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     pre = sub.add_parser(
         "preview",
         help="render a scene folder to PNG",
-        description="Render a scene folder: a single object at rest / half open / open, or a whole scene "
-        "with the walls between camera and room cut away.",
+        description="Render a scene folder: a single object at rest / half open / open (parts and jointed FIEs), or a "
+        "whole scene with the walls between camera and room cut away.",
     )
     pre.add_argument("scene_dir", type=existing_path, metavar="SCENE_DIR", help="a folder with scene_graph.json")
     pre.add_argument("--out", type=Path, help=f"PNG to write (default SCENE_DIR/{PREVIEW_FILE})")
@@ -90,12 +90,19 @@ def _write_item(folder: Path, scene, preview: bool) -> float:
         if preview:
             t0 = time.perf_counter()
             if len(scene.objects) == 1 and scene.room is None:
-                img = render_object_states(scene.objects[0], title=scene.objects[0].name)
+                img = render_object_states(_with_fie_bodies(scene.objects[0]), title=scene.objects[0].name)
             else:
                 img = render_scene(scene)
             save_png(tmp / PREVIEW_FILE, img)
             render_s = time.perf_counter() - t0
     return render_s
+
+
+def _with_fie_bodies(obj):
+    """The object with its jointed FIEs as bodies, so previews show knobs turn and rockers tilt."""
+    from funart.scene.bodies import fie_bodies_as_parts
+
+    return fie_bodies_as_parts(obj)
 
 
 def _procgen():
@@ -179,7 +186,8 @@ def _preview(args: argparse.Namespace) -> int:
     out = args.out or (args.scene_dir / PREVIEW_FILE)
     if len(scene.objects) == 1 and scene.room is None:
         img = render_object_states(
-            scene.objects[0], views=tuple(args.views), width=args.width, height=args.height, draw_axes=not args.no_axes, title=scene.objects[0].name
+            _with_fie_bodies(scene.objects[0]), views=tuple(args.views), width=args.width, height=args.height, draw_axes=not args.no_axes,
+            title=scene.objects[0].name,
         )
     else:
         img = render_scene(scene, width=args.width, height=args.height, draw_axes=not args.no_axes)

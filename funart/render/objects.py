@@ -72,8 +72,9 @@ def object_face_colors(obj: ArticulatedObject) -> list[np.ndarray]:
     if obj.base_mesh is not None:
         out.append(colours(len(obj.base_mesh.faces), np.asarray(KIND_COLORS["base"], np.float32), obj.base_fies))
     for k, part in enumerate(obj.parts):
-        if part.mesh is not None:
-            out.append(colours(len(part.mesh.faces), _shade_variant(KIND_COLORS[part.kind], k), part.fies))
+        if part.mesh is not None:  # a jointed FIE cut out as a body (scene.bodies) keeps its FIE colour
+            rgb = FIE_COLORS.get(part.label, (255, 0, 0)) if part.extras.get("fie_body") else _shade_variant(KIND_COLORS[part.kind], k)
+            out.append(colours(len(part.mesh.faces), np.asarray(rgb, np.float32), part.fies))
     return out
 
 

@@ -168,6 +168,11 @@ def test_assets_import_cli_on_a_root_without_annotations(tmp_path, capsys):
     assert "imported 3 object(s)" in out and "missing result.json: 3" in out
     for name in ("pm_8893", "pm_100904", "pm_14127"):
         assert (tmp_path / "out" / name / "preview.png").is_file()
+    from PIL import Image
+
+    tiles = np.asarray(Image.open(tmp_path / "out" / "pm_100904" / "preview.png").convert("RGB"))
+    w = tiles.shape[1] // 3
+    assert np.abs(tiles[20:, :w - 4].astype(int) - tiles[20:, 2 * w:3 * w - 4].astype(int)).sum() > 0  # the rockers tilt in the preview
     door = load_scene(tmp_path / "out" / "pm_8893").objects[0]
     assert door.part("door0").fies[0].joint.type == "revolute"
     summary = json.loads((tmp_path / "out" / "import_report.json").read_text())
