@@ -1,5 +1,6 @@
-"""The Articulate3D evaluation protocol (USDNet's evaluator) and the seed's motion-range metrics."""
+"""The Articulate3D evaluation protocol (USDNet's evaluator), the seed's motion-range metrics and the failure anatomy."""
 
+from funart.eval.anatomy import AnatomyTable, anatomy_table
 from funart.eval.data import CLASS_NAMES, ROTATION, TRANSLATION, EvalScene, GTInstance
 from funart.eval.metrics import (
     AP_THRESHOLDS,
@@ -16,10 +17,12 @@ __all__ = [
     "CLASS_NAMES",
     "ROTATION",
     "TRANSLATION",
+    "AnatomyTable",
     "EvalReport",
     "EvalScene",
     "GTInstance",
     "MatchLists",
+    "anatomy_table",
     "articulation_table",
     "average_precision",
     "evaluate",
