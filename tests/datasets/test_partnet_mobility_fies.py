@@ -178,3 +178,19 @@ def test_assets_import_cli_on_a_root_without_annotations(tmp_path, capsys):
     summary = json.loads((tmp_path / "out" / "import_report.json").read_text())
     assert summary["summary"]["objects"] == 3 and summary["summary"]["jointed_fies"] == 3
     assert [r["object_id"] for r in summary["objects"]] == ["8893", "100904", "14127"]
+
+
+def test_an_element_on_an_element_joins_it(tmp_path):
+    """A button hinged on a knob (no real object does this yet): one FIE, both pieces, a note."""
+    knob_box, button_box = ((0.2, -0.2, 0.3), (0.3, -0.1, 0.34)), ((0.23, -0.17, 0.34), (0.27, -0.13, 0.35))
+    body = link("link_1", visual("frame-1", "body"))
+    body += link("link_0", visual("knob-2", "knob", (-0.25, 0.15, -0.3)))
+    body += joint("joint_0", "continuous", "link_0", "link_1", (0.25, -0.15, 0.3), (0, 0, 1))
+    body += link("link_2", visual("button-3", "button"))
+    body += joint("joint_2", "prismatic", "link_2", "link_0", (0.0, 0.0, 0.0), (0, 0, -1), (0.0, 0.005))
+    folder = write_object(tmp_path / "90002", {"body": BODY, "knob": knob_box, "button": button_box}, body, "link_1",
+                          semantics="link_0 hinge knob\nlink_1 heavy body\nlink_2 slider button\n", meta={"model_cat": "Oven"})
+    obj = load_partnet_mobility(folder)
+    (knob,) = obj.base_fies
+    assert knob.label == "knob" and knob.joint.type == "continuous" and len(knob.face_indices) == 24
+    assert any("link_2" in n and "joins that element" in n for n in obj.extras["import_report"]["notes"])
