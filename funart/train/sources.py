@@ -61,13 +61,14 @@ def parse_range(text, where: str) -> list[int]:
 
 
 def _ids(value, where: str) -> list[str] | None:
-    """A list of PartNet-Mobility ids, or the name of a split whose ids are meant ("pm-val")."""
+    """A list of PartNet-Mobility ids, or the name of a split whose ids are meant ("pm-val",
+    "pm-extra-val")."""
     if value is None:
         return None
     if isinstance(value, str):
-        from funart.eval.splits import PM_HELDOUT_IDS
+        from funart.eval.splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS
 
-        named = {"pm-val": PM_HELDOUT_IDS}
+        named = {"pm-val": PM_HELDOUT_IDS, "pm-extra-val": PM_EXTRA_HELDOUT_IDS}
         if value not in named:
             raise ConfigError(f"{where}: {value!r}, expected a list of ids or one of {sorted(named)}")
         return list(named[value])

@@ -259,3 +259,14 @@ def test_every_step_runs_on_real_objects(tmp_path):
     summary = json.loads((tmp_path / "card" / "training.json").read_text())
     assert summary["epochs_done"] == 1 and summary["data"]["counts"] == {"train/procgen/base_cabinet": 1, "train/procgen/wall_cabinet": 1,
                                                                           "val_pg/procgen/base_cabinet": 1}
+
+
+def test_partnet_sources_name_the_held_out_splits():
+    """"pm-val" and "pm-extra-val" stand for the fixed held-out id lists (training excludes them)."""
+    from funart.errors import ConfigError
+    from funart.eval.splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS
+    from funart.train.sources import _ids
+
+    assert _ids("pm-val", "x") == list(PM_HELDOUT_IDS) and _ids("pm-extra-val", "x") == list(PM_EXTRA_HELDOUT_IDS)
+    with pytest.raises(ConfigError, match="pm-extra-val"):
+        _ids("pm-nope", "x")
