@@ -52,7 +52,8 @@ CACHE_FORMAT = 1
 ENTRY_FORMAT = 2
 """Format of an entry's ``meta``: 1 (no ``format`` field) = method/warnings/seconds only, written
 before timeouts were cached (never a timeout); 2 adds ``coacd_failure`` and ``coacd_timeout_s``."""
-Method = Literal["coacd", "fallback_hull", "fallback_voxel", "voxel_boxes", "none"]
+Method = Literal["coacd", "fallback_hull", "fallback_voxel", "voxel_boxes", "source", "none"]
+"""How a body's pieces were made; "source": a user's own collision geometry, unchanged (funart.twins)."""
 # The worker command, a module-level hook so tests can point it at a crashing process.
 WORKER_COMMAND: tuple[str, ...] = (sys.executable, "-m", "funart.export._coacd_worker")
 

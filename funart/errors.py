@@ -30,3 +30,7 @@ class ExportError(FunArtError):
 
 class SimCheckError(FunArtError):
     """A simulation check that cannot be run on the given model."""
+
+
+class TwinFormatError(InputError):
+    """A user's URDF / MJCF / USD twin that cannot be read (bad XML, a missing mesh, a broken tree)."""

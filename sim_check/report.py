@@ -224,8 +224,10 @@ def summary_markdown(report: SceneReport, pictures: dict[str, str]) -> str:
     return "\n".join(lines)
 
 
-def write_report(report: SceneReport, scene: SceneGraph | None, out_dir: str | Path, pictures: bool = True, max_pictures: int = 20) -> dict[str, Path]:
-    """Write report.json, objects/*.json, summary.md and pictures into ``out_dir`` (atomic files)."""
+def write_report(report: SceneReport, scene: SceneGraph | None, out_dir: str | Path, pictures: bool = True, max_pictures: int = 20,
+                 extra_markdown: str = "") -> dict[str, Path]:
+    """Write report.json, objects/*.json, summary.md and pictures into ``out_dir`` (atomic files);
+    ``extra_markdown`` is appended to summary.md (e.g. the section about a user's twin)."""
     out = Path(out_dir)
     written: dict[str, Path] = {}
     atomic_write_text(out / "report.json", _json(report.to_dict()))
@@ -246,7 +248,7 @@ def write_report(report: SceneReport, scene: SceneGraph | None, out_dir: str | P
                 rel = f"pictures/{js.object}__{js.part}.png"
                 atomic_write_bytes(out / rel, png)
                 pics[f"{js.object}/{js.part}"] = rel
-    atomic_write_text(out / "summary.md", summary_markdown(report, pics))
+    atomic_write_text(out / "summary.md", summary_markdown(report, pics) + extra_markdown)
     written["summary"] = out / "summary.md"
     return written
 

@@ -15,6 +15,10 @@ Step size: the farthest point of the moving geometry travels at most ``step_m`` 
 ``step_m = clip(0.5 * thinnest moving hull extent, min_step_m, max_step_m)`` (so nothing
 tunnels through a hull), and at most ``max_step_rad`` for rotations. Samples start at rest and
 go outward in each direction; the first collision in each direction is refined by bisection.
+
+Every overlapping pair (moving geom, partner geom) is also recorded over the sweep
+(``PairPenetration``: its overlap at rest, its deepest overlap and where, its largest excess), so
+a report can name the worst penetration of each joint per partner body (``JointSweep.partners``).
 """
 
 from __future__ import annotations
@@ -89,6 +93,24 @@ class Contact:
 
 
 @dataclass(frozen=True)
+class PairPenetration:
+    """The overlap of one moving geom with one partner geom over a sweep (m; value in joint units).
+
+    rest_m: overlap at the start state (0 when apart); max_m: the deepest overlap seen, at joint
+    value ``value``; excess_m: the largest overlap beyond rest (what the sweep counts as collision).
+    """
+
+    geom: str
+    partner_geom: str
+    partner: str
+    partner_class: str
+    rest_m: float
+    max_m: float
+    value: float
+    excess_m: float
+
+
+@dataclass(frozen=True)
 class MirrorSweep:
     """Summary of the sweep of the mirrored range [-upper, -lower] (direction diagnosis)."""
 
@@ -141,10 +163,21 @@ class JointSweep:
     rest_parent_distance_m: float | None = None
     mirror: MirrorSweep | None = None
     notes: dict[str, Any] = field(default_factory=dict)
+    penetrations: tuple[PairPenetration, ...] = ()
+    """every pair that overlapped at some sample, deepest first"""
 
     @property
     def n_samples(self) -> int:
         return int(len(self.values))
+
+    def partners(self) -> list[PairPenetration]:
+        """The deepest overlapping pair per partner (body, room or obstacle geom), deepest first;
+        ``rest_m`` and ``excess_m`` are the largest over that partner's pairs."""
+        out: dict[str, PairPenetration] = {}
+        for p in self.penetrations:  # deepest first: the first pair of a partner is its worst
+            old = out.get(p.partner)
+            out[p.partner] = p if old is None else replace(old, rest_m=max(old.rest_m, p.rest_m), excess_m=max(old.excess_m, p.excess_m))
+        return list(out.values())
 
     def blocked_near_rest(self, direction: int, near_travel_m: float) -> bool:
         """True when the first contact going ``direction`` (+1 / -1) is within the near-rest travel."""
@@ -177,6 +210,7 @@ class JointSweep:
             first_contact_upper=flip(self.first_contact_lower),
             first_contact_lower=flip(self.first_contact_upper),
             mirror=mirror,
+            penetrations=tuple(replace(p, value=-p.value) for p in self.penetrations),
         )
 
     def to_dict(self) -> dict:
@@ -208,6 +242,8 @@ class JointSweep:
             "min_clearance_m": num(self.min_clearance_m), "rest_parent_distance_m": None if self.rest_parent_distance_m is None else num(self.rest_parent_distance_m),
             "flags": list(self.flags), "confidence": self.confidence, "seconds": self.seconds,
             "mirror": mirror, "notes": self.notes,
+            "partners": [asdict(p) for p in self.partners()],
+            "penetrations": [asdict(p) for p in self.penetrations],
             "samples": {
                 "values": arr(self.values), "min_distance": arr(self.min_distance), "clearance": arr(self.clearance),
                 "penetration": arr(self.penetration), "collided": [bool(c) for c in self.collided],
@@ -308,6 +344,7 @@ class JointProbe:
         # the axis line in the world is fixed while this joint moves (its parent is at rest)
         self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0 and config.hinge_zone_rel > 0
         self._hinge_r2 = min(config.hinge_zone_m, config.hinge_zone_rel * self.reach()) ** 2 if self._hinge else 0.0
+        self._pairs: dict[tuple[int, int], list[float]] = {}  # (own, partner) -> [rest, max, value, excess]
 
     def _rest_matrix(self) -> np.ndarray:
         """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
@@ -398,6 +435,9 @@ class JointProbe:
             own, partner, dist = own[keep], partner[keep], dist[keep]
         rest = self.rest_matrix[self.moving_row[own], partner]
         excess = np.minimum(rest, 0.0) - dist
+        overlapping = dist < 0
+        if overlapping.any():
+            self._track(value, own[overlapping], partner[overlapping], dist[overlapping], rest[overlapping], excess[overlapping])
         i_pen = int(excess.argmax())
         pen = max(float(excess[i_pen]), 0.0)
         collided = pen > self.config.penetration_tol_m
@@ -406,6 +446,26 @@ class JointProbe:
         i_min = int(dist.argmin())
         i = i_pen if collided else i_min
         return _Sample(float(dist[i_min]), clearance, pen, bool(collided), int(partner[i]), int(own[i]))
+
+    def _track(self, value: float, own: np.ndarray, partner: np.ndarray, dist: np.ndarray, rest: np.ndarray, excess: np.ndarray) -> None:
+        """Record the overlapping pairs of one sample (a few per sample: a plain loop)."""
+        for g, p, d, r, e in zip(own.tolist(), partner.tolist(), dist.tolist(), rest.tolist(), excess.tolist()):
+            rec = self._pairs.get((g, p))
+            if rec is None:
+                self._pairs[(g, p)] = [max(-r, 0.0) if math.isfinite(r) else 0.0, -d, float(value), max(e, 0.0)]
+                continue
+            if -d > rec[1]:
+                rec[1], rec[2] = -d, float(value)
+            rec[3] = max(rec[3], e)
+
+    def penetrations(self) -> tuple[PairPenetration, ...]:
+        """Every pair that overlapped at an evaluated state, deepest first."""
+        sim = self.sim
+        out = [
+            PairPenetration(sim.geom_names[g], sim.geom_names[p], sim.partner_label(p), PARTNER_CLASSES[int(self.partner_class[p])], *rec)
+            for (g, p), rec in self._pairs.items()
+        ]
+        return tuple(sorted(out, key=lambda x: (-x.max_m, x.geom, x.partner_geom)))
 
     def contact(self, value: float, s: _Sample) -> Contact:
         sim = self.sim
@@ -538,4 +598,5 @@ def sweep_joint(
         step=float(step),
         reach_m=float(reach),
         seconds=time.perf_counter() - t0,
+        penetrations=probe.penetrations(),
     )

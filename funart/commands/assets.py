@@ -52,14 +52,18 @@ def _configure(parser: argparse.ArgumentParser) -> None:
 
     imp = sub.add_parser(
         "import",
-        help="import PartNet-Mobility objects (one object folder or a root with INDEX.tsv)",
+        help="import PartNet-Mobility objects (one object folder or a root with INDEX.tsv) or your own URDF / MJCF / USD",
         description="Import PartNet-Mobility objects as metric, Z-up scene folders OUT/<name>/ "
-        "(see funart.datasets.partnet_mobility for frames, scale and labels).",
+        "(see funart.datasets.partnet_mobility for frames, scale and labels), or a plain URDF, MJCF or USD "
+        "articulation as OUT/<name>/ with its collision geometry kept as given (see funart.twins).",
     )
-    imp.add_argument("source", type=existing_path, metavar="PM_FOLDER_OR_ROOT", help="an object folder (mobility.urdf) or a root (INDEX.tsv)")
+    imp.add_argument("source", type=existing_path, metavar="SOURCE",
+                     help="a PartNet-Mobility object folder (mobility.urdf) or root (INDEX.tsv), or a .urdf / MJCF .xml / .usd(a|c|z) file")
     imp.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per object)")
     imp.add_argument("--ids", nargs="+", metavar="ID", help="only these object ids (with a root)")
     imp.add_argument("--no-preview", action="store_true", help="skip preview.png")
+    imp.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH", help="(URDF) where package://NAME/... meshes live; repeatable")
+    imp.add_argument("--category", default="object", help="(URDF / MJCF / USD) the object category to record (default: object)")
 
     pre = sub.add_parser(
         "preview",
@@ -152,6 +156,13 @@ def _import(args: argparse.Namespace) -> int:
     from funart.scene import single_object_scene
 
     src: Path = args.source
+    if src.is_file():
+        from funart.commands.twin_check import import_twin
+
+        if args.ids:
+            raise InputError(f"--ids: {src} is a single file, not a PartNet-Mobility root with {INDEX_FILE}")
+        import_twin(src, args.out, args.package_dir, args.category, not args.no_preview)
+        return 0
     if (src / URDF_FILE).is_file():
         if args.ids:
             raise InputError(f"--ids: {src} is a single object folder, not a root with {INDEX_FILE}")

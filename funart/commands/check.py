@@ -4,6 +4,8 @@ check: decomposes every body into convex hulls (CoACD, cached with --cache), bui
 model through funart.export, sweeps every joint, writes report.json, summary.md and pictures,
 optionally the scene graph with the scores written back, swept-volume meshes and plan checks.
 plan: is one joint motion (OBJECT/PART=VALUE) collision-free against the scene and obstacles.
+Both also take a user's own twin (URDF, MJCF, USD, or a folder from ``funart assets import``),
+checked with its own collision geometry: ``funart.commands.twin_check``.
 """
 
 from __future__ import annotations
@@ -13,6 +15,7 @@ import shutil
 from pathlib import Path
 
 from funart.cli import command, existing_path
+from funart.commands.twin_check import add_twin_options, is_twin
 
 _OBSTACLE_HELP = (
     "extra static obstacle KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ] in the world frame (m): box SIZE = half extents "
@@ -21,13 +24,15 @@ _OBSTACLE_HELP = (
 
 
 def _common(p: argparse.ArgumentParser) -> None:
-    p.add_argument("scene_dir", type=existing_path, help="a scene folder holding scene_graph.json (save_scene)", metavar="SCENE_DIR")
+    p.add_argument("scene_dir", type=existing_path, metavar="SCENE_DIR",
+                   help="a scene folder holding scene_graph.json (save_scene), or your own twin: a .urdf, an MJCF .xml, a .usd/.usda/.usdc/.usdz")
     p.add_argument("--cache", type=Path, default=None, help="CoACD cache folder (hulls keyed by mesh hash); strongly recommended")
     p.add_argument("--fast-collision", action="store_true", help="coarser, faster CoACD settings (previews; cavities may fill)")
     p.add_argument("--no-room", action="store_true", help="leave the room's floor/walls/ceiling out of the model")
     p.add_argument("--obstacle", action="append", default=[], metavar="SPEC", help=_OBSTACLE_HELP)
     p.add_argument("--obstacles", type=existing_path, default=None, help="JSON list of obstacles (name, kind, size, pos, quat, mesh)")
     p.add_argument("--quiet", action="store_true", help="no progress bars")
+    add_twin_options(p)
 
 
 def _configure_check(p: argparse.ArgumentParser) -> None:
@@ -63,13 +68,18 @@ def _inputs(args: argparse.Namespace):
     """The scene, the O-Voxel cells of its mask-only parts (a funart predict folder), the obstacles."""
     from funart.prediction_folder import prediction_voxels
     from funart.scene import load_scene
-    from funart.sim_check.plan_cli import load_obstacles, parse_obstacle
 
     scene = load_scene(args.scene_dir)
+    return scene, prediction_voxels(_scene_folder(args.scene_dir), scene), _obstacles(args)
+
+
+def _obstacles(args: argparse.Namespace) -> tuple:
+    from funart.sim_check.plan_cli import load_obstacles, parse_obstacle
+
     obstacles = [parse_obstacle(s) for s in args.obstacle]
     if args.obstacles is not None:
         obstacles += load_obstacles(args.obstacles)
-    return scene, prediction_voxels(_scene_folder(args.scene_dir), scene), tuple(obstacles)
+    return tuple(obstacles)
 
 
 def _collision_config(args: argparse.Namespace):
@@ -106,10 +116,14 @@ def run_check(args: argparse.Namespace) -> int:
     from funart.sim_check.runner import CheckConfig, model_interval
     from funart.sim_check.sweep import SweepConfig
 
-    fusion = load_fusion(args.fusion)
-    scene, voxels, obstacles = _inputs(args)
     probe = args.probe_mm / 1000.0
     sweep = SweepConfig(probe_m=probe, penetration_tol_m=args.tolerance_mm / 1000.0, rest_touch_m=min(0.005, probe))
+    if is_twin(args.scene_dir):
+        from funart.commands.twin_check import run_twin_check
+
+        return run_twin_check(args, sweep, _obstacles(args))
+    fusion = load_fusion(args.fusion)
+    scene, voxels, obstacles = _inputs(args)
     config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction)
     written = args.write_scene or args.clip_ranges or args.resolve_direction
     found = verify(scene, voxels=voxels, collision_config=_collision_config(args), cache_dir=args.cache, check=config, obstacles=obstacles,
@@ -149,6 +163,14 @@ def run_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def _exported_mjcf(path: Path) -> bool:
+    """An MJCF written by funart export (bodies ``{obj}__base``, hull geoms ``{obj}__{body}__hull{i}``)."""
+    if not path.is_file() or path.suffix.lower() != ".xml" or b"<mujoco" not in path.read_bytes()[:4096].lower():
+        return False
+    text = path.read_text(errors="replace")
+    return '__base"' in text and "__hull0" in text
+
+
 @command("plan", "Check whether joint motions (OBJ/PART=VALUE) are collision-free against the scene and obstacles", _configure_plan)
 def run_plan(args: argparse.Namespace) -> int:
     import json
@@ -156,14 +178,17 @@ def run_plan(args: argparse.Namespace) -> int:
     from funart.fsio import atomic_write_text
     from funart.sim_check.runner import CheckConfig, build_sim
 
-    if args.scene_dir.is_file():  # an exported MJCF: the exporter's naming contract, model units
+    if _exported_mjcf(args.scene_dir):  # the exporter's naming contract, model units
         from funart.sim_check.model import SimModel
         from funart.sim_check.plan import check_motion
-        from funart.sim_check.plan_cli import load_obstacles, parse_motion, parse_obstacle
+        from funart.sim_check.plan_cli import parse_motion
 
-        obstacles = [parse_obstacle(s) for s in args.obstacle] + (load_obstacles(args.obstacles) if args.obstacles else [])
-        sim = SimModel.from_mjcf(args.scene_dir, obstacles=obstacles)
+        sim = SimModel.from_mjcf(args.scene_dir, obstacles=_obstacles(args))
         results = [check_motion(sim, *parse_motion(text)).to_dict() for text in args.motion]
+    elif is_twin(args.scene_dir):  # a user's own URDF / MJCF / USD, its own collision geometry
+        from funart.commands.twin_check import twin_plans
+
+        results = twin_plans(args, _obstacles(args))
     else:
         from funart.export.collision import decompose_scene
         from funart.pipeline.verification import attach_meshes

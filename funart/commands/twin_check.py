@@ -1,0 +1,159 @@
+"""``funart check`` / ``funart plan`` / ``funart assets import`` on a user's own twin.
+
+A twin is a URDF, an MJCF, a USD articulation or a scene folder written by ``funart assets
+import`` (``funart.twins``). It is checked with its own collision geometry as given (with
+``--redecompose``: FunArt's CoACD decomposition of its visual meshes). Output of ``check``:
+the usual report.json / summary.md / pictures, plus twin.json (defects, named warnings, the
+convexity of every collision mesh, the worst penetration per joint and partner). Exit codes:
+0 no defect, 1 a defect of the model (or a joint below ``--fail-below``), 2 bad input.
+This module registers no command; ``funart.commands.check`` and ``assets`` call it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+
+def add_twin_options(p: argparse.ArgumentParser) -> None:
+    """Options that only matter when the input is a twin."""
+    g = p.add_argument_group("your own twin (a .urdf, MJCF .xml, .usd/.usda/.usdc/.usdz, or a folder from funart assets import)")
+    g.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH",
+                   help="where package://NAME/... meshes live (repeatable; else a package.xml above the URDF or ROS_PACKAGE_PATH)")
+    g.add_argument("--redecompose", action="store_true",
+                   help="collide FunArt's CoACD decomposition of the visual meshes instead of the twin's own collision geometry")
+    g.add_argument("--concavity-mm", type=float, default=None, metavar="MM",
+                   help="a collision mesh whose convex hull fills a cavity deeper than this is not convex (default 8 mm, FunArt's CoACD threshold)")
+
+
+def is_twin(path: Path) -> bool:
+    from funart.twins import twin_format
+
+    return twin_format(path) is not None
+
+
+def load(args: argparse.Namespace):
+    from funart.twins import load_twin
+    from funart.twins.paths import parse_package_dirs
+
+    return load_twin(args.scene_dir, parse_package_dirs(args.package_dir), cache_dir=getattr(args, "cache", None))
+
+
+def _config(args: argparse.Namespace, sweep=None):
+    from dataclasses import replace
+
+    from funart.export.collision import FAST_CONFIG, CollisionConfig
+    from funart.sim_check.runner import CheckConfig
+    from funart.twins.check import TwinCheckConfig
+
+    check = CheckConfig(include_room=False) if sweep is None else CheckConfig(sweep=sweep, include_room=False)
+    cfg = TwinCheckConfig(check=check, redecompose=args.redecompose, collision=FAST_CONFIG if args.fast_collision else CollisionConfig())
+    if args.concavity_mm is not None:
+        if not args.concavity_mm > 0:
+            from funart.errors import ConfigError
+
+            raise ConfigError(f"--concavity-mm: expected a positive number of millimetres, got {args.concavity_mm}")
+        cfg = replace(cfg, concavity_threshold_m=args.concavity_mm / 1000.0)
+    return cfg
+
+
+def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
+    """``funart check TWIN --out OUT``: report files, printed defects / warnings, exit code."""
+    from funart.fsio import atomic_output_dir, atomic_write_text
+    from funart.sim_check.report import write_report
+    from funart.twins.check import check_twin, twin_markdown
+
+    twin = load(args)
+    tr = check_twin(twin, _config(args, sweep), obstacles=obstacles, cache_dir=args.cache, progress=not args.quiet)
+    plans = []
+    with atomic_output_dir(args.out) as tmp:
+        write_report(tr.report, twin.scene, tmp, pictures=not args.no_pictures, extra_markdown=twin_markdown(tr))
+        atomic_write_text(tmp / "twin.json", json.dumps(tr.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
+        for text in args.plan:
+            plans.append(_motion(tr.sim, twin, text))
+        if plans:
+            atomic_write_text(tmp / "plans.json", json.dumps(plans, indent=1) + "\n")
+    joints = tr.report.joints
+    print(f"{twin.path}: {len(joints)} joints swept on {'FunArt-decomposed' if tr.redecomposed else 'its own'} collision geometry, "
+          f"{len(tr.defects)} defect(s), {len(tr.warnings)} warning(s); report in {args.out}")
+    for d in tr.defects:
+        print(f"  defect: {d.message()}")
+    for w in tr.warnings:
+        print(f"  warning: {w}")
+    for key, why in twin.not_checked.items():
+        print(f"  not checked: {key} (joint {twin.joints.get(key)!r}): {why}")
+    for row in tr.joint_rows():
+        worst = max(row["partners"], key=lambda p: p["max_penetration_m"], default=None)
+        pen = "no penetration" if worst is None else f"worst penetration {1000 * worst['max_penetration_m']:.1f} mm with {worst['link']!r}"
+        print(f"  {row['source_joint'] or row['joint']}: confidence {row['confidence']:.3f}, {pen}{', flags ' + ', '.join(row['flags']) if row['flags'] else ''}")
+    for r in plans:
+        print(f"  plan {r['object']}/{r['part']} -> {r['target']:.4g}: {'free' if r['free'] else 'BLOCKED'}")
+    if tr.defects:
+        return 1
+    if args.fail_below is not None and any((j.confidence or 0.0) < args.fail_below for j in joints):
+        return 1
+    return 0
+
+
+def _motion(sim, twin, text: str) -> dict:
+    """A plan query OBJ/PART=VALUE on a twin; PART may be the part, its source link or joint."""
+    from funart.errors import SimCheckError
+    from funart.sim_check.plan import check_scene_motion
+    from funart.sim_check.plan_cli import parse_motion
+
+    obj, part, value = parse_motion(text)
+    try:
+        part = twin.part_name(obj, part)
+    except KeyError as exc:
+        raise SimCheckError(f"motion {text!r}: {str(exc).strip(chr(34))}") from None
+    return check_scene_motion(sim, twin.scene, obj, part, value).to_dict()
+
+
+def twin_plans(args: argparse.Namespace, obstacles: tuple) -> list[dict]:
+    """``funart plan TWIN OBJ/PART=VALUE...``: the answers (scene-graph joint units)."""
+    from funart.twins.check import build_twin_sim, twin_collision
+
+    twin = load(args)
+    cfg = _config(args)
+    sim = build_twin_sim(twin, twin_collision(twin, cfg, args.cache, not args.quiet), cfg.check, obstacles, as_given=not cfg.redecompose)
+    return [_motion(sim, twin, text) for text in args.motion]
+
+
+def import_twin(source: Path, out: Path, package_dirs: list[str], category: str, preview: bool) -> Path:
+    """``funart assets import FILE --out OUT``: OUT/<name>/ with the source collision kept."""
+    from funart.twins import load_twin
+    from funart.twins.check import measure_convexity
+    from funart.twins.folder import write_twin
+    from funart.twins.model import TwinWarning
+    from funart.twins.paths import parse_package_dirs
+
+    twin = load_twin(source, parse_package_dirs(package_dirs), category=category)
+    convex = measure_convexity(twin, _default_threshold())
+    notes = []
+    for g, c in convex.items():
+        if c.nonconvex:
+            src = twin.geometry[g]
+            notes.append(TwinWarning("nonconvex_collision", f"link {src.link!r} collision mesh {src.label!r}",
+                                             f"not convex (cavity {1000 * c.concavity_m:.0f} mm deep): MuJoCo collides its convex hull; "
+                                             "funart check tells whether it swallows another body"))
+
+    def add_preview(tmp: Path) -> None:
+        from funart.render import render_object_states, render_scene, save_png
+
+        scene = twin.scene
+        img = render_object_states(scene.objects[0], title=scene.objects[0].name) if len(scene.objects) == 1 else render_scene(scene)
+        save_png(tmp / "preview.png", img)
+
+    folder = write_twin(twin, out / twin.scene.name, convex, notes, also=add_preview if preview else None)
+    print(f"imported {source} ({twin.format}) to {folder}: {sum(len(o.parts) for o in twin.scene.objects)} parts, "
+          f"{sum(len(o.all_fies) for o in twin.scene.objects)} FIEs, {len(twin.geometry)} collision elements kept as given")
+    for w in [*twin.warnings, *notes]:
+        print(f"  warning: {w}")
+    return folder
+
+
+def _default_threshold() -> float:
+    from funart.export.collision import CollisionConfig
+
+    return CollisionConfig().threshold

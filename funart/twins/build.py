@@ -1,0 +1,350 @@
+"""A read source file -> a ``Twin``: FunArt objects, the source collision geometry, named warnings.
+
+One object per ``SourceModel``; its frame is the root link's frame at rest. Every other link is a
+body (a ``Part``) with the joint that carries it, except links that are functional elements:
+a link whose name (or joint's name) says handle / knob / button / switch and that is *fixed* to
+its parent becomes a FIE of its parent (its visual faces, its collision geometry on the
+parent's body). Jointed knobs, buttons and switches stay parts with those labels. Other part
+labels come from the names (drawer, door, sliding_door when it slides, lid, flap, window,
+seat), else "other". Names are made valid (``sanitize_name``); FunArt's own ``{obj}__{body}``
+link names come back as object ``obj`` and part ``body``.
+
+Joints (never clamped silently; each case is a named warning, ``Twin.spans`` / ``not_checked``):
+
+- revolute without limits: a continuous joint, swept over a full turn [-pi, pi];
+- prismatic without limits: swept over [-L, L], L = the moving bodies' collision (else visual)
+  extent along the axis: a drawer can at most come out by its own depth;
+- a range that is a single value (a URDF ``<limit>`` without lower / upper is [0, 0]): the part
+  cannot move; it is kept fixed and reported "not checked";
+- a range that does not contain the rest pose: swept over [min(lower, 0), max(upper, 0)];
+- floating, planar, ball joints and the like: kept fixed, "not checked".
+
+Units: a mesh whose extent exceeds ``MAX_EXTENT_M``, or ``JOINT_RATIO`` times the spread of the
+joint geometry (joint origins, prismatic travel), or differs from the median element of its
+object by ``ELEMENT_RATIO``, is reported as ``mesh_unit`` with the likely unit (mm, cm, inch);
+it is checked as given.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+from funart.errors import TwinFormatError
+from funart.export.collision import CollisionConfig, CollisionResult, SceneCollision, decompose_mesh
+from funart.export.names import hull_name
+from funart.scene import BASE, ArticulatedObject, FunctionalElement, Joint, Part, SceneGraph, sanitize_name
+from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceModel, Twin, TwinWarning
+
+MAX_EXTENT_M = 30.0
+JOINT_RATIO = 50.0
+ELEMENT_RATIO = 100.0
+UNIT_FACTORS = {"millimetres": 1000.0, "centimetres": 100.0, "inches": 1 / 0.0254, "decimetres": 10.0}
+DECOMPOSED_APPROXIMATIONS = ("convexDecomposition", "sdf")
+_FIE_RE = re.compile(r"(handle|knob|button|switch)", re.IGNORECASE)
+_LABEL_WORDS = ("drawer", "door", "lid", "flap", "window", "seat", "knob", "button", "switch")
+SWEPT = ("revolute", "continuous", "prismatic")
+
+
+def fie_label(*names: str) -> str | None:
+    for n in names:
+        m = _FIE_RE.search(n or "")
+        if m:
+            return m.group(1).lower()
+    return None
+
+
+def part_label(names: tuple[str, ...], joint_type: str) -> str:
+    text = " ".join(n.lower() for n in names if n)
+    for word in _LABEL_WORDS:
+        if word in text:
+            return "sliding_door" if word == "door" and joint_type == "prismatic" else word
+    return "other"
+
+
+class _Names:
+    """Unique valid names; FunArt's ``{obj}__`` prefix stripped from link names."""
+
+    def __init__(self, taken: set[str] | None = None):
+        self.taken = set(taken or ())
+
+    def unique(self, text: str) -> str:
+        base = sanitize_name(text)
+        name, k = base, 2
+        while name in self.taken or name == BASE:
+            name, k = f"{base}_{k}", k + 1
+        self.taken.add(name)
+        return name
+
+
+def _object_and_prefix(model: SourceModel) -> tuple[str, str]:
+    """(object name text, link-name prefix to strip): FunArt exports name the root ``{obj}__base``."""
+    root = model.root
+    if root.endswith("__base") and len(root) > len("__base"):
+        prefix = root[: -len("base")]
+        if all(n.startswith(prefix) for n in model.links):
+            return root[: -len("__base")], prefix
+    return model.name, ""
+
+
+def _concat(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh | None:
+    meshes = [m for m in meshes if m is not None and len(m.faces)]
+    if not meshes:
+        return None
+    return meshes[0].copy() if len(meshes) == 1 else trimesh.util.concatenate(meshes)
+
+
+def _unit_guess(ratio: float) -> str:
+    best = min(UNIT_FACTORS.items(), key=lambda kv: abs(math.log(ratio / kv[1])))
+    if abs(math.log(ratio / best[1])) < math.log(3.0):
+        return f"probably in {best[0]} (a URDF <mesh scale=\"{1 / best[1]:.4g} {1 / best[1]:.4g} {1 / best[1]:.4g}\"> would fix it)"
+    return "in an unexpected unit or scale"
+
+
+def unit_warnings(elements: list[SourceGeometry], joint_points: np.ndarray, travel_m: float, where: str) -> list[TwinWarning]:
+    """``mesh_unit`` warnings for meshes whose size does not fit the object (module docstring).
+
+    elements: the object's geometry (object frame); joint_points: (J, 3) joint origins and the
+    object origin; travel_m: the largest prismatic limit (m).
+    """
+    extents = np.array([float(np.ptp(g.mesh.vertices, axis=0).max()) for g in elements])
+    spread = max(float(np.ptp(joint_points, axis=0).max()) if len(joint_points) > 1 else 0.0, travel_m)
+    ref = spread if spread > 0.01 else None
+    out, seen = [], set()
+    for g, e in zip(elements, extents):
+        if g.kind != "mesh" or g.label in seen:
+            continue
+        others = extents[[o.label != g.label for o in elements]]
+        med = float(np.median(others)) if len(others) >= 2 else None
+        if e > MAX_EXTENT_M:
+            reason, ratio = f"{e:.4g} m across (more than {MAX_EXTENT_M:g} m)", e / (ref or (med if med and med < MAX_EXTENT_M else 1.0))
+        elif ref is not None and e > JOINT_RATIO * ref:
+            reason, ratio = f"{e:.4g} m across while its joints span {ref:.3g} m", e / ref
+        elif med and (e > ELEMENT_RATIO * med or e < med / ELEMENT_RATIO):
+            reason, ratio = f"{e:.4g} m across while the other elements of {where} measure {med:.3g} m (median)", e / med
+        else:
+            continue
+        seen.add(g.label)
+        guess = _unit_guess(ratio) if ratio >= 1 else f"{1 / ratio:.3g}x smaller than the rest: a scale applied twice, or a unit larger than metres"
+        out.append(TwinWarning("mesh_unit", f"link {g.link!r} mesh {g.label!r}", f"{reason}: {guess}; checked as given"))
+    return out
+
+
+class _ModelBuilder:
+    """Builds one ArticulatedObject (+ its collision bodies) from a SourceModel."""
+
+    def __init__(self, source: SourceFile, model: SourceModel, obj_name: str, prefix: str, category: str,
+                 collision_config: CollisionConfig, cache_dir: Path | None):
+        self.source, self.model, self.obj_name, self.prefix = source, model, obj_name, prefix
+        self.category, self.config, self.cache_dir = category, collision_config, cache_dir
+        self.warnings: list[TwinWarning] = []
+        self.T_world_obj = np.asarray(model.links[model.root].T_world_link, dtype=np.float64)
+        self.T_obj_world = np.linalg.inv(self.T_world_obj)
+        self.joint_of = {j.child: j for j in model.joints}
+        self.children: dict[str, list[SourceJoint]] = {}
+        for j in model.joints:
+            self.children.setdefault(j.parent, []).append(j)
+
+    # -- frames ---------------------------------------------------------------------------------
+    def to_obj(self, g: SourceGeometry) -> SourceGeometry:
+        return replace(g, mesh=g.mesh.copy().apply_transform(self.T_obj_world))
+
+    def _is_fie_link(self, link: str) -> str | None:
+        j = self.joint_of.get(link)
+        if j is None or j.type != "fixed":
+            return None
+        return fie_label(link, j.name)
+
+    def body_of(self, link: str) -> str:
+        """The link whose body ``link``'s geometry lands on (FIE links merge into their parent)."""
+        while self._is_fie_link(link):
+            link = self.joint_of[link].parent
+        return link
+
+    # -- build ----------------------------------------------------------------------------------
+    def build(self, twin: Twin) -> ArticulatedObject:
+        model, names = self.model, _Names()
+        order = self._order()
+        unreachable = sorted(set(model.links) - set(order))
+        if unreachable:
+            raise TwinFormatError(f"{self.source.path.name}: links {unreachable} are not connected to the root {model.root!r} by joints")
+        bodies = [n for n in order if self.body_of(n) == n]
+        body_name = {model.root: BASE}
+        for link in bodies:
+            if link != model.root:
+                text = link[len(self.prefix):] if self.prefix and link.startswith(self.prefix) else link
+                body_name[link] = names.unique(text)
+        visuals: dict[str, list[SourceGeometry]] = {b: [] for b in bodies}
+        collisions: dict[str, list[SourceGeometry]] = {b: [] for b in bodies}
+        fies: dict[str, list[tuple[str, str, list[SourceGeometry]]]] = {b: [] for b in bodies}
+        for link, sl in model.links.items():
+            owner = self.body_of(link)
+            collisions[owner].extend(self.to_obj(g) for g in sl.collisions)
+            vis = [self.to_obj(g) for g in (sl.visuals or sl.collisions)]
+            label = self._is_fie_link(link)
+            if label is not None:
+                text = link[len(self.prefix):] if self.prefix and link.startswith(self.prefix) else link
+                fies[owner].append((names.unique(text), label, vis))
+            else:
+                visuals[owner].extend(vis)
+
+        parts: list[Part] = []
+        base_mesh, base_fies = self._mesh_and_fies(visuals[model.root], fies[model.root])
+        for link in bodies:
+            if link == model.root:
+                continue
+            j = self.joint_of[link]
+            mesh, part_fies = self._mesh_and_fies(visuals[link], fies[link])
+            joint = self._joint(j, body_name, self._moving_geometry(link, collisions, visuals), twin)
+            where = f"{self.obj_name}/{body_name[link]}"
+            twin.links[where], twin.joints[where] = link, j.name
+            parts.append(Part(
+                body_name[link], part_label((link, j.name), joint.type), joint, mesh=mesh, fies=part_fies,
+                extras={"source": {"link": link, "joint": j.name, "joint_type": j.type,
+                                   "limits": None if j.limits is None else list(j.limits)}},
+            ))
+        twin.links[f"{self.obj_name}/{BASE}"] = model.root
+        obj = ArticulatedObject(
+            self.obj_name, self.category, base_mesh=base_mesh, parts=parts, base_fies=base_fies, T_world_obj=self.T_world_obj,
+            source={"format": self.source.format, "path": str(self.source.path), "model": model.name, "root_link": model.root},
+        )
+        for link in bodies:
+            self._collision(twin, obj, body_name[link], collisions[link], visuals[link])
+        elements = [g for b in bodies for g in (*collisions[b], *visuals[b])]
+        origins = np.array([self.T_obj_world[:3, :3] @ j.origin + self.T_obj_world[:3, 3] for j in model.joints] + [np.zeros(3)])
+        travel = max((abs(v) for j in model.joints if j.type == "prismatic" and j.limits for v in j.limits), default=0.0)
+        self.warnings.extend(unit_warnings(elements, origins, travel, f"object {self.obj_name!r}"))
+        return obj
+
+    def _order(self) -> list[str]:
+        out, stack = [], [self.model.root]
+        while stack:
+            link = stack.pop()
+            out.append(link)
+            stack.extend(reversed([j.child for j in self.children.get(link, [])]))
+        return out
+
+    def _mesh_and_fies(self, visuals: list[SourceGeometry], fies: list[tuple[str, str, list[SourceGeometry]]]):
+        """The body's visual mesh (object frame) with each FIE's faces appended and indexed."""
+        mesh = _concat([g.mesh for g in visuals])
+        out: list[FunctionalElement] = []
+        for name, label, geoms in fies:
+            fie_mesh = _concat([g.mesh for g in geoms])
+            if fie_mesh is None:
+                continue
+            start = 0 if mesh is None else len(mesh.faces)
+            mesh = fie_mesh if mesh is None else trimesh.util.concatenate([mesh, fie_mesh])
+            out.append(FunctionalElement(name, label, face_indices=np.arange(start, start + len(fie_mesh.faces), dtype=np.int64)))
+        return mesh, out
+
+    def _moving_geometry(self, link: str, collisions, visuals) -> np.ndarray:
+        """(N, 3) object-frame points of the bodies that move with ``link`` (collision, else visual)."""
+        pts = []
+        stack = [link]
+        while stack:
+            b = stack.pop()
+            for g in collisions.get(b) or visuals.get(b) or []:
+                pts.append(g.mesh.vertices)
+            stack.extend(j.child for j in self.children.get(b, []))
+        return np.concatenate(pts) if pts else np.zeros((0, 3))
+
+    def _joint(self, j: SourceJoint, body_name: dict[str, str], moving: np.ndarray, twin: Twin) -> Joint:
+        R, t = self.T_obj_world[:3, :3], self.T_obj_world[:3, 3]
+        axis = R @ np.asarray(j.axis, dtype=np.float64)
+        axis = axis / np.linalg.norm(axis) if np.linalg.norm(axis) > 0 else np.array([0.0, 0.0, 1.0])
+        origin = R @ np.asarray(j.origin, dtype=np.float64) + t
+        parent = body_name[self.body_of(j.parent)]
+        where = f"{self.obj_name}/{body_name[j.child]}"
+        w = f"joint {j.name!r}"
+        kind = j.type
+        if j.mimic:
+            self.warnings.append(TwinWarning("mimic_joint", w, f"mimics {j.mimic!r}; swept on its own"))
+        if kind not in (*SWEPT, "fixed"):
+            twin.not_checked[where] = f"{kind} joint"
+            self.warnings.append(TwinWarning("unsupported_joint", w, f"type {kind!r} (FunArt sweeps revolute, continuous and prismatic joints): kept fixed at rest, not checked"))
+            kind = "fixed"
+        if kind == "fixed":
+            return Joint("fixed", tuple(axis), tuple(origin), parent=parent)
+        if kind == "continuous":
+            return Joint("continuous", tuple(axis), tuple(origin), parent=parent)
+        unit = "rad" if kind == "revolute" else "m"
+        if j.limits is None:
+            if kind == "revolute":
+                twin.spans[where] = "no limits: swept as a continuous joint over a full turn [-pi, pi]"
+                self.warnings.append(TwinWarning("joint_without_limits", w, f"a revolute joint without limits: {twin.spans[where]}"))
+                return Joint("continuous", tuple(axis), tuple(origin), parent=parent)
+            span = float(np.ptp(moving @ axis)) if len(moving) else 0.0
+            if span <= 0:
+                twin.not_checked[where] = "prismatic joint without limits and without geometry"
+                self.warnings.append(TwinWarning("joint_without_limits", w, "a prismatic joint without limits or geometry: not checked"))
+                return Joint("fixed", tuple(axis), tuple(origin), parent=parent)
+            twin.spans[where] = f"no limits: swept over [-{span:.4g}, {span:.4g}] m (the moving geometry's extent along the axis)"
+            self.warnings.append(TwinWarning("joint_without_limits", w, f"a prismatic joint without limits: {twin.spans[where]}"))
+            return Joint("prismatic", tuple(axis), tuple(origin), -span, span, parent)
+        lo, hi = j.limits
+        if hi - lo <= 0:
+            hint = " (a URDF <limit> without lower / upper means [0, 0])" if self.source.format == "urdf" else ""
+            twin.not_checked[where] = f"range [{lo:.4g}, {hi:.4g}] {unit}"
+            self.warnings.append(TwinWarning("joint_zero_range", w, f"range [{lo:.4g}, {hi:.4g}] {unit}: the joint cannot move{hint}; not checked"))
+            return Joint("fixed", tuple(axis), tuple(origin), parent=parent)
+        if not lo <= 0.0 <= hi:
+            new = (min(lo, 0.0), max(hi, 0.0))
+            twin.spans[where] = f"range [{lo:.4g}, {hi:.4g}] {unit} does not contain the rest pose: swept over [{new[0]:.4g}, {new[1]:.4g}]"
+            self.warnings.append(TwinWarning("rest_outside_limits", w, twin.spans[where]))
+            lo, hi = new
+        return Joint(kind, tuple(axis), tuple(origin), float(lo), float(hi), parent)
+
+    def _collision(self, twin: Twin, obj: ArticulatedObject, body: str, geoms: list[SourceGeometry], visuals: list[SourceGeometry]) -> None:
+        hulls: list[trimesh.Trimesh] = []
+        notes: list[str] = []
+        for g in geoms:
+            if g.approximation in DECOMPOSED_APPROXIMATIONS:
+                result = decompose_mesh(g.mesh, self.config, self.cache_dir)
+                notes.append(f"{g.label}: approximation {g.approximation!r} decomposed by FunArt ({result.method}, {len(result.hulls)} pieces)")
+                self.warnings.append(TwinWarning("collision_approximation", f"link {g.link!r} collider {g.name!r}", notes[-1].split(": ", 1)[1]))
+                pieces = result.hulls
+            else:
+                pieces = [g.mesh]
+            for piece in pieces:
+                twin.geometry[hull_name(obj.name, body, len(hulls))] = replace(g, mesh=piece)
+                hulls.append(piece)
+        if not hulls and visuals:
+            link = twin.links.get(f"{obj.name}/{body}", body)
+            self.warnings.append(TwinWarning("no_collision", f"link {link!r}", "has visual geometry but no collision geometry: nothing of it can collide"))
+        twin.collision.results[(obj.name, body)] = CollisionResult(hulls, "source", notes)
+
+
+def trim_empty_root(model: SourceModel) -> SourceModel:
+    """Drop a root without geometry that holds exactly one body by a fixed joint (a URDF "world"
+    link, MuJoCo's empty world body, a USD stage's world): that body becomes the root."""
+    while True:
+        root = model.links[model.root]
+        out = [j for j in model.joints if j.parent == model.root]
+        if root.visuals or root.collisions or len(out) != 1 or out[0].type != "fixed":
+            return model
+        child = out[0].child
+        links = {k: v for k, v in model.links.items() if k != model.root}
+        model = replace(model, root=child, links=links, joints=[j for j in model.joints if j is not out[0]])
+
+
+def build_twin(source: SourceFile, category: str = "object", collision_config: CollisionConfig | None = None,
+               cache_dir: Path | None = None) -> Twin:
+    """The ``Twin`` of a read file (see the module docstring); ``collision_config`` / ``cache_dir``
+    only for USD colliders that ask for a convex decomposition."""
+    objects_names = _Names()
+    twin = Twin(source.path, source.format, SceneGraph(sanitize_name(source.path.stem)), SceneCollision(), warnings=list(source.warnings))
+    objects = []
+    for model in source.models:
+        model = trim_empty_root(model)
+        text, prefix = _object_and_prefix(model)
+        builder = _ModelBuilder(source, model, objects_names.unique(text), prefix, category, collision_config or CollisionConfig(), cache_dir)
+        objects.append(builder.build(twin))
+        twin.warnings.extend(builder.warnings)
+    name = objects[0].name if len(objects) == 1 else twin.scene.name  # one object: the scene is named after it
+    twin.scene = SceneGraph(name, objects, source={"format": source.format, "path": str(source.path)})
+    return twin

@@ -1,0 +1,142 @@
+"""Where a mesh named in a URDF lives: ``package://``, ``file://`` and relative references.
+
+``package://NAME/rest`` is resolved, in this order, through
+
+1. ``--package-dir NAME=PATH`` (``PackageResolver(package_dirs=...)``);
+2. a ``package.xml`` whose ``<name>`` is NAME in the URDF's folder or one of its ancestors (up
+   to ``ANCESTOR_LEVELS`` levels), or in an immediate sub-folder of one of those (a workspace's
+   ``src/`` holding several packages);
+3. ``ROS_PACKAGE_PATH`` (each entry a package, or a folder holding packages up to two levels
+   down) and ``AMENT_PREFIX_PATH`` (``PREFIX/share/NAME``, ROS 2).
+
+The package root is the folder of its ``package.xml``. ``file:///abs/path`` is an absolute path
+(percent-escapes decoded), anything else a path relative to the URDF's folder. ``package.xml``
+is parsed with defusedxml (it is the user's XML).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from urllib.parse import unquote, urlparse
+
+from funart.errors import TwinFormatError
+
+ANCESTOR_LEVELS = 6
+
+
+def parse_package_dirs(items: list[str] | tuple[str, ...]) -> dict[str, Path]:
+    """``["NAME=PATH", ...]`` (the ``--package-dir`` values) -> {NAME: PATH}; PATH must be a folder."""
+    out: dict[str, Path] = {}
+    for text in items:
+        name, sep, path = str(text).partition("=")
+        if not sep or not name or not path:
+            raise TwinFormatError(f"--package-dir {text!r}: expected NAME=PATH, e.g. my_robot_description=/path/to/it")
+        if not Path(path).is_dir():
+            raise TwinFormatError(f"--package-dir {text!r}: {path} is not a folder")
+        out[name] = Path(path)
+    return out
+
+
+def package_name(package_xml: Path) -> str | None:
+    """The ``<name>`` of a ROS ``package.xml`` (None when it has none or cannot be parsed)."""
+    from defusedxml import ElementTree as SafeET
+
+    try:
+        root = SafeET.parse(str(package_xml)).getroot()
+    except Exception:  # an unreadable package.xml is not this package
+        return None
+    el = root.find("name")
+    return el.text.strip() if el is not None and el.text else None
+
+
+@dataclass
+class PackageResolver:
+    """Resolves mesh references of one URDF (``base``: the URDF's folder); caches package roots."""
+
+    base: Path
+    package_dirs: dict[str, Path] = field(default_factory=dict)
+    environ: dict[str, str] = field(default_factory=lambda: dict(os.environ))
+    _found: dict[str, Path | None] = field(default_factory=dict, repr=False)
+
+    def package_root(self, name: str) -> Path | None:
+        """The folder of package ``name`` (see the module docstring), None when not found."""
+        if name not in self._found:
+            self._found[name] = self._search(name)
+        return self._found[name]
+
+    def _search(self, name: str) -> Path | None:
+        if name in self.package_dirs:
+            return self.package_dirs[name]
+        folder = self.base.resolve()
+        for _ in range(ANCESTOR_LEVELS + 1):
+            hit = _package_in(folder, name, depth=1)
+            if hit is not None:
+                return hit
+            if folder.parent == folder:
+                break
+            folder = folder.parent
+        for entry in filter(None, self.environ.get("ROS_PACKAGE_PATH", "").split(os.pathsep)):
+            hit = _package_in(Path(entry), name, depth=2)
+            if hit is not None:
+                return hit
+        for prefix in filter(None, self.environ.get("AMENT_PREFIX_PATH", "").split(os.pathsep)):
+            share = Path(prefix) / "share" / name
+            if (share / "package.xml").is_file():
+                return share
+        return None
+
+    def where_looked(self, name: str) -> str:
+        ros = self.environ.get("ROS_PACKAGE_PATH")
+        return (f"no package.xml named {name!r} in {self.base} or its parents"
+                f"{', ROS_PACKAGE_PATH=' + ros if ros else ', ROS_PACKAGE_PATH unset'}; give --package-dir {name}=PATH")
+
+    def resolve(self, reference: str, where: str) -> Path:
+        """The file a mesh reference names; raises TwinFormatError naming ``where`` and the path tried."""
+        ref = str(reference).strip()
+        if ref.startswith("package://"):
+            rest = ref[len("package://"):]
+            name, _, rel = rest.partition("/")
+            if not name or not rel:
+                raise TwinFormatError(f"{where}: mesh {ref!r}: expected package://NAME/PATH")
+            root = self.package_root(name)
+            if root is None:
+                raise TwinFormatError(f"{where}: mesh {ref!r}: package {name!r} not found ({self.where_looked(name)})")
+            path = root / rel
+        elif ref.startswith("file://"):
+            parsed = urlparse(ref)
+            path = Path(unquote(parsed.netloc + parsed.path))
+            if not path.is_absolute():
+                path = self.base / path
+        elif "://" in ref:
+            raise TwinFormatError(f"{where}: mesh {ref!r}: unsupported URI scheme (expected package://, file:// or a path)")
+        else:
+            path = Path(ref)
+            if not path.is_absolute():
+                path = self.base / path
+        if not path.is_file():
+            raise TwinFormatError(f"{where}: mesh {ref!r} not found (tried {path})")
+        return path
+
+
+def _package_in(folder: Path, name: str, depth: int) -> Path | None:
+    """``folder`` itself or a sub-folder up to ``depth`` levels down whose package.xml names ``name``."""
+    if not folder.is_dir():
+        return None
+    level = [folder]
+    for d in range(depth + 1):
+        for f in sorted(level):
+            xml = f / "package.xml"
+            if xml.is_file() and package_name(xml) == name:
+                return f
+        if d == depth:
+            break
+        nxt: list[Path] = []
+        for f in level:
+            try:
+                nxt.extend(c for c in f.iterdir() if c.is_dir() and not c.name.startswith("."))
+            except OSError:
+                continue
+        level = nxt
+    return None

@@ -1,0 +1,109 @@
+"""The same procedural cabinet exported with convex parts and with whole-mesh collision, read
+back as a user's twin in URDF, MJCF and USD: the whole-mesh one is flagged, the convex one not."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from conftest import TWIN_FILES
+from funart.cli import main
+from funart.twins import load_twin
+from funart.twins.check import check_twin, penetration_by_partner
+
+
+@pytest.fixture(scope="module")
+def checked(twin_pair):
+    return {(kind, fmt): check_twin(load_twin(twin_pair[kind] / rel)) for kind in ("convex", "whole") for fmt, rel in TWIN_FILES.items()}
+
+
+@pytest.mark.parametrize("fmt", list(TWIN_FILES))
+def test_whole_mesh_collision_is_a_defect(checked, fmt):
+    tr = checked[("whole", fmt)]
+    assert tr.twin.format == fmt and not tr.ok
+    [obj] = tr.twin.scene.objects
+    assert obj.name == "ns" and [p.name for p in obj.parts] == ["drawer0"]
+    # the carcass' hull swallows the drawer: named, with the measured penetration
+    carcass = [d for d in tr.defects if d.body == "base"]
+    assert len(carcass) == 1 and len(tr.defects) == 1
+    d = carcass[0]
+    assert d.link == "ns__base" and d.convexity.nonconvex and d.convexity.concavity_m > 0.05
+    w = d.worst
+    assert w.partner_link == "ns__drawer0" and w.state == "rest"
+    assert w.hull_penetration_m > 0.1 and w.mesh_penetration_m < 0.5 * w.filled_overlap_m
+    assert "ns__base" in d.message() and "swallows 'ns__drawer0'" in d.message() and "mm penetration at rest" in d.message()
+    # the sweep reports the same penetration for the drawer's joint against the carcass
+    pens = penetration_by_partner(tr)["ns/drawer0"]
+    assert pens["ns__base"] == pytest.approx(w.hull_penetration_m, abs=1e-4)
+    js = tr.report.joint("ns", "drawer0")
+    assert "penetrating_at_rest" in js.flags
+    # the drawer's own mesh is not convex either, but nothing sits in its cavity: a warning only
+    codes = [(x.code, x.where) for x in tr.warnings]
+    assert any(c == "nonconvex_collision" and "ns__drawer0" in where for c, where in codes)
+
+
+@pytest.mark.parametrize("fmt", list(TWIN_FILES))
+def test_convex_parts_are_not_flagged(checked, fmt):
+    tr = checked[("convex", fmt)]
+    assert tr.ok and tr.defects == []
+    assert not [w for w in tr.warnings if w.code == "nonconvex_collision"]
+    assert len(tr.twin.geometry) > 2  # the CoACD pieces, one geom each
+    assert all(not c.nonconvex for c in tr.convexity.values())
+    pens = penetration_by_partner(tr)["ns/drawer0"]
+    assert max(pens.values(), default=0.0) < 0.002  # the convex drawer clears its carcass
+    js = tr.report.joint("ns", "drawer0")
+    assert "penetrating_at_rest" not in js.flags and js.free_fraction == 1.0
+
+
+def test_formats_agree(checked):
+    """URDF, MJCF and USD of one export read into the same joint and the same verdicts."""
+    for kind in ("convex", "whole"):
+        joints = [checked[(kind, f)].twin.scene.objects[0].part("drawer0").joint for f in TWIN_FILES]
+        for j in joints[1:]:
+            assert j.type == joints[0].type and j.limits == pytest.approx(joints[0].limits, abs=1e-6)
+            assert j.axis == pytest.approx(joints[0].axis, abs=1e-6)
+        pens = [penetration_by_partner(checked[(kind, f)])["ns/drawer0"].get("ns__base", 0.0) for f in TWIN_FILES]
+        assert max(pens) - min(pens) < 1e-3
+
+
+def test_check_cli_exit_codes_and_files(twin_pair, tmp_path, capsys):
+    rc = main(["check", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "--out", str(tmp_path / "whole"), "--quiet", "--no-pictures"])
+    out = capsys.readouterr().out
+    assert rc == 1 and "1 defect(s)" in out and "defect: link 'ns__base'" in out
+    report = json.loads((tmp_path / "whole" / "twin.json").read_text())
+    assert report["schema"] == "funart.twin_check" and not report["ok"] and report["collision"] == "source"
+    [row] = report["joints"]
+    assert row["joint"] == "ns/drawer0" and row["partners"][0]["link"] == "ns__base" and row["partners"][0]["rest_penetration_m"] > 0.1
+    assert "## Your model: ns.urdf (urdf)" in (tmp_path / "whole" / "summary.md").read_text()
+    rc = main(["check", str(twin_pair["convex"] / TWIN_FILES["usd"]), "--out", str(tmp_path / "convex"), "--quiet", "--no-pictures",
+               "--plan", "ns/drawer0=0.15"])
+    out = capsys.readouterr().out
+    assert rc == 0 and "0 defect(s)" in out and "plan ns/drawer0 -> 0.15: free" in out
+
+
+def test_plan_cli_on_a_twin(twin_pair, capsys):
+    # the joint's own name works as well as the part name; 0.15 m out is free in both twins
+    assert main(["plan", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "ns/ns__drawer0=0.15", "--quiet"]) == 0
+    assert "ns/drawer0 -> 0.15: free" in capsys.readouterr().out
+    assert main(["plan", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "ns/nope=0.1", "--quiet"]) == 2
+    assert "no part, link or joint 'nope'" in capsys.readouterr().err
+
+
+def test_import_keeps_the_collision_as_given(twin_pair, tmp_path, capsys):
+    assert main(["assets", "import", str(twin_pair["whole"] / TWIN_FILES["mjcf"]), "--out", str(tmp_path), "--no-preview"]) == 0
+    folder = tmp_path / "ns"
+    assert (folder / "scene_graph.json").is_file() and (folder / "collision" / "collision.json").is_file()
+    assert "not convex" in capsys.readouterr().out
+    twin = load_twin(folder)
+    assert twin.format == "folder" and sorted(twin.geometry) == ["ns__base__hull0", "ns__drawer0__hull0"]
+    tr = check_twin(twin)
+    assert [d.body for d in tr.defects] == ["base"]
+    # --redecompose checks FunArt's decomposition of the visual meshes instead: no defect, and
+    # the folder's own (whole-mesh) collision is only reported as not convex
+    rc = main(["check", str(folder), "--out", str(tmp_path / "re"), "--quiet", "--no-pictures", "--redecompose", "--fast-collision",
+               "--cache", str(twin_pair["whole"].parent / "coacd")])
+    assert rc == 0
+    report = json.loads((tmp_path / "re" / "twin.json").read_text())
+    assert report["collision"] == "redecomposed" and report["defects"] == []
+    assert sum(w["code"] == "nonconvex_collision" for w in report["warnings"]) == 2

@@ -1,0 +1,164 @@
+"""URDF twins: mesh references (package://, file://, relative), missing meshes, limits, units,
+FIE links, unsafe XML: each a one-line error or a named warning."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from funart.cli import main
+from funart.errors import TwinFormatError
+from funart.twins import load_twin
+from funart.twins.check import check_twin
+from funart.twins.paths import PackageResolver, parse_package_dirs
+from twin_helpers import box_cabinet_urdf, drawer_front
+
+
+def codes(twin) -> dict[str, list[str]]:
+    out: dict[str, list[str]] = {}
+    for w in twin.warnings:
+        out.setdefault(w.code, []).append(f"{w.where}: {w.message}")
+    return out
+
+
+def test_box_cabinet_reads_and_checks_clean(tmp_path):
+    twin = load_twin(box_cabinet_urdf(tmp_path))
+    [obj] = twin.scene.objects
+    assert obj.name == "boxcab" and [p.name for p in obj.parts] == ["drawer"]
+    drawer = obj.part("drawer")
+    assert drawer.label == "drawer" and drawer.joint.type == "prismatic" and drawer.joint.limits == (0.0, 0.2)
+    assert drawer.joint.axis == pytest.approx((0.0, -1.0, 0.0))
+    # the fixed "drawer_handle" link is a FIE of the drawer: its faces on the drawer's mesh, its box on its body
+    [fie] = drawer.fies
+    assert fie.name == "drawer_handle" and fie.label == "handle"
+    assert np.all(drawer.mesh.triangles_center[fie.face_indices][:, 1] < -0.15)
+    assert len(twin.collision.hulls("boxcab", "drawer")) == 3 and len(twin.collision.hulls("boxcab", "base")) == 5
+    assert twin.warnings == [] and twin.joints == {"boxcab/drawer": "drawer_slide"}
+    tr = check_twin(twin)
+    assert tr.ok and tr.report.joint("boxcab", "drawer").free_fraction == 1.0
+
+
+def test_missing_mesh_is_one_line_naming_link_and_path(tmp_path, capsys):
+    urdf = box_cabinet_urdf(tmp_path, front_uri="meshes/nope.obj")
+    with pytest.raises(TwinFormatError) as exc:
+        load_twin(urdf)
+    msg = str(exc.value)
+    assert "\n" not in msg and "link 'drawer'" in msg and "'meshes/nope.obj' not found" in msg and str(tmp_path / "meshes" / "nope.obj") in msg
+    assert main(["check", str(urdf), "--out", str(tmp_path / "out"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.count("\n") == 0 and err.startswith("funart check: error: boxcab.urdf: link 'drawer' visual mesh") and not (tmp_path / "out").exists()
+
+
+def test_package_paths(tmp_path, monkeypatch):
+    pkg = tmp_path / "ws" / "src" / "cab_description"
+    (pkg / "urdf").mkdir(parents=True)
+    (pkg / "package.xml").write_text('<?xml version="1.0"?>\n<package format="3"><name>cab_description</name><version>0.1.0</version></package>\n')
+    urdf = box_cabinet_urdf(pkg / "urdf", front_uri="package://cab_description/meshes/front.obj", write_front=False)
+    from twin_helpers import write_obj
+
+    write_obj(pkg / "meshes" / "front.obj", drawer_front())
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    # 1. a package.xml above the URDF
+    twin = load_twin(urdf)
+    assert twin.geometry["boxcab__drawer__hull0"].path == str(pkg / "meshes" / "front.obj")
+    assert twin.geometry["boxcab__drawer__hull0"].file == "package://cab_description/meshes/front.obj"
+    # 2. a URDF elsewhere: ROS_PACKAGE_PATH, or --package-dir
+    other = tmp_path / "elsewhere"
+    other.mkdir()
+    moved = other / "boxcab.urdf"
+    moved.write_text(urdf.read_text())
+    with pytest.raises(TwinFormatError, match=r"package 'cab_description' not found \(no package.xml named 'cab_description' .*ROS_PACKAGE_PATH unset; give --package-dir cab_description=PATH"):
+        load_twin(moved)
+    monkeypatch.setenv("ROS_PACKAGE_PATH", str(tmp_path / "ws" / "src"))
+    assert load_twin(moved).geometry["boxcab__drawer__hull0"].path == str(pkg / "meshes" / "front.obj")
+    monkeypatch.delenv("ROS_PACKAGE_PATH")
+    assert load_twin(moved, parse_package_dirs([f"cab_description={pkg}"])).geometry["boxcab__drawer__hull0"].path == str(pkg / "meshes" / "front.obj")
+    assert main(["check", str(moved), "--out", str(tmp_path / "out"), "--quiet", "--no-pictures", "--package-dir", f"cab_description={pkg}"]) == 0
+    with pytest.raises(TwinFormatError, match="expected NAME=PATH"):
+        parse_package_dirs(["cab_description"])
+
+
+def test_file_uri_and_relative_paths(tmp_path):
+    resolver = PackageResolver(tmp_path, {}, {})
+    (tmp_path / "m").mkdir()
+    (tmp_path / "m" / "a b.obj").write_text("v 0 0 0\n")
+    assert resolver.resolve("m/a b.obj", "x") == tmp_path / "m" / "a b.obj"
+    assert resolver.resolve(f"file://{tmp_path}/m/a%20b.obj", "x") == tmp_path / "m" / "a b.obj"
+    with pytest.raises(TwinFormatError, match="unsupported URI scheme"):
+        resolver.resolve("http://example.com/a.obj", "x")
+    urdf = box_cabinet_urdf(tmp_path / "cab", front_uri=f"file://{tmp_path / 'cab' / 'meshes' / 'front.obj'}")
+    assert load_twin(urdf).geometry["boxcab__drawer__hull0"].kind == "mesh"
+
+
+def test_joint_without_limits(tmp_path):
+    # a prismatic joint without <limit>: named warning, swept over +- its extent along the axis
+    twin = load_twin(box_cabinet_urdf(tmp_path / "a", drawer_limit=None))
+    [msg] = codes(twin)["joint_without_limits"]
+    j = twin.scene.objects[0].part("drawer").joint
+    assert "joint 'drawer_slide'" in msg and j.type == "prismatic" and j.lower == -j.upper and 0.25 < j.upper < 0.35
+    assert "boxcab/drawer" in twin.spans
+    tr = check_twin(twin)  # pushed in, the drawer hits the carcass' back panel
+    js = tr.report.joint("boxcab", "drawer")
+    assert js.lower == j.lower and js.first_contact_lower is not None and js.first_contact_lower.partner == "boxcab__base"
+    assert tr.to_dict()["joints"][0]["span"] == twin.spans["boxcab/drawer"]
+    # a revolute joint without <limit>: a continuous joint, a full turn
+    twin = load_twin(box_cabinet_urdf(tmp_path / "b", drawer_limit=None, drawer_type="revolute"))
+    assert "full turn" in codes(twin)["joint_without_limits"][0]
+    assert twin.scene.objects[0].part("drawer").joint.type == "continuous"
+    # <limit> without lower / upper is [0, 0] in URDF: cannot move, not checked
+    twin = load_twin(box_cabinet_urdf(tmp_path / "c", drawer_limit='<limit effort="1" velocity="1"/>'))
+    [msg] = codes(twin)["joint_zero_range"]
+    assert "[0, 0]" in msg and "not checked" in msg and twin.not_checked == {"boxcab/drawer": "range [0, 0] m"}
+    tr = check_twin(twin)
+    assert tr.report.joints == [] and tr.report.objects[0].skipped == {"drawer": "not checked: range [0, 0] m"}
+    # a range without the rest pose: swept over the range and rest, named
+    twin = load_twin(box_cabinet_urdf(tmp_path / "d", drawer_limit='<limit lower="0.05" upper="0.2" effort="1" velocity="1"/>'))
+    assert "rest_outside_limits" in codes(twin) and twin.scene.objects[0].part("drawer").joint.limits == (0.0, 0.2)
+
+
+def test_mesh_in_millimetres_is_named(tmp_path):
+    front_mm = drawer_front()
+    front_mm.vertices *= 1000.0  # exported from CAD in mm, referenced without a scale
+    twin = load_twin(box_cabinet_urdf(tmp_path / "mm", front_mesh=front_mm))
+    [msg] = codes(twin)["mesh_unit"]
+    assert "link 'drawer' mesh 'meshes/front.obj'" in msg and "millimetres" in msg and 'scale="0.001' in msg
+    # with the scale the same file is fine
+    twin = load_twin(box_cabinet_urdf(tmp_path / "scaled", front_mesh=front_mm, scale="0.001 0.001 0.001"))
+    assert "mesh_unit" not in codes(twin)
+    assert twin.geometry["boxcab__drawer__hull0"].mesh.extents.max() < 0.5
+
+
+def test_unsafe_or_broken_xml_is_refused(tmp_path):
+    bomb = tmp_path / "bomb.urdf"
+    bomb.write_text('<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<robot name="&b;"><link name="x"/></robot>\n')
+    with pytest.raises(TwinFormatError, match="refused unsafe XML"):
+        load_twin(bomb)
+    broken = tmp_path / "broken.urdf"
+    broken.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(TwinFormatError, match="not well-formed XML"):
+        load_twin(broken)
+    two_roots = tmp_path / "two.urdf"
+    two_roots.write_text("<robot name='x'><link name='a'/><link name='b'/></robot>")
+    with pytest.raises(TwinFormatError, match=r"expected one root link .*\['a', 'b'\]"):
+        load_twin(two_roots)
+    (tmp_path / "robot.urdf.xacro").write_text("<robot/>")
+    with pytest.raises(TwinFormatError, match="expand it first"):
+        load_twin(tmp_path / "robot.urdf.xacro")
+
+
+def test_revolute_door_sweeps_like_funart_scenes(tmp_path):
+    """A hinged door in a hand-written URDF: opening outward is free, inward it hits the carcass."""
+    urdf = tmp_path / "door.urdf"
+    urdf.write_text("""<robot name="cupboard">
+  <link name="body"><collision><origin xyz="0 0.25 0.5"/><geometry><box size="0.6 0.5 1.0"/></geometry></collision></link>
+  <link name="door"><collision><origin xyz="0.3 -0.01 0"/><geometry><box size="0.6 0.02 1.0"/></geometry></collision></link>
+  <joint name="hinge" type="revolute"><parent link="body"/><child link="door"/><origin xyz="-0.3 -0.002 0.5"/><axis xyz="0 0 1"/>
+    <limit lower="-1.5" upper="1.5" effort="1" velocity="1"/></joint>
+</robot>""")
+    tr = check_twin(load_twin(urdf))
+    js = tr.report.joint("cupboard", "door")
+    assert js.joint_type == "revolute" and js.free_range[0] == pytest.approx(-1.5) and js.free_range[1] < 0.1
+    assert "wrong_range" in js.flags and js.first_contact_upper.partner == "cupboard__base"
+    assert math.isclose(js.upper, 1.5)
