@@ -64,10 +64,25 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
     from funart.sim_check.report import write_report
     from funart.twins.check import check_twin, twin_markdown
 
+    refused = [flag for flag, on in (("--write-scene", args.write_scene), ("--clip-ranges", args.clip_ranges), ("--resolve-direction", args.resolve_direction),
+                                     ("--score-ground-truth", args.score_ground_truth), ("--fusion", args.fusion is not None)) if on]
+    if refused:
+        from funart.errors import ConfigError
+
+        raise ConfigError(f"{' '.join(refused)}: not for a twin, which is checked as given (its joints are no predictions); "
+                          "funart assets import makes it a scene folder")
     twin = load(args)
     tr = check_twin(twin, _config(args, sweep), obstacles=obstacles, cache_dir=args.cache, progress=not args.quiet)
     plans = []
     with atomic_output_dir(args.out) as tmp:
+        if args.swept_volumes:
+            from funart.sim_check.plan import swept_volume
+            from funart.sim_check.runner import model_interval
+
+            for js in tr.report.joints:
+                sv = swept_volume(tr.sim, js.object, js.part, *model_interval(tr.sim, twin.scene, js))
+                (tmp / "swept").mkdir(exist_ok=True)
+                sv.mesh.export(tmp / "swept" / f"{js.object}__{js.part}.stl")
         write_report(tr.report, twin.scene, tmp, pictures=not args.no_pictures, extra_markdown=twin_markdown(tr))
         atomic_write_text(tmp / "twin.json", json.dumps(tr.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
         for text in args.plan:

@@ -1,6 +1,8 @@
 """A read source file -> a ``Twin``: FunArt objects, the source collision geometry, named warnings.
 
-One object per ``SourceModel``; its frame is the root link's frame at rest. Every other link is a
+One object per ``SourceModel``; its frame is the root link's frame at rest (when that frame's z is
+the world's up; else the world's axes at the root's origin, e.g. a Y-up USD stage's root body,
+since object frames are Z up: ../shared/CONVENTIONS.md). Every other link is a
 body (a ``Part``) with the joint that carries it, except links that are functional elements:
 a link whose name (or joint's name) says handle / knob / button / switch and that is *fixed* to
 its parent becomes a FIE of its parent (its visual faces, its collision geometry on the
@@ -143,7 +145,10 @@ class _ModelBuilder:
         self.source, self.model, self.obj_name, self.prefix = source, model, obj_name, prefix
         self.category, self.config, self.cache_dir = category, collision_config, cache_dir
         self.warnings: list[TwinWarning] = []
-        self.T_world_obj = np.asarray(model.links[model.root].T_world_link, dtype=np.float64)
+        T = np.asarray(model.links[model.root].T_world_link, dtype=np.float64).copy()
+        if T[2, 2] < 1.0 - 1e-6:  # FunArt's object frames are Z up: keep only the root's origin
+            T[:3, :3] = np.eye(3)
+        self.T_world_obj = T
         self.T_obj_world = np.linalg.inv(self.T_world_obj)
         self.joint_of = {j.child: j for j in model.joints}
         self.children: dict[str, list[SourceJoint]] = {}

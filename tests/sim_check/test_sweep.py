@@ -252,3 +252,21 @@ def test_an_arena_past_the_limit_is_a_clear_error(monkeypatch):
     sim = _crowded_slider(1 << 20)
     with pytest.raises(SimCheckError, match="more than 0 GiB of MuJoCo arena|fewer convex parts"):
         sim.collide()
+
+
+def test_penetration_per_partner():
+    """Every overlapping pair is kept: its overlap at rest, its deepest overlap and where, its excess."""
+    sim = slider_model(z0=-0.003)  # sunk 3 mm into the plate at rest, slides into the stop at x = 0.45
+    s = sweep_joint(sim, "o", "cube", 0.0, 0.6)
+    pairs = {(p.geom, p.partner_geom): p for p in s.penetrations}
+    plate = pairs[("o__cube__hull0", "o__base__hull0")]
+    assert plate.rest_m == pytest.approx(0.003, abs=1e-6) and plate.max_m == pytest.approx(0.003, abs=1e-6) and plate.excess_m < 1e-6
+    stop = pairs[("o__cube__hull0", "o__base__hull1")]
+    assert stop.rest_m == 0.0 and stop.partner == "o__base" and stop.partner_class == "parent"
+    assert stop.max_m == pytest.approx(stop.excess_m) and stop.max_m > 0.05 and 0.45 < stop.value < 0.6
+    # per partner body: the deepest pair, with the largest rest overlap of that body's pairs
+    [base] = s.partners()
+    assert base.partner == "o__base" and base.max_m == stop.max_m and base.rest_m == pytest.approx(0.003, abs=1e-6)
+    assert s.to_dict()["partners"][0]["max_m"] == stop.max_m
+    # expressed for the opposite axis, the values flip with the sweep
+    assert s.negated().partners()[0].value == -stop.value

@@ -162,3 +162,12 @@ def test_revolute_door_sweeps_like_funart_scenes(tmp_path):
     assert js.joint_type == "revolute" and js.free_range[0] == pytest.approx(-1.5) and js.free_range[1] < 0.1
     assert "wrong_range" in js.flags and js.first_contact_upper.partner == "cupboard__base"
     assert math.isclose(js.upper, 1.5)
+
+
+def test_check_cli_options_on_a_twin(tmp_path, capsys):
+    urdf = box_cabinet_urdf(tmp_path / "cab")
+    rc = main(["check", str(urdf), "--out", str(tmp_path / "out"), "--quiet", "--no-pictures", "--swept-volumes"])
+    assert rc == 0 and (tmp_path / "out" / "swept" / "boxcab__drawer.stl").is_file()
+    capsys.readouterr()
+    assert main(["check", str(urdf), "--out", str(tmp_path / "out2"), "--quiet", "--clip-ranges"]) == 2
+    assert "--clip-ranges: not for a twin" in capsys.readouterr().err and not (tmp_path / "out2").exists()
