@@ -1,6 +1,7 @@
 """A read source file -> a ``Twin``: FunArt objects, the source collision geometry, named warnings.
 
-One object per ``SourceModel``; its frame is the root link's frame at rest (when that frame's z is
+One object per body that a scene-like root holds by a fixed joint (``split_models``), else one per
+``SourceModel``; its frame is the root link's frame at rest (when that frame's z is
 the world's up; else the world's axes at the root's origin, e.g. a Y-up USD stage's root body,
 since object frames are Z up: ../shared/CONVENTIONS.md). Every other link is a
 body (a ``Part``) with the joint that carries it, except links that are functional elements:
@@ -21,7 +22,9 @@ Joints (never clamped silently; each case is a named warning, ``Twin.spans`` / `
 - a range that does not contain the rest pose: swept over [min(lower, 0), max(upper, 0)];
 - floating, planar, ball joints and the like: kept fixed, "not checked".
 
-Units: a mesh whose extent exceeds ``MAX_EXTENT_M``, or ``JOINT_RATIO`` times the spread of the
+Flat collision meshes (thinner than ``CollisionConfig.min_thickness_m``: MuJoCo's compiler refuses
+them) are checked as their hull thickened to that thickness, or left out when they are needles
+(``flat_collision``). Units: a mesh whose extent exceeds ``MAX_EXTENT_M``, or ``JOINT_RATIO`` times the spread of the
 joint geometry (joint origins, prismatic travel), or differs from the median element of its
 object by ``ELEMENT_RATIO``, is reported as ``mesh_unit`` with the likely unit (mm, cm, inch);
 it is checked as given.
@@ -38,7 +41,7 @@ import numpy as np
 import trimesh
 
 from funart.errors import TwinFormatError
-from funart.export.collision import CollisionConfig, CollisionResult, SceneCollision, decompose_mesh
+from funart.export.collision import CollisionConfig, CollisionResult, SceneCollision, clean_hull, decompose_mesh, principal_extents
 from funart.export.names import hull_name
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Joint, Part, SceneGraph, sanitize_name
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceModel, Twin, TwinWarning
@@ -280,8 +283,9 @@ class _ModelBuilder:
         unit = "rad" if kind == "revolute" else "m"
         if j.limits is None:
             if kind == "revolute":
+                what = "a revolute joint without limits" if self.source.format == "urdf" else f"an unlimited hinge ({self.source.format.upper()} has no continuous type)"
                 twin.spans[where] = "no limits: swept as a continuous joint over a full turn [-pi, pi]"
-                self.warnings.append(TwinWarning("joint_without_limits", w, f"a revolute joint without limits: {twin.spans[where]}"))
+                self.warnings.append(TwinWarning("joint_without_limits", w, f"{what}: swept as a continuous joint over a full turn [-pi, pi]"))
                 return Joint("continuous", tuple(axis), tuple(origin), parent=parent)
             span = float(np.ptp(moving @ axis)) if len(moving) else 0.0
             if span <= 0:
@@ -289,7 +293,7 @@ class _ModelBuilder:
                 self.warnings.append(TwinWarning("joint_without_limits", w, "a prismatic joint without limits or geometry: not checked"))
                 return Joint("fixed", tuple(axis), tuple(origin), parent=parent)
             twin.spans[where] = f"no limits: swept over [-{span:.4g}, {span:.4g}] m (the moving geometry's extent along the axis)"
-            self.warnings.append(TwinWarning("joint_without_limits", w, f"a prismatic joint without limits: {twin.spans[where]}"))
+            self.warnings.append(TwinWarning("joint_without_limits", w, f"a prismatic joint without limits: {twin.spans[where][len('no limits: '):]}"))
             return Joint("prismatic", tuple(axis), tuple(origin), -span, span, parent)
         lo, hi = j.limits
         if hi - lo <= 0:
@@ -304,6 +308,18 @@ class _ModelBuilder:
             lo, hi = new
         return Joint(kind, tuple(axis), tuple(origin), float(lo), float(hi), parent)
 
+    def _collidable(self, g: SourceGeometry) -> trimesh.Trimesh | None:
+        """The element as given, or, when it is flat (MuJoCo refuses to build its hull), its hull
+        thickened to ``min_thickness_m`` (or nothing, for a needle), with a named warning."""
+        ext, _ = principal_extents(g.mesh.vertices)
+        if ext[0] >= self.config.min_thickness_m:
+            return g.mesh
+        hull, note = clean_hull(g.mesh.vertices, self.config.min_thickness_m)
+        what = "left out" if hull is None else f"checked as its hull thickened to {1000 * self.config.min_thickness_m:g} mm"
+        self.warnings.append(TwinWarning("flat_collision", f"link {g.link!r} collision mesh {g.label!r}",
+                                         f"flat ({1000 * ext[0]:.3g} mm thick): MuJoCo cannot build its convex hull; {what}"))
+        return hull
+
     def _collision(self, twin: Twin, obj: ArticulatedObject, body: str, geoms: list[SourceGeometry], visuals: list[SourceGeometry]) -> None:
         hulls: list[trimesh.Trimesh] = []
         notes: list[str] = []
@@ -314,8 +330,10 @@ class _ModelBuilder:
                 self.warnings.append(TwinWarning("collision_approximation", f"link {g.link!r} collider {g.name!r}", notes[-1].split(": ", 1)[1]))
                 pieces = result.hulls
             else:
-                pieces = [g.mesh]
+                pieces = [self._collidable(g)]
             for piece in pieces:
+                if piece is None:
+                    continue
                 twin.geometry[hull_name(obj.name, body, len(hulls))] = replace(g, mesh=piece)
                 hulls.append(piece)
         if not hulls and visuals:
@@ -324,28 +342,41 @@ class _ModelBuilder:
         twin.collision.results[(obj.name, body)] = CollisionResult(hulls, "source", notes)
 
 
-def trim_empty_root(model: SourceModel) -> SourceModel:
-    """Drop a root without geometry that holds exactly one body by a fixed joint (a URDF "world"
-    link, MuJoCo's empty world body, a USD stage's world): that body becomes the root."""
-    while True:
-        root = model.links[model.root]
-        out = [j for j in model.joints if j.parent == model.root]
-        if root.visuals or root.collisions or len(out) != 1 or out[0].type != "fixed":
-            return model
-        child = out[0].child
-        links = {k: v for k, v in model.links.items() if k != model.root}
-        model = replace(model, root=child, links=links, joints=[j for j in model.joints if j is not out[0]])
+def _subtree(model: SourceModel, root: str, name: str) -> SourceModel:
+    keep, stack = set(), [root]
+    while stack:
+        link = stack.pop()
+        keep.add(link)
+        stack.extend(j.child for j in model.joints if j.parent == link)
+    return SourceModel(name, root, {k: v for k, v in model.links.items() if k in keep}, [j for j in model.joints if j.child in keep and j.parent in keep])
+
+
+def split_models(model: SourceModel) -> list[SourceModel]:
+    """The objects of one source tree. A root that holds bodies only by fixed joints is a scene
+    (a URDF "world" link, MuJoCo's world body, a USD stage): each such body becomes an object,
+    and the root's own geometry (a floor, walls), if any, one more static object. A root without
+    geometry that holds a single body is dropped (that body is the object)."""
+    root = model.links[model.root]
+    out = [j for j in model.joints if j.parent == model.root]
+    has_geometry = bool(root.visuals or root.collisions)
+    if not out or any(j.type != "fixed" for j in out) or (len(out) == 1 and has_geometry):
+        return [model]
+    if len(out) == 1:
+        return split_models(_subtree(model, out[0].child, model.name))
+    models = [m for j in out for m in split_models(_subtree(model, j.child, j.child))]
+    if has_geometry:
+        models.append(SourceModel(model.root, model.root, {model.root: root}, []))
+    return models
 
 
 def build_twin(source: SourceFile, category: str = "object", collision_config: CollisionConfig | None = None,
                cache_dir: Path | None = None) -> Twin:
     """The ``Twin`` of a read file (see the module docstring); ``collision_config`` / ``cache_dir``
     only for USD colliders that ask for a convex decomposition."""
-    objects_names = _Names()
+    objects_names = _Names({"room", "obstacle"})  # geom-name prefixes of the MuJoCo naming contract (funart.sim_check.model)
     twin = Twin(source.path, source.format, SceneGraph(sanitize_name(source.path.stem)), SceneCollision(), warnings=list(source.warnings))
     objects = []
-    for model in source.models:
-        model = trim_empty_root(model)
+    for model in [m for top in source.models for m in split_models(top)]:
         text, prefix = _object_and_prefix(model)
         builder = _ModelBuilder(source, model, objects_names.unique(text), prefix, category, collision_config or CollisionConfig(), cache_dir)
         objects.append(builder.build(twin))

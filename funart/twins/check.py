@@ -224,7 +224,9 @@ def build_twin_sim(twin: Twin, collision: SceneCollision, config: CheckConfig, o
     from funart.export.mjcf import MjcfOptions, build_mjspec
     from funart.sim_check.model import SimModel
 
-    spec = build_mjspec(twin.scene, collision, options=MjcfOptions(include_room=config.include_room, max_hull_vertices=-1 if as_given else 64))
+    # the sweeps are kinematic: mass properties of open or flat source meshes (numpy warnings) do not matter
+    with np.errstate(divide="ignore", invalid="ignore"):
+        spec = build_mjspec(twin.scene, collision, options=MjcfOptions(include_room=config.include_room, max_hull_vertices=-1 if as_given else 64))
     return SimModel(spec, config.sweep.probe_m, tuple(obstacles))
 
 

@@ -28,10 +28,12 @@ WARNING_CODES: dict[str, str] = {
     "unsupported_joint": "a joint type FunArt does not sweep (floating, planar, ball, several joints on one body): not checked",
     "floating_base": "the root body has a free / floating joint: welded at its rest pose",
     "mimic_joint": "a mimic joint: swept on its own (the coupling is not modelled)",
+    "axis_not_unit": "a joint axis that is not a unit vector: normalised, as MuJoCo and the URDF spec do",
     "mesh_unit": "a mesh whose size does not fit the joint geometry: probably in another unit (mm, cm, inch) without a scale",
     "no_collision": "a body without collision geometry: nothing of it can collide",
     "collision_approximation": "a USD collider approximation FunArt reproduces differently (see funart.twins.usd)",
     "unsupported_geometry": "collision geometry FunArt cannot turn into a mesh (height field, SDF): left out",
+    "flat_collision": "a flat collision mesh MuJoCo cannot build a hull of: checked thickened to 1 mm (needles are left out)",
     "nonconvex_collision": "a collision mesh that is not convex: MuJoCo collides its convex hull, which fills its cavities",
 }
 

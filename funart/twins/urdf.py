@@ -8,7 +8,8 @@ from the root link (q = 0 everywhere); a joint's axis is given in the child link
 
 URDF facts kept on purpose: a ``<limit>`` without ``lower`` / ``upper`` means [0, 0] (the URDF
 spec's defaults), a revolute / prismatic joint without ``<limit>`` has no limits (reported by
-``funart.twins.build``), the axis defaults to (1, 0, 0).
+``funart.twins.build``), the axis defaults to (1, 0, 0) and is normalised (the spec asks for a
+unit vector; MuJoCo normalises, yourdfpy does not: ``axis_not_unit`` names it).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import numpy as np
 
 from funart.errors import TwinFormatError
 from funart.twins import meshes
-from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel
+from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
 from funart.twins.paths import PackageResolver
 
 log = logging.getLogger(__name__)
@@ -139,7 +140,7 @@ def read_urdf(path: str | Path, package_dirs: dict[str, Path] | None = None, env
         sl.collisions = [reader.element(name, "collision", i, c, T[name]) for i, c in enumerate(link.collisions)]
         source_links[name] = sl
 
-    joints = []
+    joints, warnings = [], []
     for j in robot.joints:
         Tc = T[j.child]
         axis = np.asarray(j.axis if j.axis is not None else (1.0, 0.0, 0.0), dtype=np.float64)
@@ -153,9 +154,12 @@ def read_urdf(path: str | Path, package_dirs: dict[str, Path] | None = None, env
             if not (np.isfinite(lo) and np.isfinite(hi)) or lo > hi:
                 raise TwinFormatError(f"{path}: joint {j.name!r}: <limit lower={lo} upper={hi}>: expected finite lower <= upper")
             limits = (lo, hi)
+        if j.type in ("revolute", "continuous", "prismatic") and abs(norm - 1.0) > 1e-6:
+            warnings.append(TwinWarning("axis_not_unit", f"joint {j.name!r}", f"<axis xyz=\"{' '.join(f'{v:g}' for v in axis)}\"> has length {norm:.4g}: "
+                                        f"normalised, as MuJoCo does (tools that do not normalise move the part {norm:.4g}x as far)"))
         joints.append(SourceJoint(
             j.name, j.type, j.parent, j.child,
             axis=Tc[:3, :3] @ (axis / norm if norm > 0 else axis), origin=Tc[:3, 3].copy(), limits=limits,
             mimic=None if j.mimic is None else j.mimic.joint,
         ))
-    return SourceFile(path, "urdf", [SourceModel(robot.name or path.stem, root, source_links, joints)])
+    return SourceFile(path, "urdf", [SourceModel(robot.name or path.stem, root, source_links, joints)], warnings)

@@ -48,24 +48,27 @@ def _mjcf(tmp_path, front="front.obj"):
 
 def test_mjcf_twin(tmp_path):
     twin = load_twin(_mjcf(tmp_path))
-    [obj] = twin.scene.objects
-    assert obj.name == "kitchen_unit" and [p.name for p in obj.parts] == ["carcass", "drawer", "lid", "ball"]
-    assert obj.part("carcass").joint.type == "fixed" and len(twin.collision.hulls(obj.name, "base")) == 1  # the floor
+    # the world holds the carcass and the ball by no joint / a free joint: each is an object, the floor a third
+    objects = {o.name: o for o in twin.scene.objects}
+    assert sorted(objects) == ["ball", "carcass", "world"] and twin.scene.name == "unit"
+    obj = objects["carcass"]
+    assert [p.name for p in obj.parts] == ["drawer", "lid"] and obj.T_world_obj[:3, 3] == pytest.approx((0.5, 0.0, 0.0))
+    assert len(twin.collision.hulls("world", "base")) == 1 and len(twin.collision.hulls("carcass", "base")) == 5
     drawer = obj.part("drawer").joint
     assert drawer.type == "prismatic" and drawer.limits == pytest.approx((0.0, 0.18))  # range - ref
-    assert drawer.axis == pytest.approx((0.0, -1.0, 0.0)) and drawer.parent == "carcass"
+    assert drawer.axis == pytest.approx((0.0, -1.0, 0.0)) and drawer.parent == "base"
     # the mesh geom keeps its file; the box with contype = conaffinity = 0 is visual only
     [front] = [g for g in twin.geometry.values() if g.link == "drawer"]
     assert front.kind == "mesh" and front.file == "front.obj" and front.name == "front_geom"
-    assert front.mesh.bounds[0][0] == pytest.approx(0.5 - 0.2 + 0.018, abs=1e-6)  # at the body's place in the world
+    assert front.mesh.bounds[0][0] == pytest.approx(-0.2 + 0.018, abs=1e-6)  # object frame: the carcass body's
     lid = obj.part("lid").joint
-    assert lid.type == "continuous" and lid.origin == pytest.approx((0.5, 0.15, 0.31))
+    assert lid.type == "continuous" and lid.origin == pytest.approx((0.0, 0.15, 0.31))
     warn = {w.code: w for w in twin.warnings}
-    assert "full turn" in warn["joint_without_limits"].message and warn["joint_without_limits"].where == "joint 'lid_hinge'"
+    assert "unlimited hinge" in warn["joint_without_limits"].message and warn["joint_without_limits"].where == "joint 'lid_hinge'"
     assert warn["floating_base"].where == "body 'ball'"
     tr = check_twin(twin)
-    assert tr.ok and tr.report.joint("kitchen_unit", "drawer").free_fraction == 1.0
-    lid_sweep = tr.report.joint("kitchen_unit", "lid")
+    assert tr.ok and tr.report.joint("carcass", "drawer").free_fraction == 1.0
+    lid_sweep = tr.report.joint("carcass", "lid")
     assert lid_sweep.lower == pytest.approx(-math.pi) and lid_sweep.free_fraction < 1.0  # closing it drives it into the carcass
 
 

@@ -107,3 +107,29 @@ def test_import_keeps_the_collision_as_given(twin_pair, tmp_path, capsys):
     report = json.loads((tmp_path / "re" / "twin.json").read_text())
     assert report["collision"] == "redecomposed" and report["defects"] == []
     assert sum(w["code"] == "nonconvex_collision" for w in report["warnings"]) == 2
+
+
+def test_exported_scene_splits_into_its_objects(tmp_path):
+    """A FunArt scene export (two objects and a room) read back as a twin: one object per body
+    the world holds by a fixed joint, the same joints in every format, the room a static object."""
+    from funart.export.bundle import export_scene
+    from funart.export.collision import CollisionResult, SceneCollision
+    from funart.export.fixtures import demo_scene
+
+    scene = demo_scene()
+    collision = SceneCollision()
+    for obj in scene.objects:  # box assemblies: every connected component is convex
+        for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]:
+            collision.results[(obj.name, body)] = CollisionResult([c.convex_hull for c in mesh.split(only_watertight=False)], "none")
+    export_scene(scene, collision, tmp_path, validate=False, agreement=False)
+    swept = {}
+    for fmt, rel in (("urdf", "urdf/scene.urdf"), ("mjcf", "mjcf/scene.xml"), ("usd", "usd/scene.usda")):
+        twin = load_twin(tmp_path / rel)
+        names = {o.name: sorted(p.name for p in o.parts) for o in twin.scene.objects}
+        assert names["cab"] == sorted(p.name for p in scene.object("cab").parts) and names["flapbox"] == ["flap"]
+        static = [n for n in names if n not in ("cab", "flapbox")]
+        assert len(static) == 1 and names[static[0]] == [] and static[0] != "room"  # "room" is a MuJoCo geom prefix
+        tr = check_twin(twin)
+        swept[fmt] = sorted((j.object, j.part, j.joint_type) for j in tr.report.joints)
+        assert tr.ok
+    assert swept["urdf"] == swept["mjcf"] == swept["usd"] and len(swept["urdf"]) == 4

@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+import trimesh
 
 from funart.cli import main
 from funart.errors import TwinFormatError
@@ -171,3 +172,20 @@ def test_check_cli_options_on_a_twin(tmp_path, capsys):
     capsys.readouterr()
     assert main(["check", str(urdf), "--out", str(tmp_path / "out2"), "--quiet", "--clip-ranges"]) == 2
     assert "--clip-ranges: not for a twin" in capsys.readouterr().err and not (tmp_path / "out2").exists()
+
+
+def test_axis_not_unit_and_flat_collision(tmp_path):
+    urdf = box_cabinet_urdf(tmp_path, front_uri="meshes/plate.obj", write_front=False)
+    plate = trimesh.Trimesh([[-0.1, -0.15, 0.1], [0.1, -0.15, 0.1], [0.1, -0.15, 0.2], [-0.1, -0.15, 0.2]], [[0, 1, 2], [0, 2, 3]])
+    from twin_helpers import write_obj
+
+    write_obj(tmp_path / "meshes" / "plate.obj", plate)  # a flat quad: MuJoCo refuses to build its hull
+    urdf.write_text(urdf.read_text().replace('<axis xyz="0 -1 0"/>', '<axis xyz="0 -0.1 0"/>'))
+    twin = load_twin(urdf)
+    found = codes(twin)
+    assert "has length 0.1: normalised" in found["axis_not_unit"][0]
+    assert twin.scene.objects[0].part("drawer").joint.axis == pytest.approx((0.0, -1.0, 0.0))
+    [flat] = found["flat_collision"]
+    assert "link 'drawer' collision mesh 'meshes/plate.obj'" in flat and "thickened to 1 mm" in flat
+    assert twin.geometry["boxcab__drawer__hull0"].mesh.extents.min() == pytest.approx(0.001, abs=1e-6)
+    assert check_twin(twin).ok  # MuJoCo compiles and sweeps it
