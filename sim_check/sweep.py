@@ -344,7 +344,8 @@ class JointProbe:
         # the axis line in the world is fixed while this joint moves (its parent is at rest)
         self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0 and config.hinge_zone_rel > 0
         self._hinge_r2 = min(config.hinge_zone_m, config.hinge_zone_rel * self.reach()) ** 2 if self._hinge else 0.0
-        self._pairs: dict[tuple[int, int], list[float]] = {}  # (own, partner) -> [rest, max, value, excess]
+        # every overlapping (own, partner) pair seen: sorted keys own * G + partner, rows [rest, max, value, excess]
+        self._pair_keys, self._pair_stats = np.zeros(0, dtype=np.int64), np.zeros((0, 4))
 
     def _rest_matrix(self) -> np.ndarray:
         """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
@@ -448,22 +449,36 @@ class JointProbe:
         return _Sample(float(dist[i_min]), clearance, pen, bool(collided), int(partner[i]), int(own[i]))
 
     def _track(self, value: float, own: np.ndarray, partner: np.ndarray, dist: np.ndarray, rest: np.ndarray, excess: np.ndarray) -> None:
-        """Record the overlapping pairs of one sample (a few per sample: a plain loop)."""
-        for g, p, d, r, e in zip(own.tolist(), partner.tolist(), dist.tolist(), rest.tolist(), excess.tolist()):
-            rec = self._pairs.get((g, p))
-            if rec is None:
-                self._pairs[(g, p)] = [max(-r, 0.0) if math.isfinite(r) else 0.0, -d, float(value), max(e, 0.0)]
-                continue
-            if -d > rec[1]:
-                rec[1], rec[2] = -d, float(value)
-            rec[3] = max(rec[3], e)
+        """Record the overlapping pairs of one sample (vectorised: cell geometry overlaps in hundreds of pairs)."""
+        keys = own.astype(np.int64) * self.sim.model.ngeom + partner
+        depth = -dist
+        order = np.lexsort((-depth, keys))  # by pair, deepest first
+        keys, depth, rest, excess = keys[order], depth[order], rest[order], excess[order]
+        first = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
+        keys, depth, rest = keys[first], depth[first], np.where(np.isfinite(rest[first]), np.maximum(-rest[first], 0.0), 0.0)
+        excess = np.maximum(np.maximum.reduceat(excess, first), 0.0)
+        idx = np.searchsorted(self._pair_keys, keys)
+        hit = idx < len(self._pair_keys)
+        hit[hit] = self._pair_keys[idx[hit]] == keys[hit]
+        stats = self._pair_stats  # rows: [rest, max, value, excess]
+        i, d = idx[hit], depth[hit]
+        deeper = d > stats[i, 1]
+        stats[i[deeper], 1], stats[i[deeper], 2] = d[deeper], float(value)
+        stats[i, 3] = np.maximum(stats[i, 3], excess[hit])
+        new = ~hit
+        if new.any():
+            rows = np.column_stack([rest[new], depth[new], np.full(int(new.sum()), float(value)), excess[new]])
+            all_keys = np.concatenate([self._pair_keys, keys[new]])
+            o = np.argsort(all_keys, kind="stable")
+            self._pair_keys, self._pair_stats = all_keys[o], np.concatenate([stats, rows])[o]
 
     def penetrations(self) -> tuple[PairPenetration, ...]:
         """Every pair that overlapped at an evaluated state, deepest first."""
-        sim = self.sim
+        sim, G = self.sim, self.sim.model.ngeom
         out = [
-            PairPenetration(sim.geom_names[g], sim.geom_names[p], sim.partner_label(p), PARTNER_CLASSES[int(self.partner_class[p])], *rec)
-            for (g, p), rec in self._pairs.items()
+            PairPenetration(sim.geom_names[int(k // G)], sim.geom_names[int(k % G)], sim.partner_label(int(k % G)),
+                            PARTNER_CLASSES[int(self.partner_class[int(k % G)])], *map(float, row))
+            for k, row in zip(self._pair_keys.tolist(), self._pair_stats)
         ]
         return tuple(sorted(out, key=lambda x: (-x.max_m, x.geom, x.partner_geom)))
 

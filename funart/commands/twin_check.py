@@ -121,7 +121,7 @@ def _motion(sim, twin, text: str) -> dict:
     try:
         part = twin.part_name(obj, part)
     except KeyError as exc:
-        raise SimCheckError(f"motion {text!r}: {str(exc).strip(chr(34))}") from None
+        raise SimCheckError(f"motion {text!r}: {exc.args[0]}") from None
     return check_scene_motion(sim, twin.scene, obj, part, value).to_dict()
 
 

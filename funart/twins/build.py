@@ -41,7 +41,7 @@ import numpy as np
 import trimesh
 
 from funart.errors import TwinFormatError
-from funart.export.collision import CollisionConfig, CollisionResult, SceneCollision, clean_hull, decompose_mesh, principal_extents
+from funart.export.collision import CollisionConfig, CollisionResult, SceneCollision, clean_hull, decompose_mesh
 from funart.export.names import hull_name
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Joint, Part, SceneGraph, sanitize_name
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceModel, Twin, TwinWarning
@@ -95,6 +95,24 @@ def _object_and_prefix(model: SourceModel) -> tuple[str, str]:
         if all(n.startswith(prefix) for n in model.links):
             return root[: -len("__base")], prefix
     return model.name, ""
+
+
+def flat_outline(points: np.ndarray) -> tuple[float, np.ndarray]:
+    """(thinnest principal extent m, the points of the outline) of (N, 3) points: the outline is
+    the 2-D convex hull in the two widest principal directions (all points when that fails), so a
+    flat mesh of many vertices hands few points to ``clean_hull``."""
+    from scipy.spatial import ConvexHull
+
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    c = p - p.mean(0)
+    _, vecs = np.linalg.eigh(c.T @ c)  # ascending: vecs[:, 0] is the thinnest direction
+    proj = c @ vecs
+    thin = float(np.ptp(proj[:, 0]))
+    try:
+        outline = p[ConvexHull(proj[:, 1:]).vertices]
+    except Exception:  # collinear or too few points: clean_hull drops or keeps them
+        outline = p
+    return thin, outline
 
 
 def _concat(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh | None:
@@ -311,13 +329,13 @@ class _ModelBuilder:
     def _collidable(self, g: SourceGeometry) -> trimesh.Trimesh | None:
         """The element as given, or, when it is flat (MuJoCo refuses to build its hull), its hull
         thickened to ``min_thickness_m`` (or nothing, for a needle), with a named warning."""
-        ext, _ = principal_extents(g.mesh.vertices)
-        if ext[0] >= self.config.min_thickness_m:
+        ext, outline = flat_outline(g.mesh.vertices)
+        if ext >= self.config.min_thickness_m:
             return g.mesh
-        hull, note = clean_hull(g.mesh.vertices, self.config.min_thickness_m)
+        hull, _ = clean_hull(outline, self.config.min_thickness_m)
         what = "left out" if hull is None else f"checked as its hull thickened to {1000 * self.config.min_thickness_m:g} mm"
         self.warnings.append(TwinWarning("flat_collision", f"link {g.link!r} collision mesh {g.label!r}",
-                                         f"flat ({1000 * ext[0]:.3g} mm thick): MuJoCo cannot build its convex hull; {what}"))
+                                         f"flat ({1000 * ext:.3g} mm thick): MuJoCo cannot build its convex hull; {what}"))
         return hull
 
     def _collision(self, twin: Twin, obj: ArticulatedObject, body: str, geoms: list[SourceGeometry], visuals: list[SourceGeometry]) -> None:

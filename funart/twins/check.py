@@ -24,7 +24,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 
 import numpy as np
 import trimesh
@@ -74,7 +74,7 @@ class Swallowed:
     """the same with this mesh's real shape"""
 
     def to_dict(self) -> dict:
-        return dict(self.__dict__)
+        return asdict(self)
 
 
 @dataclass(frozen=True)
@@ -128,12 +128,7 @@ class TwinReport:
         return not self.defects
 
     def link_of_body(self, mujoco_body: str) -> str:
-        """Source link of a MuJoCo body name (``{obj}__{body}``); the name itself if unknown."""
-        for key, link in self.twin.links.items():
-            obj, _, body = key.partition("/")
-            if body_name(obj, body) == mujoco_body:
-                return link
-        return mujoco_body
+        return source_link(self.twin, mujoco_body)
 
     def joint_rows(self) -> list[dict]:
         """Per swept joint: its verdict and the worst penetration per partner body."""
@@ -163,6 +158,15 @@ class TwinReport:
         }
 
 
+def source_link(twin: Twin, mujoco_body: str) -> str:
+    """Source link of a MuJoCo body name (``{obj}__{body}``); the name itself if unknown."""
+    for key, link in twin.links.items():
+        obj, _, body = key.partition("/")
+        if body_name(obj, body) == mujoco_body:
+            return link
+    return mujoco_body
+
+
 def measure_convexity(twin: Twin, threshold_m: float) -> dict[str, Convexity]:
     """Convexity of every source collision mesh (primitives are convex and left out)."""
     return {name: convexity(g.mesh, threshold_m) for name, g in twin.geometry.items() if g.kind == "mesh"}
@@ -185,7 +189,6 @@ def find_defects(twin: Twin, report: SceneReport, convex: dict[str, Convexity], 
     """Non-convex collision meshes whose hull another body penetrates beyond the real shape (module docstring)."""
     nonconvex = {g for g, c in convex.items() if c.nonconvex}
     index = _geom_index(twin.collision)
-    tr = TwinReport(twin, report)
     found: dict[str, list[Swallowed]] = {}
     seen: set[tuple[str, str, str]] = set()
     for js in report.joints:
@@ -198,7 +201,7 @@ def find_defects(twin: Twin, report: SceneReport, convex: dict[str, Convexity], 
                 if pp.value != 0.0 and pp.max_m > pp.rest_m + tol_m:
                     states.append((f"{pp.value:.4g}", pp.value, pp.max_m))
                 for state, value, hull_depth in states:
-                    key = (g_nc, g_other, state if state != "rest" else "rest")
+                    key = (g_nc, g_other, state)
                     if key in seen:
                         continue
                     seen.add(key)
@@ -208,7 +211,7 @@ def find_defects(twin: Twin, report: SceneReport, convex: dict[str, Convexity], 
                     if filled - real > max(tol_m, 0.5 * filled):
                         o, b, _ = index[g_other]
                         partner = other_body or body_name(o, b)
-                        found.setdefault(g_nc, []).append(Swallowed(f"{js.object}/{js.part}", partner, tr.link_of_body(body_name(o, b)), g_other,
+                        found.setdefault(g_nc, []).append(Swallowed(f"{js.object}/{js.part}", partner, source_link(twin, body_name(o, b)), g_other,
                                                                     state, value, hull_depth, filled, real))
     out = []
     for g, items in found.items():
@@ -247,16 +250,17 @@ def check_twin(twin: Twin, config: TwinCheckConfig = TwinCheckConfig(), obstacle
     collision = twin_collision(twin, config, cache_dir, progress)
     t2 = time.perf_counter()
     sim = build_twin_sim(twin, collision, config.check, obstacles, as_given=not config.redecompose)
+    t3 = time.perf_counter()
     report = check_scene(twin.scene, collision, config.check, sim=sim, progress=progress)
-    report.timings.update(convexity_s=t1 - t0, collision_s=t2 - t1)
+    report.timings.update(convexity_s=t1 - t0, collision_s=t2 - t1, build_s=t3 - t2, check_s=time.perf_counter() - t3)
     for o in report.objects:
         for key, why in twin.not_checked.items():
             obj, _, part = key.partition("/")
             if obj == o.name:
                 o.skipped.setdefault(part, f"not checked: {why}")
+    t4 = time.perf_counter()
     defects = [] if config.redecompose else find_defects(twin, report, convex, config.check.sweep.penetration_tol_m)
-    t3 = time.perf_counter()
-    report.timings["defects_s"] = t3 - t2 - report.timings.get("sweep_s", 0.0)
+    report.timings["defects_s"] = time.perf_counter() - t4
     warnings = list(twin.warnings)
     flagged = {d.geom for d in defects}
     for g, c in convex.items():

@@ -5,8 +5,8 @@ cavities: a carcass given as one mesh becomes a solid block that swallows its dr
 
 - ``convexity(mesh)``: ``concavity_m``, the depth of the deepest cavity the hull fills: the
   largest distance to the mesh's surface of a point inside the hull but outside the mesh's solid
-  (over the hull's face centroids, ``samples`` points on its surface and ``samples`` points in
-  its volume, seeded), so open recesses and enclosed voids both count; ``empty_fraction``, the
+  (over up to ``samples`` of the hull's vertices, ``samples`` points on its surface and
+  ``samples`` points in its volume, seeded), so open recesses and enclosed voids both count; ``empty_fraction``, the
   share of the hull that is not the mesh's solid (1 - V_mesh / V_hull for a closed mesh, else
   the share of the volume samples outside it); the hull's and (closed meshes) the mesh's volume.
   A mesh is non-convex when ``concavity_m`` exceeds the threshold (by default FunArt's own
@@ -28,6 +28,7 @@ import trimesh
 
 SAMPLES = 2000
 RAYS = 5
+_BLOCK = 1_000_000  # point x face-plane pairs per block in convex_depth
 
 
 @dataclass(frozen=True)
@@ -45,9 +46,13 @@ class Convexity:
 
 
 def surface_points(mesh: trimesh.Trimesh, count: int, seed: int = 0) -> np.ndarray:
-    """(V + F + count, 3) vertices, face centroids and ``count`` area-weighted samples (seeded)."""
+    """(<= 2 count, 3) up to ``count`` of the mesh's vertices (all of them, or a seeded subset) and
+    ``count`` area-weighted samples of its surface."""
+    v = np.asarray(mesh.vertices)
+    if len(v) > count:
+        v = v[np.random.default_rng(seed).choice(len(v), count, replace=False)]
     pts, _ = trimesh.sample.sample_surface(mesh, count, seed=seed)
-    return np.concatenate([mesh.vertices, mesh.triangles_center, pts])
+    return np.concatenate([v, pts])
 
 
 class SolidQuery:
@@ -91,9 +96,13 @@ def convex_depth(hull: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """(N,) depth (m) of each point inside a convex mesh (distance to its nearest face plane); 0 outside."""
     n = hull.face_normals  # outward for a hull
     offsets = np.einsum("fi,fi->f", n, hull.triangles[:, 0])
-    # signed distance of every point below every face plane: [N, F]
-    below = offsets[None, :] - np.asarray(points, dtype=np.float64) @ n.T
-    return np.maximum(below.min(axis=1), 0.0)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    out = np.zeros(len(pts))
+    step = max(1, _BLOCK // max(len(n), 1))
+    for s in range(0, len(pts), step):
+        below = offsets[None, :] - pts[s:s + step] @ n.T  # [points, faces]: signed distance below each face plane
+        out[s:s + step] = np.maximum(below.min(axis=1), 0.0)
+    return out
 
 
 def hull_volume_points(hull: trimesh.Trimesh, count: int, seed: int = 0) -> np.ndarray:
@@ -122,7 +131,7 @@ def convexity(mesh: trimesh.Trimesh, threshold_m: float, samples: int = SAMPLES)
     if vm is not None and vh > 0 and vm >= vh * (1.0 - 1e-6):  # a closed mesh as big as its hull is convex
         return Convexity(0.0, vh, vm, 0.0, False)
     inner = hull_volume_points(hull, samples)
-    probe = np.concatenate([hull.triangles_center, trimesh.sample.sample_surface(hull, samples, seed=0)[0], inner])
+    probe = np.concatenate([surface_points(hull, samples), inner])
     q = SolidQuery(mesh)
     outside = ~q.inside(probe)
     concavity = float(q.distance(probe[outside]).max()) if outside.any() else 0.0

@@ -1,0 +1,97 @@
+"""Checking third-party twins as given: PartNet-Mobility URDFs through ``funart.twins``.
+
+Each object's ``mobility.urdf`` is read as a user's twin (its collision elements are the
+PartNet-Mobility part meshes, whole and mostly non-convex) and checked with ``check_twin``:
+time per stage (read, convexity, sweeps, defect search), how many collision meshes are not
+convex or flat, the defects found and the worst penetration per object. PartNet-Mobility models
+are in normalised units (diagonal ~2), not metres: "mm" below are 1e-3 units. With
+``--redecompose`` every object is also checked on FunArt's CoACD decomposition of its visual
+meshes (FAST_CONFIG, cached in ``--cache``), the alternative a user has today, for the ratio.
+
+    python benchmarks/bench_twins.py                  # pm-val (15 objects)
+    python benchmarks/bench_twins.py --smoke          # 2 objects
+    python benchmarks/bench_twins.py --ids 45213 --redecompose --cache /work/cache/twins/coacd
+
+One JSON line per object, then a table. Times are wall-clock on a shared machine: noisy.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections import Counter
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import REPO, git_sha  # noqa: E402
+
+
+def run_one(urdf: Path, redecompose: bool, cache: Path | None) -> dict:
+    from dataclasses import replace
+
+    from funart.export.collision import FAST_CONFIG
+    from funart.twins import load_twin
+    from funart.twins.check import TwinCheckConfig, check_twin
+
+    t0 = time.perf_counter()
+    twin = load_twin(urdf)
+    load_s = time.perf_counter() - t0
+    t1 = time.perf_counter()
+    tr = check_twin(twin)
+    total = time.perf_counter() - t1
+    codes = Counter(w.code for w in tr.warnings)
+    worst = max((p.max_m for j in tr.report.joints for p in j.penetrations), default=0.0)
+    row = {
+        "object": urdf.parent.name, "links": len(twin.links), "joints": len(tr.report.joints), "not_checked": len(twin.not_checked),
+        "collision_meshes": len(tr.convexity), "nonconvex": sum(c.nonconvex for c in tr.convexity.values()), "flat": codes.get("flat_collision", 0),
+        "defects": len(tr.defects), "flagged_joints": sum(1 for j in tr.report.joints if j.flags), "worst_penetration_mm": 1000 * worst,
+        "defect": None if not tr.defects else {"link": tr.defects[0].link, "mesh": tr.defects[0].mesh, "hull_mm": 1000 * tr.defects[0].worst.hull_penetration_m,
+                                               "real_mm": 1000 * tr.defects[0].worst.mesh_penetration_m, "partner": tr.defects[0].worst.partner_link},
+        "warnings": dict(codes), "load_s": load_s, "check_s": total,
+        **{k: tr.report.timings.get(k, 0.0) for k in ("convexity_s", "build_s", "sweep_s", "defects_s")},
+    }
+    if redecompose:
+        t2 = time.perf_counter()
+        re = check_twin(twin, replace(TwinCheckConfig(), redecompose=True, collision=FAST_CONFIG), cache_dir=cache)
+        row["redecompose_s"] = time.perf_counter() - t2
+        row["redecompose_worst_penetration_mm"] = 1000 * max((p.max_m for j in re.report.joints for p in j.penetrations), default=0.0)
+        row["redecompose_flagged_joints"] = sum(1 for j in re.report.joints if j.flags)
+    return row
+
+
+def main() -> int:
+    from funart.eval.splits import PM_HELDOUT_IDS
+
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--root", type=Path, default=REPO.parent / "shared" / "data" / "partnet-mobility")
+    ap.add_argument("--ids", nargs="+", default=None, help="object ids (default: pm-val)")
+    ap.add_argument("--smoke", action="store_true", help="two objects")
+    ap.add_argument("--redecompose", action="store_true", help="also check FunArt's CoACD decomposition (slow; use --cache)")
+    ap.add_argument("--cache", type=Path, default=None)
+    ap.add_argument("--json", type=Path, default=None, help="write the rows here")
+    args = ap.parse_args()
+    ids = args.ids or list(PM_HELDOUT_IDS[:2] if args.smoke else PM_HELDOUT_IDS)
+    if not (args.root / "INDEX.tsv").is_file():
+        print(f"no PartNet-Mobility objects at {args.root}", file=sys.stderr)
+        return 2
+    sha, rows = git_sha(), []
+    for oid in ids:
+        row = run_one(args.root / oid / "mobility.urdf", args.redecompose, args.cache)
+        row.update(sha=sha, bench="twins")
+        rows.append(row)
+        print(json.dumps(row, default=float), flush=True)
+    head = "| object | joints | collision meshes | not convex | flat | defects | flagged joints | worst pen. (mm) | read s | convexity s | compile s | sweeps s | defects s |"
+    print("\n" + head)
+    print("|" + "---|" * (head.count("|") - 1))
+    for r in rows:
+        print(f"| {r['object']} | {r['joints']} | {r['collision_meshes']} | {r['nonconvex']} | {r['flat']} | {r['defects']} | {r['flagged_joints']} | "
+              f"{r['worst_penetration_mm']:.0f} | {r['load_s']:.2f} | {r['convexity_s']:.2f} | {r['build_s']:.2f} | {r['sweep_s']:.2f} | {r['defects_s']:.2f} |")
+    if args.json:
+        args.json.write_text("\n".join(json.dumps(r, default=float) for r in rows) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
