@@ -254,6 +254,12 @@ class SimModel:
             return self.geom_names[geom]
         return self.body_names[int(self.model.geom_bodyid[geom])]
 
+    def partner_labels(self) -> list[str]:
+        """``partner_label`` of every geom (computed once)."""
+        if getattr(self, "_partner_labels", None) is None:
+            self._partner_labels = [self.partner_label(g) for g in range(self.model.ngeom)]
+        return self._partner_labels
+
     def set_active(self, geoms: np.ndarray | None, token: object = None) -> None:
         """Restrict collision detection to pairs involving ``geoms`` (None: all collision geoms).
 

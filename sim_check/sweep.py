@@ -242,8 +242,7 @@ class JointSweep:
             "min_clearance_m": num(self.min_clearance_m), "rest_parent_distance_m": None if self.rest_parent_distance_m is None else num(self.rest_parent_distance_m),
             "flags": list(self.flags), "confidence": self.confidence, "seconds": self.seconds,
             "mirror": mirror, "notes": self.notes,
-            "partners": [asdict(p) for p in self.partners()],
-            "penetrations": [asdict(p) for p in self.penetrations],
+            "partners": [asdict(p) for p in self.partners()],  # (every pair stays in memory: a cell part has hundreds)
             "samples": {
                 "values": arr(self.values), "min_distance": arr(self.min_distance), "clearance": arr(self.clearance),
                 "penetration": arr(self.penetration), "collided": [bool(c) for c in self.collided],
@@ -475,12 +474,12 @@ class JointProbe:
     def penetrations(self) -> tuple[PairPenetration, ...]:
         """Every pair that overlapped at an evaluated state, deepest first."""
         sim, G = self.sim, self.sim.model.ngeom
-        out = [
-            PairPenetration(sim.geom_names[int(k // G)], sim.geom_names[int(k % G)], sim.partner_label(int(k % G)),
-                            PARTNER_CLASSES[int(self.partner_class[int(k % G)])], *map(float, row))
-            for k, row in zip(self._pair_keys.tolist(), self._pair_stats)
-        ]
-        return tuple(sorted(out, key=lambda x: (-x.max_m, x.geom, x.partner_geom)))
+        names, labels = sim.geom_names, sim.partner_labels()
+        classes = [PARTNER_CLASSES[c] if c >= 0 else "" for c in self.partner_class.tolist()]
+        order = np.lexsort((self._pair_keys, -self._pair_stats[:, 1]))  # deepest first, ties by pair
+        keys, stats = self._pair_keys[order], self._pair_stats[order].tolist()
+        return tuple(PairPenetration(names[g], names[p], labels[p], classes[p], *row)
+                     for g, p, row in zip((keys // G).tolist(), (keys % G).tolist(), stats))
 
     def contact(self, value: float, s: _Sample) -> Contact:
         sim = self.sim
