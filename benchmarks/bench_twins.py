@@ -11,6 +11,7 @@ meshes (FAST_CONFIG, cached in ``--cache``), the alternative a user has today, f
     python benchmarks/bench_twins.py                  # pm-val (15 objects)
     python benchmarks/bench_twins.py --smoke          # 2 objects
     python benchmarks/bench_twins.py --ids 45213 --redecompose --cache /work/cache/twins/coacd
+    python benchmarks/bench_twins.py --pair --cache DIR   # one procedural cabinet, convex vs whole-mesh collision
 
 One JSON line per object, then a table. Times are wall-clock on a shared machine: noisy.
 """
@@ -61,6 +62,33 @@ def run_one(urdf: Path, redecompose: bool, cache: Path | None) -> dict:
     return row
 
 
+def run_pair(out: Path, cache: Path | None) -> list[dict]:
+    """Procedural nightstand 0 exported twice (FAST CoACD parts / whole visual meshes as collision)
+    and read back in URDF, MJCF and USD: defects and the drawer's worst penetration per variant."""
+    from funart.export.bundle import export_scene
+    from funart.export.collision import FAST_CONFIG, CollisionResult, SceneCollision, decompose_scene
+    from funart.procgen import generate_object
+    from funart.scene import single_object_scene
+    from funart.twins import load_twin
+    from funart.twins.check import check_twin, penetration_by_partner
+
+    scene = single_object_scene(generate_object("nightstand", 0, name="ns"))
+    obj = scene.objects[0]
+    convex = decompose_scene(scene, FAST_CONFIG, cache_dir=cache, progress=False)
+    whole = SceneCollision({k: CollisionResult([obj.base_mesh if k[1] == "base" else obj.part(k[1]).mesh], "none") for k in convex.results})
+    rows = []
+    for name, collision in (("convex parts", convex), ("whole meshes", whole)):
+        export_scene(scene, collision, out / name.replace(" ", "_"), validate=False, agreement=False)
+        for fmt, rel in (("urdf", "urdf/ns/ns.urdf"), ("mjcf", "mjcf/scene.xml"), ("usd", "usd/scene.usda")):
+            t0 = time.perf_counter()
+            tr = check_twin(load_twin(out / name.replace(" ", "_") / rel))
+            pen = penetration_by_partner(tr)["ns/drawer0"].get("ns__base", 0.0)
+            rows.append({"variant": name, "format": fmt, "collision_elements": len(tr.twin.geometry), "defects": len(tr.defects),
+                         "drawer_vs_carcass_mm": 1000 * pen, "flags": list(tr.report.joint("ns", "drawer0").flags),
+                         "seconds": time.perf_counter() - t0})
+    return rows
+
+
 def main() -> int:
     from funart.eval.splits import PM_HELDOUT_IDS
 
@@ -71,7 +99,17 @@ def main() -> int:
     ap.add_argument("--redecompose", action="store_true", help="also check FunArt's CoACD decomposition (slow; use --cache)")
     ap.add_argument("--cache", type=Path, default=None)
     ap.add_argument("--json", type=Path, default=None, help="write the rows here")
+    ap.add_argument("--pair", action="store_true", help="only the procedural convex / whole-mesh pair (no PartNet-Mobility)")
+    ap.add_argument("--out", type=Path, default=Path("/tmp/funart_bench_twins"), help="where --pair writes its exports")
     args = ap.parse_args()
+    if args.pair:
+        rows = run_pair(args.out, args.cache)
+        print("| variant | format | collision elements | defects | drawer vs carcass, worst penetration (mm) | drawer flags | check s |")
+        print("|---|---|---|---|---|---|---|")
+        for r in rows:
+            print(f"| {r['variant']} | {r['format']} | {r['collision_elements']} | {r['defects']} | {r['drawer_vs_carcass_mm']:.1f} | "
+                  f"{', '.join(r['flags']) or '-'} | {r['seconds']:.2f} |")
+        return 0
     ids = args.ids or list(PM_HELDOUT_IDS[:2] if args.smoke else PM_HELDOUT_IDS)
     if not (args.root / "INDEX.tsv").is_file():
         print(f"no PartNet-Mobility objects at {args.root}", file=sys.stderr)
