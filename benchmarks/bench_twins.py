@@ -12,6 +12,7 @@ meshes (FAST_CONFIG, cached in ``--cache``), the alternative a user has today, f
     python benchmarks/bench_twins.py --smoke          # 2 objects
     python benchmarks/bench_twins.py --ids 45213 --redecompose --cache /work/cache/twins/coacd
     python benchmarks/bench_twins.py --pair --cache DIR   # one procedural cabinet, convex vs whole-mesh collision
+    python benchmarks/bench_twins.py --tracking-overhead  # sweeps with / without recording overlapping pairs
 
 One JSON line per object, then a table. Times are wall-clock on a shared machine: noisy.
 """
@@ -22,6 +23,8 @@ import argparse
 import json
 import sys
 import time
+
+import numpy as np
 from collections import Counter
 from pathlib import Path
 
@@ -89,6 +92,49 @@ def run_pair(out: Path, cache: Path | None) -> list[dict]:
     return rows
 
 
+def tracking_overhead(repeats: int = 7) -> list[dict]:
+    """Sweep time with and without recording overlapping pairs (``JointProbe._track``), side by
+    side, on the worst case: a part of 20 x 20 cell boxes resting 2 mm deep in 20 x 20 cells."""
+    import mujoco
+
+    from funart.sim_check.model import SimModel
+    from funart.sim_check.sweep import JointProbe, sweep_joint
+
+    c = 0.02
+    spec = mujoco.MjSpec()
+    spec.compiler.degree = False
+
+    def add_boxes(body, prefix: str, z0: float) -> None:
+        for k, (i, j) in enumerate((i, j) for i in range(20) for j in range(20)):
+            m = spec.add_mesh(name=f"{prefix}__hull{k}")
+            lo = np.array([i * c, j * c, z0])
+            corners = lo + c * np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
+            m.uservert = corners.ravel().tolist()
+            body.add_geom(name=f"{prefix}__hull{k}", type=mujoco.mjtGeom.mjGEOM_MESH, meshname=f"{prefix}__hull{k}")
+
+    base = spec.worldbody.add_body(name="o__base")
+    add_boxes(base, "o__base", -c)
+    part = base.add_body(name="o__p", mass=1.0, inertia=[0.01, 0.01, 0.01], explicitinertial=True)
+    part.add_joint(name="o__p", type=mujoco.mjtJoint.mjJNT_SLIDE, axis=[0, 0, 1])
+    add_boxes(part, "o__p", -0.002)
+    sim = SimModel(spec)
+    track, rows = JointProbe._track, []
+    try:
+        for _ in range(repeats):
+            times, pairs = {}, 0
+            for mode, fn in (("with", track), ("without", lambda self, *a: None)):
+                JointProbe._track = fn
+                t0 = time.perf_counter()
+                sweep = sweep_joint(sim, "o", "p", 0.0, 0.05)
+                times[mode] = time.perf_counter() - t0
+                pairs = max(pairs, len(sweep.penetrations))
+            rows.append({"with_ms": 1000 * times["with"], "without_ms": 1000 * times["without"], "ratio": times["with"] / times["without"],
+                         "pairs": pairs, "samples": sweep.n_samples})
+    finally:
+        JointProbe._track = track
+    return rows
+
+
 def main() -> int:
     from funart.eval.splits import PM_HELDOUT_IDS
 
@@ -101,7 +147,15 @@ def main() -> int:
     ap.add_argument("--json", type=Path, default=None, help="write the rows here")
     ap.add_argument("--pair", action="store_true", help="only the procedural convex / whole-mesh pair (no PartNet-Mobility)")
     ap.add_argument("--out", type=Path, default=Path("/tmp/funart_bench_twins"), help="where --pair writes its exports")
+    ap.add_argument("--tracking-overhead", action="store_true", help="only the cost of recording overlapping pairs in sweeps")
     args = ap.parse_args()
+    if args.tracking_overhead:
+        rows = tracking_overhead()
+        for r in rows:
+            print(json.dumps(r))
+        print(f"median ratio with / without recording: {np.median([r['ratio'] for r in rows]):.3f} "
+              f"(range {min(r['ratio'] for r in rows):.2f}-{max(r['ratio'] for r in rows):.2f}, {len(rows)} pairs of runs)")
+        return 0
     if args.pair:
         rows = run_pair(args.out, args.cache)
         print("| variant | format | collision elements | defects | drawer vs carcass, worst penetration (mm) | drawer flags | check s |")
