@@ -3,7 +3,8 @@
 Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the functions that use it.
 
 - ``sweep``: ``sweep_joint`` steps one joint through its range (mj_kinematics + mj_collision),
-  contacts by partner class, rest contacts subtracted -> ``JointSweep``;
+  contacts by partner class, rest contacts subtracted -> ``JointSweep``; ``pairs``: every
+  overlapping geom pair of a sweep (``JointSweep.partners``: worst penetration per partner);
 - ``checks``: the plausibility flags (detached, wrong direction, leaves parent, axis far...);
 - ``confidence``: the simulation confidence formula, fusion with the predictor's score;
 - ``runner``: ``check_scene`` / ``write_back`` over a scene graph built through funart.export;
@@ -15,6 +16,7 @@ Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the function
 from funart.sim_check.checks import FLAGS
 from funart.sim_check.confidence import ConfidenceConfig, FusionModel, load_fusion, roc_auc, simulation_confidence
 from funart.sim_check.model import Obstacle, SimModel
+from funart.sim_check.pairs import PairPenetration
 from funart.sim_check.plan import MotionCheck, SweptVolume, check_motion, plan_check, swept_volume
 from funart.sim_check.runner import CheckConfig, ObjectReport, SceneReport, build_sim, check_joint, check_object, check_scene, write_back
 from funart.sim_check.sweep import Contact, JointSweep, MirrorSweep, SweepConfig, sweep_joint
@@ -28,6 +30,7 @@ __all__ = [
     "JointSweep",
     "MirrorSweep",
     "MotionCheck",
+    "PairPenetration",
     "ObjectReport",
     "Obstacle",
     "SceneReport",

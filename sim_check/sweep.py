@@ -33,6 +33,7 @@ import numpy as np
 
 from funart.errors import SimCheckError
 from funart.sim_check.model import KIND_NONE, KIND_OBJECT, KIND_OBSTACLE, KIND_ROOM, PARTNER_CLASSES, SimModel
+from funart.sim_check.pairs import PairPenetration, PairTracker
 
 log = logging.getLogger(__name__)
 
@@ -90,24 +91,6 @@ class Contact:
     partner_class: str
     penetration_m: float
     geom: str
-
-
-@dataclass(frozen=True)
-class PairPenetration:
-    """The overlap of one moving geom with one partner geom over a sweep (m; value in joint units).
-
-    rest_m: overlap at the start state (0 when apart); max_m: the deepest overlap seen, at joint
-    value ``value``; excess_m: the largest overlap beyond rest (what the sweep counts as collision).
-    """
-
-    geom: str
-    partner_geom: str
-    partner: str
-    partner_class: str
-    rest_m: float
-    max_m: float
-    value: float
-    excess_m: float
 
 
 @dataclass(frozen=True)
@@ -343,8 +326,7 @@ class JointProbe:
         # the axis line in the world is fixed while this joint moves (its parent is at rest)
         self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0 and config.hinge_zone_rel > 0
         self._hinge_r2 = min(config.hinge_zone_m, config.hinge_zone_rel * self.reach()) ** 2 if self._hinge else 0.0
-        # every overlapping (own, partner) pair seen: sorted keys own * G + partner, rows [rest, max, value, excess]
-        self._pair_keys, self._pair_stats = np.zeros(0, dtype=np.int64), np.zeros((0, 4))
+        self.pairs = PairTracker(m.ngeom)  # every overlapping (own, partner) pair seen
 
     def _rest_matrix(self) -> np.ndarray:
         """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
@@ -448,38 +430,11 @@ class JointProbe:
         return _Sample(float(dist[i_min]), clearance, pen, bool(collided), int(partner[i]), int(own[i]))
 
     def _track(self, value: float, own: np.ndarray, partner: np.ndarray, dist: np.ndarray, rest: np.ndarray, excess: np.ndarray) -> None:
-        """Record the overlapping pairs of one sample (vectorised: cell geometry overlaps in hundreds of pairs)."""
-        keys = own.astype(np.int64) * self.sim.model.ngeom + partner
-        depth = -dist
-        order = np.lexsort((-depth, keys))  # by pair, deepest first
-        keys, depth, rest, excess = keys[order], depth[order], rest[order], excess[order]
-        first = np.flatnonzero(np.r_[True, keys[1:] != keys[:-1]])
-        keys, depth, rest = keys[first], depth[first], np.where(np.isfinite(rest[first]), np.maximum(-rest[first], 0.0), 0.0)
-        excess = np.maximum(np.maximum.reduceat(excess, first), 0.0)
-        idx = np.searchsorted(self._pair_keys, keys)
-        hit = idx < len(self._pair_keys)
-        hit[hit] = self._pair_keys[idx[hit]] == keys[hit]
-        stats = self._pair_stats  # rows: [rest, max, value, excess]
-        i, d = idx[hit], depth[hit]
-        deeper = d > stats[i, 1]
-        stats[i[deeper], 1], stats[i[deeper], 2] = d[deeper], float(value)
-        stats[i, 3] = np.maximum(stats[i, 3], excess[hit])
-        new = ~hit
-        if new.any():
-            rows = np.column_stack([rest[new], depth[new], np.full(int(new.sum()), float(value)), excess[new]])
-            all_keys = np.concatenate([self._pair_keys, keys[new]])
-            o = np.argsort(all_keys, kind="stable")
-            self._pair_keys, self._pair_stats = all_keys[o], np.concatenate([stats, rows])[o]
+        self.pairs.update(value, own, partner, dist, rest, excess)
 
     def penetrations(self) -> tuple[PairPenetration, ...]:
         """Every pair that overlapped at an evaluated state, deepest first."""
-        sim, G = self.sim, self.sim.model.ngeom
-        names, labels = sim.geom_names, sim.partner_labels()
-        classes = [PARTNER_CLASSES[c] if c >= 0 else "" for c in self.partner_class.tolist()]
-        order = np.lexsort((self._pair_keys, -self._pair_stats[:, 1]))  # deepest first, ties by pair
-        keys, stats = self._pair_keys[order], self._pair_stats[order].tolist()
-        return tuple(PairPenetration(names[g], names[p], labels[p], classes[p], *row)
-                     for g, p, row in zip((keys // G).tolist(), (keys % G).tolist(), stats))
+        return self.pairs.records(self.sim, self.partner_class)
 
     def contact(self, value: float, s: _Sample) -> Contact:
         sim = self.sim
