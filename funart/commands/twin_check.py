@@ -94,8 +94,7 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
           f"{len(tr.defects)} defect(s), {len(tr.warnings)} warning(s); report in {args.out}")
     for d in tr.defects:
         print(f"  defect: {d.message()}")
-    for w in tr.warnings:
-        print(f"  warning: {w}")
+    _print_warnings(tr.warnings)
     for key, why in twin.not_checked.items():
         print(f"  not checked: {key} (joint {twin.joints.get(key)!r}): {why}")
     for row in tr.joint_rows():
@@ -163,9 +162,21 @@ def import_twin(source: Path, out: Path, package_dirs: list[str], category: str,
     folder = write_twin(twin, out / twin.scene.name, convex, notes, also=add_preview if preview else None)
     print(f"imported {source} ({twin.format}) to {folder}: {sum(len(o.parts) for o in twin.scene.objects)} parts, "
           f"{sum(len(o.all_fies) for o in twin.scene.objects)} FIEs, {len(twin.geometry)} collision elements kept as given")
-    for w in [*twin.warnings, *notes]:
-        print(f"  warning: {w}")
+    _print_warnings([*twin.warnings, *notes])
     return folder
+
+
+def _print_warnings(warnings: list, per_code: int = 5) -> None:
+    """Each warning on a line, at most ``per_code`` of one code (the rest are counted; the
+    report files hold them all)."""
+    shown: dict[str, int] = {}
+    for w in warnings:
+        shown[w.code] = shown.get(w.code, 0) + 1
+        if shown[w.code] <= per_code:
+            print(f"  warning: {w}")
+    for code, n in shown.items():
+        if n > per_code:
+            print(f"  ... and {n - per_code} more {code} warnings (all of them in the report)")
 
 
 def _default_threshold() -> float:

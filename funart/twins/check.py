@@ -56,11 +56,13 @@ class TwinCheckConfig:
 class Swallowed:
     """One body inside the hull of a non-convex mesh: what MuJoCo sees vs the mesh's real shape.
 
-    joint: the sweep that saw it (``obj/part``); partner / partner_link: the other body (MuJoCo
-    name / source link) and geom; state: "rest" or the joint value (rad or m) of the deepest overlap.
+    joint / source_joint: the sweep that saw it (``obj/part``, the file's joint name); partner /
+    partner_link: the other body (MuJoCo name / source link) and geom; state: "rest" or the joint
+    value (rad or m) of the deepest overlap.
     """
 
     joint: str
+    source_joint: str
     partner: str
     partner_link: str
     partner_geom: str
@@ -97,7 +99,7 @@ class Defect:
     def message(self) -> str:
         c, w = self.convexity, self.worst
         empty = "" if c.empty_fraction is None else f", {100 * c.empty_fraction:.0f}% of its hull empty"
-        where = "at rest" if w.state == "rest" else f"at {w.joint} = {w.value:.3g}"
+        where = "at rest" if w.state == "rest" else f"at joint {w.source_joint!r} = {w.value:.3g}"
         others = len({s.partner for s in self.swallowed}) - 1
         more = f" (and {others} more)" if others > 0 else ""
         return (f"link {self.link!r} collision mesh {self.mesh!r} is not convex (cavity {1000 * c.concavity_m:.0f} mm deep{empty}): "
@@ -211,8 +213,9 @@ def find_defects(twin: Twin, report: SceneReport, convex: dict[str, Convexity], 
                     if filled - real > max(tol_m, 0.5 * filled):
                         o, b, _ = index[g_other]
                         partner = other_body or body_name(o, b)
-                        found.setdefault(g_nc, []).append(Swallowed(f"{js.object}/{js.part}", partner, source_link(twin, body_name(o, b)), g_other,
-                                                                    state, value, hull_depth, filled, real))
+                        key_joint = f"{js.object}/{js.part}"
+                        found.setdefault(g_nc, []).append(Swallowed(key_joint, twin.joints.get(key_joint, key_joint), partner,
+                                                                    source_link(twin, body_name(o, b)), g_other, state, value, hull_depth, filled, real))
     out = []
     for g, items in found.items():
         o, b, _ = index[g]
@@ -263,7 +266,7 @@ def check_twin(twin: Twin, config: TwinCheckConfig = TwinCheckConfig(), obstacle
     report.timings["defects_s"] = time.perf_counter() - t4
     warnings = list(twin.warnings)
     flagged = {d.geom for d in defects}
-    for g, c in convex.items():
+    for g, c in sorted(convex.items(), key=lambda kv: -kv[1].concavity_m):  # deepest cavities first
         if c.nonconvex and g not in flagged:
             src = twin.geometry[g]
             empty = "" if c.empty_fraction is None else f", {100 * c.empty_fraction:.0f}% of its hull empty"
