@@ -7,7 +7,7 @@ since object frames are Z up: ../shared/CONVENTIONS.md). Every other link is a
 body (a ``Part``) with the joint that carries it, except links that are functional elements:
 a link whose name (or joint's name) says handle / knob / button / switch and that is *fixed* to
 its parent becomes a FIE of its parent (its visual faces, its collision geometry on the
-parent's body). Jointed knobs, buttons and switches stay parts with those labels. Other part
+parent's body); so does a visual element named that way (PartNet-Mobility's ``handle-51``). Jointed knobs, buttons and switches stay parts with those labels. Other part
 labels come from the names (drawer, door, sliding_door when it slides, lid, flap, window,
 seat), else "other". Names are made valid (``sanitize_name``); FunArt's own ``{obj}__{body}``
 link names come back as object ``obj`` and part ``body``.
@@ -216,8 +216,14 @@ class _ModelBuilder:
             if label is not None:
                 text = link[len(self.prefix):] if self.prefix and link.startswith(self.prefix) else link
                 fies[owner].append((names.unique(text), label, vis))
-            else:
-                visuals[owner].extend(vis)
+                continue
+            for g in vis:  # a visual element named like a handle (PartNet-Mobility's "handle-51") is a FIE too
+                element = g.name.rsplit("/", 1)[-1]
+                label = fie_label(element) if sl.visuals else None
+                if label is not None:
+                    fies[owner].append((names.unique(element), label, [g]))
+                else:
+                    visuals[owner].append(g)
 
         parts: list[Part] = []
         base_mesh, base_fies = self._mesh_and_fies(visuals[model.root], fies[model.root])

@@ -189,3 +189,13 @@ def test_axis_not_unit_and_flat_collision(tmp_path):
     assert "link 'drawer' collision mesh 'meshes/plate.obj'" in flat and "thickened to 1 mm" in flat
     assert twin.geometry["boxcab__drawer__hull0"].mesh.extents.min() == pytest.approx(0.001, abs=1e-6)
     assert check_twin(twin).ok  # MuJoCo compiles and sweeps it
+
+
+def test_visual_elements_named_as_handles_are_fies(tmp_path):
+    urdf = box_cabinet_urdf(tmp_path)
+    knob = '<visual name="knob-7"><origin xyz="0.1 -0.17 0.15"/><geometry><box size="0.02 0.02 0.02"/></geometry></visual>'
+    urdf.write_text(urdf.read_text().replace('<link name="drawer">', f'<link name="drawer">{knob}'))
+    drawer = load_twin(urdf).scene.objects[0].part("drawer")
+    assert sorted((f.name, f.label) for f in drawer.fies) == [("drawer_handle", "handle"), ("knob_7", "knob")]
+    knob_fie = [f for f in drawer.fies if f.label == "knob"][0]
+    assert np.allclose(drawer.mesh.triangles_center[knob_fie.face_indices].mean(0), (0.1, -0.17, 0.15), atol=1e-6)
