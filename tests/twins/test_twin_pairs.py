@@ -133,3 +133,29 @@ def test_exported_scene_splits_into_its_objects(tmp_path):
         swept[fmt] = sorted((j.object, j.part, j.joint_type) for j in tr.report.joints)
         assert tr.ok
     assert swept["urdf"] == swept["mjcf"] == swept["usd"] and len(swept["urdf"]) == 4
+
+
+def test_same_verdicts_as_funart_scenes(tmp_path):
+    """A FunArt object checked as a scene and read back from its export as a twin (same convex
+    pieces): the same joints, flags, free ranges and confidences, in every format."""
+    from funart.export.bundle import export_scene
+    from funart.export.collision import CollisionResult, SceneCollision
+    from funart.export.fixtures import demo_cabinet
+    from funart.scene import single_object_scene
+    from funart.sim_check.runner import CheckConfig, check_scene
+
+    scene = single_object_scene(demo_cabinet())
+    obj = scene.objects[0]
+    collision = SceneCollision({(obj.name, body): CollisionResult([c.convex_hull for c in mesh.split(only_watertight=False)], "none")
+                                for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]})
+    config = CheckConfig(include_room=False)
+    reference = {j.part: j for j in check_scene(scene, collision, config).joints}
+    export_scene(scene, collision, tmp_path, validate=False, agreement=False)
+    for rel in ("urdf/cab/cab.urdf", "mjcf/scene.xml", "usd/scene.usda"):
+        tr = check_twin(load_twin(tmp_path / rel))
+        got = {j.part: j for j in tr.report.joints}
+        assert sorted(got) == sorted(reference), rel
+        for part, ref in reference.items():
+            j = got[part]
+            assert j.flags == ref.flags and j.free_range == pytest.approx(ref.free_range, abs=1e-4), (rel, part)
+            assert j.confidence == pytest.approx(ref.confidence, abs=1e-3) and j.max_penetration_m == pytest.approx(ref.max_penetration_m, abs=1e-4)
