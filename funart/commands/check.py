@@ -200,6 +200,8 @@ def run_plan(args: argparse.Namespace) -> int:
         results = [_plan(sim, scene, text) for text in args.motion]
     for r in results:
         print(_plan_line(r))
+        if r.get("note"):  # a twin whose collision geometry overlaps at the start
+            print(f"  note: {r['note']}")
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(results, indent=1) + "\n")
     return 0 if all(r["free"] for r in results) else 1

@@ -86,7 +86,7 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
         write_report(tr.report, twin.scene, tmp, pictures=not args.no_pictures, extra_markdown=twin_markdown(tr))
         atomic_write_text(tmp / "twin.json", json.dumps(tr.to_dict(), indent=1, allow_nan=False, default=float) + "\n")
         for text in args.plan:
-            plans.append(_motion(tr.sim, twin, text))
+            plans.append(_motion(tr.sim, twin, text, sweep.penetration_tol_m))
         if plans:
             atomic_write_text(tmp / "plans.json", json.dumps(plans, indent=1) + "\n")
     joints = tr.report.joints
@@ -103,6 +103,8 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
         print(f"  {row['source_joint'] or row['joint']}: confidence {row['confidence']:.3f}, {pen}{', flags ' + ', '.join(row['flags']) if row['flags'] else ''}")
     for r in plans:
         print(f"  plan {r['object']}/{r['part']} -> {r['target']:.4g}: {'free' if r['free'] else 'BLOCKED'}")
+        if r.get("note"):
+            print(f"    note: {r['note']}")
     if tr.defects:
         return 1
     if args.fail_below is not None and any((j.confidence or 0.0) < args.fail_below for j in joints):
@@ -110,8 +112,9 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
     return 0
 
 
-def _motion(sim, twin, text: str) -> dict:
-    """A plan query OBJ/PART=VALUE on a twin; PART may be the part, its source link or joint."""
+def _motion(sim, twin, text: str, tol_m: float) -> dict:
+    """A plan query OBJ/PART=VALUE on a twin; PART may be the part, its source link or joint. A
+    motion that starts in penetration deeper than ``tol_m`` gets a ``note``."""
     from funart.errors import SimCheckError
     from funart.sim_check.plan import check_scene_motion
     from funart.sim_check.plan_cli import parse_motion
@@ -121,7 +124,13 @@ def _motion(sim, twin, text: str) -> dict:
         part = twin.part_name(obj, part)
     except KeyError as exc:
         raise SimCheckError(f"motion {text!r}: {exc.args[0]}") from None
-    return check_scene_motion(sim, twin.scene, obj, part, value).to_dict()
+    r = check_scene_motion(sim, twin.scene, obj, part, value).to_dict()
+    start = r["samples"]["min_distance"][0]
+    if start is not None and start < -tol_m:  # motions are judged beyond the start overlap: say so
+        r["note"] = (f"at the start {obj}/{part} already penetrates its surroundings by {-1000 * start:.1f} mm (collision geometry that "
+                     "overlaps at rest, e.g. the hull of a non-convex mesh); the answer counts only penetration beyond that: "
+                     "funart check names the defect")
+    return r
 
 
 def twin_plans(args: argparse.Namespace, obstacles: tuple) -> list[dict]:
@@ -131,7 +140,7 @@ def twin_plans(args: argparse.Namespace, obstacles: tuple) -> list[dict]:
     twin = load(args)
     cfg = _config(args)
     sim = build_twin_sim(twin, twin_collision(twin, cfg, args.cache, not args.quiet), cfg.check, obstacles, as_given=not cfg.redecompose)
-    return [_motion(sim, twin, text) for text in args.motion]
+    return [_motion(sim, twin, text, cfg.check.sweep.penetration_tol_m) for text in args.motion]
 
 
 def import_twin(source: Path, out: Path, package_dirs: list[str], category: str, preview: bool) -> Path:

@@ -7,7 +7,10 @@ since object frames are Z up: ../shared/CONVENTIONS.md). Every other link is a
 body (a ``Part``) with the joint that carries it, except links that are functional elements:
 a link whose name (or joint's name) says handle / knob / button / switch and that is *fixed* to
 its parent becomes a FIE of its parent (its visual faces, its collision geometry on the
-parent's body); so does a visual element named that way (PartNet-Mobility's ``handle-51``). Jointed knobs, buttons and switches stay parts with those labels. Other part
+parent's body); so does a visual element named that way (PartNet-Mobility's ``handle-51``).
+Jointed knobs, buttons, switches and lever handles (also FunArt's own ``{obj}__{fie}`` links)
+stay parts, labelled knob / button / switch / other, so their joints are swept on the file's own
+collision geometry; their own visuals are not a second FIE. Other part
 labels come from the names (drawer, door, sliding_door when it slides, lid, flap, window,
 seat), else "other". Names are made valid (``sanitize_name``); FunArt's own ``{obj}__{body}``
 link names come back as object ``obj`` and part ``body``.
@@ -65,6 +68,11 @@ def fie_label(*names: str) -> str | None:
 
 
 def part_label(names: tuple[str, ...], joint_type: str) -> str:
+    """The label of a moving link from its names; an element's word wins (``door0_handle`` on
+    its own joint is a lever handle, not a door: "other")."""
+    element = fie_label(*names)
+    if element is not None:
+        return "other" if element == "handle" else element
     text = " ".join(n.lower() for n in names if n)
     for word in _LABEL_WORDS:
         if word in text:
@@ -210,6 +218,8 @@ class _ModelBuilder:
         fies: dict[str, list[tuple[str, str, list[SourceGeometry]]]] = {b: [] for b in bodies}
         for link, sl in model.links.items():
             owner = self.body_of(link)
+            j = self.joint_of.get(link)
+            moving_element = j is not None and j.type != "fixed" and fie_label(link, j.name) is not None
             collisions[owner].extend(self.to_obj(g) for g in sl.collisions)
             vis = [self.to_obj(g) for g in (sl.visuals or sl.collisions)]
             label = self._is_fie_link(link)
@@ -219,7 +229,7 @@ class _ModelBuilder:
                 continue
             for g in vis:  # a visual element named like a handle (PartNet-Mobility's "handle-51") is a FIE too
                 element = g.name.rsplit("/", 1)[-1]
-                label = fie_label(element) if sl.visuals else None
+                label = fie_label(element) if sl.visuals and not moving_element else None
                 if label is not None:
                     fies[owner].append((names.unique(element), label, [g]))
                 else:

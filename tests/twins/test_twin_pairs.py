@@ -86,6 +86,12 @@ def test_plan_cli_on_a_twin(twin_pair, capsys):
     # the joint's own name works as well as the part name; 0.15 m out is free in both twins
     assert main(["plan", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "ns/ns__drawer0=0.15", "--quiet"]) == 0
     assert "ns/drawer0 -> 0.15: free" in capsys.readouterr().out
+    # pushed 5 cm in, the whole-mesh drawer is "free" beyond its 0.2 m overlap with the carcass hull at rest: the answer says so
+    assert main(["plan", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "ns/drawer0=-0.05", "--quiet"]) == 0
+    assert "note: at the start ns/drawer0 already penetrates its surroundings by 2" in capsys.readouterr().out
+    assert main(["plan", str(twin_pair["convex"] / TWIN_FILES["urdf"]), "ns/drawer0=-0.05", "--quiet"]) == 1
+    out = capsys.readouterr().out
+    assert "BLOCKED" in out and "note:" not in out
     assert main(["plan", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "ns/nope=0.1", "--quiet"]) == 2
     assert "no part, link or joint 'nope'" in capsys.readouterr().err
 

@@ -199,3 +199,22 @@ def test_visual_elements_named_as_handles_are_fies(tmp_path):
     assert sorted((f.name, f.label) for f in drawer.fies) == [("drawer_handle", "handle"), ("knob_7", "knob")]
     knob_fie = [f for f in drawer.fies if f.label == "knob"][0]
     assert np.allclose(drawer.mesh.triangles_center[knob_fie.face_indices].mean(0), (0.1, -0.17, 0.15), atol=1e-6)
+
+
+def test_jointed_elements_stay_swept_parts(tmp_path):
+    """A knob on its own continuous joint and a lever handle on a hinge (FunArt's own exports write
+    jointed FIEs as such links): parts labelled knob / other, swept, their visuals no second FIE."""
+    urdf = box_cabinet_urdf(tmp_path)
+    dial = '<origin xyz="0.1 0 0.31"/><geometry><cylinder radius="0.02" length="0.02"/></geometry>'
+    lever = '<origin xyz="0 -0.19 0.15"/><geometry><box size="0.06 0.01 0.01"/></geometry>'
+    extra = (f'<link name="top_knob"><visual name="top_knob__visual">{dial}</visual><collision>{dial}</collision></link>'
+             f'<link name="drawer0_handle"><visual name="drawer0_handle__visual">{lever}</visual><collision>{lever}</collision></link>'
+             '<joint name="top_knob" type="continuous"><parent link="carcass"/><child link="top_knob"/><origin xyz="0.1 0 0.31"/><axis xyz="0 0 1"/></joint>'
+             '<joint name="drawer0_handle" type="revolute"><parent link="drawer"/><child link="drawer0_handle"/><origin xyz="0 -0.19 0.15"/>'
+             '<axis xyz="0 1 0"/><limit lower="0" upper="0.5" effort="1" velocity="1"/></joint>')
+    urdf.write_text(urdf.read_text().replace("</robot>", extra + "</robot>"))
+    twin = load_twin(urdf)
+    obj = twin.scene.objects[0]
+    assert {p.name: p.label for p in obj.parts} == {"drawer": "drawer", "top_knob": "knob", "drawer0_handle": "other"}
+    assert not obj.part("top_knob").fies and not obj.part("drawer0_handle").fies
+    assert sorted(j.part for j in check_twin(twin).report.joints) == ["drawer", "drawer0_handle", "top_knob"]
