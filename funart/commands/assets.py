@@ -172,7 +172,8 @@ def _import(args: argparse.Namespace) -> int:
         total = len(args.ids) if args.ids else len(read_index(src))
         objects = iter_partnet_mobility(src, ids=args.ids)
     else:
-        raise InputError(f"{src}: neither an object folder ({URDF_FILE}) nor a root ({INDEX_FILE})")
+        raise InputError(f"{src}: neither an object folder ({URDF_FILE}) nor a root ({INDEX_FILE}) of PartNet-Mobility; "
+                         "a URDF / MJCF / USD file of your own is given as the file itself")
     n, t0, render_s, reports = 0, time.perf_counter(), 0.0, []
     for obj in _progress(objects, total, "import"):
         render_s += _write_item(args.out / obj.name, single_object_scene(obj), not args.no_preview)

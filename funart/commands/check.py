@@ -66,9 +66,12 @@ def _scene_folder(path: Path) -> Path:
 
 def _inputs(args: argparse.Namespace):
     """The scene, the O-Voxel cells of its mask-only parts (a funart predict folder), the obstacles."""
+    from funart.errors import InputError
     from funart.prediction_folder import prediction_voxels
     from funart.scene import load_scene
 
+    if args.scene_dir.is_file() and args.scene_dir.suffix.lower() != ".json":
+        raise InputError(f"{args.scene_dir}: expected a scene folder (scene_graph.json) or a twin: a .urdf, an MJCF .xml, a .usd/.usda/.usdc/.usdz")
     scene = load_scene(args.scene_dir)
     return scene, prediction_voxels(_scene_folder(args.scene_dir), scene), _obstacles(args)
 

@@ -14,7 +14,7 @@ from funart.errors import TwinFormatError
 from funart.twins import load_twin
 from funart.twins.check import check_twin
 from funart.twins.paths import PackageResolver, parse_package_dirs
-from twin_helpers import box_cabinet_urdf, drawer_front
+from twin_helpers import box_cabinet_urdf, drawer_front, write_obj
 
 
 def codes(twin) -> dict[str, list[str]]:
@@ -218,3 +218,11 @@ def test_jointed_elements_stay_swept_parts(tmp_path):
     assert {p.name: p.label for p in obj.parts} == {"drawer": "drawer", "top_knob": "knob", "drawer0_handle": "other"}
     assert not obj.part("top_knob").fies and not obj.part("drawer0_handle").fies
     assert sorted(j.part for j in check_twin(twin).report.joints) == ["drawer", "drawer0_handle", "top_knob"]
+
+
+def test_a_file_that_is_neither_scene_nor_twin_is_one_line(tmp_path, capsys):
+    mesh = write_obj(tmp_path / "front.obj", drawer_front())
+    for argv in (["check", str(mesh), "--out", str(tmp_path / "out")], ["plan", str(mesh), "a/b=0.1"]):
+        assert main(argv) == 2
+        [line] = capsys.readouterr().err.strip().splitlines()
+        assert "front.obj: expected a scene folder (scene_graph.json) or a twin: a .urdf" in line
