@@ -165,3 +165,24 @@ def test_same_verdicts_as_funart_scenes(tmp_path):
             j = got[part]
             assert j.flags == ref.flags and j.free_range == pytest.approx(ref.free_range, abs=1e-4), (rel, part)
             assert j.confidence == pytest.approx(ref.confidence, abs=1e-3) and j.max_penetration_m == pytest.approx(ref.max_penetration_m, abs=1e-4)
+
+
+def test_exported_jointed_fies_come_back_as_swept_parts(tmp_path):
+    """FunArt's exporters write a jointed FIE (a procedural oven's knobs) as a link {obj}__{fie} on
+    its own joint: read back, each is a part labelled knob on its owner with the FIE's joint type,
+    and its visual is not a second FIE, in every format."""
+    from funart.export.bundle import export_scene
+    from funart.export.collision import CollisionResult, SceneCollision
+    from funart.procgen import generate_object
+    from funart.scene import single_object_scene
+
+    obj = generate_object("oven", 0, name="ov")
+    knobs = {f.name: f.joint.type for _, f in obj.jointed_fies}
+    assert knobs and set(knobs.values()) == {"continuous"}
+    collision = SceneCollision({(obj.name, body): CollisionResult([c.convex_hull for c in mesh.split(only_watertight=False)], "none")
+                                for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]})
+    export_scene(single_object_scene(obj), collision, tmp_path, validate=False, agreement=False)
+    for rel in ("urdf/ov/ov.urdf", "mjcf/scene.xml", "usd/scene.usda"):
+        got = load_twin(tmp_path / rel).scene.objects[0]
+        assert {p.name: (p.label, p.joint.type) for p in got.parts if p.name in knobs} == {k: ("knob", "continuous") for k in knobs}, rel
+        assert not [f for _, f in got.all_fies if f.label == "knob"], rel
