@@ -15,7 +15,7 @@ import shutil
 from pathlib import Path
 
 from funart.cli import command, existing_path
-from funart.commands.twin_check import add_twin_options, is_twin
+from funart.commands.twin_check import add_twin_options, is_twin, refuse_twin_options
 
 _OBSTACLE_HELP = (
     "extra static obstacle KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ] in the world frame (m): box SIZE = half extents "
@@ -125,6 +125,7 @@ def run_check(args: argparse.Namespace) -> int:
         from funart.commands.twin_check import run_twin_check
 
         return run_twin_check(args, sweep, _obstacles(args))
+    refuse_twin_options(args)
     fusion = load_fusion(args.fusion)
     scene, voxels, obstacles = _inputs(args)
     config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction)
@@ -186,6 +187,7 @@ def run_plan(args: argparse.Namespace) -> int:
         from funart.sim_check.plan import check_motion
         from funart.sim_check.plan_cli import parse_motion
 
+        refuse_twin_options(args)
         sim = SimModel.from_mjcf(args.scene_dir, obstacles=_obstacles(args))
         results = [check_motion(sim, *parse_motion(text)).to_dict() for text in args.motion]
     elif is_twin(args.scene_dir):  # a user's own URDF / MJCF / USD, its own collision geometry
@@ -196,6 +198,7 @@ def run_plan(args: argparse.Namespace) -> int:
         from funart.export.collision import decompose_scene
         from funart.pipeline.verification import attach_meshes
 
+        refuse_twin_options(args)
         scene, voxels, obstacles = _inputs(args)
         collision = decompose_scene(scene, _collision_config(args), cache_dir=args.cache, progress=not args.quiet, voxels=voxels)
         attach_meshes(scene, collision)

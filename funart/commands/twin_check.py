@@ -27,6 +27,17 @@ def add_twin_options(p: argparse.ArgumentParser) -> None:
                    help="a collision mesh whose convex hull fills a cavity deeper than this is not convex (default 8 mm, FunArt's CoACD threshold)")
 
 
+def refuse_twin_options(args: argparse.Namespace) -> None:
+    """ConfigError when a twin-only option is given with a FunArt scene (it would do nothing)."""
+    given = [flag for flag, on in (("--package-dir", args.package_dir), ("--redecompose", args.redecompose),
+                                   ("--concavity-mm", args.concavity_mm is not None)) if on]
+    if given:
+        from funart.errors import ConfigError
+
+        raise ConfigError(f"{' '.join(given)}: only for your own twin (a .urdf, MJCF .xml, .usd or a folder from funart assets import), "
+                          f"not for the scene graph {args.scene_dir}")
+
+
 def is_twin(path: Path) -> bool:
     from funart.twins import twin_format
 

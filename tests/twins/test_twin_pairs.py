@@ -186,3 +186,15 @@ def test_exported_jointed_fies_come_back_as_swept_parts(tmp_path):
         got = load_twin(tmp_path / rel).scene.objects[0]
         assert {p.name: (p.label, p.joint.type) for p in got.parts if p.name in knobs} == {k: ("knob", "continuous") for k in knobs}, rel
         assert not [f for _, f in got.all_fies if f.label == "knob"], rel
+
+
+def test_twin_options_are_refused_on_funart_scenes(twin_pair, tmp_path, capsys):
+    from funart.export.fixtures import demo_cabinet
+    from funart.scene import single_object_scene, write_scene
+
+    write_scene(single_object_scene(demo_cabinet()), tmp_path / "scene")
+    for argv in (["check", str(tmp_path / "scene"), "--out", str(tmp_path / "out"), "--redecompose"],
+                 ["plan", str(tmp_path / "scene"), "cab/drawer=0.1", "--package-dir", f"x={tmp_path}"],
+                 ["plan", str(twin_pair["convex"] / TWIN_FILES["mjcf"]), "ns/drawer0=0.1", "--concavity-mm", "5"]):
+        assert main(argv) == 2
+        assert "only for your own twin" in capsys.readouterr().err
