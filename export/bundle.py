@@ -2,8 +2,9 @@
 
 ``export_scene`` writes ``<out>/<format>/...`` for each requested format and
 ``<out>/export_report.json``, all inside one atomic output folder: an exception leaves ``out``
-as it was. Failed validators or disagreements do not raise: they are recorded in the report
-(``ok`` false) next to the files, which is what a user needs to debug them.
+as it was. Failed validators, disagreements and bodies without collision geometry do not
+raise: they are recorded in the report (``ok`` false, ``collision_missing`` naming the bodies)
+next to the files, which is what a user needs to debug them.
 """
 
 from __future__ import annotations
@@ -42,10 +43,13 @@ class ExportReport:
     agreement: AgreementReport | None = None
     seconds: dict[str, float] = field(default_factory=dict)
     collision: dict[str, dict] = field(default_factory=dict)
+    collision_missing: list[str] = field(default_factory=list)
+    """"obj/body" of every body the decomposition left without collision geometry"""
 
     @property
     def ok(self) -> bool:
-        return all(v.ok for v in self.validation.values()) and (self.agreement is None or self.agreement.ok)
+        return (not self.collision_missing and all(v.ok for v in self.validation.values())
+                and (self.agreement is None or self.agreement.ok))
 
     def to_dict(self) -> dict:
         def rel(v: ValidationReport) -> dict:
@@ -66,6 +70,7 @@ class ExportReport:
             },
             "agreement": None if self.agreement is None else self.agreement.to_dict(),
             "collision": self.collision,
+            "collision_missing": self.collision_missing,
             "warnings": sorted({w for ws in self.warnings.values() for w in ws}),
         }
 
@@ -82,11 +87,8 @@ def _finite(value):
 
 
 def collision_summary(collision: SceneCollision) -> dict[str, dict]:
-    """Per body: method, hull count, seconds, cache hit, warnings (for the report)."""
-    return {
-        f"{o}/{b}": {"method": r.method, "hulls": len(r.hulls), "seconds": round(r.seconds, 4), "cached": r.cached, "warnings": r.warnings}
-        for (o, b), r in collision.items()
-    }
+    """Per body: method, hull count per kind, seconds, cache hit, notes, warnings (for the report)."""
+    return {f"{o}/{b}": r.summary() for (o, b), r in collision.items()}
 
 
 def export_scene(
@@ -109,8 +111,10 @@ def export_scene(
         return report
     specs = [get_format(f) for f in dict.fromkeys(formats)]
     tmp = Path(out_dir)
-    report = ExportReport(scene.name, tmp, collision=collision_summary(collision))
+    report = ExportReport(scene.name, tmp, collision=collision_summary(collision), collision_missing=collision.missing())
     report.warnings["collision"] = collision.warnings
+    for body in report.collision_missing:
+        log.warning("%s: no collision geometry; the export is not ok", body)
     written: dict[str, Path] = {}
     for spec in specs:
         t0 = time.perf_counter()

@@ -1,39 +1,47 @@
-"""Collision geometry: CoACD convex decomposition per body, run in a subprocess, cached on disk.
+"""Collision geometry: every body as convex pieces, deterministic and bounded by the body's size.
 
 Every body of an object (its base and each part) gets a list of convex hulls in the object frame
 at rest (the frame of ``Part.mesh``), which the exporters write as one OBJ and one collider per
-hull (MuJoCo merges a multi-object OBJ into one hull).
+hull (MuJoCo merges a multi-object OBJ into one hull). ``decompose_mesh`` never returns an empty
+result for a mesh with area: when nothing else works the body still gets pieces that follow its
+surface.
 
-Tuned for furniture (``../shared/reference/export-and-simulation.md``): CoACD with
-``real_metric`` (the concavity threshold is in metres), threshold 8 mm, no hull-count cap (a cap
-fills drawer cavities), a fixed seed and at most 64 vertices per hull. CoACD runs in a child
-process with a timeout (self-intersecting meshes can segfault or take a minute); when it times
-out, crashes or returns nothing the body falls back to convex hulls of nearly convex connected
-components and greedy voxel boxes for the rest, with a warning. Planar or needle hulls (Qhull
-fails on them in MuJoCo) are thickened to ``min_thickness_m`` or dropped, with a warning.
+How a body mesh becomes pieces (``plan_pieces``; ``funart.export.meshprep``):
 
-Results are cached in ``cache_dir`` (see ``cache_key`` and ``decompose_mesh``): the key is a
-SHA-256 of the mesh (vertices at float32 precision, so a ``save_scene``/``load_scene`` round trip
-through PLY keeps it), the config without ``timeout_s`` and the CoACD version. A CoACD timeout
-is cached too, with the timeout it was hit at: a request with a timeout no larger reuses it, a
-larger one retries CoACD.
+1. clean it: weld duplicate vertices (triangle soups), drop degenerate and back-to-back faces;
+2. split it into connected components;
+3. a component whose convex hull stays within ``convex_tol_m`` of its surface (a closed box, a
+   flat panel, a knob) is that hull;
+4. a closed (watertight) concave component that is mostly curved (less than
+   ``box_aligned_min`` of its area faces along an axis) goes to CoACD, decimated to at most
+   ``coacd_max_faces`` faces; CoACD's own manifold preprocessing stays off because the
+   component is already closed (the preprocessing rebuilds the surface as a signed-distance
+   isosurface 0.55 cells outside it, inflating thin walls, and multiplies the face count);
+5. every other concave component (open, or closed and mostly axis-aligned) becomes pieces that
+   follow its surface (``funart.export.surface_pieces``: grid cells the surface crosses, and
+   the inside of a closed one, merged into boxes, each the hull of the surface inside it).
+   Exact for panels along the object axes: an open drawer stays open, a carcass stays hollow.
+   Cells are ``box_pitch_m``, grown so that a component spans at most ``box_max_cells`` and
+   gives at most ``surface_max_pieces`` pieces.
 
-Parts without a mesh but with an O-Voxel mask (predictions) are decomposed exactly into boxes of
-their cells when the object's cells are given (``voxels=``, see ``funart.export.voxels``).
+CoACD's work is bounded by its input (a closed component of at most ``coacd_max_faces`` faces,
+fixed search parameters, one OpenMP thread, a fixed seed), not by a clock: the same input gives
+the same hulls on a loaded or an idle machine. ``timeout_s`` is only a safety net; when it fires
+(or CoACD crashes or returns nothing) that component falls back to surface pieces, the result is
+marked ``fallback`` with the reason, and it is not cached. Planar hulls (Qhull fails on them in
+MuJoCo) are thickened to ``min_thickness_m``.
+
+Results are cached in ``cache_dir`` (``funart.export.collision_cache``). Parts without a mesh
+but with an O-Voxel mask (predictions) are decomposed exactly into boxes of their cells when the
+object's cells are given (``voxels=``, see ``funart.export.voxels``).
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import logging
-import os
-import subprocess
-import sys
-import tempfile
 import time
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
 
@@ -41,37 +49,38 @@ import numpy as np
 import trimesh
 
 from funart.errors import ConfigError, ExportError
+from funart.export.coacd_runner import CoacdFailure, run_coacd_batch
+from funart.export.collision_cache import cache_key, load_entry, store_entry
+from funart.export.hulls import clean_hull, clean_hulls, principal_extents  # noqa: F401 (public here too)
+from funart.export.meshprep import aligned_fraction, clean_mesh, decimate, hull_gap_m, is_solid, split_components
+from funart.export.surface_pieces import solid_boxes, surface_pieces
 from funart.export.voxels import ObjectVoxels, boxes_from_voxels, mesh_from_voxels
-from funart.fsio import atomic_write_bytes, npz_bytes
 from funart.scene import BASE, ArticulatedObject, SceneGraph
 
 log = logging.getLogger(__name__)
 
-CACHE_FORMAT = 1
-"""Part of every cache key; bumping it orphans every existing entry, so it stays 1."""
-ENTRY_FORMAT = 2
-"""Format of an entry's ``meta``: 1 (no ``format`` field) = method/warnings/seconds only, written
-before timeouts were cached (never a timeout); 2 adds ``coacd_failure`` and ``coacd_timeout_s``."""
-Method = Literal["coacd", "fallback_hull", "fallback_voxel", "voxel_boxes", "source", "none"]
-"""How a body's pieces were made; "source": a user's own collision geometry, unchanged (funart.twins)."""
-# The worker command, a module-level hook so tests can point it at a crashing process.
-WORKER_COMMAND: tuple[str, ...] = (sys.executable, "-m", "funart.export._coacd_worker")
+Method = Literal["convex", "coacd", "surface", "fallback", "voxel_boxes", "source", "none"]
+"""How a body's hulls were made, the most telling kind first: ``fallback`` (CoACD failed on a
+component, which became surface pieces), ``coacd`` (some component went through CoACD),
+``surface`` (some component became pieces following its surface), ``convex`` (every component
+is its own hull), ``voxel_boxes`` (a mask-only body: boxes of its O-Voxel cells), ``source`` (a
+user's own collision geometry, unchanged: ``funart.twins``), ``none`` (no geometry: the export
+is not ok)."""
+PieceKind = Literal["hull", "coacd", "surface"]
+
+
+SMALL_EXTENT = 10.0
+"""A closed component at most this many CoACD thresholds across gets a lighter search."""
 
 
 @dataclass(frozen=True)
 class CollisionConfig:
-    """CoACD and post-processing settings (lengths in metres, times in seconds)."""
+    """Decomposition settings (lengths in metres, times in seconds); see the module docstring."""
 
     threshold: float = 0.008
-    """concavity threshold; metres when ``real_metric`` (CoACD's own default 0.05 is normalised)"""
-    real_metric: bool = True
-    """interpret ``threshold`` as an error in metres (input must be metric)"""
+    """CoACD concavity threshold in metres (CoACD's ``real_metric``)"""
     max_convex_hull: int = -1
-    """cap on hulls per body, -1 = none (a cap of 8 fills a cabinet's cavity)"""
-    preprocess: Literal["auto", "on", "off"] = "auto"
-    """manifold remeshing: auto = off for watertight volumes (keeps detail), on otherwise
-    ("off" on a self-intersecting soup can segfault CoACD)"""
-    preprocess_resolution: int = 50
+    """CoACD's cap on hulls per component, -1 = none (a cap merges hulls across cavities)"""
     resolution: int = 2000
     mcts_nodes: int = 20
     mcts_iterations: int = 150
@@ -80,17 +89,29 @@ class CollisionConfig:
     max_hull_vertices: int = 64
     """CoACD decimates every hull to at most this many vertices (also MuJoCo's maxhullvert)"""
     seed: int = 0
-    timeout_s: float = 120.0
-    """wall-clock limit of one CoACD run; past it the body falls back"""
+    timeout_s: float = 600.0
+    """safety net per CoACD component (wall clock); past it the component falls back"""
     min_thickness_m: float = 0.001
     """hulls thinner than this along their thinnest principal direction are thickened to it"""
-    fallback_voxel_m: float = 0.01
-    """cell size of the voxel-box fallback (grown so a body spans at most 96 cells per axis)"""
-    fallback_convexity: float = 0.85
-    """a component whose volume / hull volume reaches this is taken as its convex hull"""
+    weld_m: float = 1e-5
+    """vertices closer than about this are welded before the mesh is split into components"""
+    convex_tol_m: float = 0.003
+    """a component whose convex hull strays at most this far from its surface is that hull"""
+    coacd_max_faces: int = 2000
+    """closed curved components are decimated to at most this many faces for CoACD (0: never
+    run CoACD, follow the surface)"""
+    box_aligned_min: float = 0.5
+    """closed components with at least this fraction of axis-aligned area follow their surface
+    (exact for panels), not CoACD"""
+    box_pitch_m: float = 0.005
+    """cell size of surface pieces (grown so that a component spans at most box_max_cells)"""
+    box_max_cells: int = 128
+    surface_max_pieces: int = 512
+    """surface pieces per body, shared among its components by area (at least 8 each): a
+    component's cells are doubled until it is within its share (or spans 4 cells)"""
 
     def __post_init__(self) -> None:
-        for name in ("threshold", "timeout_s", "min_thickness_m", "fallback_voxel_m"):
+        for name in ("threshold", "timeout_s", "min_thickness_m", "weld_m", "convex_tol_m", "box_pitch_m"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise ConfigError(f"CollisionConfig.{name}: expected a positive number, got {value!r}")
@@ -98,41 +119,54 @@ class CollisionConfig:
             raise ConfigError(f"CollisionConfig.max_convex_hull: expected -1 or >= 1, got {self.max_convex_hull!r}")
         if self.max_hull_vertices < 4:
             raise ConfigError(f"CollisionConfig.max_hull_vertices: expected >= 4, got {self.max_hull_vertices!r}")
-        if self.preprocess not in ("auto", "on", "off"):
-            raise ConfigError(f"CollisionConfig.preprocess: expected auto/on/off, got {self.preprocess!r}")
-        if not 0.0 < self.fallback_convexity <= 1.0:
-            raise ConfigError(f"CollisionConfig.fallback_convexity: expected a value in (0, 1], got {self.fallback_convexity!r}")
+        if self.coacd_max_faces != 0 and self.coacd_max_faces < 100:
+            raise ConfigError(f"CollisionConfig.coacd_max_faces: expected 0 (no CoACD) or >= 100, got {self.coacd_max_faces!r}")
+        if not 0.0 < self.box_aligned_min <= 1.0:
+            raise ConfigError(f"CollisionConfig.box_aligned_min: expected a fraction in (0, 1], got {self.box_aligned_min!r}")
+        if self.box_max_cells < 4:
+            raise ConfigError(f"CollisionConfig.box_max_cells: expected >= 4, got {self.box_max_cells!r}")
+        if self.surface_max_pieces < 1:
+            raise ConfigError(f"CollisionConfig.surface_max_pieces: expected >= 1, got {self.surface_max_pieces!r}")
 
-    def coacd_params(self, mesh: trimesh.Trimesh) -> dict:
-        """Keyword arguments of ``coacd.run_coacd`` for ``mesh``."""
-        pre = self.preprocess
-        if pre == "auto":
-            pre = "off" if (mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0) else "on"
+    def coacd_params(self, extent_m: float) -> dict:
+        """Keyword arguments of ``coacd.run_coacd`` for a closed component ``extent_m`` across.
+
+        The search is sized to the component: one at most ``SMALL_EXTENT`` thresholds across
+        (a knob) needs few cuts, so it gets a quarter of the MCTS iterations and sample
+        resolution (at least 30 and 500) and half the nodes (at least 10); larger components
+        get the full search.
+        """
+        small = float(extent_m) <= SMALL_EXTENT * self.threshold
         return {
             "threshold": float(self.threshold),
             "max_convex_hull": int(self.max_convex_hull),
-            "preprocess_mode": pre,
-            "preprocess_resolution": int(self.preprocess_resolution),
-            "resolution": int(self.resolution),
-            "mcts_nodes": int(self.mcts_nodes),
-            "mcts_iterations": int(self.mcts_iterations),
-            "mcts_max_depth": int(self.mcts_max_depth),
+            "preprocess_mode": "off",
+            "resolution": max(500, self.resolution // 4) if small else int(self.resolution),
+            "mcts_nodes": max(10, self.mcts_nodes // 2) if small else int(self.mcts_nodes),
+            "mcts_iterations": max(30, self.mcts_iterations // 4) if small else int(self.mcts_iterations),
+            "mcts_max_depth": min(2, self.mcts_max_depth) if small else int(self.mcts_max_depth),
             "merge": bool(self.merge),
             "decimate": True,
             "max_ch_vertex": int(self.max_hull_vertices),
             "seed": int(self.seed),
-            "real_metric": bool(self.real_metric),
+            "real_metric": True,
         }
 
     def cache_fields(self) -> dict:
-        """The fields that change the result (not the timeout)."""
+        """The fields that can change a cached result (all but the safety timeout: results
+        where it fired are never cached)."""
         d = asdict(self)
         d.pop("timeout_s")
         return d
 
+    def box_pitch(self, extent_m: float) -> float:
+        """Surface-box cell size (m) for a component whose largest extent is ``extent_m``."""
+        return max(self.box_pitch_m, float(extent_m) / self.box_max_cells)
 
-FAST_CONFIG = CollisionConfig(threshold=0.01, mcts_iterations=60, mcts_nodes=12, resolution=1000, timeout_s=60.0)
-"""Faster settings for tests and previews: a coarser search, still no hull cap (a cap fills cavities)."""
+
+
+FAST_CONFIG = CollisionConfig(threshold=0.01, mcts_iterations=60, mcts_nodes=12, resolution=1000, timeout_s=120.0)
+"""Faster CoACD settings for tests and previews (a coarser search on the curved components)."""
 
 
 @dataclass(frozen=True)
@@ -140,12 +174,12 @@ class CollisionResult:
     """The convex collision pieces of one body.
 
     hulls: convex, watertight meshes in the same frame as the input (object frame at rest, m).
-    method: how they were made. warnings: what went wrong or was repaired, for the report.
+    method: how they were made (``Method``). pieces: number of hulls per kind ("hull" = a
+    component's own hull, "coacd", "surface"). notes: how the body was made (cleaning, the choice
+    per component), for the report. warnings: what went wrong or was repaired.
     seconds: wall time of the decomposition (of the original run when ``cached``).
-    cached: read from the collision cache (CoACD did not run).
-    coacd_failure: why CoACD gave no hulls ("timeout", "crash", "empty"), None when it succeeded
-    or was not used (voxel boxes) or the result comes from a cache entry that predates the field.
-    coacd_timeout_s: the timeout (s) CoACD was hit at when ``coacd_failure == "timeout"``.
+    cached: read from the collision cache. coacd_failure: why CoACD gave no hulls for some
+    component ("timeout", "crash", "empty"), None when it did not fail or did not run.
     """
 
     hulls: list[trimesh.Trimesh]
@@ -154,12 +188,18 @@ class CollisionResult:
     seconds: float = 0.0
     cached: bool = False
     coacd_failure: str | None = None
-    coacd_timeout_s: float | None = None
+    pieces: dict[str, int] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
 
     @property
     def volume(self) -> float:
         """Sum of hull volumes, m^3 (overlaps counted twice)."""
         return float(sum(h.volume for h in self.hulls))
+
+    def summary(self) -> dict:
+        """JSON-ready description (for reports and benchmarks)."""
+        return {"method": self.method, "hulls": len(self.hulls), "pieces": dict(self.pieces), "seconds": round(self.seconds, 4),
+                "cached": self.cached, "coacd_failure": self.coacd_failure, "notes": list(self.notes), "warnings": list(self.warnings)}
 
 
 @dataclass
@@ -213,263 +253,113 @@ class SceneCollision:
         return sum(r.cached for r in self.results.values())
 
 
+    def missing(self) -> list[str]:
+        """"obj/body" of every body without collision geometry (an export with any is not ok)."""
+        return [f"{o}/{b}" for (o, b), r in self.results.items() if not r.hulls]
+
+
 # ------------------------------------------------------------------------------------------------
-# hull clean-up
+# planning: which components become hulls, CoACD pieces or surface pieces
 # ------------------------------------------------------------------------------------------------
-def principal_extents(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Extents (3,) of (N, 3) points along their principal directions (rows of (3, 3)), ascending."""
-    p = np.asarray(points, dtype=np.float64)
-    c = p - p.mean(0)
-    _, _, vt = np.linalg.svd(c, full_matrices=True)
-    proj = c @ vt.T
-    ext = proj.max(0) - proj.min(0)
-    order = np.argsort(ext)
-    return ext[order], vt[order]
+@dataclass(frozen=True)
+class Piece:
+    """One connected component of a body and how it becomes convex pieces.
 
-
-def clean_hull(points: np.ndarray, min_thickness_m: float) -> tuple[trimesh.Trimesh | None, str | None]:
-    """Convex hull of (N, 3) points, thickened when planar; None when it is a needle or a point.
-
-    Returns (hull or None, warning or None). A hull thinner than ``min_thickness_m`` along its
-    thinnest principal direction is grown symmetrically to that thickness (Qhull and MuJoCo fail
-    on planar hulls); one with two extents below it cannot be repaired and is dropped.
+    mesh: the component (object frame; for CoACD, decimated when it had too many faces).
+    hull: its convex hull when ``kind == "hull"``. why: the reason for ``kind``, for the report.
     """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    points = points[np.all(np.isfinite(points), axis=1)]
-    if len(points) < 3:
-        return None, f"dropped a hull with {len(points)} points"
-    ext, dirs = principal_extents(points)
-    if ext[1] < min_thickness_m:
-        return None, f"dropped a degenerate hull (extents {np.round(ext, 6).tolist()} m)"
-    warning = None
-    if ext[0] < min_thickness_m:
-        delta = 0.5 * (min_thickness_m - ext[0]) * dirs[0]
-        points = np.concatenate([points + delta, points - delta])
-        warning = f"thickened a planar hull from {ext[0]:.2e} m to {min_thickness_m:g} m"
-    hull, error = None, "no volume"
-    for options in ("QbB Pp Qt", "QbB Pp QJ"):  # trimesh's default, then joggled input
-        try:
-            candidate = trimesh.convex.convex_hull(points, qhull_options=options)
-        except Exception as exc:  # Qhull errors come as several types
-            error = f"{type(exc).__name__}: {exc}"
-            continue
-        if len(candidate.faces) >= 4 and candidate.is_watertight and candidate.volume > 0:
-            hull = candidate
-            break
+
+    mesh: trimesh.Trimesh
+    kind: PieceKind
+    why: str
+    hull: trimesh.Trimesh | None = None
+
+
+def plan_piece(component: trimesh.Trimesh, config: CollisionConfig) -> Piece:
+    """Choose how one component becomes convex pieces (module docstring, steps 3-5)."""
+    hull, _ = clean_hull(component.vertices, config.min_thickness_m)
     if hull is None:
-        return None, f"dropped a hull Qhull could not close ({error})"
-    return hull, warning
+        return Piece(component, "surface", "degenerate")
+    gap = hull_gap_m(component, hull)
+    if gap <= config.convex_tol_m:
+        return Piece(component, "hull", "convex", hull)
+    if not is_solid(component):
+        return Piece(component, "surface", "open")
+    aligned = aligned_fraction(component) >= config.box_aligned_min
+    if aligned or config.coacd_max_faces == 0:
+        return Piece(component, "surface", "closed, axis-aligned" if aligned else "closed, CoACD disabled")
+    if len(component.faces) > config.coacd_max_faces:
+        small = decimate(component, config.coacd_max_faces)
+        if small is None:
+            return Piece(component, "surface", f"closed, not decimable to {config.coacd_max_faces} faces")
+        return Piece(small, "coacd", f"closed, curved, decimated from {len(component.faces)} faces")
+    return Piece(component, "coacd", "closed, curved")
 
 
-def clean_hulls(pieces: list[np.ndarray], min_thickness_m: float) -> tuple[list[trimesh.Trimesh], list[str]]:
-    """``clean_hull`` over vertex arrays; returns the kept hulls and the warnings."""
-    hulls, warnings = [], []
-    for points in pieces:
-        hull, warning = clean_hull(points, min_thickness_m)
-        if warning:
-            warnings.append(warning)
-        if hull is not None:
-            hulls.append(hull)
-    return hulls, warnings
+def plan_pieces(mesh: trimesh.Trimesh, config: CollisionConfig) -> tuple[list[Piece], list[str]]:
+    """The pieces of a body mesh (module docstring, steps 1-5) and notes on the cleaning."""
+    clean = clean_mesh(mesh, config.weld_m)
+    return [plan_piece(c, config) for c in split_components(clean.mesh)], clean.notes()
 
 
-# ------------------------------------------------------------------------------------------------
-# CoACD in a subprocess
-# ------------------------------------------------------------------------------------------------
-class CoacdFailure(Exception):
-    """CoACD timed out, crashed or returned nothing; ``reason`` is timeout / crash / empty."""
-
-    def __init__(self, reason: str, detail: str):
-        super().__init__(f"CoACD {reason}: {detail}")
-        self.reason = reason
-
-
-def run_coacd_subprocess(mesh: trimesh.Trimesh, params: dict, timeout_s: float) -> list[np.ndarray]:
-    """Run CoACD on ``mesh`` in a child process; returns one (V_i, 3) vertex array per hull.
-
-    Raises CoacdFailure on timeout, a non-zero exit (e.g. -11 = segfault) or an empty result.
-    """
-    with tempfile.TemporaryDirectory(prefix="funart_coacd_") as tmp:
-        src, dst = Path(tmp) / "in.npz", Path(tmp) / "out.npz"
-        np.savez(
-            src,
-            vertices=np.asarray(mesh.vertices, dtype=np.float64),
-            faces=np.asarray(mesh.faces, dtype=np.int32),
-            params=np.array(json.dumps(params)),
-        )
-        env = dict(os.environ, OMP_NUM_THREADS=os.environ.get("OMP_NUM_THREADS", "1"))
-        try:
-            proc = subprocess.run([*WORKER_COMMAND, str(src), str(dst)], capture_output=True, timeout=timeout_s, env=env)
-        except subprocess.TimeoutExpired:
-            raise CoacdFailure("timeout", f"no result within {timeout_s:g} s") from None
-        if proc.returncode != 0:
-            tail = proc.stderr.decode(errors="replace").strip().splitlines()[-1:] or [""]
-            raise CoacdFailure("crash", f"worker exited with code {proc.returncode} {tail[0][:200]}".strip())
-        if not dst.is_file():
-            raise CoacdFailure("crash", "worker wrote no result")
-        with np.load(dst, allow_pickle=False) as out:
-            vertices, counts = out["vertices"], out["vertex_counts"]
-    if len(counts) == 0:
-        raise CoacdFailure("empty", "no hulls returned")
-    return np.split(vertices, np.cumsum(counts)[:-1])
+def _surface_arrays(mesh: trimesh.Trimesh, config: CollisionConfig, max_pieces: int) -> list[np.ndarray]:
+    """Point sets of the pieces of one component that follow its surface: for a closed solid
+    whose faces all lie along the axes the exact boxes of its vertex-coordinate grid when they
+    are few enough, else surface pieces (cells doubled until there are at most
+    ``max_pieces``, starting where the slanted area would give about that many, one per cell);
+    a needle-thin piece is grown to ``min_thickness_m`` across."""
+    extent = float(mesh.extents.max())
+    solid = is_solid(mesh)
+    aligned = aligned_fraction(mesh)
+    if solid and aligned >= 1.0 - 1e-9:  # every face along an axis: exact boxes
+        boxes = solid_boxes(mesh, config.weld_m)
+        if boxes is not None and len(boxes) <= max_pieces:
+            return boxes
+    pitch = max(config.box_pitch(extent), float(np.sqrt((1.0 - aligned) * mesh.area / max_pieces)))
+    while True:
+        pieces = surface_pieces(mesh, pitch, solid=solid)
+        if len(pieces) <= max_pieces or pitch * 4 > extent:
+            break
+        pitch *= 2.0
+    out = []
+    for pts in pieces:
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        thin = (hi - lo) < config.min_thickness_m
+        if thin.sum() >= 2:  # a sliver of surface in a box corner: its thickened box
+            grow = np.where(thin, (config.min_thickness_m - (hi - lo)) / 2.0, 0.0)
+            pts = np.array(np.meshgrid(*zip(lo - grow, hi + grow), indexing="ij")).reshape(3, -1).T
+        out.append(pts)
+    return out
 
 
-# ------------------------------------------------------------------------------------------------
-# fallback
-# ------------------------------------------------------------------------------------------------
-def fallback_pieces(mesh: trimesh.Trimesh, config: CollisionConfig) -> tuple[list[np.ndarray], Method]:
-    """Convex pieces without CoACD: hulls of nearly convex components, voxel boxes for the rest.
-
-    A connected component that is a watertight volume with volume / hull volume >=
-    ``fallback_convexity`` becomes its convex hull; any other becomes greedy boxes of its filled
-    voxelisation (cell ``fallback_voxel_m``, grown so at most 96 cells per axis). Returns the
-    pieces' vertices and "fallback_hull" or "fallback_voxel".
-    """
-    pieces: list[np.ndarray] = []
-    method: Method = "fallback_hull"
-    for comp in mesh.split(only_watertight=False):
-        if len(comp.faces) < 4:
-            continue
-        hull = comp.convex_hull
-        if comp.is_watertight and comp.is_winding_consistent and hull.volume > 0 and comp.volume / hull.volume >= config.fallback_convexity:
-            pieces.append(np.asarray(hull.vertices))
-            continue
-        pitch = max(config.fallback_voxel_m, float(comp.extents.max()) / 96.0)
-        vox = comp.voxelized(pitch).fill()
-        centres = vox.points
-        if len(centres) == 0:
-            pieces.append(np.asarray(hull.vertices))
-            continue
-        method = "fallback_voxel"
-        pieces.extend(np.asarray(b.vertices) for b in boxes_from_voxels(centres, pitch))
-    return pieces, method
+def _plan_summary(pieces: list[Piece]) -> str:
+    counts: dict[str, int] = {}
+    for p in pieces:
+        label = "convex hull" if p.kind == "hull" else f"{p.kind} ({p.why})"
+        counts[label] = counts.get(label, 0) + 1
+    return f"{len(pieces)} component(s): " + ", ".join(f"{n} {label}" for label, n in counts.items())
 
 
-# ------------------------------------------------------------------------------------------------
-# cache
-# ------------------------------------------------------------------------------------------------
-def _coacd_version() -> str:
-    from importlib.metadata import PackageNotFoundError, version
-
-    try:
-        return version("coacd")
-    except PackageNotFoundError:
-        return "unknown"
-
-
-def key_vertices(mesh: trimesh.Trimesh) -> np.ndarray:
-    """(V, 3) float64 vertices rounded to float32 precision, in the mesh's order (the key's view).
-
-    Scene folders store meshes as binary PLY with float32 coordinates (``funart.scene.io``), so
-    ``load_scene`` returns every vertex rounded to the nearest float32 (up to ~3e-8 m off at 0.5 m)
-    while faces and vertex order come back unchanged (``process=False``). Hashing the rounded
-    values keeps the key of a mesh across that round trip; meshes that differ by more than
-    float32 resolution (~1e-7 relative) still get different keys. Values already exact in
-    float32 (manifold3d booleans, anything read from PLY) are unchanged, so their keys are the
-    ones the float64 key of earlier versions gave and old cache entries stay reachable.
-    """
-    return np.asarray(mesh.vertices, dtype=np.float64).astype(np.float32).astype(np.float64)
-
-
-def cache_key(mesh: trimesh.Trimesh, config: CollisionConfig) -> str:
-    """SHA-256 hex of (cache format, CoACD version, config fields but ``timeout_s``, mesh).
-
-    The mesh enters as ``key_vertices`` (float32 precision, stable across save/load) and the
-    faces as int64, both in the mesh's order. ``timeout_s`` is left out on purpose: a successful
-    decomposition does not depend on it, and a cached timeout records the timeout it was hit at
-    (``decompose_mesh`` compares it with the request's).
-    """
-    h = hashlib.sha256()
-    h.update(json.dumps({"format": CACHE_FORMAT, "coacd": _coacd_version(), "config": config.cache_fields()}, sort_keys=True).encode())
-    h.update(np.ascontiguousarray(key_vertices(mesh)).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    return h.hexdigest()
-
-
-def _cache_load(path: Path) -> CollisionResult | None:
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            meta = json.loads(str(data["meta"].reshape(-1)[0]))
-            vertices, faces = data["vertices"], data["faces"]
-            vcounts, fcounts = data["vertex_counts"], data["face_counts"]
-    except Exception as exc:  # a corrupt or foreign file is a cache miss, never an error
-        log.warning("ignoring unreadable collision cache entry %s (%s)", path, exc)
-        return None
-    hulls = []
-    for v, f in zip(np.split(vertices, np.cumsum(vcounts)[:-1]), np.split(faces, np.cumsum(fcounts)[:-1])):
-        hulls.append(trimesh.Trimesh(v, f, process=False))
-    failure = meta.get("coacd_failure")  # absent in format-1 entries, which are never timeouts
-    timeout = meta.get("coacd_timeout_s")
-    if failure == "timeout" and not (isinstance(timeout, (int, float)) and timeout > 0):
-        log.warning("ignoring collision cache entry %s: a timeout without a valid coacd_timeout_s (%r)", path, timeout)
-        return None
-    return CollisionResult(
-        hulls, meta["method"], list(meta["warnings"]), float(meta["seconds"]), cached=True,
-        coacd_failure=failure, coacd_timeout_s=float(timeout) if failure == "timeout" else None,
-    )
-
-
-def _cache_store(path: Path, result: CollisionResult) -> None:
-    hulls = result.hulls
-    arrays = {
-        "vertices": np.concatenate([h.vertices for h in hulls]) if hulls else np.zeros((0, 3)),
-        "faces": np.concatenate([h.faces for h in hulls]) if hulls else np.zeros((0, 3), np.int64),
-        "vertex_counts": np.array([len(h.vertices) for h in hulls], dtype=np.int64),
-        "face_counts": np.array([len(h.faces) for h in hulls], dtype=np.int64),
-        "meta": np.array(json.dumps({
-            "format": ENTRY_FORMAT,
-            "method": result.method,
-            "warnings": result.warnings,
-            "seconds": result.seconds,
-            "coacd_failure": result.coacd_failure,
-            "coacd_timeout_s": result.coacd_timeout_s,
-        })),
-    }
-    atomic_write_bytes(path, npz_bytes(arrays))
+def _method(pieces: dict[str, int], failure: str | None) -> Method:
+    if failure is not None:
+        return "fallback"
+    for kind, method in (("coacd", "coacd"), ("surface", "surface"), ("hull", "convex")):
+        if pieces.get(kind):
+            return method  # type: ignore[return-value]
+    return "none"
 
 
 # ------------------------------------------------------------------------------------------------
 # public API
 # ------------------------------------------------------------------------------------------------
-def _cached_result(path: Path, config: CollisionConfig) -> CollisionResult | None:
-    """The usable cache entry at ``path`` for a request with ``config.timeout_s``, else None.
-
-    A success (or a crash / empty result) is used whatever the timeout; a timeout only when the
-    request's ``timeout_s`` is no larger than the one it was hit at (more time may succeed).
-    """
-    if not path.is_file():
-        return None
-    hit = _cache_load(path)
-    if hit is None:
-        return None
-    if hit.coacd_failure != "timeout":
-        log.debug("collision cache hit %s", path.name)
-        return hit
-    recorded = hit.coacd_timeout_s
-    if config.timeout_s > recorded:
-        log.info("collision cache %s: CoACD timed out at %g s before; retrying with timeout_s=%g s", path.name, recorded, config.timeout_s)
-        return None
-    note = f"reused the cached CoACD timeout at {recorded:g} s (timeout_s={config.timeout_s:g} s is not larger, CoACD not rerun)"
-    log.warning("collision cache %s: %s", path.name, note)
-    return replace(hit, warnings=[*hit.warnings, note])
-
-
 def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionConfig(), cache_dir: Path | None = None) -> CollisionResult:
     """Convex decomposition of one body mesh (any frame; hulls come back in the same frame).
 
-    Runs CoACD in a subprocess (``config.timeout_s``), falls back on failure (``fallback_pieces``),
-    repairs degenerate hulls (``clean_hull``) and caches the result under ``cache_dir`` as
-    ``<cache_key>.npz``. Cache rules:
-
-    - the key leaves out ``timeout_s``: a success is reused whatever the requested timeout (it
-      does not depend on it), and so is a crash or an empty result;
-    - a timeout is cached as its fallback pieces plus the timeout it was hit at
-      (``coacd_timeout_s``). A request with ``timeout_s`` <= that reuses it at once (same hulls,
-      same warnings, plus one saying it came from the cache; ``cached`` True); a request with a
-      larger ``timeout_s`` reruns CoACD, and its outcome (a success, or a timeout at the larger
-      value) replaces the entry;
-    - the mesh enters the key at float32 precision (``key_vertices``), so a mesh read back by
-      ``load_scene`` hits the entry of the mesh that was saved.
+    Plans the components (``plan_pieces``), runs CoACD on the closed curved ones in one child
+    process (``run_coacd_batch``), makes surface pieces of the rest and of any component CoACD failed on,
+    repairs degenerate hulls (``clean_hull``) and caches a complete result under ``cache_dir``
+    as ``<key>.npz`` (``funart.export.collision_cache``: never an empty result, never one with
+    a CoACD failure). The result is never empty for a mesh with area.
     """
     if not isinstance(mesh, trimesh.Trimesh) or len(mesh.faces) == 0:
         raise ExportError(f"decompose_mesh: expected a non-empty trimesh.Trimesh, got {mesh!r}")
@@ -477,32 +367,63 @@ def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionCon
         raise ExportError("decompose_mesh: the mesh has non-finite vertices")
     path = None
     if cache_dir is not None:
-        path = Path(cache_dir) / f"{cache_key(mesh, config)}.npz"
-        hit = _cached_result(path, config)
-        if hit is not None:
-            return hit
+        path = Path(cache_dir) / f"{cache_key(mesh, config.cache_fields())}.npz"
+        entry = load_entry(path)
+        if entry is not None:
+            hulls, meta = entry
+            log.debug("collision cache hit %s", path.name)
+            return CollisionResult(hulls, meta["method"], list(meta.get("warnings", [])), float(meta.get("seconds", 0.0)), cached=True,
+                                   pieces=dict(meta.get("pieces", {})), notes=list(meta.get("notes", [])))
     t0 = time.perf_counter()
+    pieces, notes = plan_pieces(mesh, config)
+    notes.append(_plan_summary(pieces))
     warnings: list[str] = []
-    failure, timed_out_at = None, None
-    if not mesh.is_watertight:
-        warnings.append("mesh is not watertight; CoACD remeshes it (preprocess on)")
-    try:
-        pieces = run_coacd_subprocess(mesh, config.coacd_params(mesh), config.timeout_s)
-        method: Method = "coacd"
-    except CoacdFailure as exc:
-        log.warning("%s; using the fallback decomposition", exc)
-        warnings.append(f"{exc}; used the fallback decomposition")
-        failure = exc.reason
-        timed_out_at = float(config.timeout_s) if exc.reason == "timeout" else None
-        pieces, method = fallback_pieces(mesh, config)
-    hulls, fixes = clean_hulls(pieces, config.min_thickness_m)
-    warnings.extend(fixes)
+    failure = None
+    coacd_pieces = [p for p in pieces if p.kind == "coacd"]
+    params = [config.coacd_params(float(p.mesh.extents.max())) for p in coacd_pieces]
+    outcomes = run_coacd_batch([p.mesh for p in coacd_pieces], params, config.timeout_s) if coacd_pieces else []
+    coacd_out = dict(zip(map(id, coacd_pieces), outcomes))
+    arrays: dict[str, list[np.ndarray]] = {"hull": [], "coacd": [], "surface": []}
+    area = {id(p): float(p.mesh.area) for p in pieces if p.kind != "hull"}
+    total_area = sum(area.values()) or 1.0
+    for piece in pieces:
+        if piece.kind == "hull":
+            arrays["hull"].append(np.asarray(piece.hull.vertices))
+            continue
+        if piece.kind == "coacd":
+            out = coacd_out[id(piece)]
+            if not isinstance(out, CoacdFailure):
+                arrays["coacd"].extend(out)
+                continue
+            failure = failure or out.reason
+            warnings.append(f"{out} on a {len(piece.mesh.faces)}-face component; it fell back to surface pieces")
+            log.warning("%s; the component falls back to surface pieces", out)
+        share = max(8, int(config.surface_max_pieces * area[id(piece)] / total_area))
+        arrays["surface"].extend(_surface_arrays(piece.mesh, config, share))
+    hulls: list[trimesh.Trimesh] = []
+    counts: dict[str, int] = {}
+    for kind, pts in arrays.items():
+        kept, fixes = clean_hulls(pts, config.min_thickness_m)
+        warnings.extend(w for w in fixes if not w.startswith("thickened"))
+        if sum(w.startswith("thickened") for w in fixes):
+            notes.append(f"thickened {sum(w.startswith('thickened') for w in fixes)} flat {kind} piece(s) to {config.min_thickness_m:g} m")
+        hulls.extend(kept)
+        if kept:
+            counts[kind] = len(kept)
+    if not hulls:  # every piece was a needle or a point: the thickened bounding box is its shape
+        lo, hi = mesh.bounds
+        grow = np.maximum(config.min_thickness_m - (hi - lo), 0.0) / 2.0
+        corners = np.array(np.meshgrid(*zip(lo - grow, hi + grow), indexing="ij")).reshape(3, -1).T
+        box, _ = clean_hull(corners, config.min_thickness_m)
+        if box is not None:
+            hulls, counts = [box], {"surface": 1}
+            warnings.append("every piece was degenerate; the body is its thickened bounding box")
     if not hulls:
         warnings.append("no usable collision hull: the body has no collision geometry")
-    result = CollisionResult(hulls, method if hulls else "none", warnings, time.perf_counter() - t0,
-                             coacd_failure=failure, coacd_timeout_s=timed_out_at)
-    if path is not None:
-        _cache_store(path, result)
+    result = CollisionResult(hulls, _method(counts, failure), warnings, time.perf_counter() - t0, coacd_failure=failure,
+                             pieces=counts, notes=notes)
+    if path is not None and hulls and failure is None:
+        store_entry(path, hulls, {"method": result.method, "warnings": warnings, "seconds": result.seconds, "pieces": counts, "notes": notes})
     return result
 
 
@@ -513,7 +434,7 @@ def decompose_voxels(voxels: ObjectVoxels, mask: np.ndarray, config: CollisionCo
     if len(centres) == 0:
         return CollisionResult([], "none", [f"{where}: empty voxel mask, no collision geometry"], 0.0)
     hulls, warnings = clean_hulls([b.vertices for b in boxes_from_voxels(centres, voxels.voxel_size_m)], config.min_thickness_m)
-    return CollisionResult(hulls, "voxel_boxes", warnings, time.perf_counter() - t0)
+    return CollisionResult(hulls, "voxel_boxes", warnings, time.perf_counter() - t0, pieces={"voxel_boxes": len(hulls)})
 
 
 @dataclass(frozen=True)
@@ -575,7 +496,7 @@ def decompose_scene(
     voxels = voxels or {}
     jobs = [job for obj in scene.objects for job in body_jobs(obj, voxels.get(obj.name))]
     out = SceneCollision()
-    with progress_bar(len(jobs), "CoACD", enabled=progress) as advance:
+    with progress_bar(len(jobs), "collision", enabled=progress) as advance:
         for job in jobs:
             where = f"{job.obj}/{job.body}"
             if job.mesh is not None:

@@ -8,7 +8,8 @@ favour of UsdValidation: reported as skipped), UsdPhysics parsing (``LoadUsdPhys
 
 Our own checks, in every format where they apply: ``limits`` (lower <= upper, finite),
 ``axis`` (unit length), ``mass`` (> 0, finite), ``inertia`` (positive, triangle inequality),
-``hulls`` (every collision mesh convex, closed, non-degenerate, one piece), ``colliders`` (USD:
+``hulls`` (every collision mesh convex, closed, non-degenerate, one piece), ``collision`` (every
+body with mass has collision geometry, ``funart.export.collision_checks``), ``colliders`` (USD:
 no triangle-mesh collider, approximation "none", on a moving body), ``joint_frames`` (USD: both
 joint frames coincide in world space at rest), ``stage`` (USD: Z up, metres, kilograms).
 Each validator returns a :class:`ValidationReport` listing passed, skipped and failed checks.
@@ -27,9 +28,11 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
+import scipy.spatial
 import trimesh
 
-from funart.export.collision import principal_extents
+from funart.export import collision_checks
+from funart.export.hulls import principal_extents
 from funart.geometry import matrix_from_quat
 
 log = logging.getLogger(__name__)
@@ -137,10 +140,13 @@ def check_hull(where: str, mesh: trimesh.Trimesh) -> list[Issue]:
     if len(mesh.split(only_watertight=False)) > 1:
         return [Issue("hulls", "collision mesh has several pieces (MuJoCo merges them into one hull)", where)]
     try:
-        hull_vol = float(mesh.convex_hull.volume)
+        hull_vol = float(scipy.spatial.ConvexHull(np.asarray(mesh.vertices, dtype=np.float64)).volume)
     except Exception as exc:
         return [Issue("hulls", f"Qhull failed on the collision mesh: {exc}", where)]
-    if not mesh.is_watertight or not mesh.is_convex or abs(abs(mesh.volume) - hull_vol) > 1e-6 * max(hull_vol, 1e-12) + 1e-12:
+    # convex = closed, outward, and as large as its own hull; the slack is the rounding of float32
+    # points (USD stores them so), ~1e-7 m over the surface, which trimesh's is_convex does not allow
+    slack = 1e-6 * hull_vol + 1e-7 * float(mesh.area) + 1e-15
+    if not mesh.is_watertight or mesh.volume <= 0 or abs(mesh.volume - hull_vol) > slack:
         return [Issue("hulls", f"collision mesh is not a closed convex volume (volume {mesh.volume:.3g} vs hull {hull_vol:.3g} m^3)", where)]
     return []
 
@@ -249,7 +255,12 @@ def validate_urdf(path: str | Path, check_urdf_bin: str | None = "check_urdf") -
     own = _urdf_own_checks(holder["root"], path.parent)
     for check, issues in own.items():
         report.run(check, lambda issues=issues: issues)
+    report.run("collision", lambda: _issues(collision_checks.urdf_links_without_collision(holder["root"])))
     return report
+
+
+def _issues(found: list[tuple[str, str]]) -> list[Issue]:
+    return [Issue("collision", message, where) for where, message in found]
 
 
 # ------------------------------------------------------------------------------------------------
@@ -315,7 +326,13 @@ def validate_mjcf(path: str | Path) -> ValidationReport:
     report.run("axis", axes)
     report.run("limits", limits)
     report.run("mass", masses)
+    def collision():
+        if "model" not in holder:
+            raise _Skip("the model does not compile")
+        return _issues(collision_checks.mjcf_bodies_without_collision(holder["model"]))
+
     report.run("hulls", hulls)
+    report.run("collision", collision)
     report.run("welded_base", welded)
     return report
 
@@ -539,6 +556,7 @@ def validate_usd(path: str | Path) -> ValidationReport:
     report.run("mass", masses)
     report.run("colliders", colliders)
     report.run("hulls", hulls)
+    report.run("collision", lambda: _issues(collision_checks.usd_bodies_without_collision(stage)))
     return report
 
 

@@ -9,6 +9,7 @@ format itself lives in ``funart.ovoxel``; here the caller hands over the object'
 ``boxes_from_voxels`` is an exact convex decomposition of the cell union (greedy merging of
 occupied cells into axis-aligned boxes), so mask-only parts need no CoACD run;
 ``mesh_from_voxels`` gives a watertight surface of the union for visual meshes and inertia.
+``merge_boxes`` is also what ``funart.export.surface_pieces`` merges a mesh's surface cells with.
 """
 
 from __future__ import annotations
@@ -67,28 +68,53 @@ def occupancy_grid(centres: np.ndarray, voxel_size_m: float) -> tuple[np.ndarray
 
 
 def merge_boxes(grid: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
-    """Greedy decomposition of a boolean grid into disjoint boxes of occupied cells.
+    """Decomposition of a boolean grid into disjoint boxes of occupied cells (``merge_labelled``).
 
     Returns [(lo (3,) int, hi (3,) int exclusive)] in cell indices; every occupied cell is in
-    exactly one box. Scans cells in x-fastest order and grows each box along x, then y, then z.
+    exactly one box.
     """
-    free = grid.copy()
-    boxes = []
-    for k, j, i in zip(*np.nonzero(free.transpose(2, 1, 0))):  # z-major scan, x fastest
-        if not free[i, j, k]:
-            continue
-        i1 = i + 1
-        while i1 < free.shape[0] and free[i1, j, k]:
-            i1 += 1
-        j1 = j + 1
-        while j1 < free.shape[1] and free[i:i1, j1, k].all():
-            j1 += 1
-        k1 = k + 1
-        while k1 < free.shape[2] and free[i:i1, j:j1, k1].all():
-            k1 += 1
-        free[i:i1, j:j1, k:k1] = False
-        boxes.append((np.array([i, j, k]), np.array([i1, j1, k1])))
-    return boxes
+    lo, hi, _ = merge_labelled(np.asarray(grid, dtype=bool).astype(np.int64))
+    return [(a, b) for a, b in zip(lo, hi)]
+
+
+def merge_labelled(labels: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Disjoint boxes of cells with the same non-zero label, by merging runs.
+
+    labels: (X, Y, Z) int, 0 = empty. Cells are cut into runs of one label along x; runs with
+    the same label and x-extent in consecutive rows (y) merge into rectangles, rectangles with
+    the same label and x-y extent in consecutive layers (z) into boxes. Returns (lo (B, 3),
+    hi (B, 3) exclusive, label (B,)) int64; every labelled cell is in exactly one box of its
+    label. Vectorised: the cost grows with the number of runs.
+    """
+    lab = np.asarray(labels, dtype=np.int64).transpose(2, 1, 0)  # (z, y, x): rows along x
+    pad = np.zeros((lab.shape[0], lab.shape[1], lab.shape[2] + 2), dtype=np.int64)
+    pad[:, :, 1:-1] = lab
+    cur, prev, nxt = pad[:, :, 1:-1], pad[:, :, :-2], pad[:, :, 2:]
+    starts = np.argwhere((cur != 0) & (cur != prev))  # (k, j, i), sorted by k, j, i
+    ends = np.argwhere((cur != 0) & (cur != nxt))
+    if len(starts) == 0:
+        empty = np.zeros((0, 3), dtype=np.int64)
+        return empty, empty, np.zeros(0, dtype=np.int64)
+    k, j, i0, i1 = starts[:, 0], starts[:, 1], starts[:, 2], ends[:, 2] + 1
+    c = lab[k, j, i0]
+    # runs -> rectangles: same (c, k, i0, i1), consecutive j
+    order = np.lexsort((j, i1, i0, k, c))
+    c, k, j, i0, i1 = c[order], k[order], j[order], i0[order], i1[order]
+    new = np.ones(len(k), dtype=bool)
+    new[1:] = (c[1:] != c[:-1]) | (k[1:] != k[:-1]) | (i0[1:] != i0[:-1]) | (i1[1:] != i1[:-1]) | (j[1:] != j[:-1] + 1)
+    first = np.flatnonzero(new)
+    last = np.append(first[1:], len(k)) - 1
+    c, k, i0, i1, j0, j1 = c[first], k[first], i0[first], i1[first], j[first], j[last] + 1
+    # rectangles -> boxes: same (c, i0, i1, j0, j1), consecutive k
+    order = np.lexsort((k, j1, j0, i1, i0, c))
+    c, k, i0, i1, j0, j1 = c[order], k[order], i0[order], i1[order], j0[order], j1[order]
+    new = np.ones(len(k), dtype=bool)
+    new[1:] = (c[1:] != c[:-1]) | (i0[1:] != i0[:-1]) | (i1[1:] != i1[:-1]) | (j0[1:] != j0[:-1]) | (j1[1:] != j1[:-1]) | (k[1:] != k[:-1] + 1)
+    first = np.flatnonzero(new)
+    last = np.append(first[1:], len(k)) - 1
+    lo = np.stack([i0[first], j0[first], k[first]], axis=1)
+    hi = np.stack([i1[first], j1[first], k[last] + 1], axis=1)
+    return lo, hi, c[first]
 
 
 def boxes_from_voxels(centres: np.ndarray, voxel_size_m: float) -> list[trimesh.Trimesh]:

@@ -1,9 +1,10 @@
-"""``funart export``: a scene folder -> CoACD hulls -> URDF / MJCF / OpenUSD + a validation report.
+"""``funart export``: a scene folder -> convex collision parts -> URDF / MJCF / OpenUSD + a validation report.
 
 Writes OUT_DIR/urdf/, OUT_DIR/mjcf/, OUT_DIR/usd/ (the requested formats) and
-OUT_DIR/export_report.json (validators, cross-format agreement, warnings), atomically: OUT_DIR
-appears complete or not at all. Exit code 0 when every validator passed and the formats agree,
-1 when the files were written but a check failed (see the report), 2 on an error.
+OUT_DIR/export_report.json (validators, cross-format agreement, collision method per body,
+warnings), atomically: OUT_DIR appears complete or not at all. Exit code 0 when every body has
+collision geometry, every validator passed and the formats agree, 1 when the files were written
+but a check failed (see the report), 2 on an error.
 Heavy modules (coacd, mujoco, pxr) are imported inside the handler.
 """
 
@@ -48,7 +49,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--no-cache", action="store_true", help="do not read or write the CoACD cache")
     parser.add_argument("--max-hulls", type=int, default=-1, metavar="N", help="cap on convex hulls per body (-1 = none, the default; a cap can fill cavities)")
     parser.add_argument("--threshold", type=float, default=None, metavar="M", help="CoACD concavity threshold in metres (default 0.008)")
-    parser.add_argument("--timeout", type=float, default=None, metavar="S", help="seconds per CoACD run before the fallback (default 120)")
+    parser.add_argument("--timeout", type=float, default=None, metavar="S", help="safety limit in seconds per CoACD component before its fallback (default 600)")
     parser.add_argument("--fast", action="store_true", help="coarser, faster CoACD search (previews)")
     parser.add_argument("--no-room", action="store_true", help="leave the floor and walls out")
     parser.add_argument("--no-validate", action="store_true", help="skip the validators")
@@ -87,7 +88,9 @@ def run_export(args: argparse.Namespace) -> int:
     report = export_scene(scene, collision, args.out, formats=args.formats, validate=not args.no_validate, agreement=not args.no_agreement)
     n_hulls = sum(len(r.hulls) for _, r in collision.items())
     n_cached = sum(r.cached for _, r in collision.items())
-    print(f"{scene.name}: {len(collision)} bodies, {n_hulls} hulls ({n_cached} bodies cached, {collision.seconds:.1f} s CoACD)", file=sys.stderr)
+    print(f"{scene.name}: {len(collision)} bodies, {n_hulls} hulls ({n_cached} bodies cached, {collision.seconds:.1f} s decomposition)", file=sys.stderr)
+    if report.collision_missing:
+        print(f"  collision: NO collision geometry for {', '.join(report.collision_missing)} (export not ok)", file=sys.stderr)
     for fmt in report.main_files:
         v = report.validation.get(fmt)
         status = "not validated" if v is None else ("valid" if v.ok else f"{len(v.issues)} issue(s)")

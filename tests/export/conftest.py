@@ -52,5 +52,5 @@ def hull_collision(scene):
         bodies = [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]
         for body, mesh in bodies:
             hulls = [c.convex_hull for c in mesh.split(only_watertight=False)] if mesh is not None else []
-            out.results[(obj.name, body)] = CollisionResult(hulls, "fallback_hull")
+            out.results[(obj.name, body)] = CollisionResult(hulls, "convex")
     return out

@@ -38,6 +38,30 @@ def test_a_failing_format_leaves_no_output(room_scene, room_collision, tmp_path)
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_body_without_collision_makes_the_export_not_ok(room_scene, room_collision, tmp_path):
+    bare = SceneCollision(dict(room_collision.results))
+    bare.results[("cab", "drawer")] = CollisionResult([], "none", ["no usable collision hull"])
+    report = export_scene(room_scene, bare, tmp_path / "out")
+    assert not report.ok and report.collision_missing == ["cab/drawer"]
+    data = json.loads((tmp_path / "out" / REPORT_FILE).read_text())
+    assert data["ok"] is False and data["collision_missing"] == ["cab/drawer"]
+    assert data["collision"]["cab/drawer"]["method"] == "none" and data["collision"]["cab/drawer"]["hulls"] == 0
+    assert {f for f, v in data["formats"].items() if any(i["check"] == "collision" for i in v["validation"]["issues"])} == {"urdf", "mjcf", "usd"}
+
+
+def test_cli_export_says_which_body_has_no_collision(tmp_path, capsys):
+    from funart.scene import Joint, Part, single_object_scene
+    from funart.scene.objects import ArticulatedObject
+    from funart.export.fixtures import box
+
+    ghost = Part("lid", "lid", Joint("revolute", axis=(1, 0, 0), origin=(0, 0.1, 0.2), lower=0, upper=1.5))  # no mesh, no mask
+    save_scene(single_object_scene(ArticulatedObject("bin", "box", base_mesh=box((-0.1, -0.1, 0), (0.1, 0.1, 0.2)), parts=[ghost])), tmp_path / "scene")
+    rc = main(["export", str(tmp_path / "scene"), "--out", str(tmp_path / "out"), "--no-cache", "--formats", "mjcf"])
+    assert rc == 1
+    assert "NO collision geometry for bin/lid" in capsys.readouterr().err
+    assert json.loads((tmp_path / "out" / REPORT_FILE).read_text())["collision_missing"] == ["bin/lid"]
+
+
 def test_registry():
     assert set(FORMATS) == {"urdf", "mjcf", "usd"}
     assert get_format("usd").write.__name__ == "write_usd"

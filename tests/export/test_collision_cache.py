@@ -1,24 +1,25 @@
-"""The CoACD hull cache: timeouts cached with their timeout, keys stable across save/load, old entries.
+"""The collision cache: only complete results are stored, the key holds every parameter that can
+change the result, keys survive a save/load round trip, and a bad entry is a miss, never a crash.
 
-All with the real CoACD worker. Where a test must show that CoACD did *not* run, it points
-``WORKER_COMMAND`` at a process that dies of SIGSEGV: any CoACD call would then come back as a
-"crash" fallback, so a result without one (and ``cached`` True) came from the cache.
+Where a test must show that nothing was recomputed it points the CoACD worker at a process that
+dies of SIGSEGV: a CoACD call would then come back as a "crash" fallback.
 """
 
 from __future__ import annotations
 
-import hashlib
+import dataclasses
 import json
-import logging
 import sys
 from dataclasses import replace
 
 import numpy as np
+import pytest
 import trimesh
 
-from funart.export import collision as col
-from funart.export.collision import FAST_CONFIG, cache_key, decompose_mesh, decompose_scene
-from funart.export.fixtures import box, demo_cabinet
+from funart.export import coacd_runner, collision_cache
+from funart.export.collision import FAST_CONFIG, CollisionConfig, cache_key, decompose_mesh, decompose_scene
+from funart.export.collision_cache import load_entry, store_entry
+from funart.export.fixtures import box
 from funart.fsio import npz_bytes
 from funart.scene import Joint, Part, load_scene, save_scene, single_object_scene
 from funart.scene.objects import ArticulatedObject
@@ -30,57 +31,101 @@ def _same_hulls(a, b) -> bool:
     return len(a.hulls) == len(b.hulls) and all(np.array_equal(x.vertices, y.vertices) for x, y in zip(a.hulls, b.hulls))
 
 
-def test_timeout_is_reused_up_to_its_timeout_and_retried_above_it(tmp_path, monkeypatch, caplog):
-    # two disjoint boxes: CoACD gives their 2 hulls in well under a second, so does the fallback
-    mesh = trimesh.util.concatenate([box((0, 0, 0), (0.1, 0.1, 0.1)), box((0.3, 0, 0), (0.4, 0.1, 0.2))])
-    real_worker = col.WORKER_COMMAND
-    short = replace(FAST_CONFIG, timeout_s=0.01)  # the worker cannot even import CoACD in 10 ms
-    first = decompose_mesh(mesh, short, cache_dir=tmp_path)
-    assert first.coacd_failure == "timeout" and first.coacd_timeout_s == 0.01 and not first.cached
-    assert first.method == "fallback_hull" and len(first.hulls) == 2
-    assert "CoACD timeout: no result within 0.01 s" in first.warnings[0]
-    assert len(list(tmp_path.glob("*.npz"))) == 1
+def _ring() -> trimesh.Trimesh:
+    return trimesh.creation.torus(major_radius=0.03, minor_radius=0.01, major_sections=24, minor_sections=12)
 
-    # timeout_s <= the recorded one: the recorded failure comes from the cache, CoACD does not run
-    monkeypatch.setattr(col, "WORKER_COMMAND", CRASH)
-    for timeout in (0.01, 0.005):
+
+def _key(mesh, config) -> str:
+    return cache_key(mesh, config.cache_fields())
+
+
+def test_a_failed_decomposition_is_never_cached_and_retried_next_time(tmp_path, monkeypatch):
+    ring = _ring()
+    monkeypatch.setattr(coacd_runner, "WORKER_COMMAND", CRASH)
+    failed = decompose_mesh(ring, CollisionConfig(), cache_dir=tmp_path)
+    assert failed.method == "fallback" and failed.hulls and list(tmp_path.iterdir()) == []
+    monkeypatch.undo()
+    ok = decompose_mesh(ring, CollisionConfig(), cache_dir=tmp_path)  # CoACD really runs now
+    assert ok.method == "coacd" and not ok.cached and len(list(tmp_path.glob("*.npz"))) == 1
+    monkeypatch.setattr(coacd_runner, "WORKER_COMMAND", CRASH)
+    hit = decompose_mesh(ring, CollisionConfig(timeout_s=1.0), cache_dir=tmp_path)  # any timeout: a success does not depend on it
+    assert hit.cached and hit.method == "coacd" and _same_hulls(hit, ok) and hit.pieces == ok.pieces
+
+
+def test_an_empty_result_is_refused_by_the_store(tmp_path):
+    with pytest.raises(ValueError, match="never cached"):
+        store_entry(tmp_path / "x.npz", [], {"method": "none"})
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_key_holds_every_parameter_but_the_safety_timeout():
+    mesh = box((0, 0, 0), (0.1, 0.2, 0.3))
+    base = CollisionConfig()
+    keys = {_key(mesh, base)}
+    changed = {"threshold": 0.02, "max_convex_hull": 8, "resolution": 1000, "mcts_nodes": 10, "mcts_iterations": 60,
+               "mcts_max_depth": 2, "merge": False, "max_hull_vertices": 32, "seed": 1, "min_thickness_m": 0.002,
+               "weld_m": 1e-4, "convex_tol_m": 0.005, "coacd_max_faces": 500, "box_aligned_min": 0.8, "box_pitch_m": 0.01,
+               "box_max_cells": 64, "surface_max_pieces": 100}
+    fields = {f.name for f in dataclasses.fields(CollisionConfig)}
+    assert set(changed) == fields - {"timeout_s"}  # a new field must be listed here (and so be in the key)
+    for name, value in changed.items():
+        keys.add(_key(mesh, replace(base, **{name: value})))
+    assert len(keys) == len(changed) + 1
+    assert _key(mesh, replace(base, timeout_s=5.0)) == _key(mesh, base)
+
+
+def test_the_key_holds_the_format_and_the_coacd_version(monkeypatch):
+    mesh = box((0, 0, 0), (0.1, 0.2, 0.3))
+    key = _key(mesh, FAST_CONFIG)
+    monkeypatch.setattr(collision_cache, "CACHE_FORMAT", collision_cache.CACHE_FORMAT + 1)
+    assert _key(mesh, FAST_CONFIG) != key
+    monkeypatch.undo()
+    monkeypatch.setattr(collision_cache, "coacd_version", lambda: "0.0.0")
+    assert _key(mesh, FAST_CONFIG) != key
+
+
+def test_the_key_still_tells_different_meshes_apart():
+    mesh = box((0, 0, 0), (0.1, 0.2, 0.3))
+    key = _key(mesh, FAST_CONFIG)
+
+    def moved(dx: float) -> str:
+        v = np.array(mesh.vertices)
+        v[np.argmax(v[:, 0]), 0] += dx  # x = 0.1
+        return _key(trimesh.Trimesh(v, mesh.faces, process=False), FAST_CONFIG)
+
+    assert moved(1e-6) != key  # a micrometre is a different mesh
+    assert moved(1e-12) == key  # below float32 resolution at 0.1 m (what a scene folder keeps) is not
+    assert _key(trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False), FAST_CONFIG) != key
+
+
+def _write(path, vertices, faces, vcounts, fcounts, meta):
+    path.write_bytes(npz_bytes({"vertices": np.asarray(vertices, float), "faces": np.asarray(faces, np.int64),
+                                "vertex_counts": np.asarray(vcounts, np.int64), "face_counts": np.asarray(fcounts, np.int64),
+                                "meta": np.array(json.dumps(meta))}))
+
+
+def test_bad_entries_are_misses_not_crashes(tmp_path, caplog):
+    mesh = box((0, 0, 0), (0.1, 0.2, 0.3))
+    path = tmp_path / f"{_key(mesh, FAST_CONFIG)}.npz"
+    good_meta = {"format": collision_cache.CACHE_FORMAT, "method": "convex"}
+    cases = {
+        "not an npz": lambda: path.write_bytes(b"not an npz"),
+        # what the old cache stored after a body lost every hull: read back as a 0-vertex hull
+        "an empty result": lambda: _write(path, np.zeros((0, 3)), np.zeros((0, 3)), [0], [0], good_meta),
+        "a 3-vertex hull": lambda: _write(path, np.eye(3), [[0, 1, 2]], [3], [1], good_meta),
+        "an old format": lambda: _write(path, box((0, 0, 0), (1, 1, 1)).vertices, box((0, 0, 0), (1, 1, 1)).faces, [8], [12],
+                                        {"method": "coacd", "warnings": [], "seconds": 1.0}),
+        "counts that do not match": lambda: _write(path, np.zeros((8, 3)), np.zeros((12, 3)), [9], [12], good_meta),
+        "a face out of range": lambda: _write(path, np.zeros((8, 3)), np.full((12, 3), 8), [8], [12], good_meta),
+    }
+    for name, make in cases.items():
+        make()
         caplog.clear()
-        with caplog.at_level(logging.WARNING, logger=col.__name__):
-            hit = decompose_mesh(mesh, replace(short, timeout_s=timeout), cache_dir=tmp_path)
-        assert hit.cached and hit.method == first.method and _same_hulls(hit, first)
-        assert hit.coacd_failure == "timeout" and hit.coacd_timeout_s == 0.01
-        assert hit.warnings[: len(first.warnings)] == first.warnings  # the same reported reason
-        assert len(hit.warnings) == len(first.warnings) + 1 and "cached CoACD timeout at 0.01 s" in hit.warnings[-1]
-        assert not any("crash" in w for w in hit.warnings)
-        assert any("cached CoACD timeout at 0.01 s" in r.getMessage() for r in caplog.records)
-
-    # a larger timeout reruns CoACD: it times out again, at 0.02 s, which the entry now records
-    monkeypatch.setattr(col, "WORKER_COMMAND", real_worker)
-    again = decompose_mesh(mesh, replace(short, timeout_s=0.02), cache_dir=tmp_path)
-    assert not again.cached and again.coacd_failure == "timeout" and again.coacd_timeout_s == 0.02
-    assert "no result within 0.02 s" in again.warnings[0]
-    monkeypatch.setattr(col, "WORKER_COMMAND", CRASH)
-    hit = decompose_mesh(mesh, replace(short, timeout_s=0.015), cache_dir=tmp_path)
-    assert hit.cached and hit.coacd_timeout_s == 0.02
-
-    # enough time: CoACD succeeds, and its result replaces the timeout for every timeout_s
-    monkeypatch.setattr(col, "WORKER_COMMAND", real_worker)
-    ok = decompose_mesh(mesh, FAST_CONFIG, cache_dir=tmp_path)
-    assert not ok.cached and ok.method == "coacd" and ok.coacd_failure is None and len(ok.hulls) == 2
-    monkeypatch.setattr(col, "WORKER_COMMAND", CRASH)
-    hit = decompose_mesh(mesh, short, cache_dir=tmp_path)
-    assert hit.cached and hit.method == "coacd" and hit.coacd_failure is None and _same_hulls(hit, ok)
-    assert hit.warnings == ok.warnings
-    assert len(list(tmp_path.glob("*.npz"))) == 1  # one key whatever timeout_s
-
-
-def test_a_crash_is_reused_whatever_the_timeout(tmp_path, monkeypatch):
-    mesh = box((0, 0, 0), (0.2, 0.1, 0.1))
-    monkeypatch.setattr(col, "WORKER_COMMAND", CRASH)
-    first = decompose_mesh(mesh, FAST_CONFIG, cache_dir=tmp_path)
-    assert first.coacd_failure == "crash" and first.coacd_timeout_s is None
-    hit = decompose_mesh(mesh, replace(FAST_CONFIG, timeout_s=600.0), cache_dir=tmp_path)
-    assert hit.cached and hit.warnings == first.warnings and _same_hulls(hit, first)
+        assert load_entry(path) is None, name
+        assert "unusable collision cache entry" in caplog.text, name
+        result = decompose_mesh(mesh, FAST_CONFIG, cache_dir=tmp_path)  # recomputed and stored over the bad entry
+        assert not result.cached and result.method == "convex" and len(result.hulls) == 1, name
+        assert decompose_mesh(mesh, FAST_CONFIG, cache_dir=tmp_path).cached, name
 
 
 def _odd_box_object() -> ArticulatedObject:
@@ -96,63 +141,15 @@ def test_hulls_are_a_cache_hit_after_a_save_load_round_trip(tmp_path, monkeypatc
     scene = single_object_scene(obj)
     cache = tmp_path / "cache"
     first = decompose_scene(scene, FAST_CONFIG, cache_dir=cache, progress=False)
-    assert first.cache_hits == 0 and all(r.method == "coacd" for _, r in first.items())
+    assert first.cache_hits == 0 and all(r.hulls for _, r in first.items())
 
     loaded = load_scene(save_scene(scene, tmp_path / "scene")).objects[0]
-    # the round trip really changed the vertex bytes (PLY stores float32), and nothing else
     for before, after in ((obj.base_mesh, loaded.base_mesh), (obj.part("lid").mesh, loaded.part("lid").mesh)):
-        assert not np.array_equal(before.vertices, after.vertices)
-        np.testing.assert_array_equal(before.vertices.astype(np.float32), after.vertices.astype(np.float32))
-        np.testing.assert_array_equal(before.faces, after.faces)
-        assert cache_key(before, FAST_CONFIG) == cache_key(after, FAST_CONFIG)
+        assert not np.array_equal(before.vertices, after.vertices)  # PLY stores float32
+        assert _key(before, FAST_CONFIG) == _key(after, FAST_CONFIG)
 
-    monkeypatch.setattr(col, "WORKER_COMMAND", CRASH)  # a CoACD call would now come back as a crash
+    monkeypatch.setattr(coacd_runner, "WORKER_COMMAND", CRASH)
     second = decompose_scene(single_object_scene(loaded), FAST_CONFIG, cache_dir=cache, progress=False)
     assert second.cache_hits == len(second) == 2
     for key, result in second.items():
-        assert result.method == "coacd" and not any("crash" in w for w in result.warnings), key
-        assert _same_hulls(result, first[key])
-    assert len(list(cache.glob("*.npz"))) == 2
-
-
-def test_the_key_still_tells_different_meshes_apart():
-    mesh = box((0, 0, 0), (0.1, 0.2, 0.3))
-    key = cache_key(mesh, FAST_CONFIG)
-
-    def moved(dx: float) -> str:
-        v = np.array(mesh.vertices)
-        v[np.argmax(v[:, 0]), 0] += dx  # x = 0.1
-        return cache_key(trimesh.Trimesh(v, mesh.faces, process=False), FAST_CONFIG)
-
-    assert moved(1e-6) != key  # a micrometre is a different mesh
-    assert moved(1e-12) == key  # below float32 resolution at 0.1 m (~7e-9 m; what a scene folder keeps) is not
-    flipped = trimesh.Trimesh(mesh.vertices, mesh.faces[:, ::-1], process=False)
-    assert cache_key(flipped, FAST_CONFIG) != key
-    assert cache_key(mesh, replace(FAST_CONFIG, timeout_s=1.0)) == key  # timeout_s is not part of it
-    assert cache_key(mesh, replace(FAST_CONFIG, threshold=0.02)) != key
-
-
-def _v1_key(mesh, config) -> str:
-    """The key of cache format 1 as first written (float64 vertex bytes)."""
-    h = hashlib.sha256()
-    h.update(json.dumps({"format": 1, "coacd": col._coacd_version(), "config": config.cache_fields()}, sort_keys=True).encode())
-    h.update(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
-    h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-    return h.hexdigest()
-
-
-def test_entries_written_before_timeouts_were_cached_still_read(tmp_path, monkeypatch):
-    door = demo_cabinet().part("door").mesh  # a manifold3d boolean: exact in float32
-    assert cache_key(door, FAST_CONFIG) == _v1_key(door, FAST_CONFIG)  # old entries keep their names
-    fresh = decompose_mesh(door, FAST_CONFIG, cache_dir=tmp_path)
-    (path,) = tmp_path.glob("*.npz")
-    with np.load(path, allow_pickle=False) as data:
-        arrays = {k: data[k] for k in data.files}
-    meta = json.loads(str(arrays["meta"].reshape(-1)[0]))
-    assert meta["format"] == col.ENTRY_FORMAT and meta["coacd_failure"] is None
-    old = {"method": meta["method"], "warnings": meta["warnings"], "seconds": meta["seconds"]}  # format 1
-    path.write_bytes(npz_bytes({**arrays, "meta": np.array(json.dumps(old))}))
-
-    monkeypatch.setattr(col, "WORKER_COMMAND", CRASH)
-    hit = decompose_mesh(door, replace(FAST_CONFIG, timeout_s=0.01), cache_dir=tmp_path)
-    assert hit.cached and hit.method == "coacd" and hit.coacd_failure is None and _same_hulls(hit, fresh)
+        assert _same_hulls(result, first[key]) and result.method == first[key].method, key

@@ -20,7 +20,7 @@ def _body_hulls(scene) -> SceneCollision:
     for obj in scene.objects:
         for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]:
             hulls, warnings = clean_hulls([np.asarray(mesh.convex_hull.vertices)], 1e-3) if mesh is not None else ([], [])
-            out.results[(obj.name, body)] = CollisionResult(hulls, "fallback_hull", warnings)
+            out.results[(obj.name, body)] = CollisionResult(hulls, "convex", warnings)
     return out
 
 

@@ -197,3 +197,18 @@ def test_usd_dangling_body_is_caught_by_usd_validation(copy):
     report = validate_usd(path)
     assert any("JointInvalidPrimRel" in i.message or "non existent" in i.message for i in report.failed("UsdValidation"))
     assert report.failed("joint_frames")
+
+
+# -- a body without collision geometry -------------------------------------------------------------
+def test_every_format_names_a_body_without_collision_geometry(room_scene, room_collision, tmp_path):
+    from funart.export.collision import CollisionResult, SceneCollision
+
+    bare = SceneCollision(dict(room_collision.results))
+    bare.results[("cab", "drawer")] = CollisionResult([], "none", ["no usable collision hull"])
+    paths = {"urdf": write_urdf(room_scene, bare, tmp_path / "urdf").path, "mjcf": write_mjcf(room_scene, bare, tmp_path / "mjcf").path,
+             "usd": write_usd(room_scene, bare, tmp_path / "usd").path}
+    expected = {"urdf": ["cab__drawer"], "mjcf": ["cab__drawer"], "usd": ["/World/cab/cab__drawer"]}
+    for fmt, validate in (("urdf", validate_urdf), ("mjcf", validate_mjcf), ("usd", validate_usd)):
+        report = validate(paths[fmt])
+        assert not report.ok and [i.where for i in report.failed("collision")] == expected[fmt], (fmt, report.issues)
+        assert "no collision geometry" in report.failed("collision")[0].message

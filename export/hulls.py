@@ -1,0 +1,103 @@
+"""Convex hulls that MuJoCo, USD and URDF consumers accept: closed, of some thickness.
+
+Qhull (MuJoCo's compiler) fails on planar point sets, so a flat piece (a single-sided panel, a
+flat box) is grown symmetrically to a minimum thickness; a needle or a point cannot be repaired
+and is dropped, with a warning.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.spatial
+import trimesh
+
+
+def principal_extents(points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Extents (3,) of (N, 3) points along their principal directions (rows of (3, 3)), ascending."""
+    p = np.asarray(points, dtype=np.float64)
+    c = p - p.mean(0)
+    _, _, vt = np.linalg.svd(c, full_matrices=False)
+    proj = c @ vt.T
+    ext = proj.max(0) - proj.min(0)
+    order = np.argsort(ext)
+    return ext[order], vt[order]
+
+
+def clean_hull(points: np.ndarray, min_thickness_m: float) -> tuple[trimesh.Trimesh | None, str | None]:
+    """Convex hull of (N, 3) points, thickened when planar; None when it is a needle or a point.
+
+    Returns (hull or None, warning or None). A hull thinner than ``min_thickness_m`` along its
+    thinnest principal direction is grown symmetrically to that thickness (Qhull and MuJoCo fail
+    on planar hulls); one with two extents below it cannot be repaired and is dropped.
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    points = points[np.all(np.isfinite(points), axis=1)]
+    if len(points) < 3:
+        return None, f"dropped a hull with {len(points)} points"
+    points = _outline(points)
+    ext, dirs = principal_extents(points)
+    if ext[1] < min_thickness_m:
+        return None, f"dropped a degenerate hull (extents {np.round(ext, 6).tolist()} m)"
+    warning = None
+    if ext[0] < min_thickness_m:
+        delta = 0.5 * (min_thickness_m - ext[0]) * dirs[0]
+        points = np.concatenate([points + delta, points - delta])
+        warning = f"thickened a planar hull from {ext[0]:.2e} m to {min_thickness_m:g} m"
+    hull, error = None, "no volume"
+    for options in ("QbB Pp Qt", "QbB Pp QJ"):  # trimesh's default, then joggled input
+        try:
+            candidate = qhull_mesh(points, options)
+        except scipy.spatial.QhullError as exc:
+            error = f"QhullError: {str(exc).strip().splitlines()[0]}"
+            continue
+        if len(candidate.faces) >= 4 and candidate.is_watertight and candidate.volume > 0:
+            hull = candidate
+            break
+    if hull is None:
+        return None, f"dropped a hull Qhull could not close ({error})"
+    return hull, warning
+
+
+def _outline(points: np.ndarray) -> np.ndarray:
+    """The points that can be hull vertices: the 3D hull's vertices, or for a flat set the
+    corners of its in-plane hull (the same hull, from far fewer points)."""
+    try:
+        return points[scipy.spatial.ConvexHull(points, qhull_options="QbB Pp").vertices]
+    except scipy.spatial.QhullError:
+        pass
+    sample = points[:: max(1, len(points) // 2048)]
+    centre = sample.mean(axis=0)
+    _, _, vt = np.linalg.svd(sample - centre, full_matrices=False)
+    try:
+        return points[scipy.spatial.ConvexHull((points - centre) @ vt[:2].T, qhull_options="Pp").vertices]
+    except scipy.spatial.QhullError:  # collinear or a point
+        return points
+
+
+def qhull_mesh(points: np.ndarray, options: str = "QbB Pp Qt") -> trimesh.Trimesh:
+    """Convex hull of (N, 3) points as a mesh of its vertices with outward-wound faces.
+
+    Qhull directly (``trimesh.convex.convex_hull`` does the same plus a full mesh processing
+    pass that costs ~10x more on the thousands of small pieces of a body).
+    """
+    qh = scipy.spatial.ConvexHull(points, qhull_options=options)
+    remap = np.full(len(points), -1, dtype=np.int64)
+    remap[qh.vertices] = np.arange(len(qh.vertices))
+    vertices, faces = points[qh.vertices], remap[qh.simplices]
+    tri = vertices[faces]
+    normals = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    inward = np.einsum("ij,ij->i", normals, qh.equations[:, :3]) < 0
+    faces[inward] = faces[inward][:, ::-1]
+    return trimesh.Trimesh(vertices, faces, process=False)
+
+
+def clean_hulls(pieces: list[np.ndarray], min_thickness_m: float) -> tuple[list[trimesh.Trimesh], list[str]]:
+    """``clean_hull`` over vertex arrays; returns the kept hulls and the warnings."""
+    hulls, warnings = [], []
+    for points in pieces:
+        hull, warning = clean_hull(points, min_thickness_m)
+        if warning:
+            warnings.append(warning)
+        if hull is not None:
+            hulls.append(hull)
+    return hulls, warnings
