@@ -4,8 +4,9 @@ Run by ``bench_export.py --partnet`` in a fresh process per object and code vers
 checkout's, or another checkout's interpreter for the baseline), so every case starts cold. It
 uses only API that main's code has too. Prints one JSON object: per body the method, hull count
 and why; the seconds of the decomposition and of writing + validating URDF / MJCF / USD; whether
-the export report is ok; and the worst penetration at rest (q = 0) of each movable body into the
-rest of the object, from MuJoCo's contacts.
+the export report is ok; and the penetration at rest (q = 0) of each movable body into each
+other body of the object, from MuJoCo's contacts, with whether the two source meshes already
+intersect (the worst over all pairs, and over the pairs whose sources do not).
 """
 
 from __future__ import annotations
@@ -20,11 +21,21 @@ from pathlib import Path
 
 
 def rest_penetration(scene, collision) -> dict[str, dict]:
-    """Per movable part: its deepest contact at q = 0 with another body (m, >= 0) and with whom."""
+    """Per movable part: its deepest contact at q = 0 with each other body (m, >= 0), and whether
+    the two source meshes already intersect there (then no faithful collision model can keep
+    them apart; python-fcl on the triangles)."""
+    import fcl
     import numpy as np
 
     from funart.sim_check import CheckConfig
     from funart.sim_check.runner import build_sim
+
+    def bvh(mesh):
+        model = fcl.BVHModel()
+        model.beginModel(len(mesh.vertices), len(mesh.faces))
+        model.addSubModel(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int32))
+        model.endModel()
+        return fcl.CollisionObject(model)
 
     sim, _ = build_sim(scene, collision, CheckConfig(include_room=False))
     sim.reset()
@@ -32,16 +43,32 @@ def rest_penetration(scene, collision) -> dict[str, dict]:
     body = sim.model.geom_bodyid[geoms] if len(geoms) else np.zeros((0, 2), dtype=np.int64)
     out = {}
     for obj in scene.objects:
+        meshes = {f"{obj.name}__base": obj.base_mesh, **{f"{obj.name}__{p.name}": p.mesh for p in obj.parts}}
         for part in obj.parts:
             b = sim.part_body(obj.name, part.name)
-            mine = (body[:, 0] == b) ^ (body[:, 1] == b)
-            if not mine.any():
-                out[part.name] = {"pen_m": 0.0, "with": None}
-                continue
-            i = int(np.argmin(np.where(mine, dist, np.inf)))
-            other = int(body[i, 1] if body[i, 0] == b else body[i, 0])
-            out[part.name] = {"pen_m": max(0.0, -float(dist[i])), "with": sim.body_names[other]}
+            partners = {}
+            for (g0, g1), d in zip(body, dist):
+                if (g0 == b) != (g1 == b):
+                    other = sim.body_names[int(g1 if g0 == b else g0)]
+                    partners[other] = max(partners.get(other, 0.0), -float(d))
+            rows = {}
+            for other, pen in partners.items():
+                a, c = meshes.get(f"{obj.name}__{part.name}"), meshes.get(other)
+                overlap = bool(a is not None and c is not None and fcl.collide(bvh(a), bvh(c), fcl.CollisionRequest(), fcl.CollisionResult()))
+                rows[other] = {"pen_m": max(0.0, pen), "source_overlap": overlap}
+            out[part.name] = rows
     return out
+
+
+def _worst(pen: dict, clean_only: bool) -> tuple[float | None, str | None]:
+    best = (None, None)
+    for part, rows in pen.items():
+        for other, row in rows.items():
+            if clean_only and row["source_overlap"]:
+                continue
+            if best[0] is None or row["pen_m"] > best[0]:
+                best = (row["pen_m"], f"{part} / {other}")
+    return (None if best[0] is None else round(1000 * best[0], 2)), best[1]
 
 
 def _why(result) -> str:
@@ -82,13 +109,14 @@ def main(argv: list[str] | None = None) -> int:
         pen = rest_penetration(scene, collision)
     except Exception as exc:  # e.g. a body whose hulls MuJoCo cannot compile
         pen, error = {}, error or f"{type(exc).__name__}: {exc}"[:300]
-    worst = max(pen.items(), key=lambda kv: kv[1]["pen_m"], default=(None, {"pen_m": None, "with": None}))
+    worst_mm, worst_pair = _worst(pen, clean_only=False)
+    clean_mm, clean_pair = _worst(pen, clean_only=True)
     print(json.dumps({
         "id": args.object_id, "category": obj.category, "bodies": len(bodies), "hulls": sum(b["hulls"] for b in bodies.values()),
         "no_collision": [b for b, v in bodies.items() if v["hulls"] == 0], "decompose_s": round(t1 - t0, 3),
         "export_s": round(t2 - t0, 3), "ok": ok, "error": error, "per_body": bodies, "rest_penetration": pen,
-        "worst_pen_mm": None if worst[1]["pen_m"] is None else round(1000 * worst[1]["pen_m"], 2),
-        "worst_pair": None if worst[0] is None else f"{worst[0]} / {worst[1]['with']}",
+        "worst_pen_mm": 0.0 if worst_mm is None and not error else worst_mm, "worst_pair": worst_pair,
+        "worst_pen_no_source_overlap_mm": 0.0 if clean_mm is None and not error else clean_mm, "worst_pair_no_source_overlap": clean_pair,
         "load1": [round(load_before, 2), round(os.getloadavg()[0], 2)],
     }))
     return 0

@@ -14,19 +14,22 @@ How a body mesh becomes pieces (``plan_pieces``; ``funart.export.meshprep``):
    flat panel, a knob) is that hull;
 4. a closed (watertight) concave component that is mostly curved (less than
    ``box_aligned_min`` of its area faces along an axis) goes to CoACD, decimated to at most
-   ``coacd_max_faces`` faces; CoACD's own manifold preprocessing stays off because the
-   component is already closed (the preprocessing rebuilds the surface as a signed-distance
-   isosurface 0.55 cells outside it, inflating thin walls, and multiplies the face count);
+   ``coacd_max_faces`` faces, with a search sized to it (``coacd_params``); CoACD's own
+   manifold preprocessing stays off because the component is already closed (it rebuilds the
+   surface as a signed-distance isosurface 0.55 cells outside it, inflating thin walls, and
+   multiplies the face count: 988 -> 97 k faces on a microwave body);
 5. every other concave component (open, or closed and mostly axis-aligned) becomes pieces that
-   follow its surface (``funart.export.surface_pieces``: grid cells the surface crosses, and
-   the inside of a closed one, merged into boxes, each the hull of the surface inside it).
-   Exact for panels along the object axes: an open drawer stays open, a carcass stays hollow.
-   Cells are ``box_pitch_m``, grown so that a component spans at most ``box_max_cells`` and
-   gives at most ``surface_max_pieces`` pieces.
+   follow its surface (``funart.export.surface_pieces``: per facing direction, the grid cells
+   its triangles touch merged into boxes, each piece the hull of the triangles clipped to its
+   box; the inside of a closed one as whole cells; for a closed solid with every face along an
+   axis, the exact boxes of its vertex grid). Exact for panels in any orientation: an open
+   drawer stays open, a carcass stays hollow. Cells are ``box_pitch_m``, grown so that a
+   component spans at most ``box_max_cells``, and coarsened until the body has about
+   ``surface_pieces_per_m2`` pieces per m^2 (at most ``surface_max_pieces``).
 
 CoACD's work is bounded by its input (a closed component of at most ``coacd_max_faces`` faces,
-fixed search parameters, one OpenMP thread, a fixed seed), not by a clock: the same input gives
-the same hulls on a loaded or an idle machine. ``timeout_s`` is only a safety net; when it fires
+search parameters chosen from its size, one OpenMP thread, a fixed seed), not by a clock: the
+same input gives the same hulls on a loaded or an idle machine. ``timeout_s`` is only a safety net; when it fires
 (or CoACD crashes or returns nothing) that component falls back to surface pieces, the result is
 marked ``fallback`` with the reason, and it is not cached. Planar hulls (Qhull fails on them in
 MuJoCo) are thickened to ``min_thickness_m``.
@@ -72,6 +75,10 @@ PieceKind = Literal["hull", "coacd", "surface"]
 SMALL_EXTENT = 10.0
 """A closed component at most this many CoACD thresholds across gets a lighter search."""
 
+MIN_SURFACE_PIECES = 64
+"""The fewest surface pieces a body's budget gives (with fewer, a small part's cells grow
+across its holes: a ring's pieces fill its middle)."""
+
 
 @dataclass(frozen=True)
 class CollisionConfig:
@@ -107,8 +114,10 @@ class CollisionConfig:
     """cell size of surface pieces (grown so that a component spans at most box_max_cells)"""
     box_max_cells: int = 128
     surface_max_pieces: int = 512
-    """surface pieces per body, shared among its components by area (at least 8 each): a
-    component's cells are doubled until it is within its share (or spans 4 cells)"""
+    """surface pieces per body: ``surface_pieces_per_m2`` per m^2 of the surface they follow,
+    ``MIN_SURFACE_PIECES`` to this many, shared among its components by area (at least 8
+    each); a component's cells are doubled until it is within its share (or spans 4 cells)"""
+    surface_pieces_per_m2: float = 512.0
 
     def __post_init__(self) -> None:
         for name in ("threshold", "timeout_s", "min_thickness_m", "weld_m", "convex_tol_m", "box_pitch_m"):
@@ -125,8 +134,10 @@ class CollisionConfig:
             raise ConfigError(f"CollisionConfig.box_aligned_min: expected a fraction in (0, 1], got {self.box_aligned_min!r}")
         if self.box_max_cells < 4:
             raise ConfigError(f"CollisionConfig.box_max_cells: expected >= 4, got {self.box_max_cells!r}")
-        if self.surface_max_pieces < 1:
-            raise ConfigError(f"CollisionConfig.surface_max_pieces: expected >= 1, got {self.surface_max_pieces!r}")
+        if self.surface_max_pieces < MIN_SURFACE_PIECES:
+            raise ConfigError(f"CollisionConfig.surface_max_pieces: expected >= {MIN_SURFACE_PIECES}, got {self.surface_max_pieces!r}")
+        if not self.surface_pieces_per_m2 > 0:
+            raise ConfigError(f"CollisionConfig.surface_pieces_per_m2: expected a positive number, got {self.surface_pieces_per_m2!r}")
 
     def coacd_params(self, extent_m: float) -> dict:
         """Keyword arguments of ``coacd.run_coacd`` for a closed component ``extent_m`` across.
@@ -280,7 +291,7 @@ def plan_piece(component: trimesh.Trimesh, config: CollisionConfig) -> Piece:
     hull, _ = clean_hull(component.vertices, config.min_thickness_m)
     if hull is None:
         return Piece(component, "surface", "degenerate")
-    gap = hull_gap_m(component, hull)
+    gap = hull_gap_m(component, hull, stop_above_m=config.convex_tol_m)
     if gap <= config.convex_tol_m:
         return Piece(component, "hull", "convex", hull)
     if not is_solid(component):
@@ -306,8 +317,9 @@ def _surface_arrays(mesh: trimesh.Trimesh, config: CollisionConfig, max_pieces: 
     """Point sets of the pieces of one component that follow its surface: for a closed solid
     whose faces all lie along the axes the exact boxes of its vertex-coordinate grid when they
     are few enough, else surface pieces (cells doubled until there are at most
-    ``max_pieces``, starting where the slanted area would give about that many, one per cell);
-    a needle-thin piece is grown to ``min_thickness_m`` across."""
+    ``max_pieces``, starting where the slanted area would give about that many, one per cell;
+    if even cells a quarter of the component wide give more, one piece per box instead of one
+    per sheet); a needle-thin piece is grown to ``min_thickness_m`` across."""
     extent = float(mesh.extents.max())
     solid = is_solid(mesh)
     aligned = aligned_fraction(mesh)
@@ -321,6 +333,8 @@ def _surface_arrays(mesh: trimesh.Trimesh, config: CollisionConfig, max_pieces: 
         if len(pieces) <= max_pieces or pitch * 4 > extent:
             break
         pitch *= 2.0
+    if len(pieces) > max_pieces:  # wire-like: too many sheets even at the coarsest cells
+        pieces = surface_pieces(mesh, pitch, solid=solid, sheets=False)
     out = []
     for pts in pieces:
         lo, hi = pts.min(axis=0), pts.max(axis=0)
@@ -386,6 +400,7 @@ def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionCon
     arrays: dict[str, list[np.ndarray]] = {"hull": [], "coacd": [], "surface": []}
     area = {id(p): float(p.mesh.area) for p in pieces if p.kind != "hull"}
     total_area = sum(area.values()) or 1.0
+    budget = int(np.clip(config.surface_pieces_per_m2 * total_area, MIN_SURFACE_PIECES, config.surface_max_pieces))
     for piece in pieces:
         if piece.kind == "hull":
             arrays["hull"].append(np.asarray(piece.hull.vertices))
@@ -398,7 +413,7 @@ def decompose_mesh(mesh: trimesh.Trimesh, config: CollisionConfig = CollisionCon
             failure = failure or out.reason
             warnings.append(f"{out} on a {len(piece.mesh.faces)}-face component; it fell back to surface pieces")
             log.warning("%s; the component falls back to surface pieces", out)
-        share = max(8, int(config.surface_max_pieces * area[id(piece)] / total_area))
+        share = max(8, int(budget * area[id(piece)] / total_area))
         arrays["surface"].extend(_surface_arrays(piece.mesh, config, share))
     hulls: list[trimesh.Trimesh] = []
     counts: dict[str, int] = {}

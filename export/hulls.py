@@ -34,37 +34,35 @@ def clean_hull(points: np.ndarray, min_thickness_m: float) -> tuple[trimesh.Trim
     points = points[np.all(np.isfinite(points), axis=1)]
     if len(points) < 3:
         return None, f"dropped a hull with {len(points)} points"
-    points = _outline(points)
-    ext, dirs = principal_extents(points)
+    try:
+        qh = scipy.spatial.ConvexHull(points, qhull_options="QbB Pp Qt")
+        outline = points[qh.vertices]
+    except scipy.spatial.QhullError:  # flat: the corners of its in-plane hull stand for it
+        qh, outline = None, _flat_outline(points)
+    ext, dirs = principal_extents(outline)
     if ext[1] < min_thickness_m:
         return None, f"dropped a degenerate hull (extents {np.round(ext, 6).tolist()} m)"
-    warning = None
+    if qh is not None and ext[0] >= min_thickness_m and qh.volume > 0:
+        return _hull_mesh(points, qh), None
+    points, warning = outline, None
     if ext[0] < min_thickness_m:
         delta = 0.5 * (min_thickness_m - ext[0]) * dirs[0]
-        points = np.concatenate([points + delta, points - delta])
+        points = np.concatenate([outline + delta, outline - delta])
         warning = f"thickened a planar hull from {ext[0]:.2e} m to {min_thickness_m:g} m"
-    hull, error = None, "no volume"
+    error = "no volume"
     for options in ("QbB Pp Qt", "QbB Pp QJ"):  # trimesh's default, then joggled input
         try:
-            candidate = qhull_mesh(points, options)
+            qh = scipy.spatial.ConvexHull(points, qhull_options=options)
         except scipy.spatial.QhullError as exc:
             error = f"QhullError: {str(exc).strip().splitlines()[0]}"
             continue
-        if len(candidate.faces) >= 4 and candidate.is_watertight and candidate.volume > 0:
-            hull = candidate
-            break
-    if hull is None:
-        return None, f"dropped a hull Qhull could not close ({error})"
-    return hull, warning
+        if len(qh.simplices) >= 4 and qh.volume > 0:
+            return _hull_mesh(points, qh), warning
+    return None, f"dropped a hull Qhull could not close ({error})"
 
 
-def _outline(points: np.ndarray) -> np.ndarray:
-    """The points that can be hull vertices: the 3D hull's vertices, or for a flat set the
-    corners of its in-plane hull (the same hull, from far fewer points)."""
-    try:
-        return points[scipy.spatial.ConvexHull(points, qhull_options="QbB Pp").vertices]
-    except scipy.spatial.QhullError:
-        pass
+def _flat_outline(points: np.ndarray) -> np.ndarray:
+    """The corners of the in-plane hull of a flat (N, 3) point set (all of them if collinear)."""
     sample = points[:: max(1, len(points) // 2048)]
     centre = sample.mean(axis=0)
     _, _, vt = np.linalg.svd(sample - centre, full_matrices=False)
@@ -75,12 +73,14 @@ def _outline(points: np.ndarray) -> np.ndarray:
 
 
 def qhull_mesh(points: np.ndarray, options: str = "QbB Pp Qt") -> trimesh.Trimesh:
-    """Convex hull of (N, 3) points as a mesh of its vertices with outward-wound faces.
+    """Convex hull of (N, 3) points as a mesh of its vertices with outward-wound faces."""
+    return _hull_mesh(points, scipy.spatial.ConvexHull(points, qhull_options=options))
 
-    Qhull directly (``trimesh.convex.convex_hull`` does the same plus a full mesh processing
-    pass that costs ~10x more on the thousands of small pieces of a body).
-    """
-    qh = scipy.spatial.ConvexHull(points, qhull_options=options)
+
+def _hull_mesh(points: np.ndarray, qh: scipy.spatial.ConvexHull) -> trimesh.Trimesh:
+    """The mesh of a Qhull result: its vertices, its triangles wound outward. Qhull's simplicial
+    facets close by construction, so no mesh processing (``trimesh.convex.convex_hull`` adds a
+    pass that costs ~10x more on the thousands of small pieces of a body)."""
     remap = np.full(len(points), -1, dtype=np.int64)
     remap[qh.vertices] = np.arange(len(qh.vertices))
     vertices, faces = points[qh.vertices], remap[qh.simplices]

@@ -110,22 +110,28 @@ def is_solid(mesh: trimesh.Trimesh) -> bool:
     return bool(mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0)
 
 
-def hull_gap_m(mesh: trimesh.Trimesh, hull: trimesh.Trimesh, spacing_m: float = 0.02, max_samples: int = 1024) -> float:
+def hull_gap_m(mesh: trimesh.Trimesh, hull: trimesh.Trimesh, spacing_m: float = 0.02, max_samples: int = 1024,
+               stop_above_m: float = np.inf) -> float:
     """Largest distance (m) from the surface of ``hull`` to the surface of ``mesh``.
 
     0 when the hull is the mesh (a convex solid, a flat convex panel); the depth of the cavity
     a hull would fill otherwise (a drawer's open top, the inside of an L). Measured exactly
-    (closest points) at the hull's vertices, face centres and ``area / spacing_m**2`` surface
+    (closest points) at the hull's face centres, vertices and ``area / spacing_m**2`` surface
     samples (64 to ``max_samples``, seed 0), so an opening wider than about the sample spacing
-    is found.
+    is found. The face centres go first (where a hull strays most) and the measurement stops
+    as soon as a distance exceeds ``stop_above_m`` (the value returned is then a lower bound).
     """
     if is_solid(mesh) and mesh.volume >= hull.volume * (1.0 - 1e-9):
         return 0.0
     n = int(np.clip(np.ceil(hull.area / spacing_m**2), 64, max_samples))
     samples, _ = trimesh.sample.sample_surface(hull, n, seed=0)
-    points = np.concatenate([hull.vertices, hull.triangles_center, samples])
-    _, dist, _ = trimesh.proximity.closest_point(mesh, points)
-    return float(dist.max())
+    gap = 0.0
+    for points in (hull.triangles_center, np.concatenate([hull.vertices, samples])):
+        _, dist, _ = trimesh.proximity.closest_point(mesh, points)
+        gap = max(gap, float(dist.max()))
+        if gap > stop_above_m:
+            break
+    return gap
 
 
 def aligned_fraction(mesh: trimesh.Trimesh, tol_deg: float = 2.0) -> float:

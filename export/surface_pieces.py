@@ -14,6 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 import scipy.ndimage
+import scipy.sparse
+import scipy.sparse.csgraph
 import trimesh
 
 from funart.errors import ExportError
@@ -84,20 +86,22 @@ def normal_lines(tri: np.ndarray) -> np.ndarray:
     return np.abs(n @ _LINES.T).argmax(axis=1)
 
 
-def surface_pieces(mesh: trimesh.Trimesh, pitch_m: float, solid: bool = False) -> list[np.ndarray]:
+def surface_pieces(mesh: trimesh.Trimesh, pitch_m: float, solid: bool = False, sheets: bool = True) -> list[np.ndarray]:
     """Convex pieces covering the surface of ``mesh`` (and its inside when ``solid``), as point sets.
 
     Each triangle faces along one of 13 direction lines (axes, face and body diagonals; a
     normal and its opposite alike). Per line, the cells of size ``pitch_m`` its triangles touch
-    are merged into boxes (``merge_labelled``), and each box gives one piece: the corners of
-    that line's triangles clipped to the box (their hull is the piece). So both faces of a
-    panel make one slab, while the two panels of a corner make two pieces, never a hull across
-    the corner's inside: exact for panels in any orientation, within the sagitta of one
+    are merged into boxes (``merge_labelled``), and each connected sheet of that line's
+    triangles in a box gives one piece: their corners clipped to the box (the hull is the
+    piece). So the two faces of an open panel are two sheets (its inside is filled only when
+    the mesh is ``solid``) and the two panels of a corner two pieces, never a hull across the
+    corner's inside: exact for panels in any orientation, within the sagitta of one
     direction cone for curved surfaces, and no cavity is ever filled. For a ``solid`` mesh
     (closed, a volume) the cells inside it are added as boxes of whole cells: the cells the
     surface's cells enclose whose centre ``mesh.contains`` (a pocket sealed off by them but
     outside the surface is left out). Returns one (N_i, 3) float64 point set per piece (mesh
-    frame, m), in a fixed order; a flat piece is planar.
+    frame, m), in a fixed order; a flat piece is planar. ``sheets``: split a box's triangles
+    into connected sheets (``_clipped_pieces``).
     """
     tri = np.asarray(mesh.triangles, dtype=np.float64)
     if len(tri) == 0:
@@ -116,7 +120,7 @@ def surface_pieces(mesh: trimesh.Trimesh, pitch_m: float, solid: bool = False) -
         for b in range(len(lo)):
             box_of[lo[b, 0] : hi[b, 0], lo[b, 1] : hi[b, 1], lo[b, 2] : hi[b, 2]] = b
         box = box_of[cells[on, 0], cells[on, 1], cells[on, 2]]
-        out.extend(_clipped_pieces(tri, cell_tri[on], box, origin + lo * pitch_m, origin + hi * pitch_m))
+        out.extend(_clipped_pieces(mesh, cell_tri[on], box, origin + lo * pitch_m, origin + hi * pitch_m, sheets))
     if solid:
         inner = np.argwhere(scipy.ndimage.binary_fill_holes(shell) & ~shell)
         if len(inner):
@@ -141,41 +145,74 @@ def _touched_cells(tri: np.ndarray, pitch_m: float) -> tuple[np.ndarray, np.ndar
 
     Surface points no more than one cell apart (``surface_points``) leave no point of a
     triangle farther than half a cell from one of them, so the cells of the 8 corners of a cube
-    of one cell around each point are all the cells the triangle touches (and a few it only
-    comes near, whose clip is empty). Returns ((Q,) triangle index, (Q, 3) cell index, origin
-    (3,) of cell [0, 0, 0] in m, grid shape); the grid has one empty layer on every side.
+    of one cell around each point include every cell the triangle touches. The cells the
+    points lie in are touched; the others (a cell the triangle only comes near: a frame's
+    triangles near its opening) are kept only when the triangle clipped to them is not empty,
+    so no cell of an opening is ever marked. Returns ((Q,) triangle index, (Q, 3) cell index,
+    origin (3,) of cell [0, 0, 0] in m, grid shape); the grid has one empty layer on every side.
     """
     points, owner = surface_points(tri, pitch_m)
     origin = points.min(axis=0) - 1.5 * pitch_m
     shape = tuple(int(n) for n in np.floor((points.max(axis=0) - origin) / pitch_m + 0.5).astype(np.int64) + 2)
     offsets = (np.array(np.meshgrid([-0.5, 0.5], [-0.5, 0.5], [-0.5, 0.5], indexing="ij")).reshape(3, -1).T) * pitch_m
     n_cells = int(np.prod(shape))
-    keys = []
-    for off in offsets:  # (+1e-6: a point on a cell boundary goes up, whichever way rounding pushed it)
-        ijk = np.floor((points + off - origin) / pitch_m + 1e-6).astype(np.int64)
-        keys.append(owner * n_cells + np.ravel_multi_index(ijk.T, shape))
-    tri_idx, flat = np.divmod(_unique_ints(np.concatenate(keys)), n_cells)
+
+    def keys(offset: np.ndarray) -> np.ndarray:  # (+1e-6: a point on a cell boundary goes up, whichever way rounding pushed it)
+        ijk = np.floor((points + offset - origin) / pitch_m + 1e-6).astype(np.int64)
+        return owner * n_cells + np.ravel_multi_index(ijk.T, shape)
+
+    sure = _unique_ints(keys(np.zeros(3)))
+    near = np.setdiff1d(_unique_ints(np.concatenate([keys(off) for off in offsets])), sure, assume_unique=True)
+    t, flat = np.divmod(near, n_cells)
+    lo = origin + np.stack(np.unravel_index(flat, shape), axis=1) * pitch_m
+    hit = np.zeros(len(near), dtype=bool)
+    for start in range(0, len(near), 65536):
+        sl = slice(start, start + 65536)
+        _, count = clip_triangles(tri[t[sl]], lo[sl], lo[sl] + pitch_m)
+        hit[sl] = count > 0
+    tri_idx, flat = np.divmod(np.concatenate([sure, near[hit]]), n_cells)
     return tri_idx, np.stack(np.unravel_index(flat, shape), axis=1), origin, shape
 
 
-def _clipped_pieces(tri: np.ndarray, owner: np.ndarray, box: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray) -> list[np.ndarray]:
-    """Per box, the corners of its triangles clipped to it: ``owner`` / ``box`` (P,) are the
-    triangle and the box of each (triangle, cell) pair; (B, 3) box corners in metres. Boxes
-    whose triangles all miss them (a cell a triangle only came near) give no piece."""
-    n_boxes = len(box_lo)
-    pairs = _unique_ints(owner * n_boxes + box)  # (triangle, box) pairs
-    corners, keys = [], []
-    for start in range(0, len(pairs), 65536):
-        t, b = np.divmod(pairs[start : start + 65536], n_boxes)
-        poly, count = clip_triangles(tri[t], box_lo[b], box_hi[b])
+def _clipped_pieces(mesh: trimesh.Trimesh, owner: np.ndarray, box: np.ndarray, box_lo: np.ndarray, box_hi: np.ndarray,
+                    sheets: bool = True) -> list[np.ndarray]:
+    """Per box and connected sheet, the corners of its triangles clipped to the box.
+
+    ``owner`` / ``box`` (P,) are the triangle and the box of each (triangle, cell) pair; (B, 3)
+    box corners in metres. The triangles of one box are split into sheets (connected through
+    shared vertices), so two panels that face the same way and share a box (the floor and the
+    ceiling of a drawer slot) stay two pieces instead of one hull across the slot. A triangle
+    wholly inside its box gives its own vertices, only the others are clipped. A sheet whose
+    triangles all miss the box (a cell a triangle only came near) gives no piece. Without
+    ``sheets`` a box gives one piece (fewer pieces for wire-like surfaces, at the cost of hulls
+    across what lies between their sheets).
+    """
+    faces = np.asarray(mesh.faces, dtype=np.int64)
+    vertices = np.asarray(mesh.vertices, dtype=np.float64)
+    n_boxes, n_v = len(box_lo), len(vertices)
+    t, b = np.divmod(_unique_ints(owner * n_boxes + box), n_boxes)  # (triangle, box) pairs
+    # sheets: pairs of one box linked through the vertices they share (a pair-vertex graph)
+    keys, key_index = np.unique((b[:, None] * n_v + faces[t]).reshape(-1), return_inverse=True)
+    rows = np.repeat(np.arange(len(t)), 3)
+    graph = scipy.sparse.coo_matrix((np.ones(len(rows), dtype=np.int8), (rows, len(t) + key_index.reshape(-1))),
+                                    shape=(len(t) + len(keys),) * 2)
+    sheet = scipy.sparse.csgraph.connected_components(graph, directed=False)[1][: len(t)] if sheets else b
+    tri = vertices[faces[t]]
+    inside = np.all((tri >= box_lo[b][:, None, :]) & (tri <= box_hi[b][:, None, :]), axis=(1, 2))
+    own = _unique_ints((sheet[inside][:, None] * n_v + faces[t[inside]]).reshape(-1))  # each vertex once per sheet
+    corners, labels = [vertices[own % n_v]], [own // n_v]
+    idx = np.flatnonzero(~inside)
+    for start in range(0, len(idx), 65536):
+        chunk = idx[start : start + 65536]
+        poly, count = clip_triangles(tri[chunk], box_lo[b[chunk]], box_hi[b[chunk]])
         valid = np.arange(poly.shape[1])[None, :] < count[:, None]
         corners.append(poly[valid])
-        keys.append(np.broadcast_to(b[:, None], valid.shape)[valid])
-    corners_all, keys_all = np.concatenate(corners), np.concatenate(keys)
-    if len(keys_all) == 0:
+        labels.append(np.broadcast_to(sheet[chunk][:, None], valid.shape)[valid])
+    corners_all, labels_all = np.concatenate(corners), np.concatenate(labels)
+    if len(labels_all) == 0:
         return []
-    order = np.argsort(keys_all, kind="stable")
-    return np.split(corners_all[order], np.flatnonzero(np.diff(keys_all[order])) + 1)
+    order = np.argsort(labels_all, kind="stable")
+    return np.split(corners_all[order], np.flatnonzero(np.diff(labels_all[order])) + 1)
 
 
 def solid_boxes(mesh: trimesh.Trimesh, merge_m: float, max_cells: int = 1_000_000) -> list[np.ndarray] | None:

@@ -137,7 +137,7 @@ def check_hull(where: str, mesh: trimesh.Trimesh) -> list[Issue]:
     ext, _ = principal_extents(mesh.vertices)
     if ext[0] < MIN_HULL_THICKNESS_M:
         return [Issue("hulls", f"collision mesh is degenerate (thickness {ext[0]:.2e} m; Qhull fails on planar hulls)", where)]
-    if len(mesh.split(only_watertight=False)) > 1:
+    if len(np.unique(mesh.faces)) - len(mesh.edges_unique) + len(mesh.faces) > 2:  # Euler: one closed piece has 2
         return [Issue("hulls", "collision mesh has several pieces (MuJoCo merges them into one hull)", where)]
     try:
         hull_vol = float(scipy.spatial.ConvexHull(np.asarray(mesh.vertices, dtype=np.float64)).volume)

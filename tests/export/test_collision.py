@@ -75,7 +75,10 @@ def test_a_soup_carcass_of_two_face_pieces_gets_hollow_geometry():
     assert result.hulls and result.method in ("convex", "surface") and not result.warnings
     assert any("welded" in n for n in result.notes) and any("back-to-back" in n for n in result.notes)
     assert not _inside_any(result.hulls, (0.0, 0.0, 0.4))  # hollow
-    assert _inside_any(result.hulls, (0.0, 0.0, 0.009)) and _inside_any(result.hulls, (-0.291, 0.0, 0.4))  # the panels
+    # both faces of every panel are covered (an open soup: its panels' insides are not filled)
+    faces = [(0.0, 0.0, 0.0), (0.0, 0.0, 0.018), (0.0, 0.0, 0.782), (0.0, 0.0, 0.8), (-0.3, 0.0, 0.4), (-0.282, 0.0, 0.4),
+             (0.282, 0.0, 0.4), (0.3, 0.0, 0.4), (0.0, 0.232, 0.4), (0.0, 0.25, 0.4)]
+    assert all(_inside_any(result.hulls, p) for p in faces)
     assert result.volume <= sum(p.volume for p in panels) * 1.01 and result.volume < 0.2 * outer.volume
 
 

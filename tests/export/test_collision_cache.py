@@ -65,7 +65,7 @@ def test_the_key_holds_every_parameter_but_the_safety_timeout():
     changed = {"threshold": 0.02, "max_convex_hull": 8, "resolution": 1000, "mcts_nodes": 10, "mcts_iterations": 60,
                "mcts_max_depth": 2, "merge": False, "max_hull_vertices": 32, "seed": 1, "min_thickness_m": 0.002,
                "weld_m": 1e-4, "convex_tol_m": 0.005, "coacd_max_faces": 500, "box_aligned_min": 0.8, "box_pitch_m": 0.01,
-               "box_max_cells": 64, "surface_max_pieces": 100}
+               "box_max_cells": 64, "surface_max_pieces": 100, "surface_pieces_per_m2": 64.0}
     fields = {f.name for f in dataclasses.fields(CollisionConfig)}
     assert set(changed) == fields - {"timeout_s"}  # a new field must be listed here (and so be in the key)
     for name, value in changed.items():
