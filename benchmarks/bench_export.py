@@ -182,19 +182,26 @@ def partnet(args) -> int:
             atomic_write_text(args_out, "\n".join(json.dumps(r) for r in rows) + "\n")
     atomic_write_text(out, "\n".join(json.dumps(r) for r in rows) + "\n")
     out.with_suffix(out.suffix + ".partial").unlink(missing_ok=True)
-    print(f"\n{'id':<7} {'code':<8} {'bodies':>6} {'hulls':>5} {'export s':>9} {'worst pen mm':>12} {'ok':>3}  methods / why", file=sys.stderr)
+    print(f"\n{'id':<7} {'code':<8} {'bodies':>6} {'hulls':>5} {'export s':>9} {'worst pen mm':>12} {'clean pen mm':>12} {'ok':>3}  methods", file=sys.stderr)
     for r in rows:
         if "error" in r and "bodies" not in r:
             print(f"{r['id']:<7} {r['code']:<8} error: {r['error']}", file=sys.stderr)
             continue
-        print(f"{r['id']:<7} {r['code']:<8} {r['bodies']:>6} {r['hulls']:>5} {r['export_s']:>9.1f} {str(r['worst_pen_mm']):>12} {'yes' if r['ok'] else 'NO':>3}  "
+        print(f"{r['id']:<7} {r['code']:<8} {r['bodies']:>6} {r['hulls']:>5} {r['export_s']:>9.1f} {str(r['worst_pen_mm']):>12} "
+              f"{str(r.get('worst_pen_no_source_overlap_mm')):>12} {'yes' if r['ok'] else 'NO':>3}  "
               f"{_methods(r)}{' (no collision: ' + ','.join(r['no_collision']) + ')' if r['no_collision'] else ''}", file=sys.stderr)
     for code, _, _ in codes:
         secs = [r["export_s"] for r in rows if r["code"] == code and "export_s" in r]
         pens = [r["worst_pen_mm"] for r in rows if r["code"] == code and r.get("worst_pen_mm") is not None]
+        clean = [r["worst_pen_no_source_overlap_mm"] for r in rows if r["code"] == code and r.get("worst_pen_no_source_overlap_mm") is not None]
+        bodies = [v for r in rows if r["code"] == code for v in r.get("per_body", {}).values()]
+        missing = sum(len(r.get("no_collision", [])) for r in rows if r["code"] == code)
         if secs:
             print(f"{code}: median export {np.median(secs):.1f} s over {len(secs)} objects, median worst penetration "
-                  f"{np.median(pens) if pens else float('nan'):.2f} mm, objects <= 5 mm: {sum(p <= 5 for p in pens)}/{len(pens)}", file=sys.stderr)
+                  f"{np.median(pens) if pens else float('nan'):.2f} mm, objects <= 5 mm: {sum(p <= 5 for p in pens)}/{len(pens)} "
+                  f"(<= 5 mm where the source meshes do not intersect: {sum(p <= 5 for p in clean)}/{len(clean)}); bodies: "
+                  f"{len(bodies)}, with a CoACD piece {sum(b['method'] == 'coacd' for b in bodies)}, fallback after a CoACD failure "
+                  f"{sum(b['method'] == 'fallback' for b in bodies)}, without collision {missing}", file=sys.stderr)
     if len(codes) == 2:
         pairs = [(a["export_s"], b["export_s"]) for a in rows if a["code"] == "new" and "export_s" in a
                  for b in rows if b["code"] == "baseline" and b["id"] == a["id"] and "export_s" in b]

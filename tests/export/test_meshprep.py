@@ -77,3 +77,12 @@ def test_decimation_keeps_a_closed_solid_or_gives_up():
     assert small is not None and len(small.faces) <= 1500 and is_solid(small)
     assert abs(small.volume - sphere.volume) <= 0.02 * sphere.volume
     assert decimate(sphere, 20) is None  # an icosahedron-like blob loses far more than 2 % of the volume
+
+
+def test_hull_gap_stops_early_with_a_lower_bound():
+    closed = box((0, 0, 0), (0.4, 0.3, 0.2))
+    drawer = trimesh.Trimesh(closed.vertices, closed.faces[closed.face_normals[:, 2] < 0.5], process=False)
+    full = hull_gap_m(drawer, drawer.convex_hull)
+    early = hull_gap_m(drawer, drawer.convex_hull, stop_above_m=0.003)
+    assert 0.003 < early <= full  # past the tolerance: enough to know the hull is not the drawer
+    assert hull_gap_m(drawer, drawer.convex_hull, stop_above_m=1.0) == full

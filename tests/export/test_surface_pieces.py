@@ -95,3 +95,16 @@ def test_a_tilted_panel_is_followed_exactly_not_by_a_staircase():
     assert np.all(panel.contains(corners) | (dist <= 0.0005 + 1e-9))  # no staircase corner sticks out
     surface, face = trimesh.sample.sample_surface(panel, 300, seed=0)
     assert all(_inside_any(hulls, p) for p in surface - 1e-5 * panel.face_normals[face])  # just inside the faces
+
+
+def test_two_panels_sharing_a_box_stay_two_sheets():
+    # a slot thinner than a cell: its floor and ceiling fall in one box of z-facing cells
+    square = np.array([[0, 0], [0.2, 0], [0.2, 0.2], [0, 0.2]], dtype=np.float64)
+    floor = trimesh.Trimesh(np.c_[square, np.zeros(4)], [[0, 1, 2], [0, 2, 3]], process=False)
+    ceiling = trimesh.Trimesh(np.c_[square, np.full(4, 0.004)], [[0, 2, 1], [0, 3, 2]], process=False)
+    slot = trimesh.util.concatenate([floor, ceiling])
+    hulls = _hulls(slot, 0.05)
+    assert not _inside_any(hulls, (0.1, 0.1, 0.002))  # the slot stays open
+    assert _inside_any(hulls, (0.1, 0.1, 0.0)) and _inside_any(hulls, (0.1, 0.1, 0.004))
+    merged, _ = clean_hulls(surface_pieces(slot, 0.05, sheets=False), 0.001)  # one piece per box: the slot filled
+    assert _inside_any(merged, (0.1, 0.1, 0.002))

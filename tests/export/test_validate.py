@@ -212,3 +212,16 @@ def test_every_format_names_a_body_without_collision_geometry(room_scene, room_c
         report = validate(paths[fmt])
         assert not report.ok and [i.where for i in report.failed("collision")] == expected[fmt], (fmt, report.issues)
         assert "no collision geometry" in report.failed("collision")[0].message
+
+
+def test_check_hull_counts_the_pieces_of_a_collision_mesh():
+    import trimesh
+
+    from funart.export.fixtures import box
+    from funart.export.validate import check_hull
+
+    one = box((0, 0, 0), (0.1, 0.1, 0.1))
+    two = trimesh.util.concatenate([one, box((0.2, 0, 0), (0.3, 0.1, 0.1))])
+    assert check_hull("one", one) == []
+    issues = check_hull("two", two)
+    assert len(issues) == 1 and "several pieces" in issues[0].message and issues[0].where == "two"
