@@ -1,7 +1,8 @@
 """The shared PartNet-Mobility objects through every exporter, validator and the agreement check.
 
-One convex hull per body (thickened when planar, the exporter's own cleaning) keeps this fast;
-CoACD on these non-watertight meshes is exercised by sim_check's benchmark. Skips without ../shared.
+One convex hull per body (thickened when planar, the exporter's own cleaning) keeps the sweep over
+many objects fast; the default decomposition runs on one object (every body gets geometry that
+follows it, cached and read back). Skips without ../shared.
 """
 
 from __future__ import annotations
@@ -46,3 +47,21 @@ def test_a_dozen_partnet_objects_export_and_validate(partnet_dir, tmp_path):
 def test_all_partnet_objects_export_and_validate(partnet_dir, tmp_path):
     for i, object_id in enumerate(_ids(partnet_dir)):
         _check(partnet_dir, object_id, tmp_path / str(i))
+
+
+def test_a_partnet_object_gets_collision_that_follows_its_bodies(partnet_dir, tmp_path):
+    # the default decomposition on real double-sided soups (what left bases without geometry)
+    from funart.export.collision import CollisionConfig, decompose_scene
+
+    obj = load_partnet_mobility(partnet_dir / "49182")
+    scene = single_object_scene(obj)
+    collision = decompose_scene(scene, CollisionConfig(), cache_dir=tmp_path / "cache", progress=False)
+    assert collision.missing() == [] and len(collision) == 1 + len(obj.parts)
+    for (_, body), result in collision.items():
+        assert result.hulls and result.coacd_failure is None, (body, result.warnings)
+    base = collision.results[(obj.name, "base")]
+    assert base.volume < 0.5 * obj.base_mesh.convex_hull.volume  # the carcass stays hollow, not its hull
+    report = export_scene(scene, collision, tmp_path / "out")
+    assert report.ok and report.collision_missing == []
+    again = decompose_scene(scene, CollisionConfig(), cache_dir=tmp_path / "cache", progress=False)
+    assert all(r.cached and len(r.hulls) == len(collision.results[k].hulls) for k, r in again.items())
