@@ -59,8 +59,11 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     try:
         from funart.manifest import cli_spec, output_context
+        from funart.outputs import check_outputs
 
-        with output_context(cli_spec(parser, sys.argv[1:] if argv is None else argv, args)):
+        spec = cli_spec(parser, sys.argv[1:] if argv is None else argv, args)
+        check_outputs(args, spec.command, [r.path for r in spec.inputs])  # before any work
+        with output_context(spec):
             return int(args._run(args) or 0)
     except FunArtError as exc:
         print(f"funart {args.command}: error: {exc}", file=sys.stderr)

@@ -34,3 +34,8 @@ class SimCheckError(FunArtError):
 
 class TwinFormatError(InputError):
     """A user's URDF / MJCF / USD twin that cannot be read (bad XML, a missing mesh, a broken tree)."""
+
+
+class OutputError(InputError):
+    """An output path FunArt will not write: it holds data FunArt did not write, overlaps an
+    input, or cannot be created."""

@@ -125,7 +125,11 @@ def current_spec() -> OutputSpec:
 
 def cli_spec(parser: argparse.ArgumentParser, argv: Sequence[str], args: argparse.Namespace) -> OutputSpec:
     """The spec of one ``funart`` invocation: the subcommand path (``batch run``), every parsed
-    argument that is an existing path as an input, the others but ``--out`` as config."""
+    argument that is an existing path as an input, the others but the outputs (``funart.outputs``)
+    and ``--overwrite`` as config."""
+    from funart.outputs import output_dests
+
+    skip = {"command", "verbose", "out", "overwrite", *output_dests(args)}
     words, action_parser = [], parser
     for token in argv:
         sub = next((a for a in action_parser._actions if isinstance(a, argparse._SubParsersAction)), None)
@@ -136,7 +140,7 @@ def cli_spec(parser: argparse.ArgumentParser, argv: Sequence[str], args: argpars
             action_parser = sub.choices[token]
     inputs, config = [], {}
     for key, value in sorted(vars(args).items()):
-        if key.startswith("_") or key in ("command", "verbose", "out"):
+        if key.startswith("_") or key in skip:
             continue
         paths = value if isinstance(value, list) and value and all(isinstance(v, Path) for v in value) else [value]
         if all(isinstance(v, Path) and v.exists() for v in paths):

@@ -13,6 +13,7 @@ import importlib.util
 import json
 import os
 import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -120,19 +121,22 @@ def test_resume_skips_what_the_manifests_say_is_done_and_redoes_the_rest(backend
     cfg = BatchConfig(backend=backend, workers=2)
     assert [r.status for r in run_batch(_faulty, items, cfg)] == ["ok", "failed", "ok", "ok"]
     assert _calls(log) == [0, 1, 2, 3]
-    # a folder that merely exists is not done: i2 loses its manifest, i3 is an unrelated user folder
+    # a folder that merely exists is not done: i2 loses its manifest (so FunArt no longer replaces
+    # it: funart.outputs), i3's manifest is damaged (replaced)
     (out / "i2" / MANIFEST_NAME).unlink()
     (out / "i3" / MANIFEST_NAME).write_text(json.dumps({"schema": "someone-else"}))
     flag.touch()
     log.unlink()
     results = run_batch(_faulty, items, BatchConfig(backend=backend, workers=2, resume=True))
-    assert [r.status for r in results] == ["skipped", "ok", "ok", "ok"]
+    assert [r.status for r in results] == ["skipped", "ok", "failed", "ok"]
     assert results[0].output["resume"].startswith("done ")
+    assert "FunArt did not write" in results[2].error and (out / "i2" / "half.txt").is_file()
     assert _calls(log) == [1, 2, 3]
-    assert all(read_manifest(out / f"i{i}").status == "ok" for i in range(4))
+    assert [read_manifest(out / f"i{i}") is not None and read_manifest(out / f"i{i}").status for i in range(4)] == ["ok", "ok", False, "ok"]
+    shutil.rmtree(out / "i2")  # the user removes it: the next resume writes it
     log.unlink()
-    assert [r.status for r in run_batch(_faulty, items, BatchConfig(backend=backend, workers=2, resume=True))] == ["skipped"] * 4
-    assert _calls(log) == []
+    assert [r.status for r in run_batch(_faulty, items, BatchConfig(backend=backend, workers=2, resume=True))] == ["skipped", "skipped", "ok", "skipped"]
+    assert _calls(log) == [2]
 
 
 def test_bad_configs_are_one_line_errors():
@@ -302,8 +306,10 @@ def test_batch_refuses_to_write_over_its_inputs(tmp_path, capsys):
 
     save_scene(SceneGraph("s", [generate_object("nightstand", 0, name="ns0")]), tmp_path / "scenes")
     assert main(["batch", "capture", str(tmp_path / "scenes"), "--out", str(tmp_path / "scenes")]) == 2
-    assert "over its input" in capsys.readouterr().err
+    assert "is the input" in capsys.readouterr().err
     assert (tmp_path / "scenes" / "scene_graph.json").is_file()
+    assert main(["batch", "capture", str(tmp_path / "scenes"), "--out", str(tmp_path / "scenes" / "seqs")]) == 2
+    assert "inside the input" in capsys.readouterr().err
 
 
 def _descendants(pid: int) -> set[int]:

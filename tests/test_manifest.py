@@ -8,6 +8,7 @@ import os
 import pytest
 
 from funart.cli import main
+from funart.errors import OutputError
 from funart.fsio import atomic_output_dir, remove_partial_outputs, set_output_status
 from funart.manifest import (
     MANIFEST_NAME,
@@ -66,6 +67,10 @@ def test_up_to_date_says_why_not(tmp_path):
     folder.mkdir()
     (folder / "user_file.txt").write_text("mine")
     assert up_to_date(folder, spec) == (False, "no manifest")  # existence alone never counts
+    with pytest.raises(OutputError, match="FunArt did not write"), atomic_output_dir(folder):
+        pass  # a folder FunArt did not write is never replaced
+    assert (folder / "user_file.txt").read_text() == "mine"
+    (folder / "user_file.txt").unlink()
     with output_context(spec), atomic_output_dir(folder):
         pass
     assert up_to_date(folder, spec)[0]

@@ -19,6 +19,7 @@ from typing import TypeVar
 
 from funart.cli import command, existing_path, positive_int
 from funart.errors import ConfigError, InputError
+from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +48,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     what.add_argument("--scenes", type=positive_int, metavar="N", help="number of whole scenes to generate")
     gen.add_argument("--count", type=positive_int, default=1, help="number of objects (with --category; default 1)")
     gen.add_argument("--seed", type=int, default=0, help="seed of the first item (default 0)")
-    gen.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per item)")
+    add_output(gen, "--out", kind="collection", required=True, help="output folder (one sub-folder per item, each written atomically)")
     gen.add_argument("--no-preview", action="store_true", help="skip preview.png")
 
     imp = sub.add_parser(
@@ -59,7 +60,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     )
     imp.add_argument("source", type=existing_path, metavar="SOURCE",
                      help="a PartNet-Mobility object folder (mobility.urdf) or root (INDEX.tsv), or a .urdf / MJCF .xml / .usd(a|c|z) file")
-    imp.add_argument("--out", type=Path, required=True, help="output folder (one sub-folder per object)")
+    add_output(imp, "--out", kind="collection", required=True, help="output folder (one sub-folder per object, each written atomically)")
     imp.add_argument("--ids", nargs="+", metavar="ID", help="only these object ids (with a root)")
     imp.add_argument("--no-preview", action="store_true", help="skip preview.png")
     imp.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH", help="(URDF) where package://NAME/... meshes live; repeatable")
@@ -72,7 +73,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "whole scene with the walls between camera and room cut away.",
     )
     pre.add_argument("scene_dir", type=existing_path, metavar="SCENE_DIR", help="a folder with scene_graph.json")
-    pre.add_argument("--out", type=Path, help=f"PNG to write (default SCENE_DIR/{PREVIEW_FILE})")
+    add_output(pre, "--out", kind="file", help=f"PNG to write (default SCENE_DIR/{PREVIEW_FILE}, replaced)")
     pre.add_argument("--width", type=positive_int, default=320, help="tile width in pixels (default 320)")
     pre.add_argument("--height", type=positive_int, default=240, help="tile height in pixels (default 240)")
     pre.add_argument("--views", nargs="+", default=["front_left"], help="object views (front, front_left, front_right, left, right, back, top)")

@@ -11,6 +11,7 @@ from pathlib import Path
 
 from funart.cli import command, existing_path, positive_int
 from funart.errors import ConfigError
+from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
 
@@ -33,7 +34,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         help="convert procedural / PartNet-Mobility objects into O-Voxel training data",
         description="Plan and convert the native SC-VAE's training and held-out sets (resumable: existing files are kept).",
     )
-    data.add_argument("--out", type=Path, required=True, help="data folder (train/, eval/, manifest.json)")
+    add_output(data, "--out", kind="work", required=True, help="data folder (train/, eval/, manifest.json; existing O-Voxels are kept)")
     data.add_argument("--resolution", type=positive_int, default=64, help="O-Voxel grid R (default 64)")
     data.add_argument("--procgen", type=int, default=300, help="procedural training objects (default 300)")
     data.add_argument("--procgen-eval", type=int, default=24, help="held-out closed, upright procedural objects (default 24)")
@@ -49,7 +50,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "present; writes curves (csv/json/png) and the exported model OUT/model (official layout, F16).",
     )
     tr.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
-    tr.add_argument("--out", type=Path, required=True, help="run folder")
+    add_output(tr, "--out", kind="work", required=True, help="run folder (resumed when it holds a checkpoint)")
     tr.add_argument("--steps", type=positive_int, default=2000, help="optimiser steps (default 2000)")
     tr.add_argument("--minutes", type=float, default=None, help="stop (checkpointed) after this much wall time")
     tr.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
@@ -67,7 +68,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("spec", help='"native" or a checkpoint folder')
     ev.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
     ev.add_argument("--split", default="eval", help="manifest split (default eval)")
-    ev.add_argument("--out", type=Path, default=None, help="write the metrics JSON here")
+    add_output(ev, "--out", kind="file", default=None, help="write the metrics JSON here")
     ev.add_argument("--device", default="auto", help="auto | cpu | cuda (default auto)")
 
 

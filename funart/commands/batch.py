@@ -11,6 +11,7 @@ from pathlib import Path
 from funart.cli import command, existing_path, positive_int
 from funart.commands.run import _add_run_options, _config
 from funart.errors import InputError
+from funart.outputs import add_output, check_output_dir
 
 _UNITS = {"": 1, "b": 1, "k": 1 << 10, "kb": 10**3, "kib": 1 << 10, "m": 1 << 20, "mb": 10**6, "mib": 1 << 20,
           "g": 1 << 30, "gb": 10**9, "gib": 1 << 30, "t": 1 << 40, "tb": 10**12, "tib": 1 << 40}
@@ -37,7 +38,7 @@ def positive_float(text: str) -> float:
 def _configure(p: argparse.ArgumentParser) -> None:
     sub = p.add_subparsers(dest="task", metavar="TASK", required=True)
     common = argparse.ArgumentParser(add_help=False)
-    common.add_argument("--out", type=Path, required=True, help="output root: one folder per item")
+    add_output(common, "--out", required=True, help="output root: one folder per item (see --overwrite)")
     common.add_argument("--backend", choices=["process", "ray", "serial"], default="process", help="local process pool (default), Ray, or serial (in this process, for debugging)")
     common.add_argument("--workers", type=positive_int, default=2, help="process pool size, or the CPUs of the local Ray instance (default 2)")
     common.add_argument("--timeout", type=positive_float, default=None, metavar="SECONDS", help="per-item limit: an item running longer is stopped and reported failed")
@@ -93,10 +94,9 @@ def run(args: argparse.Namespace) -> int:
     items = _items(args)
     if not items:
         raise InputError(f"funart batch {args.task}: no inputs found under {getattr(args, 'root', args.out)}")
-    for item in items:
-        for key in TASKS[args.task].input_keys:
-            if Path(item["out"]).resolve() == Path(item[key]).resolve():
-                raise InputError(f"funart batch {args.task}: --out {args.out} would write {item['out']} over its input {item[key]}")
+    task = TASKS[args.task]
+    for item in items:  # every item's folder, before any item runs
+        check_output_dir(item["out"], task.name, [item[k] for k in task.input_keys], args.overwrite, f"--out item {item['out']}")
     results, counts = [], {"ok": 0, "failed": 0, "skipped": 0}
 
     def record(r, advance) -> None:
@@ -105,6 +105,8 @@ def run(args: argparse.Namespace) -> int:
         advance(f"{counts['ok']} ok, {counts['failed']} failed" + (f", {counts['skipped']} skipped" if counts["skipped"] else ""))
 
     args.out.mkdir(parents=True, exist_ok=True)
+    # marked unfinished until the end, so a killed batch leaves a root that is still a FunArt output
+    write_manifest(args.out, manifest_for(current_spec(), "failed", "not finished: the batch was stopped before its end"))
     interrupted = False
     try:
         with progress_bar(len(items), f"batch {args.task}", enabled=not args.quiet) as advance:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.commands.sequence_options import add_sequence_options, sequence_fields
+from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
 
@@ -30,7 +31,7 @@ def add_segmenter_option(p: argparse.ArgumentParser) -> None:
 
 def _configure_capture(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", type=existing_path, metavar="SCENE_DIR", help="scene folder written by save_scene (scene_graph.json)")
-    p.add_argument("--out", type=Path, required=True, metavar="SEQ_DIR", help="output RGB-D sequence folder (replaced atomically)")
+    add_output(p, "--out", required=True, metavar="SEQ_DIR", help="output RGB-D sequence folder (written atomically; see --overwrite)")
     p.add_argument("--frames", type=int, default=90, help="number of frames (default 90)")
     p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640)")
     p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
@@ -65,7 +66,7 @@ def run_capture(args: argparse.Namespace) -> int:
 
 def _configure_map(p: argparse.ArgumentParser) -> None:
     p.add_argument("sequence", type=existing_path, metavar="SEQ_DIR", help="RGB-D sequence folder (FunArt, ScanNet, ScanNet++, TUM or Replica layout)")
-    p.add_argument("--out", type=Path, required=True, metavar="MAP_DIR", help="output map folder (replaced atomically)")
+    add_output(p, "--out", required=True, metavar="MAP_DIR", help="output map folder (written atomically; see --overwrite)")
     p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
     p.add_argument("--truncation-voxels", type=float, default=4.0, help="truncation distance in voxels (default 4)")
     p.add_argument("--max-depth", type=float, default=5.0, help="ignore depth beyond this many metres (default 5)")

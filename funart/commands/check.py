@@ -16,6 +16,7 @@ from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.commands.twin_check import add_twin_options, is_twin, refuse_twin_options
+from funart.outputs import add_output
 
 _OBSTACLE_HELP = (
     "extra static obstacle KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ] in the world frame (m): box SIZE = half extents "
@@ -37,7 +38,7 @@ def _common(p: argparse.ArgumentParser) -> None:
 
 def _configure_check(p: argparse.ArgumentParser) -> None:
     _common(p)
-    p.add_argument("--out", type=Path, required=True, help="output folder (replaced atomically)")
+    add_output(p, "--out", required=True, help="output folder (written atomically; see --overwrite)")
     p.add_argument("--clip-ranges", action="store_true", help="clip each predicted joint range to its collision-free interval")
     p.add_argument("--resolve-direction", action="store_true", help="choose the collision-free opening direction of predicted joints")
     p.add_argument("--write-scene", action="store_true", help="write OUT/scene/ with scores (and clipped / resolved joints) written back")
@@ -56,7 +57,7 @@ def _configure_plan(p: argparse.ArgumentParser) -> None:
     _common(p)
     p.description = (p.description or "") + ". SCENE_DIR may also be an exported MJCF scene.xml (values are then the MJCF joints')."
     p.add_argument("motion", nargs="+", metavar="OBJ/PART=VALUE", help="joint motion(s) from rest to VALUE (rad or m)")
-    p.add_argument("--json", type=Path, default=None, help="write the answers as JSON here")
+    add_output(p, "--json", kind="file", default=None, help="write the answers as JSON here")
 
 
 def _scene_folder(path: Path) -> Path:

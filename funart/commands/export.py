@@ -17,6 +17,7 @@ from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.errors import ConfigError
+from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
 
@@ -43,7 +44,7 @@ def _formats(text: str) -> tuple[str, ...]:
 
 def _configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("scene_dir", type=existing_path, metavar="SCENE_DIR", help="a scene folder (scene_graph.json + meshes)")
-    parser.add_argument("--out", type=Path, required=True, metavar="OUT_DIR", help="output folder (replaced atomically)")
+    add_output(parser, "--out", required=True, metavar="OUT_DIR", help="output folder (written atomically; see --overwrite)")
     parser.add_argument("--formats", type=_formats, default=_formats(DEFAULT_FORMATS), help=f"comma-separated formats (default {DEFAULT_FORMATS})")
     parser.add_argument("--cache", type=Path, default=None, metavar="DIR", help="CoACD cache folder (default $FUNART_CACHE/coacd or ~/.cache/funart/coacd)")
     parser.add_argument("--no-cache", action="store_true", help="do not read or write the CoACD cache")

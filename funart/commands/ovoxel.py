@@ -9,6 +9,7 @@ from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.errors import InputError
+from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
 
@@ -29,7 +30,7 @@ def _resolution(text: str) -> int:
 
 def _configure_from_mesh(p: argparse.ArgumentParser) -> None:
     p.add_argument("mesh", type=existing_path, metavar="MESH", help="triangle mesh file (PLY/OBJ/GLB/STL...), metric object frame")
-    p.add_argument("--out", type=Path, required=True, metavar="OVOXEL_NPZ", help="output O-Voxel .npz")
+    add_output(p, "--out", kind="file", required=True, metavar="OVOXEL_NPZ", help="output O-Voxel .npz")
     p.add_argument("--resolution", type=_resolution, default=256, help="grid R: an integer or cpu64/cpu128/cpu256/paper (default 256)")
     p.add_argument("--quantize", action="store_true", help="store vertices as the TRELLIS.2 toolkit's uint8 (default float32)")
 
@@ -54,7 +55,7 @@ def run_from_mesh(args: argparse.Namespace) -> int:
 
 def _configure_from_map(p: argparse.ArgumentParser) -> None:
     p.add_argument("map", type=existing_path, metavar="MAP_DIR", help="instance TSDF map folder written by 'funart map'")
-    p.add_argument("--out", type=Path, required=True, metavar="OUT_DIR", help="output folder (replaced atomically): instance_<id>.npz + ovoxels.json")
+    add_output(p, "--out", required=True, metavar="OUT_DIR", help="output folder (written atomically; see --overwrite): instance_<id>.npz + ovoxels.json")
     p.add_argument("--resolution", type=_resolution, default=256, help="grid R: an integer or cpu64/cpu128/cpu256/paper (default 256)")
     p.add_argument("--grow", type=float, default=0.0, metavar="M", help="surface-following growth radius around the instance points, m (default 0: off)")
     p.add_argument("--min-frames", type=int, default=0, help="skip instances seen in fewer frames (default 0)")
@@ -85,7 +86,7 @@ def run_from_map(args: argparse.Namespace) -> int:
 
 def _configure_to_mesh(p: argparse.ArgumentParser) -> None:
     p.add_argument("ovoxel", type=existing_path, metavar="OVOXEL_NPZ", help="O-Voxel .npz")
-    p.add_argument("--out", type=Path, required=True, metavar="MESH", help="output mesh (format from the suffix, e.g. .ply, .obj, .glb)")
+    add_output(p, "--out", kind="file", required=True, metavar="MESH", help="output mesh (format from the suffix, e.g. .ply, .obj, .glb)")
     p.add_argument("--frame", choices=("metric", "canonical"), default="metric", help="output coordinates (default metric)")
 
 

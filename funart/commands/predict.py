@@ -15,12 +15,14 @@ torch and the model are imported inside the handler.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import logging
 from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.cli_options import add_predictor_options, config_default
 from funart.errors import InputError, ModelError
+from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
 
@@ -47,7 +49,7 @@ def default_weights(preset: str) -> Path:
 
 def _configure(p: argparse.ArgumentParser) -> None:
     p.add_argument("input", type=existing_path, metavar="INPUT", help="a scene folder / scene_graph.json, a folder of them, or a scene map folder")
-    p.add_argument("--out", type=Path, required=True, metavar="OUT", help="output folder (replaced atomically)")
+    add_output(p, "--out", required=True, metavar="OUT", help="output folder (written atomically; see --overwrite)")
     add_predictor_options(p, preset="cpu", resolution=None, min_score=None,
                           resolution_help=f"default {MESH_RESOLUTION} for objects with meshes, where the geometric rules find far more "
                           f"than at {NATIVE_RESOLUTION}; {NATIVE_RESOLUTION}, the native backbone's training resolution, for scene maps and "
@@ -55,6 +57,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
                           min_score_help=f"default {config_default('min_score')}")
     p.add_argument("--decoder-only", action="store_true",
                    help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 def _classify_input(path: Path) -> tuple[str, list[Path]]:
@@ -76,9 +79,14 @@ def _classify_input(path: Path) -> tuple[str, list[Path]]:
 @command("predict", "predict movable parts, joints and FIEs of objects (scene graphs or a scene map) with the trained part decoder", _configure)
 def run(args: argparse.Namespace) -> int:
     from funart.model.config import get_preset
+    from funart.pipeline.config import RunConfig
 
     cfg = get_preset(args.preset)  # ConfigError for an unknown preset, before anything heavy
     kind, inputs = _classify_input(args.input)
+    resolution = default_resolution(kind, args.decoder_only) if args.resolution is None else args.resolution
+    # the options as funart run checks them (device, resolution, score), before anything heavy
+    RunConfig(device=args.device, backbone=args.backbone, weights=args.weights, preset=args.preset, resolution=resolution,
+              min_score=config_default("min_score") if args.min_score is None else args.min_score, decoder_only=args.decoder_only)
     weights = args.weights or default_weights(cfg.name)
     if not Path(weights).is_file():
         raise ModelError(
@@ -90,24 +98,31 @@ def run(args: argparse.Namespace) -> int:
             import funart.mapping  # noqa: F401
         except ImportError as exc:
             raise ModelError(f"{inputs[0]}: reading a scene map needs funart.mapping, which is not available ({exc})") from None
+    from funart.fsio import atomic_output_dir
     from funart.pipeline.methods import DecoderMethod
     from funart.pipeline.predict import predict_map, predict_scene
     from funart.prediction_folder import write_prediction
+    from funart.progress import progress_bar
     from funart.scene import load_scene
 
     method = DecoderMethod.load(weights, args.backbone, cfg.name, args.device, args.min_score, decoder_only=args.decoder_only)
-    resolution = default_resolution(kind, args.decoder_only) if args.resolution is None else args.resolution
-    total = 0
-    for folder in inputs:
-        out = args.out if kind != "folders" else args.out / folder.name
-        if kind == "map":
-            graph, preds = predict_map(method, folder, resolution, name="scene")
-        else:
-            graph, preds = predict_scene(method, load_scene(folder), resolution)
-        write_prediction(out, graph, preds)
-        n_parts = sum(len(o.parts) for o in graph.objects)
-        n_fies = sum(len(o.all_fies) for o in graph.objects)
-        total += len(graph.objects)
-        print(f"{folder} -> {out}: {len(graph.objects)} objects, {n_parts} movable parts, {n_fies} FIEs")
+    total = parts = 0
+    with contextlib.ExitStack() as stack:
+        # a folder of scenes is one output (one manifest): OUT/<scene>/ inside one atomic folder
+        root = stack.enter_context(atomic_output_dir(args.out)) if kind == "folders" else None
+        with progress_bar(len(inputs), "predict", enabled=len(inputs) > 1 and not args.quiet) as advance:
+            for folder in inputs:
+                out = args.out if root is None else root / folder.name
+                if kind == "map":
+                    graph, preds = predict_map(method, folder, resolution, name="scene")
+                else:
+                    graph, preds = predict_scene(method, load_scene(folder), resolution)
+                write_prediction(out, graph, preds)
+                n_parts = sum(len(o.parts) for o in graph.objects)
+                n_fies = sum(len(o.all_fies) for o in graph.objects)
+                total, parts = total + len(graph.objects), parts + n_parts
+                shown = out if root is None else args.out / folder.name
+                print(f"{folder} -> {shown}: {len(graph.objects)} objects, {n_parts} movable parts, {n_fies} FIEs")
+                advance(folder.name)
     log.info("predicted %d objects", total)
     return 0

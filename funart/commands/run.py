@@ -9,6 +9,9 @@ from funart.cli import command, existing_path
 from funart.cli_options import add_predictor_options, config_default
 from funart.commands.capture import add_segmenter_option
 from funart.commands.sequence_options import add_sequence_options, sequence_fields
+from funart.outputs import add_output
+
+DEMO_OUTPUTS = ("ground_truth", "sequence", "run")
 
 
 def _add_run_options(p: argparse.ArgumentParser) -> None:
@@ -36,7 +39,7 @@ def _config(args: argparse.Namespace):
 
 def _configure_run(p: argparse.ArgumentParser) -> None:
     p.add_argument("sequence", type=existing_path, help="RGB-D sequence folder (FunArt, ScanNet, ScanNet++, TUM or Replica layout)")
-    p.add_argument("--out", required=True, type=Path, help="output folder (written atomically)")
+    add_output(p, "--out", required=True, help="output folder (written atomically; see --overwrite)")
     _add_run_options(p)
     add_sequence_options(p)
 
@@ -51,7 +54,8 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _configure_demo(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--out", type=Path, default=Path("out/demo"), help="demo folder (default out/demo)")
+    add_output(p, "--out", kind="parent", children=DEMO_OUTPUTS, default=Path("out/demo"),
+               help="demo folder: ground_truth/, sequence/ and run/ are written in it (default out/demo)")
     p.add_argument("--seed", type=int, default=0, help="scene seed")
     p.add_argument("--objects", type=int, default=3, help="objects in the generated scene")
     p.add_argument("--frames", type=int, default=40, help="virtual capture frames")

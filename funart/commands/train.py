@@ -22,13 +22,14 @@ import argparse
 from pathlib import Path
 
 from funart.cli import command
+from funart.outputs import add_output
 
 STEPS = ("specs", "prepare", "features", "recon", "fit", "eval", "coverage", "export", "summary", "fusion")
 
 
 def _recipe_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--recipe", default="cpu_v4", help="a recipe TOML file or the name of a shipped one (default cpu_v4: the shipped weights')")
-    p.add_argument("--work", type=Path, default=None, help="work folder (default: the recipe's data.work)")
+    add_output(p, "--work", kind="work", default=None, help="work folder (default: the recipe's data.work)")
 
 
 def _overrides(items: list[str], option: str) -> dict:
@@ -84,17 +85,17 @@ def _configure(p: argparse.ArgumentParser) -> None:
     s.add_argument("--merge-geometric", action="store_true", help="merge the geometric rules' parts with the decoder's (funart predict's default)")
     s.add_argument("--mask-threshold", type=float, default=0.5, help="InferenceConfig.mask_threshold")
     s.add_argument("--none-class", choices=("discard", "rank"), default="discard", help="InferenceConfig.none_class")
-    s.add_argument("--out", type=Path, default=None, help="results JSON (default <work>/eval.json)")
+    add_output(s, "--out", kind="file", default=None, help="results JSON (default <work>/eval.json)")
     s = sub.add_parser("coverage", help="FIE token coverage of farthest-point sampling")
     _recipe_options(s)
     s.add_argument("--n", type=int, nargs="+", default=[1024, 1536, 2048, 4096])
     s.add_argument("--limit", type=int, default=19)
-    s.add_argument("--out", type=Path, default=None, help="results JSON (default <work>/coverage.json)")
+    add_output(s, "--out", kind="file", default=None, help="results JSON (default <work>/coverage.json)")
     s = sub.add_parser("export", help="a run's weights -> a shipped (fp16) weights file")
     _recipe_options(s)
     s.add_argument("--run", default=None, help="the stage whose weights to export (default: the last stage)")
     s.add_argument("--src", type=Path, default=None, help="the trained fp32 weights (default <work>/<run>/model.safetensors)")
-    s.add_argument("--weights", type=Path, required=True, help="the weights file to write")
+    add_output(s, "--weights", kind="file", required=True, help="the weights file to write")
     s = sub.add_parser("summary", help="training.json + curves.png of a run (default into assets/predictor)")
     _recipe_options(s)
     s.add_argument("--run", default=None, help="the stage (default: the last stage)")

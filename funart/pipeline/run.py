@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from funart.errors import FunArtError
-from funart.fsio import atomic_output_dir, atomic_write_text, set_output_status
+from funart.fsio import atomic_output_dir, atomic_write_text, committed_path, set_output_status
 from funart.pipeline.config import RunConfig
 from funart.scene import SceneGraph, sanitize_name, write_scene
 
@@ -188,7 +188,8 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
         atomic_write_text(tmp / "report.html", report_html(report, sim_pictures))
         if error is not None:
             set_output_status(tmp, "failed", error)
-    return RunResult(out_dir, report["status"], list(stages.records.values()), error, report)
+    # a failed rerun over a good result went to OUT.failed beside it (fsio.atomic_output_dir)
+    return RunResult(committed_path(tmp), report["status"], list(stages.records.values()), error, report)
 
 
 def _predict(method, recon) -> list:
