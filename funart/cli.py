@@ -1,13 +1,16 @@
 """The ``funart`` command. Subcommands import their heavy modules lazily so ``--help`` is fast.
 
-Each subcommand is registered with ``_command(name, help)`` as a function taking the parsed
-arguments; FunArtError becomes a one-line message and exit code 2, never a traceback.
+Each subcommand is registered with ``command(name, help, configure)`` as a function taking the
+parsed arguments; FunArtError becomes a one-line message and exit code 2, never a traceback (as
+does a bad option: ``_Parser``). Output options (``funart.outputs``) are checked before the
+command starts.
 """
 
 from __future__ import annotations
 
 import argparse
 import logging
+import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -35,9 +38,16 @@ def _register_all() -> None:
     from funart import commands  # noqa: F401
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with a one-line usage error (exit code 2), like every other FunArt error."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
     _register_all()
-    parser = argparse.ArgumentParser(
+    parser = _Parser(
         prog="funart",
         description="Articulation-aware functional scene graphs from RGB-D, exported to URDF/MJCF/USD and verified in MuJoCo.",
     )
@@ -82,6 +92,81 @@ def positive_int(text: str) -> int:
     if value < 1:
         raise argparse.ArgumentTypeError(f"expected a positive integer, got {value}")
     return value
+
+
+def _number(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text}") from None
+    if value != value or value in (float("inf"), float("-inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    value = _number(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    value = _number(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
+    return value
+
+
+def fraction(text: str) -> float:
+    """argparse type: a number in [0, 1] (scores, confidences)."""
+    value = _number(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text}")
+    return value
+
+
+def power_of_two(text: str) -> int:
+    """argparse type: an O-Voxel resolution, a power of two >= 16 (what ``RunConfig`` requires)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = 0
+    if value < 16 or value & (value - 1):
+        raise argparse.ArgumentTypeError(f"expected a power of two >= 16 (16, 32, 64, 128, 256, 512), got {text}")
+    return value
+
+
+def port_number(text: str) -> int:
+    """argparse type: a TCP port, 0 (any free port) to 65535."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port number from 0 to 65535, got {text}")
+    return value
+
+
+_DEVICE = re.compile(r"auto|cpu|cuda(:[0-9]+)?")
+
+
+def device_name(text: str) -> str:
+    """argparse type: auto, cpu, cuda or cuda:N; cuda only where this machine has it (torch is
+    imported only for a cuda device)."""
+    if not _DEVICE.fullmatch(text):
+        raise argparse.ArgumentTypeError(f"expected auto, cpu, cuda or cuda:N, got {text}")
+    if text.startswith("cuda"):
+        import torch
+
+        if not torch.cuda.is_available():
+            raise argparse.ArgumentTypeError(f"{text} requested but CUDA is not available on this machine (use cpu or auto)")
+        index = int(text.partition(":")[2] or 0)
+        if index >= torch.cuda.device_count():
+            raise argparse.ArgumentTypeError(f"{text}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    return text
 
 
 def existing_path(text: str) -> Path:

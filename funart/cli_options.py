@@ -12,6 +12,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 
+from funart.cli import device_name, fraction, power_of_two
 from funart.pipeline.config import RunConfig
 
 _FROM_CONFIG = object()
@@ -41,8 +42,8 @@ def _add(p, flag: str, name: str, value, help_extra: str = "", **kw) -> None:
 
 
 OPTIONS = ("device", "backbone", "weights", "preset", "min_score", "resolution")
-_KIND = {"backbone": {"metavar": "SPEC"}, "weights": {"metavar": "PATH"}, "min_score": {"type": float, "metavar": "S"},
-         "resolution": {"type": int, "metavar": "R"}}
+_KIND = {"device": {"type": device_name}, "backbone": {"metavar": "SPEC"}, "weights": {"metavar": "PATH"},
+         "min_score": {"type": fraction, "metavar": "S"}, "resolution": {"type": power_of_two, "metavar": "R"}}
 
 
 def add_predictor_options(p: argparse.ArgumentParser, only: tuple[str, ...] = OPTIONS, resolution_help: str = "",

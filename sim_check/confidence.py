@@ -37,7 +37,7 @@ from __future__ import annotations
 import json
 import math
 from collections.abc import Iterable, Mapping
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 from typing import Any, Literal
 
@@ -178,6 +178,11 @@ class FusionModel:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any], where: str = "fusion") -> "FusionModel":
+        if not isinstance(d, Mapping):
+            raise ConfigError(f"{where}: expected a JSON object of fusion coefficients, got {type(d).__name__}")
+        unknown = sorted(set(d) - {f.name for f in fields(cls)})
+        if unknown:  # a misspelt coefficient would silently fall back to its default
+            raise ConfigError(f"{where}: unknown fusion keys {', '.join(unknown)}; expected some of {', '.join(f.name for f in fields(cls))}")
         try:
             return cls(
                 kind=d.get("kind", "naive_bayes_logistic"),

@@ -8,7 +8,7 @@ import json
 import re
 from pathlib import Path
 
-from funart.cli import command, existing_path, positive_int
+from funart.cli import command, existing_path, positive_float, positive_int
 from funart.commands.run import _add_run_options, _config
 from funart.errors import InputError
 from funart.outputs import add_output, check_output_dir
@@ -23,16 +23,6 @@ def memory_size(text: str) -> int:
     if not m or m.group(2) not in _UNITS or float(m.group(1)) * _UNITS[m.group(2)] < 1:
         raise argparse.ArgumentTypeError(f"expected a memory size such as 4GiB, 512MiB or a byte count, got {text!r}")
     return int(float(m.group(1)) * _UNITS[m.group(2)])
-
-
-def positive_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        value = float("nan")
-    if not value > 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text!r}")
-    return value
 
 
 def _configure(p: argparse.ArgumentParser) -> None:

@@ -11,12 +11,15 @@ checked with its own collision geometry: ``funart.commands.twin_check``.
 from __future__ import annotations
 
 import argparse
+import logging
 import shutil
 from pathlib import Path
 
-from funart.cli import command, existing_path
+from funart.cli import command, existing_path, fraction, non_negative_float, positive_float
 from funart.commands.twin_check import add_twin_options, is_twin, refuse_twin_options
 from funart.outputs import add_output
+
+log = logging.getLogger(__name__)
 
 _OBSTACLE_HELP = (
     "extra static obstacle KIND:NAME:SIZE@X,Y,Z[,QW,QX,QY,QZ] in the world frame (m): box SIZE = half extents "
@@ -48,9 +51,9 @@ def _configure_check(p: argparse.ArgumentParser) -> None:
                    help="also check this joint motion from rest (repeatable; units of the written-back joint)")
     p.add_argument("--fusion", type=existing_path, default=None, help="fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
     p.add_argument("--no-pictures", action="store_true", help="skip the pictures of the worst sweeps")
-    p.add_argument("--fail-below", type=float, default=None, metavar="CONF", help="exit 1 when a joint's confidence is below CONF")
-    p.add_argument("--tolerance-mm", type=float, default=2.0, help="penetration beyond rest that counts as a collision (default 2 mm)")
-    p.add_argument("--probe-mm", type=float, default=10.0, help="clearance horizon: pairs closer than this report their distance (default 10 mm)")
+    p.add_argument("--fail-below", type=fraction, default=None, metavar="CONF", help="exit 1 when a joint's confidence is below CONF")
+    p.add_argument("--tolerance-mm", type=non_negative_float, default=2.0, help="penetration beyond rest that counts as a collision (default 2 mm)")
+    p.add_argument("--probe-mm", type=positive_float, default=10.0, help="clearance horizon: pairs closer than this report their distance (default 10 mm)")
 
 
 def _configure_plan(p: argparse.ArgumentParser) -> None:
@@ -84,6 +87,43 @@ def _obstacles(args: argparse.Namespace) -> tuple:
     if args.obstacles is not None:
         obstacles += load_obstacles(args.obstacles)
     return tuple(obstacles)
+
+
+def checked_motions(scene, motions: list[str]) -> list[tuple[str, str, float]]:
+    """Parse OBJ/PART=VALUE motions and check them against the scene before any work: the object
+    and part exist, the joint moves, and the value is not far outside its range (more than a full
+    turn, or more than the joint's travel beyond its limit: SimCheckError); a value just outside
+    the limits is answered with a warning (and "outside the joint limits" in the answer)."""
+    import math
+
+    from funart.errors import SimCheckError
+    from funart.sim_check.plan_cli import parse_motion
+
+    out = []
+    for text in motions:
+        obj, part, value = parse_motion(text)
+        names = [o.name for o in scene.objects]
+        if obj not in names:
+            raise SimCheckError(f"motion {text}: the scene has no object {obj}; its objects: {', '.join(names) or 'none'}")
+        o = scene.object(obj)
+        parts = [p.name for p in o.parts]
+        if part not in parts:
+            raise SimCheckError(f"motion {text}: object {obj} has no part {part}; its parts: {', '.join(parts) or 'none'}")
+        joint = o.part(part).joint
+        if joint.type == "fixed":
+            raise SimCheckError(f"motion {text}: {obj}/{part} has a fixed joint; nothing can move")
+        unit = "m" if joint.type == "prismatic" else "rad"
+        if joint.type != "prismatic" and abs(value) > 2 * math.pi:
+            raise SimCheckError(f"motion {text}: {value:g} rad is more than a full turn")
+        if joint.limits is not None:
+            lo, hi = joint.limits
+            travel = max(hi - lo, 1e-3)
+            if value < lo - travel or value > hi + travel:
+                raise SimCheckError(f"motion {text}: {value:g} {unit} is far outside the joint's range [{lo:g}, {hi:g}] {unit}")
+            if not lo - 1e-9 <= value <= hi + 1e-9:
+                log.warning("motion %s: %g %s is outside the joint's range [%g, %g] %s", text, value, unit, lo, hi, unit)
+        out.append((obj, part, value))
+    return out
 
 
 def _collision_config(args: argparse.Namespace):
@@ -129,6 +169,7 @@ def run_check(args: argparse.Namespace) -> int:
     refuse_twin_options(args)
     fusion = load_fusion(args.fusion)
     scene, voxels, obstacles = _inputs(args)
+    checked_motions(scene, args.plan)  # before the sweeps
     config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction)
     written = args.write_scene or args.clip_ranges or args.resolve_direction
     found = verify(scene, voxels=voxels, collision_config=_collision_config(args), cache_dir=args.cache, check=config, obstacles=obstacles,
@@ -201,6 +242,7 @@ def run_plan(args: argparse.Namespace) -> int:
 
         refuse_twin_options(args)
         scene, voxels, obstacles = _inputs(args)
+        checked_motions(scene, args.motion)  # before the decomposition
         collision = decompose_scene(scene, _collision_config(args), cache_dir=args.cache, progress=not args.quiet, voxels=voxels)
         attach_meshes(scene, collision)
         sim, _ = build_sim(scene, collision, CheckConfig(include_room=not args.no_room), obstacles)

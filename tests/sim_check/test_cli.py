@@ -62,7 +62,7 @@ def test_plan_cli_with_obstacle(tmp_path, cache, capsys):
 def test_cli_errors_are_one_line(tmp_path, cache, capsys):
     save_scene(chest(LID), tmp_path / "scene")
     rc = main(["plan", str(tmp_path / "scene"), "chest/nope=1", "--cache", str(cache), "--quiet", "--fast-collision"])
-    assert rc == 2 and "no part 'nope'" in capsys.readouterr().err
+    assert rc == 2 and "has no part nope; its parts: lid" in capsys.readouterr().err
     rc = main(["plan", str(tmp_path / "scene"), "chest/lid", "--cache", str(cache), "--quiet"])
     assert rc == 2 and "OBJECT/PART=VALUE" in capsys.readouterr().err
 

@@ -87,3 +87,67 @@ def test_page_lists_objects_and_slider_moves_part(out_dir):
         assert red > 0.002
         browser.close()
         assert not errors
+
+
+def _get(url: str, host: str | None = None) -> int:
+    import urllib.error
+    import urllib.request
+
+    req = urllib.request.Request(url, headers={"Host": host} if host else {})
+    try:
+        return urllib.request.urlopen(req).status
+    except urllib.error.HTTPError as exc:
+        return exc.code
+
+
+def test_server_refuses_foreign_host_headers_and_lists_no_folders(out_dir):
+    (out_dir / "sub").mkdir()
+    (out_dir / "sub" / "private.txt").write_text("x")
+    with ViewerServer(out_dir) as server:
+        port = server.httpd.server_address[1]
+        assert _get(server.url + "data/scene_graph.json") == 200
+        assert _get(server.url + "data/scene_graph.json", host=f"localhost:{port}") == 200
+        assert _get(server.url + "data/scene_graph.json", host=f"evil.example:{port}") == 421  # DNS rebinding
+        assert _get(server.url + "data/scene_graph.json", host="127.0.0.1:1") == 421
+        assert _get(server.url + "data/sub/") == 404 and _get(server.url + "data/") == 404
+        assert _get(server.url + "data/sub/private.txt") == 200
+
+
+def test_server_validates_the_scene_it_serves(out_dir):
+    import json
+
+    from funart.errors import SceneFormatError
+
+    path = out_dir / "scene_graph.json"
+    text = path.read_text()
+    data = json.loads(text)
+
+    def zero_axis(node):
+        if isinstance(node, dict):
+            if "axis" in node:
+                node["axis"] = [0, 0, 0]
+                return True
+            return any(zero_axis(v) for v in node.values())
+        return isinstance(node, list) and any(zero_axis(v) for v in node)
+
+    assert zero_axis(data)
+    path.write_text(json.dumps(data))
+    with pytest.raises(SceneFormatError, match="axis"):
+        ViewerServer(out_dir)
+
+
+def test_busy_or_bad_ports_are_one_line_errors(out_dir, capsys):
+    from funart.cli import main
+
+    with ViewerServer(out_dir) as server:
+        port = server.httpd.server_address[1]
+        with pytest.raises(InputError, match="in use"):
+            ViewerServer(out_dir, port=port)
+        assert main(["view", str(out_dir), "--port", str(port)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and "in use" in err[0]
+    with pytest.raises(SystemExit) as exit_info:
+        main(["view", str(out_dir), "--port", "99999"])
+    assert exit_info.value.code == 2 and "0 to 65535" in capsys.readouterr().err
+    assert main(["view", str(out_dir), "--host", "no-such-host.invalid"]) == 2
+    assert "cannot listen on no-such-host.invalid" in capsys.readouterr().err
