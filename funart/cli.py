@@ -3,7 +3,7 @@
 Each subcommand is registered with ``command(name, help, configure)`` as a function taking the
 parsed arguments; FunArtError becomes a one-line message and exit code 2, never a traceback (as
 does a bad option: ``_Parser``). Output options (``funart.outputs``) are checked before the
-command starts.
+command starts. Exit codes: ``funart.exit_codes``.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ import sys
 from collections.abc import Callable
 from pathlib import Path
 
+from funart import exit_codes
 from funart.errors import FunArtError
 
 log = logging.getLogger(__name__)
@@ -77,10 +78,10 @@ def main(argv: list[str] | None = None) -> int:
             return int(args._run(args) or 0)
     except FunArtError as exc:
         print(f"funart {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return exit_codes.ERROR
     except KeyboardInterrupt:
         print(f"funart {args.command}: interrupted", file=sys.stderr)
-        return 130
+        return exit_codes.INTERRUPTED
 
 
 def positive_int(text: str) -> int:

@@ -109,9 +109,11 @@ def test_unreadable_weights_and_empty_scene(setup, tmp_path, capsys):
     report = json.loads((tmp_path / "o1" / "report.json").read_text())
     assert report["failed_stage"] == "predict" and "bad.safetensors" in report["error"]
     # a room with nothing in it: a valid report that says so
-    assert main(["run", str(root / "empty"), "--out", str(tmp_path / "o2"), "--weights", str(root / "tiny.safetensors"), *common]) == 0
+    assert main(["run", str(root / "empty"), "--out", str(tmp_path / "o2"), "--weights", str(root / "tiny.safetensors"), *common]) == 4
     report = json.loads((tmp_path / "o2" / "report.json").read_text())
-    assert report["status"] == "ok" and report["num_objects"] == 0
+    assert report["status"] == "ok" and report["num_objects"] == 0  # the pipeline ran ...
+    assert report["verdict"]["status"] == "empty" and "depth units" in report["verdict"]["cause"]  # ... to an empty result
+    assert "EMPTY RESULT" in (tmp_path / "o2" / "report.html").read_text()
     assert any("no objects" in n for n in report["notes"])
     assert load_scene(tmp_path / "o2").objects == []
     capsys.readouterr()

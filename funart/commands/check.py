@@ -15,6 +15,7 @@ import logging
 import shutil
 from pathlib import Path
 
+from funart import exit_codes
 from funart.cli import command, existing_path, fraction, non_negative_float, positive_float
 from funart.commands.twin_check import add_twin_options, is_twin, refuse_twin_options
 from funart.outputs import add_output
@@ -200,13 +201,17 @@ def run_check(args: argparse.Namespace) -> int:
     joints = report.joints
     flagged = [j for j in joints if j.flags]
     print(f"{len(joints)} joints swept in {report.timings.get('sweep_s', 0.0):.2f} s, {len(flagged)} flagged; report in {args.out}")
+    if not joints:
+        print("result: EMPTY RESULT: the scene has no movable joint to sweep")
+    else:
+        print(f"result: {'NOT VERIFIED' if flagged else 'VERIFIED'}: {len(joints) - len(flagged)} of {len(joints)} joints verified, {len(flagged)} flagged")
     for j in sorted(flagged, key=lambda j: j.confidence or 0.0)[:10]:
         print(f"  {j.object}/{j.part}: confidence {j.confidence:.3f} flags {', '.join(j.flags)}")
     for r in plans:
         print("  plan " + _plan_line(r))
     if args.fail_below is not None and any((j.confidence or 0.0) < args.fail_below for j in joints):
-        return 1
-    return 0
+        return exit_codes.NO
+    return exit_codes.EMPTY if not joints else exit_codes.FLAGGED if flagged else exit_codes.OK
 
 
 def _exported_mjcf(path: Path) -> bool:
@@ -253,4 +258,4 @@ def run_plan(args: argparse.Namespace) -> int:
             print(f"  note: {r['note']}")
     if args.json is not None:
         atomic_write_text(args.json, json.dumps(results, indent=1) + "\n")
-    return 0 if all(r["free"] for r in results) else 1
+    return exit_codes.OK if all(r["free"] for r in results) else exit_codes.NO

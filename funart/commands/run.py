@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from funart import exit_codes
 from funart.cli import command, existing_path
 from funart.cli_options import add_predictor_options, config_default
 from funart.commands.capture import add_segmenter_option
@@ -50,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
 
     result = run_pipeline(args.sequence, args.out, _config(args))
     print_summary(result)
-    return 0 if result.status == "ok" else 2
+    return exit_codes.VERDICT_EXIT[result.report["verdict"]["status"]]
 
 
 def _configure_demo(p: argparse.ArgumentParser) -> None:
@@ -84,4 +85,5 @@ def demo(args: argparse.Namespace) -> int:
     print(f"[demo] ground truth: {out / 'ground_truth'}  (preview.png)")
     print(f"[demo] report: {result.report_html}")
     print(f"[demo] 3D viewer: funart view {out / 'run'}")
-    return 0 if result.status == "ok" else 2
+    # a demonstration: 0 whenever the pipeline ran; its verdict is the "result:" line and the report's headline
+    return exit_codes.OK if result.status == "ok" else exit_codes.ERROR

@@ -16,6 +16,77 @@ from funart.scene import SceneGraph
 log = logging.getLogger(__name__)
 
 
+FLAG_LEGEND: dict[str, str] = {
+    "detached": "the part does not touch its parent at rest",
+    "rest_outside_range": "the rest state lies outside the joint's range",
+    "leaves_parent": "the sliding part leaves its parent's extent within its range",
+    "blocked_near_rest": "the part collides right after it leaves rest",
+    "wrong_direction": "blocked near rest as predicted, free when mirrored: the opening direction is likely reversed",
+    "wrong_range": "the range covers both sides of rest and one side is blocked near rest",
+    "blocked_both_directions": "blocked near rest whichever way it moves: the axis or origin is likely wrong",
+    "collides_in_range": "the part collides within its range (too little of the range is free)",
+    "axis_far_from_part": "the hinge axis is far from every edge of the part",
+    "opens_into_parent": "opening moves the part into its parent's body",
+    "penetrating_at_rest": "the part already interpenetrates other geometry at rest",
+    "axis_mismatch": "the simulated joint's axis differs from the scene graph's",
+    "kind_label_mismatch": "the motion kind does not fit the part's label (e.g. a rotating drawer)",
+    "small_motion": "the part barely moves over its range",
+}
+"""what each simulation flag (``funart.sim_check.FLAGS``) means, for the report's legend"""
+
+VERDICT_LEGEND: dict[str, str] = {
+    "verified": "swept in MuJoCo over its whole range with no flag",
+    "flagged": "swept, and at least one flag was raised: do not trust this joint before looking",
+    "not checked": "not swept (--no-sim, or the check stage did not run)",
+}
+
+
+def joint_verdict(row: dict) -> str:
+    """verified / flagged / not checked for one ``_part_row``."""
+    sim = row.get("simulation") or {}
+    if "confidence" not in sim and "flags" not in sim:
+        return "not checked"
+    return "flagged" if sim.get("flags") else "verified"
+
+
+def verdict(report: dict) -> dict:
+    """Whether the twin is verified, separate from whether the pipeline ran: ``status`` is failed
+    (an error stopped the run), empty (no objects or no movable part; ``cause`` says the likely
+    reason), flagged (any joint flagged), not checked (any joint not swept) or verified; with
+    the joint counts. ``funart.exit_codes.VERDICT_EXIT`` maps the status to the exit code."""
+    rows = [p for o in report["objects"] for p in o["parts"]]
+    counts = {v: sum(joint_verdict(p) == v for p in rows) for v in VERDICT_LEGEND}
+    cause = None
+    if report.get("error"):
+        status = "failed"
+        cause = f"stage {report.get('failed_stage')}: {report['error']}"
+    elif not report["objects"]:
+        status = "empty"
+        cause = ("no objects were found in the map: the scene is empty, nothing was seen in enough frames (--min-frames), "
+                 "or the depth units or poses are wrong (--depth-scale, the layout's pose convention)")
+    elif not rows:
+        status = "empty"
+        cause = f"{len(report['objects'])} objects were found but no movable part was predicted on any of them"
+    elif counts["flagged"]:
+        status = "flagged"
+    elif counts["not checked"]:
+        status = "not checked"
+    else:
+        status = "verified"
+    return {"status": status, "joints": len(rows), **{k.replace(" ", "_"): n for k, n in counts.items()}, "cause": cause}
+
+
+def headline(v: dict) -> str:
+    """One line for the CLI summary and the report's top."""
+    n = v["joints"]
+    if v["status"] == "failed":
+        return f"FAILED: the run stopped at {v['cause']}"
+    if v["status"] == "empty":
+        return f"EMPTY RESULT: {v['cause']}"
+    counts = f"{v['verified']} of {n} joints verified, {v['flagged']} flagged, {v['not_checked']} not checked"
+    return {"verified": "VERIFIED: ", "flagged": "NOT VERIFIED: ", "not checked": "NOT CHECKED: "}[v["status"]] + counts
+
+
 def _part_row(part) -> dict:
     j = part.joint
     sim = part.extras.get("sim_check", {})
@@ -50,7 +121,7 @@ def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, no
                 }
             )
     failed = [r for r in records if r.status == "failed"]
-    return {
+    report = {
         "schema": "funart.run_report",
         "version": 1,
         "status": "failed" if error else "ok",
@@ -64,6 +135,11 @@ def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, no
         "objects": objects,
         "notes": notes,
     }
+    for obj in objects:
+        for row in obj["parts"]:
+            row["verdict"] = joint_verdict(row)
+    report["verdict"] = verdict(report)
+    return report
 
 
 def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
@@ -72,9 +148,10 @@ def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
     rows = []
     for st in report["stages"]:
         rows.append(f"<tr><td>{esc(st['name'])}</td><td class='{esc(st['status'])}'>{esc(st['status'])}</td><td>{st['seconds']:.2f}</td><td>{st['peak_rss_mb']:.0f}</td><td>{esc(st['detail'])}</td></tr>")
-    status = report["status"]
-    head = f"<p class='{status}'>Status: <b>{esc(status)}</b>" + (f" at stage <b>{esc(str(report['failed_stage']))}</b>: {esc(str(report['error']))}" if report["error"] else "") + "</p>"
-    body = [head, f"<p>Sequence: <code>{esc(report['sequence'])}</code>. {report['num_objects']} objects, {report['num_movable_parts']} movable parts.</p>"]
+    v = report.get("verdict") or verdict(report)
+    head = f"<p class='headline {v['status'].replace(' ', '_')}'><b>{esc(headline(v))}</b></p>"
+    ran = "the pipeline stopped with an error" if report["error"] else "the pipeline ran every stage"
+    body = [head, f"<p>Sequence: <code>{esc(report['sequence'])}</code>: {ran}. {report['num_objects']} objects, {report['num_movable_parts']} movable parts.</p>"]
     body.append("<h2>Stages</h2><table><tr><th>stage</th><th>status</th><th>s</th><th>peak RSS MB</th><th>detail</th></tr>" + "".join(rows) + "</table>")
     if report["notes"]:
         body.append("<h2>Notes</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in report["notes"]) + "</ul>")
@@ -96,20 +173,32 @@ def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
                     f"<tr><td>{esc(p['name'])}</td><td>{esc(p['label'])}</td><td>{esc(p['kind'])}</td>"
                     f"<td>{', '.join(f'{a:.2f}' for a in j['axis'])}</td><td>{', '.join(f'{a:.2f}' for a in j['origin'])}</td>"
                     f"<td>{rng}</td><td>{free}</td><td>{fmt(s.get('predictor'))}</td><td>{fmt(s.get('simulation'))}</td><td>{fmt(s.get('fused'))}</td>"
+                    f"<td class='{joint_verdict(p).replace(' ', '_')}'>{joint_verdict(p)}</td>"
                     f"<td>{esc(flags)}</td><td>{', '.join(esc(f['label']) for f in p['fies']) or '-'}</td>"
                     f"<td>{'<a href=%s>sweep</a>' % esc('sim/' + pic) if pic else '-'}</td></tr>"
                 )
             body.append(
                 "<table><tr><th>part</th><th>label</th><th>kind</th><th>axis</th><th>origin (m)</th><th>range</th><th>collision-free</th>"
-                "<th>predictor</th><th>simulation</th><th>fused</th><th>sim flags</th><th>FIEs</th><th>picture</th></tr>" + "".join(prow) + "</table>"
+                "<th>predictor</th><th>simulation</th><th>fused</th><th>verdict</th><th>sim flags</th><th>FIEs</th><th>picture</th></tr>" + "".join(prow) + "</table>"
             )
         else:
             body.append("<p>No movable parts predicted.</p>")
+    body.append(_legend(report))
     style = (
         "body{font:14px system-ui,sans-serif;margin:24px;max-width:1200px}table{border-collapse:collapse;margin:8px 0}"
-        "td,th{border:1px solid #ccc;padding:3px 6px;font-size:13px}.ok{color:#070}.failed{color:#b00}.skipped{color:#777}img{max-width:100%}"
+        "td,th{border:1px solid #ccc;padding:3px 6px;font-size:13px}.ok,.verified{color:#070}.failed,.flagged{color:#b00}"
+        ".skipped,.not_checked{color:#777}.empty{color:#a60}.headline{font-size:18px}img{max-width:100%}"
     )
     return f"<!doctype html><html><head><meta charset='utf-8'><title>FunArt report</title><style>{style}</style></head><body><h1>FunArt report</h1>{''.join(body)}<p>Open it in 3D: <code>funart view &lt;this folder&gt;</code></p></body></html>"
+
+
+def _legend(report: dict) -> str:
+    """The meaning of each verdict and of every flag the report shows."""
+    esc = html.escape
+    seen = sorted({f for o in report["objects"] for p in o["parts"] for f in (p["simulation"].get("flags") or [])})
+    rows = [f"<tr><td class='{k.replace(' ', '_')}'>{k}</td><td>{esc(t)}</td></tr>" for k, t in VERDICT_LEGEND.items()]
+    rows += [f"<tr><td><code>{esc(f)}</code></td><td>{esc(FLAG_LEGEND.get(f, 'see funart.sim_check.checks'))}</td></tr>" for f in seen]
+    return "<h2>Legend</h2><table>" + "".join(rows) + "</table>"
 
 
 def write_previews(scene: SceneGraph, out: Path) -> None:

@@ -231,7 +231,10 @@ def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path) -> tuple[
 
 
 def print_summary(result: RunResult, echo: Callable[[str], None] = print) -> None:
-    echo(f"status: {result.status}" + (f" ({result.error})" if result.error else ""))
+    from funart.pipeline.report import headline
+
+    echo(f"pipeline: {result.status}" + (f" ({result.error})" if result.error else ""))
     for r in result.stages:
         echo(f"  {r.name:9s} {r.status:8s} {r.seconds:7.2f} s  {r.detail}")
+    echo(f"result: {headline(result.report['verdict'])}")
     echo(f"report: {result.report_html}")

@@ -155,11 +155,13 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     assert np.all(cells >= lo - ov.voxel_size_m) and np.all(cells <= hi + ov.voxel_size_m)
     # funart check sweeps the predicted joints of mask-only parts (collision geometry from the O-Voxel)
     assert obj.parts and all(p.mesh is None for p in obj.parts)
-    assert main(["check", str(tmp_path / "out"), "--out", str(tmp_path / "check"), "--no-pictures", "--quiet", "--write-scene"]) == 0
-    assert main(["check", str(tmp_path / "out" / "scene_graph.json"), "--out", str(tmp_path / "check_file"), "--no-pictures", "--quiet"]) == 0
+    rc = main(["check", str(tmp_path / "out"), "--out", str(tmp_path / "check"), "--no-pictures", "--quiet", "--write-scene"])
+    assert main(["check", str(tmp_path / "out" / "scene_graph.json"), "--out", str(tmp_path / "check_file"), "--no-pictures", "--quiet"]) == rc
     import json
 
     report = json.loads((tmp_path / "check" / "report.json").read_text())
+    flagged = any(j["flags"] for o in report["objects"] for j in o["joints"])
+    assert rc == (3 if flagged else 0)  # funart.exit_codes: FLAGGED, OK
     movable = [p for p in obj.parts if p.joint.type != "fixed"]
     assert len(report["objects"][0]["joints"]) == len(movable) and not report["objects"][0]["skipped"]
     # funart export builds the same geometry: every predicted body gets collision hulls in the MJCF

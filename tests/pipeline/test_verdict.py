@@ -1,0 +1,53 @@
+"""The run's verdict, separate from whether the pipeline ran (funart.pipeline.report), and its exit code."""
+
+from __future__ import annotations
+
+import pytest
+
+from funart.exit_codes import VERDICT_EXIT
+from funart.pipeline.report import FLAG_LEGEND, headline, report_html, verdict
+from funart.sim_check import FLAGS
+
+
+def _row(name: str, sim: dict | None) -> dict:
+    return {"name": name, "label": "door", "kind": "rotational", "fies": [], "scores": None, "free_range": None,
+            "joint": {"type": "revolute", "axis": [0, 0, 1], "origin": [0, 0, 0], "lower": 0.0, "upper": 1.5},
+            "simulation": sim or {}}
+
+
+def _report(rows: list[dict] | None, error: str | None = None, objects: int = 1) -> dict:
+    objs = [{"name": f"o{i}", "gt_name": None, "num_voxels": 1, "frames_seen": 3, "prediction": {}, "preview": "p.png",
+             "parts": rows if i == 0 else []} for i in range(objects)]
+    return {"error": error, "failed_stage": "predict" if error else None, "objects": objs, "sequence": "seq", "stages": [],
+            "num_objects": objects, "num_movable_parts": len(rows or []), "notes": [], "status": "failed" if error else "ok"}
+
+
+VERIFIED = {"confidence": 0.9, "flags": []}
+FLAGGED = {"confidence": 0.2, "flags": ["blocked_near_rest", "wrong_direction"]}
+
+
+@pytest.mark.parametrize(
+    "report, status, code, words",
+    [
+        (_report([_row("a", VERIFIED), _row("b", VERIFIED)]), "verified", 0, "VERIFIED: 2 of 2 joints verified"),
+        (_report([_row("a", VERIFIED), _row("b", FLAGGED)]), "flagged", 3, "NOT VERIFIED: 1 of 2 joints verified, 1 flagged"),
+        (_report([_row("a", VERIFIED), _row("b", None)]), "not checked", 5, "NOT CHECKED: 1 of 2 joints verified, 0 flagged, 1 not checked"),
+        (_report([], objects=0), "empty", 4, "EMPTY RESULT: no objects were found"),
+        (_report([], objects=2), "empty", 4, "2 objects were found but no movable part"),
+        (_report([_row("a", VERIFIED)], error="weights unreadable"), "failed", 2, "FAILED: the run stopped at stage predict"),
+    ],
+)
+def test_verdict_headline_and_exit_code(report, status, code, words):
+    v = verdict(report)
+    assert v["status"] == status and VERDICT_EXIT[status] == code
+    assert words in headline(v)
+    page = report_html({**report, "verdict": v}, {})
+    assert headline(v).split(":")[0] in page and "Legend" in page
+
+
+def test_every_flag_has_a_legend_and_the_page_explains_the_flags_it_shows():
+    assert set(FLAG_LEGEND) == set(FLAGS)
+    report = _report([_row("a", FLAGGED)])
+    page = report_html({**report, "verdict": verdict(report)}, {})
+    assert FLAG_LEGEND["wrong_direction"] in page and FLAG_LEGEND["blocked_near_rest"] in page
+    assert FLAG_LEGEND["small_motion"] not in page  # only the flags it shows
