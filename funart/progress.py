@@ -26,3 +26,20 @@ def progress_bar(total: int, label: str, enabled: bool = True) -> Iterator[Calla
             bar.update(task, advance=1, description=desc)
 
         yield advance
+
+
+@contextlib.contextmanager
+def sequence_progress(sequence, label: str, enabled: bool = True) -> Iterator:
+    """Yield ``sequence`` (a ``funart.datasets.rgbd.RGBDSequence``) whose frame loads advance a
+    progress bar, one step per frame: capture renders and map integrations show their pace."""
+    import dataclasses
+
+    with progress_bar(len(sequence), label, enabled) as advance:
+        load = sequence.load_frame
+
+        def load_counted(i: int):
+            frame = load(i)
+            advance(frame.name)
+            return frame
+
+        yield dataclasses.replace(sequence, load_frame=load_counted)

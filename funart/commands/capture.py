@@ -7,7 +7,7 @@ import json
 import logging
 from pathlib import Path
 
-from funart.cli import command, existing_path
+from funart.cli import command, existing_path, positive_float, positive_int
 from funart.commands.sequence_options import add_sequence_options, sequence_fields
 from funart.outputs import add_output
 
@@ -32,9 +32,9 @@ def add_segmenter_option(p: argparse.ArgumentParser) -> None:
 def _configure_capture(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", type=existing_path, metavar="SCENE_DIR", help="scene folder written by save_scene (scene_graph.json)")
     add_output(p, "--out", required=True, metavar="SEQ_DIR", help="output RGB-D sequence folder (written atomically; see --overwrite)")
-    p.add_argument("--frames", type=int, default=90, help="number of frames (default 90)")
-    p.add_argument("--width", type=int, default=640, help="image width in pixels (default 640)")
-    p.add_argument("--height", type=int, default=480, help="image height in pixels (default 480)")
+    p.add_argument("--frames", type=positive_int, default=90, help="number of frames (default 90)")
+    p.add_argument("--width", type=positive_int, default=640, help="image width in pixels (default 640)")
+    p.add_argument("--height", type=positive_int, default=480, help="image height in pixels (default 480)")
     p.add_argument("--fov", type=float, default=62.0, help="horizontal field of view in degrees (default 62)")
     p.add_argument("--seed", type=int, default=0, help="seed of the trajectory and the noise (default 0)")
     p.add_argument(
@@ -43,11 +43,14 @@ def _configure_capture(p: argparse.ArgumentParser) -> None:
         default=True,
         help="depth-sensor noise and pose jitter (default on; --no-noise renders clean depth and exact poses)",
     )
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 @command("capture", "Render a virtual handheld RGB-D capture (depth, colour, poses, GT instance masks) of a scene.", _configure_capture)
 def run_capture(args: argparse.Namespace) -> int:
-    from funart.capture import CaptureConfig, DepthNoiseConfig, capture_to_disk
+    from funart.capture import CaptureConfig, DepthNoiseConfig, capture_sequence
+    from funart.datasets.rgbd import write_sequence
+    from funart.progress import sequence_progress
     from funart.scene import load_scene
 
     scene = load_scene(args.scene)
@@ -59,7 +62,8 @@ def run_capture(args: argparse.Namespace) -> int:
         seed=args.seed,
         noise=DepthNoiseConfig() if args.noise else None,
     )
-    out = capture_to_disk(scene, args.out, cfg)
+    with sequence_progress(capture_sequence(scene, cfg), "capture", enabled=not args.quiet) as frames:
+        out = write_sequence(frames, args.out)
     print(f"wrote {cfg.frames} frames ({cfg.width} x {cfg.height}) of scene {scene.name!r} to {out}")
     return 0
 
@@ -67,9 +71,10 @@ def run_capture(args: argparse.Namespace) -> int:
 def _configure_map(p: argparse.ArgumentParser) -> None:
     p.add_argument("sequence", type=existing_path, metavar="SEQ_DIR", help="RGB-D sequence folder (FunArt, ScanNet, ScanNet++, TUM or Replica layout)")
     add_output(p, "--out", required=True, metavar="MAP_DIR", help="output map folder (written atomically; see --overwrite)")
-    p.add_argument("--voxel-size", type=float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
-    p.add_argument("--truncation-voxels", type=float, default=4.0, help="truncation distance in voxels (default 4)")
-    p.add_argument("--max-depth", type=float, default=5.0, help="ignore depth beyond this many metres (default 5)")
+    p.add_argument("--voxel-size", type=positive_float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
+    p.add_argument("--truncation-voxels", type=positive_float, default=4.0, help="truncation distance in voxels (default 4)")
+    p.add_argument("--max-depth", type=positive_float, default=5.0, help="ignore depth beyond this many metres (default 5)")
+    p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_segmenter_option(p)
     add_sequence_options(p)
 
@@ -80,12 +85,14 @@ def run_map(args: argparse.Namespace) -> int:
     from funart.datasets.rgbd.plausibility import require_plausible
     from funart.fsio import npz_bytes
     from funart.mapping import TSDFConfig, build_map, extract_objects, make_segmenter, save_map
+    from funart.progress import sequence_progress
 
     seq = read_sequence(args.sequence, SequenceOptions(**sequence_fields(args)))
     require_plausible(seq, args.force)
     segmenter = make_segmenter(args.segmenter, has_masks=seq.has_instance, source=str(args.sequence))
     config = TSDFConfig(voxel_size_m=args.voxel_size, truncation_voxels=args.truncation_voxels, max_depth_m=args.max_depth)
-    tsdf, stats = build_map(seq, segmenter, config)
+    with sequence_progress(seq, "integrate", enabled=not args.quiet) as frames:
+        tsdf, stats = build_map(frames, segmenter, config)
     objects = extract_objects(tsdf)
     summary = {
         "objects": [o.to_dict() for o in objects],

@@ -86,7 +86,10 @@ def build_map(seq_dir: Path, cfg: RunConfig, cache: Path) -> MapResult:
             return MapResult(load_map(folder), seq, segmenter.name, True, key)
         except FunArtError as exc:
             log.warning("cached map %s unreadable (%s): rebuilding", folder, exc)
-    tsdf, _stats = fuse(seq, segmenter, TSDFConfig(voxel_size_m=cfg.voxel_size_m))
+    from funart.progress import sequence_progress
+
+    with sequence_progress(seq, "integrate", enabled=cfg.progress) as frames:
+        tsdf, _stats = fuse(frames, segmenter, TSDFConfig(voxel_size_m=cfg.voxel_size_m))
     save_map(tsdf, folder)
     return MapResult(tsdf, seq, segmenter.name, False, key)
 

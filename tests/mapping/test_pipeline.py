@@ -83,7 +83,9 @@ def test_capture_and_map_cli(tmp_path):
     with np.load(tmp_path / "map" / "objects.npz") as pts:
         assert set(pts.files) == {f"instance_{o['instance_id']}" for o in summary["objects"]}
     assert tsdf.source["segmenter"] == "masks"
-    assert main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map2"), "--voxel-size", "-1"]) == 2
+    with pytest.raises(SystemExit) as exc:  # a usage error, before the sequence is read
+        main(["map", str(tmp_path / "seq"), "--out", str(tmp_path / "map2"), "--voxel-size", "-1"])
+    assert exc.value.code == 2
 
 
 def test_library_objects_are_recovered():
