@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-from pathlib import Path
 
 from funart.cli import command, existing_path, positive_float, positive_int
 from funart.commands.sequence_options import add_sequence_options, sequence_fields

@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-from pathlib import Path
 
 from funart.cli import command, existing_path
 from funart.errors import InputError
