@@ -235,10 +235,19 @@ class _Reader:
             raise self.fail(f"{where}.{key}", f"expected {getattr(types, '__name__', types)}, got {type(value).__name__} ({value!r:.80})")
         return value
 
+    def inside(self, rel: str, where: str) -> Path:
+        """``folder / rel`` when it stays inside the scene folder (no ``..``, absolute paths or
+        symlinks out of it): a scene file names only its own files."""
+        path = self.folder / rel
+        root = self.folder.resolve()
+        if Path(rel).is_absolute() or root not in path.resolve().parents:
+            raise self.fail(where, f"{rel} is outside the scene folder {self.folder}; a scene names only files inside its folder")
+        return path
+
     def mesh(self, rel: str | None, where: str) -> trimesh.Trimesh | None:
         if rel is None:
             return None
-        path = self.folder / rel
+        path = self.inside(rel, where)
         if not path.is_file():
             raise self.fail(where, f"mesh file {path} does not exist")
         try:
@@ -254,7 +263,7 @@ class _Reader:
             return None
         if not isinstance(ref, dict) or "key" not in ref or "file" not in ref:
             raise self.fail(where, f"expected {{'file': ..., 'key': ...}}, got {ref!r}")
-        path = self.folder / ref["file"]
+        path = self.inside(str(ref["file"]), where)
         if self._arrays is None or ref["file"] != ARRAYS_FILE:
             if not path.is_file():
                 raise self.fail(where, f"array file {path} does not exist")
@@ -305,8 +314,13 @@ def _read_grounding(r: _Reader, d: dict | None, where: str) -> Grounding | None:
     )
 
 
+MAX_REVOLUTE_RANGE_RAD = 2 * math.pi + 1e-6
+"""a revolute range wider than one turn is refused in scene files (a freely turning joint is
+``continuous``; 20 rad was a unit error that the sweeps then took at face value)"""
+
+
 def _read_joint(r: _Reader, jd: dict, jw: str) -> Joint:
-    return r.build(
+    joint = r.build(
         jw,
         Joint,
         type=r.get(jd, "type", jw, str),
@@ -316,6 +330,10 @@ def _read_joint(r: _Reader, jd: dict, jw: str) -> Joint:
         upper=r.get(jd, "upper", jw, (int, float), optional=True),
         parent=r.get(jd, "parent", jw, str, optional=True) or "base",
     )
+    if joint.type == "revolute" and joint.upper - joint.lower > MAX_REVOLUTE_RANGE_RAD:
+        raise r.fail(jw, f"a revolute range of {joint.upper - joint.lower:g} rad is more than a full turn (limits in degrees?); "
+                         "a joint that turns freely is 'continuous'")
+    return joint
 
 
 def _read_fie(r: _Reader, d: dict, where: str) -> FunctionalElement:

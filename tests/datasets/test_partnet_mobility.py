@@ -249,6 +249,9 @@ def test_index_subcategory_picks_the_size_row(tmp_path):
         (lambda f: _edit(f, '<parent link="link_1"/>', '<parent link="nope"/>'), r"joint\[joint_2\]\.parent\.link"),
         (lambda f: _edit(f, '<axis xyz="0 -1 0"/>', '<axis xyz="0 one 0"/>'), r"mobility\.urdf: malformed URDF: .*'one'"),
         (lambda f: _edit(f, '<axis xyz="0 -1 0"/>', '<axis xyz="0 0 0"/>'), r"joint\[joint_0\]\.axis\.xyz: zero axis"),
+        # user-supplied XML is parsed with defusedxml: no entities (file reads, XML bombs)
+        (lambda f: _edit(f, "<robot", '<!DOCTYPE robot [<!ENTITY leak SYSTEM "file:///etc/hostname">]>\n<robot'), r"mobility\.urdf: refused unsafe XML"),
+        (lambda f: _edit(f, 'filename="textured_objs/knob.obj"', 'filename="../../../../etc/hostname"'), r"mesh \.\./\.\./\.\./\.\./etc/hostname is outside the object folder"),
     ],
 )
 def test_errors_name_the_file_and_field(synthetic: Path, breaker, match):

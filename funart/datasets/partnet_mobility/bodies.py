@@ -176,6 +176,8 @@ def assemble_bodies(folder: Path, urdf: Urdf, tree: PartTree, notes: list[str]) 
         body.links.append(name)
         for geom in geometry[name]:
             path = (folder / geom.filename).resolve() if geom.filename else None
+            if path is not None and Path(folder).resolve() not in path.parents:
+                raise InputError(f"{folder}: link {name}: mesh {geom.filename} is outside the object folder; a URDF names only files inside it")
             mesh = load_obj(path, cache) if path else None
             if mesh is None:
                 continue

@@ -118,14 +118,19 @@ def _geometry(geom, where: str) -> Geometry:
 
 def read_urdf(path: Path) -> Urdf:
     """Parse and check ``mobility.urdf``; every error names the file and the element."""
+    import defusedxml
+    import defusedxml.ElementTree as safe_et
     import yourdfpy
-    from lxml import etree
 
     if not path.is_file():
         raise InputError(f"{path}: missing (a PartNet-Mobility object folder needs {URDF_FILE})")
-    try:  # yourdfpy recovers from broken XML with a log line; a strict parse refuses it first
-        root = etree.parse(str(path)).getroot()
-    except (etree.XMLSyntaxError, OSError) as exc:
+    # yourdfpy recovers from broken XML with a log line; a strict parse refuses it first, and
+    # defusedxml refuses entity declarations and external references (XML bombs, file reads)
+    try:
+        root = safe_et.parse(str(path)).getroot()
+    except defusedxml.DefusedXmlException as exc:
+        raise InputError(f"{path}: refused unsafe XML ({exc})") from None
+    except (safe_et.ParseError, OSError) as exc:
         raise InputError(f"{path}: malformed XML: {exc}") from None
     if root.tag != "robot":
         raise InputError(f"{path}: root element is <{root.tag}>, expected <robot>")
