@@ -30,7 +30,8 @@ def out_dir(tmp_path):
         fies=[FunctionalElement("door0_handle", "handle", T_obj_fie=trimesh.transformations.translation_matrix((0.25, -0.34, 0.45)))],
         free_range=(0.0, 1.2),
     )
-    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, -0.3, 0.9), 0.0, 0.4), mesh=_box((0.5, 0.5, 0.12), (0, 0.0, 0.95)))
+    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, -0.3, 0.9), 0.0, 0.4), mesh=_box((0.5, 0.5, 0.12), (0, 0.0, 0.95)),
+                  extras={"sim_check": {"confidence": 0.2, "flags": ["blocked_near_rest"]}})
     cab = ArticulatedObject(
         "cab0", "base_cabinet", base_mesh=_box((0.6, 0.6, 0.05), (0, 0, 0.025)), parts=[door, drawer],
         T_world_obj=trimesh.transformations.translation_matrix((1.0, 1.0, 0.0)),
@@ -75,6 +76,9 @@ def test_page_lists_objects_and_slider_moves_part(out_dir):
         page.wait_for_function("window.funartViewer && (window.funartViewer.ready || window.funartViewer.error)", timeout=30000)
         assert page.evaluate("window.funartViewer.error") is None, errors
         assert "cab0" in page.inner_text("#objects") and "door0" in page.inner_text("#objects")
+        assert page.inner_text("#verdict-cab0-door0") == "not checked"  # no sweep record: never shown as verified
+        assert page.inner_text("#verdict-cab0-drawer0") == "flagged (blocked_near_rest)"
+        assert "0 verified, 1 flagged, 1 not checked" in page.inner_text("#summary")
         before = np.asarray(Image.open(io.BytesIO(page.locator("canvas").screenshot())).convert("RGB"), dtype=np.int16)
         slider = page.locator("#slider-cab0-door0")
         slider.evaluate("(el) => { el.value = 1.5; el.dispatchEvent(new Event('input')); }")

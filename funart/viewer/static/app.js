@@ -148,6 +148,22 @@ function setJoint(id, q) {
 }
 state.setJoint = setJoint;
 
+// a joint's verdict from its MuJoCo sweep record (funart check / run write extras.sim_check)
+function verdict(part) {
+  const sim = (part.extras || {}).sim_check;
+  if (!sim) return { name: 'not checked', flags: [] };
+  const flags = sim.flags || [];
+  return { name: flags.length ? 'flagged' : 'verified', flags };
+}
+
+// what the page would draw wrong is an error, never "ready"
+function checkJoint(where, joint) {
+  const a = joint.axis || [];
+  const n = Math.hypot(...a);
+  if (a.length !== 3 || !a.every(Number.isFinite) || Math.abs(n - 1) > 1e-3) throw new Error(`${where}: joint axis [${a}] is not a unit vector`);
+  if (joint.lower != null && !(joint.lower <= joint.upper)) throw new Error(`${where}: joint range ${joint.lower}..${joint.upper} is empty`);
+}
+
 function panel(obj) {
   const d = obj.data;
   const div = document.createElement('div');
@@ -156,6 +172,7 @@ function panel(obj) {
   const score = d.scores && d.scores.predictor != null ? ` · score ${d.scores.predictor.toFixed(2)}` : '';
   div.innerHTML = `<h2>${d.name} <span class="muted">(${d.category})${score}</span></h2>`;
   for (const part of d.parts) {
+    checkJoint(`${d.name}/${part.name}`, part.joint);
     const [lo, hi] = jointRange(part);
     const j = document.createElement('div');
     j.className = 'joint';
@@ -164,7 +181,10 @@ function panel(obj) {
     const unit = part.joint.type === 'prismatic' ? 'm' : 'rad';
     const free = Array.isArray(part.free_range) ? ` · free ${fmt(part.free_range[0], unit)}..${fmt(part.free_range[1], unit)}` : '';
     const fies = (part.fies || []).map((f) => f.label).join(', ');
-    j.innerHTML = `<label><b class="kind-${part.kind}">${part.name}</b> ${part.label} · ${part.joint.type} ${fmt(lo, unit)}..${fmt(hi, unit)}${free}${scores ? ' · ' + scores : ''}${fies ? ' · FIEs: ' + fies : ''}</label>`;
+    const v = verdict(part);
+    const flags = v.flags.length ? ` (${v.flags.join(', ')})` : '';
+    j.innerHTML = `<label><b class="kind-${part.kind}">${part.name}</b> ${part.label} · ${part.joint.type} ${fmt(lo, unit)}..${fmt(hi, unit)}${free}${scores ? ' · ' + scores : ''}${fies ? ' · FIEs: ' + fies : ''}</label>`
+      + `<div id="verdict-${d.name}-${part.name}" class="verdict-${v.name.replace(' ', '_')}">${v.name}${flags}</div>`;
     if (part.joint.type !== 'fixed' && hi > lo) {
       const input = document.createElement('input');
       input.type = 'range'; input.min = lo; input.max = hi; input.step = (hi - lo) / 200; input.value = 0;
@@ -246,7 +266,10 @@ async function main() {
   camera.lookAt(c);
   controls.update();
   const nParts = state.objects.reduce((n, o) => n + o.data.parts.length, 0);
-  document.getElementById('summary').textContent = `${graph.name}: ${state.objects.length} objects, ${nParts} parts`;
+  const verdicts = state.objects.flatMap((o) => o.data.parts.filter((p) => p.joint.type !== 'fixed').map((p) => verdict(p).name));
+  const count = (name) => verdicts.filter((v) => v === name).length;
+  document.getElementById('summary').textContent = `${graph.name}: ${state.objects.length} objects, ${nParts} parts; joints: `
+    + `${count('verified')} verified, ${count('flagged')} flagged, ${count('not checked')} not checked`;
   render();
   state.ready = true;
   document.getElementById('status').textContent = 'ready';
