@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 from pathlib import Path
 
 from funart import exit_codes
@@ -80,7 +81,8 @@ def demo(args: argparse.Namespace) -> int:
     save_png(out / "ground_truth" / "preview.png", render_scene(scene))
     print(f"[demo] capturing {args.frames} frames at {args.width}x{args.height}", flush=True)
     capture_to_disk(scene, out / "sequence", CaptureConfig(frames=args.frames, width=args.width, height=args.height, seed=args.seed))
-    result = run_pipeline(out / "sequence", out / "run", _config(args))
+    config = dataclasses.replace(_config(args), ground_truth=str(out / "ground_truth"))  # the demo knows its ground truth
+    result = run_pipeline(out / "sequence", out / "run", config)
     print_summary(result)
     print(f"[demo] ground truth: {out / 'ground_truth'}  (preview.png)")
     print(f"[demo] report: {result.report_html}")

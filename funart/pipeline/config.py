@@ -59,6 +59,9 @@ class RunConfig:
     max_time_diff_s: float = 0.02
     """timestamped layouts (TUM): the most associated colour / depth / pose samples may differ in time"""
     force: bool = False
+    ground_truth: str | None = None
+    """a ground-truth scene folder to score the result against (``funart demo`` passes its own
+    scene): report.json ``scorecard``, ``funart.pipeline.scorecard``"""
     """fuse a sequence that fails the plausibility checks (``funart.datasets.rgbd.plausibility``)"""
 
     def sequence_options(self):

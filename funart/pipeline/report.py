@@ -152,6 +152,8 @@ def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
     head = f"<p class='headline {v['status'].replace(' ', '_')}'><b>{esc(headline(v))}</b></p>"
     ran = "the pipeline stopped with an error" if report["error"] else "the pipeline ran every stage"
     body = [head, f"<p>Sequence: <code>{esc(report['sequence'])}</code>: {ran}. {report['num_objects']} objects, {report['num_movable_parts']} movable parts.</p>"]
+    if report.get("scorecard"):
+        body.append(_scorecard_html(report["scorecard"]))
     body.append("<h2>Stages</h2><table><tr><th>stage</th><th>status</th><th>s</th><th>peak RSS MB</th><th>detail</th></tr>" + "".join(rows) + "</table>")
     if report["notes"]:
         body.append("<h2>Notes</h2><ul>" + "".join(f"<li>{esc(n)}</li>" for n in report["notes"]) + "</ul>")
@@ -190,6 +192,18 @@ def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
         ".skipped,.not_checked{color:#777}.empty{color:#a60}.headline{font-size:18px}img{max-width:100%}"
     )
     return f"<!doctype html><html><head><meta charset='utf-8'><title>FunArt report</title><style>{style}</style></head><body><h1>FunArt report</h1>{''.join(body)}<p>Open it in 3D: <code>funart view &lt;this folder&gt;</code></p></body></html>"
+
+
+def _scorecard_html(card: dict) -> str:
+    """The run against its known ground truth (``funart.pipeline.scorecard``)."""
+    esc = html.escape
+    rows = "".join(f"<tr><td>{esc(r['object'])}</td><td>{esc(r['category'])}</td><td>{r['gt_parts']}</td><td>{r['found']}</td>"
+                   f"<td>{r['axis_right']}</td><td>{r['verified']}</td><td>{esc(', '.join(r['predicted_as']) or 'not found')}</td></tr>"
+                   for r in card["per_object"])
+    return (f"<h2>Scorecard against the ground truth</h2><p>{card['found']} of {card['gt_parts']} movable parts found, "
+            f"{card['axis_right']} with the right axis (within {card['axis_tol_deg']:g}°, hinges within {100 * card['hinge_tol_m']:g} cm), "
+            f"{card['verified']} verified.</p><table><tr><th>object</th><th>category</th><th>movable parts</th><th>found</th>"
+            f"<th>axis right</th><th>verified</th><th>predicted as</th></tr>{rows}</table>")
 
 
 def _legend(report: dict) -> str:

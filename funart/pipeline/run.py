@@ -184,6 +184,11 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                     r.status, r.detail = "not run", "an earlier stage failed"
             stages.say(f"[red]error:[/red] {exc}" if stages.console else f"error: {exc}")
         report = build_report(seq_dir, config, list(stages.records.values()), scene, notes, error)
+        if config.ground_truth is not None and scene is not None:
+            from funart.pipeline.scorecard import scorecard
+            from funart.scene import load_scene
+
+            report["scorecard"] = scorecard(load_scene(config.ground_truth), scene)
         atomic_write_text(tmp / "report.json", json.dumps(report, indent=1, default=str))
         atomic_write_text(tmp / "report.html", report_html(report, sim_pictures))
         if error is not None:
@@ -237,4 +242,8 @@ def print_summary(result: RunResult, echo: Callable[[str], None] = print) -> Non
     for r in result.stages:
         echo(f"  {r.name:9s} {r.status:8s} {r.seconds:7.2f} s  {r.detail}")
     echo(f"result: {headline(result.report['verdict'])}")
+    if "scorecard" in result.report:
+        from funart.pipeline.scorecard import scorecard_line
+
+        echo(f"        {scorecard_line(result.report['scorecard'])}")
     echo(f"report: {result.report_html}")
