@@ -38,6 +38,8 @@ MAX_MESSAGE_BYTES = 64 * 1024
 """largest pickled item or result sent to / from a worker; bigger data goes through files"""
 _GRACE_S = 10.0
 """how long interrupted workers get to remove their temp folders before they are killed"""
+_PARENT_POLL_S = 0.5
+"""how often a pool worker checks that its batch is still alive"""
 
 
 @dataclass
@@ -193,12 +195,28 @@ def _on_sigterm(signum: int, frame) -> None:
     os._exit(128 + signum)
 
 
-def _init_process_worker(threads: int) -> None:
-    """Pool worker start-up: its thread count, and SIGTERM handled by ``_on_sigterm``
-    (pebble's own handler exits at once, leaving an item's temp folder behind)."""
+def _watch_parent(parent: int) -> None:
+    """Send this worker SIGTERM when process ``parent`` is gone (a SIGKILLed batch): its item
+    unwinds like a stopped one instead of running on as an orphan. A thread polling the parent
+    id, not PR_SET_PDEATHSIG (which fires when the spawning *thread* ends)."""
+    import threading
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(_PARENT_POLL_S)
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    threading.Thread(target=watch, name="funart-parent-watch", daemon=True).start()
+
+
+def _init_process_worker(threads: int, parent: int | None = None) -> None:
+    """Pool worker start-up: its thread count, SIGTERM handled by ``_on_sigterm`` (pebble's own
+    handler exits at once, leaving an item's temp folder behind), and death with the batch."""
     for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS"):
         os.environ[var] = str(threads)
     signal.signal(signal.SIGTERM, _on_sigterm)
+    if parent is not None:
+        _watch_parent(parent)
 
 
 def _call_in_pool(task: Task, index: int, item: dict) -> TaskResult:
@@ -292,7 +310,7 @@ def _run_process(task: Task, todo: list[tuple[int, dict]], config: BatchConfig, 
     threads = max(1, int(config.cpus_per_item))
     pool = ProcessPool(
         max_workers=_process_workers(config, len(todo)), context=multiprocessing.get_context("spawn"),
-        initializer=_init_process_worker, initargs=(threads,),
+        initializer=_init_process_worker, initargs=(threads, os.getpid()),
     )
     futures = {}
     try:

@@ -364,3 +364,35 @@ def test_ctrl_c_stops_the_batch_and_leaves_no_half_written_output(backend, tmp_p
     assert json.loads((out / "batch_report.json").read_text())["not_run"] == 6 - len(items)
     time.sleep(1.0)
     assert not [p for p in workers if _alive(p)], "worker processes outlived the batch"
+
+
+
+_KILLED_PARENT = """
+import sys
+sys.path.insert(0, sys.argv[1])
+from test_batch import _faulty
+from funart.batch import BatchConfig, run_batch
+run_batch(_faulty, [{"x": 0, "out": sys.argv[2], "log": sys.argv[3], "flag": sys.argv[3], "fault": "hang"}], BatchConfig(workers=1))
+"""
+
+
+def test_pool_workers_die_with_a_sigkilled_batch_and_clean_up(tmp_path):
+    log, out = tmp_path / "calls.txt", tmp_path / "out" / "i0"
+    proc = subprocess.Popen([sys.executable, "-c", _KILLED_PARENT, str(Path(__file__).parent), str(out), str(log)])
+    try:
+        deadline = time.monotonic() + 240
+        while not (log.is_file() and out.parent.is_dir() and any(p.name.startswith(".i0.") for p in out.parent.iterdir())):
+            assert proc.poll() is None and time.monotonic() < deadline, "the item did not start"
+            time.sleep(0.1)
+        workers = _descendants(proc.pid)
+        assert workers
+        proc.kill()  # SIGKILL: no handler of the batch runs; its worker sleeps in its item
+        proc.wait(30)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    deadline = time.monotonic() + 60
+    while [p for p in workers if _alive(p)] and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert not [p for p in workers if _alive(p)], "a pool worker outlived its SIGKILLed batch"
+    assert not list(out.parent.iterdir())  # the worker unwound its item: no temp folder, no output
