@@ -15,7 +15,7 @@ import logging
 import os
 from pathlib import Path
 
-from funart.cli import command, existing_path
+from funart.cli import command, existing_path, positive_float
 from funart.errors import ConfigError
 from funart.outputs import add_output
 
@@ -49,12 +49,13 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--cache", type=Path, default=None, metavar="DIR", help="CoACD cache folder (default $FUNART_CACHE/coacd or ~/.cache/funart/coacd)")
     parser.add_argument("--no-cache", action="store_true", help="do not read or write the CoACD cache")
     parser.add_argument("--max-hulls", type=int, default=-1, metavar="N", help="cap on convex hulls per body (-1 = none, the default; a cap can fill cavities)")
-    parser.add_argument("--threshold", type=float, default=None, metavar="M", help="CoACD concavity threshold in metres (default 0.008)")
-    parser.add_argument("--timeout", type=float, default=None, metavar="S", help="safety limit in seconds per CoACD component before its fallback (default 600)")
+    parser.add_argument("--threshold", type=positive_float, default=None, metavar="M", help="CoACD concavity threshold in metres (default 0.008)")
+    parser.add_argument("--timeout", type=positive_float, default=None, metavar="S", help="safety limit in seconds per CoACD component before its fallback (default 600)")
     parser.add_argument("--fast", action="store_true", help="coarser, faster CoACD search (previews)")
     parser.add_argument("--no-room", action="store_true", help="leave the floor and walls out")
     parser.add_argument("--no-validate", action="store_true", help="skip the validators")
     parser.add_argument("--no-agreement", action="store_true", help="skip the cross-format agreement check")
+    parser.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
 @command("export", "export a scene folder as URDF / MJCF / OpenUSD with CoACD collision hulls, validated", _configure)
@@ -85,7 +86,7 @@ def run_export(args: argparse.Namespace) -> int:
         raise ConfigError(f"export: bad CoACD settings {changes}: {exc}") from exc
     cache = None if args.no_cache else (args.cache or default_cache_dir())
     # a funart predict folder: mask-only parts get their geometry from the stored O-Voxels
-    collision = decompose_scene(scene, config, cache_dir=cache, progress=True, voxels=prediction_voxels(scene_file.parent, scene))
+    collision = decompose_scene(scene, config, cache_dir=cache, progress=not args.quiet, voxels=prediction_voxels(scene_file.parent, scene))
     report = export_scene(scene, collision, args.out, formats=args.formats, validate=not args.no_validate, agreement=not args.no_agreement)
     n_hulls = sum(len(r.hulls) for _, r in collision.items())
     n_cached = sum(r.cached for _, r in collision.items())
