@@ -1,13 +1,14 @@
 """Atomic, deterministic file output: nothing half written, same inputs give the same bytes.
 
-Every write goes through a hidden temp next to its target (``.NAME.XXXXXXXX.tmp``, a file or a
-folder) that is renamed into place when complete. While its writer runs, the temp is locked
+Every write goes through a hidden temp next to its target (``.NAME.funart-XXXXXXXX.tmp``, a file
+or a folder; the ``funart-`` tag keeps other programs' temps out of the clean-up) that is renamed
+into place when complete. While its writer runs, the temp is locked
 (``flock`` on its file descriptor, which the kernel releases when the process ends, SIGKILL
 included), so a temp that can be locked is a leftover of a dead writer: ``remove_stale_temps``
 removes those (every command that writes calls it for the folders it writes into) and never
 touches a temp whose writer is still running. A temp is created under an ``.init`` name and
 renamed to ``.tmp`` only once it is locked, so no cleaner can see it unlocked. Replacing a
-folder moves the old one to ``.NAME.XXXXXXXX.old`` (locked too) for the instant between the two
+folder moves the old one to ``.NAME.funart-XXXXXXXX.old`` (locked too) for the instant between the two
 renames; a cleaner puts a dead writer's ``.old`` back when the new folder never arrived.
 Where the file system has no ``flock`` (some network mounts) temps are left alone.
 
@@ -22,6 +23,7 @@ import io
 import logging
 import os
 import re
+import secrets
 import shutil
 import tempfile
 import time
@@ -39,6 +41,8 @@ log = logging.getLogger(__name__)
 _ZIP_EPOCH = (1980, 1, 1, 0, 0, 0)
 FAILED_SUFFIX = ".failed"
 """a failed result whose target holds a good one is committed to NAME.failed instead"""
+_TEMP_TAG = "funart-"
+"""in every temp name: only FunArt's temps are ever cleaned up"""
 _INIT_GRACE_S = 60.0
 """an ``.init`` temp (its writer died between creating and locking it) older than this is stale"""
 
@@ -85,10 +89,14 @@ def _promote(init: Path) -> Path:
     return tmp
 
 
+def _temp_prefix(path: Path) -> str:
+    return f".{path.name}.{_TEMP_TAG}"
+
+
 def _temp_pattern(name: str | None) -> re.Pattern:
     # tempfile's names: the prefix, 8 characters of [a-z0-9_], the suffix
     stem = re.escape(name) if name is not None else r".+"
-    return re.compile(rf"\.(?P<name>{stem})\.[a-z0-9_]{{8}}\.(?P<kind>tmp|init|old)")
+    return re.compile(rf"\.(?P<name>{stem})\.{_TEMP_TAG}[a-z0-9_]{{8}}\.(?P<kind>tmp|init|old)")
 
 
 def remove_stale_temps(folder: str | os.PathLike, name: str | None = None) -> list[Path]:
@@ -148,7 +156,7 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, init = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".init", dir=path.parent)
+    fd, init = tempfile.mkstemp(prefix=_temp_prefix(path), suffix=".init", dir=path.parent)
     tmp = None
     try:
         _lock(fd, wait=True)
@@ -202,7 +210,7 @@ def atomic_output_dir(path: str | os.PathLike, spec: OutputSpec | None = None) -
         remove_stale_temps(path.parent)
         check_replaceable(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    init = Path(tempfile.mkdtemp(prefix=f".{path.name}.", suffix=".init", dir=path.parent))
+    init = Path(tempfile.mkdtemp(prefix=_temp_prefix(path), suffix=".init", dir=path.parent))
     fd = _open_locked(init)
     try:
         tmp = _promote(init)
@@ -252,7 +260,7 @@ def _replace_dir(tmp: Path, path: Path) -> None:
         return
     fd = _open_locked(path)
     try:
-        old = Path(tempfile.mktemp(prefix=f".{path.name}.", suffix=".old", dir=path.parent))
+        old = path.with_name(f"{_temp_prefix(path)}{secrets.token_hex(4)}.old")
         os.replace(path, old)
         os.replace(tmp, path)
         shutil.rmtree(old, ignore_errors=True)

@@ -107,14 +107,15 @@ def test_bad_status_and_inputs_fields(tmp_path):
 
 
 def test_remove_partial_outputs_removes_only_the_temps_of_that_path(tmp_path):
-    (tmp_path / ".scene.abcd1234.tmp").mkdir()
-    (tmp_path / ".scene.abcd1234.tmp" / "half.ply").write_text("x")
-    (tmp_path / ".scene.zz_9zz99.tmp").write_text("half a file")
-    keep = [tmp_path / ".scene.cache.abcd1234.tmp", tmp_path / ".scene.old-123", tmp_path / "scene", tmp_path / ".scenes.abcd1234.tmp"]
+    (tmp_path / ".scene.funart-abcd1234.tmp").mkdir()
+    (tmp_path / ".scene.funart-abcd1234.tmp" / "half.ply").write_text("x")
+    (tmp_path / ".scene.funart-zz_9zz99.tmp").write_text("half a file")
+    keep = [tmp_path / ".scene.cache.funart-abcd1234.tmp", tmp_path / ".scene.funart-old-123", tmp_path / "scene",
+            tmp_path / ".scenes.funart-abcd1234.tmp", tmp_path / ".scene.abcd1234.tmp"]  # the last: another program's temp
     for k in keep:
         k.mkdir()
     removed = remove_partial_outputs(tmp_path / "scene")
-    assert sorted(p.name for p in removed) == [".scene.abcd1234.tmp", ".scene.zz_9zz99.tmp"]
+    assert sorted(p.name for p in removed) == [".scene.funart-abcd1234.tmp", ".scene.funart-zz_9zz99.tmp"]
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(k.name for k in keep)
 
 

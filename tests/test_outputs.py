@@ -165,7 +165,7 @@ def test_an_interrupted_run_leaves_a_temp_the_next_run_removes_and_a_live_writer
 
 def test_a_commit_killed_between_its_renames_is_restored(tmp_path):
     _output(tmp_path / "out", "api", text="previous")
-    os.rename(tmp_path / "out", tmp_path / ".out.abcd1234.old")  # the state between the two renames
+    os.rename(tmp_path / "out", tmp_path / ".out.funart-abcd1234.old")  # the state between the two renames
     remove_stale_temps(tmp_path)
     assert (tmp_path / "out" / "data.txt").read_text() == "previous"
 
