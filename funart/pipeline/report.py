@@ -198,12 +198,12 @@ def _scorecard_html(card: dict) -> str:
     """The run against its known ground truth (``funart.pipeline.scorecard``)."""
     esc = html.escape
     rows = "".join(f"<tr><td>{esc(r['object'])}</td><td>{esc(r['category'])}</td><td>{r['gt_parts']}</td><td>{r['found']}</td>"
-                   f"<td>{r['axis_right']}</td><td>{r['verified']}</td><td>{esc(', '.join(r['predicted_as']) or 'not found')}</td></tr>"
+                   f"<td>{r['axis_right']}</td><td>{r['verified']}</td><td>{r['spurious']}</td><td>{esc(', '.join(r['predicted_as']) or 'not found')}</td></tr>"
                    for r in card["per_object"])
     return (f"<h2>Scorecard against the ground truth</h2><p>{card['found']} of {card['gt_parts']} movable parts found, "
             f"{card['axis_right']} with the right axis (within {card['axis_tol_deg']:g}°, hinges within {100 * card['hinge_tol_m']:g} cm), "
-            f"{card['verified']} verified.</p><table><tr><th>object</th><th>category</th><th>movable parts</th><th>found</th>"
-            f"<th>axis right</th><th>verified</th><th>predicted as</th></tr>{rows}</table>")
+            f"{card['verified']} verified; {card['spurious']} predicted parts match none.</p><table><tr><th>object</th><th>category</th>"
+            f"<th>movable parts</th><th>found</th><th>axis right</th><th>verified</th><th>spurious</th><th>predicted as</th></tr>{rows}</table>")
 
 
 def _legend(report: dict) -> str:

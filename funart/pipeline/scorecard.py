@@ -7,7 +7,8 @@ movable parts of the same motion kind are matched greedily by axis angle (sign-f
 simulation check resolves the direction); a match is *found*. Its axis is *right* when the
 angle is at most ``AXIS_TOL_DEG`` and, for a hinge, the hinge lines pass within ``HINGE_TOL_M``
 of each other near the part (the Articulate3D protocol's thresholds). It is *verified* when the
-predicted joint's sweep raised no flag (``report.joint_verdict``).
+predicted joint's sweep raised no flag (``report.joint_verdict``). Predicted movable parts left
+unmatched are *spurious* (a light switch predicted as two doors).
 """
 
 from __future__ import annotations
@@ -47,7 +48,7 @@ def scorecard(ground_truth: SceneGraph, predicted: SceneGraph) -> dict:
     by_gt = {}
     for obj in predicted.objects:
         by_gt.setdefault(obj.extras.get("gt_name"), []).append(obj)
-    rows, totals = [], {"gt_parts": 0, "found": 0, "axis_right": 0, "verified": 0}
+    rows, totals = [], {"gt_parts": 0, "found": 0, "axis_right": 0, "verified": 0, "spurious": 0}
     for gt in ground_truth.objects:
         gt_parts = gt.movable_parts
         found = right = verified = 0
@@ -72,13 +73,15 @@ def scorecard(ground_truth: SceneGraph, predicted: SceneGraph) -> dict:
             sim = p.extras.get("sim_check")
             verified += joint_verdict({"simulation": {} if sim is None else {"flags": sim.get("flags") or [], "confidence": sim.get("confidence")}}) == "verified"
         rows.append({"object": gt.name, "category": gt.category, "gt_parts": len(gt_parts), "found": found, "axis_right": int(right),
-                     "verified": verified, "predicted_as": [o.name for o in by_gt.get(gt.name, [])]})
-        for key, n in (("gt_parts", len(gt_parts)), ("found", found), ("axis_right", int(right)), ("verified", verified)):
+                     "verified": verified, "spurious": len(candidates), "predicted_as": [o.name for o in by_gt.get(gt.name, [])]})
+        for key, n in (("gt_parts", len(gt_parts)), ("found", found), ("axis_right", int(right)), ("verified", verified), ("spurious", len(candidates))):
             totals[key] += n
+    gt_names = {o.name for o in ground_truth.objects}
+    totals["spurious"] += sum(len(o.movable_parts) for o in predicted.objects if o.extras.get("gt_name") not in gt_names)
     return {**totals, "axis_tol_deg": AXIS_TOL_DEG, "hinge_tol_m": HINGE_TOL_M, "per_object": rows}
 
 
 def scorecard_line(card: dict) -> str:
     n = card["gt_parts"]
     return (f"against the ground truth: {card['found']} of {n} movable parts found, {card['axis_right']} with the right axis, "
-            f"{card['verified']} verified")
+            f"{card['verified']} verified; {card['spurious']} spurious predicted parts")

@@ -26,7 +26,7 @@ def test_a_perfect_prediction_scores_every_part_and_errors_lose_points():
     assert n > 0
     pred = _as_prediction(gt)
     card = scorecard(gt, pred)
-    assert (card["gt_parts"], card["found"], card["axis_right"], card["verified"]) == (n, n, n, 0)  # not swept: not verified
+    assert (card["gt_parts"], card["found"], card["axis_right"], card["verified"], card["spurious"]) == (n, n, n, 0, 0)  # not swept: not verified
     obj = next(o for o in pred.objects if o.movable_parts)
     first = obj.movable_parts[0]
     first.extras = {**first.extras, "sim_check": {"confidence": 0.9, "flags": []}}
@@ -40,3 +40,6 @@ def test_a_perfect_prediction_scores_every_part_and_errors_lose_points():
     assert card["found"] == n - 1 and "found" in scorecard_line(card)
     row = next(r for r in card["per_object"] if r["predicted_as"] == [obj.name])
     assert row["found"] == row["gt_parts"] - 1
+    obj.extras["gt_name"] = "nothing_there"  # an object matching no GT object: all its parts are spurious
+    card = scorecard(gt, pred)
+    assert card["spurious"] == len(obj.movable_parts) and card["found"] == n - 1 - len(obj.movable_parts)
