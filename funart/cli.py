@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import re
 import sys
 from collections.abc import Callable
@@ -95,60 +96,29 @@ def positive_int(text: str) -> int:
     return value
 
 
-def _number(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text}") from None
-    if value != value or value in (float("inf"), float("-inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text}")
-    return value
+def _checked(convert: Callable[[str], float], ok: Callable[[float], bool], expected: str) -> Callable[[str], float]:
+    """An argparse type: ``convert(text)`` (finite) for which ``ok`` holds, else one line saying what was expected."""
+
+    def parse(text: str):
+        try:
+            value = convert(text)
+        except ValueError:
+            value = None
+        if value is None or not math.isfinite(value) or not ok(value):
+            raise argparse.ArgumentTypeError(f"expected {expected}, got {text}")
+        return value
+
+    return parse
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
-    value = _number(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"expected a number > 0, got {text}")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    value = _number(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {text}")
-    return value
-
-
-def fraction(text: str) -> float:
-    """argparse type: a number in [0, 1] (scores, confidences)."""
-    value = _number(text)
-    if not 0.0 <= value <= 1.0:
-        raise argparse.ArgumentTypeError(f"expected a number in [0, 1], got {text}")
-    return value
-
-
-def power_of_two(text: str) -> int:
-    """argparse type: an O-Voxel resolution, a power of two >= 16 (what ``RunConfig`` requires)."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = 0
-    if value < 16 or value & (value - 1):
-        raise argparse.ArgumentTypeError(f"expected a power of two >= 16 (16, 32, 64, 128, 256, 512), got {text}")
-    return value
-
-
-def port_number(text: str) -> int:
-    """argparse type: a TCP port, 0 (any free port) to 65535."""
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number from 0 to 65535, got {text}")
-    return value
+positive_float = _checked(float, lambda v: v > 0, "a finite number > 0")
+non_negative_float = _checked(float, lambda v: v >= 0, "a finite number >= 0")
+fraction = _checked(float, lambda v: 0.0 <= v <= 1.0, "a number in [0, 1]")
+"""scores and confidences"""
+power_of_two = _checked(int, lambda v: v >= 16 and not v & (v - 1), "a power of two >= 16 (16, 32, 64, 128, 256, 512)")
+"""an O-Voxel resolution, as ``RunConfig`` requires"""
+port_number = _checked(int, lambda v: 0 <= v <= 65535, "a port number from 0 to 65535")
+"""a TCP port (0: any free port)"""
 
 
 _DEVICE = re.compile(r"auto|cpu|cuda(:[0-9]+)?")

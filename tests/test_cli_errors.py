@@ -64,7 +64,7 @@ def test_plan_json_unwritable(scene, capsys):
         (["predict", "{scene}", "--out", "{tmp}/o", "--device", "tpu"], "expected auto, cpu, cuda or cuda:N, got tpu"),
         (["predict", "{scene}", "--out", "{tmp}/o", "--resolution", "100"], "power of two"),
         (["run", "{seq}", "--out", "{tmp}/o", "--min-score", "1.5"], "in [0, 1]"),
-        (["check", "{scene}", "--out", "{tmp}/o", "--tolerance-mm", "-5"], "expected a number >= 0, got -5"),
+        (["check", "{scene}", "--out", "{tmp}/o", "--tolerance-mm", "-5"], "expected a finite number >= 0, got -5"),
         (["check", "{scene}", "--out", "{tmp}/o", "--probe-mm", "nan"], "finite"),
         (["view", "{scene}", "--port", "99999"], "0 to 65535"),
     ],
