@@ -117,3 +117,10 @@ def test_unreadable_weights_and_empty_scene(setup, tmp_path, capsys):
     assert any("no objects" in n for n in report["notes"])
     assert load_scene(tmp_path / "o2").objects == []
     capsys.readouterr()
+    # a failed rerun never replaces that good result: it goes to o2.failed beside it
+    before = (tmp_path / "o2" / "report.json").read_bytes()
+    assert main(["run", str(root / "empty"), "--out", str(tmp_path / "o2"), "--weights", str(bad), *common]) == 2
+    assert (tmp_path / "o2" / "report.json").read_bytes() == before
+    failed = json.loads((tmp_path / "o2.failed" / "report.json").read_text())
+    assert failed["status"] == "failed" and "bad.safetensors" in failed["error"]
+    assert str(tmp_path / "o2.failed" / "report.html") in capsys.readouterr().out
