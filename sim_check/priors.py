@@ -1,0 +1,170 @@
+"""How parts of each kind move: a prior over motion classes given the part's label and object category.
+
+A door that slides along its hinge, a drawer that swings like a door or a knob that tumbles
+touch nothing a sweep could hit; what is wrong with them is that parts of that kind never move
+that way. ``MotionPrior`` counts the motion classes (``plausibility.motion_class``) of
+ground-truth joints per (category, label) and per label, and scores a joint by
+
+    P(class | category, label) = (n(c, l, class) + a * P(class | label)) / (n(c, l) + a)
+    P(class | label)           = (n(l, class) + a * P(class)) / (n(l) + a)
+    P(class)                   = (n(class) + 1) / (n + number of classes)
+
+(Dirichlet smoothing with back-off, a = ``smoothing``), so an unseen category falls back on the
+label and an unseen label on the classes overall. A part seen from several faces
+(``PartGeometry.normals``) takes its most probable class.
+
+The shipped table ``sim_check/motion_prior.json`` is fitted on training objects only: procedural
+objects of every category at training seeds and the PartNet-Mobility objects outside pm-val
+(``python -m funart.sim_check.priors --out sim_check/motion_prior.json``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+from collections import Counter
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from funart.errors import ConfigError
+from funart.fsio import atomic_write_text
+from funart.sim_check.plausibility import MOTION_CLASSES
+
+log = logging.getLogger(__name__)
+
+PRIOR_FILE = Path(__file__).with_name("motion_prior.json")
+
+
+@dataclass(frozen=True)
+class MotionPrior:
+    """Counts of motion classes: ``by_label[label][class]`` and ``by_category[category][label][class]``."""
+
+    by_label: Mapping[str, Mapping[str, int]] = field(default_factory=dict)
+    by_category: Mapping[str, Mapping[str, Mapping[str, int]]] = field(default_factory=dict)
+    smoothing: float = 2.0
+    info: Mapping = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.smoothing > 0:
+            raise ConfigError(f"MotionPrior.smoothing: expected a positive number, got {self.smoothing!r}")
+        for where, table in [("by_label", self.by_label)] + [(f"by_category[{c}]", t) for c, t in self.by_category.items()]:
+            for label, counts in table.items():
+                bad = set(counts) - set(MOTION_CLASSES)
+                if bad:
+                    raise ConfigError(f"MotionPrior.{where}[{label}]: unknown motion classes {sorted(bad)}, expected {list(MOTION_CLASSES)}")
+
+    def _overall(self) -> dict[str, float]:
+        total = Counter()
+        for counts in self.by_label.values():
+            total.update(counts)
+        n = sum(total.values())
+        return {c: (total[c] + 1.0) / (n + len(MOTION_CLASSES)) for c in MOTION_CLASSES}
+
+    def probability(self, motion: str, label: str, category: str | None = None) -> float:
+        """P(motion class | category, label) with back-off (module docstring)."""
+        if motion not in MOTION_CLASSES:
+            raise ConfigError(f"unknown motion class {motion!r}, expected one of {list(MOTION_CLASSES)}")
+        a = self.smoothing
+        p = self._overall()[motion]
+        counts = self.by_label.get(label)
+        if counts:
+            p = (counts.get(motion, 0) + a * p) / (sum(counts.values()) + a)
+        counts = self.by_category.get(category or "", {}).get(label)
+        if counts:
+            p = (counts.get(motion, 0) + a * p) / (sum(counts.values()) + a)
+        return float(p)
+
+    def best(self, motions: Iterable[str], label: str, category: str | None = None) -> tuple[str, float]:
+        """(the most probable of ``motions``, its probability)."""
+        scored = [(m, self.probability(m, label, category)) for m in motions]
+        return max(scored, key=lambda t: t[1])
+
+    @classmethod
+    def fit(cls, samples: Iterable[tuple[str, str, str]], smoothing: float = 2.0, info: Mapping | None = None) -> "MotionPrior":
+        """From (category, label, motion class) triples of ground-truth joints."""
+        by_label: dict[str, Counter] = {}
+        by_category: dict[str, dict[str, Counter]] = {}
+        for category, label, motion in samples:
+            by_label.setdefault(label, Counter())[motion] += 1
+            by_category.setdefault(category, {}).setdefault(label, Counter())[motion] += 1
+        return cls({k: dict(v) for k, v in sorted(by_label.items())},
+                   {c: {k: dict(v) for k, v in sorted(t.items())} for c, t in sorted(by_category.items())}, smoothing, dict(info or {}))
+
+    def to_dict(self) -> dict:
+        return {"schema": "funart.sim_check.motion_prior", "version": 1, "smoothing": self.smoothing, "info": dict(self.info),
+                "by_label": {k: dict(v) for k, v in self.by_label.items()},
+                "by_category": {c: {k: dict(v) for k, v in t.items()} for c, t in self.by_category.items()}}
+
+    def save(self, path: str | Path = PRIOR_FILE) -> None:
+        atomic_write_text(path, json.dumps(self.to_dict(), indent=1, sort_keys=True) + "\n")
+
+
+def load_prior(path: str | Path | None = None) -> MotionPrior:
+    """The motion prior in ``path`` (default the shipped sim_check/motion_prior.json; an empty,
+    uninformative prior when that file is missing)."""
+    path = Path(path) if path is not None else PRIOR_FILE
+    if not path.is_file():
+        if path == PRIOR_FILE:
+            return MotionPrior(info={"note": "motion_prior.json missing: uninformative prior"})
+        raise ConfigError(f"{path}: motion prior file not found")
+    try:
+        d = json.loads(path.read_text())
+        return MotionPrior(d.get("by_label", {}), d.get("by_category", {}), float(d.get("smoothing", 2.0)), d.get("info", {}))
+    except (json.JSONDecodeError, TypeError, ValueError, AttributeError) as exc:
+        raise ConfigError(f"{path}: malformed motion prior: {exc}") from exc
+
+
+def ground_truth_samples(objects) -> list[tuple[str, str, str]]:
+    """(category, label, motion class) of every movable ground-truth joint of ``objects``."""
+    from funart.sim_check.plausibility import PartGeometry, motion_classes
+
+    out = []
+    for obj in objects:
+        cache: dict = {}
+        for part in obj.movable_parts:
+            g = PartGeometry.of(obj, part.name, points=cache)
+            if g is None:
+                continue
+            out.append((obj.category, part.label, motion_classes(part.joint, g)[0]))
+    return out
+
+
+def training_objects(seeds: Iterable[int], partnet_root: Path | None) -> list:
+    """Procedural objects of every category at ``seeds`` and the PartNet-Mobility objects of
+    ``partnet_root`` outside pm-val (none when the root is absent)."""
+    from funart.eval.splits import PM_HELDOUT_IDS
+    from funart.procgen import CATEGORIES, generate_object
+
+    objects = [generate_object(c, int(s), name=f"{c}_{s}") for c in CATEGORIES for s in seeds]
+    if partnet_root is not None and (partnet_root / "INDEX.tsv").is_file():
+        from funart.datasets.partnet_mobility import load_partnet_mobility, read_index
+
+        for entry in read_index(partnet_root):
+            if entry.id in PM_HELDOUT_IDS:
+                continue
+            objects.append(load_partnet_mobility(partnet_root / entry.id, name=f"pm_{entry.id}"))
+    return objects
+
+
+def main(argv: list[str] | None = None) -> int:
+    from funart.eval.splits import PARTNET_DIR
+
+    p = argparse.ArgumentParser(description="Fit the motion prior (sim_check/motion_prior.json) on training objects.")
+    p.add_argument("--seeds", type=int, nargs="+", default=list(range(12)), help="procedural seeds per category (default 0..11, the predictor's training seeds)")
+    p.add_argument("--partnet", type=Path, default=PARTNET_DIR, help="PartNet-Mobility root (its pm-val objects are left out)")
+    p.add_argument("--out", type=Path, default=PRIOR_FILE)
+    args = p.parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    objects = training_objects(args.seeds, args.partnet)
+    samples = ground_truth_samples(objects)
+    prior = MotionPrior.fit(samples, info={"objects": len(objects), "joints": len(samples), "procgen_seeds": args.seeds,
+                                          "partnet": "all outside pm-val" if any(o.name.startswith("pm_") for o in objects) else "none"})
+    prior.save(args.out)
+    print(f"fitted on {len(samples)} joints of {len(objects)} objects; wrote {args.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
