@@ -5,9 +5,15 @@ Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the function
 - ``sweep``: ``sweep_joint`` steps one joint through its range (mj_kinematics + mj_collision),
   contacts by partner class, rest contacts subtracted -> ``JointSweep``; ``pairs``: every
   overlapping geom pair of a sweep (``JointSweep.partners``: worst penetration per partner);
+- ``cells``: the same sweeps vectorised on O-Voxel cells (mask-only predicted parts: the seam
+  model, unobserved space); ``parts``: one part as either engine sees it;
 - ``checks``: the plausibility flags (detached, wrong direction, leaves parent, axis far...);
+- ``plausibility``: checks on the part's own geometry that no collision shows (exposure normal,
+  motion class, inward depth, opening cleared); ``priors``: how parts of each label move;
+- ``verdict``: ``check_joint``, one joint's sweep, flags and confidence in either engine;
 - ``confidence``: the simulation confidence formula, fusion with the predictor's score;
-- ``runner``: ``check_scene`` / ``write_back`` over a scene graph built through funart.export;
+- ``runner``: ``check_scene`` / ``write_back`` over a scene graph (MuJoCo through funart.export,
+  or cells for mask-only objects);
 - ``plan``: ``check_motion`` / ``plan_check`` with obstacles, ``swept_volume`` meshes; ``plan_cli``:
   the motion / obstacle text forms the CLI reads;
 - ``report``: JSON + Markdown summary + pictures; ``calibration``: corruptions, AUC, fusion fit.

@@ -15,9 +15,14 @@ Flags (strings written into ``JointSweep.flags`` and the report):
 - ``collides_in_range``: a collision inside the range, later than next to rest;
 - ``axis_far_from_part``: a revolute axis line far from every edge of the part's box that runs
   parallel to it (axis-aligned or oriented box);
-- ``opens_into_parent``: at its limit the part's centre sits much deeper inside its parent's box
-  than at rest (it opens inward; the sweep cannot see this when the cavity is empty); checked
-  when rest is a limit of the range (the closed state), as for predicted and procedural joints;
+- ``opens_into_parent``: some point of the part goes deeper into the object than the part is
+  thick over its range (it opens inward; the sweep cannot see this when the cavity is empty;
+  ``plausibility.inward_depth``);
+- ``does_not_clear_opening``: the motion never uncovers what the part closes (a door sliding
+  along its hinge; ``plausibility.opening_cleared``);
+- ``against_prior``: parts with this label (and object category) do not move this way (a
+  drawer swinging, a door spinning in its plane; ``priors.MotionPrior``);
+- ``axis_off_centre``: a round part (a knob) spins about an axis away from its centre;
 - ``penetrating_at_rest``: the part overlaps something by more than ``rest_penetration_m`` at rest;
 - ``axis_mismatch``: the model's joint axis differs from the scene graph's (export bug);
 - ``kind_label_mismatch``: the part's label moves one way only (a drawer, button or sliding door
@@ -44,6 +49,9 @@ FLAGS: tuple[str, ...] = (
     "collides_in_range",
     "axis_far_from_part",
     "opens_into_parent",
+    "does_not_clear_opening",
+    "against_prior",
+    "axis_off_centre",
     "penetrating_at_rest",
     "axis_mismatch",
     "kind_label_mismatch",
@@ -179,30 +187,6 @@ def axis_far_from_part(part_points: np.ndarray, origin: np.ndarray, axis: np.nda
     """True when a revolute axis runs farther than the threshold from every edge of the part's
     box that is parallel to it (a hinge lies along an edge of what it carries)."""
     return axis_edge_distance(part_points, origin, axis, parallel_only=True) > axis_far_threshold(part_points, abs_m, rel)
-
-
-def box_depth(box: np.ndarray, point: np.ndarray) -> float:
-    """Signed depth (m) of ``point`` inside the box (2, 3): distance to the nearest face, negative outside."""
-    p = np.asarray(point, dtype=np.float64)
-    inside = np.minimum(p - box[0], box[1] - p)
-    if np.all(inside >= 0):
-        return float(inside.min())
-    return -float(np.linalg.norm(np.maximum(-inside, 0.0)))
-
-
-def inward_displacement(parent_points: np.ndarray, centre_rest: np.ndarray, centre_limit: np.ndarray) -> float:
-    """How much deeper (m) the part's centre sits inside its parent's box at the limit than at rest.
-
-    Opening moves a part out of (or along) what holds it; a large positive value means the part
-    swings or slides into its parent (a door hinged on the wrong edge opening into an empty cabinet).
-    """
-    box = aabb(parent_points)
-    return box_depth(box, centre_limit) - box_depth(box, centre_rest)
-
-
-def opens_into_parent(inward_m: float, part_extent_m: float, abs_m: float = 0.05, rel: float = 0.25) -> bool:
-    """True when the inward displacement exceeds max(abs_m, rel * the part's largest extent)."""
-    return bool(inward_m > max(abs_m, rel * part_extent_m))
 
 
 def direction_flags(

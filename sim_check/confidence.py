@@ -63,6 +63,9 @@ DEFAULT_FLAG_WEIGHTS: dict[str, float] = {
     "kind_label_mismatch": 0.5,
     "penetrating_at_rest": 0.8,
     "axis_mismatch": 0.5,
+    "against_prior": 0.3,
+    "does_not_clear_opening": 0.4,
+    "axis_off_centre": 0.4,
 }
 
 

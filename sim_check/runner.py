@@ -1,15 +1,11 @@
 """Check a scene: sweep every joint, run the plausibility checks, score, and write results back.
 
-``check_scene(scene, collision)`` builds the MuJoCo model through ``funart.export.mjcf``
-(``build_mjspec``), sweeps each movable part's joint over its range (continuous joints: a full
-turn, [-pi, pi]), adds the flags of ``funart.sim_check.checks`` and the confidence of
-``funart.sim_check.confidence``. ``write_back`` stores the results in the scene graph.
-
-Direction of predicted joints (../shared/CONVENTIONS.md): the predictor's axis is sign-invariant
-and its range only a span. With ``resolve_direction`` a predicted revolute/prismatic joint is
-swept over [-span, span]; the side with the larger collision-free extent from rest is kept (ties
-keep the predicted orientation) and the joint is rewritten as ``(+-axis, [0, span])`` so that
-positive q opens; ``notes["direction"]`` records what was done. Ground truth is never changed.
+``check_scene(scene, collision, voxels=...)`` builds the sweep engine (``build_world``): the
+MuJoCo model through ``funart.export.mjcf`` (``build_mjspec``) for hull geometry, or the cell
+world of ``funart.sim_check.cells`` when every object is made of O-Voxel cells (mask-only
+predicted parts: ``voxels``), then judges each movable part's joint over its range (continuous
+joints: a full turn, [-pi, pi]) with ``verdict.check_joint``. ``write_back`` stores the results
+in the scene graph.
 """
 
 from __future__ import annotations
@@ -18,53 +14,23 @@ import logging
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from funart.errors import SimCheckError
-from funart.scene import ArticulatedObject, Joint, Part, SceneGraph, Scores
+from funart.scene import ArticulatedObject, Joint, SceneGraph, Scores
 from funart.sim_check import checks
-from funart.sim_check.confidence import ConfidenceConfig, FusionModel, simulation_confidence
+from funart.sim_check.confidence import FusionModel
 from funart.sim_check.model import KIND_OBJECT, KIND_ROOM, Obstacle, SimModel
-from funart.sim_check.sweep import JointSweep, MirrorSweep, SweepConfig, sweep_joint
+from funart.sim_check.sweep import JointSweep
+from funart.sim_check.verdict import CheckConfig, check_joint, joint_interval
+
+__all__ = ["CheckConfig", "ObjectReport", "SceneReport", "build_sim", "build_world", "check_joint", "check_object", "check_scene",
+           "joint_interval", "model_interval", "write_back"]
 
 log = logging.getLogger(__name__)
-
-
-@dataclass(frozen=True)
-class CheckConfig:
-    """Settings of a scene check (lengths m)."""
-
-    sweep: SweepConfig = SweepConfig()
-    confidence: ConfidenceConfig = ConfidenceConfig()
-    detach_m: float = 0.01
-    """a part farther than this from its parent at rest is 'detached'"""
-    rest_penetration_m: float = 0.01
-    """overlap at rest beyond this is 'penetrating_at_rest'"""
-    axis_far_m: float = 0.05
-    axis_far_rel: float = 0.1
-    """a revolute axis farther than max(axis_far_m, axis_far_rel * part box diagonal) from every
-    edge of the part's box is 'axis_far_from_part'"""
-    include_room: bool = True
-    resolve_direction: bool = False
-    """resolve the opening direction of predicted joints (parts with scores)"""
-    mirror_sweep: bool = True
-    """when a one-sided range is blocked next to rest, also sweep the mirrored range"""
-    min_travel_m: float = 0.01
-    """a joint whose farthest point travels less than this over its range (a button's few mm)
-    is below what convex hulls resolve (CoACD's concavity threshold is 8 mm): it is flagged
-    'small_motion' and gets the neutral ``small_motion_confidence``"""
-    small_motion_confidence: float = 0.5
-
-    def __post_init__(self) -> None:
-        if not 0.0 <= self.small_motion_confidence <= 1.0:
-            raise SimCheckError(f"CheckConfig.small_motion_confidence: expected a score in [0, 1], got {self.small_motion_confidence!r}")
-        for name in ("detach_m", "rest_penetration_m", "axis_far_m", "axis_far_rel", "min_travel_m"):
-            v = getattr(self, name)
-            if not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {v!r}")
 
 
 @dataclass
@@ -120,181 +86,6 @@ class SceneReport:
 
 
 # ------------------------------------------------------------------------------------------------
-# one joint
-# ------------------------------------------------------------------------------------------------
-def joint_interval(joint: Joint) -> tuple[float, float]:
-    """The interval a joint is swept over: its limits, or a full turn [-pi, pi] for continuous."""
-    if joint.type == "continuous":
-        return -math.pi, math.pi
-    if joint.limits is None:
-        raise SimCheckError(f"a {joint.type} joint has no range to sweep")
-    return joint.limits
-
-
-def _base_frame(sim: SimModel, obj: str) -> tuple[np.ndarray, np.ndarray]:
-    b = sim.body_id(f"{obj}__base")
-    return np.array(sim.data.xmat[b]).reshape(3, 3), np.array(sim.data.xpos[b])
-
-
-def _to_local(points: np.ndarray, frame: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
-    R, t = frame
-    return (np.asarray(points) - t) @ R
-
-
-class _ScenePart:
-    """Sweeps of one part in scene units (q along the scene graph's axis)."""
-
-    def __init__(self, sim: SimModel, obj: ArticulatedObject, part: Part, config: CheckConfig):
-        self.sim, self.obj, self.part, self.config = sim, obj, part, config
-        self.jid = jid = sim.joint_id(obj.name, part.name)
-        self.mismatch, self.sign = checks.scene_joint_sign(sim, obj, part.name)
-        body = int(sim.model.jnt_bodyid[jid])
-        self.own = sim.body_geoms([body])
-        self.moving = sim.body_geoms(sim.subtree(body))
-        self.parent = sim.body_geoms([int(sim.model.body_parentid[body])])
-        self.frame = _base_frame(sim, obj.name)
-
-    def local_points(self, geoms: np.ndarray, q: float = 0.0) -> np.ndarray:
-        """(N, 3) points of ``geoms`` in the object (base body) frame with this joint at scene value q."""
-        sim = self.sim
-        sim.data.qpos[:] = 0.0
-        sim.set_q(self.jid, self.sign * q)
-        sim.forward_kinematics()
-        pts = _to_local(sim.points_of(geoms), self.frame)
-        sim.reset()
-        return pts
-
-    def inward(self, q: float) -> float:
-        """Inward displacement (m) of the moving geometry's box centre at scene value q (checks)."""
-        if len(self.parent) == 0 or q == 0.0:
-            return 0.0
-        parent = self.local_points(self.parent)
-        rest = checks.aabb(self.local_points(self.moving)).mean(0)
-        moved = checks.aabb(self.local_points(self.moving, q)).mean(0)
-        return checks.inward_displacement(parent, rest, moved)
-
-    def sweep(self, lower: float, upper: float) -> JointSweep:
-        cfg, jt = self.config.sweep, self.part.joint.type
-        if self.sign > 0:
-            return sweep_joint(self.sim, self.obj.name, self.part.name, lower, upper, cfg, jt)
-        return sweep_joint(self.sim, self.obj.name, self.part.name, -upper, -lower, cfg, jt).negated()
-
-
-def _resolve_direction(sp: _ScenePart, joint: Joint) -> tuple[Joint, dict]:
-    """Sweep [-span, span]; keep the freer side; return the rewritten joint and a record."""
-    lo, hi = joint.limits  # type: ignore[misc]
-    span = hi - lo
-    both = sp.sweep(-span, span)
-    ext_up, ext_dn = both.free_range[1], -both.free_range[0]
-    original_up = hi >= -lo
-    tie = abs(ext_up - ext_dn) <= 1e-9 * max(span, 1.0)
-    inward_up, inward_dn = sp.inward(span), sp.inward(-span)
-    if not tie:
-        up = ext_up > ext_dn
-    elif abs(inward_up - inward_dn) > 0.01:  # both sides free: open away from the parent
-        up = inward_up < inward_dn
-    else:
-        up = original_up
-    axis = joint.axis if up else tuple(-a for a in joint.axis)
-    new = Joint(joint.type, axis, joint.origin, 0.0, span, joint.parent)
-    changed = not (up and lo == 0.0 and hi == span)
-    record = {
-        "resolved": True, "flipped": not up, "changed": changed, "span": span,
-        "free_extent_positive": ext_up, "free_extent_negative": ext_dn,
-        "inward_positive_m": inward_up, "inward_negative_m": inward_dn,
-        "original": {"axis": list(joint.axis), "lower": lo, "upper": hi},
-        "axis": list(axis), "lower": 0.0, "upper": span,
-    }
-    return new, record
-
-
-def check_joint(sim: SimModel, obj: ArticulatedObject, part: Part, config: CheckConfig = CheckConfig()) -> JointSweep | None:
-    """Sweep one part's joint with all checks; None for fixed joints.
-
-    The returned sweep is in the units of the joint that should be written back: the part's own
-    joint, or the direction-resolved one (``notes["direction"]``).
-    """
-    joint = part.joint
-    if joint.type == "fixed":
-        return None
-    where = f"{obj.name}/{part.name}"
-    sp = _ScenePart(sim, obj, part, config)
-    notes: dict[str, Any] = {}
-    predicted = part.scores is not None
-    if config.resolve_direction and predicted and joint.type in ("revolute", "prismatic") and joint.upper - joint.lower > 0:
-        joint, notes["direction"] = _resolve_direction(sp, joint)
-        if notes["direction"]["flipped"]:
-            sp.sign = -sp.sign  # the rewritten joint's axis is the opposite of the model's
-    lower, upper = joint_interval(joint)
-    main = sp.sweep(lower, upper)
-    scfg = config.sweep
-    near = scfg.near_rest_travel_m
-    covered_up, covered_dn = upper > 0, lower < 0
-    blocked_up = covered_up and main.blocked_near_rest(+1, near)
-    blocked_dn = covered_dn and main.blocked_near_rest(-1, near)
-    mirror = None
-    if config.mirror_sweep and (blocked_up or blocked_dn) and not (covered_up and covered_dn):
-        ms = sp.sweep(-upper, -lower)
-        side = -1 if covered_up else +1
-        mirror = MirrorSweep(
-            ms.lower, ms.upper, ms.free_range, ms.free_fraction,
-            ms.first_contact_lower if side < 0 else ms.first_contact_upper, ms.blocked_near_rest(side, near),
-        )
-    flags = checks.direction_flags(covered_up, covered_dn, blocked_up, blocked_dn, None if mirror is None else mirror.blocked_near_rest)
-    if checks.collides_in_range(main.free_fraction, blocked_up or blocked_dn):
-        flags.append("collides_in_range")
-    if checks.rest_outside_range(lower, upper):
-        flags.append("rest_outside_range")
-    if sp.mismatch:
-        flags.append("axis_mismatch")
-        notes["axis_mismatch"] = "the MuJoCo model's joint axis differs from the scene graph's"
-
-    # geometry checks at rest (object frame)
-    own, moving, parent = sp.own, sp.moving, sp.parent
-    rest_parent = None
-    if len(parent) and len(own):
-        sim.reset()
-        dmax = max(10 * config.detach_m, scfg.probe_m)
-        rest_parent = sim.min_distance(own, parent, dmax)[0]
-        if checks.detached(rest_parent, config.detach_m):
-            flags.append("detached")
-    else:
-        notes["detached"] = "parent has no collision geometry: not checked"
-    rest_idx = int(np.argmin(np.abs(main.values)))
-    rest_pen = max(-float(main.min_distance[rest_idx]), 0.0) if np.isfinite(main.min_distance[rest_idx]) else 0.0
-    if checks.penetrating_at_rest(rest_pen, config.rest_penetration_m):
-        flags.append("penetrating_at_rest")
-    moving_pts = sp.local_points(moving)
-    if joint.type == "prismatic" and len(parent):
-        if checks.leaves_parent(moving_pts, sp.local_points(parent), joint.axis_array, (lower, upper)):
-            flags.append("leaves_parent")
-    if joint.type == "revolute" and len(own):
-        own_pts = sp.local_points(own)
-        dist = checks.axis_edge_distance(own_pts, joint.origin_array, joint.axis_array, parallel_only=True)
-        thr = checks.axis_far_threshold(own_pts, config.axis_far_m, config.axis_far_rel)
-        notes["axis_edge_distance_m"] = dist
-        if dist > thr:
-            flags.append("axis_far_from_part")
-    if joint.type in ("revolute", "prismatic") and len(parent) and (lower == 0.0 or upper == 0.0):
-        # only when rest is a limit (the closed state): a two-sided range also closes from rest
-        inward = max(sp.inward(lower), sp.inward(upper))
-        notes["inward_displacement_m"] = inward
-        if checks.opens_into_parent(inward, float(np.ptp(moving_pts, axis=0).max())):
-            flags.append("opens_into_parent")
-    if checks.kind_label_mismatch(part.label, joint.kind):
-        flags.append("kind_label_mismatch")
-    travel = max(abs(lower), abs(upper)) * main.reach_m
-    notes["travel_m"] = travel
-    if travel < config.min_travel_m:
-        flags.append("small_motion")
-        conf = config.small_motion_confidence * (config.confidence.flag_weights.get("kind_label_mismatch", 1.0) if "kind_label_mismatch" in flags else 1.0)
-    else:
-        conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
-    log.debug("%s: free %.2f pen %.4f flags %s conf %.3f", where, main.free_fraction, main.max_penetration_m, flags, conf)
-    return replace(main, flags=tuple(flags), confidence=conf, rest_parent_distance_m=rest_parent, mirror=mirror, notes=notes)
-
-
-# ------------------------------------------------------------------------------------------------
 # objects and scenes
 # ------------------------------------------------------------------------------------------------
 def check_placement(sim: SimModel, obj: str, tol_m: float = 0.002) -> dict[str, Any]:
@@ -338,14 +129,23 @@ def check_placement(sim: SimModel, obj: str, tol_m: float = 0.002) -> dict[str, 
     return out
 
 
-def check_object(sim: SimModel, obj: ArticulatedObject, config: CheckConfig = CheckConfig(), on_joint: Callable[[str], None] | None = None) -> ObjectReport:
+def check_object(world, obj: ArticulatedObject, config: CheckConfig = CheckConfig(), on_joint: Callable[[str], None] | None = None) -> ObjectReport:
+    """Judge every movable joint of ``obj`` (``world``: a SimModel or a CellWorld)."""
+    from funart.sim_check.cells import CellWorld
+    from funart.sim_check.plausibility import PartGeometry
+    from funart.sim_check.priors import load_prior
+
     t0 = time.perf_counter()
     report = ObjectReport(obj.name, obj.category)
+    cells = world.objects.get(obj.name) if isinstance(world, CellWorld) else None
+    points: dict = {}  # each body's points, shared by the object's parts
+    prior = load_prior()
     for part in obj.parts:
         if part.joint.type == "fixed":
             continue
         try:
-            sweep = check_joint(sim, obj, part, config)
+            geometry = PartGeometry.of(obj, part.name, cells, points)
+            sweep = check_joint(world, obj, part, config, geometry=geometry, prior=prior)
         except SimCheckError as exc:  # one unusable joint must not sink the scene's check
             log.warning("%s/%s: not checked: %s", obj.name, part.name, exc)
             report.skipped[part.name] = str(exc)
@@ -354,7 +154,8 @@ def check_object(sim: SimModel, obj: ArticulatedObject, config: CheckConfig = Ch
             report.joints.append(sweep)
         if on_joint is not None:
             on_joint(f"{obj.name}/{part.name}")
-    report.placement = check_placement(sim, obj.name, config.sweep.penetration_tol_m)
+    if isinstance(world, SimModel):
+        report.placement = check_placement(world, obj.name, config.sweep.penetration_tol_m)
     report.seconds = time.perf_counter() - t0
     return report
 
@@ -371,30 +172,65 @@ def build_sim(scene: SceneGraph, collision, config: CheckConfig = CheckConfig(),
     return sim, {"build_spec_s": t1 - t0, "compile_s": t2 - t1}
 
 
+def build_world(scene: SceneGraph, collision=None, config: CheckConfig = CheckConfig(), obstacles: tuple[Obstacle, ...] = (),
+                voxels=None, unknown=None) -> tuple[object, dict[str, float]]:
+    """The sweep engine for ``scene`` and its build timings (s): a ``CellWorld`` of the O-Voxel
+    cells (``voxels``: object name -> ``ObjectVoxels``; ``unknown``: object name -> its
+    unobserved-space grid) when ``config.engine`` is "cells", or "auto" and every object is made
+    of mask-only bodies with cells given and there are no obstacles; else the MuJoCo model."""
+    from funart.sim_check.cells import CellWorld
+
+    engine = config.engine
+    if engine == "auto":
+        engine = "cells" if voxels and not obstacles and all(_cell_only(o, voxels) for o in scene.objects) else "mujoco"
+    t0 = time.perf_counter()
+    if engine == "cells":
+        if obstacles:
+            raise SimCheckError("cell sweeps do not take obstacles; use engine 'mujoco' for plan checks with obstacles")
+        world = CellWorld.build(scene, voxels or {}, config.cells, unknown)
+        return world, {"build_cells_s": time.perf_counter() - t0}
+    if collision is None:
+        raise SimCheckError("check_scene: the MuJoCo engine needs the scene's collision hulls (SceneCollision)")
+    return build_sim(scene, collision, config, obstacles)
+
+
+def _cell_only(obj: ArticulatedObject, voxels) -> bool:
+    return obj.name in voxels and obj.base_mesh is None and all(p.mesh is None for p in obj.parts)
+
+
 def check_scene(
     scene: SceneGraph,
     collision=None,
     config: CheckConfig = CheckConfig(),
-    sim: SimModel | None = None,
+    sim=None,
     progress: bool = False,
+    voxels=None,
+    unknown=None,
 ) -> SceneReport:
     """Sweep and check every movable joint of ``scene``.
 
     collision: the ``funart.export.collision.SceneCollision`` of the scene (hulls per body);
-    or pass a prepared ``sim`` (a SimModel following the export naming contract).
+    voxels: object name -> ``ObjectVoxels`` of objects whose bodies are O-Voxel masks (swept on
+    their cells, ``build_world``); or pass a prepared ``sim`` (a SimModel following the export
+    naming contract, or a CellWorld).
     """
     from funart.progress import progress_bar
+    from funart.sim_check.cells import CellWorld
 
     timings: dict[str, float] = {}
     if sim is None:
-        if collision is None:
-            raise SimCheckError("check_scene: give the scene's collision hulls (SceneCollision) or a SimModel")
-        sim, timings = build_sim(scene, collision, config)
+        if collision is None and not voxels:
+            raise SimCheckError("check_scene: give the scene's collision hulls (SceneCollision), its O-Voxel cells or a SimModel")
+        sim, timings = build_world(scene, collision, config, voxels=voxels, unknown=unknown)
     missing = [o.name for o in scene.objects if o.name not in sim.objects]
     if missing:
-        raise SimCheckError(f"check_scene: objects {missing} are not in the MuJoCo model (bodies '{{obj}}__base'); model objects: {sim.objects}")
+        raise SimCheckError(f"check_scene: objects {missing} are not in the {'MuJoCo' if isinstance(sim, SimModel) else 'cell'} model; model objects: {sorted(sim.objects)}")
     report = SceneReport(scene.name, timings=timings)
-    report.model = {"ngeom": int(sim.model.ngeom), "nbody": int(sim.model.nbody), "njnt": int(sim.model.njnt), "collision_geoms": int(len(sim.collision_geoms))}
+    if isinstance(sim, CellWorld):
+        report.model = {"engine": "cells", "cells": int(sum(len(o.centres) for o in sim.objects.values()))}
+    else:
+        report.model = {"engine": "mujoco", "ngeom": int(sim.model.ngeom), "nbody": int(sim.model.nbody), "njnt": int(sim.model.njnt),
+                        "collision_geoms": int(len(sim.collision_geoms))}
     if collision is not None and hasattr(collision, "warnings"):
         report.warnings.extend(collision.warnings)
     n_joints = sum(1 for o in scene.objects for p in o.parts if p.joint.type != "fixed")

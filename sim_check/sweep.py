@@ -240,8 +240,12 @@ class _Sample:
     clearance: float
     penetration: float
     collided: bool
-    partner: int  # geom id, -1 = none
+    partner: int  # geom id (cell sweeps: partner code), -1 = none
     own: int
+    unknown: float = 0.0
+    """fraction of the moving geometry in space never observed (cell sweeps with an unknown grid)"""
+    hits: int = 0
+    """moving cells overlapping something (cell sweeps)"""
 
 
 _EMPTY = _Sample(np.inf, np.inf, 0.0, False, -1, -1)
@@ -441,6 +445,10 @@ class JointProbe:
         cls = PARTNER_CLASSES[int(self.partner_class[s.partner])]
         return Contact(float(value), sim.partner_label(s.partner), cls, float(s.penetration), sim.geom_names[s.own])
 
+    def partner_info(self, s: _Sample) -> tuple[str, str]:
+        """(partner label, partner class) of a sample's worst pair."""
+        return self.sim.partner_label(s.partner), PARTNER_CLASSES[int(self.partner_class[s.partner])]
+
     def restore(self) -> None:
         self._set_state(self.start_value)
 
@@ -486,9 +494,10 @@ def _sweep_direction(probe: JointProbe, values: np.ndarray, sign: int, samples: 
     start = probe.start_value
     last_free = start
     first: Contact | None = None
-    for v in values:
-        q = start + sign * float(v)
-        s = probe.evaluate(q)
+    qs = start + sign * np.asarray(values, dtype=np.float64)
+    batch = probe.evaluate_many(qs) if hasattr(probe, "evaluate_many") else None
+    for k, q in enumerate(map(float, qs)):
+        s = batch[k] if batch is not None else probe.evaluate(q)
         samples.append((q, s))
         if s.collided and first is None:
             last_free, hi, hit = refine_first_contact(probe, last_free, q, s, refine_iters)
@@ -514,10 +523,18 @@ def sweep_joint(
     sampling goes outward from it in both directions. Returns a JointSweep without flags or
     confidence (``funart.sim_check.runner`` adds those).
     """
-    where = f"sweep {obj}/{part}"
-    lower, upper = _check_interval(lower, upper, where)
+    lower, upper = _check_interval(lower, upper, f"sweep {obj}/{part}")
     t0 = time.perf_counter()
     probe = JointProbe(sim, obj, part, config, q_start)
+    return sweep_probe(probe, lower, upper, config, joint_type, t0)
+
+
+def sweep_probe(probe, lower: float, upper: float, config: SweepConfig = SweepConfig(), joint_type: str | None = None,
+                t0: float | None = None) -> JointSweep:
+    """Sweep a probe (``JointProbe`` on MuJoCo, ``cells.CellProbe`` on cell geometry) over
+    [lower, upper] outward from its start value; see ``sweep_joint``."""
+    t0 = time.perf_counter() if t0 is None else t0
+    lower, upper = _check_interval(lower, upper, f"sweep {probe.obj}/{probe.part}")
     start = probe.start_value
     lo, hi = min(lower, start), max(upper, start)
     step = probe.step()
@@ -537,16 +554,21 @@ def sweep_joint(
     clearance = np.array([s.clearance for s in ss])
     penetration = np.array([s.penetration for s in ss])
     collided = np.array([s.collided for s in ss], dtype=bool)
-    partner = tuple(sim.partner_label(s.partner) if s.partner >= 0 else "" for s in ss)
-    pclass = tuple(PARTNER_CLASSES[int(probe.partner_class[s.partner])] if s.partner >= 0 else "" for s in ss)
+    info = [probe.partner_info(s) if s.partner >= 0 else ("", "") for s in ss]
+    partner = tuple(i[0] for i in info)
+    pclass = tuple(i[1] for i in info)
     in_free = (values >= free_lo - 1e-12) & (values <= free_hi + 1e-12)
     min_clear = float(clearance[in_free].min()) if in_free.any() else np.inf
     imax = int(np.argmax(penetration))
     span = hi - lo
     free_fraction = 1.0 if span <= 0 else float(np.clip((free_hi - free_lo) / span, 0.0, 1.0))
+    notes: dict[str, Any] = {}
+    unknown = np.array([s.unknown for s in ss])
+    if unknown.any():
+        notes["unknown_fraction"] = float(unknown[in_free].max()) if in_free.any() else float(unknown.max())
     return JointSweep(
-        object=obj,
-        part=part,
+        object=probe.obj,
+        part=probe.part,
         joint_type=joint_type or ("prismatic" if probe.kind == "slide" else "revolute"),
         lower=lo,
         upper=hi,
@@ -568,4 +590,5 @@ def sweep_joint(
         reach_m=float(reach),
         seconds=time.perf_counter() - t0,
         penetrations=probe.penetrations(),
+        notes=notes,
     )

@@ -63,16 +63,6 @@ def test_axis_edge_distance():
     assert not checks.axis_far_from_part(pts, np.array([0.25, 0.0, 0.8]), x)  # a flap's top edge
 
 
-def test_inward_displacement():
-    parent = np.array([[-0.3, -0.25, 0.0], [0.3, 0.25, 0.8]])
-    assert checks.box_depth(checks.aabb(parent), np.array([0.0, 0.0, 0.4])) == pytest.approx(0.25)
-    assert checks.box_depth(checks.aabb(parent), np.array([0.0, -0.35, 0.4])) == pytest.approx(-0.1)
-    out = checks.inward_displacement(parent, np.array([0, -0.26, 0.2]), np.array([-0.3, -0.55, 0.2]))
-    inn = checks.inward_displacement(parent, np.array([0, -0.24, 0.2]), np.array([0.1, -0.01, 0.2]))
-    assert out < 0 and inn == pytest.approx(0.2 - 0.01)
-    assert checks.opens_into_parent(inn, 0.56) and not checks.opens_into_parent(out, 0.56)
-
-
 def test_direction_flags_taxonomy():
     f = checks.direction_flags
     assert f(True, False, False, False, None) == []
@@ -194,11 +184,11 @@ def test_opens_into_parent():
     inward = Joint("revolute", axis=(0, 0, -1), origin=(0.28, -0.232, 0.2), lower=0.0, upper=0.9)
     js = run(inset_door(inward)).joint("cab", "door")
     assert js.free_fraction == 1.0 and "opens_into_parent" in js.flags
-    assert js.notes["inward_displacement_m"] == pytest.approx(0.185, abs=0.02)
+    assert js.notes["inward_depth_m"] > 0.3  # the door's free edge swings 0.56 m * sin(0.9) into the carcass
     assert js.confidence < 0.5
     outward = Joint("revolute", axis=(0, 0, -1), origin=(-0.28, -0.25, 0.2), lower=0.0, upper=1.5)
     js = run(inset_door(outward)).joint("cab", "door")
-    assert js.flags == () and js.notes["inward_displacement_m"] <= 0
+    assert js.flags == () and js.notes["inward_depth_m"] < 0.03
 
 
 def test_resolve_direction_prefers_opening_outward_when_both_sides_are_free():

@@ -1,0 +1,89 @@
+"""One part as a sweep engine sees it: sweeps of a given joint in scene units, rest distances.
+
+Two engines answer the same questions (``runner.check_joint`` does not care which):
+
+- ``MujocoPart``: the scene built through funart.export and compiled (``model.SimModel``). The
+  joint lives in the model, so only the scene graph's joint or its reverse (the same axis line,
+  opposite sign, as direction resolution needs) can be swept; q_model = sign * q_scene
+  (``checks.scene_joint_sign``).
+- ``CellPart``: O-Voxel cell geometry (``cells.CellWorld``); any joint can be swept (repair
+  hypotheses), with no model to rebuild.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from funart.errors import SimCheckError
+from funart.scene import ArticulatedObject, Joint, Part
+from funart.sim_check import checks
+from funart.sim_check.sweep import JointSweep, SweepConfig, sweep_joint, sweep_probe
+
+
+class MujocoPart:
+    """A part of a ``SimModel`` (the exporter's naming contract)."""
+
+    engine = "mujoco"
+
+    def __init__(self, sim, obj: ArticulatedObject, part: Part, sweep: SweepConfig):
+        self.sim, self.obj, self.part, self.config = sim, obj, part, sweep
+        self.jid = sim.joint_id(obj.name, part.name)
+        self.mismatch, self.sign = checks.scene_joint_sign(sim, obj, part.name)
+        body = int(sim.model.jnt_bodyid[self.jid])
+        self.own = sim.body_geoms([body])
+        self.parent = sim.body_geoms([int(sim.model.body_parentid[body])])
+
+    def _sign_of(self, joint: Joint) -> float:
+        """+-1: how ``joint`` relates to the model's joint (same line and type, either sign)."""
+        model_axis = np.asarray(self.part.joint.axis, dtype=np.float64)
+        axis = joint.axis_array
+        same_line = np.allclose(joint.origin_array, self.part.joint.origin_array) or joint.type == "prismatic"
+        if joint.type != self.part.joint.type or not same_line or abs(abs(float(axis @ model_axis)) - 1.0) > 1e-6:
+            raise SimCheckError(f"{self.obj.name}/{self.part.name}: the MuJoCo model can only sweep the joint it was built with "
+                                "(or its reverse); rebuild the model for another joint")
+        return self.sign * (1.0 if float(axis @ model_axis) > 0 else -1.0)
+
+    def sweep(self, joint: Joint, lower: float, upper: float) -> JointSweep:
+        sign, cfg = self._sign_of(joint), self.config
+        name, jt = self.obj.name, joint.type
+        if sign > 0:
+            return sweep_joint(self.sim, name, self.part.name, lower, upper, cfg, jt)
+        return sweep_joint(self.sim, name, self.part.name, -upper, -lower, cfg, jt).negated()
+
+    def rest_parent_distance(self, dmax: float) -> float | None:
+        if not (len(self.parent) and len(self.own)):
+            return None
+        self.sim.reset()
+        return float(self.sim.min_distance(self.own, self.parent, dmax)[0])
+
+
+class CellPart:
+    """A part of a ``cells.CellWorld``."""
+
+    engine = "cells"
+    mismatch = False
+
+    def __init__(self, world, obj: ArticulatedObject, part: Part, sweep: SweepConfig):
+        self.world, self.obj, self.part, self.config = world, obj, part, sweep
+
+    def sweep(self, joint: Joint, lower: float, upper: float) -> JointSweep:
+        from funart.sim_check.cells import CellProbe
+
+        co = self.world.objects[self.obj.name]
+        probe = CellProbe(self.world, co, self.part.name, self.config, joint=joint)
+        js = sweep_probe(probe, lower, upper, self.config, joint.type)
+        if probe.rest_overlap:
+            js.notes["rest_overlap_cells"] = dict(probe.rest_overlap)
+            js.notes["rest_overlap_fraction"] = sum(probe.rest_overlap.values()) / len(probe.moving_points)
+        return js
+
+    def rest_parent_distance(self, dmax: float) -> float | None:
+        """Gap (m) between the part's cells and its parent's (0 when they touch)."""
+        from scipy.spatial import cKDTree
+
+        co = self.world.objects[self.obj.name]
+        own, parent = co.points([self.part.name]), co.points([self.part.joint.parent])
+        if not (len(own) and len(parent)):
+            return None
+        d, _ = cKDTree(parent).query(own, k=1, distance_upper_bound=dmax + co.h)
+        return float(max(np.min(d) - co.h, 0.0)) if np.isfinite(d).any() else float("inf")

@@ -1,0 +1,116 @@
+"""Cell sweeps (funart.sim_check.cells): mask-only predicted parts judged on their O-Voxel cells."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from funart.errors import SimCheckError
+from funart.scene import SceneGraph, Scores
+from funart.sim_check.calibration import corrupt_joint
+from funart.sim_check.cells import CellConfig, CellObject, CellWorld
+from funart.sim_check.runner import CheckConfig, check_scene
+
+CFG = CheckConfig(include_room=False)
+
+
+@pytest.fixture(scope="module")
+def oracle():
+    """The GT base cabinet's parts written as a mask-only prediction on its O-Voxel (R = 32)."""
+    from funart.baselines.oracle import oracle_prediction
+    from funart.eval.convert import gt_object_ovoxel
+    from funart.export.voxels import ObjectVoxels
+    from funart.ovoxel import transfer_labels
+    from funart.procgen import generate_object
+
+    gt = generate_object("base_cabinet", 0, name="cab")
+    ov = gt_object_ovoxel(gt, 32)
+    pred = oracle_prediction(gt, ov, transfer_labels(ov, gt, 2 * ov.voxel_size_m))
+    pred = replace(pred, parts=[replace(p, scores=Scores(predictor=0.7)) for p in pred.parts])
+    return pred, {pred.name: ObjectVoxels.from_ovoxel(ov)}
+
+
+def test_right_joints_on_cells_are_free_where_cell_boxes_in_mujoco_block(oracle):
+    """The seam model: cells touching their parent at rest are expected; the same cells as
+    MuJoCo boxes touch everywhere and block every joint next to rest."""
+    from funart.export.collision import FAST_CONFIG, decompose_scene
+
+    pred, voxels = oracle
+    scene = SceneGraph("s", [pred])
+    cells = check_scene(scene, None, CFG, voxels=voxels)
+    assert cells.model["engine"] == "cells" and cells.model["cells"] == len(voxels[pred.name].centres)
+    assert len(cells.joints) == len(pred.movable_parts) == 3
+    for js in cells.joints:
+        assert js.flags == () and js.confidence > 0.9 and js.free_fraction == 1.0, (js.part, js.flags)
+    boxes = check_scene(scene, decompose_scene(scene, FAST_CONFIG, progress=False, voxels=voxels), replace(CFG, engine="mujoco"))
+    assert boxes.model["engine"] == "mujoco"
+    assert all("blocked_near_rest" in js.flags for js in boxes.joints)
+
+
+def test_wrong_joints_on_cells_are_caught(oracle):
+    pred, voxels = oracle
+    rng = np.random.default_rng(0)
+    for kind in ("range_reversed", "axis_rot90_a"):
+        bad = replace(pred, parts=[replace(p, joint=corrupt_joint(p.joint, None, kind, rng)) for p in pred.parts])
+        rep = check_scene(SceneGraph("s", [bad]), None, CFG, voxels=voxels)
+        assert all(js.confidence < 0.5 for js in rep.joints), (kind, [(js.part, js.flags) for js in rep.joints])
+    # a reversed drawer is pushed into the carcass: blocked next to rest, the mirror is free
+    drawer = next(js for js in rep.joints if js.part.startswith("drawer"))
+    assert drawer.joint_type == "prismatic"
+
+
+def test_direction_is_resolved_on_cells(oracle):
+    """A predicted drawer's span given the wrong way round ([-span, 0]) is rewritten to open outward."""
+    pred, voxels = oracle
+    drawer = next(p for p in pred.parts if p.label == "drawer")
+    rev = replace(pred, parts=[replace(p, joint=p.joint.with_limits(-p.joint.upper, 0.0)) if p is drawer else p for p in pred.parts])
+    rep = check_scene(SceneGraph("s", [rev]), None, replace(CFG, resolve_direction=True), voxels=voxels)
+    js = rep.joint(pred.name, drawer.name)
+    d = js.notes["direction"]
+    assert d["changed"] and not d["flipped"] and (d["lower"], d["upper"]) == (0.0, drawer.joint.upper)
+    assert js.flags == () and js.confidence > 0.9 and (js.lower, js.upper) == (0.0, drawer.joint.upper)
+    turned = replace(rev, parts=[replace(p, joint=replace(p.joint, axis=tuple(-a for a in p.joint.axis))) if p.name == drawer.name else p
+                                 for p in rev.parts])  # the opposite axis with [-span, 0] opens inward along it: flipped
+    d = check_scene(SceneGraph("s", [turned]), None, replace(CFG, resolve_direction=True), voxels=voxels).joint(pred.name, drawer.name).notes["direction"]
+    assert d["flipped"] and np.dot(d["axis"], drawer.joint.axis) == pytest.approx(1.0)
+
+
+def test_two_parts_claiming_the_same_cells_penetrate_at_rest(oracle):
+    pred, voxels = oracle
+    d0, d1 = [p for p in pred.parts if p.label == "door"]
+    both = np.union1d(d0.grounding.mask, d1.grounding.mask)
+    greedy = replace(pred, parts=[replace(p, grounding=replace(p.grounding, mask=both)) if p is d1 else p for p in pred.parts])
+    rep = check_scene(SceneGraph("s", [greedy]), None, CFG, voxels=voxels)
+    js = rep.joint(pred.name, d1.name)
+    assert "penetrating_at_rest" in js.flags and js.notes["rest_overlap_fraction"] > 0.4
+
+
+def test_unobserved_space_is_reported_not_judged(oracle):
+    pred, voxels = oracle
+    scene = SceneGraph("s", [pred])
+    co = CellObject.from_voxels(pred, voxels[pred.name])
+    unknown = np.ones(tuple(s + 40 for s in co.shape), dtype=bool)  # nothing was observed
+    rep = check_scene(scene, None, CFG, voxels=voxels, unknown={pred.name: unknown})
+    assert all(js.notes["unknown_fraction"] > 0.5 and js.flags == () for js in rep.joints)
+    assert "unknown_fraction" not in check_scene(scene, None, CFG, voxels=voxels).joints[0].notes
+
+
+def test_bad_cell_inputs_name_the_problem(oracle):
+    pred, voxels = oracle
+    ov = voxels[pred.name]
+    with pytest.raises(SimCheckError, match="not on a lattice"):
+        CellObject(pred, ov.centres + np.random.default_rng(0).normal(0, 0.3 * ov.voxel_size_m, ov.centres.shape), ov.voxel_size_m, {})
+    with pytest.raises(SimCheckError, match="no O-Voxel cells"):
+        CellObject(pred, np.zeros((0, 3)), ov.voxel_size_m, {})
+    with pytest.raises(SimCheckError, match=r"unknown bodies \['lid9'\]"):
+        CellObject(pred, ov.centres, ov.voxel_size_m, {"lid9": np.arange(3)})
+    with pytest.raises(SimCheckError, match="missing for"):
+        CellWorld.build(SceneGraph("s", [pred]), {})
+    with pytest.raises(SimCheckError, match="step_cells"):
+        CellConfig(step_cells=1.5)
+    with pytest.raises(SimCheckError, match="engine"):
+        CheckConfig(engine="physx")
+    with pytest.raises(SimCheckError, match="collision hulls"):
+        check_scene(SceneGraph("s", [pred]), None, replace(CFG, engine="mujoco"), voxels=voxels)
