@@ -1,13 +1,14 @@
 """Benchmark of funart.sim_check: does the simulation confidence separate correct from corrupted
 joints, how long do sweeps take, and how does MuJoCo compare with trimesh/FCL on the same sweep.
 
-    .venv/bin/python benchmarks/bench_sim_check.py [--smoke] [--seeds 0 1] [--partnet 4] [--cache .cache/coacd]
+    .venv/bin/python benchmarks/bench_sim_check.py [--smoke] [--seeds 0 1] [--partnet pm-val | ID ...] [--collision fast] [--cache .cache/coacd]
 
 Cases:
 - ``auc``: ROC AUC (rank formula) of the simulation confidence, ground-truth joints of the
-  procedural library (every category x seed) vs their corruptions (axis rotated 90 degrees,
-  origin on the wrong edge, range sign flipped, prismatic made revolute); per corruption too;
-  and on PartNet-Mobility objects (``funart.datasets.partnet_mobility``) when ../shared exists.
+  procedural library (every category x seed) vs their corruptions
+  (``funart.sim_check.calibration.CORRUPTIONS``); per corruption too; and on the held-out
+  PartNet-Mobility objects (pm-val, ``funart.eval.splits.PM_HELDOUT_IDS``) when ../shared exists.
+  ``gt_pass_rate@0.5``: the share of GT joints scored >= 0.5 (one minus the GT false-alarm rate).
 - ``sweep_joint``: seconds per ground-truth joint (main sweep; and the whole check).
 - ``sample_mujoco`` / ``sample_fcl``: seconds per sample of the same sweep values with
   mj_kinematics + mj_collision (contacts within the probe) vs trimesh's CollisionManager
@@ -117,17 +118,15 @@ def library_objects(args):
     return [generate_object(c, s, name=f"{c}_{s}") for c in cats for s in seeds]
 
 
-PARTNET_IDS = ("100189", "46408", "45963", "11709", "7119")
-"""Small PartNet-Mobility objects (few faces: CoACD finishes on them) of five kinds: a box with a
-lid, two storage units, a fridge, a microwave."""
-
-
 def partnet_objects(ids) -> list:
+    """PartNet-Mobility objects by id ("pm-val": the held-out ``PM_HELDOUT_IDS``); none without ../shared."""
     from funart.datasets.partnet_mobility import load_partnet_mobility
+    from funart.eval.splits import PARTNET_DIR, PM_HELDOUT_IDS
 
-    root = REPO.parent / "shared" / "data" / "partnet-mobility"
+    root = PARTNET_DIR
     if not ids or not (root / "INDEX.tsv").is_file():
         return []
+    ids = [j for i in ids for j in (PM_HELDOUT_IDS if i == "pm-val" else [i])]
     out = []
     for i in ids:
         try:
@@ -181,7 +180,8 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
     from funart.export.collision import decompose_scene
     from funart.scene import SceneGraph
     from funart.sim_check.calibration import joint_cases
-    from funart.sim_check.runner import _ScenePart, build_sim, check_joint
+    from funart.sim_check.parts import MujocoPart
+    from funart.sim_check.runner import build_sim, check_joint
 
     cases, decomp, fcl_rows = [], [], []
     for obj in objects:
@@ -206,10 +206,10 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
                 if len(fcl_rows) >= fcl_max:
                     break
                 sweep = check_joint(sim, obj, part, config)
-                sp = _ScenePart(sim, obj, part, config)
+                sign = MujocoPart(sim, obj, part, config.sweep).sign
                 values = sweep.values
-                t_mj, c_mj = mujoco_samples(sim, obj.name, part.name, values, sp.sign, config.sweep)
-                t_mj0, c_mj0 = mujoco_samples(sim0, obj.name, part.name, values, sp.sign, cfg0)
+                t_mj, c_mj = mujoco_samples(sim, obj.name, part.name, values, sign, config.sweep)
+                t_mj0, c_mj0 = mujoco_samples(sim0, obj.name, part.name, values, sign, cfg0)
                 t_fcl, c_fcl = fcl_sweep(obj, coll, part.name, values, with_distance=True)
                 t_fcl0, _ = fcl_sweep(obj, coll, part.name, values, with_distance=False)
                 fcl_rows.append({"object": obj.name, "part": part.name, "n_samples": int(len(values)), "ngeom": int(sim.model.ngeom),
@@ -252,9 +252,11 @@ def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dic
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--smoke", action="store_true", help="one category, one seed, fast CoACD settings, a 2-object scene, no PartNet")
-    p.add_argument("--seeds", type=int, nargs="+", default=[0, 1])
+    p.add_argument("--seeds", type=int, nargs="*", default=[0, 1], help="procgen seeds per category (none: skip the procedural library)")
     p.add_argument("--categories", nargs="+", default=None)
-    p.add_argument("--partnet", nargs="*", default=list(PARTNET_IDS), help="PartNet-Mobility object ids (none: skip)")
+    p.add_argument("--partnet", nargs="*", default=["pm-val"], help="PartNet-Mobility object ids, 'pm-val' for the held-out set (default; none: skip)")
+    p.add_argument("--collision", choices=("default", "fast"), default=None,
+                   help="CoACD settings: CollisionConfig(timeout_s=900) or FAST_CONFIG (default: fast with --smoke)")
     p.add_argument("--scenes", type=int, nargs="*", default=[0, 2, 6], help="procgen scene seeds (5 objects each) for the per-scene timing")
     p.add_argument("--scene-objects", type=int, default=5)
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
@@ -269,18 +271,19 @@ def main(argv=None) -> int:
     from funart.fsio import atomic_write_text
     from funart.sim_check.runner import CheckConfig
 
-    cc = FAST_CONFIG if args.smoke else CollisionConfig(timeout_s=900.0)  # CoACD is slow on a loaded machine; failures are not cached
+    fast = args.collision == "fast" or (args.collision is None and args.smoke)
+    cc = FAST_CONFIG if fast else CollisionConfig(timeout_s=900.0)  # CoACD is slow on a loaded machine
     config = CheckConfig(include_room=False)
     sha = git_sha()
     t_start = time.perf_counter()
 
-    objects = library_objects(args)
+    objects = library_objects(args) if args.seeds else []
     cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints)
     pm_objects = partnet_objects([] if args.smoke else args.partnet)
     pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0) if pm_objects else ([], [], [])
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
-    params = {"collision": "FAST_CONFIG" if args.smoke else "CollisionConfig()", "probe_m": config.sweep.probe_m,
+    params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig(timeout_s=900)", "probe_m": config.sweep.probe_m,
               "penetration_tol_m": config.sweep.penetration_tol_m, "max_step_m": config.sweep.max_step_m, "device": "cpu",
               "machine": platform.processor() or platform.machine()}
     records = []

@@ -12,29 +12,43 @@ from funart.sim_check.calibration import corrupt_joint, fit_fusion, joint_cases
 from funart.sim_check.confidence import roc_auc
 from funart.sim_check.runner import CheckConfig
 
-from helpers import DOOR_JOINT, DRAWER_JOINT, cabinet, door_boxes, drawer_boxes, scene_of
-
-import trimesh
+from helpers import DOOR_JOINT, DRAWER_JOINT, cabinet, scene_of
 
 
 def test_corruptions():
+    from funart.sim_check.calibration import CORRUPTIONS, perpendiculars
+    from funart.sim_check.plausibility import PartGeometry
+
     rng = np.random.default_rng(0)
-    door_mesh = trimesh.util.concatenate(door_boxes())
-    j = corrupt_joint(DOOR_JOINT, door_mesh, "axis_rot90", rng)
-    assert abs(np.dot(j.axis, DOOR_JOINT.axis)) < 1e-9 and j.origin == DOOR_JOINT.origin
-    j = corrupt_joint(DOOR_JOINT, door_mesh, "origin_wrong_edge", rng)
-    c = door_mesh.bounds.mean(0)
-    assert j.origin[0] == pytest.approx(2 * c[0] - DOOR_JOINT.origin[0]) and j.origin[2] == pytest.approx(DOOR_JOINT.origin[2])
-    j = corrupt_joint(DOOR_JOINT, door_mesh, "range_flipped", rng)
-    assert j.limits == (-math.pi / 2, 0.0)
-    assert corrupt_joint(DOOR_JOINT, door_mesh, "prismatic_to_revolute", rng) is None
-    drawer_mesh = trimesh.util.concatenate(drawer_boxes())
-    j = corrupt_joint(DRAWER_JOINT, drawer_mesh, "prismatic_to_revolute", rng)
+    obj, _ = cabinet()
+    door, drawer = PartGeometry.of(obj, "door"), PartGeometry.of(obj, "drawer")
+    a = corrupt_joint(DOOR_JOINT, door, "axis_rot90_a", rng)
+    b = corrupt_joint(DOOR_JOINT, door, "axis_rot90_b", rng)
+    assert abs(np.dot(a.axis, DOOR_JOINT.axis)) < 1e-9 and abs(np.dot(b.axis, DOOR_JOINT.axis)) < 1e-9 and abs(np.dot(a.axis, b.axis)) < 1e-9
+    assert a.origin == DOOR_JOINT.origin and set(map(tuple, perpendiculars(np.array([0.0, 0.0, -1.0])))) == {(1.0, 0.0, 0.0), (0.0, 1.0, 0.0)}
+    j = corrupt_joint(DOOR_JOINT, door, "origin_wrong_edge", rng)
+    c = 0.5 * (door.part.min(0) + door.part.max(0))
+    assert j.origin[0] == pytest.approx(2 * c[0] - DOOR_JOINT.origin[0], abs=1e-3) and j.origin[2] == pytest.approx(DOOR_JOINT.origin[2])
+    j = corrupt_joint(DOOR_JOINT, door, "origin_shifted", rng)
+    assert j.origin[2] == pytest.approx(DOOR_JOINT.origin[2]) and 0.1 < np.linalg.norm(np.subtract(j.origin, DOOR_JOINT.origin)) < 0.4
+    assert corrupt_joint(DOOR_JOINT, door, "range_reversed", rng).limits == (-math.pi / 2, 0.0)
+    assert corrupt_joint(DOOR_JOINT, door, "range_beyond", rng).limits == pytest.approx((0.0, 1.9 * math.pi))
+    assert corrupt_joint(DRAWER_JOINT, drawer, "range_beyond", rng).upper == pytest.approx(0.35 + np.ptp(drawer.part[:, 1]))
+    j = corrupt_joint(DOOR_JOINT, door, "revolute_to_prismatic_axis", rng)
+    assert j.type == "prismatic" and j.axis == pytest.approx((0.0, 0.0, -1.0)) and j.upper == pytest.approx(0.3 * np.ptp(door.part[:, 2]))
+    j = corrupt_joint(DOOR_JOINT, door, "revolute_to_prismatic_normal", rng)
+    assert j.type == "prismatic" and j.axis == pytest.approx(tuple(door.normal)) and door.normal[1] == pytest.approx(-1.0)
+    assert corrupt_joint(DOOR_JOINT, door, "prismatic_to_revolute", rng) is None
+    j = corrupt_joint(DRAWER_JOINT, drawer, "prismatic_to_revolute", rng)
     assert j.type == "revolute" and j.axis == DRAWER_JOINT.axis and j.limits == (0.0, math.pi / 2)
-    assert corrupt_joint(DRAWER_JOINT, drawer_mesh, "origin_wrong_edge", rng) is None
-    assert corrupt_joint(Joint("continuous"), None, "range_flipped", rng) is None
+    j = corrupt_joint(DRAWER_JOINT, drawer, "prismatic_to_hinge", rng)
+    assert j.type == "revolute" and abs(j.axis[2]) == 1.0 and j.origin[1] == pytest.approx(drawer.part[:, 1].min(), abs=1e-3)
+    assert corrupt_joint(DRAWER_JOINT, drawer, "origin_wrong_edge", rng) is None
+    assert corrupt_joint(Joint("continuous"), None, "range_reversed", rng) is None
+    # without geometry only the corruptions that need none apply
+    assert [k for k in CORRUPTIONS if corrupt_joint(DOOR_JOINT, None, k, rng) is not None] == ["axis_rot90_a", "axis_rot90_b", "range_reversed", "range_beyond"]
     with pytest.raises(Exception, match="unknown corruption"):
-        corrupt_joint(DOOR_JOINT, door_mesh, "teleport", rng)
+        corrupt_joint(DOOR_JOINT, door, "teleport", rng)
 
 
 def test_correct_joints_outscore_corrupted_ones():
@@ -43,10 +57,14 @@ def test_correct_joints_outscore_corrupted_ones():
     cases = joint_cases(obj, coll, CheckConfig(include_room=False))
     variants = {(c.part, c.variant) for c in cases}
     assert ("door", "gt") in variants and ("drawer", "prismatic_to_revolute") in variants
-    assert len(cases) == 2 + 3 + 3  # door: 3 corruptions apply, drawer: 3
+    assert len(cases) == 2 + 8 + 6  # door: 8 corruptions apply, drawer: 6
     gt = [c.confidence for c in cases if c.label == 1]
     bad = [c.confidence for c in cases if c.label == 0]
-    assert min(gt) > 0.9 and max(bad) < 0.5  # the door spinning in its own plane is free: only axis_far_from_part catches it
+    assert min(gt) > 0.9 and max(bad) < 0.5
+    by = {(c.part, c.variant): c for c in cases}
+    # touch nothing: the door sliding along its hinge, the door spinning in its own plane
+    assert {"does_not_clear_opening", "against_prior"} <= set(by["door", "revolute_to_prismatic_axis"].flags)
+    assert "against_prior" in by["door", "axis_rot90_b"].flags
     assert roc_auc([c.confidence for c in cases], [c.label for c in cases]) == 1.0
     model = fit_fusion(cases)
     assert model.b > 0 and model.info["n"] == len(cases)
@@ -80,7 +98,7 @@ def test_prediction_cases_are_labelled_by_the_protocol_and_fit_the_two_feature_f
             pred = oracle_prediction(gt, ov, transfer_labels(ov, gt, 2 * ov.voxel_size_m))
             parts = [replace(p, scores=Scores(predictor=self.score)) for p in pred.parts]
             if self.turn:
-                parts = [replace(p, joint=corrupt_joint(p.joint, None, "axis_rot90", rng)) for p in parts]
+                parts = [replace(p, joint=corrupt_joint(p.joint, None, "axis_rot90_a", rng)) for p in parts]
             return replace(pred, parts=parts)
 
     right = prediction_cases([gt], Oracle(0.8), resolution=32, collision_config=FAST_CONFIG)
