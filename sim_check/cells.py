@@ -14,7 +14,8 @@ edge past its frame) keeps the centres a cell apart and never overlaps. A sample
 at least ``max(min_cells, min_fraction * M)`` of the M moving cells overlap: predicted masks are
 ragged by a cell or two along the seam, and a few stray cells of the parent in the part's path
 are mask noise, not an obstacle. Cells within the hinge zone of a revolute axis are left out
-(the hinge line touches its parent). Penetration of a colliding sample is the depth reached by
+(the hinge line touches its parent), and so is the seam: cells of other bodies inside the
+part's rest box that touch it (interface cells labelled either body). Penetration of a colliding sample is the depth reached by
 that many cells (at most one cell, ``h``).
 
 Observed vs unobserved space: O-Voxels only hold surfaces that were seen. With an ``unknown``
@@ -59,6 +60,9 @@ class CellConfig:
     max_step_m: float = 0.02
     batch_points: int = 400_000
     """moving points evaluated per array operation"""
+    seam: bool = True
+    """leave the seam out of the obstacles: other bodies' cells inside the part's rest box that
+    touch it (``CellProbe._clear_seam``)"""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.overlap <= 0.5:
@@ -223,6 +227,7 @@ class CellProbe:
             self.static = self.static.copy()
             f = np.rint((self.moving_points - co.origin) / co.h).astype(np.int64)
             self.static[f[:, 0], f[:, 1], f[:, 2]] = -1
+        self.seam_cells = self._clear_seam() if world.config.seam else 0
         parent = joint.parent
         self.partner_class = np.array([_PARENT if b == parent else _SIBLING for b in co.body_names], dtype=np.int64)
         self.axis = joint.axis_array / np.linalg.norm(joint.axis_array)
@@ -248,6 +253,28 @@ class CellProbe:
         self._room_code = len(self._labels)
         self._labels.append("room")
         self._classes.append(_ROOM)
+
+    def _clear_seam(self) -> int:
+        """Drop the seam from the obstacles: cells of other bodies inside the moving part's rest
+        box that touch its cells (26-neighbours). Along the interface a cell holds surface of
+        both bodies and is labelled one of them at random (a door's top row given to the panel
+        above it); such cells are in the part's own path from the first step. Cells outside
+        the part's box (the frame around a door, the carcass behind a drawer) stay obstacles."""
+        from scipy import ndimage
+
+        ijk = np.rint((self.moving_points - self.co.origin) / self.co.h).astype(np.int64)
+        lo, hi = ijk.min(0), ijk.max(0) + 1
+        box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi))
+        own = np.zeros(tuple(int(x) for x in hi - lo), dtype=bool)
+        own[tuple((ijk - lo).T)] = True
+        touching = ndimage.binary_dilation(own, structure=np.ones((3, 3, 3), dtype=bool)) & ~own
+        sub = self.static[box]
+        seam = touching & (sub >= 0)
+        if not seam.any():
+            return 0
+        self.static = self.static.copy()
+        self.static[box][seam] = -1
+        return int(seam.sum())
 
     # -- the JointProbe interface ------------------------------------------------------------
     def reach(self) -> float:

@@ -72,6 +72,8 @@ class CellPart:
         co = self.world.objects[self.obj.name]
         probe = CellProbe(self.world, co, self.part.name, self.config, joint=joint)
         js = sweep_probe(probe, lower, upper, self.config, joint.type)
+        if probe.seam_cells:
+            js.notes["seam_cells"] = probe.seam_cells
         if probe.rest_overlap:
             js.notes["rest_overlap_cells"] = dict(probe.rest_overlap)
             js.notes["rest_overlap_fraction"] = sum(probe.rest_overlap.values()) / len(probe.moving_points)

@@ -87,6 +87,28 @@ def test_two_parts_claiming_the_same_cells_penetrate_at_rest(oracle):
     assert "penetrating_at_rest" in js.flags and js.notes["rest_overlap_fraction"] > 0.4
 
 
+def test_the_seam_is_not_an_obstacle(oracle):
+    """The front layer of a door's top rows labelled base (interface cells given to the wrong
+    body) blocks the door unless the seam is left out; the frame around it still counts."""
+    from funart.sim_check.cells import CellConfig
+
+    pred, voxels = oracle
+    door = pred.parts[0]
+    mask, h = door.grounding.mask, voxels[pred.name].voxel_size_m
+    c = voxels[pred.name].centres[mask]
+    given_away = (c[:, 2] > c[:, 2].max() - 3.5 * h) & (c[:, 1] < c[:, 1].min() + 0.5 * h)
+    assert 20 < given_away.sum() < 0.2 * len(mask)
+    noisy = replace(pred, parts=[replace(door, grounding=replace(door.grounding, mask=mask[~given_away]))] + pred.parts[1:])
+    scene = SceneGraph("s", [noisy])
+    js = check_scene(scene, None, CFG, voxels=voxels).joint(pred.name, door.name)
+    assert js.flags == () and js.notes["seam_cells"] >= given_away.sum()
+    off = check_scene(scene, None, replace(CFG, cells=CellConfig(seam=False)), voxels=voxels).joint(pred.name, door.name)
+    assert "collides_in_range" in off.flags and off.confidence < 0.5 and "seam_cells" not in off.notes
+    # the seam does not free a wrong joint: the same door opening into the carcass is still blocked
+    wrong = replace(noisy, parts=[replace(noisy.parts[0], joint=noisy.parts[0].joint.with_limits(-door.joint.upper, 0.0))] + noisy.parts[1:])
+    assert check_scene(SceneGraph("s", [wrong]), None, CFG, voxels=voxels).joint(pred.name, door.name).confidence < 0.5
+
+
 def test_unobserved_space_is_reported_not_judged(oracle):
     pred, voxels = oracle
     scene = SceneGraph("s", [pred])
