@@ -1,7 +1,7 @@
 """Benchmark of funart.sim_check: does the simulation confidence separate correct from corrupted
 joints, how long do sweeps take, and how does MuJoCo compare with trimesh/FCL on the same sweep.
 
-    .venv/bin/python benchmarks/bench_sim_check.py [--smoke] [--seeds 0 1] [--partnet pm-val | ID ...] [--collision fast] [--cache .cache/coacd]
+    .venv/bin/python benchmarks/bench_sim_check.py [--smoke] [--seeds 0 1] [--partnet pm-val | ID ...] [--collision fast] [--engine cells [--resolution 64]] [--cache .cache/coacd]
 
 Cases:
 - ``auc``: ROC AUC (rank formula) of the simulation confidence, ground-truth joints of the
@@ -9,6 +9,9 @@ Cases:
   (``funart.sim_check.calibration.CORRUPTIONS``); per corruption too; and on the held-out
   PartNet-Mobility objects (pm-val, ``funart.eval.splits.PM_HELDOUT_IDS``) when ../shared exists.
   ``gt_pass_rate@0.5``: the share of GT joints scored >= 0.5 (one minus the GT false-alarm rate).
+  ``--engine cells``: the same cases with each GT part as its O-Voxel mask (the GT object's
+  O-Voxel at ``--resolution``, ``funart.baselines.oracle``), swept on the cells as predicted
+  parts are (``funart.sim_check.cells``); no CoACD.
 - ``sweep_joint``: seconds per ground-truth joint (main sweep; and the whole check).
 - ``sample_mujoco`` / ``sample_fcl``: seconds per sample of the same sweep values with
   mj_kinematics + mj_collision (contacts within the probe) vs trimesh's CollisionManager
@@ -176,7 +179,21 @@ def collision_call_times(sim, repeats: int = 300) -> tuple[float, float]:
     return raw, (time.perf_counter() - t0) / repeats
 
 
-def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: int):
+def oracle_cells(gt, resolution: int):
+    """(the GT object with each part as its O-Voxel mask and the GT joints, its ObjectVoxels):
+    the form in which predicted parts are judged (cell sweeps)."""
+    from funart.baselines.oracle import oracle_prediction
+    from funart.eval.convert import gt_object_ovoxel
+    from funart.export.voxels import ObjectVoxels
+    from funart.ovoxel import transfer_labels
+
+    ov = gt_object_ovoxel(gt, resolution)
+    return oracle_prediction(gt, ov, transfer_labels(ov, gt, 2 * ov.voxel_size_m)), ObjectVoxels.from_ovoxel(ov)
+
+
+def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: int, cells_resolution: int | None = None):
+    """GT vs corrupted cases of ``objects``: on CoACD hulls in MuJoCo, or (``cells_resolution``)
+    on the cells of each object's GT O-Voxel at that resolution."""
     from funart.export.collision import decompose_scene
     from funart.scene import SceneGraph
     from funart.sim_check.calibration import joint_cases
@@ -186,14 +203,19 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
     cases, decomp, fcl_rows = [], [], []
     for obj in objects:
         t0 = time.perf_counter()
-        coll = decompose_scene(SceneGraph(obj.name, [obj]), collision_config, cache_dir=cache, progress=False)
-        decomp.append(time.perf_counter() - t0)
-        cs = joint_cases(obj, coll, config)
+        if cells_resolution:
+            oracle, voxels = oracle_cells(obj, cells_resolution)
+            decomp.append(time.perf_counter() - t0)
+            cs = joint_cases(oracle, None, config, voxels=voxels)
+        else:
+            coll = decompose_scene(SceneGraph(obj.name, [obj]), collision_config, cache_dir=cache, progress=False)
+            decomp.append(time.perf_counter() - t0)
+            cs = joint_cases(obj, coll, config)
         cases.extend(cs)
         low = [f"{c.part}:{c.confidence:.2f}{list(c.flags)}" for c in cs if c.variant == "gt" and c.confidence < 0.5]
         high = [f"{c.part}/{c.variant}:{c.confidence:.2f}" for c in cs if c.variant != "gt" and c.confidence >= 0.5]
-        log.info("%s: %d cases, decomposition %.1f s; low GT %s; high corrupted %s", obj.name, len(cs), decomp[-1], low, high)
-        if len(fcl_rows) < fcl_max:
+        log.info("%s: %d cases, geometry %.1f s; low GT %s; high corrupted %s", obj.name, len(cs), decomp[-1], low, high)
+        if len(fcl_rows) < fcl_max and not cells_resolution:
             from dataclasses import replace
 
             from funart.sim_check.model import SimModel
@@ -259,6 +281,9 @@ def main(argv=None) -> int:
                    help="CoACD settings: CollisionConfig(timeout_s=900) or FAST_CONFIG (default: fast with --smoke)")
     p.add_argument("--scenes", type=int, nargs="*", default=[0, 2, 6], help="procgen scene seeds (5 objects each) for the per-scene timing")
     p.add_argument("--scene-objects", type=int, default=5)
+    p.add_argument("--engine", choices=("mujoco", "cells"), default="mujoco",
+                   help="mujoco: CoACD hulls of the GT meshes; cells: the GT parts as O-Voxel masks at --resolution, swept on their cells")
+    p.add_argument("--resolution", type=int, default=64, help="--engine cells: O-Voxel resolution")
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
     p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sim_check.json")
@@ -278,14 +303,17 @@ def main(argv=None) -> int:
     t_start = time.perf_counter()
 
     objects = library_objects(args) if args.seeds else []
-    cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints)
+    cells = args.resolution if args.engine == "cells" else None
+    cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints, cells)
     pm_objects = partnet_objects([] if args.smoke else args.partnet)
-    pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0) if pm_objects else ([], [], [])
+    pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0, cells) if pm_objects else ([], [], [])
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
     params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig(timeout_s=900)", "probe_m": config.sweep.probe_m,
               "penetration_tol_m": config.sweep.penetration_tol_m, "max_step_m": config.sweep.max_step_m, "device": "cpu",
-              "machine": platform.processor() or platform.machine()}
+              "machine": platform.processor() or platform.machine(), "engine": args.engine}
+    if cells:
+        params.update(collision="none (cells)", resolution=cells)
     records = []
 
     def rec(name, extra, **kw):
@@ -299,7 +327,7 @@ def main(argv=None) -> int:
         name = r.pop("name")
         value = r.pop("value")
         rec(name, {"objects": len(pm_objects)}, median=value, p90=value, **r)
-    gt = [c for c in cases if c.variant == "gt"]
+    gt = [c for c in cases + pm_cases if c.variant == "gt"]
     s = stats(c.seconds for c in gt)
     rec("sweep_joint_s", {"joints": len(gt)}, median=s["median"], p90=s["p90"], mean=s.get("mean"))
     s = stats(c.check_seconds for c in gt)
@@ -324,8 +352,10 @@ def main(argv=None) -> int:
         rec("fcl_mujoco_agreement", {**n, "note": "fraction of samples where both say collided / free"},
             median=float(np.median([r["agreement"] for r in fcl_rows])), p90=None,
             mean=float(np.mean([r["agreement"] for r in fcl_rows])))
-    s = stats(decomp)
-    rec("coacd_object_s", {"objects": len(objects), "note": "cached after the first run"}, median=s["median"], p90=s["p90"])
+    s = stats(decomp + pm_decomp)
+    rec("geometry_object_s", {"objects": len(objects) + len(pm_objects),
+                              "note": "GT O-Voxel + oracle masks" if cells else "CoACD decomposition, cached after the first run"},
+        median=s["median"], p90=s["p90"])
     for i, sc in enumerate(scenes):
         rec("scene_check_s", {"scene_seed": args.scenes[i], "n_objects": sc["n_objects"], "n_joints": sc["n_joints"], "ngeom": sc["ngeom"]},
             median=sc["total_s"], p90=sc["total_s"], **{k: sc[k] for k in ("build_s", "compile_s", "sweep_s", "decomposition_s")})

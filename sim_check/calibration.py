@@ -204,12 +204,6 @@ def _case(obj: ArticulatedObject, part: Part, variant: str, sweep, check_seconds
     )
 
 
-def _timed_check(sim, obj, part, config, geometry=None, prior=None):
-    t0 = time.perf_counter()
-    sweep = check_joint(sim, obj, part, config, geometry=geometry, prior=prior)
-    return sweep, time.perf_counter() - t0
-
-
 def joint_cases(
     obj: ArticulatedObject,
     collision,
@@ -217,32 +211,52 @@ def joint_cases(
     corruptions: Sequence[str] = CORRUPTIONS,
     seed: int = 0,
     on_case: Callable[[Case], None] | None = None,
+    voxels=None,
 ) -> list[Case]:
     """Sweep every movable ground-truth joint of ``obj`` and each applicable corruption of it.
 
-    collision: the object's SceneCollision (ground-truth hulls). One MuJoCo model per variant
-    (the joint lives in the model); the object is checked alone (no room).
+    collision: the object's SceneCollision (ground-truth hulls): one MuJoCo model per variant
+    (the joint lives in the model). voxels: instead, the ``ObjectVoxels`` of an object whose
+    parts are O-Voxel masks (collision None): every variant is swept on the same cells
+    (``cells.CellWorld``). The object is checked alone (no room).
     """
     from funart.sim_check.plausibility import PartGeometry
     from funart.sim_check.priors import load_prior
+    from funart.sim_check.runner import build_world
 
     rng = np.random.default_rng([seed, 7])
     cases: list[Case] = []
     scene = SceneGraph(obj.name, [obj])
-    sim, _ = build_sim(scene, collision, config)
+    cells = None
+    if voxels is not None:
+        config = replace(config, engine="cells")
+        sim, _ = build_world(scene, None, config, voxels={obj.name: voxels})
+        cells = sim.objects[obj.name]
+    else:
+        sim, _ = build_sim(scene, collision, config)
     prior, points = load_prior(), {}
+
+    def judge(world, o, part, joint, geometry):
+        t0 = time.perf_counter()
+        sweep = check_joint(world, o, part, config, joint=joint, geometry=geometry, prior=prior)
+        return sweep, time.perf_counter() - t0
+
     for part in obj.movable_parts:
-        geometry = PartGeometry.of(obj, part.name, points=points)
-        cases.append(_case(obj, part, "gt", *_timed_check(sim, obj, part, config, geometry, prior)))
+        geometry = PartGeometry.of(obj, part.name, cells, points=points)
+        cases.append(_case(obj, part, "gt", *judge(sim, obj, part, None, geometry)))
         if on_case:
             on_case(cases[-1])
         for kind in corruptions:
             bad = corrupt_joint(part.joint, geometry, kind, rng)
             if bad is None:
                 continue
-            obj_bad = _with_joint(obj, part.name, bad)
-            sim_bad, _ = build_sim(SceneGraph(obj.name, [obj_bad]), collision, config)
-            cases.append(_case(obj, part, kind, *_timed_check(sim_bad, obj_bad, obj_bad.part(part.name), config, geometry, prior)))
+            if cells is not None:  # any joint sweeps on the same cells
+                sweep = judge(sim, obj, part, bad, geometry)
+            else:
+                obj_bad = _with_joint(obj, part.name, bad)
+                sim_bad, _ = build_sim(SceneGraph(obj.name, [obj_bad]), collision, config)
+                sweep = judge(sim_bad, obj_bad, obj_bad.part(part.name), None, geometry)
+            cases.append(_case(obj, part, kind, *sweep))
             if on_case:
                 on_case(cases[-1])
     return cases
