@@ -28,7 +28,7 @@ from funart.sim_check.sweep import JointSweep
 from funart.sim_check.verdict import CheckConfig, check_joint, joint_interval
 
 __all__ = ["CheckConfig", "ObjectReport", "SceneReport", "build_sim", "build_world", "check_joint", "check_object", "check_scene",
-           "joint_interval", "model_interval", "write_back"]
+           "joint_interval", "model_interval", "uses_cells", "write_back"]
 
 log = logging.getLogger(__name__)
 
@@ -180,11 +180,8 @@ def build_world(scene: SceneGraph, collision=None, config: CheckConfig = CheckCo
     of mask-only bodies with cells given and there are no obstacles; else the MuJoCo model."""
     from funart.sim_check.cells import CellWorld
 
-    engine = config.engine
-    if engine == "auto":
-        engine = "cells" if voxels and not obstacles and all(_cell_only(o, voxels) for o in scene.objects) else "mujoco"
     t0 = time.perf_counter()
-    if engine == "cells":
+    if uses_cells(scene, voxels, config, obstacles):
         if obstacles:
             raise SimCheckError("cell sweeps do not take obstacles; use engine 'mujoco' for plan checks with obstacles")
         world = CellWorld.build(scene, voxels or {}, config.cells, unknown)
@@ -192,6 +189,14 @@ def build_world(scene: SceneGraph, collision=None, config: CheckConfig = CheckCo
     if collision is None:
         raise SimCheckError("check_scene: the MuJoCo engine needs the scene's collision hulls (SceneCollision)")
     return build_sim(scene, collision, config, obstacles)
+
+
+def uses_cells(scene: SceneGraph, voxels, config: CheckConfig = CheckConfig(), obstacles: tuple[Obstacle, ...] = ()) -> bool:
+    """Whether ``build_world`` sweeps ``scene`` on cells: ``config.engine`` "cells", or "auto"
+    with the cells of every object given, every body mask-only and no obstacles."""
+    if config.engine != "auto":
+        return config.engine == "cells"
+    return bool(voxels) and not obstacles and all(_cell_only(o, voxels) for o in scene.objects)
 
 
 def _cell_only(obj: ArticulatedObject, voxels) -> bool:

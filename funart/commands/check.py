@@ -171,7 +171,8 @@ def run_check(args: argparse.Namespace) -> int:
     fusion = load_fusion(args.fusion)
     scene, voxels, obstacles = _inputs(args)
     checked_motions(scene, args.plan)  # before the sweeps
-    config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction)
+    config = CheckConfig(sweep=sweep, include_room=not args.no_room, resolve_direction=args.resolve_direction,
+                         engine="mujoco" if args.swept_volumes or args.plan else "auto")  # swept volumes and plans run in MuJoCo
     written = args.write_scene or args.clip_ranges or args.resolve_direction
     found = verify(scene, voxels=voxels, collision_config=_collision_config(args), cache_dir=args.cache, check=config, obstacles=obstacles,
                    fusion=fusion, write_back=written, clip_ranges=args.clip_ranges, score_ground_truth=args.score_ground_truth,

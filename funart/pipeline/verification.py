@@ -1,8 +1,9 @@
 """A scene (+ its collision parts) -> MuJoCo verdicts written back: the only way to verify.
 
 ``verify`` decomposes the bodies when no collision is given (mask-only parts of predicted
-objects from their O-Voxel cells, ``voxels``), builds the MuJoCo model through funart.export,
-sweeps every joint and writes the verdicts back into the scene (``sim_check.write_back``:
+objects from their O-Voxel cells, ``voxels``), builds the MuJoCo model through funart.export
+(or sweeps mask-only objects on their cells, ``funart.sim_check.cells``), sweeps every joint
+and writes the verdicts back into the scene (``sim_check.write_back``:
 scores, resolved directions, clipped ranges). ``funart run``, ``funart check``, the accuracy
 benchmark's ``--rescore-sim`` and the fusion fit on predictions all call it.
 ``attach_meshes`` gives mask-only bodies visible meshes for pictures and written scenes.
@@ -67,19 +68,24 @@ def verify(
     meshes: bool = False,
     progress: bool = False,
 ) -> Verification:
-    """Sweep every joint of ``scene`` in MuJoCo and (``write_back``) store the verdicts in it.
+    """Sweep every joint of ``scene`` and (``write_back``) store the verdicts in it.
 
+    The sweeps run in MuJoCo on the collision parts, or on the O-Voxel cells when every object
+    is mask-only with its ``voxels`` given (``sim_check.runner.uses_cells``; ``check.engine``
+    chooses otherwise); the collision parts are then only decomposed for ``meshes``.
     collision: the scene's ``SceneCollision``; None: decompose here (``collision_config``,
     default ``CollisionConfig()``; ``cache_dir`` for CoACD; ``voxels``: object name ->
     ``ObjectVoxels`` for mask-only bodies). check: the ``CheckConfig`` (default: directions of
     predicted joints resolved). fusion: the ``FusionModel`` (default the shipped one).
     meshes: attach the voxel meshes of mask-only bodies (``attach_meshes``) before the check.
     """
-    from funart.sim_check.runner import CheckConfig, build_sim, check_scene
+    from funart.sim_check.runner import CheckConfig, build_world, check_scene, uses_cells
     from funart.sim_check.runner import write_back as store
 
     timings: dict[str, float] = {}
-    if collision is None:
+    check = check or CheckConfig(resolve_direction=True)
+    cells = uses_cells(scene, voxels, check, tuple(obstacles))
+    if collision is None and (meshes or not cells):
         from funart.export.collision import CollisionConfig, decompose_scene
 
         t0 = time.perf_counter()
@@ -87,8 +93,7 @@ def verify(
         timings["collision_s"] = time.perf_counter() - t0
     if meshes:
         attach_meshes(scene, collision)
-    check = check or CheckConfig(resolve_direction=True)
-    sim, build = build_sim(scene, collision, check, tuple(obstacles))
+    sim, build = build_world(scene, collision, check, tuple(obstacles), voxels=voxels)
     report = check_scene(scene, collision, check, sim=sim, progress=progress)
     report.timings.update(build, **timings)
     changes = store(scene, report, fusion, clip_ranges=clip_ranges, score_ground_truth=score_ground_truth) if write_back else []
