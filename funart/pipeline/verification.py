@@ -91,10 +91,12 @@ def verify(
         t0 = time.perf_counter()
         collision = decompose_scene(scene, collision_config or CollisionConfig(), cache_dir=cache_dir, progress=progress, voxels=voxels)
         timings["collision_s"] = time.perf_counter() - t0
-    if meshes:
+    if meshes and not cells:
         attach_meshes(scene, collision)
     sim, build = build_world(scene, collision, check, tuple(obstacles), voxels=voxels)
     report = check_scene(scene, collision, check, sim=sim, progress=progress)
+    if meshes and cells:  # after the cell world is built: cell sweeps take mask-only bodies
+        attach_meshes(scene, collision)
     report.timings.update(build, **timings)
     changes = store(scene, report, fusion, clip_ranges=clip_ranges, score_ground_truth=score_ground_truth) if write_back else []
     return Verification(report, collision, sim, changes)

@@ -67,8 +67,12 @@ def test_verify_sweeps_and_writes_back_only_when_asked(cabinet):
     scene = SceneGraph("s", [pred.obj])
     dry = verify(scene, voxels=voxels_of([pred]), collision_config=FAST_CONFIG, write_back=False)
     assert dry.changes == [] and len(dry.report.joints) == len(pred.obj.parts)
-    assert all(p.scores.simulation is None for p in pred.obj.parts) and "collision_s" in dry.report.timings
-    found = verify(scene, dry.collision, write_back=True, meshes=True)
-    assert found.collision is dry.collision and found.changes
+    # mask-only parts with their cells: swept on the cells, nothing decomposed
+    assert dry.report.model["engine"] == "cells" and dry.collision is None and "collision_s" not in dry.report.timings
+    assert all(p.scores.simulation is None for p in pred.obj.parts)
+    found = verify(scene, voxels=voxels_of([pred]), collision_config=FAST_CONFIG, write_back=True, meshes=True)
+    assert found.report.model["engine"] == "cells" and "collision_s" in found.report.timings and found.changes
     assert all(p.scores.simulation is not None and "sim_check" in p.extras for p in pred.obj.parts)
     assert all(p.mesh is not None for p in pred.obj.parts)  # attached from the cells for pictures / a written scene
+    hulls = verify(scene, found.collision, write_back=False)  # bodies with meshes: MuJoCo on the collision parts
+    assert hulls.report.model["engine"] == "mujoco" and hulls.collision is found.collision
