@@ -4,7 +4,8 @@ A predicted part that carries only a mask over its object's O-Voxel cells is a s
 side h on the object's lattice. Exported, those cubes become hundreds to thousands of MuJoCo
 boxes; sweeping them in MuJoCo costs seconds per joint. Here the same geometry is swept with
 array operations: at each joint value the moving cells' centres are moved by the joint and
-looked up in an occupancy grid of everything that does not move.
+looked up in an occupancy grid of everything that does not move (at most ``max_points`` moving
+cells, a fixed random sample of larger parts).
 
 Contact rule (the seam model): cells of different bodies are disjoint and touch at rest, so
 contact at rest is expected and never counts. A moving cell *overlaps* a static cell when its
@@ -60,6 +61,8 @@ class CellConfig:
     max_step_m: float = 0.02
     batch_points: int = 400_000
     """moving points evaluated per array operation"""
+    max_points: int = 4000
+    """moving cells swept per joint at most (a fixed random sample of larger parts)"""
     seam: bool = True
     """leave the seam out of the obstacles: other bodies' cells inside the part's rest box that
     touch it (``CellProbe._clear_seam``)"""
@@ -69,8 +72,8 @@ class CellConfig:
             raise SimCheckError(f"CellConfig.overlap: expected a fraction of a cell in (0, 0.5], got {self.overlap!r}")
         if not 0.0 < self.step_cells < 1.0:
             raise SimCheckError(f"CellConfig.step_cells: expected (0, 1) cells so that no cell is skipped, got {self.step_cells!r}")
-        if self.min_cells < 1 or not 0.0 <= self.min_fraction < 1.0 or self.max_step_m <= 0 or self.batch_points < 1:
-            raise SimCheckError("CellConfig: need min_cells >= 1, 0 <= min_fraction < 1, max_step_m > 0, batch_points >= 1")
+        if self.min_cells < 1 or not 0.0 <= self.min_fraction < 1.0 or self.max_step_m <= 0 or self.batch_points < 1 or self.max_points < 1:
+            raise SimCheckError("CellConfig: need min_cells >= 1, 0 <= min_fraction < 1, max_step_m > 0, batch_points >= 1, max_points >= 1")
 
 
 class CellObject:
@@ -108,16 +111,23 @@ class CellObject:
     @classmethod
     def from_voxels(cls, obj: ArticulatedObject, voxels, unknown: np.ndarray | None = None) -> "CellObject":
         """The cells of ``voxels`` (``funart.export.voxels.ObjectVoxels``) split into the object's
-        bodies as export does: each part its O-Voxel mask, the base every cell no part claims."""
-        from funart.export.collision import body_jobs
-
-        bodies = {}
-        for job in body_jobs(obj, voxels):
-            if job.mesh is not None:
-                raise SimCheckError(f"{obj.name}/{job.body}: has a mesh; cell sweeps need mask-only bodies (use the MuJoCo sweep)")
-            if job.mask is not None and len(job.mask):
-                voxels.select(job.mask, f"{obj.name}/{job.body}.mask")  # index check with a named error
-                bodies[job.body] = job.mask
+        bodies as export does: each part its O-Voxel mask (``grounding``, domain "ovoxel"), the
+        base every cell no part claims. A mesh attached to such a body for pictures
+        (``funart.pipeline.verification.attach_meshes``) is the surface of the same cells."""
+        bodies: dict[str, np.ndarray] = {}
+        for part in obj.parts:
+            g = part.grounding
+            if g is None or g.mask is None or g.mask_domain != "ovoxel":
+                if part.mesh is not None:
+                    raise SimCheckError(f"{obj.name}/{part.name}: has a mesh and no O-Voxel mask; cell sweeps need mask bodies (use the MuJoCo sweep)")
+                continue
+            if len(g.mask):
+                voxels.select(g.mask, f"{obj.name}/{part.name}.mask")  # index check with a named error
+                bodies[part.name] = np.asarray(g.mask, dtype=np.int64)
+        claimed = np.concatenate(list(bodies.values())) if bodies else np.zeros(0, np.int64)
+        rest = np.setdiff1d(np.arange(len(voxels.centres)), claimed)
+        if len(rest):
+            bodies[BASE] = rest
         return cls(obj, voxels.centres, voxels.voxel_size_m, bodies, unknown)
 
     def owner_grid(self, exclude: tuple[str, ...]) -> np.ndarray:
@@ -237,6 +247,9 @@ class CellProbe:
             r = point_line_distance(self.moving_points, self.anchor, self.axis)
             keep = r > min(sweep.hinge_zone_m, sweep.hinge_zone_rel * self.reach())
         self.points = self.moving_points[keep]
+        if len(self.points) > self.cells.max_points:  # a fixed sample: the overlap fraction, not the count, decides
+            pick = np.random.default_rng(0).choice(len(self.points), self.cells.max_points, replace=False)
+            self.points = self.points[np.sort(pick)]
         self.needed = max(self.cells.min_cells, int(math.ceil(self.cells.min_fraction * max(len(self.points), 1))))
         T_world_obj = co.obj.T_world_obj
         self._others = []  # (CellObject, T_other_obj) of objects whose box can meet this part's sweep

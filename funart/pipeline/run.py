@@ -173,7 +173,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                 elif collision is None or not any(o.parts for o in scene.objects):
                     rec.status, rec.detail = "skipped", "no movable parts to sweep"
                 else:
-                    sim_pictures, rec.detail = _check(scene, collision, config, tmp)
+                    sim_pictures, rec.detail = _check(scene, collision, config, tmp, preds)
             with stages.run("report"):
                 write_scene(scene, tmp)
                 write_previews(scene, tmp)
@@ -220,12 +220,14 @@ def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp:
     return collision, export_scene(scene, collision, tmp, atomic=False).ok
 
 
-def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path) -> tuple[dict[str, str], str]:
-    """``verify`` with directions resolved; the sweep report and pictures under sim/."""
-    from funart.pipeline.verification import verify
+def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path, preds: list) -> tuple[dict[str, str], str]:
+    """``verify`` with directions resolved, on the predicted parts' O-Voxel cells (the parts are
+    masks; their meshes are the cells' surfaces); the sweep report and pictures under sim/."""
+    from funart.pipeline.verification import verify, voxels_of
     from funart.sim_check.report import write_report
+    from funart.sim_check.runner import CheckConfig
 
-    found = verify(scene, collision, progress=config.progress)
+    found = verify(scene, collision, voxels=voxels_of(preds), check=CheckConfig(resolve_direction=True, engine="cells"), progress=config.progress)
     write_report(found.report, scene, tmp / "sim")
     pictures = {
         f"{js.object}/{js.part}": f"pictures/{js.object}__{js.part}.png"
