@@ -76,8 +76,24 @@ class CellPart:
             js.notes["seam_cells"] = probe.seam_cells
         if probe.rest_overlap:
             js.notes["rest_overlap_cells"] = dict(probe.rest_overlap)
-            js.notes["rest_overlap_fraction"] = sum(probe.rest_overlap.values()) / len(probe.moving_points)
+            kept = sum(n for body, n in probe.rest_overlap.items() if self.outranked_by(body))
+            js.notes["rest_overlap_fraction"] = kept / len(probe.moving_points)
         return js
+
+    def outranked_by(self, other: str) -> bool:
+        """Whether body ``other`` keeps the cells it and this part both claim: the more confident
+        prediction does (equal scores: the earlier part); against ground truth or unscored
+        parts the overlap always counts. Two predictions of one door: the duplicate penetrates,
+        not the door."""
+        mine = self.part.scores.predictor if self.part.scores is not None else None
+        names = [p.name for p in self.obj.parts]
+        if other not in names or mine is None:
+            return True
+        o = self.obj.part(other)
+        theirs = o.scores.predictor if o.scores is not None else None
+        if theirs is None or theirs != mine:
+            return theirs is None or theirs > mine
+        return names.index(other) < names.index(self.part.name)
 
     def rest_parent_distance(self, dmax: float) -> float | None:
         """Gap (m) between the part's cells and its parent's (0 when they touch)."""

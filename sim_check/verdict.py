@@ -60,8 +60,9 @@ class CheckConfig:
     prior_min: float = 0.02
     """a motion class less probable than this under the motion prior is 'against_prior'"""
     rest_overlap_fraction: float = 0.1
-    """cell sweeps: a part sharing more than this fraction of its cells with another body (two
-    predicted parts claiming one door) is 'penetrating_at_rest'"""
+    """cell sweeps: a part sharing more than this fraction of its cells with a more confident
+    predicted part (two predictions of one door: the duplicate) is 'penetrating_at_rest'
+    (``parts.CellPart.outranked_by``)"""
     spin_offset_rel: float = 0.25
     """a round part spinning about an axis farther than this fraction of its size from its
     centre is 'axis_off_centre'"""

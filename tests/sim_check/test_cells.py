@@ -85,6 +85,12 @@ def test_two_parts_claiming_the_same_cells_penetrate_at_rest(oracle):
     rep = check_scene(SceneGraph("s", [greedy]), None, CFG, voxels=voxels)
     js = rep.joint(pred.name, d1.name)
     assert "penetrating_at_rest" in js.flags and js.notes["rest_overlap_fraction"] > 0.4
+    # the cells both claim stay with the more confident part (equal scores: the earlier one)
+    first = rep.joint(pred.name, d0.name)
+    assert "penetrating_at_rest" not in first.flags and first.notes["rest_overlap_fraction"] == 0.0 and first.notes["rest_overlap_cells"]
+    surer = replace(greedy, parts=[replace(p, scores=Scores(predictor=0.9)) if p.name == d1.name else p for p in greedy.parts])
+    rep = check_scene(SceneGraph("s", [surer]), None, CFG, voxels=voxels)
+    assert "penetrating_at_rest" in rep.joint(pred.name, d0.name).flags and "penetrating_at_rest" not in rep.joint(pred.name, d1.name).flags
 
 
 def test_the_seam_is_not_an_obstacle(oracle):
