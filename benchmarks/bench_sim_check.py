@@ -13,6 +13,10 @@ Cases:
   O-Voxel at ``--resolution``, ``funart.baselines.oracle``), swept on the cells as predicted
   parts are (``funart.sim_check.cells``); no CoACD.
 - ``sweep_joint``: seconds per ground-truth joint (main sweep; and the whole check).
+- ``predicted_*`` (``--predictions R``): the shipped predictor's joints on the PartNet-Mobility
+  GT objects, swept as ``funart run`` sweeps them (cells, directions resolved) and labelled
+  true / false positive by the evaluator: TP / FP AUC of the simulation confidence, the share
+  of true positives flagged blocked or penetrating, sweep seconds per joint.
 - ``sample_mujoco`` / ``sample_fcl``: seconds per sample of the same sweep values with
   mj_kinematics + mj_collision (contacts within the probe) vs trimesh's CollisionManager
   (python-fcl) in_collision + min_distance over the same convex hulls; their ratio.
@@ -241,6 +245,43 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
     return cases, decomp, fcl_rows
 
 
+def prediction_records(cases, prefix: str) -> list[dict]:
+    """TP vs FP separation of the simulation confidence on predicted joints, false alarms on
+    the true positives, sweep time per joint (``funart.train.fusion.prediction_cases``)."""
+    from funart.sim_check.confidence import roc_auc
+
+    y = np.array([c.label for c in cases])
+    sim = np.array([c.confidence for c in cases])
+    pred = np.array([c.predictor for c in cases])
+    blocking = {"blocked_near_rest", "blocked_both_directions", "penetrating_at_rest"}
+    tp = [c for c in cases if c.label]
+    both = len(y) and 0 < y.sum() < len(y)
+    recs = [{"name": f"{prefix}tp_fp_auc_sim", "value": roc_auc(sim, y) if both else None, "n": len(cases), "n_tp": int(y.sum()),
+             "auc_predictor": roc_auc(pred, y) if both else None},
+            {"name": f"{prefix}tp_flagged_blocked_or_penetrating", "value": (sum(1 for c in tp if blocking & set(c.flags)) / len(tp)) if tp else None,
+             "n_tp": len(tp), "tp_sim_below_0.5": (sum(1 for c in tp if c.confidence < 0.5) / len(tp)) if tp else None}]
+    st = stats(c.seconds for c in cases)
+    recs.append({"name": f"{prefix}sweep_joint_s", "value": st["median"], "p90": st["p90"], "n": st["n"]})
+    return recs
+
+
+def run_predictions(objects, resolution: int):
+    """The shipped predictor's joints on GT objects (O-Voxel at ``resolution``), swept as
+    ``funart run`` sweeps them and labelled by the evaluator (+origin+axis, IoU 0.5)."""
+    from funart.pipeline.methods import DecoderMethod
+    from funart.train.fusion import prediction_cases
+
+    method = DecoderMethod.load(None, "native", None, "cpu", min_score=0.0)
+    cases = []
+    for obj in objects:
+        t0 = time.perf_counter()
+        cs = prediction_cases([obj], method, resolution=resolution)
+        cases.extend(cs)
+        log.info("%s: %d predicted joints, %d true positives, %.1f s; TP flags %s", obj.name, len(cs), sum(c.label for c in cs),
+                 time.perf_counter() - t0, [list(c.flags) for c in cs if c.label])
+    return cases
+
+
 def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dict:
     from funart.export.collision import decompose_scene
     from funart.procgen import generate_scene
@@ -284,6 +325,9 @@ def main(argv=None) -> int:
     p.add_argument("--engine", choices=("mujoco", "cells"), default="mujoco",
                    help="mujoco: CoACD hulls of the GT meshes; cells: the GT parts as O-Voxel masks at --resolution, swept on their cells")
     p.add_argument("--resolution", type=int, default=64, help="--engine cells: O-Voxel resolution")
+    p.add_argument("--predictions", type=int, default=None, metavar="R",
+                   help="also the shipped predictor's joints on the --partnet objects at O-Voxel resolution R (min score 0, "
+                        "as the accuracy benchmark): TP / FP AUC of the simulation confidence, TPs flagged blocked or penetrating")
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
     p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sim_check.json")
@@ -307,6 +351,7 @@ def main(argv=None) -> int:
     cases, decomp, fcl_rows = run_library(objects, cc, args.cache, config, "", 2 if args.smoke else args.fcl_joints, cells)
     pm_objects = partnet_objects([] if args.smoke else args.partnet)
     pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0, cells) if pm_objects else ([], [], [])
+    pred_cases = run_predictions(pm_objects, args.predictions) if args.predictions and pm_objects else []
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
     params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig(timeout_s=900)", "probe_m": config.sweep.probe_m,
@@ -327,6 +372,11 @@ def main(argv=None) -> int:
         name = r.pop("name")
         value = r.pop("value")
         rec(name, {"objects": len(pm_objects)}, median=value, p90=value, **r)
+    for r in prediction_records(pred_cases, "predicted_") if pred_cases else []:
+        name = r.pop("name")
+        value = r.pop("value")
+        rec(name, {"objects": len(pm_objects), "resolution": args.predictions, "setting": "gt-objects", "min_score": 0.0},
+            median=value, p90=r.pop("p90", value), **r)
     gt = [c for c in cases + pm_cases if c.variant == "gt"]
     s = stats(c.seconds for c in gt)
     rec("sweep_joint_s", {"joints": len(gt)}, median=s["median"], p90=s["p90"], mean=s.get("mean"))
@@ -365,7 +415,7 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, "".join(json.dumps(r) + "\n" for r in records))
     detail = args.out.with_suffix(".cases.json")
-    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
+    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases + pred_cases], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
 
     print(f"\nsim_check benchmark ({'smoke' if args.smoke else 'full'}), git {sha}, {time.perf_counter() - t_start:.0f} s total")
     print(f"{'case':38s} {'median':>12s} {'p90':>12s}  notes")
