@@ -196,7 +196,9 @@ def summary_markdown(report: SceneReport, pictures: dict[str, str]) -> str:
     lines.append(
         f"{len(report.objects)} objects, {len(joints)} joints swept, {n_flag} flagged; "
         f"mean confidence {_fmt(float(np.mean(confs)) if confs else None)}; "
-        f"sweep time {_fmt(report.timings.get('sweep_s'))} s; model {report.model.get('collision_geoms', '?')} collision geoms."
+        f"sweep time {_fmt(report.timings.get('sweep_s'))} s; "
+        + (f"swept on {report.model.get('cells', '?')} O-Voxel cells." if report.model.get("engine") == "cells"
+           else f"model {report.model.get('collision_geoms', '?')} collision geoms.")
     )
     lines += ["", "| joint | type | range | free range | free | first contact (up / down) | max pen. (mm) | flags | confidence |",
               "|---|---|---|---|---|---|---|---|---|"]

@@ -32,7 +32,7 @@ def oracle():
     return pred, {pred.name: ObjectVoxels.from_ovoxel(ov)}
 
 
-def test_right_joints_on_cells_are_free_where_cell_boxes_in_mujoco_block(oracle):
+def test_right_joints_on_cells_are_free_where_cell_boxes_in_mujoco_block(oracle, tmp_path):
     """The seam model: cells touching their parent at rest are expected; the same cells as
     MuJoCo boxes touch everywhere and block every joint next to rest."""
     from funart.export.collision import FAST_CONFIG, decompose_scene
@@ -44,6 +44,10 @@ def test_right_joints_on_cells_are_free_where_cell_boxes_in_mujoco_block(oracle)
     assert len(cells.joints) == len(pred.movable_parts) == 3
     for js in cells.joints:
         assert js.flags == () and js.confidence > 0.9 and js.free_fraction == 1.0, (js.part, js.flags)
+    from funart.sim_check.report import write_report
+
+    write_report(cells, scene, tmp_path, pictures=False)
+    assert f"swept on {cells.model['cells']} O-Voxel cells" in (tmp_path / "summary.md").read_text()
     boxes = check_scene(scene, decompose_scene(scene, FAST_CONFIG, progress=False, voxels=voxels), replace(CFG, engine="mujoco"))
     assert boxes.model["engine"] == "mujoco"
     assert all("blocked_near_rest" in js.flags for js in boxes.joints)
