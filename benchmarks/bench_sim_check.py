@@ -319,7 +319,7 @@ def main(argv=None) -> int:
     p.add_argument("--categories", nargs="+", default=None)
     p.add_argument("--partnet", nargs="*", default=["pm-val"], help="PartNet-Mobility object ids, 'pm-val' for the held-out set (default; none: skip)")
     p.add_argument("--collision", choices=("default", "fast"), default=None,
-                   help="CoACD settings: CollisionConfig(timeout_s=900) or FAST_CONFIG (default: fast with --smoke)")
+                   help="collision settings: CollisionConfig() or FAST_CONFIG (default: fast with --smoke)")
     p.add_argument("--scenes", type=int, nargs="*", default=[0, 2, 6], help="procgen scene seeds (5 objects each) for the per-scene timing")
     p.add_argument("--scene-objects", type=int, default=5)
     p.add_argument("--engine", choices=("mujoco", "cells"), default="mujoco",
@@ -341,7 +341,7 @@ def main(argv=None) -> int:
     from funart.sim_check.runner import CheckConfig
 
     fast = args.collision == "fast" or (args.collision is None and args.smoke)
-    cc = FAST_CONFIG if fast else CollisionConfig(timeout_s=900.0)  # CoACD is slow on a loaded machine
+    cc = FAST_CONFIG if fast else CollisionConfig()
     config = CheckConfig(include_room=False)
     sha = git_sha()
     t_start = time.perf_counter()
@@ -354,7 +354,7 @@ def main(argv=None) -> int:
     pred_cases = run_predictions(pm_objects, args.predictions) if args.predictions and pm_objects else []
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
-    params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig(timeout_s=900)", "probe_m": config.sweep.probe_m,
+    params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig()", "probe_m": config.sweep.probe_m,
               "penetration_tol_m": config.sweep.penetration_tol_m, "max_step_m": config.sweep.max_step_m, "device": "cpu",
               "machine": platform.processor() or platform.machine(), "engine": args.engine}
     if cells:
