@@ -12,13 +12,19 @@ the front's normal), so the same converter and evaluator score it.
 
 Steps, all on face maps (grid units, 1 = one cell), one module each:
 
+0. ``frame``: surfaces not known to be meshes (scanned objects reach the rules world-aligned,
+   at any yaw, their backs unobserved) are first turned upright-front-facing, and the faces
+   looking at an unobserved side dropped; every result is mapped back to the O-Voxel's frame.
+
 1. ``facemap``: for every candidate front (the horizontal axis directions; objects stand upright
    and are axis-aligned in their frame, and reconstructed ones are world-aligned) the object seen
    orthographically as 2D images; ``predict.analyse`` runs steps 2-5 on each and keeps the face
    whose rules score highest.
 2. ``panels``: planar segments of the face (the candidate fronts).
 3. ``handles``: handles / knobs (FIEs) inside a panel, protruding or recessed.
-4. ``decide``: the rule per panel (door, drawer, flap, sliding pair, or nothing) and per face.
+4. ``decide``: the rule per panel (door, drawer, flap, sliding pair, or nothing) and per face;
+   on fused surfaces, whose panels often span several doors, also the panels' halves as
+   lower-scored alternatives.
 5. ``lids``: a boundary line near the top that continues round a side face.
 
 Then ``masks`` cuts each part's and handle's cells (higher-scored parts claim cells first),

@@ -28,6 +28,14 @@ class GeometricConfig:
     recessed_handles: bool = True
     """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
     min_handle_cells: int = 1
+    fused_splits: bool = True
+    """fused surfaces: also offer each panel's halves as doors (``decide.split_alternatives``)."""
+    scan_frame: bool = True
+    """surfaces not known to be meshes: rotate the cells upright-front-facing and drop the faces
+    that look at an unobserved side (``funart.model.rules.frame``) before the face maps."""
+    yaw_step_deg: float = 0.5
+    front_band_vox: float = 3.0
+    front_margin: float = 0.15
     lids: bool = True
     """look for lids (off on fused surfaces, whose boundary rows are noise)."""
     min_panel_m: float = 0.08
@@ -55,7 +63,7 @@ class GeometricConfig:
     lid_top_frac: float = 0.3
     scores: tuple[tuple[str, float], ...] = (
         ("door", 0.85), ("drawer", 0.8), ("flap", 0.6), ("sliding", 0.6), ("lid", 0.55),
-        ("door_nohandle", 0.3), ("drawer_nohandle", 0.3), ("handle", 0.8), ("recess", 0.6),
+        ("door_nohandle", 0.3), ("drawer_nohandle", 0.3), ("handle", 0.8), ("recess", 0.6), ("split", 0.25),
     )
 
     def __post_init__(self) -> None:

@@ -35,6 +35,9 @@ class Rule:
     hinge: str = ""  # door: u0 / u1; flap: v0 (bottom) / v1 (top); sliding: +u / -u
     handles: list[Handle] = field(default_factory=list)
     lid_z: float = 0.0
+    alternative: bool = False
+    """another reading of a panel some other rule already took (``split_alternatives``): its
+    cells are not claimed from or by the other parts."""
 
 
 def rule_for_panel(panel: Panel, cfg: GeometricConfig, centre_u: float, voxel_m: float) -> Rule | None:
@@ -90,6 +93,29 @@ def sliding_pairs(panels: list[Panel], cfg: GeometricConfig) -> dict[int, Rule]:
     return out
 
 
+def split_alternatives(rules: list[Rule], cfg: GeometricConfig, centre_u: float, voxel_m: float) -> list[Rule]:
+    """Fused surfaces hide the 2 mm gaps between doors, so one panel often spans a double door
+    or a door stack: for every door / drawer / flap panel wide (tall) enough for two doors, its
+    two halves side by side (hinged on their outer edges) and stacked (hinged on the side away
+    from the centre line), scored ``score("split")`` times the panel's fill."""
+    out: list[Rule] = []
+    for r in rules:
+        p = r.panel
+        if p is None or r.kind not in ("door", "drawer", "flap") or r.alternative:
+            continue
+        s = cfg.score("split") * min(1.0, p.fill)
+        if p.width * voxel_m >= 2 * cfg.min_door_m:
+            mid = (p.u0 + p.u1) // 2
+            out.append(Rule("door", "split", s, replace(p, u1=mid, handles=[]), "u0", alternative=True))
+            out.append(Rule("door", "split", s, replace(p, u0=mid + 1, handles=[]), "u1", alternative=True))
+        if p.height * voxel_m >= 2 * cfg.min_door_height_m:
+            mid = (p.v0 + p.v1) // 2
+            hinge = "u0" if (p.u0 + p.u1 + 1) / 2 < centre_u else "u1"
+            out.append(Rule("door", "split", s, replace(p, v1=mid, handles=[]), hinge, alternative=True))
+            out.append(Rule("door", "split", s, replace(p, v0=mid + 1, handles=[]), hinge, alternative=True))
+    return out
+
+
 def is_noisy(fm: FaceMap, cfg: GeometricConfig) -> bool:
     """In-plane flags on more than ``max_inplane_frac`` of the face's columns: a fused (TSDF)
     surface, whose flags mark noise rather than gaps."""
@@ -101,7 +127,8 @@ def is_noisy(fm: FaceMap, cfg: GeometricConfig) -> bool:
 
 def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m: float) -> list[Rule]:
     """Every part predicted on one face as a Rule, best score first (panels, lid, rules)."""
-    if is_noisy(fm, cfg):
+    noisy = is_noisy(fm, cfg)
+    if noisy:
         fm = denoised(fm, cfg.noisy_step_vox)
         side = denoised(side, cfg.noisy_step_vox) if side is not None else None
         cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False)
@@ -123,8 +150,10 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         rule = sliding.get(i) or rule_for_panel(p, cfg, centre_u, voxel_m)
         if rule is not None:
             rules.append(rule)
+    if noisy and cfg.fused_splits:
+        rules += split_alternatives(rules, cfg, centre_u, voxel_m)
     rules.sort(key=lambda r: -r.score)
     return rules
 
 
-__all__ = ["Rule", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs"]
+__all__ = ["Rule", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs", "split_alternatives"]

@@ -9,22 +9,35 @@ from funart.geometry import as_transform, grasp_frame, grid_to_canonical, invert
 from funart.model.rules.config import GeometricConfig
 from funart.model.rules.decide import Rule, face_rules, is_noisy
 from funart.model.rules.facemap import FaceMap, face_map
+from funart.model.rules.frame import RulesFrame, fit_frame
 from funart.model.rules.joints import rule_joint
 from funart.model.rules.masks import handle_cells, rule_cells
 from funart.scene import ArticulatedObject, FunctionalElement, Grounding, Joint, Part, Scores
 
 
-def analyse(ovoxel, cfg: GeometricConfig = GeometricConfig()) -> tuple[str, list[Rule], dict[str, FaceMap]]:
-    """The best front and its rules (see the package docstring); also every face map built."""
-    coords, grid, flags = ovoxel.coords, ovoxel.positions_grid(), ovoxel.flags
+def rules_frame(ovoxel, cfg: GeometricConfig = GeometricConfig()) -> RulesFrame:
+    """The grid the rules look at: the O-Voxel's own for mesh surfaces, else upright and
+    front-facing with the unobserved sides' faces dropped (``funart.model.rules.frame``)."""
+    if cfg.surface == "mesh" or not cfg.scan_frame:
+        return RulesFrame(faces=cfg.faces)
+    return fit_frame(ovoxel.positions_grid(), cfg.faces, cfg.yaw_step_deg, cfg.front_band_vox, cfg.front_margin)
+
+
+def analyse(ovoxel, cfg: GeometricConfig = GeometricConfig(), frame: RulesFrame | None = None) -> tuple[str, list[Rule], dict[str, FaceMap]]:
+    """The best front and its rules (see the package docstring); also every face map built.
+    Face maps are of the cells in ``frame``'s grid (default ``rules_frame``)."""
+    frame = frame or rules_frame(ovoxel, cfg)
+    grid = frame.to_rules(ovoxel.positions_grid())
+    coords = np.floor(grid).astype(np.int64) if frame.yaw else ovoxel.coords
+    flags = ovoxel.flags
     R, vs = ovoxel.resolution, ovoxel.voxel_size_m
-    maps = {f: face_map(coords, grid, flags, R, f, cfg.band_vox, cfg.step_vox) for f in cfg.faces}
+    maps = {f: face_map(coords, grid, flags, R, f, cfg.band_vox, cfg.step_vox) for f in frame.faces}
     side_of = {"-y": "+x", "+y": "-x", "-x": "-y", "+x": "+y"}
-    best = (cfg.faces[0], [], -1.0)
-    for f in cfg.faces:
+    best = (frame.faces[0], [], -1.0)
+    for f in frame.faces:
         side = maps.get(side_of[f]) or face_map(coords, grid, flags, R, side_of[f], cfg.band_vox, cfg.step_vox)
         rules = face_rules(maps[f], side, cfg, vs)
-        total = sum(r.score * (0.25 if r.rule.endswith("nohandle") else 1.0) for r in rules)
+        total = sum(r.score * (0.25 if r.rule.endswith("nohandle") else 1.0) for r in rules if not r.alternative)
         if total > best[2]:
             best = (f, rules, total)
     return best[0], best[1], maps
@@ -51,24 +64,25 @@ def predict_geometric(
         return ArticulatedObject(name, category, T_world_obj=T_world_obj, scores=Scores(),
                                  extras={"prediction": {"status": "empty", "reason": f"too few voxels: {n}", "method": "geometric"}})
     vs, R = ovoxel.voxel_size_m, ovoxel.resolution
-    face, rules, maps = analyse(ovoxel, config)
+    frame = rules_frame(ovoxel, config)
+    face, rules, maps = analyse(ovoxel, config, frame)
     fm = maps[face]
     f_vec, _, _ = fm.vectors()
-    normal_obj = transform_directions(T_obj_frame, f_vec)
+    normal_obj = transform_directions(T_obj_frame, frame.direction_from_rules(f_vec))
     grid_z = ovoxel.positions_grid()[:, 2]
     back = float(fm.cell_depth.min())
     pts_obj = transform_points(T_obj_frame, ovoxel.positions_metric())
-    to_metric = lambda g: transform_points(T_obj_frame, ovoxel.canonical.inverse(grid_to_canonical(np.asarray(g)[None], R)))[0]  # noqa: E731
+    to_metric = lambda g: transform_points(T_obj_frame, ovoxel.canonical.inverse(grid_to_canonical(frame.from_rules(np.asarray(g)[None]), R)))[0]  # noqa: E731
 
     claimed = np.zeros(n, dtype=bool)
     counters: dict[str, int] = {}
     parts = []
     for r in rules:
-        cells = rule_cells(r, fm, config, vs, back, grid_z) & ~claimed
+        cells = rule_cells(r, fm, config, vs, back, grid_z) & (True if r.alternative else ~claimed)
         if cells.sum() < 4:
             continue
         jtype, axis, origin_grid, span, label = rule_joint(r, fm, config, back, vs)
-        axis = unit(transform_directions(T_obj_frame, axis), "rule axis")
+        axis = unit(transform_directions(T_obj_frame, frame.direction_from_rules(axis)), "rule axis")
         joint = Joint(jtype, tuple(axis), tuple(to_metric(origin_grid)), 0.0, float(span))
         pname = f"{label}{counters.get(label, 0)}"
         counters[label] = counters.get(label, 0) + 1
@@ -87,7 +101,8 @@ def predict_geometric(
                 scores=Scores(predictor=config.score("handle" if h.kind == "protrusion" else "recess")),
                 extras={"rule": h.kind},
             ))
-        claimed |= cells
+        if not r.alternative:
+            claimed |= cells
         kind = "rotational" if joint.type == "revolute" else "prismatic"
         parts.append(Part(
             pname, label, joint, fies=fies,
@@ -99,7 +114,7 @@ def predict_geometric(
     return ArticulatedObject(
         name, category, parts=parts, T_world_obj=T_world_obj,
         grounding=Grounding.from_points(pts_obj, mask=np.arange(n), mask_domain="ovoxel"), scores=Scores(),
-        extras={"prediction": {"status": "ok", "method": "geometric", "front": face, "surface": "fused" if is_noisy(fm, config) else "mesh",
+        extras={"prediction": {"status": "ok", "method": "geometric", "front": face, "yaw_deg": round(float(np.degrees(frame.yaw)), 2), "surface": "fused" if is_noisy(fm, config) else "mesh",
                                "voxel_size_m": float(vs), "num_parts": len(parts),
                                "num_fies": sum(len(p.fies) for p in parts)}},
     )

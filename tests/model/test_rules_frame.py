@@ -1,0 +1,64 @@
+"""The rules' scan frame (funart.model.rules.frame): yaw and observed fronts from cells."""
+
+import math
+
+import numpy as np
+
+from funart.model.rules.frame import RulesFrame, fit_frame, fit_yaw
+
+
+def _box_shell(size=(40, 20, 30), back=True, yaw_deg=0.0, spacing=0.5):
+    """Surface points (grid units) of an axis-aligned box's sides (front at -y), turned by yaw."""
+    sx, sy, sz = size
+    pts = []
+    for x in np.arange(0, sx, spacing):
+        for z in np.arange(0, sz, spacing):
+            pts.append((x, 0.0, z))  # front (-y)
+            if back:
+                pts.append((x, sy, z))
+    for y in np.arange(0, sy, spacing):
+        for z in np.arange(0, sz, spacing):
+            pts += [(0.0, y, z), (sx, y, z)]
+    p = np.asarray(pts) + np.array([30.0, 30.0, 5.0])
+    a = math.radians(yaw_deg)
+    c = np.array([50.0, 40.0, 0.0])
+    R = np.array([[math.cos(a), -math.sin(a), 0], [math.sin(a), math.cos(a), 0], [0, 0, 1]])
+    return (p - c) @ R.T + c
+
+
+def test_fit_yaw_recovers_a_turn_and_keeps_aligned_boxes():
+    assert fit_yaw(_box_shell()) == 0.0
+    for yaw in (-9.0, 4.5, 30.0):
+        est = math.degrees(fit_yaw(_box_shell(yaw_deg=yaw)))
+        assert abs(est + yaw) <= 1.0, (yaw, est)
+
+
+def test_fit_frame_drops_the_unobserved_back():
+    faces = ("-y", "+y", "-x", "+x")
+    open_back = fit_frame(_box_shell(back=False, yaw_deg=6.0), faces)
+    assert "+y" not in open_back.faces and "-y" in open_back.faces
+    closed = fit_frame(_box_shell(back=True), faces)
+    assert set(closed.faces) == set(faces)
+
+
+def test_rules_frame_round_trip():
+    f = RulesFrame(math.radians(8.0), (10.0, -3.0), ("-y",))
+    g = np.random.default_rng(0).normal(size=(20, 3)) * 10
+    assert np.allclose(f.from_rules(f.to_rules(g)), g)
+    d = np.array([0.0, -1.0, 0.0])
+    moved = f.from_rules(np.stack([g[0], g[0] + d]))
+    assert np.allclose(f.direction_from_rules(d), moved[1] - moved[0])
+
+
+def test_split_alternatives_offer_halves_of_wide_and_tall_panels():
+    from funart.model.rules import GeometricConfig, Panel
+    from funart.model.rules.decide import Rule, split_alternatives
+
+    cfg = GeometricConfig()
+    wide = Rule("door", "door_nohandle", 0.3, Panel(0, 39, 0, 59, 10.0, 1.0), "u0")  # 0.4 x 0.6 m at 1 cm
+    alts = split_alternatives([wide], cfg, centre_u=20.0, voxel_m=0.01)
+    assert all(a.alternative and a.kind == "door" for a in alts) and len(alts) == 4
+    left, right = alts[0].panel, alts[1].panel
+    assert (left.u0, left.u1, right.u0, right.u1) == (0, 19, 20, 39) and (alts[0].hinge, alts[1].hinge) == ("u0", "u1")
+    narrow = Rule("door", "door", 0.8, Panel(0, 19, 0, 29, 10.0, 1.0), "u0")  # 0.2 x 0.3 m: no halves
+    assert split_alternatives([narrow], cfg, centre_u=10.0, voxel_m=0.01) == []
