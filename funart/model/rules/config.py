@@ -25,6 +25,9 @@ class GeometricConfig:
     what the mesh fronts of the procedural categories and fused TSDF surfaces reach)."""
     noisy_step_vox: float = 0.8
     noisy_protrude_vox: float = 1.0
+    noisy_keep_protrusion_vox: float | None = 1.0
+    """fused surfaces: columns standing this far in front of the median-filtered front keep
+    their depth (handles; None: filter everything)."""
     recessed_handles: bool = True
     """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
     min_handle_cells: int = 1

@@ -116,10 +116,12 @@ def behind_steps(front: np.ndarray, step: float) -> np.ndarray:
     return behind & np.isfinite(front)
 
 
-def denoised(fm: FaceMap, step: float) -> FaceMap:
+def denoised(fm: FaceMap, step: float, keep_protrusions: float | None = None) -> FaceMap:
     """A face map for noisy reconstructions (TSDF-route O-Voxels, whose crossing flags turn at
     every bump of the fused surface): in-plane flags dropped, the front depth median-filtered
-    over 3 x 3 columns (empty columns ignored), depth steps recomputed on it."""
+    over 3 x 3 columns (empty columns ignored), depth steps recomputed on it. With
+    ``keep_protrusions`` (grid units), columns whose raw front stands more than that in front of
+    the filtered one keep their raw depth (handles survive the filter)."""
     from dataclasses import replace
 
     from scipy import ndimage
@@ -127,6 +129,10 @@ def denoised(fm: FaceMap, step: float) -> FaceMap:
     filled = np.where(np.isfinite(fm.front), fm.front, -1e9)
     med = ndimage.median_filter(filled, size=3, mode="nearest")
     front = np.where(np.isfinite(fm.front) & (med > -1e8), med, np.where(np.isfinite(fm.front), fm.front, np.nan))
+    if keep_protrusions is not None:  # handles: columns standing that far in front of the filtered surface stay
+        with np.errstate(invalid="ignore"):
+            stand = np.isfinite(fm.front) & (fm.front - front > keep_protrusions)
+        front = np.where(stand, fm.front, front)
     return replace(fm, front=front, inplane=np.zeros_like(fm.inplane), behind=behind_steps(front, step))
 
 
