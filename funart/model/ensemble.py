@@ -2,12 +2,12 @@
 
 Why: the two find different parts: the rules (:mod:`funart.model.rules`) and the decoder are
 right on different objects, and merged they beat either alone (numbers: ``benchmarks/RESULTS.md``).
-In reconstructed scenes the decoder is the stronger one, which the weights below respect.
+On scanned PartNet-Mobility objects the rules are the stronger one, which the weights below respect.
 
 How: every movable part of both predictions is a candidate, ranked by its weighted score. On
 mesh surfaces (GT-mesh O-Voxels) the decoder's scores are multiplied by ``decoder_weight_mesh``
-and the rules' confidences kept; on fused (TSDF) surfaces, where the rules are weak, the
-decoder's are kept and the rules' multiplied by ``geometric_weight_fused``; all scores stay in
+and the rules' confidences kept; on fused (TSDF) surfaces the decoder's are multiplied by
+``decoder_weight_fused`` and the rules' by ``geometric_weight_fused``; all scores stay in
 [0, 1], and a part's FIEs are weighted like it. The surface is the one the rules were told or
 detected (their ``extras["prediction"]["surface"]``). A greedy mask NMS keeps a candidate unless a kept part covers it at mask IoU >=
 ``iou_threshold``; when the part that suppresses it comes from the other source, the two agree
@@ -35,18 +35,23 @@ DECODER, GEOMETRIC = "decoder", "geometric"
 
 @dataclass(frozen=True)
 class MergeConfig:
-    """How the two sources are weighed (chosen on FunArt-Synth val and pm-val, see RESULTS.md)."""
+    """How the two sources are weighed (mesh: chosen on FunArt-Synth val and pm-val; fused: on
+    scanned PartNet-Mobility training objects; see RESULTS.md)."""
 
     decoder_weight_mesh: float = 2.0 / 3.0
     """mesh surfaces: multiplies the decoder's part scores before ranking (a rule part outranks a
     decoder part unless the decoder is 1.5x as confident)"""
-    geometric_weight_fused: float = 0.25
+    geometric_weight_fused: float = 1.0
     """fused surfaces: multiplies the rules' part scores before ranking"""
+    decoder_weight_fused: float = 0.5
+    """fused surfaces: multiplies the decoder's part scores before ranking (fitted on scanned
+    rooms of PartNet-Mobility training objects: the rules outrank the decoder there unless it is
+    twice as confident)"""
     iou_threshold: float = 0.5
     """mask IoU at which two candidates are the same part"""
 
     def __post_init__(self) -> None:
-        for name in ("decoder_weight_mesh", "geometric_weight_fused"):
+        for name in ("decoder_weight_mesh", "geometric_weight_fused", "decoder_weight_fused"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
                 raise ConfigError(f"MergeConfig.{name}: expected a number in (0, 1], got {v!r}")
@@ -93,7 +98,7 @@ def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, 
     if dec_info.get("status") == "empty" and geo_info.get("status") == "empty":
         return decoder
     surface = geo_info.get("surface", "mesh")
-    w_dec, w_geo = (config.decoder_weight_mesh, 1.0) if surface == "mesh" else (1.0, config.geometric_weight_fused)
+    w_dec, w_geo = (config.decoder_weight_mesh, 1.0) if surface == "mesh" else (config.decoder_weight_fused, config.geometric_weight_fused)
     weight = {DECODER: w_dec, GEOMETRIC: w_geo}
     cands = [_Candidate(DECODER, p, w_dec * _score(p), _mask(p, "decoder part")) for p in decoder.movable_parts]
     cands += [_Candidate(GEOMETRIC, p, w_geo * _score(p), _mask(p, "geometric part")) for p in geometric.movable_parts]

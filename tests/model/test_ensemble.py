@@ -82,7 +82,7 @@ def test_empty_inputs_and_bad_masks():
     no_mask = _obj([Part("door0", "door", Joint("revolute", (0, 0, 1), (0, 0, 0), 0.0, 1.5), scores=Scores(predictor=0.5))])
     with pytest.raises(InputError, match="decoder part 'door0' has no O-Voxel mask"):
         merge_predictions(no_mask, geo)
-    for bad in ({"decoder_weight_mesh": 0.0}, {"decoder_weight_mesh": 1.5}, {"geometric_weight_fused": True}, {"iou_threshold": 0.0},
+    for bad in ({"decoder_weight_mesh": 0.0}, {"decoder_weight_mesh": 1.5}, {"geometric_weight_fused": True}, {"decoder_weight_fused": 0.0}, {"iou_threshold": 0.0},
                 {"iou_threshold": "0.5"}):
         with pytest.raises(ConfigError, match="MergeConfig"):
             MergeConfig(**bad)
@@ -111,13 +111,15 @@ def test_rules_on_a_map_instance_predict_in_the_object_frame():
     np.testing.assert_allclose(moved.T_world_obj, T)
 
 
-def test_on_fused_surfaces_the_rules_are_down_weighted_and_the_decoder_kept():
+def test_on_fused_surfaces_each_source_has_its_own_weight():
     dec = _obj([_part("door0", np.arange(0, 20), 0.5)])
     geo = _obj([_part("drawer0", np.arange(40, 60), 0.8)])
     geo.extras["prediction"]["surface"] = "fused"
-    out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5, geometric_weight_fused=0.25))
+    out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5, geometric_weight_fused=0.25, decoder_weight_fused=1.0))
     assert [(p.name, p.scores.predictor) for p in out.parts] == [("door0", pytest.approx(0.5)), ("drawer0", pytest.approx(0.2))]
     assert out.extras["prediction"]["surface"] == "fused"
+    out = merge_predictions(dec, geo)  # defaults: the rules kept, the decoder halved
+    assert [(p.name, p.scores.predictor) for p in out.parts] == [("drawer0", pytest.approx(0.8)), ("door0", pytest.approx(0.25))]
     geo.extras["prediction"]["surface"] = "mesh"
     out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5, geometric_weight_fused=0.25))
     assert [(p.name, p.scores.predictor) for p in out.parts] == [("drawer0", pytest.approx(0.8)), ("door0", pytest.approx(0.25))]
@@ -134,6 +136,6 @@ def test_min_score_applies_to_the_weighted_scores_of_parts_and_fies():
     assert [(f.name, f.scores.predictor) for f in out.base_fies] == [("button0", pytest.approx(0.45))]
     assert out.extras["prediction"]["num_parts"] == 1 and out.extras["prediction"]["num_fies"] == 2
     geo.extras["prediction"]["surface"] = "fused"
-    fused = merge_predictions(dec, geo, MergeConfig(geometric_weight_fused=0.5), min_score=0.3)
+    fused = merge_predictions(dec, geo, MergeConfig(geometric_weight_fused=0.5, decoder_weight_fused=1.0), min_score=0.3)
     assert [p.name for p in fused.parts] == ["door0", "drawer0"]  # 0.45 and 0.8 x 0.5
     assert fused.parts[1].fies == []  # the rules' handle 0.5 x 0.5 < 0.3
