@@ -62,3 +62,15 @@ def test_split_alternatives_offer_halves_of_wide_and_tall_panels():
     assert (left.u0, left.u1, right.u0, right.u1) == (0, 19, 20, 39) and (alts[0].hinge, alts[1].hinge) == ("u0", "u1")
     narrow = Rule("door", "door", 0.8, Panel(0, 19, 0, 29, 10.0, 1.0), "u0")  # 0.2 x 0.3 m: no halves
     assert split_alternatives([narrow], cfg, centre_u=10.0, voxel_m=0.01) == []
+
+
+def test_denoised_keeps_handles_standing_out_of_a_fused_front():
+    from funart.model.rules.facemap import FaceMap, behind_steps, denoised
+
+    front = np.full((12, 12), 5.0) + np.random.default_rng(1).normal(0, 0.2, (12, 12))
+    front[5:7, 6] = 7.5  # a handle: two columns 2.5 cells proud
+    z = np.zeros(0, dtype=np.int64)
+    fm = FaceMap("-y", front, np.zeros_like(front, bool), behind_steps(front, 0.8), z, z, z.astype(float), 0, 0, 64)
+    assert np.nanmax(denoised(fm, 0.8).front) < 6.0  # the median filter alone erases it
+    kept = denoised(fm, 0.8, keep_protrusions=1.0)
+    assert np.allclose(kept.front[5:7, 6], 7.5) and kept.behind[5, 5] and kept.behind[5, 7]
