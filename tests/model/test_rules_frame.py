@@ -57,7 +57,8 @@ def test_split_alternatives_offer_halves_of_wide_and_tall_panels():
     cfg = GeometricConfig()
     wide = Rule("door", "door_nohandle", 0.3, Panel(0, 39, 0, 59, 10.0, 1.0), "u0")  # 0.4 x 0.6 m at 1 cm
     alts = split_alternatives([wide], cfg, centre_u=20.0, voxel_m=0.01)
-    assert all(a.alternative and a.kind == "door" for a in alts) and len(alts) == 4
+    assert all(a.alternative and a.kind == "door" for a in alts) and len(alts) == 8  # 2 side by side, 2 stacked, 4 quarters
+    assert sorted((a.panel.u0, a.panel.v0) for a in alts[4:]) == [(0, 0), (0, 30), (20, 0), (20, 30)]
     left, right = alts[0].panel, alts[1].panel
     assert (left.u0, left.u1, right.u0, right.u1) == (0, 19, 20, 39) and (alts[0].hinge, alts[1].hinge) == ("u0", "u1")
     narrow = Rule("door", "door", 0.8, Panel(0, 19, 0, 29, 10.0, 1.0), "u0")  # 0.2 x 0.3 m: no halves

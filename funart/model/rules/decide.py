@@ -97,7 +97,8 @@ def split_alternatives(rules: list[Rule], cfg: GeometricConfig, centre_u: float,
     """Fused surfaces hide the 2 mm gaps between doors, so one panel often spans a double door
     or a door stack: for every door / drawer / flap panel wide (tall) enough for two doors, its
     two halves side by side (hinged on their outer edges) and stacked (hinged on the side away
-    from the centre line), scored ``score("split")`` times the panel's fill."""
+    from the centre line), scored ``score("split")`` times the panel's fill, and when it is both,
+    its quarters (two rows of double doors) at 0.8 times that."""
     out: list[Rule] = []
     for r in rules:
         p = r.panel
@@ -113,6 +114,11 @@ def split_alternatives(rules: list[Rule], cfg: GeometricConfig, centre_u: float,
             hinge = "u0" if (p.u0 + p.u1 + 1) / 2 < centre_u else "u1"
             out.append(Rule("door", "split", s, replace(p, v1=mid, handles=[]), hinge, alternative=True))
             out.append(Rule("door", "split", s, replace(p, v0=mid + 1, handles=[]), hinge, alternative=True))
+            if p.width * voxel_m >= 2 * cfg.min_door_m:  # two rows of double doors
+                um = (p.u0 + p.u1) // 2
+                for v0, v1 in ((p.v0, mid), (mid + 1, p.v1)):
+                    out.append(Rule("door", "split", s * 0.8, replace(p, u1=um, v0=v0, v1=v1, handles=[]), "u0", alternative=True))
+                    out.append(Rule("door", "split", s * 0.8, replace(p, u0=um + 1, v0=v0, v1=v1, handles=[]), "u1", alternative=True))
     return out
 
 
