@@ -25,8 +25,7 @@ Steps, all on face maps (grid units, 1 = one cell), one module each:
 4. ``decide``: the rule per panel (door, drawer, flap, sliding pair, or nothing) and per face;
    on fused surfaces, whose panels often span several doors, also the panels' halves as
    lower-scored alternatives.
-5. ``lids``: a boundary line near the top that continues round a side face (off by default,
-   ``GeometricConfig.lids``).
+5. ``lids``: a boundary line near the top that continues round a side face.
 
 Then ``masks`` cuts each part's and handle's cells (higher-scored parts claim cells first),
 ``joints`` gives each rule's joint with its opening direction resolved (doors and flaps swing

@@ -39,11 +39,8 @@ class GeometricConfig:
     yaw_step_deg: float = 0.5
     front_band_vox: float = 3.0
     front_margin: float = 0.15
-    lids: bool = False
-    """look for lids (never on fused surfaces, whose boundary rows are noise). Off by default: on
-    PartNet-Mobility shapes the line under a cabinet's or table's top board reads as a lid and
-    takes the panels above it (7 of the 15 pm-val objects, none of which has a lid), while real
-    box lids are rarely found (benchmarks/RESULTS.md)."""
+    lids: bool = True
+    """look for lids (off on fused surfaces, whose boundary rows are noise)."""
     min_panel_m: float = 0.08
     min_fill: float = 0.6
     protrude_vox: float = 0.45
