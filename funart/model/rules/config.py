@@ -57,6 +57,12 @@ class GeometricConfig:
     min_door_height_m: float = 0.2
     """a lid's front strip (above its line) is at most this tall."""
     drawer_aspect: float = 1.6
+    flap_max_height_ratio: float | None = None
+    """a flap's panel is at most this many times taller than wide (None: no limit)."""
+    noisy_flap_max_height_ratio: float | None = 1.3
+    """fused surfaces (where the handle's height on a panel is uncertain): a tall panel with a
+    handle near its top or bottom is a door, not a flap (room doors; oven and dishwasher doors
+    are not much taller than wide)."""
     door_span_rad: float = 1.75
     flap_span_rad: float = 1.5
     lid_span_rad: float = 1.5

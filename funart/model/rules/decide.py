@@ -4,7 +4,8 @@ sliding doors and lids.
 Per panel (``rule_for_panel``): a handle near a vertical edge -> a door hinged on the opposite
 edge (revolute about z); a wide panel (width / height >= ``drawer_aspect``) with a centred handle
 -> a drawer (prismatic along the front normal); a centred handle near the top / bottom edge of a
-non-wide panel -> a flap hinged at the bottom / top; two side-by-side panels at different depths
+non-wide panel -> a flap hinged at the bottom / top (on fused surfaces only when the panel is
+not much taller than wide: else a door); two side-by-side panels at different depths
 with handles at their outer edges -> sliding doors (``sliding_pairs``, prismatic along u);
 panels without a handle: a drawer when wide, else a door hinged on the side away from the
 object's centre line, both with a low score. ``face_rules`` adds the lid (``find_lid``) and, on
@@ -60,9 +61,10 @@ def rule_for_panel(panel: Panel, cfg: GeometricConfig, centre_u: float, voxel_m:
         return Rule("door", "door", cfg.score("door") * q, panel, "u1" if hu < 0.5 else "u0", [handle])
     if aspect >= cfg.drawer_aspect:
         return Rule("drawer", "drawer", cfg.score("drawer") * q, panel, handles=[handle])
-    if hv > 1 - cfg.edge_frac:
+    tall = cfg.flap_max_height_ratio is not None and panel.height > cfg.flap_max_height_ratio * panel.width
+    if hv > 1 - cfg.edge_frac and not tall:
         return Rule("flap", "flap", cfg.score("flap") * q, panel, "v0", [handle])
-    if hv < cfg.edge_frac:
+    if hv < cfg.edge_frac and not tall:
         return Rule("flap", "flap", cfg.score("flap") * q, panel, "v1", [handle])
     if aspect >= 1.0:
         return Rule("drawer", "drawer", cfg.score("drawer") * q * 0.7, panel, handles=[handle])
@@ -137,7 +139,8 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
     if noisy:
         fm = denoised(fm, cfg.noisy_step_vox, cfg.noisy_keep_protrusion_vox)
         side = denoised(side, cfg.noisy_step_vox) if side is not None else None
-        cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False)
+        cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False,
+                      flap_max_height_ratio=cfg.noisy_flap_max_height_ratio)
     panels = find_panels(fm, cfg, voxel_m)
     rules: list[Rule] = []
     lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
