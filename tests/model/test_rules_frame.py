@@ -75,3 +75,16 @@ def test_denoised_keeps_handles_standing_out_of_a_fused_front():
     assert np.nanmax(denoised(fm, 0.8).front) < 6.0  # the median filter alone erases it
     kept = denoised(fm, 0.8, keep_protrusions=1.0)
     assert np.allclose(kept.front[5:7, 6], 7.5) and kept.behind[5, 5] and kept.behind[5, 7]
+
+
+def test_on_fused_surfaces_a_tall_panel_with_a_low_handle_is_a_door():
+    from dataclasses import replace
+
+    from funart.model.rules import GeometricConfig, Handle, Panel, rule_for_panel
+
+    cols = np.zeros((200, 120), dtype=bool)
+    cols[20:24, 55:65] = True  # a handle near the bottom, centred
+    panel = Panel(0, 99, 0, 169, 10.0, 1.0, handles=[Handle(cols, "protrusion", (60.0, 22.0))])  # 1.0 x 1.7 m at 1 cm
+    assert rule_for_panel(panel, GeometricConfig(), 50.0, 0.01).kind == "flap"  # mesh surfaces: unchanged
+    fused = replace(GeometricConfig(), flap_max_height_ratio=GeometricConfig().noisy_flap_max_height_ratio)
+    assert rule_for_panel(panel, fused, 50.0, 0.01).kind == "door"
