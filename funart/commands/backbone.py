@@ -16,6 +16,16 @@ from funart.outputs import add_output
 log = logging.getLogger(__name__)
 
 
+def _int_list(text: str) -> tuple[int, ...]:
+    try:
+        out = tuple(int(t) for t in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected comma-separated integers, got {text!r}") from None
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(f"expected positive integers, got {text!r}")
+    return out
+
+
 def _configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="backbone_command", metavar="ACTION")
 
@@ -31,31 +41,50 @@ def _configure(parser: argparse.ArgumentParser) -> None:
 
     data = sub.add_parser(
         "data",
-        help="convert procedural / PartNet-Mobility objects into O-Voxel training data",
-        description="Plan and convert the native SC-VAE's training and held-out sets (resumable: existing files are kept).",
+        help="build the native SC-VAE's O-Voxel data: procedural, PartNet-Mobility and virtual scans",
+        description="Plan and convert the native SC-VAE's training and held-out sets at every resolution "
+        "(resumable and extendable: units already built are kept; see funart.backbone.vae_data).",
     )
-    add_output(data, "--out", kind="work", required=True, help="data folder (train/, eval/, manifest.json; existing O-Voxels are kept)")
-    data.add_argument("--resolution", type=positive_int, default=64, help="O-Voxel grid R (default 64)")
-    data.add_argument("--procgen", type=int, default=300, help="procedural training objects (default 300)")
+    add_output(data, "--out", kind="work", required=True, help="data folder (r<R>/, units/, manifest.json; units already built are kept)")
+    data.add_argument("--resolutions", type=_int_list, default=(64, 128), help="O-Voxel grids R (default 64,128)")
+    data.add_argument("--procgen", type=int, default=600, help="procedural training objects (default 600)")
     data.add_argument("--procgen-eval", type=int, default=24, help="held-out closed, upright procedural objects (default 24)")
     data.add_argument("--procgen-eval-posed", type=int, default=24,
                       help="held-out procedural objects posed like the training data: random openings and yaw (default 24)")
-    data.add_argument("--partnet", type=existing_path, default=None, help="PartNet-Mobility folder (with INDEX.tsv)")
+    data.add_argument("--partnet", type=existing_path, default=None, help="PartNet-Mobility folder (with INDEX.tsv); "
+                      "pm-val objects are held out")
+    data.add_argument("--partnet-extra", type=existing_path, default=None,
+                      help="PartNet-Mobility-extra folder (pm-extra-val objects are held out)")
+    data.add_argument("--partnet-poses", type=int, default=4, help="GT poses per PM training object (default 4: closed + 3 opened)")
+    data.add_argument("--partnet-scans", type=int, default=2, help="virtual scans per PM training object (default 2)")
+    data.add_argument("--partnet-val-scans", type=int, default=1, help="virtual scans per pm-val object (default 1)")
+    data.add_argument("--procgen-scan-scenes", type=int, default=30, help="scanned procedural training scenes (default 30)")
+    data.add_argument("--kinds", type=lambda t: tuple(t.split(",")), default=None,
+                      help="build only units of these kinds this time (procgen,partnet,scan_object,scan_scene); the rest stays pending")
     data.add_argument("--seed", type=int, default=0, help="data seed (default 0)")
 
     tr = sub.add_parser(
         "train",
-        help="train (or resume) the native SC-VAE on a data folder",
-        description="Train the native SC-VAE by O-Voxel reconstruction on CPU. Resumes from OUT/checkpoint when "
-        "present; writes curves (csv/json/png) and the exported model OUT/model (official layout, F16).",
+        help="train (or resume) a native SC-VAE on a data folder",
+        description="Train a native SC-VAE by O-Voxel reconstruction on CPU. Resumes from OUT/checkpoint when present "
+        "(more --steps stretch the schedule; new training items in DATA start a new data segment); writes curves "
+        "(csv/json/png), held-out eval curves and the exported model OUT/model (official layout, F16).",
     )
     tr.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
     add_output(tr, "--out", kind="work", required=True, help="run folder (resumed when it holds a checkpoint)")
+    tr.add_argument("--arch", default="v2", help="native architecture (funart.backbone.native.ARCHITECTURES; default v2)")
     tr.add_argument("--steps", type=positive_int, default=2000, help="optimiser steps (default 2000)")
-    tr.add_argument("--minutes", type=float, default=None, help="stop (checkpointed) after this much wall time")
-    tr.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (default 2e-3)")
+    tr.add_argument("--minutes", type=float, default=None, help="stop (checkpointed) after this much wall time in total")
+    tr.add_argument("--lr", type=float, default=1e-3, help="peak learning rate (default 1e-3)")
+    tr.add_argument("--warmup", type=int, default=100, help="warm-up steps (default 100)")
+    tr.add_argument("--resolution", type=positive_int, default=64, help="base resolution R (default 64)")
+    tr.add_argument("--fine-resolution", type=positive_int, default=None, help="second resolution (e.g. 128)")
+    tr.add_argument("--fine-from", type=int, default=0, help="step from which steps may run at --fine-resolution")
+    tr.add_argument("--fine-fraction", type=float, default=0.5, help="share of those steps at --fine-resolution (default 0.5)")
     tr.add_argument("--seed", type=int, default=0, help="training seed (default 0)")
-    tr.add_argument("--checkpoint-every", type=positive_int, default=100, help="steps between checkpoints")
+    tr.add_argument("--checkpoint-every", type=positive_int, default=50, help="steps between checkpoints (default 50)")
+    tr.add_argument("--eval-every", type=int, default=250, help="steps between held-out subset evaluations (0: never)")
+    tr.add_argument("--export-every", type=int, default=500, help="steps between exports of OUT/model (0: at the end only)")
     tr.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1: the CPU is shared)")
     tr.add_argument("--no-resume", action="store_true", help="start from scratch even if a checkpoint exists")
 
@@ -68,15 +97,41 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     ev.add_argument("spec", help='"native" or a checkpoint folder')
     ev.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
     ev.add_argument("--split", default="eval", help="manifest split (default eval)")
+    ev.add_argument("--resolution", type=positive_int, default=64, help="which of the folder's resolutions (default 64)")
     add_output(ev, "--out", kind="file", default=None, help="write the metrics JSON here")
     ev.add_argument("--device", default="auto", help="auto | cpu | cuda (default auto)")
+
+    pr = sub.add_parser(
+        "probe",
+        help="linear probes of movable-part / FIE membership from frozen features, and FIE token coverage (pm-val)",
+        description="Per-voxel logistic regression from frozen F0 (and from the raw O-Voxel input, the floor) to "
+        "movable-part and FIE membership: trained on a data folder's PartNet-Mobility training objects, scored on "
+        "pm-val GT objects and scans (funart.backbone.probe).",
+    )
+    pr.add_argument("backbones", nargs="+", help='backbones to probe: "native" or checkpoint folders, optionally LABEL=SPEC')
+    pr.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
+    pr.add_argument("--resolution", type=positive_int, default=64, help="which of the folder's resolutions (default 64)")
+    pr.add_argument("--cache", type=Path, default=None, help="feature cache folder")
+    add_output(pr, "--out", kind="file", default=None, help="write the results JSON here")
+
+    cmp_ = sub.add_parser(
+        "compare",
+        help="everything that says whether a backbone is better: reconstruction, probes, FIE token coverage",
+        description="Run eval (every group, every resolution), probe and coverage for each backbone and write "
+        "OUT/report.json and OUT/report.md (funart.backbone.report).",
+    )
+    cmp_.add_argument("backbones", nargs="+", help='"native" or checkpoint folders, optionally LABEL=SPEC')
+    cmp_.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
+    cmp_.add_argument("--resolutions", type=_int_list, default=(64, 128), help="resolutions to evaluate (default 64,128)")
+    add_output(cmp_, "--out", kind="work", required=True, help="report folder (report.json, report.md; rewritten as the comparison goes)")
+    cmp_.add_argument("--cache", type=Path, default=None, help="feature cache folder")
 
 
 @command("backbone", "SC-VAE backbone: inspect checkpoints, build data, train / evaluate the native model", _configure)
 def run(args: argparse.Namespace) -> int:
-    handlers = {"info": _info, "data": _data, "train": _train, "eval": _eval}
+    handlers = {"info": _info, "data": _data, "train": _train, "eval": _eval, "probe": _probe, "compare": _compare}
     if not getattr(args, "backbone_command", None):
-        raise ConfigError("funart backbone: choose an action: info, data, train or eval (see --help)")
+        raise ConfigError("funart backbone: choose an action: info, data, train, eval, probe or compare (see --help)")
     return handlers[args.backbone_command](args)
 
 
@@ -134,36 +189,40 @@ def _info(args: argparse.Namespace) -> int:
 def _data(args: argparse.Namespace) -> int:
     from tqdm import tqdm
 
-    from funart.backbone.train_vae import DataConfig, build_dataset
+    from funart.backbone.vae_data import DataConfig, build_dataset
 
     cfg = DataConfig(
-        resolution=args.resolution, procgen_train=args.procgen, procgen_eval=args.procgen_eval,
-        procgen_eval_augmented=args.procgen_eval_posed,
-        partnet_dir=str(args.partnet) if args.partnet else None, seed=args.seed,
+        resolutions=tuple(args.resolutions), procgen_train=args.procgen, procgen_eval=args.procgen_eval,
+        procgen_eval_posed=args.procgen_eval_posed, partnet_dir=str(args.partnet) if args.partnet else None,
+        partnet_extra_dir=str(args.partnet_extra) if args.partnet_extra else None, partnet_poses=args.partnet_poses,
+        partnet_scans=args.partnet_scans, partnet_val_scans=args.partnet_val_scans,
+        procgen_scan_scenes=args.procgen_scan_scenes, seed=args.seed,
     )
-    bar = tqdm(total=None, unit="obj", disable=not sys.stderr.isatty(), leave=False)
+    bar = tqdm(total=None, unit="unit", disable=not sys.stderr.isatty(), leave=False)
 
     def progress(done: int, total: int) -> None:
         bar.total = total
         bar.update(done - bar.n)
 
-    manifest = build_dataset(args.out, cfg, progress)
+    manifest = build_dataset(args.out, cfg, progress, kinds=args.kinds)
     bar.close()
     splits = {s: sum(1 for i in manifest["items"] if i["split"] == s) for s in ("train", "eval")}
-    print(f"{args.out}: {splits['train']} training and {splits['eval']} held-out O-Voxels at R={cfg.resolution} "
-          f"({len(manifest['failed'])} failed), {manifest['build_seconds']} s")
+    print(f"{args.out}: {splits['train']} training and {splits['eval']} held-out items at R = {list(cfg.resolutions)} "
+          f"({len(manifest['failed'])} units failed, {manifest['pending_units']} pending), {manifest['build_seconds']} s")
     return 0
 
 
 def _train(args: argparse.Namespace) -> int:
-    from funart.backbone.train_vae import TrainConfig, split_files, train
+    from funart.backbone.native import get_architecture
+    from funart.backbone.train_vae import TrainConfig, train
 
     cfg = TrainConfig(
-        steps=args.steps, lr=args.lr, seed=args.seed, checkpoint_every=args.checkpoint_every,
-        max_minutes=args.minutes, threads=args.threads,
-        resolution=json.loads((Path(args.data) / "manifest.json").read_text())["config"]["resolution"],
+        arch=get_architecture(args.arch), steps=args.steps, lr=args.lr, warmup_steps=args.warmup, seed=args.seed,
+        resolution=args.resolution, fine_resolution=args.fine_resolution, fine_from_step=args.fine_from,
+        fine_fraction=args.fine_fraction, checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
+        export_every=args.export_every, max_minutes=args.minutes, threads=args.threads,
     )
-    res = train(cfg, split_files(args.data, "train"), args.out, resume=not args.no_resume)
+    res = train(cfg, args.data, args.out, resume=not args.no_resume)
     print(f"{args.out}: {res.steps_done}/{cfg.steps} steps in {res.elapsed_s / 60:.1f} min"
           f"{' (stopped early)' if res.stopped_early else ''}, last loss {res.final_loss}; model in {args.out}/model")
     return 0
@@ -173,22 +232,45 @@ def _eval(args: argparse.Namespace) -> int:
     import torch
 
     from funart.backbone.features import load_backbone
-    from funart.backbone.train_vae import evaluate_reconstruction, load_ovoxel, read_manifest
+    from funart.backbone.vae_eval import evaluate_folder
     from funart.fsio import atomic_write_text
 
     torch.set_num_threads(1)
     bb = load_backbone(args.spec, device=args.device)
-    items = [it for it in read_manifest(args.data)["items"] if it["split"] == args.split]
-    if not items:
-        raise ConfigError(f"{args.data}: no '{args.split}' objects in manifest.json")
-    ovs = {it["name"]: load_ovoxel(Path(args.data) / it["file"]) for it in items}
-    metrics: dict = {"all": evaluate_reconstruction(bb, list(ovs.values()))}
-    groups = sorted({it.get("group", it["kind"]) for it in items})
-    for g in groups:
-        metrics[g] = evaluate_reconstruction(bb, [ovs[it["name"]] for it in items if it.get("group", it["kind"]) == g])
-    metrics["backbone"] = {"spec": str(args.spec), "id": bb.backbone_id}
+    metrics = evaluate_folder(bb, args.data, args.resolution, args.split)
+    metrics["backbone"] = {"spec": str(args.spec), "id": bb.backbone_id, "resolution": args.resolution}
     text = json.dumps(metrics, indent=2, sort_keys=True)
     if args.out:
         atomic_write_text(args.out, text + "\n")
     print(text)
+    return 0
+
+
+def _labelled(specs: list[str]) -> dict[str, str]:
+    out = {}
+    for s in specs:
+        label, _, spec = s.partition("=") if "=" in s else (s, "", s)
+        if label in out:
+            raise ConfigError(f"backbone label {label!r} given twice; name them LABEL=SPEC")
+        out[label] = spec
+    return out
+
+
+def _probe(args: argparse.Namespace) -> int:
+    from funart.backbone.report import probe_report
+    from funart.fsio import atomic_write_text
+
+    res = probe_report(args.data, args.resolution, _labelled(args.backbones), args.cache)
+    text = json.dumps(res, indent=2, sort_keys=True)
+    if args.out:
+        atomic_write_text(args.out, text + "\n")
+    print(text)
+    return 0
+
+
+def _compare(args: argparse.Namespace) -> int:
+    from funart.backbone.report import compare
+
+    md = compare(_labelled(args.backbones), args.data, tuple(args.resolutions), args.out, args.cache)
+    print(md)
     return 0

@@ -11,7 +11,7 @@ import pytest
 
 from funart.backbone import features as features_mod
 from funart.backbone.features import FeatureExtractor, load_backbone
-from funart.backbone.train_vae import evaluate_reconstruction
+from funart.backbone.vae_eval import evaluate_reconstruction
 
 pytestmark = pytest.mark.skipif(
     not (features_mod.NATIVE_DIR / "encoder.safetensors").is_file(), reason="native SC-VAE weights not installed"
