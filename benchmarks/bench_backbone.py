@@ -10,12 +10,17 @@ Cases:
   spconv's CPU path always runs one thread (it is not thread safe), so "spconv/2t" is spconv
   called from a 2-thread process.
 - neighbour_map: building the 27-offset map of that shell.
-- native/R<R>: encode + decode (F0 through the encoder's structure) of a procedural cabinet
-  converted at R, with the installed native weights (random ones when absent: same cost).
-  Peak memory = peak RSS during encode+decode (Linux VmHWM, reset after setup) minus the RSS
-  with the model and the input loaded: the activations; the fp32 weights are listed apart.
-- official/R<R>: the same with the official widths (64..1024, 0/4/8/16/4 blocks; random fp32
-  weights, ~3.3 GB) on a sphere at R (what a CPU can afford; the official model is a GPU path).
+- native/R<R>/encode+decode: encode + decode (F0 through the encoder's structure) of a procedural
+  cabinet converted at R, with the installed native v1 weights (random ones when absent: same
+  cost); native-v2/...: the v2 architecture (funart.backbone.native, random weights).
+  Peak memory = peak RSS during the call (Linux VmHWM, reset after setup) minus the RSS with the
+  model and the input loaded: the activations; the fp32 weights are listed apart. ``cpu_s`` is
+  the process CPU time of a call (median): on the shared machine it is steadier than wall time.
+- native*/R<R>/train_step: one training step of that architecture (forward, losses, backward,
+  AdamW), one thread, the cost that sizes a CPU training run.
+- official/R<R>: encode + decode with the official widths (64..1024, 0/4/8/16/4 blocks; random
+  fp32 weights, ~3.3 GB) on a sphere at R (what a CPU can afford; the official model is a GPU
+  path, and no GPU is lent to this project: it has not been timed on CUDA).
 
 Prints a table and writes one JSON record per case (name, params, device, median_s, p90_s, n,
 git sha, extras) to --out (default benchmarks/results/bench_backbone.json).
@@ -108,27 +113,33 @@ def _reset_peak() -> None:
         pass
 
 
-def _model_case(kind: str, R: int, repeats: int, q) -> None:
-    """Child process: build the model, time encode+decode, report peak RSS over the baseline."""
+def _model_case(kind: str, R: int, mode: str, repeats: int, q) -> None:
+    """Child process: build the model, time encode+decode (or one training step), report peak
+    RSS over the baseline and the process CPU time per call (wall time is noisy on a shared CPU)."""
     import torch
 
     torch.set_num_threads(1)
     from funart.backbone.features import backbone_from_modules, load_backbone
+    from funart.backbone.native import get_architecture
     from funart.backbone.scvae import build_decoder, build_encoder, official_decoder_config, official_encoder_config
-    from funart.backbone.train_vae import NativeArchitecture, model_input
+    from funart.backbone.train_vae import LossWeights, model_input, reconstruction_losses
 
-    if kind == "native":
+    if kind.startswith("native"):
         from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
         from funart.procgen import generate_object
 
         ov = mesh_to_ovoxel(generate_object("base_cabinet", 0).mesh_at(), config=MeshToOVoxelConfig(resolution=R))
-        try:
-            bb = load_backbone("native", device="cpu")
-            weights = "assets/native_scvae"
-        except Exception:
-            arch = NativeArchitecture()
+        name = "v1" if kind == "native" else kind.split("-", 1)[1]
+        arch = get_architecture(name)
+        bb, weights = None, "random"
+        if name == "v1" and mode == "infer":
+            try:
+                bb, weights = load_backbone("native", device="cpu"), "assets/native_scvae"
+            except Exception:
+                bb = None
+        if bb is None:
+            torch.manual_seed(0)
             bb = backbone_from_modules(build_encoder(arch.encoder_config()), build_decoder(arch.decoder_config(R)))
-            weights = "random"
     else:
         import trimesh
 
@@ -141,13 +152,36 @@ def _model_case(kind: str, R: int, repeats: int, q) -> None:
         enc, dec = build_encoder(official_encoder_config()), build_decoder(official_decoder_config(R))
         bb = backbone_from_modules(enc, dec, "random official widths")
         weights = "random"
+    cpu: list[float] = []
+
+    if mode == "infer":
+        def call():
+            with torch.no_grad():
+                x = model_input([ov])
+                e = bb.encoder(x)
+                d = bb.decoder(e.z)
+                assert d.f0.shape[0] == len(ov.coords)
+    else:  # one training step: forward, losses, backward, AdamW
+        bb.encoder.train()
+        bb.decoder.train()
+        params = list(bb.encoder.parameters()) + list(bb.decoder.parameters())
+        opt = torch.optim.AdamW(params, lr=1e-4)
+        v = torch.from_numpy(np.array(ov.vertices, np.float32))
+        fl = torch.from_numpy(np.array(ov.flags, bool))
+
+        def call():
+            x = model_input([ov])
+            e = bb.encoder(x, sample_posterior=True)
+            d = bb.decoder(e.z)
+            loss = reconstruction_losses(e, d, v, fl, LossWeights())["loss"]
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
 
     def run():
-        with torch.no_grad():
-            x = model_input([ov])
-            e = bb.encoder(x)
-            d = bb.decoder(e.z)
-            assert d.f0.shape[0] == len(ov.coords)
+        c0 = time.process_time()
+        call()
+        cpu.append(time.process_time() - c0)
 
     import gc
 
@@ -155,27 +189,34 @@ def _model_case(kind: str, R: int, repeats: int, q) -> None:
     base = _status_mb("VmRSS")  # after the model (weights) and the input exist
     _reset_peak()
     secs = timed(run, repeats, **TIMING)
-    q.put({"seconds": secs, "voxels": int(len(ov.coords)), "peak_rss_mb": _status_mb("VmHWM"), "base_rss_mb": base,
+    q.put({"seconds": secs, "cpu_s": float(np.median(cpu[-len(secs):])), "voxels": int(len(ov.coords)),
+           "peak_rss_mb": _status_mb("VmHWM"), "base_rss_mb": base,
            "weights_mb": sum(p.numel() * p.element_size() for m in (bb.encoder, bb.decoder) for p in m.parameters()) / 2**20,
            "params_m": (bb.encoder.num_parameters() + bb.decoder.num_parameters()) / 1e6, "weights": weights})
 
 
 def model_cases(smoke: bool, repeats: int, sha: str, official: bool) -> list[dict]:
+    """encode+decode of v1 (shipped weights) and v2 (random weights: same cost), one training step
+    of each, at R = 64 and 128; the official widths at R = 64 (CPU only: no GPU is lent here)."""
     ctx = mp.get_context("spawn")
-    cases = [("native", 32)] if smoke else [("native", 64), ("native", 128)]
+    if smoke:
+        cases = [("native", 32, "infer"), ("native-v2", 32, "train")]
+    else:
+        cases = [(k, R, m) for m in ("infer", "train") for k in ("native", "native-v2") for R in (64, 128)]
     if official and not smoke:
-        cases.append(("official", 64))
+        cases.append(("official", 64, "infer"))
     out = []
-    for kind, R in cases:
+    for kind, R, mode in cases:
         q = ctx.Queue()
-        p = ctx.Process(target=_model_case, args=(kind, R, 1 if kind == "official" else repeats, q))
+        p = ctx.Process(target=_model_case, args=(kind, R, mode, 1 if kind == "official" else repeats, q))
         p.start()
         res = q.get()
         p.join()
-        out.append(record(f"{kind}/R{R}/encode+decode", {"R": R, "voxels": res["voxels"], "threads": 1,
-                                                           "weights": res["weights"], "params_m": round(res["params_m"], 2)},
+        label = "encode+decode" if mode == "infer" else "train_step"
+        out.append(record(f"{kind}/R{R}/{label}", {"R": R, "voxels": res["voxels"], "threads": 1,
+                                                 "weights": res["weights"], "params_m": round(res["params_m"], 2)},
                           res["seconds"], sha, peak_mem_mb=round(res["peak_rss_mb"] - res["base_rss_mb"], 1),
-                          weights_mem_mb=round(res["weights_mb"], 1)))
+                          weights_mem_mb=round(res["weights_mb"], 1), cpu_s=round(res["cpu_s"], 3)))
     return out
 
 
@@ -211,7 +252,7 @@ def main() -> int:
     args.out.write_text("\n".join(json.dumps(r, sort_keys=True) for r in records) + "\n")
     print(f"{'case':40s} {'median s':>10s} {'p90 s':>10s}  params")
     for r in records:
-        extra = f" peak_mem_mb={r['peak_mem_mb']} weights_mb={r['weights_mem_mb']}" if "peak_mem_mb" in r else ""
+        extra = f" cpu_s={r['cpu_s']} peak_mem_mb={r['peak_mem_mb']} weights_mb={r['weights_mem_mb']}" if "peak_mem_mb" in r else ""
         print(f"{r['name']:40s} {r['median_s']:10.4f} {r['p90_s']:10.4f}  {json.dumps(r['params'], sort_keys=True)}{extra}")
     fwd = {r["name"]: r["median_s"] for r in records}
     for t in (1, 2):

@@ -12,7 +12,7 @@ from funart.cli import main
 from test_official import write_official
 
 
-@pytest.mark.parametrize("action", ["info", "data", "train", "eval"])
+@pytest.mark.parametrize("action", ["info", "data", "train", "eval", "probe", "compare"])
 def test_help(action, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["backbone", action, "--help"])
@@ -36,3 +36,25 @@ def test_info_errors_are_one_line(tmp_path, capsys):
     assert err.startswith("funart backbone: error: SC-VAE checkpoint folder") and "Traceback" not in err
     assert main(["backbone"]) == 2
     assert "choose an action" in capsys.readouterr().err
+
+
+def test_data_train_eval_on_a_tiny_folder(tmp_path, capsys):
+    data, run = tmp_path / "data", tmp_path / "run"
+    common = ["--resolutions", "16", "--procgen-eval-posed", "0", "--partnet-scans", "0", "--procgen-scan-scenes", "0"]
+    assert main(["backbone", "data", "--out", str(data), "--procgen", "2", "--procgen-eval", "1", *common]) == 0
+    assert "2 training and 1 held-out items at R = [16] (0 units failed, 0 pending)" in capsys.readouterr().out
+    assert main(["backbone", "train", "--data", str(data), "--out", str(run), "--steps", "2", "--resolution", "16",
+                 "--warmup", "1", "--eval-every", "1"]) == 0
+    assert "2/2 steps" in capsys.readouterr().out
+    assert json.loads((run / "model" / "training.json").read_text())["config"]["arch"]["encoder_channels"] == [64, 64, 128, 128]
+    assert len(json.loads((run / "eval_curves.json").read_text())) == 2
+    assert main(["backbone", "eval", str(run / "model"), "--data", str(data), "--resolution", "16"]) == 0
+    m = json.loads(capsys.readouterr().out)
+    assert m["procgen"]["objects"] == 1 and m["backbone"]["resolution"] == 16
+    # wrong resolution, architecture and a probe without PartNet-Mobility items: one line each
+    assert main(["backbone", "eval", str(run / "model"), "--data", str(data), "--resolution", "64"]) == 2
+    assert "has no R = 64 file" in capsys.readouterr().err
+    assert main(["backbone", "train", "--data", str(data), "--out", str(run), "--arch", "v7"]) == 2
+    assert "unknown native SC-VAE architecture 'v7'" in capsys.readouterr().err
+    assert main(["backbone", "probe", str(run / "model"), "--data", str(data), "--resolution", "16"]) == 2
+    assert "no labelled PartNet-Mobility items" in capsys.readouterr().err
