@@ -25,6 +25,8 @@ on its own key, so changing one count never changes another unit):
   ``partnet_scans`` times, procedural scenes of the training scene range, and, held out, every
   pm-val object ``partnet_val_scans`` times.
 
+Build order: the held-out sets first, then every training kind spread evenly over the build.
+
 Building (:func:`build_dataset`) skips units already done, so an interrupted build resumes and a
 larger config extends a folder; the manifest is rewritten every ``manifest_every_s`` so a
 trainer can use a folder while it grows. A unit that raises a FunArtError is recorded under
@@ -123,9 +125,9 @@ def _unit(split: str, name: str, kind: str, group: str, key: list[int], **source
 
 
 def plan_units(cfg: DataConfig) -> list[dict[str, Any]]:
-    """Every unit of ``cfg`` in build order: training GT objects (procedural and PartNet-Mobility
-    interleaved), held-out GT objects, held-out scans, training scans (so a folder is trainable
-    long before its scans exist)."""
+    """Every unit of ``cfg`` in build order: the held-out sets (GT objects, then scans), then the
+    training units with every kind spread evenly (procedural and PartNet-Mobility GT objects, their
+    scans), so a folder whose build stopped half way holds half of each kind."""
     from funart.eval.splits import PM_HELDOUT_IDS
     from funart.procgen import CATEGORIES
 
@@ -162,20 +164,19 @@ def plan_units(cfg: DataConfig) -> list[dict[str, Any]]:
                              posed=not closed, yaw=True))
     poses = [_unit("train", f"pm_{pid}_p{p}", "partnet", group, [s, 6, int(pid), p], pm_id=pid, folder=folder,
                    posed=p > 0, yaw=True) for p in range(cfg.partnet_poses) for pid, folder, group in pm_train]
-    units = interleave(procgen, poses) + held_out
     if cfg.partnet_dir is not None:
         for pid in sorted(held):
             if (Path(cfg.partnet_dir) / pid).is_dir():
                 for k in range(cfg.partnet_val_scans):
-                    units.append(_unit("eval", f"scanval_pm_{pid}_{k}", "scan_object", "pm_val_scan", [s, 7, int(pid), k],
-                                       pm_id=pid, folder=str(Path(cfg.partnet_dir) / pid)))
+                    held_out.append(_unit("eval", f"scanval_pm_{pid}_{k}", "scan_object", "pm_val_scan", [s, 7, int(pid), k],
+                                          pm_id=pid, folder=str(Path(cfg.partnet_dir) / pid)))
     # every object's first scan before any second one
     pm_scans = [_unit("train", f"scan_pm_{pid}_{k}", "scan_object", f"scan_{group}", [s, 8, int(pid), k], pm_id=pid, folder=folder)
                 for k in range(cfg.partnet_scans) for pid, folder, group in pm_train]
     pg_scans = [_unit("train", f"scan_pg_s{seed}", "scan_scene", "scan_procgen", [s, 9, i], seed=int(seed),
                       n_objects=cfg.procgen_scan_objects)
                 for i, seed in enumerate(_train_scene_seeds(cfg.procgen_scan_scenes, s) if cfg.procgen_scan_scenes else [])]
-    return units + interleave(pm_scans, pg_scans)
+    return held_out + interleave(interleave(procgen, poses), interleave(pm_scans, pg_scans))
 
 
 def interleave(a: list, b: list) -> list:

@@ -51,9 +51,11 @@ def test_plan_holds_out_pm_val_and_pm_extra_val(tmp_path):
     groups = [u["group"] for u in units]
     assert groups.count("pm_val") == 3 and groups.count("pm_val_scan") == 3 and groups.count("scan_partnet_extra") == 1
     assert groups.count("partnet") == 4 and groups.count("partnet_extra") == 2 and groups.count("scan_procgen") == 2
-    # training GT objects come first, scans last
-    kinds = [u["kind"] for u in units]
-    assert kinds.index("scan_object") > max(i for i, k in enumerate(kinds) if k in ("procgen", "partnet"))
+    # the held-out sets come first, then the training kinds spread over the build
+    splits = [u["split"] for u in units]
+    assert splits == sorted(splits)  # "eval" < "train"
+    kinds = [u["kind"] for u in units if u["split"] == "train"]
+    assert {"procgen", "partnet", "scan_object", "scan_scene"} <= set(kinds[: len(kinds) // 2])
     # procedural training seeds: the funart-synth-train range, disjoint from the held-out ones
     procgen = [u for u in units if u["kind"] == "procgen"]
     assert all((u["source"]["seed"] < 100_000) == (u["split"] == "train") for u in procgen)
