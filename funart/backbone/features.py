@@ -53,6 +53,8 @@ log = logging.getLogger(__name__)
 FEATURES_VERSION = 1
 NATIVE_DIR = Path(os.environ["FUNART_NATIVE_SCVAE"]) if os.environ.get("FUNART_NATIVE_SCVAE") else asset_path("native_scvae")
 """the shipped native SC-VAE: $FUNART_NATIVE_SCVAE, else the installed funart.assets, else the checkout's assets/"""
+NATIVE_V2_DIR = asset_path("native_scvae_v2")
+"""the v2 native SC-VAE (8x, F0 64 channels; not the default: assets/native_scvae_v2/MODEL_CARD.md)"""
 _DTYPES = {"float32": torch.float32, "fp32": torch.float32, "bfloat16": torch.bfloat16, "bf16": torch.bfloat16,
            "float16": torch.float16, "fp16": torch.float16}
 
@@ -140,10 +142,16 @@ def backbone_id_of(enc: CheckpointFiles, dec: CheckpointFiles) -> str:
     return h.hexdigest()
 
 
+def native_dir(spec: str = "native") -> Path:
+    """The folder of a shipped native SC-VAE: ``native`` (v1, the default) or ``native-v2``."""
+    return NATIVE_V2_DIR if spec == "native-v2" else NATIVE_DIR
+
+
 def load_backbone(
     spec: str | os.PathLike = "native", device: str | torch.device | None = "auto", dtype: str | torch.dtype = "float32"
 ) -> Backbone:
-    """Load ``"native"`` (assets/native_scvae) or a folder with official / native checkpoints.
+    """Load ``"native"`` (assets/native_scvae), ``"native-v2"`` (assets/native_scvae_v2) or a folder
+    with official / native checkpoints.
 
     device: "auto" (CUDA if available, else CPU), "cpu", "cuda[:i]".
     dtype: float32 | bfloat16 (| float16 on GPU) for the network trunk; layer norms, the input
@@ -151,10 +159,10 @@ def load_backbone(
     """
     dev = resolve_device(device)
     dt = resolve_dtype(dtype, dev)
-    if str(spec) == "native":
-        path, kind = NATIVE_DIR, "native"
+    if str(spec) in ("native", "native-v2"):
+        path, kind = native_dir(str(spec)), "native"
         if not path.is_dir():
-            raise ModelError(f"the native SC-VAE is not installed at {path} (train one: funart backbone train)")
+            raise ModelError(f"the {spec} SC-VAE is not installed at {path} (train one: funart backbone train)")
     else:
         path, kind = Path(spec), "official"
     enc_files, dec_files = find_checkpoints(path)

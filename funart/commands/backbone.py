@@ -35,7 +35,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         description="Read the {name, args} JSON configs, build the architecture without allocating weights and "
         "check every key and shape of the safetensors files against it (no weights are read unless --load).",
     )
-    info.add_argument("spec", nargs="?", default="native", help='"native" (assets/native_scvae) or a checkpoint folder')
+    info.add_argument("spec", nargs="?", default="native", help='"native" (assets/native_scvae), "native-v2" or a checkpoint folder')
     info.add_argument("--load", action="store_true", help="also load the weights (reads the whole files)")
     info.add_argument("--json", action="store_true", help="print JSON instead of a table")
 
@@ -147,7 +147,7 @@ def _info(args: argparse.Namespace) -> int:
     )
     from funart.backbone.scvae import build_decoder, build_encoder
 
-    root = features.NATIVE_DIR if args.spec == "native" else Path(args.spec)
+    root = features.native_dir(args.spec) if args.spec in ("native", "native-v2") else Path(args.spec)
     enc_files, dec_files = find_checkpoints(root)
     report: dict = {"folder": str(root)}
     for name, files, cfg_fn, build in (
