@@ -26,7 +26,7 @@ schedule is), a new ``max_minutes`` or logging settings; a change of the fine-re
 accepted only while that phase lies in the future. Any other change of the config is refused.
 
 Outputs under the run folder: ``checkpoint/`` (every ``checkpoint_every`` steps, and on SIGTERM /
-SIGINT / ``max_minutes``), ``curves.{csv,json,png}``, ``eval_curves.json`` (held-out flag F1 and
+SIGINT / ``max_minutes``), ``curves.{csv,json,png}``, ``eval/curves.{csv,json}`` (held-out flag F1 and
 vertex error every ``eval_every`` steps on a fixed subset), and ``model/`` (the exported pair in
 the official layout, every ``export_every`` steps and at the end; each of those exports is also kept
 as ``snapshots/step_<N>/``, so a phase can be evaluated after the run moved on).
@@ -316,7 +316,7 @@ def train(
     data: a data folder (``funart backbone data``), ``{R: [OVoxel, ...]}``, or a list of O-Voxels
     at ``cfg.resolution``. Stops at ``cfg.steps``, after ``cfg.max_minutes`` of accumulated wall
     time, on SIGTERM / SIGINT, or after ``max_steps_this_run`` steps in this call, checkpointing
-    before it returns. eval_ovoxels: the held-out subset of ``eval_curves.json`` (default: a data
+    before it returns. eval_ovoxels: the held-out subset of ``eval/curves.json`` (default: a data
     folder's first eval items of each group). follow_data: re-read a folder's manifest at each
     checkpoint (new segment when it changed).
     """
@@ -399,7 +399,7 @@ class _Trainer:
             self._resume()
         _update_segments(self.segments, self.data.names, self.step)
         rows = read_rows(self.out / "curves.json", self.step)
-        eval_rows = read_rows(self.out / "eval_curves.json", self.step)
+        eval_rows = read_rows(self.out / "eval" / "curves.json", self.step)
         start_step, stopped, last_loss = self.step, False, None
         self.encoder.train()
         self.decoder.train()
@@ -477,8 +477,8 @@ class _Trainer:
 
     def _checkpoint(self, rows, eval_rows) -> None:
         save_checkpoint(self.ckpt, self.encoder, self.decoder, self.opt, self._state())
-        write_rows(self.out / "curves", rows)
-        write_rows(self.out / "eval_curves", eval_rows)
+        write_rows(self.out, rows)
+        write_rows(self.out / "eval", eval_rows)
 
     def _export(self) -> None:
         self.encoder.eval()

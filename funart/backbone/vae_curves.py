@@ -1,4 +1,4 @@
-"""Training curves of the native SC-VAE: rows as CSV + JSON, and one PNG.
+"""Training curves of the native SC-VAE: rows as CSV + JSON (``funart.train.curves``), and one PNG.
 
 Rows are dicts with a ``step``; a resumed run keeps the rows of the steps before its checkpoint
 (:func:`read_rows`) so the curves never hold a step twice.
@@ -6,28 +6,20 @@ Rows are dicts with a ``step``; a resumed run keeps the rows of the steps before
 
 from __future__ import annotations
 
-import csv
 import io
 import json
 from pathlib import Path
 
 import numpy as np
 
-from funart.fsio import atomic_write_bytes, atomic_write_text
+from funart.fsio import atomic_write_bytes
 
 
-def write_rows(stem: Path, rows: list[dict]) -> None:
-    """``<stem>.csv`` and ``<stem>.json`` (columns: the union of the rows' keys, first row's order)."""
-    keys: list[str] = []
-    for r in rows:
-        keys += [k for k in r if k not in keys]
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=keys, lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: (f"{r[k]:.6g}" if isinstance(r.get(k), float) else r.get(k, "")) for k in keys})
-    atomic_write_text(stem.with_suffix(".csv"), buf.getvalue())
-    atomic_write_text(stem.with_suffix(".json"), json.dumps(rows) + "\n")
+def write_rows(folder: Path, rows: list[dict]) -> None:
+    """``folder/curves.csv`` and ``folder/curves.json`` (the predictor's curve writer, without its plot)."""
+    from funart.train.curves import write_curves
+
+    write_curves(rows, folder, plot=False)
 
 
 def read_rows(path: Path, upto_step: int) -> list[dict]:

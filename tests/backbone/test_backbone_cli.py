@@ -47,7 +47,7 @@ def test_data_train_eval_on_a_tiny_folder(tmp_path, capsys):
                  "--warmup", "1", "--eval-every", "1"]) == 0
     assert "2/2 steps" in capsys.readouterr().out
     assert json.loads((run / "model" / "training.json").read_text())["config"]["arch"]["encoder_channels"] == [64, 64, 128, 128]
-    assert len(json.loads((run / "eval_curves.json").read_text())) == 2
+    assert len(json.loads((run / "eval" / "curves.json").read_text())) == 2
     assert main(["backbone", "eval", str(run / "model"), "--data", str(data), "--resolution", "16"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert m["procgen"]["objects"] == 1 and m["backbone"]["resolution"] == 16

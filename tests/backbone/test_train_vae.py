@@ -164,7 +164,7 @@ def test_export_loads_as_backbone_and_evaluates(tmp_path, shapes16):
 
 def test_eval_curves(tmp_path, shapes16):
     train(tiny_cfg(steps=4, eval_every=2), shapes16, tmp_path / "e", eval_ovoxels=shapes16[:2])
-    rows = json.loads((tmp_path / "e" / "eval_curves.json").read_text())
+    rows = json.loads((tmp_path / "e" / "eval" / "curves.json").read_text())
     assert [r["step"] for r in rows] == [2, 4]
     assert all(0 <= r["flag_f1"] <= 1 and r["vertex_centre_euclid"] > 0 for r in rows)
 
