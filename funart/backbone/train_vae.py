@@ -241,8 +241,9 @@ class TrainData:
         else:
             from funart.backbone.vae_data import split_items
 
-            self.items = {it["name"]: it for it in split_items(self.folder, "train")}
-            self.names = list(self.items)
+            items = {it["name"]: it for it in split_items(self.folder, "train")}
+            self.items.update(items)  # an item dropped from the manifest stays loadable for the current segment
+            self.names = list(items)
         return self.names
 
     def load(self, name: str, resolution: int):
@@ -423,7 +424,7 @@ class _Trainer:
             if self.step % cfg.checkpoint_every == 0:
                 self._checkpoint(rows, eval_rows)
                 if self.follow:
-                    _update_segments(self.segments, self.data.refresh(), self.step)
+                    self._follow_data()
             if cfg.export_every and self.step % cfg.export_every == 0:
                 self._export()
         self._checkpoint(rows, eval_rows)
@@ -431,6 +432,16 @@ class _Trainer:
         self._export()
         self.elapsed = self.elapsed_now()
         return TrainResult(self.step, self.elapsed, stopped, self.out, last_loss, rows)
+
+    def _follow_data(self) -> None:
+        """A new segment when the folder's training items changed; a manifest being rewritten or
+        emptied by a build keeps the current segment (a warning, never a stop)."""
+        try:
+            names = self.data.refresh()
+        except FunArtError as exc:
+            log.warning("step %d: keeping the current %d training items: %s", self.step, self.segments[-1]["count"], exc)
+            return
+        _update_segments(self.segments, names, self.step)
 
     def _one_step(self) -> dict[str, float]:
         cfg, step = self.cfg, self.step

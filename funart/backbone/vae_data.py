@@ -314,8 +314,13 @@ def build_dataset(
     failed: list[dict[str, Any]] = []
     t0 = time.perf_counter()
     last = t0
-    for n, unit in enumerate(units):
+    for unit in units:  # what earlier builds made is listed from the first manifest on
         items = _unit_done(out, unit, cfg)
+        if items is not None:
+            done[unit["name"]] = items
+    _write_manifest(out, cfg, units, done, failed, 0.0)
+    for n, unit in enumerate(units):
+        items = done.get(unit["name"])
         if items is None and (kinds is None or unit["kind"] in kinds):
             try:
                 items = _run_unit(out, unit, cfg)

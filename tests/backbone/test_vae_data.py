@@ -150,3 +150,38 @@ def test_a_scanned_procedural_scene_gives_tsdf_ovoxels():
     found = scan_procedural_scene(5, 2, [0, 9, 0], (32,), ScanConfig(frames=10, width=128, height=96))
     assert found and all(len(r["ovoxels"][32].coords) > 50 for r in found.values())
     assert all(set(r["scan"]) >= {"noise_scale", "distance_m", "object"} for r in found.values())
+
+
+def test_a_manifest_rewritten_mid_build_keeps_training(tmp_path, monkeypatch):
+    """A build lists every unit already done in its first manifest, and a trainer that finds a
+    manifest without training items keeps its current segment instead of stopping."""
+    import funart.backbone.vae_data as vd
+
+    cfg = DataConfig(resolutions=(16,), procgen_train=2, procgen_eval=1, procgen_eval_posed=0, **NO_SCANS)
+    build_dataset(tmp_path / "d", cfg)
+    seen = []
+    real_write = vd._write_manifest
+
+    def spy(out, cfg_, units, done, failed, seconds):
+        seen.append(len(done))
+        return real_write(out, cfg_, units, done, failed, seconds)
+
+    monkeypatch.setattr(vd, "_write_manifest", spy)
+    build_dataset(tmp_path / "d", DataConfig(**{**cfg.__dict__, "procgen_train": 3}))
+    assert seen[0] == 3  # the first manifest of the second build already lists the 3 built units
+    monkeypatch.undo()
+    calls = {"n": 0}
+    real_split = vd.split_items
+
+    def flaky(data_dir, split, groups=None):
+        calls["n"] += 1
+        if calls["n"] > 1:
+            raise InputError(f"SC-VAE data {data_dir}: no '{split}' items")
+        return real_split(data_dir, split, groups)
+
+    monkeypatch.setattr(vd, "split_items", flaky)
+    tiny = NativeArchitecture((8, 8, 16, 16, 16), (0, 1, 0, 0, 1), (16, 16, 16, 8, 8), (1, 0, 0, 1, 0), 4)
+    res = train(TrainConfig(arch=tiny, resolution=16, steps=3, checkpoint_every=1, warmup_steps=1), tmp_path / "d", tmp_path / "run")
+    assert res.steps_done == 3 and calls["n"] >= 3
+    state = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())
+    assert [(s["from_step"], s["count"]) for s in state["data_segments"]] == [(0, 3)]
