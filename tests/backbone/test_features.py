@@ -130,6 +130,17 @@ def test_native_missing_is_a_clear_error(tmp_path, monkeypatch):
     monkeypatch.setattr(features_mod, "NATIVE_DIR", tmp_path / "absent")
     with pytest.raises(ModelError, match="native SC-VAE is not installed"):
         load_backbone("native", device="cpu")
+    monkeypatch.setattr(features_mod, "NATIVE_V2_DIR", tmp_path / "absent2")
+    with pytest.raises(ModelError, match="native-v2 SC-VAE is not installed at .*absent2"):
+        load_backbone("native-v2", device="cpu")
+
+
+def test_native_v2_loads_by_name(tmp_path, monkeypatch):
+    enc, dec = build_encoder(tiny_encoder_config()), build_decoder(tiny_decoder_config())
+    write_official(tmp_path / "v2", enc, dec)
+    monkeypatch.setattr(features_mod, "NATIVE_V2_DIR", tmp_path / "v2")
+    bb = load_backbone("native-v2", device="cpu")
+    assert bb.kind == "native" and bb.source == str(tmp_path / "v2")
 
 
 def test_threads_setting_is_restored(backbone, sphere16):
