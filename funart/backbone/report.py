@@ -37,8 +37,10 @@ def probe_report(data_dir, resolution: int, backbones: dict[str, str], cache_dir
             "probe": probe, "coverage": coverage}
 
 
-def compare(backbones: dict[str, str], data_dir, resolutions: tuple[int, ...], out_dir, cache_dir=None) -> str:
-    """Run everything (see the module docstring); returns the markdown."""
+def compare(backbones: dict[str, str], data_dir, resolutions: tuple[int, ...], out_dir, cache_dir=None,
+            predicted_structure: bool = False) -> str:
+    """Run everything (see the module docstring); returns the markdown. ``predicted_structure``:
+    also decode from Z alone (voxel IoU of the predicted structure; slow for a weak structure head)."""
     import torch
 
     from funart.backbone.features import load_backbone
@@ -53,7 +55,7 @@ def compare(backbones: dict[str, str], data_dir, resolutions: tuple[int, ...], o
                                       "parameters": bb.encoder.num_parameters() + bb.decoder.num_parameters()}
         for R in resolutions:
             t = time.perf_counter()
-            report["reconstruction"].setdefault(str(R), {})[label] = evaluate_folder(bb, data_dir, R)
+            report["reconstruction"].setdefault(str(R), {})[label] = evaluate_folder(bb, data_dir, R, predicted_structure=predicted_structure)
             log.info("reconstruction %s R%d: %.0f s", label, R, time.perf_counter() - t)
             _save(out, report)
     for R in resolutions:

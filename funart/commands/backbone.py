@@ -125,6 +125,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     cmp_.add_argument("--resolutions", type=_int_list, default=(64, 128), help="resolutions to evaluate (default 64,128)")
     add_output(cmp_, "--out", kind="work", required=True, help="report folder (report.json, report.md; rewritten as the comparison goes)")
     cmp_.add_argument("--cache", type=Path, default=None, help="feature cache folder")
+    cmp_.add_argument("--predicted-structure", action="store_true", help="also decode from Z alone (voxel IoU; slow)")
 
 
 @command("backbone", "SC-VAE backbone: inspect checkpoints, build data, train / evaluate the native model", _configure)
@@ -271,6 +272,6 @@ def _probe(args: argparse.Namespace) -> int:
 def _compare(args: argparse.Namespace) -> int:
     from funart.backbone.report import compare
 
-    md = compare(_labelled(args.backbones), args.data, tuple(args.resolutions), args.out, args.cache)
+    md = compare(_labelled(args.backbones), args.data, tuple(args.resolutions), args.out, args.cache, args.predicted_structure)
     print(md)
     return 0
