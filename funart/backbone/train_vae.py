@@ -427,6 +427,7 @@ class _Trainer:
                     self._follow_data()
             if cfg.export_every and self.step % cfg.export_every == 0:
                 self._export()
+                plot_curves(rows, self.out / "curves.png", eval_rows)
         self._checkpoint(rows, eval_rows)
         plot_curves(rows, self.out / "curves.png", eval_rows)
         self._export()
