@@ -60,14 +60,6 @@ SYNTH_TRAIN_SEEDS = 100_000  # the funart-synth-train object / scene seed range 
 EVAL_SEED_BASE = 2**31  # held-out procedural seeds live above every training seed
 
 
-def pm_extra_heldout_ids() -> tuple[str, ...]:
-    """pm-extra-val (TEAM.md's fixed ids; ``funart.eval.splits`` owns the constant once it has it)."""
-    from funart.eval import splits
-
-    return tuple(getattr(splits, "PM_EXTRA_HELDOUT_IDS", (
-        "8893", "8983", "14127", "100367", "100904", "100908", "100910", "100952", "102810", "102860")))
-
-
 @dataclass(frozen=True)
 class DataConfig:
     """Which units a data folder holds (see the module docstring); counts may grow between builds."""
@@ -128,7 +120,7 @@ def plan_units(cfg: DataConfig) -> list[dict[str, Any]]:
     """Every unit of ``cfg`` in build order: the held-out sets (GT objects, then scans), then the
     training units with every kind spread evenly (procedural and PartNet-Mobility GT objects, their
     scans), so a folder whose build stopped half way holds half of each kind."""
-    from funart.eval.splits import PM_HELDOUT_IDS
+    from funart.eval.splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS
     from funart.procgen import CATEGORIES
 
     s = cfg.seed
@@ -152,7 +144,7 @@ def plan_units(cfg: DataConfig) -> list[dict[str, Any]]:
             else:
                 pm_train.append((pid, folder, "partnet"))
     if cfg.partnet_extra_dir is not None:
-        extra_held = set(pm_extra_heldout_ids())
+        extra_held = set(PM_EXTRA_HELDOUT_IDS)
         pm_train += [(pid, str(Path(cfg.partnet_extra_dir) / pid), "partnet_extra")
                      for pid in partnet_ids(Path(cfg.partnet_extra_dir)) if pid not in extra_held]
     seeds = np.random.default_rng([s, 3]).permutation(SYNTH_TRAIN_SEEDS)[: cfg.procgen_train]

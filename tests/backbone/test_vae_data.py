@@ -16,13 +16,12 @@ from funart.backbone.vae_data import (
     interleave,
     item_path,
     plan_units,
-    pm_extra_heldout_ids,
     read_manifest,
     split_items,
 )
 from funart.backbone.vae_scans import ScanConfig, object_room_scene
 from funart.errors import ConfigError, InputError
-from funart.eval.splits import PM_HELDOUT_IDS
+from funart.eval.splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS
 
 NO_SCANS = dict(partnet_scans=0, partnet_val_scans=0, procgen_scan_scenes=0)
 
@@ -37,13 +36,13 @@ def fake_partnet(root: Path, ids) -> Path:
 
 def test_plan_holds_out_pm_val_and_pm_extra_val(tmp_path):
     pm = fake_partnet(tmp_path / "pm", ["100129", "100162", *PM_HELDOUT_IDS[:3]])
-    extra = fake_partnet(tmp_path / "extra", ["9128", *pm_extra_heldout_ids()[:2]])
+    extra = fake_partnet(tmp_path / "extra", ["9128", *PM_EXTRA_HELDOUT_IDS[:2]])
     cfg = DataConfig(procgen_train=5, procgen_eval=2, procgen_eval_posed=1, partnet_dir=str(pm), partnet_extra_dir=str(extra),
                      partnet_poses=2, partnet_scans=1, partnet_val_scans=1, procgen_scan_scenes=2)
     units = plan_units(cfg)
     assert units == plan_units(cfg)
     assert len({u["name"] for u in units}) == len(units)
-    held = set(PM_HELDOUT_IDS) | set(pm_extra_heldout_ids())
+    held = set(PM_HELDOUT_IDS) | set(PM_EXTRA_HELDOUT_IDS)
     train_ids = {u["source"].get("pm_id") for u in units if u["split"] == "train"} - {None}
     assert train_ids == {"100129", "100162", "9128"} and not train_ids & held
     eval_ids = {u["source"]["pm_id"] for u in units if u["split"] == "eval" and "pm_id" in u["source"]}
@@ -185,3 +184,22 @@ def test_a_manifest_rewritten_mid_build_keeps_training(tmp_path, monkeypatch):
     assert res.steps_done == 3 and calls["n"] >= 3
     state = json.loads((tmp_path / "run" / "checkpoint" / "state.json").read_text())
     assert [(s["from_step"], s["count"]) for s in state["data_segments"]] == [(0, 3)]
+
+
+def test_an_extra_object_without_mobility_json_builds(tmp_path, partnet_extra_dir):
+    """The busybot copies in partnet-mobility-extra carry only the URDF and meshes; the data
+    builder reads them through the PartNet-Mobility importer package instead of failing the unit."""
+    bare = [p.name for p in sorted(partnet_extra_dir.iterdir())
+            if p.is_dir() and not (p / "mobility_v2.json").exists() and p.name not in PM_EXTRA_HELDOUT_IDS]
+    if not bare:
+        pytest.skip("no partnet-mobility-extra training object lacks mobility_v2.json")
+    extra = tmp_path / "extra"
+    extra.mkdir()
+    (extra / "INDEX.tsv").write_text(f"id\tcategory\tmovable_joints\tsource_folder\n{bare[0]}\tSwitch\t1\t{bare[0]}\n")
+    (extra / bare[0]).symlink_to(partnet_extra_dir / bare[0])
+    cfg = DataConfig(resolutions=(32,), procgen_train=0, procgen_eval=0, procgen_eval_posed=0, partnet_extra_dir=str(extra),
+                     partnet_poses=1, **NO_SCANS)
+    manifest = build_dataset(tmp_path / "d", cfg)
+    assert manifest["failed"] == [] and manifest["pending_units"] == 0
+    (item,) = manifest["items"]
+    assert item["group"] == "partnet_extra" and item["source"]["pm_id"] == bare[0] and item["voxels"]["32"] > 0
