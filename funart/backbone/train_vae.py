@@ -61,7 +61,7 @@ from funart.backbone.scvae import (
     kl_divergence,
 )
 from funart.backbone.sparse import SparseVoxelTensor
-from funart.backbone.vae_checkpoint import export_model, load_checkpoint, save_checkpoint
+from funart.backbone.vae_checkpoint import export_model, load_checkpoint, load_model_weights, save_checkpoint
 from funart.backbone.vae_curves import plot_curves, read_rows, write_rows
 from funart.errors import ConfigError, FunArtError, InputError
 
@@ -495,9 +495,7 @@ class _Trainer:
     def _export(self) -> None:
         self.encoder.eval()
         self.decoder.eval()
-        extra = {"steps": self.step, "elapsed_s": round(self.elapsed_now(), 1), "config": self.cfg.to_dict(),
-                 "data": self._state()["data"],
-                 "data_segments": [{k: v for k, v in s.items() if k != "names"} for s in self.segments]}
+        extra = exported_training(self._state())
         export_model(self.out / "model", self.encoder, self.decoder, extra=extra)
         if self.cfg.export_every and self.step % self.cfg.export_every == 0:
             export_model(self.out / "snapshots" / f"step_{self.step:06d}", self.encoder, self.decoder, extra=extra)
@@ -512,3 +510,30 @@ def read_state(run_dir: str | os.PathLike) -> dict[str, Any]:
         return json.loads(p.read_text())
     except FileNotFoundError as exc:
         raise InputError(f"training run {run_dir}: no checkpoint/state.json") from exc
+
+
+def exported_training(state: dict[str, Any]) -> dict[str, Any]:
+    """An exported model's training.json from a run's state (the segments without item names)."""
+    return {"steps": state["step"], "elapsed_s": round(state["elapsed_s"], 1), "config": state["config"], "data": state["data"],
+            "data_segments": [{k: v for k, v in s.items() if k != "names"} for s in state["data_segments"]]}
+
+
+def export_run(run_dir: str | os.PathLike, out_dir: str | os.PathLike) -> int:
+    """Export a run's latest checkpoint as a model folder (RUN/model's layout), also while the run
+    goes on (the trainer replaces the checkpoint atomically: a read that straddles a replacement
+    is retried). Returns the step exported."""
+    ckpt = Path(run_dir) / "checkpoint"
+    read_state(run_dir)  # a folder that is no run fails here, once
+    problem = "the checkpoint kept changing while it was read"
+    for attempt in range(3):
+        try:
+            state = read_state(run_dir)
+            encoder, decoder = build_models(TrainConfig.from_dict(state["config"]))
+            loaded = load_model_weights(ckpt, encoder, decoder)
+            if loaded["step"] == state["step"] == read_state(run_dir)["step"]:
+                export_model(out_dir, encoder.eval(), decoder.eval(), extra=exported_training(state))
+                return int(state["step"])
+        except InputError as exc:  # caught mid-replacement
+            problem = str(exc)
+        time.sleep(1.0 + attempt)
+    raise InputError(f"training run {run_dir}: {problem}; try again")

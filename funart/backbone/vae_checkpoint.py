@@ -56,20 +56,31 @@ def save_checkpoint(folder: Path, encoder, decoder, opt, state: dict[str, Any]) 
         (tmp / "state.json").write_text(json.dumps(state, indent=2, sort_keys=True) + "\n")
 
 
-def load_checkpoint(folder: Path, encoder, decoder, opt) -> dict[str, Any]:
-    """Restore model + optimizer in place from :func:`save_checkpoint`'s folder; returns state."""
+def load_model_weights(folder: Path, encoder, decoder) -> dict[str, Any]:
+    """Restore the model of :func:`save_checkpoint`'s folder in place (strict); returns state."""
     from safetensors.torch import load_file
 
     try:
         state = json.loads((folder / "state.json").read_text())
         model = load_file(str(folder / "model.safetensors"))
-        opt_tensors = load_file(str(folder / "optimizer.safetensors"))
     except (OSError, ValueError) as exc:
         raise InputError(f"checkpoint {folder} cannot be read: {exc}") from exc
     if state.get("version") != STATE_VERSION:
         raise InputError(f"checkpoint {folder}: state version {state.get('version')}, expected {STATE_VERSION}")
     encoder.load_state_dict({k[8:]: v for k, v in model.items() if k.startswith("encoder.")}, strict=True)
     decoder.load_state_dict({k[8:]: v for k, v in model.items() if k.startswith("decoder.")}, strict=True)
+    return state
+
+
+def load_checkpoint(folder: Path, encoder, decoder, opt) -> dict[str, Any]:
+    """Restore model + optimizer in place from :func:`save_checkpoint`'s folder; returns state."""
+    from safetensors.torch import load_file
+
+    state = load_model_weights(folder, encoder, decoder)
+    try:
+        opt_tensors = load_file(str(folder / "optimizer.safetensors"))
+    except (OSError, ValueError) as exc:
+        raise InputError(f"checkpoint {folder} cannot be read: {exc}") from exc
     opt.load_state_dict(_optimizer_state(opt_tensors, state["optimizer"]))
     return state
 

@@ -88,6 +88,14 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1: the CPU is shared)")
     tr.add_argument("--no-resume", action="store_true", help="start from scratch even if a checkpoint exists")
 
+    ex = sub.add_parser(
+        "export", help="export a run's latest checkpoint as a model folder (also while it trains)",
+        description="Write RUN/checkpoint (the latest training state) in the exported model layout "
+        "({encoder,decoder}.json + F16 safetensors + training.json) at OUT, e.g. to evaluate or ship it while the run goes on.",
+    )
+    ex.add_argument("run", type=existing_path, help="training run folder (from `funart backbone train`)")
+    ex.add_argument("--out", type=Path, required=True, help="model folder to write (replaced atomically)")
+
     ev = sub.add_parser(
         "eval",
         help="reconstruction quality of a backbone on held-out O-Voxels vs trivial baselines",
@@ -130,9 +138,9 @@ def _configure(parser: argparse.ArgumentParser) -> None:
 
 @command("backbone", "SC-VAE backbone: inspect checkpoints, build data, train / evaluate the native model", _configure)
 def run(args: argparse.Namespace) -> int:
-    handlers = {"info": _info, "data": _data, "train": _train, "eval": _eval, "probe": _probe, "compare": _compare}
+    handlers = {"info": _info, "data": _data, "train": _train, "export": _export, "eval": _eval, "probe": _probe, "compare": _compare}
     if not getattr(args, "backbone_command", None):
-        raise ConfigError("funart backbone: choose an action: info, data, train, eval, probe or compare (see --help)")
+        raise ConfigError("funart backbone: choose an action: info, data, train, export, eval, probe or compare (see --help)")
     return handlers[args.backbone_command](args)
 
 
@@ -226,6 +234,14 @@ def _train(args: argparse.Namespace) -> int:
     res = train(cfg, args.data, args.out, resume=not args.no_resume)
     print(f"{args.out}: {res.steps_done}/{cfg.steps} steps in {res.elapsed_s / 60:.1f} min"
           f"{' (stopped early)' if res.stopped_early else ''}, last loss {res.final_loss}; model in {args.out}/model")
+    return 0
+
+
+def _export(args: argparse.Namespace) -> int:
+    from funart.backbone.train_vae import export_run
+
+    step = export_run(args.run, args.out)
+    print(f"{args.out}: {args.run} at step {step}")
     return 0
 
 

@@ -12,7 +12,7 @@ from funart.cli import main
 from test_official import write_official
 
 
-@pytest.mark.parametrize("action", ["info", "data", "train", "eval", "probe", "compare"])
+@pytest.mark.parametrize("action", ["info", "data", "train", "export", "eval", "probe", "compare"])
 def test_help(action, capsys):
     with pytest.raises(SystemExit) as exc:
         main(["backbone", action, "--help"])
@@ -48,6 +48,16 @@ def test_data_train_eval_on_a_tiny_folder(tmp_path, capsys):
     assert "2/2 steps" in capsys.readouterr().out
     assert json.loads((run / "model" / "training.json").read_text())["config"]["arch"]["encoder_channels"] == [64, 64, 128, 128]
     assert len(json.loads((run / "eval" / "curves.json").read_text())) == 2
+    # the latest checkpoint exported is the model the run exported at the same step
+    assert main(["backbone", "export", str(run), "--out", str(tmp_path / "exported")]) == 0
+    assert "at step 2" in capsys.readouterr().out
+    from funart.backbone.features import load_backbone
+
+    assert load_backbone(tmp_path / "exported", device="cpu").backbone_id == load_backbone(run / "model", device="cpu").backbone_id
+    exported, final = (json.loads((f / "training.json").read_text()) for f in (tmp_path / "exported", run / "model"))
+    assert exported.pop("elapsed_s") <= final.pop("elapsed_s") and exported == final  # the run exports after its last checkpoint
+    assert main(["backbone", "export", str(data), "--out", str(tmp_path / "x")]) == 2
+    assert "no checkpoint/state.json" in capsys.readouterr().err and not (tmp_path / "x").exists()
     assert main(["backbone", "eval", str(run / "model"), "--data", str(data), "--resolution", "16"]) == 0
     m = json.loads(capsys.readouterr().out)
     assert m["procgen"]["objects"] == 1 and m["backbone"]["resolution"] == 16
