@@ -94,7 +94,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "({encoder,decoder}.json + F16 safetensors + training.json) at OUT, e.g. to evaluate or ship it while the run goes on.",
     )
     ex.add_argument("run", type=existing_path, help="training run folder (from `funart backbone train`)")
-    ex.add_argument("--out", type=Path, required=True, help="model folder to write (replaced atomically)")
+    add_output(ex, "--out", kind="dir", required=True, help="model folder to write (replaced atomically)")
 
     ev = sub.add_parser(
         "eval",
