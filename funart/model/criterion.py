@@ -3,9 +3,11 @@
 Terms (weights in ``LossWeights``, unweighted values reported):
 cls: cross-entropy over all queries (unmatched -> "none", class weight ``no_part``);
 mask_focal, dice: per matched pair, averaged over matched pairs;
-score: (sigmoid(score logit) - IoU of the binarised matched mask)^2, matched pairs;
+score: (sigmoid(score logit) - IoU of the binarised matched mask)^2 over matched pairs, or
+(``score_unmatched``) over every query with target 0 for the unmatched ones;
 axis (1 - |cos|), cardinal (3-way CE): matched movable parts;
-origin: distance of the predicted origin to the GT axis line, matched rotational parts;
+origin: distance of the predicted origin to the GT axis line, matched rotational parts (or every
+matched movable part: ``origin_parts = "movable"``);
 range: |centre error| + |half-width error|, matched parts with limits;
 label: fine-label CE, matched instances with a known label.
 The motion terms (axis, cardinal, origin, range) are scaled by the warm-up factor. With
@@ -111,7 +113,12 @@ class Criterion:
         mask_focal = _safe_mean(sigmoid_focal_loss(src_masks, t_masks, w.focal_alpha, w.focal_gamma), M)
         dice = _safe_mean(dice_loss(src_masks, t_masks), M)
         iou = mask_iou(src_masks.detach(), t_masks)
-        score = _safe_mean((torch.sigmoid(stage.score_logits[bi, qi].float()) - iou) ** 2, M)
+        if w.score_unmatched:  # every query; unmatched ones target 0
+            score_target = torch.zeros(B, K, device=device)
+            score_target[bi, qi] = iou
+            score = ((torch.sigmoid(stage.score_logits.float()) - score_target) ** 2).mean()
+        else:
+            score = _safe_mean((torch.sigmoid(stage.score_logits[bi, qi].float()) - iou) ** 2, M)
 
         movable = (t_classes == ROTATIONAL) | (t_classes == PRISMATIC)
         n_mov = int(movable.sum())
@@ -119,8 +126,9 @@ class Criterion:
         axis = _safe_mean(axis_loss(p_axis, t_axis[movable]), n_mov)
         cardinal = F.cross_entropy(stage.cardinal_logits[bi, qi][movable].float(), cardinal_targets(t_axis[movable]), reduction="sum") / max(n_mov, 1)
 
-        rot = t_classes == ROTATIONAL
-        origin = _safe_mean(point_to_line_loss(stage.origin[bi, qi][rot], t_origin[rot], t_axis[rot]), int(rot.sum()))
+        has_origin = t_classes == ROTATIONAL if w.origin_parts == "rotational" else movable
+        origin = _safe_mean(point_to_line_loss(stage.origin[bi, qi][has_origin], t_origin[has_origin], t_axis[has_origin]),
+                            int(has_origin.sum()))
         hr = t_has_range
         range_err = (stage.range_centre[bi, qi][hr] - t_centre[hr]).abs() + (stage.range_half_width[bi, qi][hr] - t_half[hr]).abs()
         range_loss = _safe_mean(range_err, int(hr.sum()))

@@ -24,12 +24,16 @@ from funart.model.masks import mask_nms
 @dataclass(frozen=True)
 class InferenceConfig:
     min_score: float = 0.25
-    """queries with p(class) x IoU estimate below this are discarded."""
+    """queries with p(class) x IoU estimate below this are discarded; 0 keeps every query (the
+    seed and the Articulate3D protocol rank predictions without a threshold)."""
     mask_threshold: float = 0.5
     """a token / voxel is in a mask when sigmoid(logit) > this."""
     min_mask_tokens: int = 3
+    """queries whose binarised mask has fewer tokens are discarded (our rule, not the seed's);
+    1 keeps every non-empty mask (an empty mask is never a prediction)."""
     nms_iou: float | None = 0.5
-    """same-group mask IoU above which the lower-scored query is dropped; None disables."""
+    """same-group mask IoU above which the lower-scored query is dropped (our rule, not the
+    seed's); None disables."""
     fie_part_overlap: float = 0.5
     """an FIE belongs to a movable part when at least this fraction of its voxels lies in it."""
     min_voxels: int = 32
@@ -52,6 +56,9 @@ class InferenceConfig:
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
                 raise ConfigError(f"InferenceConfig.{name}: expected a value in [0, 1], got {v!r}")
+        m = self.min_mask_tokens
+        if isinstance(m, bool) or not isinstance(m, int) or m < 1:
+            raise ConfigError(f"InferenceConfig.min_mask_tokens: expected an integer >= 1, got {m!r}")
         if self.none_class not in ("discard", "rank"):
             raise ConfigError(f"InferenceConfig.none_class: expected 'discard' or 'rank', got {self.none_class!r}")
         if self.nms_iou is not None and not 0.0 < self.nms_iou <= 1.0:
@@ -59,6 +66,11 @@ class InferenceConfig:
         n = self.num_surface_tokens
         if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
             raise ConfigError(f"InferenceConfig.num_surface_tokens: expected a positive integer or None, got {n!r}")
+
+
+UNFILTERED = InferenceConfig(min_score=0.0, min_mask_tokens=1, nms_iou=None)
+"""Inference without our three extras (score threshold, >= 3-token masks, mask NMS): every query
+whose class is not "none" and whose mask is not empty, ranked by score, as the seed."""
 
 
 @dataclass(frozen=True)
@@ -153,4 +165,4 @@ def decode_queries(stage: StageArrays, config: InferenceConfig = InferenceConfig
     return mask_nms(out, config.nms_iou) if config.nms_iou is not None else out
 
 
-__all__ = ["InferenceConfig", "QueryPrediction", "StageArrays", "decode_queries"]
+__all__ = ["UNFILTERED", "InferenceConfig", "QueryPrediction", "StageArrays", "decode_queries"]

@@ -20,9 +20,11 @@ class LossWeights:
     """Weights of the criterion's terms; the matcher uses cls / mask_focal / dice from here too.
 
     Seed weights: mask focal 5, Dice 2, score 0.5, axis 2, cardinal 0.5, origin 1, range 1, and
-    cross-entropy with no-part weight 0.1. Not given by the seed (our choice): cls 2 (Mask2Former's
-    class weight) and label 0.5 (fine semantic label CE, kept below the class term so that the
-    motion class, which decides the joint type, dominates).
+    cross-entropy with no-part weight 0.1. The seed's total loss gives the class term weight 1;
+    ours is 2 (Mask2Former's class weight, also in the matching cost; see
+    assets/predictor/MODEL_CARD.md, "Recipe"). Not in the seed at all (our choice): label 0.5
+    (fine semantic label CE, kept below the class term so that the motion class, which decides
+    the joint type, dominates).
     """
 
     cls: float = 2.0
@@ -42,12 +44,25 @@ class LossWeights:
     which overfits on this project's small training set (model card, v3)."""
     aux: bool = True
     """add the same losses on every earlier decoder stage (Mask2Former's deep supervision)."""
+    score_unmatched: bool = False
+    """train the score (IoU-estimate) head on unmatched queries too, with target 0, averaging the
+    squared error over every query (the seed's). False: matched queries only, target the IoU of
+    their binarised mask, so nothing teaches the head to rank false positives low."""
+    origin_parts: str = "rotational"
+    """which matched parts the origin term covers: "rotational" (a prismatic joint's origin is
+    any point: the protocol's +origin test ignores it) or "movable" (rotational and prismatic,
+    distance to the GT axis line for both)."""
+
+    _FLAGS = ("aux", "score_unmatched")
 
     def __post_init__(self) -> None:
-        if not isinstance(self.aux, bool):
-            raise ConfigError(f"LossWeights.aux: expected true or false, got {self.aux!r}")
+        for name in self._FLAGS:
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"LossWeights.{name}: expected true or false, got {getattr(self, name)!r}")
+        if self.origin_parts not in ("rotational", "movable"):
+            raise ConfigError(f"LossWeights.origin_parts: expected 'rotational' or 'movable', got {self.origin_parts!r}")
         for name, value in self.__dict__.items():
-            if name == "aux":
+            if name in self._FLAGS or name == "origin_parts":
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
                 raise ConfigError(f"LossWeights.{name}: expected a number >= 0, got {value!r}")

@@ -12,6 +12,11 @@ from funart.errors import ConfigError
 class TrainConfig:
     epochs: int = 50
     batch_size: int = 4
+    """examples per forward / backward pass."""
+    accumulate_steps: int = 1
+    """micro-batches of ``batch_size`` whose gradients are averaged into one optimiser step: the
+    effective batch is batch_size x accumulate_steps (the paper's 64 on CPU as 4 x 16). The
+    learning-rate schedule counts optimiser steps."""
     lr: float = 1e-4
     """peak AdamW learning rate."""
     weight_decay: float = 0.05
@@ -43,7 +48,7 @@ class TrainConfig:
     selection: augmentation against memorising one token set per object. 0 = off (the seed)."""
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_size", "eval_every", "checkpoint_every", "plot_every"):
+        for name in ("epochs", "batch_size", "accumulate_steps", "eval_every", "checkpoint_every", "plot_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
@@ -55,5 +60,16 @@ class TrainConfig:
         if isinstance(self.token_resample, bool) or not isinstance(self.token_resample, (int, float)) or not 0 <= self.token_resample <= 1:
             raise ConfigError(f"TrainConfig.token_resample: expected a probability in [0, 1], got {self.token_resample!r}")
 
+    @property
+    def effective_batch_size(self) -> int:
+        return self.batch_size * self.accumulate_steps
+
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
+
+
+PAPER_TRAIN = TrainConfig(epochs=60, batch_size=4, accumulate_steps=16, lr=1e-3, weight_decay=0.05, warmup_steps=0,
+                          min_lr_ratio=0.0, motion_warmup_epochs=10.0, grad_clip_norm=None)
+"""The seed paper's optimisation: AdamW lr 1e-3, weight decay 0.05, cosine decay (to 0), batch 64
+(here 4 x 16 accumulated), 60 epochs, motion-loss warm-up over 10 epochs, no learning-rate
+warm-up and no gradient clipping."""

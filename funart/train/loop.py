@@ -1,5 +1,5 @@
-"""The training loop: AdamW, warm-up + cosine schedule, motion-loss warm-up, bf16 autocast on
-CUDA (fp32 on CPU), per-epoch validation, curves, resumable checkpoints.
+"""The training loop: AdamW, warm-up + cosine schedule, gradient accumulation, motion-loss warm-up,
+bf16 autocast on CUDA (fp32 on CPU), per-epoch validation, curves, resumable checkpoints.
 
 Run folder layout::
 
@@ -102,8 +102,9 @@ class Trainer:
 
     def train_epoch(self, model, opt, data: list[PreparedExample], epoch: int, global_step: int, total_steps: int,
                     raw: list[TrainingExample] | None = None) -> tuple[dict, int]:
-        """One epoch over ``data``. raw: the TrainingExamples behind ``data`` (same order), needed
-        when ``cfg.token_resample`` > 0 to redraw their tokens."""
+        """One epoch over ``data``: optimiser steps over groups of ``cfg.accumulate_steps`` batches,
+        each batch's loss weighted by its share of the group's examples. raw: the TrainingExamples
+        behind ``data`` (same order), needed when ``cfg.token_resample`` > 0 to redraw their tokens."""
         cfg = self.cfg
         model.train()
         torch.manual_seed(cfg.seed * 100_003 + epoch)
@@ -111,28 +112,33 @@ class Trainer:
         if cfg.token_resample > 0 and (raw is None or len(raw) != len(data)):
             raise ConfigError("Trainer.train_epoch: token_resample needs the raw training examples, one per prepared example")
         resample_rng = np.random.default_rng([cfg.seed, epoch, 1])
+        groups = [batches[i : i + cfg.accumulate_steps] for i in range(0, len(batches), cfg.accumulate_steps)]
         sums: dict[str, float] = {}
-        for i, idx in enumerate(batches):
+        done = 0
+        for group in groups:
             lr = cosine_lr(global_step, total_steps, cfg.lr, cfg.warmup_steps, cfg.min_lr_ratio)
             for g in opt.param_groups:
                 g["lr"] = lr
-            motion = motion_warmup(epoch + i / len(batches), cfg.motion_warmup_epochs)
-            chosen = [resample_example(raw[j], self.model_cfg, resample_rng) if cfg.token_resample > 0 and resample_rng.random() < cfg.token_resample
-                      else data[j] for j in idx]
-            tokens, targets = collate(chosen, self.device)
-            with self._autocast():
-                out = model(tokens)
-            losses = self.criterion(out, targets, motion_scale=motion)
             opt.zero_grad(set_to_none=True)
-            losses.total.backward()
+            n_group = sum(len(idx) for idx in group)
+            for idx in group:
+                motion = motion_warmup(epoch + done / len(batches), cfg.motion_warmup_epochs)
+                chosen = [resample_example(raw[j], self.model_cfg, resample_rng) if cfg.token_resample > 0 and resample_rng.random() < cfg.token_resample
+                          else data[j] for j in idx]
+                tokens, targets = collate(chosen, self.device)
+                with self._autocast():
+                    out = model(tokens)
+                losses = self.criterion(out, targets, motion_scale=motion)
+                (losses.total * (len(idx) / n_group)).backward()
+                done += 1
+                for k, v in losses.as_floats().items():
+                    sums[k] = sums.get(k, 0.0) + v
             if cfg.grad_clip_norm:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
             opt.step()
             global_step += 1
-            for k, v in losses.as_floats().items():
-                sums[k] = sums.get(k, 0.0) + v
             if cfg.log_every and global_step % cfg.log_every == 0:
-                log.info("step %d (epoch %d, lr %.2e): train total %.4f, dice %.4f", global_step, epoch, lr, sums["total"] / (i + 1), sums["dice"] / (i + 1))
+                log.info("step %d (epoch %d, lr %.2e): train total %.4f, dice %.4f", global_step, epoch, lr, sums["total"] / done, sums["dice"] / done)
         record = {f"train_{k}": v / len(batches) for k, v in sums.items()}
         record["lr"] = lr
         record["motion_scale"] = motion
@@ -182,7 +188,7 @@ class Trainer:
             torch.set_num_threads(cfg.torch_threads)
         train_data, val_data = self.prepare(train), self.prepare(val or [])
         model, opt = self.new_model()
-        steps_per_epoch = math.ceil(len(train_data) / cfg.batch_size)
+        steps_per_epoch = math.ceil(math.ceil(len(train_data) / cfg.batch_size) / cfg.accumulate_steps)
         total_steps = cfg.epochs * steps_per_epoch
         start_epoch, global_step, history, best = 0, 0, [], float("inf")
         last = run_dir / "checkpoints" / "last"

@@ -238,3 +238,24 @@ def test_none_class_rank_keeps_a_part_the_class_head_hedges_on():
     assert decode_queries(arrays, InferenceConfig(none_class="rank", min_score=0.5)) == []
     with pytest.raises(ConfigError, match="none_class"):
         InferenceConfig(none_class="argmax")
+
+
+def test_inference_extras_can_each_be_turned_off():
+    from funart.model.decoding import UNFILTERED
+
+    N = 20
+    arrays = _stage_arrays(N, [
+        dict(cls=ROTATIONAL, tokens=np.arange(10)),
+        dict(cls=ROTATIONAL, tokens=np.arange(1, 10), score_logit=2.0),  # a duplicate of query 0
+        dict(cls=PRISMATIC, tokens=np.arange(12, 14)),  # a 2-token mask
+        dict(cls=PRISMATIC, tokens=np.arange(15, 19), score_logit=-6.0),  # p x IoU ~ 0.0025
+        dict(cls=NO_PART, tokens=np.arange(15, 19)),
+    ])
+    kept = lambda cfg: sorted(p.query for p in decode_queries(arrays, cfg))  # noqa: E731
+    assert kept(InferenceConfig()) == [0]
+    assert kept(InferenceConfig(nms_iou=None)) == [0, 1]
+    assert kept(InferenceConfig(min_mask_tokens=1)) == [0, 2]
+    assert kept(InferenceConfig(min_score=0.0)) == [0, 3]
+    assert kept(UNFILTERED) == [0, 1, 2, 3]  # "none" queries stay out
+    with pytest.raises(ConfigError, match="min_mask_tokens"):
+        InferenceConfig(min_mask_tokens=0)

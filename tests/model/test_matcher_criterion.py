@@ -9,6 +9,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
+from funart.errors import ConfigError
 from funart.model.config import FINE_LABELS, FUNCTIONAL, NO_PART, PRISMATIC, ROTATIONAL
 from funart.model.criterion import Criterion
 from funart.model.losses import LossWeights
@@ -126,3 +127,33 @@ def test_score_target_is_the_matched_iou():
     assert out.final.range.item() == pytest.approx(0.15 + 0.15)  # |0 - 0.15| + |0 - 0.15|
     assert out.final.axis.item() == pytest.approx(0.0, abs=1e-6)
     assert math.isfinite(out.total.item())
+
+
+def test_score_loss_on_unmatched_queries_targets_zero():
+    gt = np.array([[1, 1, 1, 1, 0, 0]], bool)
+    tgt = make_targets(gt, [PRISMATIC], axis=[[0, 1, 0]], limits=[[0.0, 0.3]])
+    masks = torch.full((1, 2, 6), -BIG)
+    masks[0, 0, :2] = BIG  # query 0 matched, IoU 0.5; query 1 unmatched
+    score_logits = torch.tensor([[0.0, math.log(0.3 / 0.7)]])  # sigmoid: 0.5, 0.3
+    stage = make_stage(_onehot_logits([PRISMATIC, NO_PART], 2), masks, score_logits=score_logits, axis=torch.tensor([[[0.0, 1.0, 0.0]] * 2]))
+    matched = Criterion(LossWeights(score_unmatched=False))(PredictorOutput(stage, (), torch.zeros(1, 6, 3)), [tgt])
+    assert matched.final.score.item() == pytest.approx(0.0, abs=1e-6)  # the unmatched query is not trained
+    both = Criterion(LossWeights(score_unmatched=True))(PredictorOutput(stage, (), torch.zeros(1, 6, 3)), [tgt])
+    assert both.final.score.item() == pytest.approx((0.0 + 0.3**2) / 2, rel=1e-5)  # mean over both queries, target 0 for query 1
+    with pytest.raises(ConfigError, match="score_unmatched"):
+        LossWeights(score_unmatched=1)
+
+
+def test_origin_loss_covers_prismatic_parts_when_asked():
+    gt = np.array([[1, 1, 1, 0, 0, 0]], bool)
+    tgt = make_targets(gt, [PRISMATIC], axis=[[1, 0, 0]], origin=[[0.0, 0.2, 0.0]], limits=[[0.0, 0.3]])
+    masks = torch.full((1, 1, 6), -BIG)
+    masks[0, 0, :3] = BIG
+    stage = make_stage(_onehot_logits([PRISMATIC], 1), masks, axis=torch.tensor([[[1.0, 0.0, 0.0]]]),
+                       origin=torch.tensor([[[0.7, 0.2, 0.4]]]))  # 0.4 off the GT axis line, 0.7 along it
+    rot_only = Criterion(LossWeights(origin_parts="rotational"))(PredictorOutput(stage, (), torch.zeros(1, 6, 3)), [tgt])
+    assert rot_only.final.origin.item() == 0.0
+    movable = Criterion(LossWeights(origin_parts="movable"))(PredictorOutput(stage, (), torch.zeros(1, 6, 3)), [tgt])
+    assert movable.final.origin.item() == pytest.approx(0.4, rel=1e-5)
+    with pytest.raises(ConfigError, match="origin_parts"):
+        LossWeights(origin_parts="prismatic")

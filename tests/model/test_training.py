@@ -298,3 +298,58 @@ def test_checkpoints_from_before_the_token_options_load_with_them_off(tiny_cfg, 
     assert load_weights(path, preset="tiny").cfg.position_in_tokens is False
     with pytest.raises(ModelError, match="position_in_tokens"):
         load_weights(path, preset=dataclasses.replace(tiny_cfg, position_in_tokens=True))
+
+
+class _RecordingOptimiser:
+    """Stands in for AdamW: records the gradients each step() sees, changes nothing."""
+
+    def __init__(self, model):
+        self.model, self.param_groups, self.steps = model, [{"lr": 0.0}], []
+
+    def zero_grad(self, set_to_none=True):
+        self.model.zero_grad(set_to_none=set_to_none)
+
+    def step(self):
+        self.steps.append({n: p.grad.clone() for n, p in self.model.named_parameters() if p.grad is not None})
+
+
+def test_gradient_accumulation_averages_the_micro_batches(tiny_cfg):
+    from funart.model.criterion import Criterion
+    from funart.train.data import collate
+
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=1, batch_size=1, accumulate_steps=3, grad_clip_norm=None, motion_warmup_epochs=0, device="cpu")
+    trainer = Trainer(tiny_cfg, cfg)
+    data = trainer.prepare(train)
+    model, _ = trainer.new_model()
+    opt = _RecordingOptimiser(model)
+    _, steps = trainer.train_epoch(model, opt, data, epoch=0, global_step=0, total_steps=2)
+    assert steps == 2 and len(opt.steps) == 2  # 4 micro-batches in groups of 3: 3 + 1
+    order = np.random.default_rng([cfg.seed, 0]).permutation(4)  # the epoch's shuffle
+    crit = Criterion()
+    for group, recorded in zip((order[:3], order[3:]), opt.steps):
+        model.zero_grad()
+        for j in group:
+            tokens, targets = collate([data[j]])
+            (crit(model(tokens), targets).total / len(group)).backward()
+        for name, p in model.named_parameters():
+            if p.grad is not None:
+                torch.testing.assert_close(recorded[name], p.grad, rtol=1e-5, atol=1e-7)
+    assert TrainConfig(batch_size=4, accumulate_steps=16).effective_batch_size == 64
+    with pytest.raises(ConfigError, match="accumulate_steps"):
+        TrainConfig(accumulate_steps=0)
+
+
+def test_accumulation_counts_optimiser_steps_in_the_schedule(tiny_cfg, tmp_path):
+    cfg = TrainConfig(epochs=2, batch_size=2, accumulate_steps=2, lr=1e-3, warmup_steps=0, plot_every=100, device="cpu")
+    result = Trainer(tiny_cfg, cfg).fit(_data(6, 0, tiny_cfg), None, tmp_path / "run")
+    assert [h["step"] for h in result.history] == [2, 4]  # 3 batches per epoch -> 2 optimiser steps
+
+
+def test_paper_training_preset():
+    from funart.train.config import PAPER_TRAIN
+
+    p = PAPER_TRAIN
+    assert (p.lr, p.weight_decay, p.effective_batch_size, p.epochs, p.motion_warmup_epochs) == (1e-3, 0.05, 64, 60, 10.0)
+    assert p.warmup_steps == 0 and p.grad_clip_norm is None
+    assert cosine_lr(0, 100, p.lr, p.warmup_steps, p.min_lr_ratio) == pytest.approx(1e-3)
