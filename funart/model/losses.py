@@ -19,15 +19,15 @@ from funart.errors import ConfigError
 class LossWeights:
     """Weights of the criterion's terms; the matcher uses cls / mask_focal / dice from here too.
 
-    Seed weights: mask focal 5, Dice 2, score 0.5, axis 2, cardinal 0.5, origin 1, range 1, and
-    cross-entropy with no-part weight 0.1. The seed's total loss gives the class term weight 1;
-    ours is 2 (Mask2Former's class weight, also in the matching cost; see
-    assets/predictor/MODEL_CARD.md, "Recipe"). Not in the seed at all (our choice): label 0.5
-    (fine semantic label CE, kept below the class term so that the motion class, which decides
-    the joint type, dominates).
+    The seed's weights: class 1 (its total loss gives the class cross-entropy weight 1; Mask2Former
+    uses 2), mask focal 5, Dice 2, score 0.5 (on every query), axis 2, cardinal 0.5, origin 1
+    (every movable part), range 1, and cross-entropy with no-part weight 0.1. Not in the seed
+    (our choice): label 0.5 (fine semantic label CE, kept below the class term so that the motion
+    class, which decides the joint type, dominates). The class weight is also the matching
+    cost's. assets/predictor/MODEL_CARD.md ("Recipe") says where the shipped weights differ.
     """
 
-    cls: float = 2.0
+    cls: float = 1.0
     no_part: float = 0.1
     mask_focal: float = 5.0
     dice: float = 2.0
@@ -44,14 +44,14 @@ class LossWeights:
     which overfits on this project's small training set (model card, v3)."""
     aux: bool = True
     """add the same losses on every earlier decoder stage (Mask2Former's deep supervision)."""
-    score_unmatched: bool = False
-    """train the score (IoU-estimate) head on unmatched queries too, with target 0, averaging the
-    squared error over every query (the seed's). False: matched queries only, target the IoU of
-    their binarised mask, so nothing teaches the head to rank false positives low."""
-    origin_parts: str = "rotational"
-    """which matched parts the origin term covers: "rotational" (a prismatic joint's origin is
-    any point: the protocol's +origin test ignores it) or "movable" (rotational and prismatic,
-    distance to the GT axis line for both)."""
+    score_unmatched: bool = True
+    """train the score (IoU-estimate) head on every query, unmatched ones with target 0, the
+    squared error averaged over all queries (the seed's). False: matched queries only, target the
+    IoU of their binarised mask, so nothing teaches the head to rank false positives low."""
+    origin_parts: str = "movable"
+    """which matched parts the origin term covers: "movable" (rotational and prismatic, distance
+    to the GT axis line for both: the seed's) or "rotational" (a prismatic joint's origin is any
+    point on its line; the protocol's +origin test ignores it)."""
 
     _FLAGS = ("aux", "score_unmatched")
 

@@ -1,4 +1,9 @@
-"""Training configuration (frozen; saved next to every run)."""
+"""Training configuration (frozen; saved next to every run).
+
+The defaults are the seed paper's optimisation: AdamW, lr 1e-3, weight decay 0.05, cosine decay,
+batch 64, 60 epochs, motion-loss warm-up over 10 epochs, no learning-rate warm-up, no clipping
+(assets/predictor/MODEL_CARD.md, "Recipe", says where a shipped run differs and why).
+"""
 
 from __future__ import annotations
 
@@ -10,23 +15,23 @@ from funart.errors import ConfigError
 
 @dataclass(frozen=True)
 class TrainConfig:
-    epochs: int = 50
-    batch_size: int = 4
-    """examples per forward / backward pass."""
-    accumulate_steps: int = 1
-    """micro-batches of ``batch_size`` whose gradients are averaged into one optimiser step: the
-    effective batch is batch_size x accumulate_steps (the paper's 64 on CPU as 4 x 16). The
-    learning-rate schedule counts optimiser steps."""
-    lr: float = 1e-4
+    epochs: int = 60
+    batch_size: int = 64
+    """examples per optimiser step (the learning-rate schedule counts optimiser steps)."""
+    micro_batch_size: int = 4
+    """examples per forward / backward pass: a batch is computed in chunks of this many and their
+    gradients averaged (gradient accumulation), so the paper's batch of 64 fits a CPU."""
+    lr: float = 1e-3
     """peak AdamW learning rate."""
     weight_decay: float = 0.05
-    warmup_steps: int = 20
-    """linear learning-rate warm-up steps before the cosine decay."""
-    min_lr_ratio: float = 0.01
+    warmup_steps: int = 0
+    """linear learning-rate warm-up steps before the cosine decay (0: none, the paper)."""
+    min_lr_ratio: float = 0.0
     """the cosine decays to lr * min_lr_ratio at the last step."""
-    motion_warmup_epochs: float = 5.0
+    motion_warmup_epochs: float = 10.0
     """motion-loss weights ramp linearly 0 -> 1 over these (fractional) epochs."""
-    grad_clip_norm: float | None = 1.0
+    grad_clip_norm: float | None = None
+    """clip the gradient's global norm to this (None: no clipping, the paper)."""
     seed: int = 0
     device: str = "auto"
     amp: bool = True
@@ -48,7 +53,7 @@ class TrainConfig:
     selection: augmentation against memorising one token set per object. 0 = off (the seed)."""
 
     def __post_init__(self) -> None:
-        for name in ("epochs", "batch_size", "accumulate_steps", "eval_every", "checkpoint_every", "plot_every"):
+        for name in ("epochs", "batch_size", "micro_batch_size", "eval_every", "checkpoint_every", "plot_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
                 raise ConfigError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
@@ -60,16 +65,5 @@ class TrainConfig:
         if isinstance(self.token_resample, bool) or not isinstance(self.token_resample, (int, float)) or not 0 <= self.token_resample <= 1:
             raise ConfigError(f"TrainConfig.token_resample: expected a probability in [0, 1], got {self.token_resample!r}")
 
-    @property
-    def effective_batch_size(self) -> int:
-        return self.batch_size * self.accumulate_steps
-
     def to_dict(self) -> dict:
         return dataclasses.asdict(self)
-
-
-PAPER_TRAIN = TrainConfig(epochs=60, batch_size=4, accumulate_steps=16, lr=1e-3, weight_decay=0.05, warmup_steps=0,
-                          min_lr_ratio=0.0, motion_warmup_epochs=10.0, grad_clip_norm=None)
-"""The seed paper's optimisation: AdamW lr 1e-3, weight decay 0.05, cosine decay (to 0), batch 64
-(here 4 x 16 accumulated), 60 epochs, motion-loss warm-up over 10 epochs, no learning-rate
-warm-up and no gradient clipping."""

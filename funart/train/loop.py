@@ -53,6 +53,12 @@ class TrainResult:
     """first epoch trained by this call (> 0 when resumed)."""
 
 
+LEGACY_LOSS_FIELDS = {"score_unmatched": False, "origin_parts": "rotational"}
+"""LossWeights fields added after runs were saved, with the values those runs trained with."""
+LEGACY_TRAIN_FIELDS = {"micro_batch_size": 4}
+"""TrainConfig fields added after runs were saved (runs of batch <= 4 computed in one pass)."""
+
+
 def parameter_groups(model: torch.nn.Module, weight_decay: float) -> list[dict]:
     """Weight decay on matrices only (not on biases, norms or embeddings)."""
     decay, no_decay = [], []
@@ -102,9 +108,10 @@ class Trainer:
 
     def train_epoch(self, model, opt, data: list[PreparedExample], epoch: int, global_step: int, total_steps: int,
                     raw: list[TrainingExample] | None = None) -> tuple[dict, int]:
-        """One epoch over ``data``: optimiser steps over groups of ``cfg.accumulate_steps`` batches,
-        each batch's loss weighted by its share of the group's examples. raw: the TrainingExamples
-        behind ``data`` (same order), needed when ``cfg.token_resample`` > 0 to redraw their tokens."""
+        """One epoch over ``data``: one optimiser step per batch of ``cfg.batch_size``, computed in
+        micro-batches of ``cfg.micro_batch_size`` whose losses are weighted by their share of the
+        batch's examples (gradient accumulation). raw: the TrainingExamples behind ``data`` (same
+        order), needed when ``cfg.token_resample`` > 0 to redraw their tokens."""
         cfg = self.cfg
         model.train()
         torch.manual_seed(cfg.seed * 100_003 + epoch)
@@ -112,17 +119,18 @@ class Trainer:
         if cfg.token_resample > 0 and (raw is None or len(raw) != len(data)):
             raise ConfigError("Trainer.train_epoch: token_resample needs the raw training examples, one per prepared example")
         resample_rng = np.random.default_rng([cfg.seed, epoch, 1])
-        groups = [batches[i : i + cfg.accumulate_steps] for i in range(0, len(batches), cfg.accumulate_steps)]
+        micro = [[b[i : i + cfg.micro_batch_size] for i in range(0, len(b), cfg.micro_batch_size)] for b in batches]
+        n_micro = sum(len(m) for m in micro)
         sums: dict[str, float] = {}
         done = 0
-        for group in groups:
+        for group in micro:
             lr = cosine_lr(global_step, total_steps, cfg.lr, cfg.warmup_steps, cfg.min_lr_ratio)
             for g in opt.param_groups:
                 g["lr"] = lr
             opt.zero_grad(set_to_none=True)
             n_group = sum(len(idx) for idx in group)
             for idx in group:
-                motion = motion_warmup(epoch + done / len(batches), cfg.motion_warmup_epochs)
+                motion = motion_warmup(epoch + done / n_micro, cfg.motion_warmup_epochs)
                 chosen = [resample_example(raw[j], self.model_cfg, resample_rng) if cfg.token_resample > 0 and resample_rng.random() < cfg.token_resample
                           else data[j] for j in idx]
                 tokens, targets = collate(chosen, self.device)
@@ -139,7 +147,7 @@ class Trainer:
             global_step += 1
             if cfg.log_every and global_step % cfg.log_every == 0:
                 log.info("step %d (epoch %d, lr %.2e): train total %.4f, dice %.4f", global_step, epoch, lr, sums["total"] / done, sums["dice"] / done)
-        record = {f"train_{k}": v / len(batches) for k, v in sums.items()}
+        record = {f"train_{k}": v / n_micro for k, v in sums.items()}
         record["lr"] = lr
         record["motion_scale"] = motion
         return record, global_step
@@ -188,7 +196,7 @@ class Trainer:
             torch.set_num_threads(cfg.torch_threads)
         train_data, val_data = self.prepare(train), self.prepare(val or [])
         model, opt = self.new_model()
-        steps_per_epoch = math.ceil(math.ceil(len(train_data) / cfg.batch_size) / cfg.accumulate_steps)
+        steps_per_epoch = math.ceil(len(train_data) / cfg.batch_size)
         total_steps = cfg.epochs * steps_per_epoch
         start_epoch, global_step, history, best = 0, 0, [], float("inf")
         last = run_dir / "checkpoints" / "last"
@@ -197,11 +205,11 @@ class Trainer:
             start_epoch, global_step = state["epoch"] + 1, state["global_step"]
             history, best = state.get("history", []), state.get("best_val", float("inf")) or float("inf")
             saved_weights = state.get("loss_weights")
-            if saved_weights is not None and {**LossWeights().__dict__, **saved_weights} != self.weights.__dict__:  # fields added later take their defaults
+            if saved_weights is not None and {**LossWeights().__dict__, **LEGACY_LOSS_FIELDS, **saved_weights} != self.weights.__dict__:
                 raise ConfigError(f"{run_dir}: the run was trained with loss weights {saved_weights}, this call passes {self.weights.__dict__}; "
                                   "resume with the same weights or start a new run (init_from warm-starts one)")
             saved_cfg = state.get("train_config")
-            if saved_cfg is not None and {**TrainConfig().to_dict(), **saved_cfg} != cfg.to_dict():  # fields added later take their defaults
+            if saved_cfg is not None and {**TrainConfig().to_dict(), **LEGACY_TRAIN_FIELDS, **saved_cfg} != cfg.to_dict():
                 log.warning("resuming %s with a different train config: %s (saved) vs %s", run_dir, saved_cfg, cfg.to_dict())
             if state.get("num_train", len(train_data)) != len(train_data):
                 raise ConfigError(f"{run_dir}: the run was trained on {state['num_train']} examples per epoch, this call passes {len(train_data)}; "

@@ -85,5 +85,7 @@ def test_sign_free_range_and_warmup():
 
 
 def test_loss_weights_are_the_seeds():
+    from funart.model.losses import LossWeights as W
+    assert (W().cls, W().score_unmatched, W().origin_parts) == (1.0, True, "movable")
     w = LossWeights()
     assert (w.mask_focal, w.dice, w.score, w.axis, w.cardinal, w.origin, w.range, w.no_part) == (5, 2, 0.5, 2, 0.5, 1, 1, 0.1)

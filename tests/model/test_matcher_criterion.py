@@ -75,7 +75,7 @@ def test_criterion_perfect_prediction_has_zero_motion_and_mask_losses():
         origin=torch.tensor([[[0.1, 0.2, 5.0], [0.0, 0.0, 0.0]]]),  # anywhere on the axis line
         range_centre=torch.tensor([[0.6, 0.0]]),
         range_half_width=torch.tensor([[0.6, 0.0]]),
-        score_logits=torch.tensor([[BIG, 0.0]]),
+        score_logits=torch.tensor([[BIG, -BIG]]),  # the unmatched query scores 0
         cardinal_logits=torch.tensor([[[-20.0, -20.0, 20.0], [0.0, 0.0, 0.0]]]),
         label_logits=label_logits,
     )
@@ -121,9 +121,9 @@ def test_score_target_is_the_matched_iou():
     masks = torch.full((1, 1, 6), -BIG)
     masks[0, 0, :2] = BIG  # IoU 0.5
     stage = make_stage(_onehot_logits([PRISMATIC], 1), masks, score_logits=torch.tensor([[0.0]]), axis=torch.tensor([[[0.0, 1.0, 0.0]]]))
-    out = Criterion()(PredictorOutput(stage, (), torch.zeros(1, 6, 3)), [tgt])
+    out = Criterion(LossWeights(origin_parts="rotational"))(PredictorOutput(stage, (), torch.zeros(1, 6, 3)), [tgt])
     assert out.final.score.item() == pytest.approx(0.0, abs=1e-6)  # sigmoid(0) = 0.5 = IoU
-    assert out.final.origin.item() == 0.0  # prismatic: no origin loss
+    assert out.final.origin.item() == 0.0  # prismatic, origin_parts "rotational": no origin loss
     assert out.final.range.item() == pytest.approx(0.15 + 0.15)  # |0 - 0.15| + |0 - 0.15|
     assert out.final.axis.item() == pytest.approx(0.0, abs=1e-6)
     assert math.isfinite(out.total.item())

@@ -26,11 +26,13 @@ def _data(n, seed, cfg):
 
 def test_a_few_epochs_reduce_the_loss(tiny_cfg, tmp_path):
     train, val = _data(8, 0, tiny_cfg), _data(2, 1, tiny_cfg)
-    cfg = TrainConfig(epochs=6, batch_size=4, lr=2e-3, warmup_steps=2, motion_warmup_epochs=2, plot_every=100, device="cpu")
+    cfg = TrainConfig(epochs=6, batch_size=4, lr=2e-3, warmup_steps=2, motion_warmup_epochs=2, grad_clip_norm=1.0, min_lr_ratio=0.01,
+                      plot_every=100, device="cpu")
     result = Trainer(tiny_cfg, cfg).fit(train, val, tmp_path / "run")
     h = result.history
     assert len(h) == 6
-    assert h[-1]["train_total"] < 0.8 * h[0]["train_total"]
+    # the score term now covers the unmatched queries too, a part of the total that falls slowly
+    assert h[-1]["train_total"] < 0.85 * h[0]["train_total"]
     assert h[-1]["val_total"] < h[0]["val_total"]
     assert h[-1]["train_mask_focal"] < h[0]["train_mask_focal"] and h[-1]["train_cls"] < h[0]["train_cls"]
     assert h[0]["motion_scale"] < h[-1]["motion_scale"] == 1.0
@@ -318,13 +320,13 @@ def test_gradient_accumulation_averages_the_micro_batches(tiny_cfg):
     from funart.train.data import collate
 
     train = _data(4, 0, tiny_cfg)
-    cfg = TrainConfig(epochs=1, batch_size=1, accumulate_steps=3, grad_clip_norm=None, motion_warmup_epochs=0, device="cpu")
+    cfg = TrainConfig(epochs=1, batch_size=3, micro_batch_size=1, grad_clip_norm=None, motion_warmup_epochs=0, device="cpu")
     trainer = Trainer(tiny_cfg, cfg)
     data = trainer.prepare(train)
     model, _ = trainer.new_model()
     opt = _RecordingOptimiser(model)
     _, steps = trainer.train_epoch(model, opt, data, epoch=0, global_step=0, total_steps=2)
-    assert steps == 2 and len(opt.steps) == 2  # 4 micro-batches in groups of 3: 3 + 1
+    assert steps == 2 and len(opt.steps) == 2  # 4 examples in batches of 3: 3 + 1
     order = np.random.default_rng([cfg.seed, 0]).permutation(4)  # the epoch's shuffle
     crit = Criterion()
     for group, recorded in zip((order[:3], order[3:]), opt.steps):
@@ -335,21 +337,18 @@ def test_gradient_accumulation_averages_the_micro_batches(tiny_cfg):
         for name, p in model.named_parameters():
             if p.grad is not None:
                 torch.testing.assert_close(recorded[name], p.grad, rtol=1e-5, atol=1e-7)
-    assert TrainConfig(batch_size=4, accumulate_steps=16).effective_batch_size == 64
-    with pytest.raises(ConfigError, match="accumulate_steps"):
-        TrainConfig(accumulate_steps=0)
+    with pytest.raises(ConfigError, match="micro_batch_size"):
+        TrainConfig(micro_batch_size=0)
 
 
-def test_accumulation_counts_optimiser_steps_in_the_schedule(tiny_cfg, tmp_path):
-    cfg = TrainConfig(epochs=2, batch_size=2, accumulate_steps=2, lr=1e-3, warmup_steps=0, plot_every=100, device="cpu")
+def test_micro_batches_do_not_change_the_schedule(tiny_cfg, tmp_path):
+    cfg = TrainConfig(epochs=2, batch_size=4, micro_batch_size=2, lr=1e-3, warmup_steps=0, plot_every=100, device="cpu")
     result = Trainer(tiny_cfg, cfg).fit(_data(6, 0, tiny_cfg), None, tmp_path / "run")
-    assert [h["step"] for h in result.history] == [2, 4]  # 3 batches per epoch -> 2 optimiser steps
+    assert [h["step"] for h in result.history] == [2, 4]  # batches of 4 (4 + 2 examples) -> 2 optimiser steps per epoch
 
 
-def test_paper_training_preset():
-    from funart.train.config import PAPER_TRAIN
-
-    p = PAPER_TRAIN
-    assert (p.lr, p.weight_decay, p.effective_batch_size, p.epochs, p.motion_warmup_epochs) == (1e-3, 0.05, 64, 60, 10.0)
-    assert p.warmup_steps == 0 and p.grad_clip_norm is None
+def test_training_defaults_are_the_papers():
+    p = TrainConfig()
+    assert (p.lr, p.weight_decay, p.batch_size, p.epochs, p.motion_warmup_epochs) == (1e-3, 0.05, 64, 60, 10.0)
+    assert p.warmup_steps == 0 and p.grad_clip_norm is None and p.min_lr_ratio == 0.0
     assert cosine_lr(0, 100, p.lr, p.warmup_steps, p.min_lr_ratio) == pytest.approx(1e-3)
