@@ -91,10 +91,12 @@ class Recipe:
         import numpy as np
 
         rng = np.random.default_rng(self.seed)
-        return [s for src in self.sources for s in src.specs(rng)]
+        return [dataclasses.replace(s, source_index=i) for i, src in enumerate(self.sources) for s in src.specs(rng)]
 
     def source_of(self, spec):
         """The source that made ``spec`` (to load its object)."""
+        if 0 <= spec.source_index < len(self.sources):
+            return self.sources[spec.source_index]
         for src in self.sources:
             if src.split == spec.split and _source_code(src) == spec.source:
                 return src

@@ -8,7 +8,8 @@ loads the object a spec names. Registered kinds:
   or (``yaw = "half-random"``) for half of them a random multiple of 90 deg;
 - ``partnet-mobility``: PartNet-Mobility GT objects (``ids`` / ``exclude`` by id or by the name
   of a split's id list such as "pm-val"), ``variants`` copies (yaw 0, then random multiples of
-  90 deg) and ``scaled`` stretched copies (``funart.train.augment``, their own generator);
+  90 deg; ``yaw_seed``: from the source's own generator) and ``scaled`` stretched copies
+  (``funart.train.augment``, their own generator);
 - ``reconstructed``: composed procedural scenes captured, fused and split into map instances
   by ``funart run``'s own stages (``funart.train.recon``); built by ``funart train recon``,
   not by ``prepare``;
@@ -43,6 +44,9 @@ class Spec:
     pm_id: str = ""
     yaw_quarters: int = 0
     scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # funart.train.augment.scale_object factors
+    source_index: int = -1
+    """which of the recipe's sources made it (``Recipe.specs`` sets it; two sources of one kind and
+    split, e.g. two PartNet-Mobility roots, load from their own root)"""
 
 
 def parse_range(text, where: str) -> list[int]:
@@ -134,6 +138,9 @@ class PartNetSource:
     scale_seed: int = 4321
     max_stretch: float = 1.3
     prefix: str = ""
+    yaw_seed: int | None = None
+    """draw this source's yaws from its own generator seeded so (None: the recipe's shared one),
+    so adding the source does not change the names of the sources before or after it"""
 
     kind = "partnet-mobility"
 
@@ -142,7 +149,8 @@ class PartNetSource:
         split = t["split"]
         return cls(split, Path(t["root"]), _ids(t.get("ids"), f"{where}.ids"), _ids(t.get("exclude"), f"{where}.exclude") or [],
                    t.get("limit"), int(t.get("variants", 1)), int(t.get("scaled", 0)), int(t.get("scale_seed", 4321)),
-                   float(t.get("max_stretch", 1.3)), t.get("prefix", "pm" if split == "train" else "pmval"))
+                   float(t.get("max_stretch", 1.3)), t.get("prefix", "pm" if split == "train" else "pmval"),
+                   None if t.get("yaw_seed") is None else int(t["yaw_seed"]))
 
     def entries(self) -> list:
         from funart.datasets.partnet_mobility import read_index
@@ -158,6 +166,8 @@ class PartNetSource:
         from funart.train.augment import random_scale_factors
 
         entries = self.entries()
+        if self.yaw_seed is not None:
+            rng = np.random.default_rng(self.yaw_seed)
         out = []
         for e in entries:
             cat = category_label(e.category)

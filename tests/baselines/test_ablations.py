@@ -185,7 +185,7 @@ def test_cached_examples_and_the_equal_step_budget(tmp_path):
     assert sorted(d.route for d in data) == ["mesh"] * 4 + ["tsdf"] * 2
     assert all(d.ov is None and len(d.surface_index) == cfg.num_surface_tokens for d in data)  # the prefix of the 2N cache
     trainer = partial(SelectionTrainer, selections=selections_in(tmp_path, ["train"]))
-    tc = TrainConfig(epochs=1, batch_size=2, plot_every=100, device="cpu")
+    tc = TrainConfig(epochs=1, batch_size=2, motion_warmup_epochs=5.0, plot_every=100, device="cpu")
     _, _, full = mod.train_variant(get_variant("full"), data, cfg, tc, LossWeights(), tmp_path / "a", None, steps=5, trainer_class=trainer)
     _, _, gt_only = mod.train_variant(get_variant("no_recon_training"), data, cfg, tc, LossWeights(), tmp_path / "b", None, steps=5, trainer_class=trainer)
     assert (full["examples"], full["examples_tsdf"], full["epochs"]) == (6, 2, 2)  # ceil(5 / 3 batches)

@@ -38,16 +38,17 @@ count = 2
 seed = 1
 prefix = "val"
 
-[[stages]]
+[[stages]]                # the old script's defaults, where today's (the paper's) differ
 name = "a"
-train = { epochs = 2, batch_size = 2, lr = 1e-3, warmup_steps = 2, motion_warmup_epochs = 1.0, log_every = 0 }
+loss = { cls = 2.0, score_unmatched = false, origin_parts = "rotational" }
+train = { epochs = 2, batch_size = 2, lr = 1e-3, warmup_steps = 2, motion_warmup_epochs = 1.0, log_every = 0, min_lr_ratio = 0.01, grad_clip_norm = 1.0 }
 
 [[stages]]
 name = "b"
 init_from = "previous"
-loss = { dice = 5 }
+loss = { dice = 5, cls = 2.0, score_unmatched = false, origin_parts = "rotational" }
 model = { dropout = 0.1 }
-train = { epochs = 1, batch_size = 2, lr = 5e-4, warmup_steps = 1, motion_warmup_epochs = 0.0, token_resample = 0.5, log_every = 0 }
+train = { epochs = 1, batch_size = 2, lr = 5e-4, warmup_steps = 1, motion_warmup_epochs = 0.0, token_resample = 0.5, log_every = 0, min_lr_ratio = 0.01, grad_clip_norm = 1.0 }
 """
 
 
@@ -113,6 +114,43 @@ def test_the_shipped_recipe_makes_the_model_cards_examples(monkeypatch):
     counts = collections.Counter((s.split, s.source) for s in specs)
     assert counts == {("train", "procgen"): 228, ("val_pg", "procgen"): 38, ("val_pm", "partnet"): 15, ("train", "partnet"): 88}
     assert len({s.name for s in specs}) == len(specs)
+
+
+def test_the_shipped_v4_recipe_spells_out_its_non_paper_values():
+    from funart.train.fit import loss_weights
+
+    for s in load_recipe("cpu_v4").stages:
+        w = loss_weights(s.loss)
+        assert (w.cls, w.score_unmatched, w.origin_parts) == (2.0, False, "rotational"), s.name
+        assert (s.train.min_lr_ratio, s.train.grad_clip_norm, s.train.batch_size) == (0.01, 1.0, 4), s.name
+
+
+@pytest.mark.shared
+@pytest.mark.skipif(not (SHARED.parent / "partnet-mobility-extra").is_dir(), reason="../shared is absent")
+def test_two_partnet_roots_load_from_their_own_root_with_their_own_yaws(monkeypatch):
+    import collections
+
+    import numpy as np
+
+    from funart.eval.splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS
+
+    monkeypatch.chdir(Path(__file__).resolve().parents[2])
+    r = load_recipe("pm_v5")
+    specs = r.specs()
+    assert r.val_splits == ["val_pg", "val_pm", "val_pmx"] and len({s.name for s in specs}) == len(specs)
+    held = set(PM_HELDOUT_IDS) | set(PM_EXTRA_HELDOUT_IDS)
+    assert not {s.pm_id for s in specs if s.split == "train"} & held
+    extra = [s for s in specs if s.name.startswith("pmx_")]
+    assert extra and {str(r.source_of(s).root) for s in extra} == {"../shared/data/partnet-mobility-extra"}
+    assert {str(r.source_of(s).root) for s in specs if s.name.startswith("pm_")} == {"../shared/data/partnet-mobility"}
+    # yaw_seed: the extra set's yaws come from its own generator, so the sources before keep cpu_v4's names
+    v4 = {s.name for s in load_recipe("cpu_v4").specs()}
+    assert {s.name for s in specs if not s.name.startswith("pmx")} == v4
+    rng = np.random.default_rng(202612)
+    assert [s.yaw_quarters for s in extra if "_v1_" in s.name] == [int(rng.integers(1, 4)) for _ in range(len(extra) // 2)]
+    assert collections.Counter(s.split for s in specs)["val_pmx"] == len(PM_EXTRA_HELDOUT_IDS)
+    obj = r.source_of(extra[0]).load(extra[0])  # loads from the extra root, not the first PM source's
+    assert obj is not None
 
 
 def test_bad_recipes_name_the_field(tmp_path):
