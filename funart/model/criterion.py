@@ -3,11 +3,11 @@
 Terms (weights in ``LossWeights``, unweighted values reported):
 cls: cross-entropy over all queries (unmatched -> "none", class weight ``no_part``);
 mask_focal, dice: per matched pair, averaged over matched pairs;
-score: (sigmoid(score logit) - IoU of the binarised matched mask)^2 over matched pairs, or
-(``score_unmatched``) over every query with target 0 for the unmatched ones;
+score: (sigmoid(score logit) - target)^2 over every query, the target the IoU of the binarised
+matched mask and 0 for unmatched queries (the seed's; ``score_unmatched = False``: matched pairs only);
 axis (1 - |cos|), cardinal (3-way CE): matched movable parts;
-origin: distance of the predicted origin to the GT axis line, matched rotational parts (or every
-matched movable part: ``origin_parts = "movable"``);
+origin: distance of the predicted origin to the GT axis line, matched movable parts (the seed's;
+``origin_parts = "rotational"``: rotational ones only);
 range: |centre error| + |half-width error|, matched parts with limits;
 label: fine-label CE, matched instances with a known label.
 The motion terms (axis, cardinal, origin, range) are scaled by the warm-up factor. With
