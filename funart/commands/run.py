@@ -87,5 +87,5 @@ def demo(args: argparse.Namespace) -> int:
     print(f"[demo] ground truth: {out / 'ground_truth'}  (preview.png)")
     print(f"[demo] report: {result.report_html}")
     print(f"[demo] 3D viewer: funart view {out / 'run'}")
-    # a demonstration: 0 whenever the pipeline ran; its verdict is the "result:" line and the report's headline
-    return exit_codes.OK if result.status == "ok" else exit_codes.ERROR
+    # the same exit code as `funart run`: a demo whose twin is not verified does not exit 0
+    return exit_codes.VERDICT_EXIT[result.report["verdict"]["status"]]
