@@ -47,6 +47,7 @@ from funart.backbone.scvae import (
 from funart.backbone.sparse import SparseVoxelTensor
 from funart.errors import ConfigError, InputError, ModelError
 from funart.fsio import read_npz, write_npz
+from funart.geometry import grid_to_canonical
 
 log = logging.getLogger(__name__)
 
@@ -434,10 +435,10 @@ class FeatureExtractor:
                 BackboneFeatures(
                     z=np.ascontiguousarray(z[rows]),
                     z_coords=zc,
-                    z_positions=((zc + 0.5) * ds / r - 0.5).astype(np.float32),
+                    z_positions=grid_to_canonical((zc + 0.5) * ds, r).astype(np.float32),
                     f0=np.ascontiguousarray(f0[start : start + n]),
                     f0_coords=c.astype(np.int32),
-                    f0_positions=((c + v) / r - 0.5).astype(np.float32),
+                    f0_positions=grid_to_canonical(c + v, r).astype(np.float32),
                     resolution=r,
                     downsample=ds,
                     backbone_id=bb.backbone_id,
