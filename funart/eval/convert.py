@@ -49,7 +49,7 @@ import numpy as np
 from funart.errors import InputError
 from funart.eval.anatomy import AnatomyInputs, FIERef
 from funart.eval.data import KIND_TO_CLASS, EvalScene, GTInstance
-from funart.geometry import transform_points
+from funart.geometry import as_transform, transform_points
 
 log = logging.getLogger(__name__)
 
@@ -66,7 +66,7 @@ DEFAULT_RECON_LABEL_DISTANCE_M = 0.03
 # ------------------------------------------------------------------------------------------------
 def joint_in_frame(joint, T_frame_obj: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
     """(origin (3,), unit axis (3,)) of an object-frame joint expressed in another frame."""
-    T = np.eye(4) if T_frame_obj is None else np.asarray(T_frame_obj, dtype=np.float64)
+    T = as_transform(T_frame_obj)
     origin = transform_points(T, np.asarray(joint.origin, dtype=np.float64)[None])[0]
     axis = T[:3, :3] @ np.asarray(joint.axis, dtype=np.float64)
     return origin, axis / np.linalg.norm(axis)
@@ -246,7 +246,7 @@ def predicted_arrays(
     [offset, offset + n_cells) of the scene's ``num_points``. T_frame_world: world -> evaluation
     frame (None = identity); the part joints are mapped by T_frame_world @ pred_obj.T_world_obj.
     """
-    T_eval_obj = (np.eye(4) if T_frame_world is None else np.asarray(T_frame_world, float)) @ pred_obj.T_world_obj
+    T_eval_obj = as_transform(T_frame_world) @ pred_obj.T_world_obj
     rows = []
     fallbacks = 0
     fie_cells = [offset + _mask_rows(f.grounding, n_cells, f"scene {scene!r}: object {pred_obj.name}.fie[{f.name}]")
