@@ -3,8 +3,10 @@ many ground-truth movable parts were found, how many with the right axis, how ma
 
 Each predicted object is paired with the ground-truth object it was reconstructed from (its
 ``gt_name``, from the capture's instance masks). Within a pair, ground-truth and predicted
-movable parts of the same motion kind are matched greedily by axis angle (sign-free: the
-simulation check resolves the direction); a match is *found*. Its axis is *right* when the
+movable parts of the same motion kind are matched greedily by axis angle and, for hinges, by
+the distance between the hinge lines (both in units of their tolerances; sign-free: the
+simulation check resolves the direction), so the left door is not matched to the right one;
+a match is *found*. Its axis is *right* when the
 angle is at most ``AXIS_TOL_DEG`` and, for a hinge, the hinge lines pass within ``HINGE_TOL_M``
 of each other near the part (the Articulate3D protocol's thresholds). It is *verified* when the
 predicted joint's sweep raised no flag (``report.joint_verdict``). Predicted movable parts left
@@ -61,11 +63,12 @@ def scorecard(ground_truth: SceneGraph, predicted: SceneGraph) -> dict:
                     continue
                 pa, po = _world_axis(o, p)
                 angle = _angle_deg(ga, pa)
-                if best is None or angle < best[0]:
-                    best = (angle, k, pa, po)
+                cost = angle / AXIS_TOL_DEG + (_line_distance(go, ga, po, pa) / HINGE_TOL_M if gp.kind == "rotational" else 0.0)
+                if best is None or cost < best[0]:
+                    best = (cost, angle, k, pa, po)
             if best is None:
                 continue
-            angle, k, pa, po = best
+            _, angle, k, pa, po = best
             o, p = candidates.pop(k)
             found += 1
             ok = angle <= AXIS_TOL_DEG and (gp.kind != "rotational" or _line_distance(go, ga, po, pa) <= HINGE_TOL_M)

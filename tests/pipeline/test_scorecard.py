@@ -43,3 +43,17 @@ def test_a_perfect_prediction_scores_every_part_and_errors_lose_points():
     obj.extras["gt_name"] = "nothing_there"  # an object matching no GT object: all its parts are spurious
     card = scorecard(gt, pred)
     assert card["spurious"] == len(obj.movable_parts) and card["found"] == n - 1 - len(obj.movable_parts)
+
+
+def test_two_doors_are_matched_by_their_hinge_lines_not_only_by_their_axes():
+    """A double door listed in the other order: the greedy match must pair each GT door with the
+    predicted door on its own hinge (parallel axes alone would pair left with right)."""
+    gt = generate_scene(0, n_objects=3)
+    pred = _as_prediction(gt)
+    obj = next(o for o in pred.objects if sum(p.joint.type == "revolute" and abs(p.joint.axis[2]) > 0.9 for p in o.movable_parts) >= 2)
+    doors = [p for p in obj.movable_parts if p.joint.type == "revolute" and abs(p.joint.axis[2]) > 0.9]
+    others = [p for p in obj.parts if p not in doors]
+    obj.parts = others + doors[::-1]  # the right door first
+    card = scorecard(gt, pred)
+    n = sum(len(o.movable_parts) for o in gt.objects)
+    assert card["found"] == n and card["axis_right"] == n
