@@ -251,11 +251,7 @@ class GeometricSegmenter(InstanceSegmenter):
             behind = np.mean(everyone @ n - c @ n < -cfg.behind_margin_m)
             if behind <= cfg.max_behind_fraction:
                 out[sel] = 0
-        uniq, counts = np.unique(out[out > 0], return_counts=True)
-        order = uniq[np.argsort(-counts, kind="stable")]
-        remap = np.zeros(int(out.max(initial=0)) + 1, dtype=np.int64)
-        remap[order] = np.arange(1, len(order) + 1)
-        return remap[out]
+        return _renumber_largest_first(out)
 
     @staticmethod
     def _merge_under(labels: np.ndarray, points: np.ndarray, voxel_size_m: float) -> np.ndarray:
@@ -278,12 +274,7 @@ class GeometricSegmenter(InstanceSegmenter):
             while parent[b] != b:
                 b = parent[b]
             out[labels == a] = b
-        # renumber 1..K, largest first
-        uniq, counts = np.unique(out[out > 0], return_counts=True)
-        order = uniq[np.argsort(-counts, kind="stable")]
-        remap = np.zeros(int(out.max(initial=0)) + 1, dtype=np.int64)
-        remap[order] = np.arange(1, len(order) + 1)
-        return remap[out]
+        return _renumber_largest_first(out)
 
     @staticmethod
     def _regrow(labels: np.ndarray, boundary: np.ndarray, cells: np.ndarray, steps: int) -> np.ndarray:
@@ -313,6 +304,15 @@ class GeometricSegmenter(InstanceSegmenter):
 SEGMENTERS = {"masks": MaskSegmenter, "geometric": GeometricSegmenter}
 SEGMENTER_CHOICES = ("auto", "masks", "geometric")
 """the --segmenter names of ``funart map`` and ``funart run``: 'auto' picks masks when the sequence has them"""
+
+
+def _renumber_largest_first(labels: np.ndarray) -> np.ndarray:
+    """Labels renumbered 1..K by size, largest first (stable on ties); 0 stays unlabelled."""
+    uniq, counts = np.unique(labels[labels > 0], return_counts=True)
+    order = uniq[np.argsort(-counts, kind="stable")]
+    remap = np.zeros(int(labels.max(initial=0)) + 1, dtype=np.int64)
+    remap[order] = np.arange(1, len(order) + 1)
+    return remap[labels]
 
 
 def make_segmenter(name: str, has_masks: bool | None = None, source: str = "the sequence") -> InstanceSegmenter:
