@@ -45,6 +45,15 @@ def floor_map(labels_per_view=None, **cfg) -> InstanceTSDF:
     return m
 
 
+def labelled_floor_map(label_of) -> InstanceTSDF:
+    """A floor map whose views are labelled by ``label_of``: (H, W, 3) world points of the floor -> uint16 labels."""
+    labels = []
+    for T in floor_views():
+        depth = floor_depth(T)
+        labels.append(label_of(INTR.pixel_rays() * depth[..., None] @ T[:3, :3].T + T[:3, 3]))
+    return floor_map(labels)
+
+
 def test_pack_round_trip():
     c = np.array([[0, 0, 0], [-5, 7, -(1 << 20)], [(1 << 20) - 1, -1, 3]])
     np.testing.assert_array_equal(unpack_keys(pack_coords(c)), c)
@@ -145,15 +154,12 @@ def test_label_voting_takes_the_mode():
 
 
 def test_label_voting_splits_instances_and_background():
-    shape = INTR.shape
-    views = floor_views()
-    m = InstanceTSDF(TSDFConfig(voxel_size_m=VOXEL))
-    for T in views:
-        depth = floor_depth(T)
-        pts = INTR.pixel_rays() * depth[..., None] @ T[:3, :3].T + T[:3, 3]
+    def label_of(pts):
         lab = np.where(pts[..., 0] < 0, 2, 9).astype(np.uint16)
         lab[pts[..., 1] > 0.2] = 0  # background beyond y = 0.2
-        m.integrate(depth, T, INTR, lab)
+        return lab
+
+    m = labelled_floor_map(label_of)
     assert list(m.instance_ids()) == [2, 9]
     p2, p9 = m.surface_points(2), m.surface_points(9)
     assert (p2[:, 0] < VOXEL).all() and (p9[:, 0] > -VOXEL).all()
@@ -162,15 +168,12 @@ def test_label_voting_splits_instances_and_background():
 
 
 def test_small_components_are_removed():
-    shape = INTR.shape
-    views = floor_views()
-    m = InstanceTSDF(TSDFConfig(voxel_size_m=VOXEL))
-    for T in views:
-        depth = floor_depth(T)
-        pts = INTR.pixel_rays() * depth[..., None] @ T[:3, :3].T + T[:3, 3]
+    def label_of(pts):
         lab = np.where(np.abs(pts[..., 0]) < 0.2, 4, 0).astype(np.uint16)
         lab[np.hypot(pts[..., 0] - 0.35, pts[..., 1] - 0.0) < 0.03] = 4  # a splinter 15 cm away
-        m.integrate(depth, T, INTR, lab)
+        return lab
+
+    m = labelled_floor_map(label_of)
     pts = m.surface_points(4)
     assert len(pts) > 100 and (np.abs(pts[:, 0]) < 0.2 + VOXEL).all()
     assert (m.crossings().labels == 4).sum() > len(pts)  # the splinter was there before cleaning
