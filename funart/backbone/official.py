@@ -249,18 +249,18 @@ def load_encoder(
     files: CheckpointFiles, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
 ) -> FlexiDualGridVaeEncoder:
     """Build the encoder from its JSON and load its weights (strictly checked)."""
-    cfg = encoder_config_from_json(files.config)
-    model = build_encoder(cfg, device="meta")
-    load_weights_into(model, files.weights, device)
-    model.set_compute_dtype(dtype)
-    return model.eval()
+    return _load_checkpoint(build_encoder(encoder_config_from_json(files.config), device="meta"), files, device, dtype)
 
 
 def load_decoder(
     files: CheckpointFiles, device: torch.device | str = "cpu", dtype: torch.dtype = torch.float32
 ) -> FlexiDualGridVaeDecoder:
-    cfg = decoder_config_from_json(files.config)
-    model = build_decoder(cfg, device="meta")
+    """Build the decoder from its JSON and load its weights (strictly checked)."""
+    return _load_checkpoint(build_decoder(decoder_config_from_json(files.config), device="meta"), files, device, dtype)
+
+
+def _load_checkpoint(model, files: CheckpointFiles, device: torch.device | str, dtype: torch.dtype):
+    """``model`` (built on the meta device) with ``files.weights`` loaded, in ``dtype``, in eval mode."""
     load_weights_into(model, files.weights, device)
     model.set_compute_dtype(dtype)
     return model.eval()
