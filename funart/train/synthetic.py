@@ -73,28 +73,25 @@ def synthetic_example(rng: np.random.Generator, name: str, f0_dim: int = 64, z_d
 
     pts_all = [pts]
     part_all, fie_all = [part_id], [np.full(n_points, -1)]
-    for hp, owner in zip(handle_pts, handle_owner):
+
+    def add_fie(fie_pts: np.ndarray, label: str, owner: int) -> None:
+        """A jointless functional element of ``fie_pts`` on part ``owner`` (-1: the base)."""
         g = len(classes)
         classes.append(FUNCTIONAL)
-        labels.append(fine_label_index(True, "handle"))
+        labels.append(fine_label_index(True, label))
         axes.append((0.0, 0.0, 0.0))
         origins.append((0.0, 0.0, 0.0))
         limits.append((np.nan, np.nan))
-        pts_all.append(hp)
-        part_all.append(np.full(len(hp), owner))
-        fie_all.append(np.full(len(hp), g))
+        pts_all.append(fie_pts)
+        part_all.append(np.full(len(fie_pts), owner))
+        fie_all.append(np.full(len(fie_pts), g))
+
+    for hp, owner in zip(handle_pts, handle_owner):
+        add_fie(hp, "handle", owner)
     if rng.random() < 0.5:  # a button on the base's top
-        g = len(classes)
         centre = rng.uniform(-half[:2] + 0.1, half[:2] - 0.1)
         bp = np.column_stack([centre[0] + rng.uniform(-0.03, 0.03, 12), centre[1] + rng.uniform(-0.03, 0.03, 12), np.full(12, half[2] + 0.01)])
-        classes.append(FUNCTIONAL)
-        labels.append(fine_label_index(True, "button"))
-        axes.append((0.0, 0.0, 0.0))
-        origins.append((0.0, 0.0, 0.0))
-        limits.append((np.nan, np.nan))
-        pts_all.append(bp)
-        part_all.append(np.full(len(bp), -1))
-        fie_all.append(np.full(len(bp), g))
+        add_fie(bp, "button", -1)
 
     pos = np.concatenate(pts_all)
     part_instance, fie_instance = np.concatenate(part_all), np.concatenate(fie_all)
