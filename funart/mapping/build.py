@@ -130,13 +130,8 @@ def _annotate(tsdf: InstanceTSDF, frames, intr: CameraIntrinsics, instance_names
         T = frame.T_world_cam
         for k, pts in enumerate(samples):
             p_cam = (pts - T[:3, 3]) @ T[:3, :3]
-            z = p_cam[:, 2]
-            front = z > 1e-3
-            zs = np.where(front, z, 1.0)
-            u = np.rint(p_cam[:, 0] / zs * intr.fx + intr.cx).astype(np.int64)
-            v = np.rint(p_cam[:, 1] / zs * intr.fy + intr.cy).astype(np.int64)
-            ok = front & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
-            uu, vv, zz = u[ok], v[ok], z[ok]
+            u, v, ok = intr.project(p_cam, 1e-3)
+            uu, vv, zz = u[ok], v[ok], p_cam[ok, 2]
             d = frame.depth_m[vv, uu]
             vis = (d > 0) & (np.abs(d - zz) < tol)
             n_vis = int(vis.sum())

@@ -127,11 +127,7 @@ def _agreement(src, dst, T_src: np.ndarray, T_dst: np.ndarray, intr, s: float) -
     T = np.linalg.inv(T_dst) @ T_src
     q = p @ T[:3, :3].T + T[:3, 3]
     z = q[:, 2]
-    front = z > 1e-6
-    zs = np.where(front, z, 1.0)
-    u = np.rint(q[:, 0] / zs * intr.fx + intr.cx).astype(np.int64)
-    v = np.rint(q[:, 1] / zs * intr.fy + intr.cy).astype(np.int64)
-    inside = front & (u >= 0) & (u < intr.width) & (v >= 0) & (v < intr.height)
+    u, v, inside = intr.project(q, 1e-6)
     dd = np.zeros(len(d))
     dd[inside] = depth_dst[v[inside], u[inside]]
     ok = inside & (dd > 0) & (np.abs(s * dd - z) <= AGREE_REL * z)

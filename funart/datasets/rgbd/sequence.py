@@ -85,6 +85,16 @@ class CameraIntrinsics:
         u, v = np.meshgrid(np.arange(self.width, dtype=np.float64), np.arange(self.height, dtype=np.float64))
         return np.stack([(u - self.cx) / self.fx, (v - self.cy) / self.fy, np.ones_like(u)], axis=-1)
 
+    def project(self, p_cam: np.ndarray, min_depth_m: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(u, v, inside) of (N, 3) camera-frame points: the nearest pixel (int64) and whether the
+        point lies deeper than ``min_depth_m`` and projects into the image."""
+        z = p_cam[:, 2]
+        front = z > min_depth_m
+        zs = np.where(front, z, 1.0)
+        u = np.rint(p_cam[:, 0] / zs * self.fx + self.cx).astype(np.int64)
+        v = np.rint(p_cam[:, 1] / zs * self.fy + self.cy).astype(np.int64)
+        return u, v, front & (u >= 0) & (u < self.width) & (v >= 0) & (v < self.height)
+
     def to_dict(self) -> dict:
         return {"fx": self.fx, "fy": self.fy, "cx": self.cx, "cy": self.cy, "width": self.width, "height": self.height}
 
