@@ -50,27 +50,10 @@ class NativeArchitecture:
         return self.decoder_channels[-1]
 
     def encoder_config(self) -> EncoderConfig:
-        n = len(self.encoder_channels)
-        return EncoderConfig(
-            model_channels=tuple(self.encoder_channels),
-            latent_channels=self.latent_channels,
-            num_blocks=tuple(self.encoder_blocks),
-            block_type=("SparseConvNeXtBlock3d",) * n,
-            down_block_type=("SparseResBlockS2C3d",) * (n - 1),
-            block_args=tuple({"use_checkpoint": False} for _ in range(n)),
-        )
+        return EncoderConfig.convnext(self.encoder_channels, self.encoder_blocks, self.latent_channels)
 
     def decoder_config(self, resolution: int) -> DecoderConfig:
-        n = len(self.decoder_channels)
-        return DecoderConfig(
-            resolution=resolution,
-            model_channels=tuple(self.decoder_channels),
-            latent_channels=self.latent_channels,
-            num_blocks=tuple(self.decoder_blocks),
-            block_type=("SparseConvNeXtBlock3d",) * n,
-            up_block_type=("SparseResBlockC2S3d",) * (n - 1),
-            block_args=tuple({"use_checkpoint": False} for _ in range(n)),
-        )
+        return DecoderConfig.convnext(resolution, self.decoder_channels, self.decoder_blocks, self.latent_channels)
 
 
 ARCHITECTURES: dict[str, NativeArchitecture] = {

@@ -122,6 +122,20 @@ class EncoderConfig:
         return 2 ** (len(self.model_channels) - 1)
 
     @classmethod
+    def convnext(cls, channels: Sequence[int], blocks: Sequence[int], latent_channels: int, use_fp16: bool = False) -> "EncoderConfig":
+        """The TRELLIS.2 layout: ConvNeXt stages joined by S2C down blocks, no checkpointing."""
+        n = len(channels)
+        return cls(
+            model_channels=tuple(channels),
+            latent_channels=latent_channels,
+            num_blocks=tuple(blocks),
+            block_type=("SparseConvNeXtBlock3d",) * n,
+            down_block_type=("SparseResBlockS2C3d",) * (n - 1),
+            block_args=_stage_args(n),
+            use_fp16=use_fp16,
+        )
+
+    @classmethod
     def from_args(cls, args: Mapping[str, Any]) -> "EncoderConfig":
         """From the official JSON ``args`` object; unknown or missing keys are errors."""
         return cls(**_parse_args(args, cls, "FlexiDualGridVaeEncoder", "down_block_type"))
@@ -159,6 +173,23 @@ class DecoderConfig:
     @property
     def upsample_factor(self) -> int:
         return 2 ** (len(self.model_channels) - 1)
+
+    @classmethod
+    def convnext(
+        cls, resolution: int, channels: Sequence[int], blocks: Sequence[int], latent_channels: int, use_fp16: bool = False
+    ) -> "DecoderConfig":
+        """The TRELLIS.2 layout: ConvNeXt stages joined by C2S up blocks, no checkpointing."""
+        n = len(channels)
+        return cls(
+            resolution=resolution,
+            model_channels=tuple(channels),
+            latent_channels=latent_channels,
+            num_blocks=tuple(blocks),
+            block_type=("SparseConvNeXtBlock3d",) * n,
+            up_block_type=("SparseResBlockC2S3d",) * (n - 1),
+            block_args=_stage_args(n),
+            use_fp16=use_fp16,
+        )
 
     @classmethod
     def from_args(cls, args: Mapping[str, Any]) -> "DecoderConfig":
@@ -220,29 +251,12 @@ def _stage_args(n: int, use_checkpoint: bool = False) -> tuple[dict[str, Any], .
 
 def official_encoder_config() -> EncoderConfig:
     """The released ``shape_enc_next_dc_f16c32_fp16`` architecture (F16, 32 latent channels)."""
-    return EncoderConfig(
-        model_channels=(64, 128, 256, 512, 1024),
-        latent_channels=32,
-        num_blocks=(0, 4, 8, 16, 4),
-        block_type=("SparseConvNeXtBlock3d",) * 5,
-        down_block_type=("SparseResBlockS2C3d",) * 4,
-        block_args=_stage_args(5),
-        use_fp16=True,
-    )
+    return EncoderConfig.convnext((64, 128, 256, 512, 1024), (0, 4, 8, 16, 4), latent_channels=32, use_fp16=True)
 
 
 def official_decoder_config(resolution: int = 256) -> DecoderConfig:
     """The released ``shape_dec_next_dc_f16c32_fp16`` architecture."""
-    return DecoderConfig(
-        resolution=resolution,
-        model_channels=(1024, 512, 256, 128, 64),
-        latent_channels=32,
-        num_blocks=(4, 16, 8, 4, 0),
-        block_type=("SparseConvNeXtBlock3d",) * 5,
-        up_block_type=("SparseResBlockC2S3d",) * 4,
-        block_args=_stage_args(5),
-        use_fp16=True,
-    )
+    return DecoderConfig.convnext(resolution, (1024, 512, 256, 128, 64), (4, 16, 8, 4, 0), latent_channels=32, use_fp16=True)
 
 
 def mirrored_decoder_config(enc: EncoderConfig, resolution: int, num_blocks: Sequence[int] | None = None) -> DecoderConfig:

@@ -10,30 +10,11 @@ from funart.backbone.scvae import DecoderConfig, EncoderConfig
 
 
 def tiny_encoder_config(channels=(8, 16, 32), blocks=(0, 1, 1), latent=4) -> EncoderConfig:
-    n = len(channels)
-    return EncoderConfig(
-        model_channels=tuple(channels),
-        latent_channels=latent,
-        num_blocks=tuple(blocks),
-        block_type=("SparseConvNeXtBlock3d",) * n,
-        down_block_type=("SparseResBlockS2C3d",) * (n - 1),
-        block_args=tuple({"use_checkpoint": False} for _ in range(n)),
-        use_fp16=True,
-    )
+    return EncoderConfig.convnext(channels, blocks, latent, use_fp16=True)
 
 
 def tiny_decoder_config(channels=(32, 16, 8), blocks=(1, 1, 0), latent=4, resolution=16) -> DecoderConfig:
-    n = len(channels)
-    return DecoderConfig(
-        resolution=resolution,
-        model_channels=tuple(channels),
-        latent_channels=latent,
-        num_blocks=tuple(blocks),
-        block_type=("SparseConvNeXtBlock3d",) * n,
-        up_block_type=("SparseResBlockC2S3d",) * (n - 1),
-        block_args=tuple({"use_checkpoint": False} for _ in range(n)),
-        use_fp16=True,
-    )
+    return DecoderConfig.convnext(resolution, channels, blocks, latent, use_fp16=True)
 
 
 @pytest.fixture
