@@ -26,6 +26,13 @@ def _int_list(text: str) -> tuple[int, ...]:
     return out
 
 
+def _add_data_option(p: argparse.ArgumentParser, resolution: bool = False) -> None:
+    """--data (a folder from `funart backbone data`) and, for actions on one grid, --resolution."""
+    p.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
+    if resolution:
+        p.add_argument("--resolution", type=positive_int, default=64, help="which of the folder's resolutions (default 64)")
+
+
 def _configure(parser: argparse.ArgumentParser) -> None:
     sub = parser.add_subparsers(dest="backbone_command", metavar="ACTION")
 
@@ -70,7 +77,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "(more --steps stretch the schedule; new training items in DATA start a new data segment); writes curves "
         "(csv/json/png), held-out eval curves and the exported model OUT/model (official layout, F16).",
     )
-    tr.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
+    _add_data_option(tr)
     add_output(tr, "--out", kind="work", required=True, help="run folder (resumed when it holds a checkpoint)")
     tr.add_argument("--arch", default="v2", help="native architecture (funart.backbone.native.ARCHITECTURES; default v2)")
     tr.add_argument("--steps", type=positive_int, default=2000, help="optimiser steps (default 2000)")
@@ -103,9 +110,8 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "voxel IoU of the structure predicted from Z alone, on a data folder's split.",
     )
     ev.add_argument("spec", help='"native" or a checkpoint folder')
-    ev.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
+    _add_data_option(ev, resolution=True)
     ev.add_argument("--split", default="eval", help="manifest split (default eval)")
-    ev.add_argument("--resolution", type=positive_int, default=64, help="which of the folder's resolutions (default 64)")
     add_output(ev, "--out", kind="file", default=None, help="write the metrics JSON here")
     ev.add_argument("--device", default="auto", help="auto | cpu | cuda (default auto)")
 
@@ -117,8 +123,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "pm-val GT objects and scans (funart.backbone.probe).",
     )
     pr.add_argument("backbones", nargs="+", help='backbones to probe: "native" or checkpoint folders, optionally LABEL=SPEC')
-    pr.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
-    pr.add_argument("--resolution", type=positive_int, default=64, help="which of the folder's resolutions (default 64)")
+    _add_data_option(pr, resolution=True)
     pr.add_argument("--cache", type=Path, default=None, help="feature cache folder")
     add_output(pr, "--out", kind="file", default=None, help="write the results JSON here")
 
@@ -129,7 +134,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
         "OUT/report.json and OUT/report.md (funart.backbone.report).",
     )
     cmp_.add_argument("backbones", nargs="+", help='"native" or checkpoint folders, optionally LABEL=SPEC')
-    cmp_.add_argument("--data", type=existing_path, required=True, help="data folder from `funart backbone data`")
+    _add_data_option(cmp_)
     cmp_.add_argument("--resolutions", type=_int_list, default=(64, 128), help="resolutions to evaluate (default 64,128)")
     add_output(cmp_, "--out", kind="work", required=True, help="report folder (report.json, report.md; rewritten as the comparison goes)")
     cmp_.add_argument("--cache", type=Path, default=None, help="feature cache folder")
