@@ -44,3 +44,12 @@ def _seed_and_one_thread():
     torch.manual_seed(0)
     yield
     torch.set_num_threads(threads)
+
+
+@pytest.fixture(scope="session")
+def heldout_object():
+    """A procedural O-Voxel (R = 64) whose seed lies outside the native backbones' training seeds (>= 2**31)."""
+    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
+    from funart.procgen import generate_object
+
+    return mesh_to_ovoxel(generate_object("nightstand", 2**31 + 12345).mesh_at(), config=MeshToOVoxelConfig(resolution=64))

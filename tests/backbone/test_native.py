@@ -23,15 +23,6 @@ def native():
     return load_backbone("native", device="cpu")
 
 
-@pytest.fixture(scope="module")
-def heldout_object():
-    """A procedural object whose seed lies outside the training seeds (>= 2**31)."""
-    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
-    from funart.procgen import generate_object
-
-    return mesh_to_ovoxel(generate_object("nightstand", 2**31 + 12345).mesh_at(), config=MeshToOVoxelConfig(resolution=64))
-
-
 def test_native_config_and_card(native):
     assert native.kind == "native" and native.downsample == 16 and native.latent_channels == 32
     card = (features_mod.NATIVE_DIR / "MODEL_CARD.md").read_text()

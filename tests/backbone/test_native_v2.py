@@ -39,11 +39,8 @@ def test_v2_shape_card_and_metrics(native_v2):
     assert load_backbone(device="cpu").downsample == 16
 
 
-def test_v2_features_and_reconstruction_on_a_held_out_object(native_v2):
-    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
-    from funart.procgen import generate_object
-
-    ov = mesh_to_ovoxel(generate_object("nightstand", 2**31 + 12345).mesh_at(), config=MeshToOVoxelConfig(resolution=64))
+def test_v2_features_and_reconstruction_on_a_held_out_object(native_v2, heldout_object):
+    ov = heldout_object
     f = FeatureExtractor(native_v2, threads=1)(ov)
     assert f.f0.shape == (len(ov.coords), 64) and np.array_equal(f.f0_coords, ov.coords)
     assert np.all(np.isfinite(f.f0)) and f.z.shape[1] == 32 and f.z_coords.max() < 8
