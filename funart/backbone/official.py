@@ -81,21 +81,20 @@ def read_model_json(path: str | os.PathLike) -> tuple[str, dict]:
 
 
 def encoder_config_from_json(path: str | os.PathLike) -> EncoderConfig:
-    name, args = read_model_json(path)
-    if name != ENCODER_NAME:
-        raise ModelError(f"model config {path}: name is {name!r}, expected {ENCODER_NAME!r}")
-    try:
-        return EncoderConfig.from_args(args)
-    except ConfigError as exc:
-        raise ModelError(f"model config {path}: {exc}") from exc
+    return _config_from_json(path, ENCODER_NAME, EncoderConfig)
 
 
 def decoder_config_from_json(path: str | os.PathLike) -> DecoderConfig:
+    return _config_from_json(path, DECODER_NAME, DecoderConfig)
+
+
+def _config_from_json(path: str | os.PathLike, expected_name: str, config_cls):
+    """``config_cls`` from the model JSON at ``path``, which must name ``expected_name``."""
     name, args = read_model_json(path)
-    if name != DECODER_NAME:
-        raise ModelError(f"model config {path}: name is {name!r}, expected {DECODER_NAME!r}")
+    if name != expected_name:
+        raise ModelError(f"model config {path}: name is {name!r}, expected {expected_name!r}")
     try:
-        return DecoderConfig.from_args(args)
+        return config_cls.from_args(args)
     except ConfigError as exc:
         raise ModelError(f"model config {path}: {exc}") from exc
 
