@@ -198,17 +198,11 @@ class SimModel:
     @classmethod
     def from_mjcf(cls, path, probe_m: float = 0.01, obstacles: Sequence[Obstacle] = ()) -> "SimModel":
         """A SimModel of an exported MJCF file (``funart.export.mjcf.export_mjcf``'s scene.xml)."""
-        import mujoco
         from pathlib import Path
 
-        path = Path(path)
-        if not path.is_file():
-            raise SimCheckError(f"{path}: MJCF file not found (expected the exporter's scene.xml)")
-        try:
-            spec = mujoco.MjSpec.from_file(str(path))
-        except Exception as exc:
-            raise SimCheckError(f"{path}: cannot parse the MJCF: {exc}") from exc
-        return cls(spec, probe_m, obstacles)
+        from funart.twins.mjcf import load_mjspec
+
+        return cls(load_mjspec(Path(path), SimCheckError, " (expected the exporter's scene.xml)"), probe_m, obstacles)
 
     # -- names ---------------------------------------------------------------------------------
     def _object_index(self, body_name: str) -> int:

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import TwinFormatError
+from funart.errors import FunArtError, TwinFormatError
 from funart.twins import meshes
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
 
@@ -85,17 +85,25 @@ def _geom_mesh(model, data, g: int, where: str) -> tuple[object | None, str]:
     return mesh.apply_transform(T), kind
 
 
+def load_mjspec(path: Path, error: type[FunArtError], expected: str = ""):
+    """MuJoCo's ``MjSpec`` of the MJCF file ``path``; ``error`` naming the file when it is missing
+    (``expected`` says what should be there) or does not parse."""
+    import mujoco
+
+    if not path.is_file():
+        raise error(f"{path}: MJCF file not found{expected}")
+    try:
+        return mujoco.MjSpec.from_file(str(path))
+    except Exception as exc:
+        raise error(f"{path}: cannot parse the MJCF: {exc}") from exc
+
+
 def read_mjcf(path: str | Path) -> SourceFile:
     """The model of an MJCF file (world frame at ``qpos0``, m)."""
     import mujoco
 
     path = Path(path)
-    if not path.is_file():
-        raise TwinFormatError(f"{path}: MJCF file not found")
-    try:
-        spec = mujoco.MjSpec.from_file(str(path))
-    except Exception as exc:
-        raise TwinFormatError(f"{path}: cannot parse the MJCF: {exc}") from None
+    spec = load_mjspec(path, TwinFormatError)
     _check_mesh_files(path, spec)
     mesh_files = {m.name: m.file for m in spec.meshes if m.file}
     try:
