@@ -124,16 +124,8 @@ class EncoderConfig:
     @classmethod
     def convnext(cls, channels: Sequence[int], blocks: Sequence[int], latent_channels: int, use_fp16: bool = False) -> "EncoderConfig":
         """The TRELLIS.2 layout: ConvNeXt stages joined by S2C down blocks, no checkpointing."""
-        n = len(channels)
-        return cls(
-            model_channels=tuple(channels),
-            latent_channels=latent_channels,
-            num_blocks=tuple(blocks),
-            block_type=("SparseConvNeXtBlock3d",) * n,
-            down_block_type=("SparseResBlockS2C3d",) * (n - 1),
-            block_args=_stage_args(n),
-            use_fp16=use_fp16,
-        )
+        stages = _convnext_stages(channels, blocks, "down_block_type", "SparseResBlockS2C3d")
+        return cls(latent_channels=latent_channels, use_fp16=use_fp16, **stages)
 
     @classmethod
     def from_args(cls, args: Mapping[str, Any]) -> "EncoderConfig":
@@ -179,17 +171,8 @@ class DecoderConfig:
         cls, resolution: int, channels: Sequence[int], blocks: Sequence[int], latent_channels: int, use_fp16: bool = False
     ) -> "DecoderConfig":
         """The TRELLIS.2 layout: ConvNeXt stages joined by C2S up blocks, no checkpointing."""
-        n = len(channels)
-        return cls(
-            resolution=resolution,
-            model_channels=tuple(channels),
-            latent_channels=latent_channels,
-            num_blocks=tuple(blocks),
-            block_type=("SparseConvNeXtBlock3d",) * n,
-            up_block_type=("SparseResBlockC2S3d",) * (n - 1),
-            block_args=_stage_args(n),
-            use_fp16=use_fp16,
-        )
+        stages = _convnext_stages(channels, blocks, "up_block_type", "SparseResBlockC2S3d")
+        return cls(resolution=resolution, latent_channels=latent_channels, use_fp16=use_fp16, **stages)
 
     @classmethod
     def from_args(cls, args: Mapping[str, Any]) -> "DecoderConfig":
@@ -247,6 +230,18 @@ def _to_args(cfg: Any) -> dict[str, Any]:
 
 def _stage_args(n: int, use_checkpoint: bool = False) -> tuple[dict[str, Any], ...]:
     return tuple({"use_checkpoint": use_checkpoint} for _ in range(n))
+
+
+def _convnext_stages(channels: Sequence[int], blocks: Sequence[int], join_field: str, join_type: str) -> dict[str, Any]:
+    """The stage fields of a config: ConvNeXt blocks per stage, ``join_type`` between stages, no checkpointing."""
+    n = len(channels)
+    return {
+        "model_channels": tuple(channels),
+        "num_blocks": tuple(blocks),
+        "block_type": ("SparseConvNeXtBlock3d",) * n,
+        join_field: (join_type,) * (n - 1),
+        "block_args": _stage_args(n),
+    }
 
 
 def official_encoder_config() -> EncoderConfig:
