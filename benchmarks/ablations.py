@@ -53,27 +53,12 @@ log = logging.getLogger("ablations")
 # backbone
 # ------------------------------------------------------------------------------------------------
 def random_tiny_backbone(folder: Path) -> Path:
-    """A seeded random tiny SC-VAE pair (decoder resolution 32, Z 4 / F0 8 channels: the tiny preset)."""
-    import torch
-    from safetensors.torch import save_file
+    """A seeded random tiny SC-VAE pair (decoder resolution 32, Z 4 / F0 8 channels: the tiny preset), kept between runs."""
+    from funart.backbone.vae_checkpoint import export_random_tiny
 
-    from funart.backbone import build_decoder, build_encoder
-    from funart.backbone.official import model_json
-    from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME, DecoderConfig, EncoderConfig
-
-    if (folder / "dec.safetensors").is_file():
+    if (folder / "decoder.safetensors").is_file() or (folder / "dec.safetensors").is_file():  # dec.*: caches of older runs
         return folder
-    args = tuple({"use_checkpoint": False} for _ in range(3))
-    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
-    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
-    folder.mkdir(parents=True, exist_ok=True)
-    torch.manual_seed(0)
-    for stem, name, cfg, build in (("enc", ENCODER_NAME, enc, build_encoder), ("dec", DECODER_NAME, dec, build_decoder)):
-        (folder / f"{stem}.json").write_text(model_json(name, cfg.to_args()))
-        save_file({k: v.contiguous() for k, v in build(cfg).state_dict().items()}, str(folder / f"{stem}.safetensors"))
-    return folder
+    return export_random_tiny(folder)
 
 
 def make_extractor(spec: str, out: Path, device: str):

@@ -254,6 +254,13 @@ def official_decoder_config(resolution: int = 256) -> DecoderConfig:
     return DecoderConfig.convnext(resolution, (1024, 512, 256, 128, 64), (4, 16, 8, 4, 0), latent_channels=32, use_fp16=True)
 
 
+def tiny_configs(resolution: int = 32) -> tuple[EncoderConfig, DecoderConfig]:
+    """A random-weight-sized SC-VAE pair for smoke runs and ablations: 3 stages (8/16/32 channels),
+    Z 4 and F0 8 channels (the model's ``tiny`` preset)."""
+    enc = EncoderConfig.convnext((8, 16, 32), (0, 1, 1), latent_channels=4)
+    return enc, DecoderConfig.convnext(resolution, (32, 16, 8), (1, 1, 0), latent_channels=4)
+
+
 def mirrored_decoder_config(enc: EncoderConfig, resolution: int, num_blocks: Sequence[int] | None = None) -> DecoderConfig:
     """A decoder mirroring an encoder's channels (blocks reversed unless given)."""
     ch = tuple(reversed(enc.model_channels))

@@ -85,6 +85,19 @@ def load_checkpoint(folder: Path, encoder, decoder, opt) -> dict[str, Any]:
     return state
 
 
+def export_random_tiny(folder: str | os.PathLike, seed: int = 0) -> Path:
+    """A seeded random :func:`~funart.backbone.scvae_config.tiny_configs` pair exported (F32) at
+    ``folder``: a backbone for smoke runs and the random-backbone ablation."""
+    from funart.backbone.scvae import build_decoder, build_encoder
+    from funart.backbone.scvae_config import tiny_configs
+
+    enc_cfg, dec_cfg = tiny_configs()
+    torch.manual_seed(seed)
+    encoder = build_encoder(enc_cfg)
+    export_model(folder, encoder, build_decoder(dec_cfg), dtype=torch.float32)
+    return Path(folder)
+
+
 def export_model(folder: str | os.PathLike, encoder, decoder, dtype: torch.dtype = torch.float16, extra: dict | None = None) -> None:
     """Write the pair in the official layout: {encoder,decoder}.json ({name, args}) + F16
     safetensors (as the released checkpoints), and ``extra`` as training.json."""

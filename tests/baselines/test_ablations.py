@@ -90,17 +90,13 @@ def test_svd_axes_of_a_door_and_a_drawer():
 def test_reconstructed_example_kinematics_in_the_canonical_frame():
     pytest.importorskip("funart.backbone")
     from funart.backbone import FeatureExtractor, backbone_from_modules, build_decoder, build_encoder
-    from funart.backbone.scvae import DecoderConfig, EncoderConfig
+    from funart.backbone.scvae_config import tiny_configs
     from funart.geometry import make_transform, rotation_about_axis
     from funart.model.config import ROTATIONAL
     from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
     from funart.procgen import generate_object
 
-    args = tuple({"use_checkpoint": False} for _ in range(3))
-    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
-    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
+    enc, dec = tiny_configs()
     torch.manual_seed(0)
     fx = FeatureExtractor(backbone_from_modules(build_encoder(enc), build_decoder(dec)))
     obj = generate_object("wall_cabinet", 100000)

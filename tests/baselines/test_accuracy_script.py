@@ -22,27 +22,13 @@ def _accuracy_module():
 
 def _tiny_weights(folder: Path) -> tuple[Path, Path]:
     """A random tiny SC-VAE (R = 32) and a random tiny-preset predictor."""
-    import torch
-    from safetensors.torch import save_file
-
-    from funart.backbone import build_decoder, build_encoder
-    from funart.backbone.official import model_json
-    from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME, DecoderConfig, EncoderConfig
+    from funart.backbone.vae_checkpoint import export_random_tiny
     from funart.model.checkpoint import save_weights
     from funart.model.config import get_preset
     from funart.model.predictor import FunArtPredictor
 
-    args = tuple({"use_checkpoint": False} for _ in range(3))
-    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
-    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
-    bb = folder / "bb"
-    bb.mkdir(parents=True)
-    torch.manual_seed(0)
-    for stem, name, cfg, build in (("enc", ENCODER_NAME, enc, build_encoder), ("dec", DECODER_NAME, dec, build_decoder)):
-        (bb / f"{stem}.json").write_text(model_json(name, cfg.to_args()))
-        save_file({k: v.contiguous() for k, v in build(cfg).state_dict().items()}, str(bb / f"{stem}.safetensors"))
+    folder.mkdir(parents=True, exist_ok=True)
+    bb = export_random_tiny(folder / "bb")  # seeds torch: the predictor below is seeded too
     weights = save_weights(FunArtPredictor(get_preset("tiny")), folder / "tiny.safetensors")
     return bb, Path(weights)
 

@@ -18,17 +18,6 @@ from funart.train.build import instances_from_labels
 backbone = pytest.importorskip("funart.backbone")
 
 
-def _tiny_backbone_configs():
-    from funart.backbone.scvae import DecoderConfig, EncoderConfig
-
-    args = tuple({"use_checkpoint": False} for _ in range(3))
-    enc = EncoderConfig(model_channels=(8, 16, 32), latent_channels=4, num_blocks=(0, 1, 1), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        down_block_type=("SparseResBlockS2C3d",) * 2, block_args=args)
-    dec = DecoderConfig(resolution=32, model_channels=(32, 16, 8), latent_channels=4, num_blocks=(1, 1, 0), block_type=("SparseConvNeXtBlock3d",) * 3,
-                        up_block_type=("SparseResBlockC2S3d",) * 2, block_args=args)
-    return enc, dec
-
-
 @pytest.fixture(scope="module")
 def cabinet():
     return generate_object("base_cabinet", 0, name="cab0")
@@ -87,13 +76,14 @@ def test_instances_follow_the_conventions():
 def test_build_example_and_predict_object(cabinet):
     from funart.backbone import FeatureExtractor, backbone_from_modules, build_decoder, build_encoder
     from funart.model.inference import InferenceConfig, PartPredictor
+    from funart.backbone.scvae_config import tiny_configs
     from funart.pipeline.methods import DecoderMethod
     from funart.pipeline.predict import predict_object
     from funart.train.build import build_example
     from funart.train.data import prepare_example
 
     torch.manual_seed(0)
-    enc_cfg, dec_cfg = _tiny_backbone_configs()
+    enc_cfg, dec_cfg = tiny_configs()
     fx = FeatureExtractor(backbone_from_modules(build_encoder(enc_cfg), build_decoder(dec_cfg)))
     ex = build_example(cabinet, fx, resolution=32)
     cfg = get_preset("tiny")
@@ -111,18 +101,9 @@ def test_build_example_and_predict_object(cabinet):
 
 
 def _write_backbone(folder):
-    from safetensors.torch import save_file
+    from funart.backbone.vae_checkpoint import export_random_tiny
 
-    from funart.backbone import build_decoder, build_encoder
-    from funart.backbone.official import model_json
-    from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME
-
-    folder.mkdir(parents=True)
-    torch.manual_seed(0)
-    enc_cfg, dec_cfg = _tiny_backbone_configs()
-    for stem, name, cfg, build in (("enc", ENCODER_NAME, enc_cfg, build_encoder), ("dec", DECODER_NAME, dec_cfg, build_decoder)):
-        (folder / f"{stem}.json").write_text(model_json(name, cfg.to_args()))
-        save_file({k: v.contiguous() for k, v in build(cfg).state_dict().items()}, str(folder / f"{stem}.safetensors"))
+    export_random_tiny(folder)
 
 
 def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
