@@ -188,8 +188,10 @@ def _fmt(x, digits: int = 3) -> str:
 
 
 def summary_markdown(report: SceneReport, pictures: dict[str, str]) -> str:
-    """One page: totals, a table of every joint, placement flags and the worst sweep's picture."""
+    """One page: totals, a table of every joint (jointed FIEs' marked "FIE"), the FIE joints not
+    checked and why, placement flags and the worst sweep's picture."""
     joints = report.joints
+    fie_skipped = [(o.name, n, why) for o in report.objects for n, why in o.fie_skipped.items()]
     lines = [f"# Simulation check: {report.scene}", ""]
     n_flag = sum(1 for j in joints if j.flags)
     confs = [j.confidence for j in joints if j.confidence is not None]
@@ -200,17 +202,23 @@ def summary_markdown(report: SceneReport, pictures: dict[str, str]) -> str:
         + (f"swept on {report.model.get('cells', '?')} O-Voxel cells." if report.model.get("engine") == "cells"
            else f"model {report.model.get('collision_geoms', '?')} collision geoms.")
     )
+    if report.fie_joints or fie_skipped:
+        lines.append(f"Jointed FIEs: {len(report.fie_joints)} joints swept, {sum(1 for j in report.fie_joints if j.flags)} flagged, "
+                     f"{len(fie_skipped)} not checked.")
     lines += ["", "| joint | type | range | free range | free | first contact (up / down) | max pen. (mm) | flags | confidence |",
               "|---|---|---|---|---|---|---|---|---|"]
-    for j in sorted(joints, key=lambda j: (j.confidence if j.confidence is not None else 1.0)):
+    fie_keys = {(j.object, j.part) for j in report.fie_joints}
+    for j in sorted([*joints, *report.fie_joints], key=lambda j: (j.confidence if j.confidence is not None else 1.0)):
         def fc(c):
             return "-" if c is None else f"{c.value:.3g} ({c.partner})"
 
         lines.append(
-            f"| {j.object}/{j.part} | {j.joint_type} | [{j.lower:.3g}, {j.upper:.3g}] | [{j.free_range[0]:.3g}, {j.free_range[1]:.3g}] | "
+            f"| {j.object}/{j.part}{' (FIE)' if (j.object, j.part) in fie_keys else ''} | {j.joint_type} | [{j.lower:.3g}, {j.upper:.3g}] | [{j.free_range[0]:.3g}, {j.free_range[1]:.3g}] | "
             f"{j.free_fraction:.2f} | {fc(j.first_contact_upper)} / {fc(j.first_contact_lower)} | {1000 * j.max_penetration_m:.1f} | "
             f"{', '.join(j.flags) or '-'} | {_fmt(j.confidence)} |"
         )
+    if fie_skipped:
+        lines += ["", "Jointed FIEs not checked:", *(f"- {o}/{n}: {why}" for o, n, why in fie_skipped)]
     placement = [(o.name, o.placement.get("flags", [])) for o in report.objects if o.placement.get("flags")]
     if placement:
         lines += ["", "Placement: " + "; ".join(f"{n}: {', '.join(f)}" for n, f in placement)]

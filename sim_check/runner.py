@@ -4,8 +4,9 @@
 MuJoCo model through ``funart.export.mjcf`` (``build_mjspec``) for hull geometry, or the cell
 world of ``funart.sim_check.cells`` when every object is made of O-Voxel cells (mask-only
 predicted parts: ``voxels``), then judges each movable part's joint over its range (continuous
-joints: a full turn, [-pi, pi]) with ``verdict.check_joint``. ``write_back`` stores the results
-in the scene graph.
+joints: a full turn, [-pi, pi]) with ``verdict.check_joint``, and each jointed FIE's joint (a
+knob, button, rocker) the same way on the same engine (``fies``): its sweep, or why it was not
+checked. ``write_back`` stores the results in the scene graph, on the parts and on the FIEs.
 """
 
 from __future__ import annotations
@@ -43,12 +44,17 @@ class ObjectReport:
     placement: dict[str, Any] = field(default_factory=dict)
     skipped: dict[str, str] = field(default_factory=dict)
     """part name -> why its joint could not be checked (e.g. no collision geometry)"""
+    fie_joints: list[JointSweep] = field(default_factory=list)
+    """sweeps of the jointed FIEs' joints (``JointSweep.part`` = the FIE's name)"""
+    fie_skipped: dict[str, str] = field(default_factory=dict)
+    """jointed FIE name -> why its joint was not checked"""
     seconds: float = 0.0
 
     def to_dict(self) -> dict:
         return {
             "name": self.name, "category": self.category, "seconds": self.seconds, "placement": self.placement,
             "skipped": self.skipped, "joints": [j.to_dict() for j in self.joints],
+            "fie_skipped": self.fie_skipped, "fie_joints": [j.to_dict() for j in self.fie_joints],
         }
 
 
@@ -65,7 +71,13 @@ class SceneReport:
 
     @property
     def joints(self) -> list[JointSweep]:
+        """The sweeps of the movable parts' joints."""
         return [j for o in self.objects for j in o.joints]
+
+    @property
+    def fie_joints(self) -> list[JointSweep]:
+        """The sweeps of the jointed FIEs' joints."""
+        return [j for o in self.objects for j in o.fie_joints]
 
     def joint(self, obj: str, part: str) -> JointSweep:
         for j in self.joints:
@@ -130,7 +142,8 @@ def check_placement(sim: SimModel, obj: str, tol_m: float = 0.002) -> dict[str, 
 
 
 def check_object(world, obj: ArticulatedObject, config: CheckConfig = CheckConfig(), on_joint: Callable[[str], None] | None = None) -> ObjectReport:
-    """Judge every movable joint of ``obj`` (``world``: a SimModel or a CellWorld)."""
+    """Judge every movable joint of ``obj`` and every jointed FIE's joint (``world``: a SimModel
+    or a CellWorld)."""
     from funart.sim_check.cells import CellWorld
     from funart.sim_check.plausibility import PartGeometry
     from funart.sim_check.priors import load_prior
@@ -154,10 +167,50 @@ def check_object(world, obj: ArticulatedObject, config: CheckConfig = CheckConfi
             report.joints.append(sweep)
         if on_joint is not None:
             on_joint(f"{obj.name}/{part.name}")
+    if obj.jointed_fies:
+        check_fies(world, obj, report, config, prior, on_joint)
     if isinstance(world, SimModel):
         report.placement = check_placement(world, obj.name, config.sweep.penetration_tol_m)
     report.seconds = time.perf_counter() - t0
     return report
+
+
+def check_fies(world, obj: ArticulatedObject, report: ObjectReport, config: CheckConfig, prior, on_joint: Callable[[str], None] | None = None) -> None:
+    """Sweep each jointed FIE of ``obj`` against its owner and neighbours into ``report``
+    (``fie_joints``; ``fie_skipped`` with the reason where it cannot be swept soundly: no body of
+    its own in the engine, or a travel below ``config.min_travel_m``, which hulls and cells do
+    not resolve, so a button's press is not checked rather than flagged)."""
+    from funart.sim_check.cells import CellWorld
+    from funart.sim_check.fies import FIE_SKIPPED_FLAGS, fie_cell_object, fie_view
+    from funart.sim_check.plausibility import PartGeometry
+
+    cells = None
+    if isinstance(world, CellWorld):
+        view = fie_view(obj, "cells")
+        if view.parts:
+            cells = fie_cell_object(world.objects[obj.name], view)
+            world = CellWorld(world.scene, {**world.objects, obj.name: cells}, world.config)
+    else:
+        view = fie_view(obj, "mujoco", lambda fie: f"{obj.name}__{fie}" in world.joint_names)
+    report.fie_skipped.update(view.skipped)
+    points: dict = {}
+    for name in view.parts:
+        part = view.obj.part(name)
+        try:
+            geometry = PartGeometry.of(view.obj, name, cells, points)
+            sweep = check_joint(world, view.obj, part, config, geometry=geometry, prior=prior, skip_flags=FIE_SKIPPED_FLAGS)
+        except SimCheckError as exc:
+            log.warning("%s/%s: FIE joint not checked: %s", obj.name, name, exc)
+            report.fie_skipped[name] = str(exc)
+            sweep = None
+        if sweep is not None and "small_motion" in sweep.flags:
+            travel = 1000 * sweep.notes["travel_m"]
+            report.fie_skipped[name] = (f"its farthest point travels {travel:.1f} mm over the range, below the {1000 * config.min_travel_m:g} mm "
+                                        "that the sweep's hulls / cells resolve: not checked")
+        elif sweep is not None:
+            report.fie_joints.append(sweep)
+        if on_joint is not None:
+            on_joint(f"{obj.name}/{name}")
 
 
 def build_sim(scene: SceneGraph, collision, config: CheckConfig = CheckConfig(), obstacles: tuple[Obstacle, ...] = ()) -> tuple[SimModel, dict[str, float]]:
@@ -238,7 +291,7 @@ def check_scene(
                         "collision_geoms": int(len(sim.collision_geoms))}
     if collision is not None and hasattr(collision, "warnings"):
         report.warnings.extend(collision.warnings)
-    n_joints = sum(1 for o in scene.objects for p in o.parts if p.joint.type != "fixed")
+    n_joints = sum(1 for o in scene.objects for p in o.parts if p.joint.type != "fixed") + sum(len(o.jointed_fies) for o in scene.objects)
     t0 = time.perf_counter()
     with progress_bar(n_joints, "sweeps", enabled=progress) as advance:
         for obj in scene.objects:
@@ -273,7 +326,8 @@ def write_back(
     ``clip_ranges`` the joint limits and ``free_range`` become the collision-free interval (the
     original limits are kept in ``extras["sim_check"]["original_limits"]``). Ground-truth parts
     get only ``extras["sim_check"]`` unless ``score_ground_truth``. Every part gets
-    ``extras["sim_check"]`` = {confidence, flags, free_range, first contacts, direction}.
+    ``extras["sim_check"]`` = {confidence, flags, free_range, first contacts, direction}; so does
+    every swept jointed FIE, and one that was not checked gets ``{"not_checked": reason}``.
     """
     from funart.sim_check.confidence import load_fusion
 
@@ -288,12 +342,7 @@ def write_back(
         if direction is not None and predicted and direction.get("changed"):
             part.joint = Joint(part.joint.type, tuple(direction["axis"]), part.joint.origin, direction["lower"], direction["upper"], part.joint.parent)
             changes.append(f"{where}: direction resolved (axis {direction['axis']}, range [0, {direction['upper']:.4g}])")
-        record: dict[str, Any] = {
-            "confidence": js.confidence, "flags": list(js.flags), "free_range": list(js.free_range),
-            "free_fraction": js.free_fraction, "max_penetration_m": js.max_penetration_m,
-            "first_contact_upper": None if js.first_contact_upper is None else js.first_contact_upper.value,
-            "first_contact_lower": None if js.first_contact_lower is None else js.first_contact_lower.value,
-        }
+        record = _sweep_record(js)
         if direction is not None:
             record["direction"] = direction
         if predicted or score_ground_truth:
@@ -314,6 +363,39 @@ def write_back(
             part.free_range = js.free_range
             changes.append(f"{where}: free_range {js.free_range}")
         part.extras = {**part.extras, "sim_check": record}
+    changes += _write_back_fies(scene, report, fusion, score_ground_truth)
+    return changes
+
+
+def _sweep_record(js: JointSweep) -> dict[str, Any]:
+    """What ``write_back`` stores of one sweep in ``extras["sim_check"]``."""
+    return {
+        "confidence": js.confidence, "flags": list(js.flags), "free_range": list(js.free_range),
+        "free_fraction": js.free_fraction, "max_penetration_m": js.max_penetration_m,
+        "first_contact_upper": None if js.first_contact_upper is None else js.first_contact_upper.value,
+        "first_contact_lower": None if js.first_contact_lower is None else js.first_contact_lower.value,
+    }
+
+
+def _write_back_fies(scene: SceneGraph, report: SceneReport, fusion: FusionModel, score_ground_truth: bool) -> list[str]:
+    """Each jointed FIE's sweep in ``fie.extras["sim_check"]`` (scores as for parts; joints are
+    judged as given, never rewritten), or ``{"not_checked": reason}``."""
+    from funart.sim_check.fies import find_fie
+
+    changes: list[str] = []
+    for o in report.objects:
+        obj = scene.object(o.name)
+        for js in o.fie_joints:
+            fie = find_fie(obj, js.part)
+            if fie.scores is not None or score_ground_truth:
+                old = fie.scores or Scores()
+                fused = fusion.fuse(old.predictor, js.confidence)
+                fie.scores = Scores(predictor=old.predictor, simulation=js.confidence, fused=fused, class_probs=dict(old.class_probs))
+                changes.append(f"{o.name}/{js.part}: scores.simulation={js.confidence:.3f} fused={fused:.3f}")
+            fie.extras = {**fie.extras, "sim_check": _sweep_record(js)}
+        for name, reason in o.fie_skipped.items():
+            fie = find_fie(obj, name)
+            fie.extras = {**fie.extras, "sim_check": {"not_checked": reason}}
     return changes
 
 

@@ -186,13 +186,14 @@ def plausibility_flags(joint: Joint, part: Part, obj: ArticulatedObject, geometr
 
 
 def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig = CheckConfig(), joint: Joint | None = None,
-                geometry=None, prior=None) -> JointSweep | None:
+                geometry=None, prior=None, skip_flags: tuple[str, ...] = ()) -> JointSweep | None:
     """Sweep one part's joint with all checks; None for fixed joints.
 
     world: a ``SimModel`` or a ``CellWorld``. joint: the joint to judge (default the part's;
     the MuJoCo engine only takes the part's own joint). geometry: the part's
     ``plausibility.PartGeometry`` (computed when None). prior: a ``priors.MotionPrior``
-    (default the shipped one). The returned sweep is in the units of the joint that should be
+    (default the shipped one). skip_flags: checks that do not apply to this joint (a jointed
+    FIE's, ``fies.FIE_SKIPPED_FLAGS``), left out before scoring. The returned sweep is in the units of the joint that should be
     written back: the judged joint, or the direction-resolved one (``notes["direction"]``).
     """
     joint = part.joint if joint is None else joint
@@ -246,6 +247,9 @@ def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig =
     if checks.penetrating_at_rest(rest_pen, config.rest_penetration_m) or notes.get("rest_overlap_fraction", 0.0) > config.rest_overlap_fraction:
         flags.append("penetrating_at_rest")
     flags += plausibility_flags(joint, part, obj, geometry, config, prior, notes)
+    if skip_flags:
+        flags = [f for f in flags if f not in skip_flags]
+        notes["checks_not_applied"] = list(skip_flags)
     if checks.kind_label_mismatch(part.label, joint.kind):
         flags.append("kind_label_mismatch")
     travel = max(abs(lower), abs(upper)) * main.reach_m

@@ -40,7 +40,7 @@ FLAG_LEGEND: dict[str, str] = {
 VERDICT_LEGEND: dict[str, str] = {
     "verified": "swept in MuJoCo over its whole range with no flag",
     "flagged": "swept, and at least one flag was raised: do not trust this joint before looking",
-    "not checked": "not swept (--no-sim, or the check stage did not run)",
+    "not checked": "not swept (--no-sim, the check stage did not run, or the reason shown: e.g. a button's press below what the hulls resolve)",
 }
 
 
@@ -56,8 +56,8 @@ def verdict(report: dict) -> dict:
     """Whether the twin is verified, separate from whether the pipeline ran: ``status`` is failed
     (an error stopped the run), empty (no objects or no movable part; ``cause`` says the likely
     reason), flagged (any joint flagged), not checked (any joint not swept) or verified; with
-    the joint counts. ``funart.exit_codes.VERDICT_EXIT`` maps the status to the exit code."""
-    rows = [p for o in report["objects"] for p in o["parts"]]
+    the joint counts (the movable parts' joints and the jointed FIEs'). ``funart.exit_codes.VERDICT_EXIT`` maps the status to the exit code."""
+    rows = [p for o in report["objects"] for p in [*o["parts"], *o.get("fie_joints", [])]]
     counts = {v: sum(joint_verdict(p) == v for p in rows) for v in VERDICT_LEGEND}
     cause = None
     if report.get("error"):
@@ -105,6 +105,20 @@ def _part_row(part) -> dict:
     }
 
 
+def _fie_row(owner: str, fie) -> dict:
+    """A jointed FIE's row: its joint and its sweep (``simulation``; ``not_checked``: why not)."""
+    j = fie.joint
+    sim = fie.extras.get("sim_check", {})
+    return {
+        "name": fie.name,
+        "label": fie.label,
+        "owner": owner,
+        "joint": {"type": j.type, "axis": list(j.axis), "origin": list(j.origin), "lower": j.lower, "upper": j.upper},
+        "scores": None if fie.scores is None else asdict(fie.scores),
+        "simulation": {k: sim.get(k) for k in ("confidence", "flags", "free_range", "not_checked") if k in sim},
+    }
+
+
 def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, notes: list[str], error: str | None) -> dict:
     """The report.json content: status, config, stage records (``StageRecord``), objects and parts."""
     objects = []
@@ -120,6 +134,7 @@ def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, no
                     "num_voxels": obj.extras.get("num_voxels"),
                     "parts": [_part_row(p) for p in obj.parts],
                     "base_fies": [{"name": f.name, "label": f.label} for f in obj.base_fies],
+                    "fie_joints": [_fie_row(p.name if p is not None else "base", f) for p, f in obj.jointed_fies],
                     "preview": f"previews/{obj.name}.png",
                 }
             )
@@ -139,7 +154,7 @@ def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, no
         "notes": notes,
     }
     for obj in objects:
-        for row in obj["parts"]:
+        for row in [*obj["parts"], *obj["fie_joints"]]:
             row["verdict"] = joint_verdict(row)
     report["verdict"] = verdict(report)
     return report
@@ -188,6 +203,8 @@ def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
             )
         else:
             body.append("<p>No movable parts predicted.</p>")
+        if obj.get("fie_joints"):
+            body.append(_fie_table(obj["fie_joints"]))
     body.append(_legend(report))
     style = (
         "body{font:14px system-ui,sans-serif;margin:24px;max-width:1200px}table{border-collapse:collapse;margin:8px 0}"
@@ -195,6 +212,21 @@ def report_html(report: dict, sim_pictures: dict[str, str]) -> str:
         ".skipped,.not_checked{color:#777}.empty{color:#a60}.headline{font-size:18px}img{max-width:100%}"
     )
     return f"<!doctype html><html><head><meta charset='utf-8'><title>FunArt report</title><style>{style}</style></head><body><h1>FunArt report</h1>{''.join(body)}<p>Open it in 3D: <code>funart view &lt;this folder&gt;</code></p></body></html>"
+
+
+def _fie_table(rows: list[dict]) -> str:
+    """The jointed FIEs of one object: joint, simulation confidence, verdict and flags or why not checked."""
+    esc = html.escape
+    out = []
+    for f in rows:
+        j, sim = f["joint"], f["simulation"]
+        conf = sim.get("confidence")
+        detail = sim.get("not_checked") or ", ".join(sim.get("flags") or []) or "-"
+        out.append(f"<tr><td>{esc(f['name'])}</td><td>{esc(f['label'])}</td><td>{esc(f['owner'])}</td><td>{esc(j['type'])}</td>"
+                   f"<td>{'-' if conf is None else f'{conf:.2f}'}</td><td class='{joint_verdict(f).replace(' ', '_')}'>{joint_verdict(f)}</td>"
+                   f"<td>{esc(detail)}</td></tr>")
+    return ("<table><tr><th>jointed FIE</th><th>label</th><th>owner</th><th>joint</th><th>simulation</th><th>verdict</th>"
+            "<th>sim flags / why not checked</th></tr>" + "".join(out) + "</table>")
 
 
 def _scorecard_html(card: dict) -> str:
@@ -212,7 +244,7 @@ def _scorecard_html(card: dict) -> str:
 def _legend(report: dict) -> str:
     """The meaning of each verdict and of every flag the report shows."""
     esc = html.escape
-    seen = sorted({f for o in report["objects"] for p in o["parts"] for f in (p["simulation"].get("flags") or [])})
+    seen = sorted({f for o in report["objects"] for p in [*o["parts"], *o.get("fie_joints", [])] for f in (p["simulation"].get("flags") or [])})
     rows = [f"<tr><td class='{k.replace(' ', '_')}'>{k}</td><td>{esc(t)}</td></tr>" for k, t in VERDICT_LEGEND.items()]
     rows += [f"<tr><td><code>{esc(f)}</code></td><td>{esc(FLAG_LEGEND.get(f, 'see funart.sim_check.checks'))}</td></tr>" for f in seen]
     return "<h2>Legend</h2><table>" + "".join(rows) + "</table>"

@@ -170,7 +170,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
             with stages.run("check") as rec:
                 if not config.sim:
                     rec.status, rec.detail = "skipped", "--no-sim"
-                elif collision is None or not any(o.parts for o in scene.objects):
+                elif collision is None or not any(o.parts or o.jointed_fies for o in scene.objects):
                     rec.status, rec.detail = "skipped", "no movable parts to sweep"
                 else:
                     sim_pictures, rec.detail = _check(scene, collision, config, tmp, preds)
