@@ -18,6 +18,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from funart.errors import SimCheckError
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Part
 from funart.scene.bodies import fie_bodies_as_parts
 
@@ -83,6 +84,8 @@ def fie_cell_object(co, view: FieView):
     for name in view.parts:
         part = view.obj.part(name)
         mask = np.unique(np.asarray(part.grounding.mask, dtype=np.int64))  # type: ignore[union-attr]
+        if mask.max() >= len(co.centres):
+            raise SimCheckError(f"{view.obj.name}/{name}.grounding.mask: index {int(mask.max())} out of range for {len(co.centres)} O-Voxel cells")
         for owner in {part.joint.parent, BASE}:
             if owner in bodies:
                 bodies[owner] = np.setdiff1d(bodies[owner], mask)

@@ -234,7 +234,9 @@ def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path, preds: li
         for js in found.report.joints
         if (tmp / "sim" / "pictures" / f"{js.object}__{js.part}.png").is_file()
     }
-    return pictures, f"{len(found.report.joints)} joints swept, {len(found.changes)} write-backs"
+    n_fie_skipped = sum(len(o.fie_skipped) for o in found.report.objects)
+    return pictures, (f"{len(found.report.joints)} joints swept, {len(found.report.fie_joints)} jointed FIE joints swept "
+                      f"({n_fie_skipped} not checked), {len(found.changes)} write-backs")
 
 
 def print_summary(result: RunResult, echo: Callable[[str], None] = print) -> None:

@@ -51,3 +51,20 @@ def test_every_flag_has_a_legend_and_the_page_explains_the_flags_it_shows():
     page = report_html({**report, "verdict": verdict(report)}, {})
     assert FLAG_LEGEND["wrong_direction"] in page and FLAG_LEGEND["blocked_near_rest"] in page
     assert FLAG_LEGEND["small_motion"] not in page  # only the flags it shows
+
+
+def _fie_row(name: str, sim: dict) -> dict:
+    return {"name": name, "label": "knob", "owner": "base", "scores": None, "simulation": sim,
+            "joint": {"type": "continuous", "axis": [0, -1, 0], "origin": [0, 0, 0], "lower": None, "upper": None}}
+
+
+def test_jointed_fie_joints_count_in_the_verdict_and_show_why_not_checked():
+    report = _report([_row("a", VERIFIED)])
+    report["objects"][0]["fie_joints"] = [_fie_row("knob0", VERIFIED), _fie_row("button0", {"not_checked": "travels 2.0 mm, below 10 mm"})]
+    v = verdict(report)
+    assert (v["status"], v["joints"], v["verified"], v["not_checked"]) == ("not checked", 3, 2, 1)
+    page = report_html({**report, "verdict": v}, {})
+    assert "button0" in page and "travels 2.0 mm, below 10 mm" in page
+    only_fies = _report([])
+    only_fies["objects"][0]["fie_joints"] = [_fie_row("knob0", FLAGGED)]
+    assert verdict(only_fies)["status"] == "flagged"  # an object with only a knob is not 'empty'

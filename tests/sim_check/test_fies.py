@@ -9,8 +9,7 @@ import trimesh
 
 from funart.export.collision import FAST_CONFIG, CollisionResult, SceneCollision, decompose_scene
 from funart.export.voxels import ObjectVoxels
-from funart.pipeline.report import verdict
-from funart.scene import ArticulatedObject, FunctionalElement, Grounding, Joint, Part, SceneGraph, single_object_scene
+from funart.scene import ArticulatedObject, FunctionalElement, Grounding, Joint, Part, SceneGraph, load_scene, save_scene, single_object_scene
 from funart.sim_check.runner import CheckConfig, check_scene, write_back
 
 CFG = CheckConfig(include_room=False)
@@ -46,17 +45,16 @@ def _oven(stopper: bool) -> ArticulatedObject:
 
 
 def _run_report(scene: SceneGraph) -> dict:
-    from funart.pipeline.report import _fie_row, _part_row, joint_verdict
+    """The run report (``funart run``'s report.json) of a checked scene."""
+    from pathlib import Path
 
-    objects = [{"parts": [_part_row(p) for p in o.parts], "fie_joints": [_fie_row(p.name if p else "base", f) for p, f in o.jointed_fies]}
-               for o in scene.objects]
-    for o in objects:
-        for row in [*o["parts"], *o["fie_joints"]]:
-            row["verdict"] = joint_verdict(row)
-    return {"objects": objects, "error": None}
+    from funart.pipeline.config import RunConfig
+    from funart.pipeline.report import build_report
+
+    return build_report(Path("seq"), RunConfig(), [], scene, [], None)
 
 
-def test_fie_joints_are_swept_in_mujoco_and_written_back():
+def test_fie_joints_are_swept_in_mujoco_and_written_back(tmp_path):
     scene = SceneGraph("s", [_oven(stopper=False)])
     report = check_scene(scene, _hulls(scene), CFG)
     assert [j.part for j in report.joints] == ["door0"]  # parts only: FIEs are never movable parts
@@ -69,7 +67,10 @@ def test_fie_joints_are_swept_in_mujoco_and_written_back():
     for _, fie in obj.jointed_fies:
         record = fie.extras["sim_check"]
         assert record["confidence"] == fies[fie.name].confidence > 0.9 and record["flags"] == []
-    assert verdict(_run_report(scene))["verified"] == 3
+    save_scene(scene, tmp_path / "s")
+    assert load_scene(tmp_path / "s").objects[0].base_fies[0].extras["sim_check"]["confidence"] == fies["knob0"].confidence
+    run = _run_report(scene)
+    assert [r["verdict"] for r in run["objects"][0]["fie_joints"]] == ["verified", "verified"] and run["verdict"]["verified"] == 3
 
 
 def test_a_blocked_fie_joint_is_flagged_and_counted():
@@ -79,7 +80,7 @@ def test_a_blocked_fie_joint_is_flagged_and_counted():
     assert lever.first_contact_upper is not None and lever.first_contact_upper.partner == "oven__door0"
     assert 0.03 < lever.free_range[1] < 0.06 and lever.flags and lever.confidence < 0.5, (lever.free_range, lever.flags)  # the tip (0.4 m out) rises 1.5 cm
     write_back(scene, report)
-    v = verdict(_run_report(scene))
+    v = _run_report(scene)["verdict"]
     assert v["status"] == "flagged" and v["flagged"] == 1 and v["joints"] == 3
 
 
@@ -99,7 +100,7 @@ def test_procedural_knobs_swept_and_rockers_not_checked_with_reason(tmp_path):
     assert sorted(skipped) == sorted(f.name for _, f in switch.jointed_fies) and all("mm" in r and "not checked" in r for r in skipped.values())
     write_back(scene, report)
     assert all("not_checked" in f.extras["sim_check"] for _, f in switch.jointed_fies)
-    v = verdict(_run_report(scene))
+    v = _run_report(scene)["verdict"]
     assert v["not_checked"] == 2 and v["status"] == "not checked"
 
 
@@ -164,3 +165,15 @@ def test_summary_lists_fie_joints_and_why_not_checked(tmp_path):
     import json
 
     assert {j["part"] for j in json.loads((tmp_path / "report.json").read_text())["objects"][0]["fie_joints"]} == {"knob0", "lever0"}
+
+
+def test_an_fie_mask_outside_the_cells_is_one_named_error():
+    from funart.errors import SimCheckError
+
+    centres = np.stack(np.meshgrid(*[np.arange(0, 0.05, 0.01) + 0.005] * 3, indexing="ij"), -1).reshape(-1, 3)
+    bad = np.array([3, 999])
+    knob = FunctionalElement("knob0", "knob", grounding=Grounding((0, 0, 0), (0.05, 0.05, 0.05), bad, "ovoxel"),
+                             joint=Joint("continuous", (0, -1, 0), (0.02, 0.0, 0.02)))
+    scene = SceneGraph("s", [ArticulatedObject("panel", "other", base_fies=[knob])])
+    with pytest.raises(SimCheckError, match=r"panel/knob0.grounding.mask: index 999 out of range for 125 O-Voxel cells"):
+        check_scene(scene, None, CFG, voxels={"panel": ObjectVoxels(centres, 0.01)})
