@@ -8,7 +8,8 @@ for face regions; O-Voxel masks carved out of their owner's cells for mask-only 
 says why each other jointed FIE cannot be swept. The view is not the object model: an FIE is
 never a movable part, and results are written back to the FIE (``runner.write_back``).
 
-FIE joints are judged as given: no direction resolution and no range clipping (their ranges
+On MuJoCo the owner's hulls that wrap or seat the element at rest are no obstacle of its sweep
+(``owner_wrap_geoms``); ``notes["owner_hulls_ignored"]`` counts them. FIE joints are judged as given: no direction resolution and no range clipping (their ranges
 come from the source or the element's kind, not from a span prediction).
 """
 
@@ -22,14 +23,12 @@ from funart.errors import SimCheckError
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Part
 from funart.scene.bodies import fie_bodies_as_parts
 
-__all__ = ["FIE_NOT_APPLIED", "FIE_SKIPPED_FLAGS", "FieView", "fie_cell_object", "fie_view", "find_fie"]
+__all__ = ["FIE_NOT_APPLIED", "FIE_SKIPPED_FLAGS", "FieView", "fie_cell_object", "fie_view", "find_fie", "owner_wrap_geoms"]
 
 FIE_NOT_APPLIED: dict[str, str] = {
     "does_not_clear_opening": "an element closes no opening",
     "opens_into_parent": "the exposure-normal heuristic judges a part opening out of its object; an element turning or "
                          "pressing in place moves across its own footprint (the collision sweep judges its motion)",
-    "penetrating_at_rest": "its owner's collision hulls contain it at rest by construction (export.fie_links decomposes "
-                           "whole bodies); the sweep counts only overlap beyond rest",
 }
 """part checks whose flags a jointed FIE's sweep leaves out, and why"""
 FIE_SKIPPED_FLAGS: tuple[str, ...] = tuple(FIE_NOT_APPLIED)
@@ -92,6 +91,22 @@ def fie_cell_object(co, view: FieView):
         bodies[name] = mask
     bodies = {b: idx for b, idx in bodies.items() if len(idx)}
     return CellObject(view.obj, co.centres, co.h, bodies, co.unknown, co.unknown_origin)
+
+
+def owner_wrap_geoms(sim, obj: str, fie: str, touch_m: float) -> tuple[int, ...]:
+    """The owner's collision geoms within ``touch_m`` of FIE ``fie``'s at rest (overlapping or touching).
+
+    The owner's hulls are decomposed from its whole mesh, the element included
+    (``funart.export.fie_links``), so the hulls at the element wrap it, fill its recess or seat it
+    (overlaps of 1 to 20 mm on PartNet-Mobility knobs): as obstacles they block every knob turn
+    and button press of ground truth. They are left out of the element's sweep; the owner's other
+    hulls, the object's other bodies, other objects and the room stay obstacles. What this
+    leaves unchecked: an element running into the very surface it sits on."""
+    sim.reset()
+    body = sim.part_body(obj, fie)
+    own = sim.body_geoms([body])
+    owner = sim.body_geoms([int(sim.model.body_parentid[body])])
+    return tuple(int(g) for g in owner if any(sim.geom_distance(int(g), int(f), 2 * touch_m) < touch_m for f in own))
 
 
 def find_fie(obj: ArticulatedObject, name: str) -> FunctionalElement:

@@ -25,8 +25,10 @@ class MujocoPart:
 
     engine = "mujoco"
 
-    def __init__(self, sim, obj: ArticulatedObject, part: Part, sweep: SweepConfig):
+    def __init__(self, sim, obj: ArticulatedObject, part: Part, sweep: SweepConfig, ignore_geoms: tuple[int, ...] = ()):
         self.sim, self.obj, self.part, self.config = sim, obj, part, sweep
+        self.ignore_geoms = tuple(int(g) for g in ignore_geoms)
+        """geoms that are no obstacle of the sweep (the rest distance to the parent still counts them)"""
         self.jid = sim.joint_id(obj.name, part.name)
         self.mismatch, self.sign = checks.scene_joint_sign(sim, obj, part.name)
         body = int(sim.model.jnt_bodyid[self.jid])
@@ -46,9 +48,10 @@ class MujocoPart:
     def sweep(self, joint: Joint, lower: float, upper: float) -> JointSweep:
         sign, cfg = self._sign_of(joint), self.config
         name, jt = self.obj.name, joint.type
+        ignore = self.ignore_geoms
         if sign > 0:
-            return sweep_joint(self.sim, name, self.part.name, lower, upper, cfg, jt)
-        return sweep_joint(self.sim, name, self.part.name, -upper, -lower, cfg, jt).negated()
+            return sweep_joint(self.sim, name, self.part.name, lower, upper, cfg, jt, ignore_geoms=ignore)
+        return sweep_joint(self.sim, name, self.part.name, -upper, -lower, cfg, jt, ignore_geoms=ignore).negated()
 
     def rest_parent_distance(self, dmax: float) -> float | None:
         if not (len(self.parent) and len(self.own)):

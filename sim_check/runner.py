@@ -179,9 +179,11 @@ def check_fies(world, obj: ArticulatedObject, report: ObjectReport, config: Chec
     """Sweep each jointed FIE of ``obj`` against its owner and neighbours into ``report``
     (``fie_joints``; ``fie_skipped`` with the reason where it cannot be swept soundly: no body of
     its own in the engine, or a travel below ``config.min_travel_m``, which hulls and cells do
-    not resolve, so a button's press is not checked rather than flagged)."""
+    not resolve, so a button's press is not checked rather than flagged). On MuJoCo the owner's
+    hulls touching the element at rest are no obstacle (``fies.owner_wrap_geoms``)."""
     from funart.sim_check.cells import CellWorld
-    from funart.sim_check.fies import FIE_SKIPPED_FLAGS, fie_cell_object, fie_view
+    from funart.sim_check.fies import FIE_SKIPPED_FLAGS, fie_cell_object, fie_view, owner_wrap_geoms
+    from funart.sim_check.parts import MujocoPart
     from funart.sim_check.plausibility import PartGeometry
 
     cells = None
@@ -198,7 +200,12 @@ def check_fies(world, obj: ArticulatedObject, report: ObjectReport, config: Chec
         part = view.obj.part(name)
         try:
             geometry = PartGeometry.of(view.obj, name, cells, points)
-            sweep = check_joint(world, view.obj, part, config, geometry=geometry, prior=prior, skip_flags=FIE_SKIPPED_FLAGS)
+            engine = None
+            if isinstance(world, SimModel):
+                engine = MujocoPart(world, view.obj, part, config.sweep, owner_wrap_geoms(world, obj.name, name, config.sweep.rest_touch_m))
+            sweep = check_joint(world, view.obj, part, config, geometry=geometry, prior=prior, skip_flags=FIE_SKIPPED_FLAGS, view=engine)
+            if sweep is not None and engine is not None:
+                sweep.notes["owner_hulls_ignored"] = len(engine.ignore_geoms)
         except SimCheckError as exc:
             log.warning("%s/%s: FIE joint not checked: %s", obj.name, name, exc)
             report.fie_skipped[name] = str(exc)

@@ -296,7 +296,8 @@ class JointProbe:
     reference taken at the start state (by default all joints at rest).
     """
 
-    def __init__(self, sim: SimModel, obj: str, part: str, config: SweepConfig, q_start: dict[int, float] | None = None):
+    def __init__(self, sim: SimModel, obj: str, part: str, config: SweepConfig, q_start: dict[int, float] | None = None,
+                 ignore_geoms: tuple[int, ...] = ()):
         self.sim, self.config = sim, config
         self.obj, self.part = obj, part
         m = sim.model
@@ -319,6 +320,7 @@ class JointProbe:
         self.parent_body = int(m.body_parentid[self.body])
         self.parent_geoms = sim.body_geoms([self.parent_body])
         self.partner_class = self._partner_classes()
+        self.partner_class[list(ignore_geoms)] = -1  # not obstacles of this joint (a jointed FIE's wrap in its owner's hulls)
         self._token = object()  # identifies this probe's collision mask on the model
         self._qpos_start = [(int(m.jnt_qposadr[j]), float(v)) for j, v in self.q_start.items()]
         self._qadr = int(m.jnt_qposadr[self.joint])
@@ -516,8 +518,10 @@ def sweep_joint(
     config: SweepConfig = SweepConfig(),
     joint_type: str | None = None,
     q_start: dict[int, float] | None = None,
+    ignore_geoms: tuple[int, ...] = (),
 ) -> JointSweep:
-    """Sweep joint ``{obj}__{part}`` of ``sim`` over [lower, upper] (rad or m), others at rest.
+    """Sweep joint ``{obj}__{part}`` of ``sim`` over [lower, upper] (rad or m), others at rest;
+    ``ignore_geoms``: geoms that are no obstacle of this joint.
 
     The interval is widened to contain the start value (0 unless ``q_start`` says otherwise);
     sampling goes outward from it in both directions. Returns a JointSweep without flags or
@@ -525,7 +529,7 @@ def sweep_joint(
     """
     lower, upper = _check_interval(lower, upper, f"sweep {obj}/{part}")
     t0 = time.perf_counter()
-    probe = JointProbe(sim, obj, part, config, q_start)
+    probe = JointProbe(sim, obj, part, config, q_start, ignore_geoms)
     return sweep_probe(probe, lower, upper, config, joint_type, t0)
 
 

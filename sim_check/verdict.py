@@ -186,21 +186,22 @@ def plausibility_flags(joint: Joint, part: Part, obj: ArticulatedObject, geometr
 
 
 def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig = CheckConfig(), joint: Joint | None = None,
-                geometry=None, prior=None, skip_flags: tuple[str, ...] = ()) -> JointSweep | None:
+                geometry=None, prior=None, skip_flags: tuple[str, ...] = (), view=None) -> JointSweep | None:
     """Sweep one part's joint with all checks; None for fixed joints.
 
     world: a ``SimModel`` or a ``CellWorld``. joint: the joint to judge (default the part's;
     the MuJoCo engine only takes the part's own joint). geometry: the part's
     ``plausibility.PartGeometry`` (computed when None). prior: a ``priors.MotionPrior``
     (default the shipped one). skip_flags: checks that do not apply to this joint (a jointed
-    FIE's, ``fies.FIE_SKIPPED_FLAGS``), left out before scoring. The returned sweep is in the units of the joint that should be
+    FIE's, ``fies.FIE_SKIPPED_FLAGS``), left out before scoring. view: the engine's view of the
+    part (default ``part_view``). The returned sweep is in the units of the joint that should be
     written back: the judged joint, or the direction-resolved one (``notes["direction"]``).
     """
     joint = part.joint if joint is None else joint
     if joint.type == "fixed":
         return None
     where = f"{obj.name}/{part.name}"
-    view = part_view(world, obj, part, config)
+    view = part_view(world, obj, part, config) if view is None else view
     if geometry is None:
         from funart.sim_check.cells import CellWorld
 

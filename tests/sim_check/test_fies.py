@@ -62,6 +62,7 @@ def test_fie_joints_are_swept_in_mujoco_and_written_back(tmp_path):
     assert set(fies) == {"knob0", "lever0"} and report.objects[0].fie_skipped == {}
     assert fies["knob0"].free_range == pytest.approx((-np.pi, np.pi)) and fies["knob0"].flags == ()
     assert fies["lever0"].free_range == pytest.approx((0.0, 0.6)) and fies["lever0"].flags == ()
+    assert fies["knob0"].notes["owner_hulls_ignored"] == 2  # its own copy in the base's hulls and the box it sits on
     write_back(scene, report)
     obj = scene.objects[0]
     for _, fie in obj.jointed_fies:
@@ -146,7 +147,8 @@ def test_partnet_mobility_cooktop_knobs_are_swept(partnet_dir, tmp_path):
     report = check_scene(scene, decompose_scene(scene, FAST_CONFIG, cache_dir=tmp_path, progress=False), CFG)
     names = sorted(f.name for _, f in scene.objects[0].jointed_fies)
     assert report.joints == [] and sorted([j.part for j in report.fie_joints] + list(report.objects[0].fie_skipped)) == names
-    assert len(report.fie_joints) == 4 and all(j.free_fraction == 1.0 for j in report.fie_joints), [(j.part, j.flags) for j in report.fie_joints]
+    assert len(report.fie_joints) == 4 and all(j.free_fraction == 1.0 and j.flags == () for j in report.fie_joints), [(j.part, j.flags) for j in report.fie_joints]
+    assert all(j.notes["owner_hulls_ignored"] > 0 for j in report.fie_joints)  # the base's hulls wrap each knob
     write_back(scene, report)
     assert all("confidence" in f.extras["sim_check"] for _, f in scene.objects[0].jointed_fies)
 
