@@ -179,6 +179,28 @@ def check_replaceable(path: str | os.PathLike) -> None:
     raise OutputError(f"{path} is a file, not a folder FunArt wrote; FunArt never replaces it")
 
 
+def adopt_pre_manifest_output(path: str | os.PathLike, own_files: Sequence[str], what: str) -> bool:
+    """Give a manifest to a folder that an older FunArt wrote before outputs carried one, so the
+    code that writes it can replace it again (resuming a training run from before manifests).
+
+    Adopted only when the folder holds nothing but ``own_files`` and the first of them: a folder
+    with any other file stays refused by ``check_replaceable``. Returns True when it adopted.
+    """
+    import logging
+
+    from funart.manifest import make_spec, manifest_for, write_manifest
+
+    path = Path(path)
+    if not path.is_dir() or (path / MANIFEST_NAME).exists():
+        return False
+    names = {entry.name for entry in path.iterdir()}
+    if not names or own_files[0] not in names or not names <= set(own_files):
+        return False
+    write_manifest(path, manifest_for(make_spec(f"{what} (written before output manifests; adopted)")))
+    logging.getLogger(__name__).warning("%s: %s written before output manifests; adopted as a FunArt output", path, what)
+    return True
+
+
 def keeps_good_result(path: str | os.PathLike) -> bool:
     """True when ``path`` is a successful FunArt output (a failed rerun must not replace it)."""
     from funart.manifest import ManifestError, read_manifest

@@ -231,3 +231,29 @@ def test_cli_plan_json_that_exists_needs_overwrite(scene, tmp_path, capsys):
     assert main(["plan", str(scene), "ns0/nothing=0.1", "--json", str(answers)]) == 2
     assert "exists: pass --overwrite" in _error_line(capsys)
     assert json.loads(answers.read_text()) == ["mine"]
+
+
+def test_a_checkpoint_written_before_manifests_is_resumed_but_a_foreign_folder_is_not(tmp_path):
+    """A training run from before output manifests: its checkpoint/ holds only the checkpoint's
+    own files, so the trainer may replace it; one foreign file and it stays refused."""
+    import torch
+
+    from funart.backbone.vae_checkpoint import save_checkpoint
+
+    enc, dec = torch.nn.Linear(2, 2), torch.nn.Linear(2, 2)
+    opt = torch.optim.AdamW([*enc.parameters(), *dec.parameters()])
+    old = tmp_path / "run" / "checkpoint"
+    old.mkdir(parents=True)
+    for name in ("state.json", "model.safetensors", "optimizer.safetensors"):
+        (old / name).write_text("{}")
+    save_checkpoint(old, enc, dec, opt, {"step": 7})
+    assert json.loads((old / "state.json").read_text())["step"] == 7
+    assert read_manifest(old) is not None
+
+    foreign = tmp_path / "other" / "checkpoint"
+    foreign.mkdir(parents=True)
+    (foreign / "state.json").write_text("{}")
+    (foreign / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match="did not write"):
+        save_checkpoint(foreign, enc, dec, opt, {"step": 1})
+    assert (foreign / "notes.txt").read_text() == "mine"

@@ -19,6 +19,7 @@ from funart.backbone.official import model_json
 from funart.backbone.scvae import DECODER_NAME, ENCODER_NAME
 from funart.errors import InputError
 from funart.fsio import atomic_output_dir
+from funart.outputs import adopt_pre_manifest_output
 
 STATE_VERSION = 2
 
@@ -50,6 +51,7 @@ def save_checkpoint(folder: Path, encoder, decoder, opt, state: dict[str, Any]) 
     model.update({f"decoder.{k}": v.detach().cpu().contiguous() for k, v in decoder.state_dict().items()})
     opt_tensors, opt_meta = _optimizer_tensors(opt)
     state = dict(state, version=STATE_VERSION, optimizer=opt_meta)
+    adopt_pre_manifest_output(folder, ("state.json", "model.safetensors", "optimizer.safetensors"), "an SC-VAE training checkpoint")
     with atomic_output_dir(folder) as tmp:
         (tmp / "model.safetensors").write_bytes(save(model))
         (tmp / "optimizer.safetensors").write_bytes(save(opt_tensors))
@@ -103,6 +105,8 @@ def export_model(folder: str | os.PathLike, encoder, decoder, dtype: torch.dtype
     safetensors (as the released checkpoints), and ``extra`` as training.json."""
     from safetensors.torch import save
 
+    own = ("encoder.json", "encoder.safetensors", "decoder.json", "decoder.safetensors", "training.json")
+    adopt_pre_manifest_output(folder, own, "an SC-VAE model export")
     with atomic_output_dir(folder) as tmp:
         for stem, model, name in (("encoder", encoder, ENCODER_NAME), ("decoder", decoder, DECODER_NAME)):
             args = dict(model.config.to_args(), use_fp16=dtype == torch.float16)

@@ -20,6 +20,7 @@ from funart.errors import ModelError
 from funart.fsio import atomic_output_dir, atomic_write_bytes
 from funart.model.checkpoint import load_state_into, read_safetensors, read_weights_config, save_weights, state_dict_bytes
 from funart.model.predictor import FunArtPredictor
+from funart.outputs import adopt_pre_manifest_output
 
 log = logging.getLogger(__name__)
 
@@ -62,6 +63,7 @@ def save_training_checkpoint(folder: str | Path, model: FunArtPredictor, optimiz
     folder = Path(folder)
     tensors, opt_meta = optimizer_to_files(optimizer)
     text = json.dumps({**state, "optimizer": opt_meta}, indent=1, sort_keys=True)
+    adopt_pre_manifest_output(folder, (STATE_FILE, MODEL_FILE, OPTIMIZER_FILE), "a training checkpoint")
     with atomic_output_dir(folder) as tmp:
         save_weights(model, tmp / MODEL_FILE)
         atomic_write_bytes(tmp / OPTIMIZER_FILE, state_dict_bytes(tensors, {"format": "funart.optimizer"}))
