@@ -63,15 +63,16 @@ def scorecard(ground_truth: SceneGraph, predicted: SceneGraph) -> dict:
                     continue
                 pa, po = _world_axis(o, p)
                 angle = _angle_deg(ga, pa)
-                cost = angle / AXIS_TOL_DEG + (_line_distance(go, ga, po, pa) / HINGE_TOL_M if gp.kind == "rotational" else 0.0)
+                distance = _line_distance(go, ga, po, pa) if gp.kind == "rotational" else 0.0
+                cost = angle / AXIS_TOL_DEG + distance / HINGE_TOL_M
                 if best is None or cost < best[0]:
-                    best = (cost, angle, k, pa, po)
+                    best = (cost, angle, distance, k)
             if best is None:
                 continue
-            _, angle, k, pa, po = best
+            _, angle, distance, k = best
             o, p = candidates.pop(k)
             found += 1
-            ok = angle <= AXIS_TOL_DEG and (gp.kind != "rotational" or _line_distance(go, ga, po, pa) <= HINGE_TOL_M)
+            ok = angle <= AXIS_TOL_DEG and distance <= HINGE_TOL_M
             right += ok
             sim = p.extras.get("sim_check")
             verified += joint_verdict({"simulation": {} if sim is None else {"flags": sim.get("flags") or [], "confidence": sim.get("confidence")}}) == "verified"
