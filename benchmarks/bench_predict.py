@@ -2,6 +2,8 @@
 
     .venv/bin/python benchmarks/bench_predict.py            # 3 held-out procedural objects, 3 repeats
     .venv/bin/python benchmarks/bench_predict.py --smoke    # 1 object, 1 repeat
+    .venv/bin/python benchmarks/bench_predict.py --partnet-dir ../shared/data/partnet-mobility --repeats 1
+                                                            # the 15 pm-val objects instead
 
 Cases (shipped cpu weights, native SC-VAE, CPU, --threads torch threads; `funart predict` uses
 torch's default): the decoder alone at R = 64 (`--decoder-only`),
@@ -34,6 +36,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--smoke", action="store_true", help="one object, one repeat")
     parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--partnet-dir", type=Path, default=None,
+                        help="time PartNet-Mobility objects of this root (default ids: pm-val) instead of procedural ones")
+    parser.add_argument("--ids", default=None, help="comma-separated PartNet-Mobility ids (with --partnet-dir)")
     parser.add_argument("--threads", type=int, default=1, help="torch intra-op threads (default 1)")
     parser.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_predict.json")
     args = parser.parse_args(argv)
@@ -54,7 +59,14 @@ def main(argv: list[str] | None = None) -> int:
     torch.set_num_threads(args.threads)
     predictor = PartPredictor.from_weights(DEFAULT_WEIGHTS, device="cpu", config=InferenceConfig())
     extractor = FeatureExtractor(load_backbone("native", device="cpu"))  # no cache dir: features are computed every time
-    objects = [generate_object(c, s, name=f"{c}_{s}") for c, s in (OBJECTS[:1] if args.smoke else OBJECTS)]
+    if args.partnet_dir is not None:
+        from funart.datasets.partnet_mobility.loader import iter_partnet_mobility
+        from funart.eval.splits import PM_HELDOUT_IDS
+
+        ids = args.ids.split(",") if args.ids else list(PM_HELDOUT_IDS)
+        objects = list(iter_partnet_mobility(args.partnet_dir, ids[:1] if args.smoke else ids))
+    else:
+        objects = [generate_object(c, s, name=f"{c}_{s}") for c, s in (OBJECTS[:1] if args.smoke else OBJECTS)]
     repeats = 1 if args.smoke else args.repeats
     cases = {"decoder alone, R = 64": (64, None), "decoder + rules, R = 64": (64, MergeConfig()),
              "decoder + rules, R = 128 (predict's default)": (128, MergeConfig())}
@@ -76,7 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     base = {r["object"]: r["median_s"] for r in records if r["name"] == "decoder alone, R = 64"}
     for r in records:
         print(f"| {r['name']} | {r['object']} | {r['cells']} | {r.get('parts', '-')} | {r['median_s']:.2f} | {r['median_s'] / base[r['object']]:.2f} |")
-    meta = {"git": sha, "machine": platform.platform(), "threads": args.threads, "smoke": args.smoke}
+    print()
+    print("| case | objects | median over objects s | p90 s |")
+    print("|---|---|---|---|")
+    for name in dict.fromkeys(r["name"] for r in records):
+        per = [r["median_s"] for r in records if r["name"] == name]
+        print(f"| {name} | {len(per)} | {np.median(per):.2f} | {np.percentile(per, 90):.2f} |")
+    meta = {"git": sha, "partnet_dir": str(args.partnet_dir) if args.partnet_dir else None, "machine": platform.platform(), "threads": args.threads, "smoke": args.smoke}
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, json.dumps({"meta": meta, "records": records}, indent=1))
     print("wrote", args.out)
