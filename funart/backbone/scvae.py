@@ -269,6 +269,21 @@ class _SCVAEBase(nn.Module):
     def num_parameters(self) -> int:
         return sum(p.numel() for p in self.parameters())
 
+    @staticmethod
+    def _stages(config: EncoderConfig | DecoderConfig, transition: type[nn.Module]) -> nn.ModuleList:
+        """The trunk: per stage ``num_blocks[i]`` ConvNeXt blocks at ``model_channels[i]``, then
+        (all but the last stage) ``transition`` to the next stage's channels (the encoder
+        downsamples, the decoder upsamples; the official models' module layout)."""
+        ch = config.model_channels
+        blocks = nn.ModuleList()
+        for i, n in enumerate(config.num_blocks):
+            kw = _block_kwargs(config.block_args[i])
+            stage = nn.ModuleList([SparseConvNeXtBlock3d(ch[i], **kw) for _ in range(n)])
+            if i < len(ch) - 1:
+                stage.append(transition(ch[i], ch[i + 1], **kw))
+            blocks.append(stage)
+        return blocks
+
 
 class FlexiDualGridVaeEncoder(_SCVAEBase):
     """O-Voxel (dual vertices + flags) -> latent tokens at stride 2^(stages-1)."""
@@ -279,13 +294,7 @@ class FlexiDualGridVaeEncoder(_SCVAEBase):
         ch = config.model_channels
         self.input_layer = nn.Linear(ENCODER_IN_CHANNELS, ch[0])
         self.to_latent = nn.Linear(ch[-1], 2 * config.latent_channels)
-        self.blocks = nn.ModuleList()
-        for i, n in enumerate(config.num_blocks):
-            kw = _block_kwargs(config.block_args[i])
-            stage = nn.ModuleList([SparseConvNeXtBlock3d(ch[i], **kw) for _ in range(n)])
-            if i < len(ch) - 1:
-                stage.append(SparseResBlockS2C3d(ch[i], ch[i + 1], **kw))
-            self.blocks.append(stage)
+        self.blocks = self._stages(config, SparseResBlockS2C3d)
         self.apply(_basic_init)
 
     @staticmethod
@@ -320,13 +329,7 @@ class FlexiDualGridVaeDecoder(_SCVAEBase):
         ch = config.model_channels
         self.from_latent = nn.Linear(config.latent_channels, ch[0])
         self.output_layer = nn.Linear(ch[-1], DECODER_OUT_CHANNELS)
-        self.blocks = nn.ModuleList()
-        for i, n in enumerate(config.num_blocks):
-            kw = _block_kwargs(config.block_args[i])
-            stage = nn.ModuleList([SparseConvNeXtBlock3d(ch[i], **kw) for _ in range(n)])
-            if i < len(ch) - 1:
-                stage.append(SparseResBlockC2S3d(ch[i], ch[i + 1], **kw))
-            self.blocks.append(stage)
+        self.blocks = self._stages(config, SparseResBlockC2S3d)
         self.apply(_basic_init)
 
     def forward(
