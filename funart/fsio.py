@@ -14,12 +14,14 @@ Where the file system has no ``flock`` (some network mounts) temps are left alon
 
 What may be replaced is decided by ``funart.outputs`` (a folder FunArt did not write never is);
 a failed result never replaces a previous good one (it goes to ``NAME.failed`` beside it).
+``read_config_json`` reads the small shipped JSON parameter files (fusion, priors) with one error.
 """
 
 from __future__ import annotations
 
 import contextlib
 import io
+import json
 import logging
 import os
 import re
@@ -33,6 +35,8 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from funart.errors import ConfigError
 
 if TYPE_CHECKING:
     from funart.manifest import OutputSpec
@@ -292,6 +296,17 @@ def npz_bytes(arrays: Mapping[str, np.ndarray]) -> bytes:
 
 def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None:
     atomic_write_bytes(path, npz_bytes(arrays))
+
+
+def read_config_json(path: Path, what: str):
+    """The parsed JSON of the ``what`` file ``path`` (fitted coefficients, priors): a ConfigError
+    naming the file when it is missing or not JSON."""
+    if not path.is_file():
+        raise ConfigError(f"{path}: {what} file not found")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{path}: malformed {what}: not valid JSON ({exc})") from exc
 
 
 def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:

@@ -44,7 +44,7 @@ from typing import Any, Literal
 import numpy as np
 
 from funart.errors import ConfigError, SimCheckError
-from funart.fsio import atomic_write_text
+from funart.fsio import atomic_write_text, read_config_json
 
 FUSION_FILE = Path(__file__).with_name("fusion.json")
 _EPS_PROB = 1e-4
@@ -205,15 +205,9 @@ class FusionModel:
 def load_fusion(path: str | Path | None = None) -> FusionModel:
     """The fusion coefficients in ``path`` (default: the shipped sim_check/fusion.json)."""
     path = Path(path) if path is not None else FUSION_FILE
-    if not path.is_file():
-        if path == FUSION_FILE:
-            return FusionModel(info={"note": "default product-of-odds rule: fusion.json missing"})
-        raise ConfigError(f"{path}: fusion coefficients file not found")
-    try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError as exc:
-        raise ConfigError(f"{path}: not valid JSON: {exc}") from exc
-    return FusionModel.from_dict(data, str(path))
+    if path == FUSION_FILE and not path.is_file():
+        return FusionModel(info={"note": "default product-of-odds rule: fusion.json missing"})
+    return FusionModel.from_dict(read_config_json(path, "fusion coefficients"), str(path))
 
 
 def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-3, iters: int = 100) -> np.ndarray:

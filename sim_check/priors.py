@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from funart.errors import ConfigError
-from funart.fsio import atomic_write_text
+from funart.fsio import atomic_write_text, read_config_json
 from funart.sim_check.plausibility import MOTION_CLASSES
 
 log = logging.getLogger(__name__)
@@ -105,14 +105,12 @@ def load_prior(path: str | Path | None = None) -> MotionPrior:
     """The motion prior in ``path`` (default the shipped sim_check/motion_prior.json; an empty,
     uninformative prior when that file is missing)."""
     path = Path(path) if path is not None else PRIOR_FILE
-    if not path.is_file():
-        if path == PRIOR_FILE:
-            return MotionPrior(info={"note": "motion_prior.json missing: uninformative prior"})
-        raise ConfigError(f"{path}: motion prior file not found")
+    if path == PRIOR_FILE and not path.is_file():
+        return MotionPrior(info={"note": "motion_prior.json missing: uninformative prior"})
+    d = read_config_json(path, "motion prior")
     try:
-        d = json.loads(path.read_text())
         return MotionPrior(d.get("by_label", {}), d.get("by_category", {}), float(d.get("smoothing", 2.0)), d.get("info", {}))
-    except (json.JSONDecodeError, TypeError, ValueError, AttributeError) as exc:
+    except (TypeError, ValueError, AttributeError) as exc:
         raise ConfigError(f"{path}: malformed motion prior: {exc}") from exc
 
 
