@@ -15,7 +15,7 @@ import trimesh
 
 from funart.errors import SceneFormatError
 from funart.scene.joint import BASE
-from funart.scene.objects import ArticulatedObject, FunctionalElement, Part, check_name
+from funart.scene.objects import ArticulatedObject, FunctionalElement, Part, check_name, find_named
 
 NodeLayer = Literal["scene", "object", "part", "fie"]
 
@@ -99,10 +99,7 @@ class SceneGraph:
             raise SceneFormatError(f"scene[{self.name}]: duplicate object names {dupes}")
 
     def object(self, name: str) -> ArticulatedObject:
-        for obj in self.objects:
-            if obj.name == name:
-                return obj
-        raise KeyError(f"scene {self.name!r} has no object {name!r}. Available objects: {[o.name for o in self.objects]}")
+        return find_named(self.objects, name, f"scene {self.name!r}", "object")
 
     @property
     def is_prediction(self) -> bool:

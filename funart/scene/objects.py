@@ -66,6 +66,15 @@ def check_name(name: str, field_name: str = "name") -> str:
     return name
 
 
+def find_named(items, name: str, owner: str, what: str):
+    """The item of ``items`` called ``name`` (lookups by name of parts, objects); a KeyError
+    naming ``owner`` and listing the available names otherwise."""
+    for item in items:
+        if item.name == name:
+            return item
+    raise KeyError(f"{owner} has no {what} {name!r}. Available {what}s: {[i.name for i in items]}")
+
+
 def sanitize_name(text: str) -> str:
     """Turn any text into a valid name (used by importers; never silently applied on load)."""
     out = re.sub(r"[^A-Za-z0-9_]", "_", str(text)).strip("_") or "unnamed"
@@ -335,10 +344,7 @@ class ArticulatedObject:
 
     # -- lookup --------------------------------------------------------------------------------
     def part(self, name: str) -> Part:
-        for p in self.parts:
-            if p.name == name:
-                return p
-        raise KeyError(f"object {self.name!r} has no part {name!r}. Available parts: {[p.name for p in self.parts]}")
+        return find_named(self.parts, name, f"object {self.name!r}", "part")
 
     @property
     def movable_parts(self) -> list[Part]:
