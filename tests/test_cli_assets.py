@@ -10,14 +10,11 @@ from PIL import Image
 from funart.cli import main
 from funart.geometry import make_transform
 from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part, Room, SceneGraph, load_scene, save_scene, single_object_scene
-
-
-def _box(lo, hi) -> trimesh.Trimesh:
-    return trimesh.creation.box(bounds=np.array([lo, hi], dtype=float))
+from _helpers import box_between
 
 
 def _cabinet(name: str = "cab") -> ArticulatedObject:
-    door_mesh = trimesh.util.concatenate([_box((-0.3, -0.22, 0.0), (0.3, -0.2, 0.8)), _box((0.2, -0.26, 0.3), (0.24, -0.22, 0.5))])
+    door_mesh = trimesh.util.concatenate([box_between((-0.3, -0.22, 0.0), (0.3, -0.2, 0.8)), box_between((0.2, -0.26, 0.3), (0.24, -0.22, 0.5))])
     door = Part(
         "door0",
         "door",
@@ -25,7 +22,7 @@ def _cabinet(name: str = "cab") -> ArticulatedObject:
         mesh=door_mesh,
         fies=[FunctionalElement("door0_handle0", "handle", face_indices=np.arange(12, 24))],
     )
-    return ArticulatedObject(name, "base_cabinet", base_mesh=_box((-0.3, -0.2, 0.0), (0.3, 0.2, 0.8)), parts=[door])
+    return ArticulatedObject(name, "base_cabinet", base_mesh=box_between((-0.3, -0.2, 0.0), (0.3, 0.2, 0.8)), parts=[door])
 
 
 def _png_size(path) -> tuple[int, int]:

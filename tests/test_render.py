@@ -28,21 +28,18 @@ from funart.render import (
 )
 from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part, Room, SceneGraph
 from funart.geometry import make_transform
+from _helpers import box_between
 
 W, H = 160, 120
 
 
-def _box(lo, hi) -> trimesh.Trimesh:
-    return trimesh.creation.box(bounds=np.array([lo, hi], dtype=float))
-
-
 def _cabinet(name: str = "cab") -> ArticulatedObject:
     """0.6 x 0.4 x 0.8 m cabinet, front -Y: a door (left hinge) with a handle, a drawer."""
-    base = _box((-0.3, -0.2, 0.0), (0.3, 0.2, 0.8))
-    door_mesh = trimesh.util.concatenate([_box((-0.3, -0.22, 0.4), (0.3, -0.2, 0.8)), _box((0.2, -0.26, 0.5), (0.24, -0.22, 0.7))])
+    base = box_between((-0.3, -0.2, 0.0), (0.3, 0.2, 0.8))
+    door_mesh = trimesh.util.concatenate([box_between((-0.3, -0.22, 0.4), (0.3, -0.2, 0.8)), box_between((0.2, -0.26, 0.5), (0.24, -0.22, 0.7))])
     handle = FunctionalElement("door0_handle0", "handle", face_indices=np.arange(12, 24))
     door = Part("door0", "door", Joint("revolute", (0, 0, -1), (-0.3, -0.21, 0.6), 0.0, np.pi / 2), mesh=door_mesh, fies=[handle])
-    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, 0, 0.2), 0.0, 0.3), mesh=_box((-0.28, -0.21, 0.05), (0.28, 0.18, 0.35)))
+    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, 0, 0.2), 0.0, 0.3), mesh=box_between((-0.28, -0.21, 0.05), (0.28, 0.18, 0.35)))
     return ArticulatedObject(name, "base_cabinet", base_mesh=base, parts=[door, drawer])
 
 
@@ -70,7 +67,7 @@ def test_look_at_is_opencv():
 def test_raycast_box_depth_and_silhouette():
     K = intrinsics(W, H, fov_x_deg=60.0)
     T = look_at((0.0, -3.0, 0.0), (0.0, 0.0, 0.0))
-    hits = raycast([_box((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))], K, T, W, H)
+    hits = raycast([box_between((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))], K, T, W, H)
     assert hits.depth[H // 2, W // 2] == pytest.approx(2.5, abs=1e-4)  # front face at y = -0.5
     assert hits.mesh_index[0, 0] == -1 and np.isinf(hits.depth[0, 0])
     hit = hits.mesh_index == 0
@@ -83,7 +80,7 @@ def test_raycast_box_depth_and_silhouette():
 def test_render_meshes_colours_and_two_sided_shading():
     K = intrinsics(W, H)
     T = look_at((0.0, -3.0, 0.0), (0.0, 0.0, 0.0))
-    box = _box((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))
+    box = box_between((-0.5, -0.5, -0.5), (0.5, 0.5, 0.5))
     img = render_meshes([box], [(200, 40, 40)], K, T, W, H)
     assert img.shape == (H, W, 3) and img.dtype == np.uint8
     assert tuple(img[0, 0]) == BACKGROUND
@@ -153,8 +150,8 @@ def _has_hue(img: np.ndarray, rgb, tol: int = 40) -> bool:
 
 def test_upright_in_the_front_view():
     """A red top on a grey body: the red pixels are above (smaller rows than) the grey ones."""
-    body = _box((-0.2, -0.2, 0.0), (0.2, 0.2, 1.0))
-    top = Part("lid0", "lid", Joint("revolute", (1, 0, 0), (0, 0.2, 1.0), -1.0, 0.0), mesh=_box((-0.2, -0.2, 1.0), (0.2, 0.2, 1.05)))
+    body = box_between((-0.2, -0.2, 0.0), (0.2, 0.2, 1.0))
+    top = Part("lid0", "lid", Joint("revolute", (1, 0, 0), (0, 0.2, 1.0), -1.0, 0.0), mesh=box_between((-0.2, -0.2, 1.0), (0.2, 0.2, 1.05)))
     obj = ArticulatedObject("tower", "box", base_mesh=body, parts=[top])
     img = render_object_states(obj, [{}], labels=["rest"], width=W, height=H, views=("front",), draw_axes=False)[16 : 2 + H, 2 : 2 + W]  # below the label
     orange = np.nonzero(_hue_mask(img, KIND_COLORS["rotational"]))
@@ -167,7 +164,7 @@ def test_upright_in_the_front_view():
 
 def test_joint_axis_segments_follow_the_parent():
     obj = _cabinet()
-    knob = Part("knob0", "knob", Joint("continuous", (0, -1, 0), (0.0, -0.21, 0.3), parent="drawer0"), mesh=_box((-0.02, -0.25, 0.28), (0.02, -0.21, 0.32)))
+    knob = Part("knob0", "knob", Joint("continuous", (0, -1, 0), (0.0, -0.21, 0.3), parent="drawer0"), mesh=box_between((-0.02, -0.25, 0.28), (0.02, -0.21, 0.32)))
     obj = ArticulatedObject("cab", "base_cabinet", base_mesh=obj.base_mesh, parts=[*obj.parts, knob])
     segs = {s.part: s for s in joint_axis_segments(obj, {"drawer0": 0.2})}
     assert set(segs) == {"door0", "drawer0", "knob0"}

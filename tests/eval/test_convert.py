@@ -18,21 +18,17 @@ from funart.eval.convert import (
 from funart.geometry import make_transform, rotation_about_axis, transform_points
 from funart.ovoxel import transfer_labels
 from funart.scene import ArticulatedObject, FunctionalElement, Grounding, Joint, Part, Room, SceneGraph, Scores
+from _helpers import box_between
 
 R = 32
 
 
-def _box(lo, hi) -> trimesh.Trimesh:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
-
-
 def _cabinet(name: str = "cab") -> ArticulatedObject:
     """0.6 x 0.5 x 0.8 m body; a door (left hinge, bar handle) below a drawer (bar handle); a fixed plinth."""
-    body = _box((-0.3, -0.25, 0.0), (0.3, 0.25, 0.8))
-    door = trimesh.util.concatenate([_box((-0.29, -0.28, 0.02), (0.29, -0.25, 0.55)), _box((0.18, -0.32, 0.2), (0.22, -0.28, 0.4))])
-    drawer = trimesh.util.concatenate([_box((-0.29, -0.28, 0.57), (0.29, -0.25, 0.78)), _box((-0.1, -0.32, 0.66), (0.1, -0.28, 0.7))])
-    plinth = _box((-0.3, -0.3, -0.0), (0.3, -0.28, 0.02))
+    body = box_between((-0.3, -0.25, 0.0), (0.3, 0.25, 0.8))
+    door = trimesh.util.concatenate([box_between((-0.29, -0.28, 0.02), (0.29, -0.25, 0.55)), box_between((0.18, -0.32, 0.2), (0.22, -0.28, 0.4))])
+    drawer = trimesh.util.concatenate([box_between((-0.29, -0.28, 0.57), (0.29, -0.25, 0.78)), box_between((-0.1, -0.32, 0.66), (0.1, -0.28, 0.7))])
+    plinth = box_between((-0.3, -0.3, -0.0), (0.3, -0.28, 0.02))
     parts = [
         Part("door0", "door", Joint("revolute", (0, 0, -1), (-0.29, -0.265, 0.3), 0.0, 1.6), mesh=door,
              fies=[FunctionalElement("door0_handle", "handle", face_indices=np.arange(12, 24))]),
@@ -165,13 +161,13 @@ def test_lift_to_points():
 def _oven(name: str = "oven") -> ArticulatedObject:
     """A body with a knob FIE (continuous joint) on its base, a drop-down door whose lever handle
     has its own revolute joint, and a wheel (void)."""
-    body = trimesh.util.concatenate([_box((-0.3, -0.25, 0.05), (0.3, 0.25, 0.9)), _box((0.2, -0.29, 0.8), (0.26, -0.25, 0.86))])
+    body = trimesh.util.concatenate([box_between((-0.3, -0.25, 0.05), (0.3, 0.25, 0.9)), box_between((0.2, -0.29, 0.8), (0.26, -0.25, 0.86))])
     knob = FunctionalElement("base_knob0", "knob", face_indices=np.arange(12, 24), joint=Joint("continuous", (0, -1, 0), (0.23, -0.27, 0.83)))
-    door = trimesh.util.concatenate([_box((-0.29, -0.28, 0.07), (0.29, -0.25, 0.7)), _box((-0.2, -0.33, 0.6), (0.2, -0.28, 0.64))])
+    door = trimesh.util.concatenate([box_between((-0.29, -0.28, 0.07), (0.29, -0.25, 0.7)), box_between((-0.2, -0.33, 0.6), (0.2, -0.28, 0.64))])
     lever = FunctionalElement("door0_handle0", "handle", face_indices=np.arange(12, 24),
                               joint=Joint("revolute", (0, -1, 0), (-0.2, -0.3, 0.62), 0.0, 0.6, parent="door0"))
     parts = [Part("door0", "door", Joint("revolute", (1, 0, 0), (0.0, -0.265, 0.07), 0.0, 1.5), mesh=door, fies=[lever]),
-             Part("wheel0", "wheel", Joint("continuous", (1, 0, 0), (0.2, 0.2, 0.025)), mesh=_box((0.19, 0.175, 0.0), (0.21, 0.225, 0.05)))]
+             Part("wheel0", "wheel", Joint("continuous", (1, 0, 0), (0.2, 0.2, 0.025)), mesh=box_between((0.19, 0.175, 0.0), (0.21, 0.225, 0.05)))]
     return ArticulatedObject(name, "oven", base_mesh=body, parts=parts, base_fies=[knob])
 
 

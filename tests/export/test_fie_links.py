@@ -17,18 +17,14 @@ from funart.geometry import make_transform
 from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part, Room, SceneGraph
 
 from .conftest import hull_collision
-
-
-def _box(lo, hi) -> trimesh.Trimesh:
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    return trimesh.creation.box(extents=hi - lo, transform=trimesh.transformations.translation_matrix((lo + hi) / 2))
+from _helpers import box_between
 
 
 def _oven(T_world_obj=None) -> ArticulatedObject:
-    body = trimesh.util.concatenate([_box((-0.3, -0.25, 0.0), (0.3, 0.25, 0.9)), _box((0.2, -0.29, 0.8), (0.26, -0.255, 0.86))])
+    body = trimesh.util.concatenate([box_between((-0.3, -0.25, 0.0), (0.3, 0.25, 0.9)), box_between((0.2, -0.29, 0.8), (0.26, -0.255, 0.86))])
     knob = FunctionalElement("knob0", "knob", face_indices=np.arange(12, 24), T_obj_fie=make_transform(translation=(0.23, -0.29, 0.83)),
                              joint=Joint("continuous", (0, -1, 0), (0.23, -0.27, 0.83)))
-    door = trimesh.util.concatenate([_box((-0.29, -0.28, 0.02), (0.29, -0.255, 0.7)), _box((-0.2, -0.33, 0.6), (0.2, -0.285, 0.64))])
+    door = trimesh.util.concatenate([box_between((-0.29, -0.28, 0.02), (0.29, -0.255, 0.7)), box_between((-0.2, -0.33, 0.6), (0.2, -0.285, 0.64))])
     lever = FunctionalElement("lever0", "handle", face_indices=np.arange(12, 24),
                               joint=Joint("revolute", (0, -1, 0), (-0.2, -0.3, 0.62), 0.0, 0.6, parent="door0"))
     door_part = Part("door0", "door", Joint("revolute", (1, 0, 0), (0.0, -0.27, 0.02), 0.0, 1.5), mesh=door, fies=[lever])

@@ -20,23 +20,20 @@ from funart.scene import (
     single_object_scene,
 )
 from funart.scene.io import SCHEMA_VERSION
-
-
-def _box(extents, centre=(0, 0, 0)):
-    return trimesh.creation.box(extents=extents, transform=trimesh.transformations.translation_matrix(centre))
+from _helpers import box_at
 
 
 def _oven() -> ArticulatedObject:
     """A base with a knob FIE (continuous joint), a door with a lever handle FIE (revolute) and a wheel."""
-    knob = _box((0.04, 0.02, 0.04), (0.2, -0.31, 0.8))
-    base = trimesh.util.concatenate([_box((0.6, 0.6, 0.9), (0, 0, 0.45)), knob])
+    knob = box_at((0.04, 0.02, 0.04), (0.2, -0.31, 0.8))
+    base = trimesh.util.concatenate([box_at((0.6, 0.6, 0.9), (0, 0, 0.45)), knob])
     knob_fie = FunctionalElement("base_knob0", "knob", face_indices=np.arange(12, 24),
                                  joint=Joint("continuous", (0, -1, 0), (0.2, -0.31, 0.8)))
-    door_mesh = trimesh.util.concatenate([_box((0.5, 0.02, 0.5), (0, -0.31, 0.35)), _box((0.2, 0.03, 0.02), (0, -0.335, 0.55))])
+    door_mesh = trimesh.util.concatenate([box_at((0.5, 0.02, 0.5), (0, -0.31, 0.35)), box_at((0.2, 0.03, 0.02), (0, -0.335, 0.55))])
     lever = FunctionalElement("door0_handle0", "handle", face_indices=np.arange(12, 24),
                               joint=Joint("revolute", (0, -1, 0), (-0.1, -0.335, 0.55), 0.0, 0.5, parent="door0"))
     door = Part("door0", "door", Joint("revolute", (1, 0, 0), (0, -0.32, 0.1), 0.0, 1.5), mesh=door_mesh, fies=[lever])
-    wheel = Part("wheel0", "wheel", Joint("continuous", (1, 0, 0), (0.25, 0.25, 0.03)), mesh=_box((0.02, 0.06, 0.06), (0.25, 0.25, 0.03)))
+    wheel = Part("wheel0", "wheel", Joint("continuous", (1, 0, 0), (0.25, 0.25, 0.03)), mesh=box_at((0.02, 0.06, 0.06), (0.25, 0.25, 0.03)))
     return ArticulatedObject("oven", "oven", base_mesh=base, parts=[door, wheel], base_fies=[knob_fie])
 
 
@@ -80,17 +77,17 @@ def _write_v1(tmp_path, obj: ArticulatedObject):
 def test_version1_knob_button_parts_become_jointed_fies(tmp_path):
     """A v1 object: a knob part on the base (with its grip FIE), a button part on the door, a
     part hinged on the knob (re-parented), and an importer 'other' part that was a wheel."""
-    base = _box((0.6, 0.6, 0.9), (0, 0, 0.45))
-    knob_mesh = trimesh.util.concatenate([_box((0.04, 0.02, 0.04), (0.2, -0.31, 0.8)), _box((0.01, 0.02, 0.01), (0.2, -0.30, 0.8))])
+    base = box_at((0.6, 0.6, 0.9), (0, 0, 0.45))
+    knob_mesh = trimesh.util.concatenate([box_at((0.04, 0.02, 0.04), (0.2, -0.31, 0.8)), box_at((0.01, 0.02, 0.01), (0.2, -0.30, 0.8))])
     T = np.eye(4)
     T[:3, 3] = (0.2, -0.32, 0.8)
     knob = Part("knob0", "knob", Joint("continuous", (0, -1, 0), (0.2, -0.31, 0.8)), mesh=knob_mesh,
                 fies=[FunctionalElement("knob0_knob", "knob", face_indices=np.arange(12), T_obj_fie=T)])
-    door = Part("door0", "door", Joint("revolute", (1, 0, 0), (0, -0.32, 0.1), 0.0, 1.5), mesh=_box((0.5, 0.02, 0.5), (0, -0.31, 0.35)))
+    door = Part("door0", "door", Joint("revolute", (1, 0, 0), (0, -0.32, 0.1), 0.0, 1.5), mesh=box_at((0.5, 0.02, 0.5), (0, -0.31, 0.35)))
     button = Part("button0", "button", Joint("prismatic", (0, 1, 0), (0.1, -0.33, 0.5), 0.0, 0.004, parent="door0"),
-                  mesh=_box((0.02, 0.01, 0.02), (0.1, -0.325, 0.5)), scores=Scores(predictor=0.7))
-    flag = Part("flag0", "other", Joint("revolute", (0, 0, 1), (0.2, -0.33, 0.8), 0.0, 0.3, parent="knob0"), mesh=_box((0.01, 0.01, 0.01), (0.2, -0.335, 0.8)))
-    wheel = Part("wheel0", "other", Joint("continuous", (1, 0, 0), (0.25, 0.25, 0.03)), mesh=_box((0.02, 0.06, 0.06), (0.25, 0.25, 0.03)),
+                  mesh=box_at((0.02, 0.01, 0.02), (0.1, -0.325, 0.5)), scores=Scores(predictor=0.7))
+    flag = Part("flag0", "other", Joint("revolute", (0, 0, 1), (0.2, -0.33, 0.8), 0.0, 0.3, parent="knob0"), mesh=box_at((0.01, 0.01, 0.01), (0.2, -0.335, 0.8)))
+    wheel = Part("wheel0", "other", Joint("continuous", (1, 0, 0), (0.25, 0.25, 0.03)), mesh=box_at((0.02, 0.06, 0.06), (0.25, 0.25, 0.03)),
                  extras={"source_label": "wheel"})
     v1 = ArticulatedObject("oven", "oven", base_mesh=base, parts=[knob, door, button, flag, wheel])
     obj = load_scene(_write_v1(tmp_path, v1)).objects[0]

@@ -21,14 +21,11 @@ from funart.scene import (
     load_scene,
     save_scene,
 )
-
-
-def _box(extents, centre=(0, 0, 0)):
-    return trimesh.creation.box(extents=extents, transform=trimesh.transformations.translation_matrix(centre))
+from _helpers import box_at
 
 
 def make_cabinet(name="cab0", predicted=False) -> ArticulatedObject:
-    door_mesh = trimesh.util.concatenate([_box((0.4, 0.02, 0.6), (0, -0.26, 0.35)), _box((0.02, 0.03, 0.12), (0.15, -0.285, 0.35))])
+    door_mesh = trimesh.util.concatenate([box_at((0.4, 0.02, 0.6), (0, -0.26, 0.35)), box_at((0.02, 0.03, 0.12), (0.15, -0.285, 0.35))])
     handle_faces = np.arange(12, 24)
     scores = Scores(predictor=0.9, class_probs={"rotational": 0.9, "none": 0.1}) if predicted else None
     door = Part(
@@ -40,8 +37,8 @@ def make_cabinet(name="cab0", predicted=False) -> ArticulatedObject:
         grounding=Grounding((-0.2, -0.27, 0.05), (0.2, -0.25, 0.65), mask=np.array([1, 2, 5]), mask_domain="ovoxel"),
         scores=scores,
     )
-    knob = Part("knob0", "knob", Joint("continuous", (0, -1, 0), (0.1, -0.3, 0.5), parent="door0"), mesh=_box((0.03, 0.03, 0.03), (0.1, -0.3, 0.5)))
-    return ArticulatedObject(name, "cabinet", base_mesh=_box((0.5, 0.5, 0.7), (0, 0, 0.35)), parts=[door, knob], T_world_obj=np.eye(4))
+    knob = Part("knob0", "knob", Joint("continuous", (0, -1, 0), (0.1, -0.3, 0.5), parent="door0"), mesh=box_at((0.03, 0.03, 0.03), (0.1, -0.3, 0.5)))
+    return ArticulatedObject(name, "cabinet", base_mesh=box_at((0.5, 0.5, 0.7), (0, 0, 0.35)), parts=[door, knob], T_world_obj=np.eye(4))
 
 
 def test_round_trip_preserves_everything(tmp_path):
@@ -105,7 +102,7 @@ def test_invalid_joints_are_rejected(kwargs, match):
 
 
 def test_invalid_objects_are_rejected():
-    mesh = _box((0.1, 0.1, 0.1))
+    mesh = box_at((0.1, 0.1, 0.1))
     with pytest.raises(SceneFormatError, match="no part named 'lid9'"):
         ArticulatedObject("o", "box", parts=[Part("p", "lid", Joint("revolute", lower=0, upper=1, parent="lid9"), mesh=mesh)])
     with pytest.raises(SceneFormatError, match="duplicate"):

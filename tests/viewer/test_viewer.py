@@ -12,12 +12,9 @@ import trimesh
 from funart.errors import InputError
 from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part, Room, SceneGraph, save_scene
 from funart.viewer import ViewerServer
+from _helpers import box_at
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-
-
-def _box(extents, centre):
-    return trimesh.creation.box(extents=extents, transform=trimesh.transformations.translation_matrix(centre))
 
 
 @pytest.fixture()
@@ -26,14 +23,14 @@ def out_dir(tmp_path):
         "door0",
         "door",
         Joint("revolute", (0, 0, 1), (-0.3, -0.31, 0.0), 0.0, 1.7),
-        mesh=_box((0.6, 0.02, 0.8), (0.0, -0.31, 0.45)),
+        mesh=box_at((0.6, 0.02, 0.8), (0.0, -0.31, 0.45)),
         fies=[FunctionalElement("door0_handle", "handle", T_obj_fie=trimesh.transformations.translation_matrix((0.25, -0.34, 0.45)))],
         free_range=(0.0, 1.2),
     )
-    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, -0.3, 0.9), 0.0, 0.4), mesh=_box((0.5, 0.5, 0.12), (0, 0.0, 0.95)),
+    drawer = Part("drawer0", "drawer", Joint("prismatic", (0, -1, 0), (0, -0.3, 0.9), 0.0, 0.4), mesh=box_at((0.5, 0.5, 0.12), (0, 0.0, 0.95)),
                   extras={"sim_check": {"confidence": 0.2, "flags": ["blocked_near_rest"]}})
     cab = ArticulatedObject(
-        "cab0", "base_cabinet", base_mesh=_box((0.6, 0.6, 0.05), (0, 0, 0.025)), parts=[door, drawer],
+        "cab0", "base_cabinet", base_mesh=box_at((0.6, 0.6, 0.05), (0, 0, 0.025)), parts=[door, drawer],
         T_world_obj=trimesh.transformations.translation_matrix((1.0, 1.0, 0.0)),
     )
     save_scene(SceneGraph("viewer_test", [cab], room=Room(3.0, 3.0)), tmp_path / "out")
