@@ -14,7 +14,7 @@ Where the file system has no ``flock`` (some network mounts) temps are left alon
 
 What may be replaced is decided by ``funart.outputs`` (a folder FunArt did not write never is);
 a failed result never replaces a previous good one (it goes to ``NAME.failed`` beside it).
-``read_config_json`` reads the small shipped JSON parameter files (fusion, priors) with one error.
+``read_json`` reads a JSON file with one error for a missing file and one for bad JSON.
 """
 
 from __future__ import annotations
@@ -32,11 +32,11 @@ import time
 import zipfile
 from collections.abc import Iterator, Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import FunArtError, InputError
 
 if TYPE_CHECKING:
     from funart.manifest import OutputSpec
@@ -298,15 +298,15 @@ def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None
     atomic_write_bytes(path, npz_bytes(arrays))
 
 
-def read_config_json(path: Path, what: str):
-    """The parsed JSON of the ``what`` file ``path`` (fitted coefficients, priors): a ConfigError
-    naming the file when it is missing or not JSON."""
+def read_json(path: Path, what: str, error: type[FunArtError] = InputError) -> Any:
+    """The parsed JSON file ``path``; ``error`` (InputError for users' files, ConfigError for
+    parameter files) naming the file, and ``what`` it holds when it is missing."""
     if not path.is_file():
-        raise ConfigError(f"{path}: {what} file not found")
+        raise error(f"{path}: missing ({what})")
     try:
         return json.loads(path.read_text(encoding="utf-8"))
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{path}: malformed {what}: not valid JSON ({exc})") from exc
+        raise error(f"{path}: not valid JSON ({exc})") from exc
 
 
 def read_npz(path: str | os.PathLike) -> dict[str, np.ndarray]:

@@ -44,7 +44,7 @@ from typing import Any, Literal
 import numpy as np
 
 from funart.errors import ConfigError, SimCheckError
-from funart.fsio import atomic_write_text, read_config_json
+from funart.fsio import atomic_write_text, read_json
 
 FUSION_FILE = Path(__file__).with_name("fusion.json")
 _EPS_PROB = 1e-4
@@ -207,7 +207,7 @@ def load_fusion(path: str | Path | None = None) -> FusionModel:
     path = Path(path) if path is not None else FUSION_FILE
     if path == FUSION_FILE and not path.is_file():
         return FusionModel(info={"note": "default product-of-odds rule: fusion.json missing"})
-    return FusionModel.from_dict(read_config_json(path, "fusion coefficients"), str(path))
+    return FusionModel.from_dict(read_json(path, "fusion coefficients", ConfigError), str(path))
 
 
 def fit_logistic(X: np.ndarray, y: np.ndarray, l2: float = 1e-3, iters: int = 100) -> np.ndarray:

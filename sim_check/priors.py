@@ -29,7 +29,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from funart.errors import ConfigError
-from funart.fsio import atomic_write_text, read_config_json
+from funart.fsio import atomic_write_text, read_json
 from funart.sim_check.plausibility import MOTION_CLASSES
 
 log = logging.getLogger(__name__)
@@ -107,7 +107,7 @@ def load_prior(path: str | Path | None = None) -> MotionPrior:
     path = Path(path) if path is not None else PRIOR_FILE
     if path == PRIOR_FILE and not path.is_file():
         return MotionPrior(info={"note": "motion_prior.json missing: uninformative prior"})
-    d = read_config_json(path, "motion prior")
+    d = read_json(path, "motion prior", ConfigError)
     try:
         return MotionPrior(d.get("by_label", {}), d.get("by_category", {}), float(d.get("smoothing", 2.0)), d.get("info", {}))
     except (TypeError, ValueError, AttributeError) as exc:

@@ -98,7 +98,7 @@ def test_fusion_json_roundtrip(tmp_path):
     (tmp_path / "bad.json").write_text("{not json")
     with pytest.raises(ConfigError, match="not valid JSON"):
         load_fusion(tmp_path / "bad.json")
-    with pytest.raises(ConfigError, match="not found"):
+    with pytest.raises(ConfigError, match=r"missing.json: missing \(fusion coefficients\)"):
         load_fusion(tmp_path / "missing.json")
 
 

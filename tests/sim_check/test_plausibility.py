@@ -93,12 +93,12 @@ def test_prior_round_trip_and_bad_files(tmp_path):
     back = load_prior(tmp_path / "p.json")
     assert back.by_category == prior.by_category and back.info == {"objects": 1}
     (tmp_path / "bad.json").write_text("{not json")
-    with pytest.raises(ConfigError, match="bad.json: malformed motion prior"):
+    with pytest.raises(ConfigError, match=r"bad.json: not valid JSON"):
         load_prior(tmp_path / "bad.json")
     (tmp_path / "cls.json").write_text('{"by_label": {"door": {"wobble": 3}}}')
     with pytest.raises(ConfigError, match=r"by_label\[door\]: unknown motion classes \['wobble'\]"):
         load_prior(tmp_path / "cls.json")
-    with pytest.raises(ConfigError, match="not found"):
+    with pytest.raises(ConfigError, match=r"missing.json: missing \(motion prior\)"):
         load_prior(tmp_path / "missing.json")
     with pytest.raises(ConfigError, match="smoothing"):
         MotionPrior(smoothing=0.0)

@@ -1,30 +1,17 @@
-"""The files of a layout folder: frame files named by a number, and JSON metadata.
+"""The frame files of a layout folder, named by a number.
 
 Layouts without a frame list (ScanNet, ScanNet++, Replica) identify frames by the number in the
 file name (``12.jpg``, ``frame_000012.png``, ``depth000012.png``); ``numbered_files`` lists such
 files in numeric order and ``common_frames`` checks that every stream has the same frames,
-naming the first ones missing when not. ``read_json`` reads a metadata file or says in one line
-why it cannot.
+naming the first ones missing when not (metadata JSON is read by ``funart.fsio.read_json``).
 """
 
 from __future__ import annotations
 
-import json
 import re
 from pathlib import Path
-from typing import Any
 
 from funart.errors import InputError
-
-
-def read_json(path: Path, what: str) -> Any:
-    """The parsed JSON file ``path`` (``what`` it holds goes into the error when it is missing)."""
-    if not path.is_file():
-        raise InputError(f"{path}: missing ({what})")
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise InputError(f"{path}: not valid JSON ({exc})") from exc
 
 
 def numbered_files(folder: Path, pattern: str, what: str) -> dict[int, Path]:

@@ -47,13 +47,12 @@ from typing import Any, Literal, get_args
 
 import numpy as np
 
-from funart.datasets.rgbd.files import read_json
 from funart.datasets.rgbd.images import color_image, float_depth, instance_image, u16_depth
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
 from funart.errors import InputError
-from funart.fsio import atomic_output_dir
+from funart.fsio import atomic_output_dir, read_json
 
 log = logging.getLogger(__name__)
 

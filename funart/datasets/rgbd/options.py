@@ -11,7 +11,7 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from funart.datasets.rgbd.files import read_json
+from funart.fsio import read_json
 from funart.datasets.rgbd.poses import UP_AXES
 from funart.datasets.rgbd.sequence import CameraIntrinsics
 from funart.errors import InputError
