@@ -314,6 +314,20 @@ def _read_grounding(r: _Reader, d: dict | None, where: str) -> Grounding | None:
     )
 
 
+def _read_node_fields(r: _Reader, d: dict, where: str) -> dict[str, Any]:
+    """The fields every object, part and FIE node carries: grounding, scores, extras."""
+    return {
+        "grounding": _read_grounding(r, r.get(d, "grounding", where, dict, optional=True), f"{where}.grounding"),
+        "scores": _read_scores(r, r.get(d, "scores", where, dict, optional=True), f"{where}.scores"),
+        "extras": r.get(d, "extras", where, dict, optional=True) or {},
+    }
+
+
+def _read_list(r: _Reader, d: dict, key: str, where: str, read) -> list:
+    """``read(r, item, where)`` of each item of the optional list ``d[key]``."""
+    return [read(r, item, f"{where}.{key}[{i}]") for i, item in enumerate(r.get(d, key, where, list, optional=True) or [])]
+
+
 MAX_REVOLUTE_RANGE_RAD = 2 * math.pi + 1e-6
 """a revolute range wider than one turn is refused in scene files (a freely turning joint is
 ``continuous``; 20 rad was a unit error that the sweeps then took at face value)"""
@@ -346,9 +360,7 @@ def _read_fie(r: _Reader, d: dict, where: str) -> FunctionalElement:
         label=r.get(d, "label", where, str),
         face_indices=r.array(r.get(d, "face_indices", where, dict, optional=True), f"{where}.face_indices"),
         T_obj_fie=None if T is None else np.asarray(T, dtype=np.float64),
-        grounding=_read_grounding(r, r.get(d, "grounding", where, dict, optional=True), f"{where}.grounding"),
-        scores=_read_scores(r, r.get(d, "scores", where, dict, optional=True), f"{where}.scores"),
-        extras=r.get(d, "extras", where, dict, optional=True) or {},
+        **_read_node_fields(r, d, where),
         joint=None if jd is None else _read_joint(r, jd, f"{where}.joint"),
     )
 
@@ -358,7 +370,7 @@ def _read_part(r: _Reader, d: dict, where: str) -> Part:
     kind = r.get(d, "kind", where, str, optional=True)
     if kind is not None and kind != joint.kind:
         raise r.fail(f"{where}.kind", f"{kind!r} contradicts joint type {joint.type!r} (expected {joint.kind!r})")
-    fies = [_read_fie(r, f, f"{where}.fies[{i}]") for i, f in enumerate(r.get(d, "fies", where, list, optional=True) or [])]
+    fies = _read_list(r, d, "fies", where, _read_fie)
     free = r.get(d, "free_range", where, list, optional=True)
     return r.build(
         where,
@@ -369,9 +381,7 @@ def _read_part(r: _Reader, d: dict, where: str) -> Part:
         mesh=r.mesh(r.get(d, "mesh", where, str, optional=True), f"{where}.mesh"),
         fies=fies,
         free_range=None if free is None else tuple(free),
-        grounding=_read_grounding(r, r.get(d, "grounding", where, dict, optional=True), f"{where}.grounding"),
-        scores=_read_scores(r, r.get(d, "scores", where, dict, optional=True), f"{where}.scores"),
-        extras=r.get(d, "extras", where, dict, optional=True) or {},
+        **_read_node_fields(r, d, where),
     )
 
 
@@ -381,8 +391,8 @@ def _read_object(r: _Reader, d: dict, where: str) -> ArticulatedObject:
         T_arr = np.eye(4) if T is None else np.asarray(T, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise r.fail(f"{where}.T_world_obj", f"expected a 4x4 matrix: {exc}") from None
-    parts = [_read_part(r, p, f"{where}.parts[{i}]") for i, p in enumerate(r.get(d, "parts", where, list, optional=True) or [])]
-    base_fies = [_read_fie(r, f, f"{where}.base_fies[{i}]") for i, f in enumerate(r.get(d, "base_fies", where, list, optional=True) or [])]
+    parts = _read_list(r, d, "parts", where, _read_part)
+    base_fies = _read_list(r, d, "base_fies", where, _read_fie)
     return r.build(
         where,
         ArticulatedObject,
@@ -393,9 +403,7 @@ def _read_object(r: _Reader, d: dict, where: str) -> ArticulatedObject:
         base_fies=base_fies,
         T_world_obj=T_arr,
         source=r.get(d, "source", where, dict, optional=True) or {},
-        grounding=_read_grounding(r, r.get(d, "grounding", where, dict, optional=True), f"{where}.grounding"),
-        scores=_read_scores(r, r.get(d, "scores", where, dict, optional=True), f"{where}.scores"),
-        extras=r.get(d, "extras", where, dict, optional=True) or {},
+        **_read_node_fields(r, d, where),
     )
 
 
