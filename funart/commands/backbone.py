@@ -10,6 +10,7 @@ import sys
 from pathlib import Path
 
 from funart.cli import command, existing_path, positive_int
+from funart.cli_options import add_predictor_options
 from funart.errors import ConfigError
 from funart.outputs import add_output
 
@@ -113,7 +114,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     _add_data_option(ev, resolution=True)
     ev.add_argument("--split", default="eval", help="manifest split (default eval)")
     add_output(ev, "--out", kind="file", default=None, help="write the metrics JSON here")
-    ev.add_argument("--device", default="auto", help="auto | cpu | cuda (default auto)")
+    add_predictor_options(ev, only=("device",))
 
     pr = sub.add_parser(
         "probe",

@@ -27,10 +27,15 @@ def _resolution(text: str) -> int:
     return value
 
 
+def _add_resolution_option(p: argparse.ArgumentParser) -> None:
+    """--resolution of ``ovoxel-from-mesh`` and ``ovoxel-from-map`` (one CPU-sized default for both)."""
+    p.add_argument("--resolution", type=_resolution, default=256, help="grid R: an integer or cpu64/cpu128/cpu256/paper (default 256)")
+
+
 def _configure_from_mesh(p: argparse.ArgumentParser) -> None:
     p.add_argument("mesh", type=existing_path, metavar="MESH", help="triangle mesh file (PLY/OBJ/GLB/STL...), metric object frame")
     add_output(p, "--out", kind="file", required=True, metavar="OVOXEL_NPZ", help="output O-Voxel .npz")
-    p.add_argument("--resolution", type=_resolution, default=256, help="grid R: an integer or cpu64/cpu128/cpu256/paper (default 256)")
+    _add_resolution_option(p)
     p.add_argument("--quantize", action="store_true", help="store vertices as the TRELLIS.2 toolkit's uint8 (default float32)")
 
 
@@ -55,7 +60,7 @@ def run_from_mesh(args: argparse.Namespace) -> int:
 def _configure_from_map(p: argparse.ArgumentParser) -> None:
     p.add_argument("map", type=existing_path, metavar="MAP_DIR", help="instance TSDF map folder written by 'funart map'")
     add_output(p, "--out", required=True, metavar="OUT_DIR", help="output folder (written atomically; see --overwrite): instance_<id>.npz + ovoxels.json")
-    p.add_argument("--resolution", type=_resolution, default=256, help="grid R: an integer or cpu64/cpu128/cpu256/paper (default 256)")
+    _add_resolution_option(p)
     p.add_argument("--grow", type=float, default=0.0, metavar="M", help="surface-following growth radius around the instance points, m (default 0: off)")
     p.add_argument("--min-frames", type=int, default=0, help="skip instances seen in fewer frames (default 0)")
 
