@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funart.config_checks import require_finite_non_negative
 from funart.errors import ConfigError
 from funart.geometry import rotation_about_axis
 
@@ -45,10 +46,8 @@ class DepthNoiseConfig:
     pose_jitter_trans_m: float = 0.001
 
     def __post_init__(self) -> None:
-        for name in ("sigma_base_m", "sigma_quad_per_m", "min_range_m", "edge_jump_rel", "pose_jitter_rot_deg", "pose_jitter_trans_m"):
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0:
-                raise ConfigError(f"DepthNoiseConfig.{name}: expected a finite value >= 0, got {v!r}")
+        require_finite_non_negative(self, "sigma_base_m", "sigma_quad_per_m", "min_range_m", "edge_jump_rel", "pose_jitter_rot_deg",
+                                    "pose_jitter_trans_m")
         if not self.max_range_m > self.min_range_m:
             raise ConfigError(f"DepthNoiseConfig.max_range_m: expected > min_range_m ({self.min_range_m}), got {self.max_range_m!r}")
         if not 0 <= self.grazing_start_deg <= self.grazing_full_deg <= 90:

@@ -16,13 +16,13 @@ from __future__ import annotations
 
 import colorsys
 import logging
-import math
 import zlib
 from dataclasses import dataclass
 
 import numpy as np
 import trimesh
 
+from funart.config_checks import require_finite_non_negative
 from funart.datasets.rgbd import CameraIntrinsics
 from funart.errors import ConfigError, InputError
 from funart.raycast import Raycaster
@@ -51,10 +51,7 @@ class ShadingConfig:
     color_noise_std_8bit: float = 2.0
 
     def __post_init__(self) -> None:
-        for name in ("ambient", "headlight", "sun", "texture_amplitude", "texture_period_m", "color_noise_std_8bit"):
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0:
-                raise ConfigError(f"ShadingConfig.{name}: expected a finite value >= 0, got {v!r}")
+        require_finite_non_negative(self, "ambient", "headlight", "sun", "texture_amplitude", "texture_period_m", "color_noise_std_8bit")
         if self.texture_period_m <= 0:
             raise ConfigError(f"ShadingConfig.texture_period_m: expected > 0, got {self.texture_period_m!r}")
         if not np.linalg.norm(self.sun_direction) > 0:

@@ -23,6 +23,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from funart.config_checks import require_finite_non_negative
 from funart.errors import ConfigError, InputError
 from funart.geometry import rotation_about_axis
 from funart.scene import SceneGraph
@@ -48,10 +49,8 @@ class TrajectoryConfig:
     def __post_init__(self) -> None:
         if not 0 < self.height_min_m <= self.height_max_m:
             raise ConfigError(f"TrajectoryConfig: expected 0 < height_min_m <= height_max_m, got {self.height_min_m}, {self.height_max_m}")
-        for name in ("wall_clearance_m", "object_clearance_m", "harmonic_amplitude", "gaze_smoothing_frames", "rotation_jitter_deg"):
-            v = getattr(self, name)
-            if not math.isfinite(v) or v < 0:
-                raise ConfigError(f"TrajectoryConfig.{name}: expected a finite value >= 0, got {v!r}")
+        require_finite_non_negative(self, "wall_clearance_m", "object_clearance_m", "harmonic_amplitude", "gaze_smoothing_frames",
+                                    "rotation_jitter_deg")
         if not 0 < self.loop_fraction <= 1:
             raise ConfigError(f"TrajectoryConfig.loop_fraction: expected a value in (0, 1], got {self.loop_fraction!r}")
         if not self.preferred_distance_m > 0:

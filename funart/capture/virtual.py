@@ -21,6 +21,7 @@ import numpy as np
 from funart.capture.noise import DepthNoiseConfig, apply_depth_noise, jitter_pose
 from funart.capture.render import SceneRenderer, ShadingConfig
 from funart.capture.trajectory import TrajectoryConfig, walkthrough_trajectory
+from funart.config_checks import require_integers
 from funart.datasets.rgbd import CameraIntrinsics, RGBDFrame, RGBDSequence, write_sequence
 from funart.errors import ConfigError
 from funart.scene import SceneGraph
@@ -46,16 +47,12 @@ class CaptureConfig:
     shading: ShadingConfig = field(default_factory=ShadingConfig)
 
     def __post_init__(self) -> None:
-        for name in ("frames", "width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"CaptureConfig.{name}: expected a positive integer, got {v!r}")
+        require_integers(self, 1, "frames", "width", "height")
         if not 1.0 < self.horizontal_fov_deg < 179.0:
             raise ConfigError(f"CaptureConfig.horizontal_fov_deg: expected (1, 179), got {self.horizontal_fov_deg!r}")
         if not (math.isfinite(self.frame_rate_hz) and self.frame_rate_hz > 0):
             raise ConfigError(f"CaptureConfig.frame_rate_hz: expected > 0, got {self.frame_rate_hz!r}")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"CaptureConfig.seed: expected an integer >= 0, got {self.seed!r}")
+        require_integers(self, 0, "seed")
 
     @property
     def intrinsics(self) -> CameraIntrinsics:

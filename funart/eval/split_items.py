@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from funart.config_checks import require_integers
 from funart.errors import ConfigError
 from funart.eval.pm_rooms import Placement
 
@@ -39,10 +40,7 @@ class CaptureSpec:
     height: int = 240
 
     def __post_init__(self) -> None:
-        for name in ("frames", "width", "height"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"CaptureSpec.{name}: expected a positive integer, got {v!r}")
+        require_integers(self, 1, "frames", "width", "height")
 
 
 @dataclass(frozen=True)

@@ -22,6 +22,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funart.config_checks import require_finite_non_negative, require_integers
 from funart.datasets.rgbd import RGBDFrame
 from funart.errors import ConfigError, InputError
 from funart.mapping.components import cell_components
@@ -96,19 +97,14 @@ class GeometricSegmenterConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("plane_distance_voxels", "min_plane_area_m2", "behind_margin_m", "min_object_area_m2"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ConfigError(f"GeometricSegmenterConfig.{name}: expected a finite value >= 0, got {v!r}")
+        require_finite_non_negative(self, "plane_distance_voxels", "min_plane_area_m2", "behind_margin_m", "min_object_area_m2")
         for name in ("normal_tolerance_deg", "axis_tolerance_deg"):
             v = getattr(self, name)
             if not 0 < v < 90:
                 raise ConfigError(f"GeometricSegmenterConfig.{name}: expected (0, 90) degrees, got {v!r}")
         if not 0 <= self.max_behind_fraction < 1:
             raise ConfigError(f"GeometricSegmenterConfig.max_behind_fraction: expected [0, 1), got {self.max_behind_fraction!r}")
-        for name in ("max_planes", "ransac_hypotheses", "ransac_sample", "cluster_gap_voxels"):
-            if getattr(self, name) < 1:
-                raise ConfigError(f"GeometricSegmenterConfig.{name}: expected >= 1, got {getattr(self, name)!r}")
+        require_integers(self, 1, "max_planes", "ransac_hypotheses", "ransac_sample", "cluster_gap_voxels")
 
 
 @dataclass(frozen=True)

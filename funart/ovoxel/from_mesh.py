@@ -36,7 +36,8 @@ import numpy as np
 import scipy.sparse as sp
 import trimesh
 
-from funart.errors import ConfigError, InputError
+from funart.config_checks import require_finite_non_negative, require_integers
+from funart.errors import InputError
 from funart.geometry import Canonicalization
 from funart.ovoxel.format import TRELLIS_MARGIN, OVoxel
 from funart.ovoxel.grid import decode, encode, in_range, lookup, other_axes
@@ -65,14 +66,9 @@ class MeshToOVoxelConfig:
     chunk: int = 2_000_000
 
     def __post_init__(self) -> None:
-        if not isinstance(self.resolution, int) or self.resolution < 2:
-            raise ConfigError(f"MeshToOVoxelConfig.resolution: expected an integer >= 2, got {self.resolution!r}")
-        for name in ("face_weight", "boundary_weight", "regularization_weight"):
-            value = getattr(self, name)
-            if not np.isfinite(value) or value < 0:
-                raise ConfigError(f"MeshToOVoxelConfig.{name}: expected a finite value >= 0, got {value!r}")
-        if not isinstance(self.chunk, int) or self.chunk < 1000:
-            raise ConfigError(f"MeshToOVoxelConfig.chunk: expected an integer >= 1000, got {self.chunk!r}")
+        require_integers(self, 2, "resolution")
+        require_finite_non_negative(self, "face_weight", "boundary_weight", "regularization_weight")
+        require_integers(self, 1000, "chunk")
 
 
 # -- small vectorised geometry ----------------------------------------------------------------------

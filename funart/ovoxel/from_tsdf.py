@@ -34,7 +34,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from scipy.spatial import cKDTree
 
-from funart.errors import ConfigError, InputError
+from funart.config_checks import require_finite_non_negative, require_integers
+from funart.errors import InputError
 from funart.geometry import Canonicalization, canonical_to_grid, cell_centres, grid_to_canonical
 from funart.ovoxel.format import TRELLIS_MARGIN, OVoxel
 from funart.ovoxel.grid import (
@@ -82,16 +83,11 @@ class TSDFToOVoxelConfig:
     max_grow_steps: int = 64
 
     def __post_init__(self) -> None:
-        if not isinstance(self.resolution, int) or self.resolution < 2:
-            raise ConfigError(f"TSDFToOVoxelConfig.resolution: expected an integer >= 2, got {self.resolution!r}")
-        if not isinstance(self.neighbourhood_cells, int) or self.neighbourhood_cells < 0:
-            raise ConfigError(f"TSDFToOVoxelConfig.neighbourhood_cells: expected an integer >= 0, got {self.neighbourhood_cells!r}")
-        if not isinstance(self.sample_chunk, int) or self.sample_chunk < 1:
-            raise ConfigError(f"TSDFToOVoxelConfig.sample_chunk: expected a positive integer, got {self.sample_chunk!r}")
-        if not np.isfinite(self.grow_m) or self.grow_m < 0:
-            raise ConfigError(f"TSDFToOVoxelConfig.grow_m: expected a finite value >= 0, got {self.grow_m!r}")
-        if not isinstance(self.max_grow_steps, int) or self.max_grow_steps < 0:
-            raise ConfigError(f"TSDFToOVoxelConfig.max_grow_steps: expected an integer >= 0, got {self.max_grow_steps!r}")
+        require_integers(self, 2, "resolution")
+        require_integers(self, 0, "neighbourhood_cells")
+        require_integers(self, 1, "sample_chunk")
+        require_finite_non_negative(self, "grow_m")
+        require_integers(self, 0, "max_grow_steps")
 
 
 @dataclass(frozen=True)
