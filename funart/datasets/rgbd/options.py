@@ -11,10 +11,10 @@ import re
 from dataclasses import dataclass
 from pathlib import Path
 
-from funart.fsio import read_json
 from funart.datasets.rgbd.poses import UP_AXES
 from funart.datasets.rgbd.sequence import CameraIntrinsics
 from funart.errors import InputError
+from funart.fsio import read_json
 
 NAMED_INTRINSICS: dict[str, tuple[float, float, float, float, int, int]] = {
     # TUM RGB-D's published colour-camera calibrations (640 x 480). freiburg1 / freiburg2 also

@@ -24,11 +24,11 @@ import numpy as np
 
 from funart.datasets.rgbd.images import color_image, image_size, u16_depth
 from funart.datasets.rgbd.files import common_frames, numbered_files
-from funart.fsio import read_json
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
 from funart.errors import InputError
+from funart.fsio import read_json
 
 CAM_PARAMS = "cam_params.json"
 DEPTH_SCALE = 6553.5

@@ -28,11 +28,11 @@ import numpy as np
 
 from funart.datasets.rgbd.images import check_shape, color_image, color_in_depth_camera, image_size, u16_depth
 from funart.datasets.rgbd.files import numbered_files
-from funart.fsio import read_json
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
 from funart.errors import InputError
+from funart.fsio import read_json
 
 log = logging.getLogger(__name__)
 
