@@ -46,6 +46,12 @@ class _Parser(argparse.ArgumentParser):
     def error(self, message: str):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
+    def parse_known_args(self, args=None, namespace=None):
+        from funart.cli_options import resolve_config_defaults
+
+        namespace, extras = super().parse_known_args(args, namespace)
+        return resolve_config_defaults(namespace), extras
+
 
 def build_parser() -> argparse.ArgumentParser:
     _register_all()

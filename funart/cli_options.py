@@ -1,16 +1,19 @@
-"""Shared command-line option groups; every default comes from ``RunConfig``'s fields.
+"""Shared command-line option groups; every default comes from a config dataclass's field.
 
 ``add_predictor_options`` declares --device, --backbone, --weights, --preset, --min-score and
 --resolution once for ``funart run`` / ``demo`` / ``predict`` / ``batch run`` / ``train``
-and the benchmarks. A command that needs another default (a benchmark ranks every query:
-``min_score=0.0``) passes it here, so the difference is written where it is made. Light imports
-only (``funart --help`` builds every parser).
+and the benchmarks, with ``RunConfig``'s defaults. A command that needs another default (a
+benchmark ranks every query: ``min_score=0.0``) passes it here, so the difference is written
+where it is made. Light imports only (``funart --help`` builds every parser): an option whose
+config lives in a heavy module (``CaptureConfig``, ``TSDFConfig``) gets a ``ConfigDefault``,
+read from the dataclass when the options are parsed or the command's help is shown.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import importlib
 
 from funart.cli import device_name, fraction, power_of_two
 from funart.pipeline.config import RunConfig
@@ -59,3 +62,32 @@ def add_predictor_options(p: argparse.ArgumentParser, only: tuple[str, ...] = OP
     for name in OPTIONS:
         if name in only:
             _add(p, "--" + name.replace("_", "-"), name, defaults.get(name, _FROM_CONFIG), extra.get(name, ""), **_KIND.get(name, {}))
+
+
+class ConfigDefault:
+    """The default of field ``name`` of the dataclass ``config`` ("module:Class"), read when first
+    needed: parsing replaces it by the value (``resolve_config_defaults``), and help text shows it
+    through ``%(default)s``."""
+
+    def __init__(self, config: str, name: str):
+        self.config, self.name = config, name
+
+    def value(self):
+        module, _, cls = self.config.partition(":")
+        field = {f.name: f for f in dataclasses.fields(getattr(importlib.import_module(module), cls))}[self.name]
+        return field.default_factory() if field.default is dataclasses.MISSING else field.default
+
+    def __str__(self) -> str:
+        v = self.value()
+        return format(v, "g") if isinstance(v, float) else str(v)
+
+    def __repr__(self) -> str:
+        return f"ConfigDefault({self.config!r}, {self.name!r})"
+
+
+def resolve_config_defaults(namespace: argparse.Namespace) -> argparse.Namespace:
+    """Replace every ``ConfigDefault`` left in the parsed options by its value."""
+    for key, value in vars(namespace).items():
+        if isinstance(value, ConfigDefault):
+            setattr(namespace, key, value.value())
+    return namespace

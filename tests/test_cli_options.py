@@ -1,8 +1,9 @@
-"""The shared option groups take their defaults from RunConfig, and building every parser
-(``funart --help``) imports no heavy library."""
+"""The shared option groups take their defaults from the config dataclasses (RunConfig, CaptureConfig,
+TSDFConfig), and building every parser (``funart --help``) imports no heavy library."""
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import subprocess
 import sys
@@ -38,3 +39,27 @@ def test_building_the_parsers_imports_no_heavy_library():
             "print(sorted(m for m in ('torch', 'mujoco', 'pxr', 'open3d', 'trimesh', 'coacd') if m in sys.modules))")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout.strip()
     assert out == "[]"
+
+
+def test_capture_and_map_defaults_are_their_configs_and_their_help_shows_them():
+    from funart.capture import CaptureConfig
+    from funart.mapping import TSDFConfig
+
+    cap = _sub("capture").parse_args([".", "--out", "o"])
+    c = CaptureConfig()
+    assert (cap.frames, cap.width, cap.height, cap.fov, cap.seed) == (c.frames, c.width, c.height, c.horizontal_fov_deg, c.seed)
+    m = _sub("map").parse_args([".", "--out", "o"])
+    t = TSDFConfig()
+    assert (m.voxel_size, m.truncation_voxels, m.max_depth) == (t.voxel_size_m, t.truncation_voxels, t.max_depth_m)
+    assert _sub("map").parse_args([".", "--out", "o", "--voxel-size", "0.02"]).voxel_size == 0.02
+    assert f"(default {c.frames})" in _sub("capture").format_help()
+    assert f"(default {t.voxel_size_m:g})" in _sub("map").format_help()
+
+
+def test_a_config_default_is_read_from_its_dataclass():
+    from funart.cli_options import ConfigDefault, resolve_config_defaults
+
+    d = ConfigDefault("funart.pipeline.config:RunConfig", "min_score")
+    assert d.value() == RunConfig.min_score and str(d) == f"{RunConfig.min_score:g}"
+    ns = resolve_config_defaults(argparse.Namespace(a=d, b=1))
+    assert (ns.a, ns.b) == (RunConfig.min_score, 1)

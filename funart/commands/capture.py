@@ -7,6 +7,7 @@ import json
 import logging
 
 from funart.cli import command, existing_path, positive_float, positive_int
+from funart.cli_options import ConfigDefault
 from funart.commands.sequence_options import add_sequence_options, sequence_fields
 from funart.outputs import add_output
 
@@ -28,14 +29,22 @@ def add_segmenter_option(p: argparse.ArgumentParser) -> None:
     )
 
 
+def _capture(name: str) -> ConfigDefault:
+    return ConfigDefault("funart.capture.virtual:CaptureConfig", name)
+
+
+def _tsdf(name: str) -> ConfigDefault:
+    return ConfigDefault("funart.mapping.tsdf:TSDFConfig", name)
+
+
 def _configure_capture(p: argparse.ArgumentParser) -> None:
     p.add_argument("scene", type=existing_path, metavar="SCENE_DIR", help="scene folder written by save_scene (scene_graph.json)")
     add_output(p, "--out", required=True, metavar="SEQ_DIR", help="output RGB-D sequence folder (written atomically; see --overwrite)")
-    p.add_argument("--frames", type=positive_int, default=90, help="number of frames (default 90)")
-    p.add_argument("--width", type=positive_int, default=640, help="image width in pixels (default 640)")
-    p.add_argument("--height", type=positive_int, default=480, help="image height in pixels (default 480)")
-    p.add_argument("--fov", type=float, default=62.0, help="horizontal field of view in degrees (default 62)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the trajectory and the noise (default 0)")
+    p.add_argument("--frames", type=positive_int, default=_capture("frames"), help="number of frames (default %(default)s)")
+    p.add_argument("--width", type=positive_int, default=_capture("width"), help="image width in pixels (default %(default)s)")
+    p.add_argument("--height", type=positive_int, default=_capture("height"), help="image height in pixels (default %(default)s)")
+    p.add_argument("--fov", type=float, default=_capture("horizontal_fov_deg"), help="horizontal field of view in degrees (default %(default)s)")
+    p.add_argument("--seed", type=int, default=_capture("seed"), help="seed of the trajectory and the noise (default %(default)s)")
     p.add_argument(
         "--noise",
         action=argparse.BooleanOptionalAction,
@@ -70,9 +79,10 @@ def run_capture(args: argparse.Namespace) -> int:
 def _configure_map(p: argparse.ArgumentParser) -> None:
     p.add_argument("sequence", type=existing_path, metavar="SEQ_DIR", help="RGB-D sequence folder (FunArt, ScanNet, ScanNet++, TUM or Replica layout)")
     add_output(p, "--out", required=True, metavar="MAP_DIR", help="output map folder (written atomically; see --overwrite)")
-    p.add_argument("--voxel-size", type=positive_float, default=0.01, help="TSDF voxel size in metres (default 0.01)")
-    p.add_argument("--truncation-voxels", type=positive_float, default=4.0, help="truncation distance in voxels (default 4)")
-    p.add_argument("--max-depth", type=positive_float, default=5.0, help="ignore depth beyond this many metres (default 5)")
+    p.add_argument("--voxel-size", type=positive_float, default=_tsdf("voxel_size_m"), help="TSDF voxel size in metres (default %(default)s)")
+    p.add_argument("--truncation-voxels", type=positive_float, default=_tsdf("truncation_voxels"),
+                   help="truncation distance in voxels (default %(default)s)")
+    p.add_argument("--max-depth", type=positive_float, default=_tsdf("max_depth_m"), help="ignore depth beyond this many metres (default %(default)s)")
     p.add_argument("--quiet", action="store_true", help="no progress bar")
     add_segmenter_option(p)
     add_sequence_options(p)
