@@ -299,12 +299,15 @@ def write_npz(path: str | os.PathLike, arrays: Mapping[str, np.ndarray]) -> None
 
 
 def read_json(path: Path, what: str, error: type[FunArtError] = InputError) -> Any:
-    """The parsed JSON file ``path``; ``error`` (InputError for users' files, ConfigError for
-    parameter files) naming the file, and ``what`` it holds when it is missing."""
+    """The parsed JSON file ``path`` (UTF-8, a leading byte-order mark allowed); ``error``
+    (InputError for users' files, ConfigError for parameter files) naming the file, and ``what``
+    it holds when it is missing."""
     if not path.is_file():
         raise error(f"{path}: missing ({what})")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
+        return json.loads(path.read_text(encoding="utf-8-sig"))
+    except OSError as exc:
+        raise error(f"{path}: cannot read ({exc.strerror or exc})") from exc
     except (json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise error(f"{path}: not valid JSON ({exc})") from exc
 

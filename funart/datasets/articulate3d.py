@@ -24,7 +24,6 @@ curtains and blinds are excluded; every other point is void.
 
 from __future__ import annotations
 
-import json
 import re
 from collections import defaultdict
 from dataclasses import dataclass, field
@@ -34,6 +33,7 @@ import numpy as np
 
 from funart.errors import InputError
 from funart.eval.data import KIND_TO_CLASS, EvalScene, GTInstance
+from funart.fsio import read_json
 
 TYPE_TO_CLASS = {"rotation": 1, "translation": 2}
 EXCLUDED_WORDS = ("curtain", "blind")
@@ -103,15 +103,8 @@ def _find_one(folder: Path, patterns: list[str], what: str, required: bool = Tru
     return None
 
 
-def _read_json(path: Path) -> dict:
-    try:
-        return json.loads(path.read_text(encoding="utf-8-sig"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: cannot read JSON: {exc}") from None
-
-
 def _read_articulations(path: Path) -> dict[int, dict]:
-    data = _read_json(path)
+    data = read_json(path, "the scan's articulation annotations")
     try:
         items = data["data"]["articulations"]
     except (KeyError, TypeError):
@@ -202,7 +195,7 @@ def read_articulate3d_scene(folder: str | Path, voxel_size_m: float = 0.02) -> A
     paths, mesh_points, parent, movable, interactable = _read_usd_parts(usd)
     labels: dict[int, str] = {}
     if parts_json is not None:
-        for item in _read_json(parts_json).get("data", {}).get("parts", []):
+        for item in read_json(parts_json, "the scan's part labels").get("data", {}).get("parts", []):
             if isinstance(item, dict) and "pid" in item and isinstance(item.get("label"), str):
                 labels[int(item["pid"])] = item["label"]
 

@@ -101,7 +101,7 @@ def test_bad_files_name_the_file(tmp_path):
     with pytest.raises(InputError, match=r"scan7_artic.json.*type.*'screw'"):
         read_articulate3d_scene(tmp_path / "scan7")
     (tmp_path / "scan7" / "scan7_artic.json").write_text("{not json")
-    with pytest.raises(InputError, match="scan7_artic.json: cannot read JSON"):
+    with pytest.raises(InputError, match="scan7_artic.json: not valid JSON"):
         read_articulate3d_scene(tmp_path / "scan7")
     (tmp_path / "scan7" / "mesh_aligned_0.05.ply").unlink()
     with pytest.raises(InputError, match="scan mesh not found"):

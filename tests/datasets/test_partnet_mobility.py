@@ -238,8 +238,8 @@ def test_index_subcategory_picks_the_size_row(tmp_path):
     "breaker, match",
     [
         (lambda f: (f / "mobility.urdf").unlink(), r"mobility\.urdf: missing"),
-        (lambda f: (f / "result.json").write_text("[{"), r"result\.json: malformed JSON"),
-        (lambda f: (f / "mobility_v2.json").write_text("{not json"), r"mobility_v2\.json: malformed JSON"),
+        (lambda f: (f / "result.json").write_text("[{"), r"result\.json: not valid JSON"),
+        (lambda f: (f / "mobility_v2.json").write_text("{not json"), r"mobility_v2\.json: not valid JSON"),
         (lambda f: (f / "mobility.urdf").write_text("<robot><link"), r"mobility\.urdf: malformed XML"),
         (lambda f: (f / "textured_objs" / "knob.obj").unlink(), r"knob\.obj: missing"),
         (lambda f: (f / "semantics.txt").write_text("link_0 hinge\n"), r"semantics\.txt: line 1"),

@@ -305,7 +305,7 @@ def test_errors_on_a_copy_of_a_real_object(partnet_dir, tmp_path):
     shutil.copytree(partnet_dir / "41004", folder)
     assert load_partnet_mobility(folder).source["id"] == "41004"
     (folder / "mobility_v2.json").write_text('[{"id": 0, "jointData": ')
-    with pytest.raises(InputError, match=r"41004/mobility_v2\.json: malformed JSON"):
+    with pytest.raises(InputError, match=r"41004/mobility_v2\.json: not valid JSON"):
         load_partnet_mobility(folder)
 
 

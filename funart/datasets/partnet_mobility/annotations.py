@@ -10,7 +10,6 @@ raises ``InputError`` naming the file and the field.
 from __future__ import annotations
 
 import csv
-import json
 import logging
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -18,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from funart import fsio
 from funart.errors import InputError
 
 log = logging.getLogger(__name__)
@@ -32,14 +32,10 @@ ANNOTATION_FILES = (RESULT_FILE, SEMANTICS_FILE, MOBILITY_FILE, META_FILE)
 
 
 def read_json(path: Path, required: bool = True) -> Any:
-    if not path.is_file():
-        if required:
-            raise InputError(f"{path}: missing (a PartNet-Mobility object folder needs {path.name})")
+    """An annotation file of an object folder (None when it is optional and absent)."""
+    if not required and not path.is_file():
         return None
-    try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise InputError(f"{path}: malformed JSON: {exc}") from exc
+    return fsio.read_json(path, f"a PartNet-Mobility object folder needs {path.name}")
 
 
 # ------------------------------------------------------------------------------------------------
