@@ -63,3 +63,14 @@ def test_a_config_default_is_read_from_its_dataclass():
     assert d.value() == RunConfig.min_score and str(d) == f"{RunConfig.min_score:g}"
     ns = resolve_config_defaults(argparse.Namespace(a=d, b=1))
     assert (ns.a, ns.b) == (RunConfig.min_score, 1)
+
+
+def test_sequence_options_defaults_are_sequence_options_own():
+    from funart.commands.sequence_options import sequence_fields
+    from funart.datasets.rgbd import SequenceOptions
+
+    expected = dataclasses.asdict(SequenceOptions())
+    for name, argv in (("map", [".", "--out", "o"]), ("run", [".", "--out", "o"]), ("demo", [])):
+        assert sequence_fields(_sub(name).parse_args(argv)) == expected, name
+    given = sequence_fields(_sub("run").parse_args([".", "--out", "o", "--up=-y", "--max-time-diff", "0.05"]))
+    assert (given["up"], given["max_time_diff_s"]) == ("-y", 0.05)

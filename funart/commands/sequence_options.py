@@ -1,13 +1,15 @@
 """The options of every command that reads an RGB-D sequence folder (``funart run``, ``funart map``).
 
-They map one-to-one onto ``funart.datasets.rgbd.SequenceOptions`` (how to read the folder) plus
-``--force`` (fuse a sequence that fails the plausibility checks). Kept free of heavy imports so
-``funart --help`` stays fast.
+They map one-to-one onto ``funart.datasets.rgbd.SequenceOptions`` (how to read the folder; its
+defaults are theirs) plus ``--force`` (fuse a sequence that fails the plausibility checks). Kept
+free of heavy imports so ``funart --help`` stays fast (the defaults are read when parsing).
 """
 
 from __future__ import annotations
 
 import argparse
+
+from funart.cli_options import ConfigDefault
 
 LAYOUT_CHOICES = ("funart", "scannet", "scannetpp", "tum", "replica")
 """--layout (funart.datasets.rgbd.LAYOUTS; kept here so the CLI starts without importing the readers)"""
@@ -25,17 +27,21 @@ def add_sequence_options(p: argparse.ArgumentParser) -> None:
                         "kinect-default, 'fx,fy,cx,cy' (pixels) or a JSON file with fx, fy, cx, cy")
     g.add_argument("--depth-scale", type=float, default=None, metavar="UNITS_PER_M",
                    help="raw units per metre of 16-bit depth PNGs (1000: mm; default: the layout's: TUM 5000, Replica 6553.5)")
-    g.add_argument("--up", choices=UP_CHOICES, default="auto",
-                   help="the axis of the folder's world that points up; FunArt rotates it onto +Z (default auto: the layout's "
+    g.add_argument("--up", choices=UP_CHOICES, default=_default("up"),
+                   help="the axis of the folder's world that points up; FunArt rotates it onto +Z (default %(default)s: the layout's "
                         "documented axis, else estimated from the camera poses)")
-    g.add_argument("--max-time-diff", type=float, default=0.02, metavar="SECONDS",
-                   help="timestamped layouts (TUM): the most a depth frame's colour frame and pose may be apart in time (default 0.02)")
+    g.add_argument("--max-time-diff", type=float, default=_default("max_time_diff_s"), metavar="SECONDS",
+                   help="timestamped layouts (TUM): the most a depth frame's colour frame and pose may be apart in time (default %(default)s)")
     g.add_argument("--force", action="store_true",
                    help="fuse even when the plausibility checks (depth units, pose convention, up axis) fail")
 
 
+def _default(name: str) -> ConfigDefault:
+    return ConfigDefault("funart.datasets.rgbd.options:SequenceOptions", name)
+
+
 def sequence_fields(args: argparse.Namespace) -> dict:
-    """The RunConfig / SequenceOptions fields of the parsed options (their defaults where a command has none of them)."""
-    return {"layout": getattr(args, "layout", None), "intrinsics": getattr(args, "intrinsics", None),
-            "depth_scale": getattr(args, "depth_scale", None), "up": getattr(args, "up", "auto"),
-            "max_time_diff_s": getattr(args, "max_time_diff", 0.02)}
+    """The RunConfig / SequenceOptions fields of the parsed options (SequenceOptions' defaults where a
+    command has none of them, e.g. ``funart demo``)."""
+    dests = {"layout": "layout", "intrinsics": "intrinsics", "depth_scale": "depth_scale", "up": "up", "max_time_diff_s": "max_time_diff"}
+    return {name: getattr(args, dest) if hasattr(args, dest) else _default(name).value() for name, dest in dests.items()}
