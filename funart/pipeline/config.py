@@ -59,10 +59,10 @@ class RunConfig:
     max_time_diff_s: float = 0.02
     """timestamped layouts (TUM): the most associated colour / depth / pose samples may differ in time"""
     force: bool = False
+    """fuse a sequence that fails the plausibility checks (``funart.datasets.rgbd.plausibility``)"""
     ground_truth: str | None = None
     """a ground-truth scene folder to score the result against (``funart demo`` passes its own
     scene): report.json ``scorecard``, ``funart.pipeline.scorecard``"""
-    """fuse a sequence that fails the plausibility checks (``funart.datasets.rgbd.plausibility``)"""
 
     def sequence_options(self):
         from funart.datasets.rgbd import SequenceOptions
