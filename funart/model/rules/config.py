@@ -31,6 +31,9 @@ class GeometricConfig:
     recessed_handles: bool = True
     """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
     min_handle_cells: int = 1
+    fused_partition: bool = True
+    """fused surfaces: cut panels holding several handles into one piece per handle
+    (``funart.model.rules.partition``)."""
     fused_splits: bool = True
     """fused surfaces: also offer each panel's halves as doors (``decide.split_alternatives``)."""
     scan_frame: bool = True

@@ -9,7 +9,8 @@ not much taller than wide: else a door); two side-by-side panels at different de
 with handles at their outer edges -> sliding doors (``sliding_pairs``, prismatic along u);
 panels without a handle: a drawer when wide, else a door hinged on the side away from the
 object's centre line, both with a low score. ``face_rules`` adds the lid (``find_lid``) and, on
-fused (TSDF) surfaces, first denoises the face maps and relaxes the handle tests.
+fused (TSDF) surfaces, first denoises the face maps and relaxes the handle tests, and cuts
+panels holding several handles into one piece per handle (``partition_by_handles``).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from funart.model.rules.facemap import FaceMap, denoised
 from funart.model.rules.handles import Handle
 from funart.model.rules.lids import find_lid
 from funart.model.rules.panels import Panel, find_panels
+from funart.model.rules.partition import partition_by_handles
 
 
 @dataclass
@@ -142,6 +144,11 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False,
                       flap_max_height_ratio=cfg.noisy_flap_max_height_ratio)
     panels = find_panels(fm, cfg, voxel_m)
+    cut: set[int] = set()  # pieces of a partitioned panel: already one part each, not split again
+    if noisy and cfg.fused_partition:
+        pieces = [partition_by_handles(p) for p in panels]
+        panels = [q for qs in pieces for q in qs]
+        cut = {id(q) for qs in pieces if len(qs) > 1 for q in qs}
     rules: list[Rule] = []
     lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
     if lid_v is not None and any(p.v0 >= lid_v - 1 and p.height * voxel_m > cfg.lid_max_strip_m for p in panels):
@@ -160,7 +167,7 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         if rule is not None:
             rules.append(rule)
     if noisy and cfg.fused_splits:
-        rules += split_alternatives(rules, cfg, centre_u, voxel_m)
+        rules += split_alternatives([r for r in rules if id(r.panel) not in cut], cfg, centre_u, voxel_m)
     rules.sort(key=lambda r: -r.score)
     return rules
 

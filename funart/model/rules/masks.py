@@ -1,8 +1,9 @@
 """Which O-Voxel cells each rule's part and handle takes (boolean masks over the O-Voxel's rows).
 
 A door / flap / sliding panel is the cells of its box (grown by one cell) within its thickness
-behind its front (``panel_thickness``); a drawer also takes the cells behind it down to 1.5 cells
-before the object's back, within the box that dense planes bound (``cavity_box``); a lid
+behind its front (``panel_thickness``); a drawer also takes the cells behind it down to its box's back
+board (``box_back``; else 1.5 cells before the object's back), within the box that dense planes
+bound (``cavity_box``); a lid
 everything above its line; handles their protruding (or recessed) cells. Higher-scored parts
 claim cells first (``funart.model.rules.predict``).
 """
@@ -45,7 +46,24 @@ def rule_cells(r: Rule, fm: FaceMap, cfg: GeometricConfig, voxel_m: float, back:
     if r.kind != "drawer":
         return band
     deep = (d >= back + 1.5) & (d <= p.depth + max_front)
-    return band | (_in_box(fm, cavity_box(p, fm, back, deep & (d < p.depth - 1.0))) & deep)
+    box = _in_box(fm, cavity_box(p, fm, back, deep & (d < p.depth - 1.0)))
+    return band | (box & deep & (d >= box_back(p, fm, box & deep & (d < p.depth - 2.0), back)))
+
+
+def box_back(p: Panel, fm: FaceMap, sel: np.ndarray, back: float) -> float:
+    """Depth (grid units) where a drawer's box ends behind its front: the dense layer (a board
+    filling 0.4 of the box's columns: the box's back, often with the carcass back further in)
+    nearest the front among the cells ``sel`` behind it, half a cell deep; else 1.5 cells before
+    the object's back."""
+    if not sel.any():
+        return back + 1.5
+    layer = np.floor(fm.cell_depth[sel] - back).astype(np.int64)
+    counts = np.bincount(layer)
+    u0, u1, v0, v1 = int(fm.cell_u[sel].min()), int(fm.cell_u[sel].max()), int(fm.cell_v[sel].min()), int(fm.cell_v[sel].max())
+    dense = np.flatnonzero(counts >= 0.4 * (u1 - u0 + 1) * (v1 - v0 + 1))
+    if not len(dense):
+        return back + 1.5
+    return max(back + 1.5, back + float(dense.max()) - 0.5)
 
 
 def _run(ks: list[int], k: int, step: int) -> list[int]:
@@ -127,4 +145,4 @@ def handle_cells(h: Handle, base_depth: float, fm: FaceMap, cfg: GeometricConfig
     return in_cols & (d >= base_depth - 1.5) & (d <= top)
 
 
-__all__ = ["cavity_box", "handle_cells", "panel_thickness", "rule_cells"]
+__all__ = ["box_back", "cavity_box", "handle_cells", "panel_thickness", "rule_cells"]

@@ -1,0 +1,84 @@
+"""Fused panels that hold several handles, cut into one panel per handle.
+
+A fused (TSDF) front hides the few-millimetre gaps between doors and drawers, so one panel often
+spans a whole front: two doors under a drawer, a drawer stack beside a door. Its handles survive
+(``denoised`` keeps protruding columns), and every door or drawer has one handle, so the handles
+say where the parts are:
+
+- handles are grouped into rows (their v extents overlap); consecutive rows are cut apart at the
+  middle of the free band between them (from the top of the lower row's handles to the bottom of
+  the upper row's);
+- within a row, side-by-side handles are cut apart at the middle of the free band between them;
+- a row of three or more handles is a control strip (knobs, buttons) and stays one piece, which
+  ``rule_for_panel`` then refuses;
+- handles much smaller than the panel's largest (``min_rel_size``) are noise blobs of the fused
+  surface and cut nothing.
+
+Each piece keeps the parent's depth and fill and holds its row's handles (one, or the strip's).
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+
+from funart.model.rules.handles import Handle
+from funart.model.rules.panels import Panel
+
+
+def _extent(h: Handle, axis: int) -> tuple[int, int]:
+    """(first, last) row (axis 0) or column (axis 1) of a handle's columns, inclusive."""
+    idx = np.flatnonzero(h.columns.any(axis=1 - axis))
+    return int(idx.min()), int(idx.max())
+
+
+def _groups(handles: list[Handle], axis: int) -> list[list[Handle]]:
+    """Handles grouped by overlapping extents along ``axis`` (0 = v rows, 1 = u columns), in order."""
+    out: list[list[Handle]] = []
+    hi = -1
+    for h in sorted(handles, key=lambda h: _extent(h, axis)[0]):
+        lo_h, hi_h = _extent(h, axis)
+        if out and lo_h <= hi:
+            out[-1].append(h)
+            hi = max(hi, hi_h)
+        else:
+            out.append([h])
+            hi = hi_h
+    return out
+
+
+def _cuts(groups: list[list[Handle]], axis: int, lo: int, hi: int) -> list[tuple[int, int]]:
+    """Inclusive (start, end) bands along ``axis`` covering lo..hi, one per group, cut mid-way
+    between consecutive groups' extents."""
+    bounds = [lo]
+    for a, b in zip(groups, groups[1:]):
+        top = max(_extent(h, axis)[1] for h in a)
+        bottom = min(_extent(h, axis)[0] for h in b)
+        bounds.append((top + bottom + 1) // 2)
+    bounds.append(hi + 1)
+    return [(bounds[k], bounds[k + 1] - 1) for k in range(len(groups))]
+
+
+def partition_by_handles(panel: Panel, min_rel_size: float = 0.2, min_size: int = 4) -> list[Panel]:
+    """The pieces of one fused panel, one per handle (see the module docstring); ``[panel]`` when
+    it holds fewer than two handles that count."""
+    if not panel.handles:
+        return [panel]
+    largest = max(h.size for h in panel.handles)
+    handles = [h for h in panel.handles if h.size >= max(min_size, min_rel_size * largest)]
+    if len(handles) < 2:
+        return [panel]
+    pieces = []
+    rows = _groups(handles, 0)
+    for (v0, v1), row in zip(_cuts(rows, 0, panel.v0, panel.v1), rows):
+        if len(row) >= 3:  # a control strip: one piece, refused by rule_for_panel
+            pieces.append(replace(panel, v0=v0, v1=v1, handles=row))
+            continue
+        cols = _groups(row, 1)
+        for (u0, u1), col in zip(_cuts(cols, 1, panel.u0, panel.u1), cols):
+            pieces.append(replace(panel, u0=u0, u1=u1, v0=v0, v1=v1, handles=col))
+    return pieces
+
+
+__all__ = ["partition_by_handles"]
