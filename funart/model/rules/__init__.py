@@ -19,13 +19,15 @@ Steps, all on face maps (grid units, 1 = one cell), one module each:
 1. ``facemap``: for every candidate front (the horizontal axis directions; objects stand upright
    and are axis-aligned in their frame, and reconstructed ones are world-aligned) the object seen
    orthographically as 2D images; ``predict.analyse`` runs steps 2-5 on each and keeps the face
-   whose rules score highest.
-2. ``panels``: planar segments of the face (the candidate fronts).
+   whose panels' rules score highest (a lid, seen from every face alike, only breaks ties).
+2. ``panels``: planar segments of the face (the candidate fronts); on fused surfaces a panel
+   holding several handles is cut into one piece per handle (``partition``).
 3. ``handles``: handles / knobs (FIEs) inside a panel, protruding or recessed.
 4. ``decide``: the rule per panel (door, drawer, flap, sliding pair, or nothing) and per face;
    on fused surfaces, whose panels often span several doors, also the panels' halves as
    lower-scored alternatives.
-5. ``lids``: a boundary line near the top that continues round a side face.
+5. ``lids``: a boundary line near the top that continues round a side face (refused when a
+   panel above it is framed by the strip: a drawer in a table's apron).
 
 Then ``masks`` cuts each part's and handle's cells (higher-scored parts claim cells first),
 ``joints`` gives each rule's joint with its opening direction resolved (doors and flaps swing

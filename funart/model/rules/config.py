@@ -55,6 +55,9 @@ class GeometricConfig:
     min_door_m: float = 0.15
     """narrower panels (control strips, stiles) are not doors."""
     lid_max_strip_m: float = 0.15
+    lid_min_width_frac: float = 0.8
+    """a panel above a lid's line narrower than this share of the front's width is a drawer or
+    door front framed by the strip (a table's apron), so the strip is not a lid."""
     max_panel_thickness_m: float = 0.1
     """appliance doors (fridges, dishwashers) are thick: their back face is searched this deep."""
     min_door_height_m: float = 0.2

@@ -153,6 +153,9 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
     lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
     if lid_v is not None and any(p.v0 >= lid_v - 1 and p.height * voxel_m > cfg.lid_max_strip_m for p in panels):
         lid_v = None  # a tall panel above the line: a door / drawer row, not a lid
+    front_w = int(fm.valid.any(0).sum())
+    if lid_v is not None and any(p.v0 >= lid_v - 1 and p.width < cfg.lid_min_width_frac * front_w for p in panels):
+        lid_v = None  # a panel framed by the strip (a drawer in a table's apron): a lid's front spans the width
     if lid_v is not None:
         lid_panels = [p for p in panels if p.v0 >= lid_v - 1]
         handles = [h for p in lid_panels for h in p.handles]

@@ -33,11 +33,14 @@ def analyse(ovoxel, cfg: GeometricConfig = GeometricConfig(), frame: RulesFrame 
     R, vs = ovoxel.resolution, ovoxel.voxel_size_m
     maps = {f: face_map(coords, grid, flags, R, f, cfg.band_vox, cfg.step_vox) for f in frame.faces}
     side_of = {"-y": "+x", "+y": "-x", "-x": "-y", "+x": "+y"}
-    best = (frame.faces[0], [], -1.0)
+    # a lid is seen from every face alike: the front is the face whose panels score highest, the
+    # lid only breaks ties
+    best = (frame.faces[0], [], (-1.0, -1.0))
     for f in frame.faces:
         side = maps.get(side_of[f]) or face_map(coords, grid, flags, R, side_of[f], cfg.band_vox, cfg.step_vox)
         rules = face_rules(maps[f], side, cfg, vs)
-        total = sum(r.score * (0.25 if r.rule.endswith("nohandle") else 1.0) for r in rules if not r.alternative)
+        total = (sum(r.score * (0.25 if r.rule.endswith("nohandle") else 1.0) for r in rules if not r.alternative and r.kind != "lid"),
+                 sum(r.score for r in rules if r.kind == "lid"))
         if total > best[2]:
             best = (f, rules, total)
     return best[0], best[1], maps
