@@ -1,9 +1,9 @@
 """Which O-Voxel cells each rule's part and handle takes (boolean masks over the O-Voxel's rows).
 
 A door / flap / sliding panel is the cells of its box (grown by one cell) within its thickness
-behind its front (``panel_thickness``); a drawer also takes the cells behind it down to its box's back
-board (``box_back``; else 1.5 cells before the object's back), within the box that dense planes
-bound (``cavity_box``); a lid
+behind its front (``panel_thickness``); a drawer also takes the cells behind it down to 1.5 cells before
+the object's back (on fused surfaces: to the dense board nearest its front, ``box_back``), within
+the box that dense planes bound (``cavity_box``); a lid
 everything above its line; handles their protruding (or recessed) cells. Higher-scored parts
 claim cells first (``funart.model.rules.predict``).
 """
@@ -33,8 +33,10 @@ def _in_box(fm: FaceMap, box: tuple[int, int, int, int]) -> np.ndarray:
     return (fm.cell_u >= u0) & (fm.cell_u <= u1) & (fm.cell_v >= v0) & (fm.cell_v <= v1)
 
 
-def rule_cells(r: Rule, fm: FaceMap, cfg: GeometricConfig, voxel_m: float, back: float, grid_z: np.ndarray) -> np.ndarray:
-    """(N,) bool cells of a rule's part (see the module docstring)."""
+def rule_cells(r: Rule, fm: FaceMap, cfg: GeometricConfig, voxel_m: float, back: float, grid_z: np.ndarray, fused: bool = False) -> np.ndarray:
+    """(N,) bool cells of a rule's part (see the module docstring); ``fused``: a TSDF surface,
+    whose drawer boxes stop at ``box_back`` (on mesh surfaces the front board's own back face is
+    such a layer)."""
     max_front = cfg.max_protrude_m / voxel_m
     d = fm.cell_depth
     if r.kind == "lid":
@@ -47,6 +49,8 @@ def rule_cells(r: Rule, fm: FaceMap, cfg: GeometricConfig, voxel_m: float, back:
         return band
     deep = (d >= back + 1.5) & (d <= p.depth + max_front)
     box = _in_box(fm, cavity_box(p, fm, back, deep & (d < p.depth - 1.0)))
+    if not fused:
+        return band | (box & deep)
     return band | (box & deep & (d >= box_back(p, fm, box & deep & (d < p.depth - 2.0), back)))
 
 

@@ -77,11 +77,12 @@ def predict_geometric(
     pts_obj = transform_points(T_obj_frame, ovoxel.positions_metric())
     to_metric = lambda g: transform_points(T_obj_frame, ovoxel.canonical.inverse(grid_to_canonical(frame.from_rules(np.asarray(g)[None]), R)))[0]  # noqa: E731
 
+    fused = is_noisy(fm, config)
     claimed = np.zeros(n, dtype=bool)
     counters: dict[str, int] = {}
     parts = []
     for r in rules:
-        cells = rule_cells(r, fm, config, vs, back, grid_z) & (True if r.alternative else ~claimed)
+        cells = rule_cells(r, fm, config, vs, back, grid_z, fused) & (True if r.alternative else ~claimed)
         if cells.sum() < 4:
             continue
         jtype, axis, origin_grid, span, label = rule_joint(r, fm, config, back, vs)
@@ -117,7 +118,7 @@ def predict_geometric(
     return ArticulatedObject(
         name, category, parts=parts, T_world_obj=T_world_obj,
         grounding=Grounding.from_points(pts_obj, mask=np.arange(n), mask_domain="ovoxel"), scores=Scores(),
-        extras={"prediction": {"status": "ok", "method": "geometric", "front": face, "yaw_deg": round(float(np.degrees(frame.yaw)), 2), "surface": "fused" if is_noisy(fm, config) else "mesh",
+        extras={"prediction": {"status": "ok", "method": "geometric", "front": face, "yaw_deg": round(float(np.degrees(frame.yaw)), 2), "surface": "fused" if fused else "mesh",
                                "voxel_size_m": float(vs), "num_parts": len(parts),
                                "num_fies": sum(len(p.fies) for p in parts)}},
     )
