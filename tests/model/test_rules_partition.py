@@ -126,13 +126,3 @@ def test_lid_refused_over_a_framed_drawer():
     table = face_rules(*_lid_maps(True), cfg, VOXEL_M)
     assert "lid" not in [r.kind for r in table] and "drawer" in [r.kind for r in table]
 
-
-def test_horizontal_bar_by_the_top_is_a_flap_wherever_along_the_edge():
-    shape = (60, 60)
-    cfg = GeometricConfig()
-    bar = Panel(0, 59, 0, 59, 10.0, 1.0, [_handle(shape, 2, 20, 52, 55)])  # seen only by the left corner
-    rule = rule_for_panel(bar, cfg, 30.0, VOXEL_M)
-    assert (rule.kind, rule.hinge) == ("flap", "v0")
-    upright = Panel(0, 59, 0, 59, 10.0, 1.0, [_handle(shape, 3, 5, 20, 45)])  # a vertical bar by the left edge
-    rule = rule_for_panel(upright, cfg, 30.0, VOXEL_M)
-    assert (rule.kind, rule.hinge) == ("door", "u1")

@@ -2,8 +2,7 @@
 sliding doors and lids.
 
 Per panel (``rule_for_panel``): a handle near a vertical edge -> a door hinged on the opposite
-edge (revolute about z), unless it is a horizontal bar near the top / bottom edge (those pull
-flaps and drawers open, wherever along the edge they were seen); a wide panel (width / height >= ``drawer_aspect``) with a centred handle
+edge (revolute about z); a wide panel (width / height >= ``drawer_aspect``) with a centred handle
 -> a drawer (prismatic along the front normal); a centred handle near the top / bottom edge of a
 non-wide panel -> a flap hinged at the bottom / top (on fused surfaces only when the panel is
 not much taller than wide: else a door); two side-by-side panels at different depths
@@ -60,8 +59,7 @@ def rule_for_panel(panel: Panel, cfg: GeometricConfig, centre_u: float, voxel_m:
         mid = (panel.u0 + panel.u1 + 1) / 2
         return Rule("door", "door_nohandle", cfg.score("door_nohandle") * q, panel, "u0" if mid < centre_u else "u1")
     hu, hv = panel.relative(handle.centre)
-    pulled = handle.is_bar() and min(hv, 1 - hv) < cfg.edge_frac  # a horizontal bar by the top / bottom: a flap or drawer
-    if min(hu, 1 - hu) < cfg.edge_frac and not pulled:
+    if min(hu, 1 - hu) < cfg.edge_frac:
         return Rule("door", "door", cfg.score("door") * q, panel, "u1" if hu < 0.5 else "u0", [handle])
     if aspect >= cfg.drawer_aspect:
         return Rule("drawer", "drawer", cfg.score("drawer") * q, panel, handles=[handle])

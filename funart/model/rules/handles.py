@@ -26,10 +26,6 @@ class Handle:
     def size(self) -> int:
         return int(self.columns.sum())
 
-    def is_bar(self, ratio: float = 2.0) -> bool:
-        """A horizontal bar: at least ``ratio`` times wider (u) than tall (v)."""
-        return int(self.columns.any(0).sum()) >= ratio * int(self.columns.any(1).sum())
-
 
 def panel_handles(fm: FaceMap, panel: Panel, comp: np.ndarray, cfg: GeometricConfig, voxel_m: float) -> list[Handle]:
     """The handles inside one panel: enclosed holes of its component ``comp`` ((h, w) bool over
