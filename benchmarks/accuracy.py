@@ -26,6 +26,10 @@ as in ``funart predict`` / ``funart run``): ``funart`` (the part predictor: --we
 objects, the reconstruction's ceiling otherwise). ``--rescore-sim`` adds the same tables with each
 part's score replaced by the fused score after ``funart.pipeline.verify`` (the MuJoCo check with
 directions resolved, written back), to show whether verification improves precision.
+``--repair`` adds the same tables after the simulation-backed joint repair
+(``funart.pipeline.verification.repair``: the predicted joints replaced where a competing
+hypothesis wins on the fused score; the scores ranking them stay the predictor's), so one run
+shows the repair's gain; with both flags the ``_sim`` tables score the repaired joints.
 
 Output (--out, default benchmarks/results/accuracy/<split>_<method>): ``accuracy.json`` (meta:
 command, git commit, machine, date, split fingerprint; per setting the report, notes, timings),
@@ -144,6 +148,25 @@ def _fusion(args):
     return args._fusion_model
 
 
+def repair_joints(res: "SettingResult", item_id: str, preds: list, room=None) -> None:
+    """``funart.pipeline.verification.repair`` on the predicted objects in place (the joints
+    ``funart predict`` / ``funart run`` would keep with repair on), counted into ``res``."""
+    from funart.pipeline.verification import repair
+
+    t0 = time.perf_counter()
+    try:
+        decisions = repair(preds, room)
+    except FunArtError as exc:
+        res.errors.append(f"{item_id}: repair: {exc}")
+        return
+    res.add_time("repair_s", time.perf_counter() - t0)
+    res.repair["judged"] = res.repair.get("judged", 0) + len(decisions)
+    res.repair["repaired"] = res.repair.get("repaired", 0) + sum(d.repaired for d in decisions)
+    for d in decisions:
+        if d.repaired:
+            res.repair.setdefault("changes", []).append(f"{item_id}/{d.object}/{d.part}: {d.why}")
+
+
 def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
     """``funart.pipeline.verify`` on the predicted objects (``ObjectPrediction``s; mask-only parts
     from their O-Voxels, directions resolved): the fused scores are written back in place
@@ -168,10 +191,12 @@ class SettingResult:
     setting: str
     scenes: list[EvalScene] = field(default_factory=list)
     scenes_sim: list[EvalScene] = field(default_factory=list)
+    scenes_repair: list[EvalScene] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     errors: list[str] = field(default_factory=list)
     timings: dict[str, float] = field(default_factory=dict)
     items: list[dict] = field(default_factory=list)
+    repair: dict = field(default_factory=dict)
 
     def add_time(self, key: str, seconds: float) -> None:
         self.timings[key] = self.timings.get(key, 0.0) + seconds
@@ -210,6 +235,9 @@ def run_gt_objects(split: Split, method, args) -> SettingResult:
         res.scenes.append(object_eval_scene(gt, ov, pred, category=item.category, labels=labels))
         res.items.append({"id": item.id, "cells": len(ov), "gt_parts": len(res.scenes[-1].gt_instances), "pred_parts": len(pred.parts),
                           "status": pred.extras.get("prediction", {}).get("status"), "predict_s": t2 - t1})
+        if args.repair:
+            repair_joints(res, item.id, [prediction])
+            res.scenes_repair.append(object_eval_scene(gt, ov, pred, category=item.category, labels=labels))
         if args.rescore_sim:
             try:
                 info = sim_rescore(item.id, [prediction], fusion=_fusion(args))
@@ -286,9 +314,13 @@ def run_reconstructed(split: Split, method, args) -> SettingResult:
                           "pred_parts": sum(len(p.parts) for p in preds), "unobserved_gt": ev.extras.get("unobserved_gt", []),
                           "missed_objects": ev.extras.get("missed_objects", []), "association": ev.extras.get("association", []),
                           "segmenter": recon.map.segmenter})
+        room = fit_room(recon.map.tsdf) if args.repair or args.rescore_sim else None
+        if args.repair:
+            repair_joints(res, item.id, predictions, room)
+            res.scenes_repair.append(_score_scene(split, item, gt_scene, recon_objects, "predictor"))
         if args.rescore_sim:
             try:
-                info = sim_rescore(item.id, predictions, fit_room(recon.map.tsdf), fusion=_fusion(args))
+                info = sim_rescore(item.id, predictions, room, fusion=_fusion(args))
                 res.add_time("sim_s", info["seconds"])
                 res.scenes_sim.append(_score_scene(split, item, gt_scene, recon_objects, "fused"))
             except FunArtError as exc:
@@ -344,6 +376,8 @@ def main(argv: list[str] | None = None) -> int:
     add_predictor_options(ap, device="cpu", min_score=0.0, min_score_help="0 here: the protocol ranks every query")
     ap.add_argument("--min-frames", type=int, default=3, help="reconstructed: instances seen in fewer frames are dropped")
     ap.add_argument("--rescore-sim", action="store_true", help="also score with the fused score after the MuJoCo check")
+    ap.add_argument("--repair", action="store_true",
+                    help="also score the joints after the simulation-backed repair (funart.sim_check.repair; before --rescore-sim)")
     ap.add_argument("--fusion", type=Path, default=None, help="--rescore-sim: fusion coefficients JSON (default: the shipped sim_check/fusion.json)")
     ap.add_argument("--smoke", action="store_true", help="the split's small smoke subset")
     ap.add_argument("--limit", type=int, default=None, help="at most this many items per setting")
@@ -376,10 +410,16 @@ def main(argv: list[str] | None = None) -> int:
         res = run_gt_objects(split, method, args) if setting == "gt-objects" else run_reconstructed(split, method, args)
         res.timings["total_s"] = time.perf_counter() - t0
         entry: dict = {"num_items": len(res.scenes), "notes": res.notes, "errors": res.errors, "timings": res.timings, "items": res.items}
-        for suffix, scenes in (("", res.scenes), ("_sim", res.scenes_sim if args.rescore_sim else [])):
+        if args.repair:
+            entry["repair"] = res.repair
+            line = f"repair: {res.repair.get('repaired', 0)} of {res.repair.get('judged', 0)} predicted joints repaired"
+            md += [line, ""]
+            print(line)
+        labels = {"": "", "_repair": " (joints after the simulation-backed repair)", "_sim": " (fused score after the simulation check)"}
+        for suffix, scenes in (("", res.scenes), ("_repair", res.scenes_repair), ("_sim", res.scenes_sim if args.rescore_sim else [])):
             if not scenes:
                 continue
-            label = setting + (" (fused score after the simulation check)" if suffix else "")
+            label = setting + labels[suffix]
             report = evaluate(scenes, setting=label)
             title = f"{method.name} on {split.label}"
             write_report(report, args.out / f"{setting}{suffix}", title=title)

@@ -49,6 +49,14 @@ _KIND = {"device": {"type": device_name}, "backbone": {"metavar": "SPEC"}, "weig
          "min_score": {"type": fraction, "metavar": "S"}, "resolution": {"type": power_of_two, "metavar": "R"}}
 
 
+def add_repair_option(p: argparse.ArgumentParser) -> None:
+    """--repair / --no-repair: the simulation-backed joint repair of predicted parts (RunConfig.repair)."""
+    p.add_argument("--repair", action=argparse.BooleanOptionalAction, default=config_default("repair"),
+                   help="sweep each predicted part's competing joint hypotheses (each front edge as the hinge, door / flap / lid, "
+                   "drawer along the front normal, both directions) on its O-Voxel cells and keep the one the fused score prefers "
+                   f"(funart.sim_check.repair; default {'on' if config_default('repair') else 'off'})")
+
+
 def add_predictor_options(p: argparse.ArgumentParser, only: tuple[str, ...] = OPTIONS, resolution_help: str = "",
                           min_score_help: str = "", **defaults) -> None:
     """--device --backbone --weights --preset --min-score --resolution (those in ``only``).

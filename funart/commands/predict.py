@@ -20,7 +20,7 @@ import logging
 from pathlib import Path
 
 from funart.cli import command, existing_path
-from funart.cli_options import add_predictor_options, config_default
+from funart.cli_options import add_predictor_options, add_repair_option, config_default
 from funart.errors import InputError, ModelError
 from funart.outputs import add_output
 
@@ -57,6 +57,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
                           min_score_help=f"default {config_default('min_score')}")
     p.add_argument("--decoder-only", action="store_true",
                    help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
+    add_repair_option(p)
     p.add_argument("--quiet", action="store_true", help="no progress bar")
 
 
@@ -117,12 +118,17 @@ def run(args: argparse.Namespace) -> int:
                     graph, preds = predict_map(method, folder, resolution, name="scene")
                 else:
                     graph, preds = predict_scene(method, load_scene(folder), resolution)
+                repaired = ""
+                if args.repair:
+                    from funart.pipeline.verification import repair, repair_line
+
+                    repaired = ", " + repair_line(repair(preds, graph.room))
                 write_prediction(out, graph, preds)
                 n_parts = sum(len(o.parts) for o in graph.objects)
                 n_fies = sum(len(o.all_fies) for o in graph.objects)
                 total, parts = total + len(graph.objects), parts + n_parts
                 shown = out if root is None else args.out / folder.name
-                print(f"{folder} -> {shown}: {len(graph.objects)} objects, {n_parts} movable parts, {n_fies} FIEs")
+                print(f"{folder} -> {shown}: {len(graph.objects)} objects, {n_parts} movable parts, {n_fies} FIEs{repaired}")
                 advance(folder.name)
     log.info("predicted %d objects", total)
     return 0

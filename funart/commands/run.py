@@ -8,7 +8,7 @@ from pathlib import Path
 
 from funart import exit_codes
 from funart.cli import command, existing_path
-from funart.cli_options import add_predictor_options, config_default
+from funart.cli_options import add_predictor_options, add_repair_option, config_default
 from funart.commands.capture import add_segmenter_option
 from funart.commands.sequence_options import add_sequence_options, sequence_fields
 from funart.outputs import add_output
@@ -24,6 +24,7 @@ def _add_run_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--decoder-only", action="store_true",
                    help="use the learned decoder's parts alone (default: merged with the geometric rules' parts, funart.model.ensemble)")
     p.add_argument("--no-sim", action="store_true", help="skip the MuJoCo joint sweeps")
+    add_repair_option(p)
     p.add_argument("--cache", default=None, help="stage cache folder (default: OUT_DIR.cache)")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
@@ -34,6 +35,7 @@ def _config(args: argparse.Namespace):
     return RunConfig(
         device=args.device, backbone=args.backbone, weights=args.weights, preset=args.preset, resolution=args.resolution,
         voxel_size_m=args.voxel_size, segmenter=args.segmenter, min_frames_seen=args.min_frames, min_score=args.min_score, sim=not args.no_sim,
+        repair=args.repair,
         decoder_only=args.decoder_only, cache_dir=args.cache, progress=not args.quiet,
         **sequence_fields(args), force=getattr(args, "force", False),
     )

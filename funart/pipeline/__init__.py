@@ -23,7 +23,7 @@ _EXPORTS = {
     "DecoderMethod": "methods", "RulesMethod": "methods", "Method": "methods",
     "ObjectPrediction": "predict", "predict_instances": "predict", "predict_map": "predict", "predict_scene": "predict",
     "predict_object": "predict", "predict_ovoxel": "predict", "world_aligned_frame": "predict",
-    "Verification": "verification", "verify": "verification", "attach_meshes": "verification", "voxels_of": "verification",
+    "Verification": "verification", "verify": "verification", "attach_meshes": "verification", "repair": "verification", "voxels_of": "verification",
     "RunResult": "run", "StageRecord": "run", "run_pipeline": "run", "print_summary": "run",
 }
 

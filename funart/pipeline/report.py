@@ -132,6 +132,7 @@ def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, no
                     "gt_name": obj.extras.get("gt_name"),
                     "frames_seen": obj.extras.get("frames_seen"),
                     "num_voxels": obj.extras.get("num_voxels"),
+                    "repair": obj.extras.get("repair"),
                     "parts": [_part_row(p) for p in obj.parts],
                     "base_fies": [{"name": f.name, "label": f.label} for f in obj.base_fies],
                     "fie_joints": [_fie_row(p.name if p is not None else "base", f) for p, f in obj.jointed_fies],
@@ -152,6 +153,9 @@ def build_report(seq_dir: Path, cfg, records: list, scene: SceneGraph | None, no
         "num_movable_parts": sum(len(o["parts"]) for o in objects),
         "objects": objects,
         "notes": notes,
+        "repair": {"enabled": bool(getattr(cfg, "repair", False)),
+                   "judged": sum((o["repair"] or {}).get("judged", 0) for o in objects),
+                   "repaired": sum((o["repair"] or {}).get("repaired", 0) for o in objects)},
     }
     for obj in objects:
         for row in [*obj["parts"], *obj["fie_joints"]]:

@@ -117,6 +117,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
     """Run every stage on a sequence folder; the output folder is written atomically."""
     from funart.pipeline.reconstruction import build_map, extract_instances, fit_room
     from funart.pipeline.report import build_report, report_html, write_previews
+    from funart.pipeline.verification import repair, repair_line
 
     seq_dir, out_dir = Path(seq_dir), Path(out_dir)
     cache = Path(config.cache_dir) if config.cache_dir else out_dir.with_name(out_dir.name + ".cache")
@@ -145,16 +146,18 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                 if recon.ovoxels:
                     extractor.extract_batch(recon.ovoxels)  # into the disk cache, batched
                 rec.detail = f"{extractor.backbone.kind} backbone on {extractor.backbone.device}"
+            room = fit_room(mapped.tsdf)
+            if room is None:
+                notes.append("no room box could be fitted to the background: sweeps check objects against each other only")
             with stages.run("predict") as rec:
                 preds = _predict(_method(config, extractor), recon)
                 predicted = [p.obj for p in preds]
                 n_parts = sum(len(p.parts) for p in predicted)
                 rec.detail = f"{n_parts} movable parts, {sum(len(p.all_fies) for p in predicted)} FIEs"
+                if config.repair:
+                    rec.detail += "; " + repair_line(repair(preds, room))
                 if recon.instances and n_parts == 0:
                     notes.append("no articulated parts were predicted in this scene")
-            room = fit_room(mapped.tsdf)
-            if room is None:
-                notes.append("no room box could be fitted to the background: sweeps check objects against each other only")
             scene = SceneGraph(sanitize_name(seq_dir.resolve().name), predicted, room=room, source={"sequence": str(seq_dir), "pipeline": "funart run"})
             collision = None
             with stages.run("export") as rec:
@@ -246,6 +249,8 @@ def print_summary(result: RunResult, echo: Callable[[str], None] = print) -> Non
     for r in result.stages:
         echo(f"  {r.name:9s} {r.status:8s} {r.seconds:7.2f} s  {r.detail}")
     echo(f"result: {headline(result.report['verdict'])}")
+    rep = result.report.get("repair", {})
+    echo(f"repair: {rep.get('repaired', 0)} of {rep.get('judged', 0)} predicted joints repaired" if rep.get("enabled") else "repair: off (--repair)")
     if "scorecard" in result.report:
         from funart.pipeline.scorecard import scorecard_line
 

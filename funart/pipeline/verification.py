@@ -100,3 +100,30 @@ def verify(
     report.timings.update(build, **timings)
     changes = store(scene, report, fusion, clip_ranges=clip_ranges, score_ground_truth=score_ground_truth) if write_back else []
     return Verification(report, collision, sim, changes)
+
+
+def repair(predictions, room=None, *, fusion=None, config=None, check=None) -> list:
+    """Simulation-backed joint repair (``funart.sim_check.repair``) of the predicted objects
+    (``ObjectPrediction``s with O-Voxels) in place, swept on their cells in one scene (``room``:
+    its room box, if known). Returns the ``RepairDecision`` of every judged part; each object's
+    ``extras["repair"]`` counts its repaired joints."""
+    from funart.sim_check.repair import RepairConfig, repair_object
+    from funart.sim_check.runner import CheckConfig, build_world
+
+    movers = [p for p in predictions if p.ovoxel is not None and any(q.scores is not None for q in p.obj.parts)]
+    if not movers:
+        return []
+    scene = SceneGraph("repair", [p.obj for p in movers], room=room)
+    check = check or CheckConfig(resolve_direction=True, engine="cells")
+    world, _ = build_world(scene, None, check, voxels=voxels_of(movers))
+    decisions = []
+    for p in movers:
+        found = repair_object(world, p.obj, check, fusion, config or RepairConfig())
+        p.obj.extras = {**p.obj.extras, "repair": {"judged": len(found), "repaired": sum(d.repaired for d in found)}}
+        decisions += found
+    return decisions
+
+
+def repair_line(decisions: list) -> str:
+    """'K of N predicted joints repaired' for a CLI summary."""
+    return f"{sum(d.repaired for d in decisions)} of {len(decisions)} predicted joints repaired"
