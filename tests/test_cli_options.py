@@ -74,3 +74,14 @@ def test_sequence_options_defaults_are_sequence_options_own():
         assert sequence_fields(_sub(name).parse_args(argv)) == expected, name
     given = sequence_fields(_sub("run").parse_args([".", "--out", "o", "--up=-y", "--max-time-diff", "0.05"]))
     assert (given["up"], given["max_time_diff_s"]) == ("-y", 0.05)
+
+
+def test_repair_flag_follows_run_config_on_run_demo_and_predict():
+    from funart.commands.run import _config
+
+    for name, pos in (("run", [".", "--out", "o"]), ("demo", []), ("predict", [".", "--out", "o"])):
+        assert _sub(name).parse_args(pos).repair is RunConfig.repair
+        assert _sub(name).parse_args([*pos, "--repair"]).repair is True
+        assert _sub(name).parse_args([*pos, "--no-repair"]).repair is False
+    assert _config(_sub("run").parse_args([".", "--out", "o", "--no-repair"])).repair is False
+    assert _config(_sub("run").parse_args([".", "--out", "o", "--repair"])).repair is True

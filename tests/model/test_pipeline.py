@@ -174,6 +174,33 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_predict_repair_flag(cabinet, tmp_path, capsys):
+    """--repair sweeps each predicted joint's alternatives and records the decision on the part;
+    --no-repair leaves the predicted joints as the predictor gave them."""
+    scene_dir = tmp_path / "cab"
+    save_scene(single_object_scene(cabinet, "cab_scene"), scene_dir)
+    torch.manual_seed(0)
+    weights = save_weights(FunArtPredictor(get_preset("tiny")), tmp_path / "tiny.safetensors")
+    _write_backbone(tmp_path / "bb")
+    common = [str(scene_dir), "--weights", str(weights), "--preset", "tiny", "--backbone", str(tmp_path / "bb"), "--resolution", "32",
+              "--device", "cpu", "--min-score", "0", "--quiet"]
+    capsys.readouterr()
+    assert main(["predict", *common, "--out", str(tmp_path / "off"), "--no-repair"]) == 0
+    assert "repaired" not in capsys.readouterr().out
+    off = load_scene(tmp_path / "off").objects[0]
+    assert off.parts and not any("repair" in p.extras for p in off.parts) and "repair" not in off.extras
+    assert main(["predict", *common, "--out", str(tmp_path / "on"), "--repair"]) == 0
+    assert "predicted joints repaired" in capsys.readouterr().out
+    on = load_scene(tmp_path / "on").objects[0]
+    judged = [p for p in on.parts if "repair" in p.extras]
+    assert judged and on.extras["repair"]["judged"] == len(judged)
+    assert on.extras["repair"]["repaired"] == sum(p.extras["repair"]["repaired"] for p in judged)
+    for p in judged:  # a part keeps its mask; only a repaired joint differs from the unrepaired prediction
+        before = off.part(p.name)
+        assert p.grounding.mask.tolist() == before.grounding.mask.tolist()
+        assert (p.joint == before.joint) or p.extras["repair"]["repaired"]
+
+
 def test_predict_command_errors(cabinet, tmp_path, capsys):
     scene_dir = tmp_path / "cab"
     save_scene(single_object_scene(cabinet), scene_dir)
