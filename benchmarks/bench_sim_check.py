@@ -17,6 +17,9 @@ Cases:
   GT objects, swept as ``funart run`` sweeps them (cells, directions resolved) and labelled
   true / false positive by the evaluator: TP / FP AUC of the simulation confidence, the share
   of true positives flagged blocked or penetrating, sweep seconds per joint.
+- ``repair_ap50_origin_axis_gain`` (``--repair R``): AP50 +origin+axis of the same predictor on the
+  PartNet-Mobility GT objects at O-Voxel resolution R after minus before the simulation-backed
+  joint repair (``funart.sim_check.repair``), with AP50 before / after and the repaired count.
 - ``sample_mujoco`` / ``sample_fcl``: seconds per sample of the same sweep values with
   mj_kinematics + mj_collision (contacts within the probe) vs trimesh's CollisionManager
   (python-fcl) in_collision + min_distance over the same convex hulls; their ratio.
@@ -282,6 +285,38 @@ def run_predictions(objects, resolution: int):
     return cases
 
 
+def repair_gain(objects, resolution: int) -> dict:
+    """AP50 +origin+axis (standard) and AP50 of the shipped predictor (merged with the rules, min
+    score 0) on GT objects at O-Voxel ``resolution``, without and with the simulation-backed
+    repair (``funart.pipeline.verification.repair``), scored as ``accuracy.py --repair`` does."""
+    from funart.eval.report import evaluate
+    from funart.eval.convert import gt_object_ovoxel, object_eval_scene
+    from funart.ovoxel import transfer_labels
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_ovoxel
+    from funart.pipeline.verification import repair
+
+    method = DecoderMethod.load(None, "native", None, "cpu", min_score=0.0)
+    before, after, decisions, t_repair = [], [], [], 0.0
+    for gt in objects:
+        ov = gt_object_ovoxel(gt, resolution)
+        labels = transfer_labels(ov, gt, 2 * ov.voxel_size_m)
+        prediction = predict_ovoxel(method, ov, gt.name, gt.category, gt.T_world_obj, surface="mesh", gt=gt)
+        before.append(object_eval_scene(gt, ov, prediction.obj, labels=labels))
+        t0 = time.perf_counter()
+        decisions += repair([prediction])
+        t_repair += time.perf_counter() - t0
+        after.append(object_eval_scene(gt, ov, prediction.obj, labels=labels))
+
+    def ap(scenes) -> tuple[float, float]:
+        r = evaluate(scenes, setting="gt-objects").to_dict()
+        return r["articulation"]["AP50 +origin+axis (standard)"]["mean"], r["segmentation"]["mean"]["AP50"]
+
+    (oa0, ap0), (oa1, ap1) = ap(before), ap(after)
+    return {"ap50_oa_before": oa0, "ap50_oa_after": oa1, "ap50_before": ap0, "ap50_after": ap1, "judged": len(decisions),
+            "repaired": sum(d.repaired for d in decisions), "repair_s_per_joint": t_repair / max(len(decisions), 1)}
+
+
 def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dict:
     from funart.export.collision import decompose_scene
     from funart.procgen import generate_scene
@@ -328,6 +363,9 @@ def main(argv=None) -> int:
     p.add_argument("--predictions", type=int, default=None, metavar="R",
                    help="also the shipped predictor's joints on the --partnet objects at O-Voxel resolution R (min score 0, "
                         "as the accuracy benchmark): TP / FP AUC of the simulation confidence, TPs flagged blocked or penetrating")
+    p.add_argument("--repair", type=int, default=None, metavar="R",
+                   help="also the simulation-backed repair's AP50 +origin+axis gain on the PartNet-Mobility GT objects at O-Voxel resolution R "
+                   "(accuracy.py's pm-val GT setting uses 128)")
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
     p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sim_check.json")
@@ -352,6 +390,7 @@ def main(argv=None) -> int:
     pm_objects = partnet_objects([] if args.smoke else args.partnet)
     pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0, cells) if pm_objects else ([], [], [])
     pred_cases = run_predictions(pm_objects, args.predictions) if args.predictions and pm_objects else []
+    gain = repair_gain(pm_objects, args.repair) if args.repair and pm_objects else None
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
     params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig()", "probe_m": config.sweep.probe_m,
@@ -377,6 +416,9 @@ def main(argv=None) -> int:
         value = r.pop("value")
         rec(name, {"objects": len(pm_objects), "resolution": args.predictions, "setting": "gt-objects", "min_score": 0.0},
             median=value, p90=r.pop("p90", value), **r)
+    if gain is not None:
+        rec("repair_ap50_origin_axis_gain", {"objects": len(pm_objects), "resolution": args.repair, "setting": "gt-objects", "min_score": 0.0},
+            median=gain["ap50_oa_after"] - gain["ap50_oa_before"], p90=None, **gain)
     gt = [c for c in cases + pm_cases if c.variant == "gt"]
     s = stats(c.seconds for c in gt)
     rec("sweep_joint_s", {"joints": len(gt)}, median=s["median"], p90=s["p90"], mean=s.get("mean"))
