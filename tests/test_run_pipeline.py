@@ -66,9 +66,22 @@ def test_run_end_to_end_writes_every_output(setup):
     for part in obj.parts:  # the sweep resolved and scored every predicted joint
         assert part.scores.simulation is not None and part.scores.fused is not None
         assert part.mesh is not None  # voxel surface, for the viewer
-    # a second run resumes from the cached map
-    again = run_pipeline(root / "seq", root / "out", cfg)
+    assert report["repair"] == {"enabled": False, "judged": 0, "repaired": 0}
+    # a second run resumes from the cached map; with --repair its report counts the repaired joints
+    import dataclasses
+
+    from funart.pipeline import print_summary
+
+    again = run_pipeline(root / "seq", root / "out", dataclasses.replace(cfg, repair=True))
     assert again.status == "ok" and again.stages[0].status == "cached"
+    rep = again.report["repair"]
+    assert rep["enabled"] and rep["judged"] >= 1 and 0 <= rep["repaired"] <= rep["judged"]
+    assert f"{rep['repaired']} of {rep['judged']} predicted joints repaired" in again.stages[3].detail
+    lines: list[str] = []
+    print_summary(again, lines.append)
+    assert f"repair: {rep['repaired']} of {rep['judged']} predicted joints repaired" in lines
+    parts = load_scene(root / "out").objects[0].parts
+    assert sum("repair" in p.extras for p in parts) == rep["judged"]
 
 
 def test_missing_frame_gives_labelled_partial_report(setup, tmp_path):
