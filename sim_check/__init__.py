@@ -16,7 +16,9 @@ Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the function
   or cells for mask-only objects);
 - ``plan``: ``check_motion`` / ``plan_check`` with obstacles, ``swept_volume`` meshes; ``plan_cli``:
   the motion / obstacle text forms the CLI reads;
-- ``report``: JSON + Markdown summary + pictures; ``calibration``: corruptions, AUC, fusion fit.
+- ``report``: JSON + Markdown summary + pictures; ``calibration``: corruptions, AUC, fusion fit;
+- ``repair``: simulation-backed joint repair: each predicted part's competing joints swept on its
+  cells, the one the fused score prefers kept (``repair_object``).
 """
 
 from funart.sim_check.checks import FLAGS
