@@ -167,6 +167,18 @@ def repair_joints(res: "SettingResult", item_id: str, preds: list, room=None) ->
             res.repair.setdefault("changes", []).append(f"{item_id}/{d.object}/{d.part}: {d.why}")
 
 
+def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene) -> None:
+    """Count the joints the repair made true positives (+origin+axis standard, IoU 0.5) and
+    those it made false positives, with their predictor scores, into ``res.repair``."""
+    from funart.eval.metrics import true_positive_predictions
+
+    crit = "+origin+axis (standard)"
+    tp0, tp1 = true_positive_predictions(before, 0.5, crit), true_positive_predictions(after, 0.5, crit)
+    for key, rows in (("fixed", np.flatnonzero(~tp0 & tp1)), ("broken", np.flatnonzero(tp0 & ~tp1))):
+        res.repair[key] = res.repair.get(key, 0) + len(rows)
+        res.repair.setdefault(f"{key}_scores", []).extend(round(float(before.pred_scores[k]), 3) for k in rows)
+
+
 def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
     """``funart.pipeline.verify`` on the predicted objects (``ObjectPrediction``s; mask-only parts
     from their O-Voxels, directions resolved): the fused scores are written back in place
@@ -238,6 +250,7 @@ def run_gt_objects(split: Split, method, args) -> SettingResult:
         if args.repair:
             repair_joints(res, item.id, [prediction])
             res.scenes_repair.append(object_eval_scene(gt, ov, pred, category=item.category, labels=labels))
+            repair_tally(res, res.scenes[-1], res.scenes_repair[-1])
         if args.rescore_sim:
             try:
                 info = sim_rescore(item.id, [prediction], fusion=_fusion(args))
@@ -318,6 +331,7 @@ def run_reconstructed(split: Split, method, args) -> SettingResult:
         if args.repair:
             repair_joints(res, item.id, predictions, room)
             res.scenes_repair.append(_score_scene(split, item, gt_scene, recon_objects, "predictor"))
+            repair_tally(res, ev, res.scenes_repair[-1])
         if args.rescore_sim:
             try:
                 info = sim_rescore(item.id, predictions, room, fusion=_fusion(args))
@@ -412,7 +426,8 @@ def main(argv: list[str] | None = None) -> int:
         entry: dict = {"num_items": len(res.scenes), "notes": res.notes, "errors": res.errors, "timings": res.timings, "items": res.items}
         if args.repair:
             entry["repair"] = res.repair
-            line = f"repair: {res.repair.get('repaired', 0)} of {res.repair.get('judged', 0)} predicted joints repaired"
+            line = (f"repair: {res.repair.get('repaired', 0)} of {res.repair.get('judged', 0)} predicted joints repaired; "
+                    f"{res.repair.get('fixed', 0)} became true positives (+origin+axis, IoU 0.5), {res.repair.get('broken', 0)} stopped being ones")
             md += [line, ""]
             print(line)
         labels = {"": "", "_repair": " (joints after the simulation-backed repair)", "_sim": " (fused score after the simulation check)"}
