@@ -167,9 +167,11 @@ def repair_joints(res: "SettingResult", item_id: str, preds: list, room=None) ->
             res.repair.setdefault("changes", []).append(f"{item_id}/{d.object}/{d.part}: {d.why}")
 
 
-def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene) -> None:
-    """Count the joints the repair made true positives (+origin+axis standard, IoU 0.5) and
-    those it made false positives, with their predictor scores, into ``res.repair``."""
+def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene, objects: list) -> None:
+    """Count into ``res.repair`` the joints the repair made true positives (+origin+axis
+    standard, IoU 0.5) and those it made false positives (with their predictor scores), and of
+    the true positives before the repair, how many had an alternative that the simulation
+    scored at least as high as the right joint (``objects``: the predicted objects, repaired)."""
     from funart.eval.metrics import true_positive_predictions
 
     crit = "+origin+axis (standard)"
@@ -177,6 +179,17 @@ def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene) -> N
     for key, rows in (("fixed", np.flatnonzero(~tp0 & tp1)), ("broken", np.flatnonzero(tp0 & ~tp1))):
         res.repair[key] = res.repair.get(key, 0) + len(rows)
         res.repair.setdefault(f"{key}_scores", []).extend(round(float(before.pred_scores[k]), 3) for k in rows)
+    by_name = {o.name: o for o in objects}
+    for k in np.flatnonzero(tp0):
+        obj_name, _, part_name = before.extras["pred_names"][k].partition("/")
+        record = by_name[obj_name].part(part_name).extras.get("repair") if obj_name in by_name else None
+        if record is None:
+            continue
+        right = record["hypotheses"][0]["confidence"]
+        alternatives = [h["confidence"] for h in record["hypotheses"][1:] if h["confidence"] is not None]
+        res.repair["tp_judged"] = res.repair.get("tp_judged", 0) + 1
+        if right is not None and alternatives and max(alternatives) >= right:
+            res.repair["tp_alternative_as_high"] = res.repair.get("tp_alternative_as_high", 0) + 1
 
 
 def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
@@ -250,7 +263,7 @@ def run_gt_objects(split: Split, method, args) -> SettingResult:
         if args.repair:
             repair_joints(res, item.id, [prediction])
             res.scenes_repair.append(object_eval_scene(gt, ov, pred, category=item.category, labels=labels))
-            repair_tally(res, res.scenes[-1], res.scenes_repair[-1])
+            repair_tally(res, res.scenes[-1], res.scenes_repair[-1], [pred])
         if args.rescore_sim:
             try:
                 info = sim_rescore(item.id, [prediction], fusion=_fusion(args))
@@ -331,7 +344,7 @@ def run_reconstructed(split: Split, method, args) -> SettingResult:
         if args.repair:
             repair_joints(res, item.id, predictions, room)
             res.scenes_repair.append(_score_scene(split, item, gt_scene, recon_objects, "predictor"))
-            repair_tally(res, ev, res.scenes_repair[-1])
+            repair_tally(res, ev, res.scenes_repair[-1], preds)
         if args.rescore_sim:
             try:
                 info = sim_rescore(item.id, predictions, room, fusion=_fusion(args))
@@ -427,7 +440,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.repair:
             entry["repair"] = res.repair
             line = (f"repair: {res.repair.get('repaired', 0)} of {res.repair.get('judged', 0)} predicted joints repaired; "
-                    f"{res.repair.get('fixed', 0)} became true positives (+origin+axis, IoU 0.5), {res.repair.get('broken', 0)} stopped being ones")
+                    f"{res.repair.get('fixed', 0)} became true positives (+origin+axis, IoU 0.5), {res.repair.get('broken', 0)} stopped being ones; "
+                    f"{res.repair.get('tp_alternative_as_high', 0)} of {res.repair.get('tp_judged', 0)} true positives had an alternative "
+                    "the simulation scored as high")
             md += [line, ""]
             print(line)
         labels = {"": "", "_repair": " (joints after the simulation-backed repair)", "_sim": " (fused score after the simulation check)"}
