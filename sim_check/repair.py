@@ -18,7 +18,9 @@ confidence, the flags and the motion prior are exactly those of ``funart check``
 run``. The decision is the fused score (``confidence.FusionModel.fuse``): the predicted joint
 is fused with the predictor's score p; the predictor gave no score to the alternatives, so
 they share its doubt, ``min(p, (1 - p) / n_alternatives)`` each. The hypothesis with the
-highest fused score wins; ties keep the predicted joint. Every alternative and why it lost
+highest fused score wins; ties keep the predicted joint, and among tied alternatives the one
+that keeps the predicted label (then its kind of motion) wins, the smallest change the
+simulation cannot tell from the others. Every alternative and why it lost
 (its fused score, confidence and flags) is recorded in ``part.extras["repair"]``.
 
 Only mask-only parts on cells are repaired (the MuJoCo engine sweeps a part's own joint only);
@@ -263,7 +265,10 @@ def decide(obj_name: str, part_name: str, outcomes: list[Outcome], config: Repai
     if base.fused is None:
         return RepairDecision(obj_name, part_name, outcomes, base, f"the predicted joint could not be swept ({base.error}): kept",
                               {o.hypothesis.name: "not decided: the predicted joint could not be swept" for o in outcomes[1:]})
-    best = max(scored, key=lambda o: o.fused)
+    label, kind = base.hypothesis.label, base.hypothesis.joint.kind
+    # equal fused scores: the simulation cannot tell them apart, so the smallest change wins
+    # (the predicted label kept, then its kind of motion, then the order of ``hypotheses``)
+    best = max(scored, key=lambda o: (o.fused, o.hypothesis.label == label, o.hypothesis.joint.kind == kind))
     chosen = best if best is not base and best.fused > base.fused + config.min_gain else base
     lost: dict[str, str] = {}
     for o in outcomes:

@@ -120,6 +120,9 @@ def test_decide_keeps_the_prediction_on_ties_and_bad_input():
     better = Outcome(Hypothesis("flap_edge_a0", j, "flap"), 0.1, 1.0, 0.85)
     assert decide("o", "p", [base, better]).repaired
     assert not decide("o", "p", [base, better], RepairConfig(min_gain=0.1)).repaired
+    # tied alternatives: the one keeping the predicted label wins, whatever the order
+    door = Outcome(Hypothesis("door_edge_b1", j, "door"), 0.1, 1.0, 0.85)
+    assert decide("o", "p", [base, better, door]).chosen is door
     with pytest.raises(SimCheckError, match="first outcome must be the predicted joint"):
         decide("o", "p", [alt, base])
     with pytest.raises(SimCheckError, match="min_gain"):
