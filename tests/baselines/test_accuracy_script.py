@@ -66,6 +66,19 @@ def test_geometric_baseline_on_the_smoke_objects(tmp_path, capsys):
     capsys.readouterr()
 
 
+def test_repair_tables_on_the_smoke_objects(tmp_path, capsys):
+    """--repair scores the same predictions again after the simulation-backed joint repair."""
+    acc = _accuracy_module()
+    assert acc.main(["--split", "funart-synth-val", "--smoke", "--setting", "gt-objects", "--method", "geometric", "--resolution", "64",
+                     "--repair", "--out", str(tmp_path), "--quiet"]) == 0
+    entry = json.loads((tmp_path / "accuracy.json").read_text())["settings"]["gt-objects"]
+    rep = entry["repair"]
+    assert rep["judged"] > 0 and 0 <= rep["repaired"] <= rep["judged"]
+    assert rep["fixed"] >= 0 and rep["broken"] >= 0 and rep["tp_judged"] >= rep.get("tp_alternative_as_high", 0)
+    assert "report_repair" in entry and (tmp_path / "gt-objects_repair.json").is_file()
+    assert f"repair: {rep['repaired']} of {rep['judged']} predicted joints repaired" in capsys.readouterr().out
+
+
 def test_decoder_merged_with_the_rules_on_the_smoke_objects(tmp_path, capsys):
     pytest.importorskip("funart.backbone")
     from funart.errors import InputError
