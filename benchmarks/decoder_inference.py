@@ -1,0 +1,63 @@
+"""``benchmarks/accuracy.py`` for the decoder alone with other inference settings.
+
+    .venv/bin/python benchmarks/decoder_inference.py --inference none_class=rank -- \
+        --split pm-val --method funart --setting gt-objects --resolution 64 --quiet --cache CACHE
+
+Everything after ``--`` is accuracy.py's own arguments (``--method funart`` only: the decoder
+alone). Each ``--inference FIELD=VALUE`` sets a ``funart.model.decoding.InferenceConfig`` field
+over accuracy.py's (``min_score`` 0 unless given); values are read as Python literals (``None``,
+numbers) or else taken as strings. The weights, backbone and feature cache are accuracy.py's.
+"""
+
+from __future__ import annotations
+
+import argparse
+import ast
+import dataclasses
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import accuracy  # noqa: E402
+
+from funart.errors import InputError  # noqa: E402
+
+
+def inference_config(items: list[str]):
+    from funart.model.decoding import InferenceConfig
+
+    fields = {f.name for f in dataclasses.fields(InferenceConfig)}
+    values: dict = {"min_score": 0.0}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in fields:
+            raise InputError(f"--inference {item!r}: expected FIELD=VALUE with FIELD one of {sorted(fields)}")
+        try:
+            values[name] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            values[name] = text
+    return InferenceConfig(**values)
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    ours, rest = (argv[: argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, [])
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--inference", action="append", default=[], metavar="FIELD=VALUE")
+    config = inference_config(ap.parse_args(ours).inference)
+    if "funart" not in rest or "--method" not in rest or rest[rest.index("--method") + 1] != "funart":
+        raise InputError("decoder_inference.py: pass --method funart to accuracy.py (after --): these settings are the decoder's alone")
+
+    def make_method(args):
+        from funart.pipeline.methods import DecoderMethod
+
+        return DecoderMethod.load(args.weights, args.backbone, args.preset, args.device, decoder_only=True,
+                                  cache_dir=args.cache / "features", inference=config)
+
+    accuracy.make_method = make_method
+    print(f"InferenceConfig: {config}")
+    return accuracy.main(rest)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
