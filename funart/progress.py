@@ -1,4 +1,10 @@
-"""The one progress-bar helper of FunArt: a rich bar on a terminal, silent otherwise (CI, pipes)."""
+"""The one progress-bar helper of FunArt: a rich bar on a terminal, silent otherwise (CI, pipes).
+
+Every long step reports through ``progress_bar``: capture and integration per frame
+(``sequence_progress``), CoACD per body, sweeps per joint, prediction per object, training per
+optimiser step. Library functions take ``progress: bool`` (or a ``Tick`` callback) and the
+commands pass ``not args.quiet``; off a terminal the bar is never drawn.
+"""
 
 from __future__ import annotations
 
@@ -6,26 +12,51 @@ import contextlib
 import sys
 from collections.abc import Callable, Iterator
 
+Tick = Callable[[str], None]
+"""``advance(description)``: one step done, ``description`` says which (an object, a frame, an epoch)."""
+
+
+def stream():
+    """Where progress is drawn: stderr (tests put a terminal there)."""
+    return sys.stderr
+
+
+def on_terminal() -> bool:
+    """Whether progress can be drawn: stderr is a terminal."""
+    return stream().isatty()
+
+
+def _no_tick(_desc: str) -> None:
+    return None
+
 
 @contextlib.contextmanager
-def progress_bar(total: int, label: str, enabled: bool = True) -> Iterator[Callable[[str], None]]:
-    """Yield ``advance(description)``; draws a bar only when ``enabled`` and stderr is a TTY."""
-    if not enabled or total == 0 or not sys.stderr.isatty():
-        yield lambda _desc: None
+def progress_bar(total: int, label: str, enabled: bool = True, completed: int = 0) -> Iterator[Tick]:
+    """Yield ``advance(description)``; draws a bar only when ``enabled`` and stderr is a TTY.
+
+    completed: steps already done before this call (a resumed training run starts its bar there).
+    """
+    if not enabled or total <= completed or not on_terminal():
+        yield _no_tick
         return
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
     with Progress(
         TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),
-        console=Console(stderr=True), transient=False,
+        console=Console(file=stream()), transient=False,
     ) as bar:
-        task = bar.add_task("", total=total)
+        task = bar.add_task("", total=total, completed=completed)
 
         def advance(desc: str) -> None:
             bar.update(task, advance=1, description=desc)
 
         yield advance
+
+
+def ticks(progress: Tick | None) -> Tick:
+    """``progress`` itself, or a callback that does nothing (library functions' default)."""
+    return progress if progress is not None else _no_tick
 
 
 @contextlib.contextmanager

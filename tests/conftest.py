@@ -36,3 +36,33 @@ def partnet_extra_dir() -> Path:
     if not (PARTNET_EXTRA_DIR / "INDEX.tsv").is_file():
         pytest.skip(f"shared PartNet-Mobility extra data not found at {PARTNET_EXTRA_DIR}")
     return PARTNET_EXTRA_DIR
+
+
+class _Terminal:
+    """stderr as a terminal: what a progress bar draws, kept (``text()``)."""
+
+    def __init__(self):
+        import io
+
+        self._buf = io.StringIO()
+
+    def isatty(self) -> bool:
+        return True
+
+    def write(self, text: str) -> int:
+        return self._buf.write(text)
+
+    def flush(self) -> None:
+        pass
+
+    def text(self) -> str:
+        return self._buf.getvalue()
+
+
+@pytest.fixture
+def terminal(monkeypatch) -> _Terminal:
+    """Progress drawn on a terminal for the test (bars draw only on one; pytest's capture
+    replaces sys.stderr itself, so the bars' stream is replaced, ``funart.progress.stream``)."""
+    term = _Terminal()
+    monkeypatch.setattr("funart.progress.stream", lambda: term)
+    return term

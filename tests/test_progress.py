@@ -31,3 +31,49 @@ def test_sequence_progress_counts_frames_and_keeps_them(monkeypatch):
     with sequence_progress(seq, "capture", enabled=False) as counted:
         assert len(list(counted)) == 3
     assert quiet.getvalue() == ""
+
+
+def _funart(argv: list[str], tty: bool) -> str:
+    """stderr (and stdout) of ``funart argv`` run in a pseudo-terminal (``tty``) or through pipes."""
+    import os
+    import subprocess
+    import sys
+
+    cmd = [sys.executable, "-c", "import sys; from funart.cli import main; sys.exit(main())", *argv]
+    env = {**os.environ, "COLUMNS": "120", "OMP_NUM_THREADS": "1"}
+    if not tty:
+        done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=600)
+        assert done.returncode == 0, done.stderr
+        return done.stdout + done.stderr
+    import pty
+
+    master, slave = pty.openpty()
+    proc = subprocess.Popen(cmd, stdin=slave, stdout=slave, stderr=slave, env=env, close_fds=True)
+    os.close(slave)
+    chunks = []
+    while True:
+        try:
+            data = os.read(master, 65536)
+        except OSError:  # EIO: the child closed the terminal
+            break
+        if not data:
+            break
+        chunks.append(data)
+    os.close(master)
+    assert proc.wait(timeout=600) == 0, b"".join(chunks)
+    return b"".join(chunks).decode("utf-8", "replace")
+
+
+def test_a_terminal_gets_progress_a_pipe_or_quiet_gets_none(tmp_path):
+    """``funart capture`` in a real pseudo-terminal draws its per-frame bar; through pipes, or with
+    --quiet on the terminal, neither a bar nor an info line is printed."""
+    from funart.scene import save_scene
+
+    save_scene(SceneGraph("s", [generate_object("nightstand", 0, name="ns")], room=Room(2.5, 2.5)), tmp_path / "scene")
+    argv = ["capture", str(tmp_path / "scene"), "--frames", "3", "--width", "24", "--height", "16", "--out"]
+    shown = _funart([*argv, str(tmp_path / "a")], tty=True)
+    assert "capture" in shown and "3/3" in shown and "━" in shown
+    piped = _funart([*argv, str(tmp_path / "b")], tty=False)
+    assert "━" not in piped and "3/3" not in piped and "INFO" in piped  # info lines stay off a terminal
+    quiet = _funart([*argv, str(tmp_path / "c"), "--quiet"], tty=True)
+    assert "━" not in quiet and "INFO" not in quiet and "wrote 3 frames" in quiet  # the result line stays

@@ -64,6 +64,7 @@ from funart.backbone.sparse import SparseVoxelTensor
 from funart.backbone.vae_checkpoint import export_model, load_checkpoint, load_model_weights, save_checkpoint
 from funart.backbone.vae_curves import plot_curves, read_rows, write_rows
 from funart.errors import ConfigError, FunArtError, InputError
+from funart.progress import progress_bar
 
 log = logging.getLogger(__name__)
 
@@ -311,6 +312,7 @@ def train(
     max_steps_this_run: int | None = None,
     eval_ovoxels: Sequence[Any] | None = None,
     follow_data: bool = True,
+    progress: bool = False,
 ) -> TrainResult:
     """Train (or resume) the native SC-VAE.
 
@@ -319,7 +321,8 @@ def train(
     time, on SIGTERM / SIGINT, or after ``max_steps_this_run`` steps in this call, checkpointing
     before it returns. eval_ovoxels: the held-out subset of ``eval/curves.json`` (default: a data
     folder's first eval items of each group). follow_data: re-read a folder's manifest at each
-    checkpoint (new segment when it changed).
+    checkpoint (new segment when it changed). progress: a bar over the optimiser steps (on a
+    terminal only, ``funart.progress``).
     """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -341,7 +344,7 @@ def train(
         if threading.current_thread() is threading.main_thread():
             for sig in (signal.SIGTERM, signal.SIGINT):
                 old_handlers[sig] = signal.signal(sig, on_signal)
-        return _Trainer(cfg, td, out, eval_ovoxels, follow_data, stop).run(resume, max_steps_this_run)
+        return _Trainer(cfg, td, out, eval_ovoxels, follow_data, stop).run(resume, max_steps_this_run, progress)
     finally:
         for sig, h in old_handlers.items():
             signal.signal(sig, h)
@@ -393,7 +396,7 @@ class _Trainer:
             self.history.append({"step": self.step, "changed": changes})
         log.info("resumed from %s at step %d (%.0f s)", self.ckpt, self.step, self.elapsed)
 
-    def run(self, resume: bool, max_steps_this_run: int | None) -> TrainResult:
+    def run(self, resume: bool, max_steps_this_run: int | None, progress: bool = False) -> TrainResult:
         cfg = self.cfg
         self.t_run = time.perf_counter()
         if resume and (self.ckpt / "state.json").is_file():
@@ -404,30 +407,32 @@ class _Trainer:
         start_step, stopped, last_loss = self.step, False, None
         self.encoder.train()
         self.decoder.train()
-        while self.step < cfg.steps:
-            out_of_time = cfg.max_minutes is not None and self.elapsed_now() > 60 * cfg.max_minutes
-            if out_of_time or self.stop["flag"] or (max_steps_this_run is not None and self.step - start_step >= max_steps_this_run):
-                stopped = True
-                break
-            row = self._one_step()
-            last_loss = row["loss"]
-            self.step += 1
-            if self.step % cfg.log_every == 0 or self.step == cfg.steps:
-                rows.append(row)
-                log.info("step %d R%d loss %.4f (v %.4f flag %.4f sub %.4f) %.2fs", self.step, row["resolution"], row["loss"],
-                         row["vertex_l1"], row["flag_bce"], row["subdiv_bce"], row["step_s"])
-            if cfg.eval_every and self.step % cfg.eval_every == 0:
-                if not self.eval_ovoxels and self.data.folder is not None:  # the folder may have grown its eval items
-                    self.eval_ovoxels = _eval_subset(self.data.folder, cfg.resolution)
-                if self.eval_ovoxels:
-                    eval_rows.append(self._eval_row())
-            if self.step % cfg.checkpoint_every == 0:
-                self._checkpoint(rows, eval_rows)
-                if self.follow:
-                    self._follow_data()
-            if cfg.export_every and self.step % cfg.export_every == 0:
-                self._export()
-                plot_curves(rows, self.out / "curves.png", eval_rows)
+        with progress_bar(cfg.steps, "train", enabled=progress, completed=self.step) as advance:
+            while self.step < cfg.steps:
+                out_of_time = cfg.max_minutes is not None and self.elapsed_now() > 60 * cfg.max_minutes
+                if out_of_time or self.stop["flag"] or (max_steps_this_run is not None and self.step - start_step >= max_steps_this_run):
+                    stopped = True
+                    break
+                row = self._one_step()
+                last_loss = row["loss"]
+                self.step += 1
+                advance(f"R{row['resolution']} loss {row['loss']:.4f}")
+                if self.step % cfg.log_every == 0 or self.step == cfg.steps:
+                    rows.append(row)
+                    log.info("step %d R%d loss %.4f (v %.4f flag %.4f sub %.4f) %.2fs", self.step, row["resolution"], row["loss"],
+                             row["vertex_l1"], row["flag_bce"], row["subdiv_bce"], row["step_s"])
+                if cfg.eval_every and self.step % cfg.eval_every == 0:
+                    if not self.eval_ovoxels and self.data.folder is not None:  # the folder may have grown its eval items
+                        self.eval_ovoxels = _eval_subset(self.data.folder, cfg.resolution)
+                    if self.eval_ovoxels:
+                        eval_rows.append(self._eval_row())
+                if self.step % cfg.checkpoint_every == 0:
+                    self._checkpoint(rows, eval_rows)
+                    if self.follow:
+                        self._follow_data()
+                if cfg.export_every and self.step % cfg.export_every == 0:
+                    self._export()
+                    plot_curves(rows, self.out / "curves.png", eval_rows)
         self._checkpoint(rows, eval_rows)
         plot_curves(rows, self.out / "curves.png", eval_rows)
         self._export()

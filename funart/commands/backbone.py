@@ -95,6 +95,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     tr.add_argument("--export-every", type=int, default=500, help="steps between exports of OUT/model (0: at the end only)")
     tr.add_argument("--threads", type=positive_int, default=1, help="torch threads (default 1: the CPU is shared)")
     tr.add_argument("--no-resume", action="store_true", help="start from scratch even if a checkpoint exists")
+    tr.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
 
     ex = sub.add_parser(
         "export", help="export a run's latest checkpoint as a model folder (also while it trains)",
@@ -237,7 +238,7 @@ def _train(args: argparse.Namespace) -> int:
         fine_fraction=args.fine_fraction, checkpoint_every=args.checkpoint_every, eval_every=args.eval_every,
         export_every=args.export_every, max_minutes=args.minutes, threads=args.threads,
     )
-    res = train(cfg, args.data, args.out, resume=not args.no_resume)
+    res = train(cfg, args.data, args.out, resume=not args.no_resume, progress=not args.quiet)
     print(f"{args.out}: {res.steps_done}/{cfg.steps} steps in {res.elapsed_s / 60:.1f} min"
           f"{' (stopped early)' if res.stopped_early else ''}, last loss {res.final_loss}; model in {args.out}/model")
     return 0

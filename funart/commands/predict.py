@@ -103,7 +103,6 @@ def run(args: argparse.Namespace) -> int:
     from funart.pipeline.methods import DecoderMethod
     from funart.pipeline.predict import predict_map, predict_scene
     from funart.prediction_folder import write_prediction
-    from funart.progress import progress_bar
     from funart.scene import load_scene
 
     method = DecoderMethod.load(weights, args.backbone, cfg.name, args.device, args.min_score, decoder_only=args.decoder_only)
@@ -111,24 +110,22 @@ def run(args: argparse.Namespace) -> int:
     with contextlib.ExitStack() as stack:
         # a folder of scenes is one output (one manifest): OUT/<scene>/ inside one atomic folder
         root = stack.enter_context(atomic_output_dir(args.out)) if kind == "folders" else None
-        with progress_bar(len(inputs), "predict", enabled=len(inputs) > 1 and not args.quiet) as advance:
-            for folder in inputs:
-                out = args.out if root is None else root / folder.name
-                if kind == "map":
-                    graph, preds = predict_map(method, folder, resolution, name="scene")
-                else:
-                    graph, preds = predict_scene(method, load_scene(folder), resolution)
-                repaired = ""
-                if args.repair:
-                    from funart.pipeline.verification import repair, repair_line
+        for folder in inputs:  # a progress bar per input, one step per object
+            out = args.out if root is None else root / folder.name
+            if kind == "map":
+                graph, preds = predict_map(method, folder, resolution, name="scene", progress=not args.quiet)
+            else:
+                graph, preds = predict_scene(method, load_scene(folder), resolution, progress=not args.quiet)
+            repaired = ""
+            if args.repair:
+                from funart.pipeline.verification import repair, repair_line
 
-                    repaired = ", " + repair_line(repair(preds, graph.room))
-                write_prediction(out, graph, preds)
-                n_parts = sum(len(o.parts) for o in graph.objects)
-                n_fies = sum(len(o.all_fies) for o in graph.objects)
-                total, parts = total + len(graph.objects), parts + n_parts
-                shown = out if root is None else args.out / folder.name
-                print(f"{folder} -> {shown}: {len(graph.objects)} objects, {n_parts} movable parts, {n_fies} FIEs{repaired}")
-                advance(folder.name)
+                repaired = ", " + repair_line(repair(preds, graph.room))
+            write_prediction(out, graph, preds)
+            n_parts = sum(len(o.parts) for o in graph.objects)
+            n_fies = sum(len(o.all_fies) for o in graph.objects)
+            total, parts = total + len(graph.objects), parts + n_parts
+            shown = out if root is None else args.out / folder.name
+            print(f"{folder} -> {shown}: {len(graph.objects)} objects, {n_parts} movable parts, {n_fies} FIEs{repaired}")
     log.info("predicted %d objects", total)
     return 0

@@ -77,6 +77,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
     g.add_argument("--stage", help="the stage's name (its run folder under the work folder)")
     g.add_argument("--all", action="store_true", help="every stage in order")
     s.add_argument("--init-from", type=Path, default=None, help="warm-start from this checkpoint / weights instead of the stage's init_from")
+    s.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
     s = sub.add_parser("eval", help="the predictor on the recipe's validation splits (GT-object setting)")
     _recipe_options(s)
     add_predictor_options(s, weights=str(Path("assets/predictor/cpu.safetensors")), min_score=0.05, only=("backbone", "weights", "min_score"))
@@ -111,7 +112,8 @@ def _configure(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     import logging
 
-    logging.getLogger().setLevel(logging.INFO)
+    if not getattr(args, "quiet", False):
+        logging.getLogger().setLevel(logging.INFO)
     if args.step == "fusion":
         from funart.train.fusion import run as run_fusion
 
@@ -156,7 +158,7 @@ def run(args: argparse.Namespace) -> int:
         from funart.train.fit import fit_stage
 
         for stage in recipe.stages if args.all else [recipe.stage(args.stage)]:
-            result = fit_stage(recipe, stage.name, work, init_from=args.init_from)
+            result = fit_stage(recipe, stage.name, work, init_from=args.init_from, progress=not args.quiet)
             last = result.history[-1] if result.history else {}
             print(f"{work / stage.name}: epochs {result.start_epoch}..{len(result.history) - 1}, "
                   f"last train {last.get('train_total')}, val {last.get('val_total')}")

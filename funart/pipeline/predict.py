@@ -70,9 +70,16 @@ def predict_object(method, obj: ArticulatedObject, resolution: int) -> ObjectPre
     return predict_ovoxel(method, ov, obj.name, obj.category, obj.T_world_obj, surface="mesh")
 
 
-def predict_scene(method, scene: SceneGraph, resolution: int) -> tuple[SceneGraph, list[ObjectPrediction]]:
-    """Predict every object of a scene graph; the result keeps the scene's name and room."""
-    preds = [predict_object(method, obj, resolution) for obj in scene.objects]
+def predict_scene(method, scene: SceneGraph, resolution: int, progress: bool = False) -> tuple[SceneGraph, list[ObjectPrediction]]:
+    """Predict every object of a scene graph; the result keeps the scene's name and room.
+    progress: a bar with one step per object (on a terminal only, ``funart.progress``)."""
+    from funart.progress import progress_bar
+
+    preds = []
+    with progress_bar(len(scene.objects), f"predict {scene.name}", enabled=progress) as advance:
+        for obj in scene.objects:
+            preds.append(predict_object(method, obj, resolution))
+            advance(obj.name)
     out = SceneGraph(scene.name, [p.obj for p in preds], room=scene.room,
                      source={"predicted_from": "scene_graph", "input_scene": scene.name, **_preset(method)})
     return out, preds
@@ -85,33 +92,40 @@ def world_aligned_frame(points_world: np.ndarray) -> np.ndarray:
 
 
 def predict_instances(method, instances: Sequence, ovoxels: Sequence, names: Sequence[str] | None = None, gt: Sequence | None = None,
-                      errors: list[str] | None = None) -> list[ObjectPrediction]:
+                      errors: list[str] | None = None, progress: bool = False) -> list[ObjectPrediction]:
     """Predict every map instance from its TSDF-route O-Voxel (tau in the world frame).
 
     names: the predicted objects' names (default ``obj<i>``); gt: per instance what the method
     may read as ground truth (oracles only); errors: when a list, a ``FunArtError`` on one
-    instance is recorded there and that object predicted empty, else it is raised.
+    instance is recorded there and that object predicted empty, else it is raised. progress: a
+    bar with one step per instance (on a terminal only, ``funart.progress``).
     Returns one ``ObjectPrediction`` per instance (its O-Voxel re-expressed in the object frame).
     """
-    out = []
-    for i, (inst, ov) in enumerate(zip(instances, ovoxels)):
-        name = names[i] if names is not None else f"obj{i}"
-        T_world_obj = world_aligned_frame(inst.points_world)
-        ov_obj = dataclasses.replace(ov, canonical=ov.canonical.in_frame(T_world_obj))
-        try:
-            obj = method.predict(ov_obj, name, "object", T_world_obj, "fused", None if gt is None else gt[i])
-        except FunArtError as exc:
-            if errors is None:
-                raise
-            errors.append(f"{name}: {method.name}: {exc}")
-            obj = _empty(name, "object", f"{method.name} failed: {exc}", T_world_obj)
-        out.append(ObjectPrediction(obj, ov_obj, inst))
-    return out
+    from funart.progress import progress_bar
+
+    with progress_bar(len(instances), "predict", enabled=progress) as advance:
+        return [_predict_instance(method, inst, ov, names[i] if names is not None else f"obj{i}", None if gt is None else gt[i], errors, advance)
+                for i, (inst, ov) in enumerate(zip(instances, ovoxels))]
 
 
-def predict_map(method, map_dir, resolution: int, name: str = "scene") -> tuple[SceneGraph, list[ObjectPrediction]]:
+def _predict_instance(method, inst, ov, name: str, gt, errors: list[str] | None, advance) -> ObjectPrediction:
+    """One map instance of ``predict_instances``."""
+    T_world_obj = world_aligned_frame(inst.points_world)
+    ov_obj = dataclasses.replace(ov, canonical=ov.canonical.in_frame(T_world_obj))
+    try:
+        obj = method.predict(ov_obj, name, "object", T_world_obj, "fused", gt)
+    except FunArtError as exc:
+        if errors is None:
+            raise
+        errors.append(f"{name}: {method.name}: {exc}")
+        obj = _empty(name, "object", f"{method.name} failed: {exc}", T_world_obj)
+    advance(name)
+    return ObjectPrediction(obj, ov_obj, inst)
+
+
+def predict_map(method, map_dir, resolution: int, name: str = "scene", progress: bool = False) -> tuple[SceneGraph, list[ObjectPrediction]]:
     """Predict every instance of a scene map folder (instances that cannot be voxelised are
-    predicted empty, saying why)."""
+    predicted empty, saying why); progress: a bar with one step per predicted instance."""
     from funart.mapping import extract_objects, load_map
     from funart.ovoxel import TSDFToOVoxelConfig, tsdf_to_ovoxel
 
@@ -127,7 +141,7 @@ def predict_map(method, map_dir, resolution: int, name: str = "scene") -> tuple[
             continue
         kept.append(inst)
         preds.append(None)
-    done = iter(predict_instances(method, kept, ovoxels, names=[f"object{i.instance_id}" for i in kept]))
+    done = iter(predict_instances(method, kept, ovoxels, names=[f"object{i.instance_id}" for i in kept], progress=progress))
     preds = [p if p is not None else next(done) for p in preds]
     for p in preds:
         if p.ovoxel is not None:

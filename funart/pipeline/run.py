@@ -150,7 +150,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
             if room is None:
                 notes.append("no room box could be fitted to the background: sweeps check objects against each other only")
             with stages.run("predict") as rec:
-                preds = _predict(_method(config, extractor), recon)
+                preds = _predict(_method(config, extractor), recon, config.progress)
                 predicted = [p.obj for p in preds]
                 n_parts = sum(len(p.parts) for p in predicted)
                 rec.detail = f"{n_parts} movable parts, {sum(len(p.all_fies) for p in predicted)} FIEs"
@@ -200,11 +200,11 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
     return RunResult(committed_path(tmp), report["status"], list(stages.records.values()), error, report)
 
 
-def _predict(method, recon) -> list:
+def _predict(method, recon, progress: bool) -> list:
     """``predict_instances`` with the map facts ``funart run`` reports per object."""
     from funart.pipeline.predict import predict_instances
 
-    preds = predict_instances(method, recon.instances, recon.ovoxels)
+    preds = predict_instances(method, recon.instances, recon.ovoxels, progress=progress)
     for p in preds:
         inst = p.instance
         p.obj.extras.update({"instance_id": inst.instance_id, "gt_name": inst.gt_name, "frames_seen": inst.frames_seen, "num_voxels": len(p.ovoxel)})

@@ -108,8 +108,9 @@ def init_path(recipe, stage, work: Path) -> Path | None:
     return Path(stage.init_from)
 
 
-def fit_stage(recipe, stage_name: str, work: Path, init_from: Path | None = None):
-    """Train one stage (resumable); returns the ``TrainResult``."""
+def fit_stage(recipe, stage_name: str, work: Path, init_from: Path | None = None, progress: bool = False):
+    """Train one stage (resumable); returns the ``TrainResult``. progress: a bar over its
+    optimiser steps (on a terminal only)."""
     import torch
 
     from funart.train.prepare import model_config, split_examples
@@ -126,6 +127,6 @@ def fit_stage(recipe, stage_name: str, work: Path, init_from: Path | None = None
     log.info("stage %s: train %d examples, val %d; model %s; %s; loss %s", stage.name, len(train), len(val), cfg, stage.train, trainer.weights)
     t0 = time.perf_counter()
     start = init_from if init_from is not None else init_path(recipe, stage, work)
-    result = trainer.fit(train, val, work / stage.name, resume=True, stop_after=stage.stop_after, init_from=start)
+    result = trainer.fit(train, val, work / stage.name, resume=True, stop_after=stage.stop_after, init_from=start, progress=progress)
     log.info("fit returned after %.0f s: epochs %d..%d", time.perf_counter() - t0, result.start_epoch, len(result.history) - 1)
     return result

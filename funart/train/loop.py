@@ -20,6 +20,7 @@ import json
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -34,6 +35,7 @@ from funart.model.criterion import Criterion
 from funart.model.inference import InferenceConfig
 from funart.model.losses import LossWeights, motion_warmup
 from funart.model.predictor import FunArtPredictor
+from funart.progress import progress_bar
 from funart.train.checkpoint import load_training_checkpoint, save_training_checkpoint
 from funart.train.config import TrainConfig
 from funart.train.curves import _clean, write_curves
@@ -107,11 +109,12 @@ class Trainer:
         return model, opt
 
     def train_epoch(self, model, opt, data: list[PreparedExample], epoch: int, global_step: int, total_steps: int,
-                    raw: list[TrainingExample] | None = None) -> tuple[dict, int]:
+                    raw: list[TrainingExample] | None = None, on_step: Callable[[str], None] | None = None) -> tuple[dict, int]:
         """One epoch over ``data``: one optimiser step per batch of ``cfg.batch_size``, computed in
         micro-batches of ``cfg.micro_batch_size`` whose losses are weighted by their share of the
         batch's examples (gradient accumulation). raw: the TrainingExamples behind ``data`` (same
-        order), needed when ``cfg.token_resample`` > 0 to redraw their tokens."""
+        order), needed when ``cfg.token_resample`` > 0 to redraw their tokens. on_step: called
+        after every optimiser step (a progress bar's ``advance``)."""
         cfg = self.cfg
         model.train()
         torch.manual_seed(cfg.seed * 100_003 + epoch)
@@ -145,6 +148,8 @@ class Trainer:
                 torch.nn.utils.clip_grad_norm_(model.parameters(), cfg.grad_clip_norm)
             opt.step()
             global_step += 1
+            if on_step is not None:
+                on_step(f"epoch {epoch + 1}/{cfg.epochs}, loss {sums['total'] / done:.4f}")
             if cfg.log_every and global_step % cfg.log_every == 0:
                 log.info("step %d (epoch %d, lr %.2e): train total %.4f, dice %.4f", global_step, epoch, lr, sums["total"] / done, sums["dice"] / done)
         record = {f"train_{k}": v / n_micro for k, v in sums.items()}
@@ -178,6 +183,7 @@ class Trainer:
         resume: bool = True,
         stop_after: int | None = None,
         init_from: str | Path | None = None,
+        progress: bool = False,
     ) -> TrainResult:
         """Train for ``cfg.epochs`` epochs (continuing from run_dir/checkpoints/last when ``resume``).
 
@@ -187,6 +193,7 @@ class Trainer:
         NEW run from: its weights and optimiser moments, this run's own schedule from step 0
         (a warm restart); or a weights file (e.g. the shipped predictor) for its weights alone,
         with fresh AdamW moments. Ignored when run_dir already has a checkpoint to resume.
+        progress: a bar over this call's optimiser steps (on a terminal only, ``funart.progress``).
         """
         if not train:
             raise ConfigError("Trainer.fit: no training examples")
@@ -229,26 +236,27 @@ class Trainer:
                         "init_from": str(init_from) if init_from else None, "train_examples": [e.name for e in train_data]}, indent=1),
         )
         end_epoch = cfg.epochs if stop_after is None else min(cfg.epochs, start_epoch + stop_after)
-        for epoch in range(start_epoch, end_epoch):
-            t0 = time.perf_counter()
-            record, global_step = self.train_epoch(model, opt, train_data, epoch, global_step, total_steps, raw=train)
-            record = {"epoch": epoch, "step": global_step, **record}
-            if val_data and ((epoch + 1) % cfg.eval_every == 0 or epoch == cfg.epochs - 1):
-                record.update(self.evaluate(model, val_data))
-            record["epoch_s"] = time.perf_counter() - t0
-            record = {k: _clean(v) for k, v in record.items()}
-            history.append(record)
-            log.info("epoch %d: train %.4f%s (%.1f s)", epoch, record["train_total"],
-                     f", val {record['val_total']:.4f}" if "val_total" in record else "", record["epoch_s"])
-            state = {"epoch": epoch, "global_step": global_step, "history": history, "train_config": cfg.to_dict(), "num_train": len(train_data),
-                     "loss_weights": self.weights.__dict__, "scheduler": {"name": "cosine_lr", "step": global_step, "total_steps": total_steps}}
-            if "val_total" in record and record["val_total"] < best:
-                best = record["val_total"]
-                save_training_checkpoint(run_dir / "checkpoints" / "best", model, opt, {**state, "best_val": best})
-            state["best_val"] = best if math.isfinite(best) else None
-            if (epoch + 1) % cfg.checkpoint_every == 0 or epoch in (cfg.epochs - 1, end_epoch - 1):
-                save_training_checkpoint(last, model, opt, state)
-            write_curves(history, run_dir, plot=(epoch + 1) % cfg.plot_every == 0 or epoch in (cfg.epochs - 1, end_epoch - 1))
+        with progress_bar(end_epoch * steps_per_epoch, "train", enabled=progress, completed=global_step) as advance:
+            for epoch in range(start_epoch, end_epoch):
+                t0 = time.perf_counter()
+                record, global_step = self.train_epoch(model, opt, train_data, epoch, global_step, total_steps, raw=train, on_step=advance)
+                record = {"epoch": epoch, "step": global_step, **record}
+                if val_data and ((epoch + 1) % cfg.eval_every == 0 or epoch == cfg.epochs - 1):
+                    record.update(self.evaluate(model, val_data))
+                record["epoch_s"] = time.perf_counter() - t0
+                record = {k: _clean(v) for k, v in record.items()}
+                history.append(record)
+                log.info("epoch %d: train %.4f%s (%.1f s)", epoch, record["train_total"],
+                         f", val {record['val_total']:.4f}" if "val_total" in record else "", record["epoch_s"])
+                state = {"epoch": epoch, "global_step": global_step, "history": history, "train_config": cfg.to_dict(), "num_train": len(train_data),
+                         "loss_weights": self.weights.__dict__, "scheduler": {"name": "cosine_lr", "step": global_step, "total_steps": total_steps}}
+                if "val_total" in record and record["val_total"] < best:
+                    best = record["val_total"]
+                    save_training_checkpoint(run_dir / "checkpoints" / "best", model, opt, {**state, "best_val": best})
+                state["best_val"] = best if math.isfinite(best) else None
+                if (epoch + 1) % cfg.checkpoint_every == 0 or epoch in (cfg.epochs - 1, end_epoch - 1):
+                    save_training_checkpoint(last, model, opt, state)
+                write_curves(history, run_dir, plot=(epoch + 1) % cfg.plot_every == 0 or epoch in (cfg.epochs - 1, end_epoch - 1))
         if end_epoch == cfg.epochs:
             save_weights(model, run_dir / "model.safetensors")
         return TrainResult(run_dir, model, history, start_epoch)

@@ -173,3 +173,11 @@ def test_loss_weights_are_used(tmp_path, shapes16):
     only_kl = LossWeights(vertex_l1=0, vertex_mse=0, flag_bce=0, subdiv_bce=0, kl=1.0)
     res = train(tiny_cfg(steps=2, loss=only_kl), shapes16, tmp_path / "kl")
     assert all(r["loss"] == pytest.approx(r["kl"], rel=1e-5) for r in res.curves)
+
+
+def test_progress_counts_steps_on_a_terminal_only(tmp_path, shapes16, terminal):
+    train(tiny_cfg(steps=2), shapes16, tmp_path / "a")
+    assert terminal.text() == ""
+    train(tiny_cfg(steps=3), shapes16, tmp_path / "a", progress=True)  # resumed at step 2
+    drawn = terminal.text()
+    assert "train" in drawn and "3/3" in drawn and "loss" in drawn

@@ -266,3 +266,19 @@ def test_predict_default_resolution():
     assert default_resolution("scene", decoder_only=False) == 128 and default_resolution("folders", decoder_only=False) == 128
     assert default_resolution("map", decoder_only=False) == 64
     assert default_resolution("scene", decoder_only=True) == 64 and default_resolution("map", decoder_only=True) == 64
+
+
+def test_predict_shows_one_progress_step_per_object_on_a_terminal(cabinet, tmp_path, terminal, capsys):
+    from funart.scene import SceneGraph
+
+    scene_dir = tmp_path / "two"
+    save_scene(SceneGraph("two", [cabinet, generate_object("nightstand", 1, name="ns1")]), scene_dir)
+    weights = save_weights(FunArtPredictor(get_preset("tiny")), tmp_path / "tiny.safetensors")
+    _write_backbone(tmp_path / "bb")
+    common = [str(scene_dir), "--weights", str(weights), "--preset", "tiny", "--backbone", str(tmp_path / "bb"), "--resolution", "32", "--device", "cpu"]
+    assert main(["predict", *common, "--out", str(tmp_path / "quiet"), "--quiet"]) == 0
+    assert terminal.text() == ""
+    assert main(["predict", *common, "--out", str(tmp_path / "shown")]) == 0
+    drawn = terminal.text()
+    assert "predict two" in drawn and "1/2" in drawn and "2/2" in drawn and "ns1" in drawn
+    capsys.readouterr()

@@ -352,3 +352,13 @@ def test_training_defaults_are_the_papers():
     assert (p.lr, p.weight_decay, p.batch_size, p.epochs, p.motion_warmup_epochs) == (1e-3, 0.05, 64, 60, 10.0)
     assert p.warmup_steps == 0 and p.grad_clip_norm is None and p.min_lr_ratio == 0.0
     assert cosine_lr(0, 100, p.lr, p.warmup_steps, p.min_lr_ratio) == pytest.approx(1e-3)
+
+
+def test_progress_counts_the_optimiser_steps_on_a_terminal_only(tiny_cfg, tmp_path, terminal):
+    train = _data(4, 0, tiny_cfg)
+    cfg = TrainConfig(epochs=2, batch_size=2, plot_every=100, device="cpu")
+    Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "quiet", stop_after=1)
+    assert terminal.text() == ""  # progress is off unless asked for
+    Trainer(tiny_cfg, cfg).fit(train, None, tmp_path / "quiet", progress=True)  # resumed: epoch 2's 2 steps
+    drawn = terminal.text()
+    assert "train" in drawn and "4/4" in drawn and "epoch 2/2" in drawn and "epoch 1/2" not in drawn

@@ -76,3 +76,13 @@ def test_verify_sweeps_and_writes_back_only_when_asked(cabinet):
     assert all(p.mesh is not None for p in pred.obj.parts)  # attached from the cells for pictures / a written scene
     hulls = verify(scene, found.collision, write_back=False)  # bodies with meshes: MuJoCo on the collision parts
     assert hulls.report.model["engine"] == "mujoco" and hulls.collision is found.collision
+
+
+def test_instances_advance_a_progress_bar_on_a_terminal(cabinet, terminal):
+    mesh = cabinet.mesh_at()
+    ov = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=16))
+    insts = [SimpleNamespace(points_world=np.asarray(mesh.vertices)) for _ in range(2)]
+    predict_instances(RulesMethod(), insts, [ov, ov], names=["a", "b"])
+    assert terminal.text() == ""
+    predict_instances(RulesMethod(), insts, [ov, ov], names=["a", "b"], progress=True)
+    assert "predict" in terminal.text() and "2/2" in terminal.text()
