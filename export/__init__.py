@@ -19,7 +19,7 @@ import importlib
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from funart.errors import ExportError
+from funart.errors import ExportError, listed
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ def get_format(name: str) -> ExportFormat:
     try:
         return FORMATS[name]
     except KeyError:
-        raise ExportError(f"unknown export format {name!r}. Available formats: {sorted(FORMATS)}") from None
+        raise ExportError(f"unknown export format {name!r}. Available formats: {listed(sorted(FORMATS))}") from None
 
 
 __all__ = ["FORMATS", "ExportFormat", "get_format"]

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import ExportError
+from funart.errors import ExportError, listed
 from funart.geometry import as_transform, matrix_from_quat, point_line_distance, transform_points
 from funart.scene import SceneGraph
 
@@ -265,7 +265,7 @@ def check_agreement(scene: SceneGraph, paths: dict[str, str | Path], tol: Tolera
     report.records[REFERENCE] = joints_from_scene(scene)
     for fmt, path in paths.items():
         if fmt not in readers:
-            raise ExportError(f"agreement: unknown format {fmt!r}, expected one of {sorted(readers)}")
+            raise ExportError(f"agreement: unknown format {fmt!r}, expected one of {listed(sorted(readers))}")
         try:
             report.records[fmt] = readers[fmt](path)
         except Exception as exc:

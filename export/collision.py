@@ -51,7 +51,7 @@ from typing import Literal
 import numpy as np
 import trimesh
 
-from funart.errors import ConfigError, ExportError
+from funart.errors import ConfigError, ExportError, listed
 from funart.export.coacd_runner import CoacdFailure, run_coacd_batch
 from funart.export.collision_cache import cache_key, load_entry, store_entry
 from funart.export.hulls import clean_hull, clean_hulls, principal_extents  # noqa: F401 (public here too)
@@ -225,7 +225,7 @@ class SceneCollision:
         try:
             return self.results[key]
         except KeyError:
-            raise KeyError(f"no collision result for {key!r}. Available: {sorted(self.results)}") from None
+            raise KeyError(f"no collision result for {key!r}. Available: {listed(sorted(self.results))}") from None
 
     def __contains__(self, key: object) -> bool:
         return key in self.results

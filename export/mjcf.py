@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from funart.errors import ExportError
+from funart.errors import ExportError, listed
 from funart.export.collision import SceneCollision
 from funart.export.fie_links import fie_links, rigid_visual
 from funart.export.inertia import DEFAULT_DENSITY, body_inertial
@@ -78,7 +78,7 @@ def part_order(obj: ArticulatedObject) -> list[Part]:
     while pending:
         ready = [p for p in pending if p.joint.parent in done]
         if not ready:  # the data model rejects cycles; this guards against a mutated object
-            raise ExportError(f"object[{obj.name}]: cannot order parts {[p.name for p in pending]} (cyclic joint parents)")
+            raise ExportError(f"object[{obj.name}]: cannot order parts {listed([p.name for p in pending])} (cyclic joint parents)")
         for p in ready:
             order.append(p)
             done.add(p.name)

@@ -15,7 +15,7 @@ from __future__ import annotations
 import re
 from collections.abc import Iterable
 
-from funart.errors import ExportError
+from funart.errors import ExportError, listed
 from funart.scene import BASE
 
 SEP = "__"
@@ -65,7 +65,7 @@ def check_unique(names: Iterable[str], what: str) -> None:
         seen[name] = seen.get(name, 0) + 1
     dupes = sorted(n for n, c in seen.items() if c > 1)
     if dupes:
-        raise ExportError(f"{what}: duplicate exported names {dupes} (flattened '{{obj}}{SEP}{{part}}' names clash)")
+        raise ExportError(f"{what}: duplicate exported names {listed(dupes)} (flattened '{{obj}}{SEP}{{part}}' names clash)")
 
 
 def scene_names(scene) -> list[str]:

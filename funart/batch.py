@@ -28,7 +28,7 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from funart.errors import ConfigError, FunArtError
+from funart.errors import ConfigError, FunArtError, listed
 from funart.fsio import atomic_output_dir, remove_partial_outputs
 from funart.manifest import OutputSpec, make_spec, output_context, up_to_date
 
@@ -155,7 +155,7 @@ def _as_task(task: str | Task | Callable[[dict], dict]) -> Task:
         return task
     if isinstance(task, str):
         if task not in TASKS:
-            raise ConfigError(f"unknown batch task {task!r}. Available tasks: {sorted(TASKS)}")
+            raise ConfigError(f"unknown batch task {task!r}. Available tasks: {listed(sorted(TASKS))}")
         return TASKS[task]
     return Task(getattr(task, "__name__", "task"), task)
 

@@ -17,6 +17,7 @@ import importlib
 
 from funart.cli import device_name, fraction, power_of_two
 from funart.pipeline.config import RunConfig
+from funart.errors import listed
 
 _FROM_CONFIG = object()
 """sentinel: take the default from RunConfig"""
@@ -65,7 +66,7 @@ def add_predictor_options(p: argparse.ArgumentParser, only: tuple[str, ...] = OP
     ``min_score=0.0``); every other default is RunConfig's."""
     unknown = set(defaults) - set(OPTIONS)
     if unknown:
-        raise TypeError(f"add_predictor_options: unknown options {sorted(unknown)}; expected some of {OPTIONS}")
+        raise TypeError(f"add_predictor_options: unknown options {listed(sorted(unknown))}; expected some of {OPTIONS}")
     extra = {"min_score": min_score_help, "resolution": resolution_help}
     for name in OPTIONS:
         if name in only:

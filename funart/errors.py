@@ -39,3 +39,13 @@ class TwinFormatError(InputError):
 class OutputError(InputError):
     """An output path FunArt will not write: it holds data FunArt did not write, overlaps an
     input, or cannot be created."""
+
+
+def listed(items) -> str:
+    """Items as a message shows them: ``a, b, c``, each as plain text (a path as its text, never
+    a list's, a path's or a numpy value's Python repr); ``(none)`` when there are none."""
+    shown = []
+    for x in items:
+        item = getattr(x, "item", None)  # numpy scalars: their Python value
+        shown.append(str(item() if callable(item) and getattr(x, "ndim", None) == 0 else x))
+    return ", ".join(shown) or "(none)"

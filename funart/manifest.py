@@ -32,7 +32,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 
 MANIFEST_NAME = "funart_output.json"
 SCHEMA = "funart.output"
@@ -152,7 +152,7 @@ def cli_spec(parser: argparse.ArgumentParser, argv: Sequence[str], args: argpars
 
 def manifest_for(spec: OutputSpec, status: str = "ok", error: str | None = None) -> OutputManifest:
     if status not in STATUSES:
-        raise ValueError(f"manifest status {status!r}, expected one of {STATUSES}")
+        raise ValueError(f"manifest status {status!r}, expected one of {listed(STATUSES)}")
     from funart import __version__
 
     created = datetime.now(timezone.utc).isoformat(timespec="seconds")
@@ -196,7 +196,7 @@ def read_manifest(folder: str | os.PathLike) -> OutputManifest | None:
     _expect(path, raw, "git_sha", (str, type(None)))
     _expect(path, raw, "error", (str, type(None)))
     if raw.get("status") not in STATUSES:
-        raise ManifestError(f"{path}: status {raw.get('status')!r}, expected one of {STATUSES}")
+        raise ManifestError(f"{path}: status {raw.get('status')!r}, expected one of {listed(STATUSES)}")
     inputs = []
     for i, rec in enumerate(raw["inputs"]):
         try:

@@ -44,7 +44,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, listed
 from funart.scene import ArticulatedObject, Joint, Part, SceneGraph
 from funart.sim_check.runner import CheckConfig, build_sim, check_joint
 
@@ -95,7 +95,7 @@ def corrupt_joint(joint: Joint, geometry, kind: str, rng: np.random.Generator) -
     only the corruptions that need no geometry apply).
     """
     if kind not in CORRUPTIONS:
-        raise SimCheckError(f"unknown corruption {kind!r}, expected one of {list(CORRUPTIONS)}")
+        raise SimCheckError(f"unknown corruption {kind!r}, expected one of {listed(CORRUPTIONS)}")
     if joint.type == "fixed":
         return None
     axis = joint.axis_array / np.linalg.norm(joint.axis_array)

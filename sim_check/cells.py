@@ -37,7 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, listed
 from funart.geometry import point_line_distance
 from funart.scene import BASE, ArticulatedObject, SceneGraph
 from funart.sim_check.sweep import Contact, SweepConfig, _Sample
@@ -103,7 +103,7 @@ class CellObject:
         self.bodies = {b: np.asarray(idx, dtype=np.int64) for b, idx in bodies.items()}
         unknown_names = set(self.bodies) - set(self.code)
         if unknown_names:
-            raise SimCheckError(f"{obj.name}: cells given for unknown bodies {sorted(unknown_names)}; bodies: {self.body_names}")
+            raise SimCheckError(f"{obj.name}: cells given for unknown bodies {listed(sorted(unknown_names))}; bodies: {listed(self.body_names)}")
         self.grid = self.owner_grid(())
         self.unknown = unknown
         self.unknown_origin = self.origin if unknown_origin is None else np.asarray(unknown_origin, dtype=np.float64)
@@ -193,14 +193,14 @@ class CellWorld:
         """Cell objects of every object of ``scene`` from its ``ObjectVoxels`` (``voxels[name]``)."""
         missing = [o.name for o in scene.objects if o.name not in voxels]
         if missing:
-            raise SimCheckError(f"cell sweeps need the O-Voxel cells of every object; missing for {missing}")
+            raise SimCheckError(f"cell sweeps need the O-Voxel cells of every object; missing for {listed(missing)}")
         unknown = unknown or {}
         return cls(scene, {o.name: CellObject.from_voxels(o, voxels[o.name], unknown.get(o.name)) for o in scene.objects}, config)
 
     def probe(self, obj: str, part: str, sweep: SweepConfig = SweepConfig(), joint=None) -> "CellProbe":
         """A probe of ``obj/part`` moving by ``joint`` (default the part's own joint)."""
         if obj not in self.objects:
-            raise SimCheckError(f"no cells for object {obj!r}. Available: {sorted(self.objects)}")
+            raise SimCheckError(f"no cells for object {obj!r}. Available: {listed(sorted(self.objects))}")
         return CellProbe(self, self.objects[obj], part, sweep, joint)
 
 

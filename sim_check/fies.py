@@ -19,7 +19,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, listed
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Part
 from funart.scene.bodies import fie_bodies_as_parts
 
@@ -114,4 +114,4 @@ def find_fie(obj: ArticulatedObject, name: str) -> FunctionalElement:
     for _, f in obj.all_fies:
         if f.name == name:
             return f
-    raise KeyError(f"object {obj.name!r} has no FIE {name!r}. Available: {[f.name for _, f in obj.all_fies]}")
+    raise KeyError(f"object {obj.name!r} has no FIE {name!r}. Available: {listed([f.name for _, f in obj.all_fies])}")

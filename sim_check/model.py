@@ -36,7 +36,7 @@ from typing import Literal
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, listed
 from funart.geometry import is_rigid, quat_from_matrix
 
 log = logging.getLogger(__name__)
@@ -74,7 +74,7 @@ class Obstacle:
             raise SimCheckError(f"obstacle name {self.name!r}: expected [A-Za-z_][A-Za-z0-9_]*")
         need = {"box": 3, "sphere": 1, "capsule": 2, "mesh": 0}
         if self.kind not in need:
-            raise SimCheckError(f"obstacle[{self.name}].kind: {self.kind!r}, expected one of {list(need)}")
+            raise SimCheckError(f"obstacle[{self.name}].kind: {self.kind!r}, expected one of {listed(need)}")
         size = tuple(float(s) for s in self.size)
         if len(size) != need[self.kind] or not all(np.isfinite(s) and s > 0 for s in size):
             raise SimCheckError(f"obstacle[{self.name}].size: expected {need[self.kind]} positive finite numbers for a {self.kind}, got {self.size!r}")
@@ -98,7 +98,7 @@ def add_obstacles(spec, obstacles: Iterable[Obstacle]) -> None:
 
     names = [o.name for o in obstacles]
     if len(set(names)) != len(names):
-        raise SimCheckError(f"obstacles: duplicate names {sorted({n for n in names if names.count(n) > 1})}")
+        raise SimCheckError(f"obstacles: duplicate names {listed(sorted({n for n in names if names.count(n) > 1}))}")
     for ob in obstacles:
         g = spec.worldbody.add_geom()
         g.name = f"{OBSTACLE_PREFIX}{ob.name}__0"
@@ -215,13 +215,13 @@ class SimModel:
 
     def body_id(self, name: str) -> int:
         if name not in self._body_id:
-            raise SimCheckError(f"the MuJoCo model has no body {name!r}. Available bodies: {sorted(self._body_id)}")
+            raise SimCheckError(f"the MuJoCo model has no body {name!r}. Available bodies: {listed(sorted(self._body_id))}")
         return self._body_id[name]
 
     def joint_id(self, obj: str, part: str) -> int:
         name = f"{obj}__{part}"
         if name not in self._joint_id:
-            raise SimCheckError(f"the MuJoCo model has no joint {name!r}. Available joints: {sorted(self._joint_id)}")
+            raise SimCheckError(f"the MuJoCo model has no joint {name!r}. Available joints: {listed(sorted(self._joint_id))}")
         return self._joint_id[name]
 
     def part_body(self, obj: str, part: str) -> int:

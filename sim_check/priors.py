@@ -28,7 +28,7 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.fsio import atomic_write_text, read_json
 from funart.sim_check.plausibility import MOTION_CLASSES
 
@@ -53,7 +53,7 @@ class MotionPrior:
             for label, counts in table.items():
                 bad = set(counts) - set(MOTION_CLASSES)
                 if bad:
-                    raise ConfigError(f"MotionPrior.{where}[{label}]: unknown motion classes {sorted(bad)}, expected {list(MOTION_CLASSES)}")
+                    raise ConfigError(f"MotionPrior.{where}[{label}]: unknown motion classes {listed(sorted(bad))}, expected {listed(MOTION_CLASSES)}")
 
     def _overall(self) -> dict[str, float]:
         total = Counter()
@@ -65,7 +65,7 @@ class MotionPrior:
     def probability(self, motion: str, label: str, category: str | None = None) -> float:
         """P(motion class | category, label) with back-off (module docstring)."""
         if motion not in MOTION_CLASSES:
-            raise ConfigError(f"unknown motion class {motion!r}, expected one of {list(MOTION_CLASSES)}")
+            raise ConfigError(f"unknown motion class {motion!r}, expected one of {listed(MOTION_CLASSES)}")
         a = self.smoothing
         p = self._overall()[motion]
         counts = self.by_label.get(label)

@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, listed
 from funart.scene import ArticulatedObject, Joint, SceneGraph, Scores
 from funart.sim_check import checks
 from funart.sim_check.confidence import FusionModel
@@ -83,7 +83,7 @@ class SceneReport:
         for j in self.joints:
             if j.object == obj and j.part == part:
                 return j
-        raise KeyError(f"no sweep for {obj}/{part}. Available: {[f'{j.object}/{j.part}' for j in self.joints]}")
+        raise KeyError(f"no sweep for {obj}/{part}. Available: {listed([f'{j.object}/{j.part}' for j in self.joints])}")
 
     def worst(self) -> JointSweep | None:
         js = [j for j in self.joints if j.confidence is not None]
@@ -289,7 +289,7 @@ def check_scene(
         sim, timings = build_world(scene, collision, config, voxels=voxels, unknown=unknown)
     missing = [o.name for o in scene.objects if o.name not in sim.objects]
     if missing:
-        raise SimCheckError(f"check_scene: objects {missing} are not in the {'MuJoCo' if isinstance(sim, SimModel) else 'cell'} model; model objects: {sorted(sim.objects)}")
+        raise SimCheckError(f"check_scene: objects {listed(missing)} are not in the {'MuJoCo' if isinstance(sim, SimModel) else 'cell'} model; model objects: {listed(sorted(sim.objects))}")
     report = SceneReport(scene.name, timings=timings)
     if isinstance(sim, CellWorld):
         report.model = {"engine": "cells", "cells": int(sum(len(o.centres) for o in sim.objects.values()))}

@@ -1,9 +1,12 @@
-"""No tracebacks: every case issue #19 listed is a one-line error with exit code 2, found before
-any work (options and output paths are checked first)."""
+"""No tracebacks: every case issue #19 listed (items 4 and 6) is a one-line error with exit code 2,
+found before any work (options and output paths are checked first), free of Python reprs."""
 
 from __future__ import annotations
 
 import json
+import re
+import shutil
+import socket
 from pathlib import Path
 
 import pytest
@@ -18,10 +21,14 @@ def _rc(argv: list[str]) -> int:
         return int(exc.code)
 
 
+PYTHON_REPR = re.compile(r"Traceback|PosixPath\(|WindowsPath\(|np\.\w+\(|array\(|\[\'|\{\'|\(\'")
+"""what a message never shows: a traceback, a path's, numpy value's or list's / dict's / tuple's repr"""
+
+
 def _one_line(capsys) -> str:
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
-    assert "Traceback" not in err[0] and "PosixPath(" not in err[0]
+    assert not PYTHON_REPR.search(err[0]), err[0]
     return err[0]
 
 
@@ -101,3 +108,51 @@ def test_check_fusion_with_unknown_keys_is_refused(scene, tmp_path, capsys):
     fusion.write_text(json.dumps({"a": 0.0, "bb": 1.0}))
     assert _rc(["check", str(scene), "--out", str(tmp_path / "o"), "--fusion", str(fusion)]) == 2
     assert "unknown fusion keys bb" in _one_line(capsys)
+
+
+def test_a_busy_port_is_one_line(scene, capsys):
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        assert _rc(["view", str(scene), "--port", str(busy.getsockname()[1])]) == 2
+    assert "Address already in use" in _one_line(capsys)
+
+
+def _edited_scene(scene: Path, folder: Path, edit) -> Path:
+    shutil.copytree(scene, folder)
+    (folder / "funart_output.json").unlink(missing_ok=True)
+    data = json.loads((folder / "scene_graph.json").read_text())
+    edit(data["objects"][0])
+    (folder / "scene_graph.json").write_text(json.dumps(data))
+    return folder
+
+
+def _revolute_20_rad(obj: dict) -> None:
+    part = next(p for p in obj["parts"] if p["joint"]["type"] in ("prismatic", "revolute"))
+    part["joint"].update(type="revolute", lower=0.0, upper=20.0)
+    part["kind"] = "rotational"
+
+
+@pytest.mark.parametrize("name, edit, message", [
+    ("escape", lambda o: o.update(base_mesh="../../../../etc/hostname"), "../../../../etc/hostname is outside the scene folder"),
+    ("absolute", lambda o: o.update(base_mesh="/etc/hostname"), "/etc/hostname is outside the scene folder"),
+    ("range", _revolute_20_rad, "a revolute range of 20 rad is more than a full turn"),
+])
+@pytest.mark.parametrize("command", ["check", "export", "predict"])
+def test_scene_files_are_confined_and_their_joints_checked(name, edit, message, command, scene, tmp_path, capsys):
+    bad = _edited_scene(scene, tmp_path / name, edit)
+    assert _rc([command, str(bad), "--out", str(tmp_path / "o")]) == 2
+    assert message in _one_line(capsys)
+    assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("command", [["check", "--out", "{tmp}/o"], ["plan", "r/x=0.1"], ["assets", "import", "--out", "{tmp}/o"]])
+def test_xml_with_entities_is_refused(command, tmp_path, capsys):
+    urdf = tmp_path / "xxe.urdf"
+    urdf.write_text('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY host SYSTEM "file:///etc/hostname">]>\n'
+                    '<robot name="r"><link name="&host;"/></robot>\n')
+    argv = [a.format(tmp=tmp_path) for a in command]
+    argv = argv[:2] + [str(urdf)] + argv[2:] if argv[0] == "assets" else argv[:1] + [str(urdf)] + argv[1:]
+    assert _rc(argv) == 2
+    assert "refused unsafe XML" in _one_line(capsys)
+    assert not (tmp_path / "o").exists()

@@ -36,7 +36,7 @@ import torch
 from torch import nn
 
 from funart.backbone.sparse import CENTRE_OFFSET, NeighbourMap, SparseVoxelTensor, neighbour_map
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 
 log = logging.getLogger(__name__)
 
@@ -50,7 +50,7 @@ def set_conv_backend(name: ConvBackend) -> None:
     """Force a conv backend for every subsequent call ("auto" restores automatic choice)."""
     global _backend
     if name not in _BACKENDS:
-        raise ConfigError(f"conv backend {name!r} is unknown; expected one of {list(_BACKENDS)}")
+        raise ConfigError(f"conv backend {name!r} is unknown; expected one of {listed(_BACKENDS)}")
     if name == "spconv" and not spconv_available():
         raise ConfigError("conv backend 'spconv' requested but spconv is not importable (pip install spconv)")
     _backend = name
@@ -100,7 +100,7 @@ def resolve_backend(feats: torch.Tensor, weight: torch.Tensor, name: str | None 
     "auto" resolved (spconv when it can run the call, else torch)."""
     name = name or _backend
     if name not in _BACKENDS:
-        raise ConfigError(f"conv backend {name!r} is unknown; expected one of {list(_BACKENDS)}")
+        raise ConfigError(f"conv backend {name!r} is unknown; expected one of {listed(_BACKENDS)}")
     needs_grad = torch.is_grad_enabled() and (feats.requires_grad or weight.requires_grad)
     if name == "torch":
         return "torch"

@@ -21,7 +21,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from funart.backbone.scvae_config import DecoderConfig, EncoderConfig
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 
 
 @dataclass(frozen=True)
@@ -70,5 +70,5 @@ ARCHITECTURES: dict[str, NativeArchitecture] = {
 
 def get_architecture(name: str) -> NativeArchitecture:
     if name not in ARCHITECTURES:
-        raise ConfigError(f"unknown native SC-VAE architecture {name!r}; available: {sorted(ARCHITECTURES)}")
+        raise ConfigError(f"unknown native SC-VAE architecture {name!r}; available: {listed(sorted(ARCHITECTURES))}")
     return ARCHITECTURES[name]

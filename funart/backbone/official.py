@@ -34,7 +34,7 @@ from funart.backbone.scvae import (
     build_decoder,
     build_encoder,
 )
-from funart.errors import ConfigError, ModelError
+from funart.errors import ConfigError, ModelError, listed
 
 log = logging.getLogger(__name__)
 
@@ -300,7 +300,7 @@ def find_checkpoints(path: str | os.PathLike) -> tuple[CheckpointFiles, Checkpoi
                 f".json + .safetensors (optionally under ckpts/), or one <stem>.json naming {name} with its <stem>.safetensors"
             )
         if len(lst) > 1:
-            raise ModelError(f"several {name} checkpoints in {root}: {[str(c.config.name) for c in lst]}; keep one")
+            raise ModelError(f"several {name} checkpoints in {root}: {listed([str(c.config.name) for c in lst])}; keep one")
     return found[ENCODER_NAME][0], found[DECODER_NAME][0]
 
 

@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ def labelled_items(data_dir: str | Path, resolution: int, groups: Sequence[str],
         out.append(LabelledObject(it["name"], it["group"], ov, valid & movable_ids[np.clip(part, 0, None)],
                                   np.asarray(lab.fie) >= 0, np.asarray(lab.fie, dtype=np.int32), valid))
     if not out:
-        raise InputError(f"{data_dir}: no labelled PartNet-Mobility items in groups {list(groups)} at R = {resolution}")
+        raise InputError(f"{data_dir}: no labelled PartNet-Mobility items in groups {listed(groups)} at R = {resolution}")
     return out
 
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, dataclass
 from typing import Any
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 
 ENCODER_NAME = "FlexiDualGridVaeEncoder"
 DECODER_NAME = "FlexiDualGridVaeDecoder"
@@ -60,19 +60,19 @@ def _check_common(
     ):
         if len(seq) != want:
             raise ConfigError(
-                f"{cfg_name}: {fname} has {len(seq)} entries, expected {want} for model_channels {list(model_channels)}"
+                f"{cfg_name}: {fname} has {len(seq)} entries, expected {want} for model_channels [{listed(model_channels)}]"
             )
     if any(c <= 0 for c in model_channels) or latent_channels <= 0:
-        raise ConfigError(f"{cfg_name}: channels must be positive, got {list(model_channels)} / {latent_channels}")
+        raise ConfigError(f"{cfg_name}: channels must be positive, got [{listed(model_channels)}] / {latent_channels}")
     if any(b < 0 for b in num_blocks):
-        raise ConfigError(f"{cfg_name}: num_blocks must be >= 0, got {list(num_blocks)}")
+        raise ConfigError(f"{cfg_name}: num_blocks must be >= 0, got [{listed(num_blocks)}]")
     for t in block_type:
         if t not in BLOCK_TYPES:
-            raise ConfigError(f"{cfg_name}: block_type {t!r} is not supported; expected one of {list(BLOCK_TYPES)}")
+            raise ConfigError(f"{cfg_name}: block_type {t!r} is not supported; expected one of {listed(BLOCK_TYPES)}")
     for t in resample_type:
         if t not in allowed_resample:
             raise ConfigError(
-                f"{cfg_name}: {resample_field} {t!r} is not supported; expected one of {list(allowed_resample)}"
+                f"{cfg_name}: {resample_field} {t!r} is not supported; expected one of {listed(allowed_resample)}"
             )
     for i, args in enumerate(block_args):
         if not isinstance(args, Mapping):
@@ -80,7 +80,7 @@ def _check_common(
         unknown = set(args) - _BLOCK_ARG_KEYS
         if unknown:
             raise ConfigError(
-                f"{cfg_name}: block_args[{i}] has unknown keys {sorted(unknown)}; expected a subset of {sorted(_BLOCK_ARG_KEYS)}"
+                f"{cfg_name}: block_args[{i}] has unknown keys {listed(sorted(unknown))}; expected a subset of {listed(sorted(_BLOCK_ARG_KEYS))}"
             )
     # Channel arithmetic of the resampling blocks.
     for i in range(n - 1):
@@ -188,11 +188,11 @@ def _parse_args(args: Mapping[str, Any], cls: type, name: str, resample_field: s
     fields = cls.__dataclass_fields__
     unknown = set(args) - set(fields)
     if unknown:
-        raise ConfigError(f"{name} config: unknown args {sorted(unknown)}; expected a subset of {sorted(fields)}")
+        raise ConfigError(f"{name} config: unknown args {listed(sorted(unknown))}; expected a subset of {listed(sorted(fields))}")
     required = [f for f, spec in fields.items() if spec.default is MISSING and spec.default_factory is MISSING]
     missing = [f for f in required if f not in args]
     if missing:
-        raise ConfigError(f"{name} config: missing args {missing}")
+        raise ConfigError(f"{name} config: missing args {listed(missing)}")
     out: dict[str, Any] = {}
     out["model_channels"] = _as_tuple(args["model_channels"], "model_channels", int)
     out["num_blocks"] = _as_tuple(args["num_blocks"], "num_blocks", int)

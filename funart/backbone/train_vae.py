@@ -63,7 +63,7 @@ from funart.backbone.scvae import (
 from funart.backbone.sparse import SparseVoxelTensor
 from funart.backbone.vae_checkpoint import export_model, load_checkpoint, load_model_weights, save_checkpoint
 from funart.backbone.vae_curves import plot_curves, read_rows, write_rows
-from funart.errors import ConfigError, FunArtError, InputError
+from funart.errors import ConfigError, FunArtError, InputError, listed
 from funart.progress import progress_bar
 
 log = logging.getLogger(__name__)
@@ -237,7 +237,7 @@ class TrainData:
         if self.memory is not None:
             n = {len(v) for v in self.memory.values()}
             if len(n) != 1:
-                raise ConfigError(f"in-memory training data: every resolution needs the same objects, got counts {sorted(n)}")
+                raise ConfigError(f"in-memory training data: every resolution needs the same objects, got counts {listed(sorted(n))}")
             self.names = [f"mem{i}" for i in range(n.pop())]
         else:
             from funart.backbone.vae_data import split_items
@@ -250,7 +250,7 @@ class TrainData:
     def load(self, name: str, resolution: int):
         if self.memory is not None:
             if resolution not in self.memory:
-                raise ConfigError(f"in-memory training data has no R = {resolution} O-Voxels (has {sorted(self.memory)})")
+                raise ConfigError(f"in-memory training data has no R = {resolution} O-Voxels (has {listed(sorted(self.memory))})")
             return self.memory[resolution][int(name[3:])]
         from funart.backbone.vae_data import item_path, load_ovoxel
 

@@ -50,7 +50,7 @@ from typing import Any
 import numpy as np
 
 from funart.backbone.vae_scans import ScanConfig, scan_procedural_scene, scan_single_object
-from funart.errors import ConfigError, FunArtError, InputError
+from funart.errors import ConfigError, FunArtError, InputError, listed
 from funart.fsio import atomic_write_text
 
 log = logging.getLogger(__name__)
@@ -359,7 +359,7 @@ def split_items(data_dir: str | os.PathLike, split: str, groups: Iterable[str] |
     want = set(groups) if groups is not None else None
     items = [it for it in read_manifest(data_dir)["items"] if it["split"] == split and (want is None or it["group"] in want)]
     if not items:
-        raise InputError(f"SC-VAE data {data_dir}: no '{split}' items{f' in groups {sorted(want)}' if want else ''}")
+        raise InputError(f"SC-VAE data {data_dir}: no '{split}' items{f' in groups {listed(sorted(want))}' if want else ''}")
     return items
 
 
@@ -368,7 +368,7 @@ def item_path(data_dir: str | os.PathLike, item: dict[str, Any], resolution: int
         return Path(data_dir) / item["files"][str(resolution)]
     except KeyError:
         raise InputError(f"SC-VAE data {data_dir}: item {item['name']} has no R = {resolution} file "
-                         f"(has {sorted(item['files'])})") from None
+                         f"(has {listed(sorted(item['files']))})") from None
 
 
 def load_ovoxel(path: str | os.PathLike):

@@ -47,7 +47,7 @@ class ScanConfig:
         for name in ("distance_m", "noise_scale"):
             lo, hi = getattr(self, name)
             if not (0 < lo <= hi):
-                raise ConfigError(f"ScanConfig.{name}: expected 0 < low <= high, got {(lo, hi)}")
+                raise ConfigError(f"ScanConfig.{name}: expected 0 < low <= high, got {lo}, {hi}")
         if not 0 <= self.lateral < 1:
             raise ConfigError(f"ScanConfig.lateral: expected [0, 1), got {self.lateral}")
 

@@ -27,7 +27,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.scene import ArticulatedObject, Joint
 
 log = logging.getLogger(__name__)
@@ -83,7 +83,7 @@ def get_variant(name: str) -> Variant:
     for v in VARIANTS:
         if v.name == name:
             return v
-    raise ConfigError(f"unknown ablation variant {name!r}; available: {[v.name for v in VARIANTS]}")
+    raise ConfigError(f"unknown ablation variant {name!r}; available: {listed([v.name for v in VARIANTS])}")
 
 
 def svd_axes(pred: ArticulatedObject, cells_obj: np.ndarray) -> ArticulatedObject:

@@ -18,7 +18,7 @@ from pathlib import Path
 from typing import TypeVar
 
 from funart.cli import command, existing_path, positive_int
-from funart.errors import ConfigError, InputError
+from funart.errors import ConfigError, InputError, listed
 from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
@@ -126,7 +126,7 @@ def _generate(args: argparse.Namespace) -> int:
     written = 0
     if args.category is not None:
         if args.category not in procgen.CATEGORIES:
-            raise ConfigError(f"--category: unknown category {args.category!r}, expected one of {sorted(procgen.CATEGORIES)}")
+            raise ConfigError(f"--category: unknown category {args.category!r}, expected one of {listed(sorted(procgen.CATEGORIES))}")
         for i in _progress(range(args.count), args.count, f"generate {args.category}"):
             seed = args.seed + i
             obj = procgen.generate_object(args.category, seed, name=sanitize_name(f"{args.category}_{seed:05d}"))

@@ -7,7 +7,7 @@ import json
 import logging
 
 from funart.cli import command, existing_path
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.outputs import add_output
 
 log = logging.getLogger(__name__)
@@ -21,7 +21,7 @@ def _resolution(text: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer or one of {sorted(RESOLUTION_PRESETS)}") from None
+        raise argparse.ArgumentTypeError(f"{text!r}: expected an integer or one of {listed(sorted(RESOLUTION_PRESETS))}") from None
     if value < 2:
         raise argparse.ArgumentTypeError(f"{text!r}: the resolution must be >= 2")
     return value

@@ -31,7 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.eval.data import KIND_TO_CLASS, EvalScene, GTInstance
 from funart.fsio import read_json
 
@@ -97,7 +97,7 @@ def _find_one(folder: Path, patterns: list[str], what: str, required: bool = Tru
         if len(hits) == 1:
             return hits[0]
         if len(hits) > 1:
-            raise InputError(f"{folder}: several {what} files match {pattern!r}: {[h.name for h in hits]}")
+            raise InputError(f"{folder}: several {what} files match {pattern!r}: {listed([h.name for h in hits])}")
     if required:
         raise InputError(f"{folder}: no {what} file found (looked for {patterns})")
     return None
@@ -115,7 +115,7 @@ def _read_articulations(path: Path) -> dict[int, dict]:
         if not isinstance(item, dict) or not {"pid", "type", "axis", "origin"} <= set(item):
             raise InputError(f"{where}: expected fields pid, type, axis, origin")
         if item["type"] not in TYPE_TO_CLASS:
-            raise InputError(f"{where}.type: {item['type']!r}, expected one of {sorted(TYPE_TO_CLASS)}")
+            raise InputError(f"{where}.type: {item['type']!r}, expected one of {listed(sorted(TYPE_TO_CLASS))}")
         axis = np.asarray(item["axis"], dtype=np.float64).reshape(-1)
         origin = np.asarray(item["origin"], dtype=np.float64).reshape(-1)
         if axis.shape != (3,) or origin.shape != (3,) or not (np.all(np.isfinite(axis)) and np.all(np.isfinite(origin))):
@@ -184,7 +184,7 @@ def read_articulate3d_scene(folder: str | Path, voxel_size_m: float = 0.02) -> A
     candidates = [folder / "mesh_aligned_0.05.ply", folder / "scans" / "mesh_aligned_0.05.ply"]
     mesh_path = next((c for c in candidates if c.is_file()), None)
     if mesh_path is None:
-        raise InputError(f"{folder}: scan mesh not found (looked for {[str(c) for c in candidates]})")
+        raise InputError(f"{folder}: scan mesh not found (looked for {listed([str(c) for c in candidates])})")
     pcd = o3d.io.read_point_cloud(str(mesh_path))
     if len(pcd.points) == 0:
         raise InputError(f"{mesh_path}: no vertices")

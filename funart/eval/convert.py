@@ -46,7 +46,7 @@ from typing import Literal
 
 import numpy as np
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.eval.anatomy import AnatomyInputs, FIERef
 from funart.eval.data import KIND_TO_CLASS, EvalScene, GTInstance
 from funart.geometry import as_transform, transform_points
@@ -214,7 +214,7 @@ def _score(scores, source: ScoreSource, where: str) -> tuple[float, bool]:
     elif source == "best":
         value, fallback = scores.best, False
     else:
-        raise InputError(f"{where}: unknown score source {source!r}, expected one of {list(SCORE_SOURCES)}")
+        raise InputError(f"{where}: unknown score source {source!r}, expected one of {listed(SCORE_SOURCES)}")
     if value is None:
         raise InputError(f"{where}.scores.{source}: missing")
     return float(value), fallback

@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 
 ROTATION = 1
 TRANSLATION = 2
@@ -76,10 +76,10 @@ class EvalScene:
         present = set(np.unique(self.gt_labels[self.gt_labels > 0]).tolist())
         missing = sorted(present - set(self.gt_instances))
         if missing:
-            raise self._fail("gt_labels", f"instance ids {missing} have no entry in gt_instances")
+            raise self._fail("gt_labels", f"instance ids {listed(missing)} have no entry in gt_instances")
         for gid, inst in self.gt_instances.items():
             if inst.cls not in CLASS_NAMES:
-                raise self._fail(f"gt_instances[{gid}].cls", f"unknown class id {inst.cls}, expected one of {sorted(CLASS_NAMES)}")
+                raise self._fail(f"gt_instances[{gid}].cls", f"unknown class id {inst.cls}, expected one of {listed(sorted(CLASS_NAMES))}")
             for name in ("origin", "axis"):
                 v = np.asarray(getattr(inst, name), dtype=np.float64)
                 if v.shape != (3,) or not np.all(np.isfinite(v)):
@@ -97,7 +97,7 @@ class EvalScene:
             raise self._fail("pred_classes", f"expected ({K},), got {classes.shape}")
         bad = sorted(set(classes.tolist()) - set(CLASS_NAMES))
         if bad:
-            raise self._fail("pred_classes", f"unknown class ids {bad}, expected {sorted(CLASS_NAMES)}")
+            raise self._fail("pred_classes", f"unknown class ids {listed(bad)}, expected {listed(sorted(CLASS_NAMES))}")
         self.pred_classes = classes.astype(np.int64)
         for name in ("pred_origins", "pred_axes"):
             arr = np.asarray(getattr(self, name), dtype=np.float64).reshape(-1, 3) if K else np.zeros((0, 3))
@@ -117,7 +117,7 @@ class EvalScene:
                 raise self._fail("gt_interact", f"expected ({P},) integers, got {gi.dtype} {gi.shape}")
             unknown = sorted(set(np.unique(gi[gi > 0]).tolist()) - set(self.gt_instances))
             if unknown:
-                raise self._fail("gt_interact", f"parent ids {unknown} are not movable GT instances")
+                raise self._fail("gt_interact", f"parent ids {listed(unknown)} are not movable GT instances")
             self.gt_interact = gi.astype(np.int64)
         if self.pred_interact_masks is not None:
             im = np.asarray(self.pred_interact_masks)

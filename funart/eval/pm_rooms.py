@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 
 WALLS: tuple[str, ...] = ("north", "east", "south", "west")
 # yaw turning an object's back (+Y of its frame) to face the wall
@@ -48,7 +48,7 @@ class Placement:
 
     def __post_init__(self) -> None:
         if self.wall not in WALLS:
-            raise ConfigError(f"Placement.wall: {self.wall!r}, expected one of {list(WALLS)}")
+            raise ConfigError(f"Placement.wall: {self.wall!r}, expected one of {listed(WALLS)}")
         if not 0.0 <= self.along <= 1.0:
             raise ConfigError(f"Placement.along: {self.along!r}, expected a fraction in [0, 1]")
         if not (math.isfinite(self.yaw_offset_deg) and abs(self.yaw_offset_deg) <= 45.0):
@@ -105,7 +105,7 @@ def pm_room_scene(objects: Sequence, placements: Sequence[Placement], name: str)
             break
         size = round(size + 0.1, 1)
         if size > MAX_ROOM_M:
-            raise ConfigError(f"pm room {name}: placements {[(p.pm_id, p.wall, p.along) for p in placements]} do not fit a {MAX_ROOM_M} m room")
+            raise ConfigError(f"pm room {name}: placements {listed([(p.pm_id, p.wall, p.along) for p in placements])} do not fit a {MAX_ROOM_M} m room")
     for obj, (T, _, _) in zip(objects, boxes):
         obj.T_world_obj = T
     source = {"split_scene": "pm-room", "objects": [o.name for o in objects],

@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from funart.errors import ConfigError, InputError
+from funart.errors import ConfigError, InputError, listed
 from funart.eval.pm_rooms import Placement, pm_room_scene
 from funart.eval.pm_splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS, holds, pm_dev, pm_extra_val, pm_user, pm_val
 from funart.eval.split_items import SETTINGS, CaptureSpec, ObjectItem, SceneItem, SeedRange, Setting  # noqa: F401 (re-exported)
@@ -273,7 +273,7 @@ def split_definitions(partnet_dir: str | Path | None = None, partnet_extra_dir: 
     extra = Path(partnet_extra_dir or PARTNET_EXTRA_DIR)
     if (extra / "INDEX.tsv").is_file():
         if not holds(extra, PM_EXTRA_HELDOUT_IDS):
-            raise InputError(f"{extra / 'INDEX.tsv'}: lacks some pm-extra-val objects {list(PM_EXTRA_HELDOUT_IDS)}")
+            raise InputError(f"{extra / 'INDEX.tsv'}: lacks some pm-extra-val objects {listed(PM_EXTRA_HELDOUT_IDS)}")
         defs["pm-extra-val"] = pm_extra_val(extra)
     elif partnet_extra_dir is not None:
         raise InputError(f"--partnet-extra-dir {extra}: no INDEX.tsv (expected the PartNet-Mobility extra set)")

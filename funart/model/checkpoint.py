@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 
-from funart.errors import ConfigError, ModelError
+from funart.errors import ConfigError, ModelError, listed
 from funart.fsio import atomic_write_bytes
 from funart.model.config import TRAINING_ONLY_FIELDS, ModelConfig, get_preset
 from funart.model.predictor import FunArtPredictor
@@ -75,7 +75,7 @@ def load_state_into(model: torch.nn.Module, tensors: dict[str, torch.Tensor], wh
     missing = sorted(set(expected) - set(tensors))
     unexpected = sorted(set(tensors) - set(expected))
     if missing or unexpected:
-        raise ModelError(f"{where}: tensors do not match the model: missing {missing[:5]}{'...' if len(missing) > 5 else ''}, unexpected {unexpected[:5]}{'...' if len(unexpected) > 5 else ''}")
+        raise ModelError(f"{where}: tensors do not match the model: missing {listed(missing[:5])}{'...' if len(missing) > 5 else ''}, unexpected {listed(unexpected[:5])}{'...' if len(unexpected) > 5 else ''}")
     for name, value in tensors.items():
         if tuple(value.shape) != tuple(expected[name].shape):
             raise ModelError(f"{where}: tensor {name!r} has shape {tuple(value.shape)}, the model expects {tuple(expected[name].shape)}")

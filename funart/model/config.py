@@ -11,7 +11,7 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.scene.objects import FIE_LABELS, PART_LABELS
 
 log = logging.getLogger(__name__)
@@ -132,7 +132,7 @@ class ModelConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(data) - known)
         if unknown:
-            raise ConfigError(f"ModelConfig: unknown fields {unknown} (known: {sorted(known)})")
+            raise ConfigError(f"ModelConfig: unknown fields {listed(unknown)} (known: {listed(sorted(known))})")
         try:
             return cls(**data)
         except TypeError as exc:
@@ -197,7 +197,7 @@ PRESETS: dict[str, ModelConfig] = {
 def get_preset(name: str, **overrides) -> ModelConfig:
     """The preset ``name``, optionally with fields replaced (``get_preset("cpu", num_queries=16)``)."""
     if name not in PRESETS:
-        raise ConfigError(f"unknown model preset {name!r}; available presets: {sorted(PRESETS)}")
+        raise ConfigError(f"unknown model preset {name!r}; available presets: {listed(sorted(PRESETS))}")
     cfg = PRESETS[name]
     return dataclasses.replace(cfg, **overrides) if overrides else cfg
 

@@ -33,7 +33,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.fsio import read_npz, write_npz
 from funart.geometry import Canonicalization, grid_to_canonical
 from funart.ovoxel.grid import encode
@@ -225,7 +225,7 @@ def read_ovoxel(path: str | os.PathLike) -> OVoxel:
         raise InputError(f"{path}: not a readable O-Voxel .npz ({exc})") from exc
     missing = [k for k in _REQUIRED if k not in data]
     if missing:
-        raise InputError(f"{path}: not an O-Voxel file, missing arrays {missing} (has {sorted(data)})")
+        raise InputError(f"{path}: not an O-Voxel file, missing arrays {listed(missing)} (has {listed(sorted(data))})")
     version = int(_scalar(data, "format_version", path))
     if version != FORMAT_VERSION:
         raise InputError(f"{path}: O-Voxel format_version {version}, expected {FORMAT_VERSION}")

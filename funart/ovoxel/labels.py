@@ -27,7 +27,7 @@ import numpy as np
 import trimesh
 from scipy.spatial import cKDTree
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.geometry import as_transform, is_rigid, transform_points
 from funart.ovoxel.format import OVoxel
 from funart.scene import ArticulatedObject
@@ -59,13 +59,13 @@ class VoxelLabels:
     def part_mask(self, name: str) -> np.ndarray:
         """(M,) int64 row indices labelled with part ``name`` ("base" or a part name)."""
         if name not in self.part_names:
-            raise KeyError(f"no part {name!r}. Available: {list(self.part_names)}")
+            raise KeyError(f"no part {name!r}. Available: {listed(self.part_names)}")
         return np.nonzero(self.part == self.part_names.index(name))[0].astype(np.int64)
 
     def fie_mask(self, name: str) -> np.ndarray:
         """(M,) int64 row indices labelled with FIE ``name``."""
         if name not in self.fie_names:
-            raise KeyError(f"no FIE {name!r}. Available: {list(self.fie_names)}")
+            raise KeyError(f"no FIE {name!r}. Available: {listed(self.fie_names)}")
         return np.nonzero(self.fie == self.fie_names.index(name))[0].astype(np.int64)
 
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.geometry import grasp_frame, triangle_samples
 from funart.procgen.csg import Solid, TaggedMesh, to_trimesh
 from funart.scene.joint import BASE, Joint
@@ -191,7 +191,7 @@ class ObjectBuilder:
         owners = {BASE, *(p.name for p in self.parts)}
         for el in self.elements:
             if el.joint.parent not in owners:
-                raise ConfigError(f"{self.category}: element {el.name!r} sits on {el.joint.parent!r}, which is not a body (available: {sorted(owners)})")
+                raise ConfigError(f"{self.category}: element {el.name!r} sits on {el.joint.parent!r}, which is not a body (available: {listed(sorted(owners))})")
         base_tm = _checked_mesh(self.base, f"{self.category}.base")
         base_fies = [_make_fie(s, base_tm, f"{self.category}.base") for s in self.base_fies]
         base_mesh, base_elements = _with_elements(base_tm, [e for e in self.elements if e.joint.parent == BASE], f"{self.category}.base")

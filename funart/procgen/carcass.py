@@ -17,7 +17,7 @@ from typing import Literal
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.procgen.builder import ObjectBuilder, translate_part
 from funart.procgen.components import HandleParams, drawer, free_edge_gap, hinged_front
 from funart.procgen.csg import Solid, box, subtract_all
@@ -87,7 +87,7 @@ class CarcassSpec:
         for r in self.rows:
             for b in r.bays:
                 if b.kind not in BAY_KINDS:
-                    raise ConfigError(f"CarcassSpec: unknown bay kind {b.kind!r}, expected one of {list(BAY_KINDS)}")
+                    raise ConfigError(f"CarcassSpec: unknown bay kind {b.kind!r}, expected one of {listed(BAY_KINDS)}")
         if self.mount not in ("inset", "overlay"):
             raise ConfigError(f"CarcassSpec.mount: {self.mount!r}, expected 'inset' or 'overlay'")
 

@@ -12,7 +12,7 @@ from typing import Literal
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.geometry import frame_from_xz
 from funart.procgen.builder import ElementSpec, FIESpec, PartSpec
 from funart.procgen.csg import Solid, box, cylinder, tagged, union_all
@@ -97,7 +97,7 @@ def handle_tool(hp: HandleParams, centre, along, normal, fie_name: str, panel_de
         lever = cylinder((0, 0, hp.standoff_m), (L, 0, hp.standoff_m), hp.radius_m + 0.002, 16)
         local, cut = union_all([rose, shaft, lever]), False
     else:
-        raise ConfigError(f"handle_tool: unknown handle style {hp.style!r}, expected one of {[*HANDLE_STYLES, 'lever']}")
+        raise ConfigError(f"handle_tool: unknown handle style {hp.style!r}, expected one of {listed([*HANDLE_STYLES, 'lever'])}")
     tool = tagged(local.transform(T), fie_name)
     b = tool.bounds
     spec = FIESpec(fie_name, label, tuple(float(v) for v in np.asarray(normal, float) / np.linalg.norm(normal)),

@@ -21,7 +21,7 @@ from dataclasses import dataclass
 import numpy as np
 from trimesh.collision import CollisionManager
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.procgen.collision import SweepConfig, Sweeper, add_object, body_name, descendants, rest_contacts
 from funart.procgen.generate import CATEGORIES, GENERATOR_NAME, generate_object
 from funart.procgen.sampling import to_jsonable
@@ -94,7 +94,7 @@ def wall_transform(room: Room, local_bounds: np.ndarray, wall: str, u_m: float, 
     from ``wall`` with its local x-centre at ``u_m`` along the wall, bottom at ``z_m``, facing
     into the room."""
     if wall not in WALLS:
-        raise ConfigError(f"wall_transform: unknown wall {wall!r}, expected one of {list(WALLS)}")
+        raise ConfigError(f"wall_transform: unknown wall {wall!r}, expected one of {listed(WALLS)}")
     lo, hi = np.asarray(local_bounds, float)
     R = _rot_z(_YAW_DEG[wall])
     sx, sy = room.size_x_m, room.size_y_m
@@ -270,9 +270,9 @@ def _sample_categories(rng: np.random.Generator, n: int, categories: Sequence[st
     pool = list(categories) if categories is not None else list(CATEGORIES)
     unknown = sorted(set(pool) - set(CATEGORIES))
     if unknown:
-        raise ConfigError(f"generate_scene: unknown categories {unknown}. Available categories: {list(CATEGORIES)}")
+        raise ConfigError(f"generate_scene: unknown categories {listed(unknown)}. Available categories: {listed(CATEGORIES)}")
     if not pool:
-        raise ConfigError(f"generate_scene: categories is empty. Available categories: {list(CATEGORIES)}")
+        raise ConfigError(f"generate_scene: categories is empty. Available categories: {listed(CATEGORIES)}")
     w = np.array([DEFAULT_WEIGHTS.get(c, 1.0) for c in pool])
     return [pool[i] for i in rng.choice(len(pool), size=n, p=w / w.sum())]
 
@@ -323,7 +323,7 @@ def generate_scene(seed: int, n_objects: int | None = None, categories: Sequence
     scene = SceneGraph(f"procgen_scene_{int(seed)}", placed, room=room)
     contacts = unexpected_rest_contacts(scene)
     if contacts:  # the placement rules exclude this; a hit here is a generator bug
-        raise ConfigError(f"generate_scene {seed}: bodies touch at rest: {sorted(contacts)}")
+        raise ConfigError(f"generate_scene {seed}: bodies touch at rest: {listed(sorted(contacts))}")
     truncations = compute_free_ranges(scene, config.sweep)
     scene.source = {
         "generator": f"{GENERATOR_NAME}.composer", "version": SCENE_VERSION, "seed": int(seed),

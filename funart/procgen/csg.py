@@ -16,7 +16,7 @@ import numpy as np
 import trimesh
 from manifold3d import Manifold, OpType
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.geometry import rotation_between
 
 DEFAULT_SEGMENTS = 32
@@ -74,7 +74,7 @@ def tagged(solid: Solid, tag: str) -> Solid:
     Only plain (untagged) solids can be tagged: re-marking would erase the tags inside.
     """
     if solid.tags:
-        raise ConfigError(f"tagged: solid already carries tags {sorted(set(solid.tags.values()))}, cannot re-tag as {tag!r}")
+        raise ConfigError(f"tagged: solid already carries tags {listed(sorted(set(solid.tags.values())))}, cannot re-tag as {tag!r}")
     m = solid.manifold.as_original()
     return Solid(m, {int(m.original_id()): tag})
 

@@ -6,7 +6,7 @@ import logging
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.procgen.categories import GENERATORS
 from funart.scene.objects import ArticulatedObject, check_name
 
@@ -39,7 +39,7 @@ def generate_object(category: str, seed: int | np.random.Generator, name: str | 
     ``obj.source["seed"]`` and regenerates the same object (same mesh bytes, same joints).
     """
     if category not in GENERATORS:
-        raise ConfigError(f"generate_object: unknown category {category!r}. Available categories: {list(CATEGORIES)}")
+        raise ConfigError(f"generate_object: unknown category {category!r}. Available categories: {listed(CATEGORIES)}")
     seed_int = _seed_of(seed)
     name = check_name(name or category, "generate_object.name")
     rng = np.random.default_rng([seed_int, RNG_STREAM])

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.geometry import as_transform, transform_points
 from funart.render.camera import VIEW_DIRECTIONS, fit_camera, intrinsics
 from funart.render.images import draw_segments, label_image, tile_images
@@ -216,7 +216,7 @@ def render_object_states(
     tiles = []
     for view in views:
         if isinstance(view, str) and view not in VIEW_DIRECTIONS:
-            raise InputError(f"render_object_states: unknown view {view!r}, expected one of {list(VIEW_DIRECTIONS)}")
+            raise InputError(f"render_object_states: unknown view {view!r}, expected one of {listed(VIEW_DIRECTIONS)}")
         direction = VIEW_DIRECTIONS[view] if isinstance(view, str) else view
         T_wc = fit_camera(bounds, direction, K, width, height)
         for q, arrays, label in zip(states, posed, labels):

@@ -13,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 import trimesh
 
-from funart.errors import SceneFormatError
+from funart.errors import SceneFormatError, listed
 from funart.scene.joint import BASE
 from funart.scene.objects import ArticulatedObject, FunctionalElement, Part, check_name, find_named
 
@@ -96,7 +96,7 @@ class SceneGraph:
         names = [o.name for o in self.objects]
         dupes = sorted({n for n in names if names.count(n) > 1})
         if dupes:
-            raise SceneFormatError(f"scene[{self.name}]: duplicate object names {dupes}")
+            raise SceneFormatError(f"scene[{self.name}]: duplicate object names {listed(dupes)}")
 
     def object(self, name: str) -> ArticulatedObject:
         return find_named(self.objects, name, f"scene {self.name!r}", "object")

@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from funart.errors import SceneFormatError
+from funart.errors import SceneFormatError, listed
 from funart.fsio import atomic_output_dir, atomic_write_bytes, npz_bytes, read_npz
 from funart.scene.graph import Room, SceneGraph
 from funart.scene.joint import Joint
@@ -416,7 +416,7 @@ def scene_from_dict(data: Any, json_path: Path) -> SceneGraph:
         raise r.fail("schema", f"expected {SCHEMA_NAME!r}, got {schema!r}")
     version = data.get("version")
     if isinstance(version, bool) or version not in READABLE_VERSIONS:
-        raise r.fail("version", f"this FunArt reads versions {list(READABLE_VERSIONS)}, got {version!r}")
+        raise r.fail("version", f"this FunArt reads versions {listed(READABLE_VERSIONS)}, got {version!r}")
     room = None
     rd = r.get(data, "room", "scene", dict, optional=True)
     if rd is not None:

@@ -13,7 +13,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from funart.errors import SceneFormatError
+from funart.errors import SceneFormatError, listed
 from funart.geometry import make_transform, rotation_about_axis
 
 JointType = Literal["revolute", "continuous", "prismatic", "fixed"]
@@ -71,11 +71,11 @@ class Joint:
 
     def __post_init__(self) -> None:
         if self.type not in JOINT_TYPES:
-            raise SceneFormatError(f"joint.type: unknown joint type {self.type!r}, expected one of {list(JOINT_TYPES)}")
+            raise SceneFormatError(f"joint.type: unknown joint type {self.type!r}, expected one of {listed(JOINT_TYPES)}")
         axis = _vec3(self.axis, "joint.axis")
         norm = float(np.linalg.norm(axis))
         if abs(norm - 1.0) > AXIS_UNIT_TOL:
-            raise SceneFormatError(f"joint.axis: expected a unit vector, got {list(axis)} (norm {norm:.6g})")
+            raise SceneFormatError(f"joint.axis: expected a unit vector, got [{listed(axis)}] (norm {norm:.6g})")
         object.__setattr__(self, "axis", axis)
         object.__setattr__(self, "origin", _vec3(self.origin, "joint.origin"))
         lower = _limit(self.lower, "joint.lower")

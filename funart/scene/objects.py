@@ -22,7 +22,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 import trimesh
 
-from funart.errors import SceneFormatError
+from funart.errors import SceneFormatError, listed
 from funart.geometry import is_rigid
 from funart.scene.joint import BASE, Joint, PartKind
 
@@ -72,7 +72,7 @@ def find_named(items, name: str, owner: str, what: str):
     for item in items:
         if item.name == name:
             return item
-    raise KeyError(f"{owner} has no {what} {name!r}. Available {what}s: {[i.name for i in items]}")
+    raise KeyError(f"{owner} has no {what} {name!r}. Available {what}s: {listed([i.name for i in items])}")
 
 
 def sanitize_name(text: str) -> str:
@@ -168,7 +168,7 @@ class Grounding:
             raise SceneFormatError("grounding: mask and mask_domain must be given together")
         if self.mask is not None:
             if self.mask_domain not in MASK_DOMAINS:
-                raise SceneFormatError(f"grounding.mask_domain: {self.mask_domain!r}, expected one of {list(MASK_DOMAINS)}")
+                raise SceneFormatError(f"grounding.mask_domain: {self.mask_domain!r}, expected one of {listed(MASK_DOMAINS)}")
             mask = np.asarray(self.mask)
             if mask.ndim != 1 or not np.issubdtype(mask.dtype, np.integer) or (mask.size and mask.min() < 0):
                 raise SceneFormatError(f"grounding.mask: expected (M,) non-negative integer indices, got {mask.dtype} {mask.shape}")
@@ -210,7 +210,7 @@ class FunctionalElement:
         check_name(self.name, "fie.name")
         _check_label(self.label, f"fie[{self.name}].label")
         if self.label not in FIE_LABELS:
-            raise SceneFormatError(f"fie[{self.name}].label: unknown FIE label {self.label!r}, expected one of {list(FIE_LABELS)}")
+            raise SceneFormatError(f"fie[{self.name}].label: unknown FIE label {self.label!r}, expected one of {listed(FIE_LABELS)}")
         if self.face_indices is not None:
             faces = np.asarray(self.face_indices)
             if faces.ndim != 1 or faces.size == 0 or not np.issubdtype(faces.dtype, np.integer) or faces.min() < 0:
@@ -324,7 +324,7 @@ class ArticulatedObject:
             if part.joint.parent != BASE and part.joint.parent not in part_names:
                 raise SceneFormatError(
                     f"object[{self.name}].part[{part.name}].joint.parent: no part named {part.joint.parent!r} "
-                    f"(available: {['base', *sorted(part_names)]})"
+                    f"(available: {listed(['base', *sorted(part_names)])})"
                 )
         self._check_acyclic()
         if self.base_mesh is not None:
@@ -371,7 +371,7 @@ class ArticulatedObject:
         q = q or {}
         unknown = set(q) - {p.name for p in self.parts}
         if unknown:
-            raise KeyError(f"object {self.name!r} has no parts {sorted(unknown)}. Available parts: {[p.name for p in self.parts]}")
+            raise KeyError(f"object {self.name!r} has no parts {listed(sorted(unknown))}. Available parts: {listed([p.name for p in self.parts])}")
         part = self.part(name)
         T = part.joint.motion(float(q.get(name, 0.0)))
         if part.joint.parent != BASE:

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import ModelError
+from funart.errors import ModelError, listed
 from funart.model.config import FUNCTIONAL, MOVABLE_CLASSES, ModelConfig
 from funart.model.targets import InstanceTargets, ObjectTargets, object_targets
 from funart.model.tokens import ObjectTokens, SelectedTokens, TokenBatch, collate_tokens, random_token_selection, select_tokens
@@ -47,7 +47,7 @@ class TrainingExample:
             used = np.unique(ids[ids >= 0])
             bad = [int(g) for g in used if self.instances.classes[g] not in allowed]
             if bad:
-                raise ModelError(f"TrainingExample[{self.name}].{attr}: instances {bad} have the wrong class for this id array")
+                raise ModelError(f"TrainingExample[{self.name}].{attr}: instances {listed(bad)} have the wrong class for this id array")
             object.__setattr__(self, attr, ids)
 
 

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 
 log = logging.getLogger(__name__)
 
@@ -104,7 +104,7 @@ def model_config(preset: str = "cpu", overrides: dict | None = None):
     try:
         return get_preset(preset, **(overrides or {}))
     except TypeError as exc:
-        raise ConfigError(f"model overrides: {exc} (fields: {[f.name for f in dataclasses.fields(ModelConfig)]})") from None
+        raise ConfigError(f"model overrides: {exc} (fields: {listed([f.name for f in dataclasses.fields(ModelConfig)])})") from None
 
 
 def selection_fits(path: Path, cfg) -> bool:

@@ -37,7 +37,7 @@ import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.train.config import TrainConfig
 
 RECIPES = Path(__file__).with_name("recipes")
@@ -110,7 +110,7 @@ class Recipe:
         for s in self.stages:
             if s.name == name:
                 return s
-        raise ConfigError(f"{self.path}: no stage {name!r}; stages: {[s.name for s in self.stages]}")
+        raise ConfigError(f"{self.path}: no stage {name!r}; stages: {listed([s.name for s in self.stages])}")
 
     def previous(self, stage: Stage) -> Stage | None:
         i = self.stages.index(stage)
@@ -134,13 +134,13 @@ def resolve_recipe(name_or_path: str) -> Path:
     if shipped.is_file():
         return shipped
     names = sorted(q.stem for q in RECIPES.glob("*.toml"))
-    raise ConfigError(f"--recipe {name_or_path!r}: no such file, and not a shipped recipe ({names})")
+    raise ConfigError(f"--recipe {name_or_path}: no such file, and not a shipped recipe ({names})")
 
 
 def _check_fields(table: dict, allowed: set[str], where: str) -> None:
     unknown = set(table) - allowed
     if unknown:
-        raise ConfigError(f"{where}: unknown fields {sorted(unknown)}; allowed: {sorted(allowed)}")
+        raise ConfigError(f"{where}: unknown fields {listed(sorted(unknown))}; allowed: {listed(sorted(allowed))}")
 
 
 def _train_config(table: dict, where: str) -> TrainConfig:
@@ -182,7 +182,7 @@ def load_recipe(name_or_path: str, work: str | Path | None = None) -> Recipe:
         stages.append(Stage(t["name"], _train_config(t.get("train", {}), f"{where}.train"), dict(t.get("loss", {})), dict(t.get("model", {})),
                             t.get("init_from"), t.get("stop_after"), recon, int(t.get("pm_scaled", 0)), repeat))
     if len({s.name for s in stages}) != len(stages):
-        raise ConfigError(f"{path}: stage names must be unique, got {[s.name for s in stages]}")
+        raise ConfigError(f"{path}: stage names must be unique, got {listed([s.name for s in stages])}")
     return Recipe(path.stem, path, Path(work or data.get("work", "/tmp/funart_pred")), int(data.get("resolution", 64)),
                   float(data.get("label_distance_voxels", 2.0)), int(data.get("seed", 1234)), data.get("backbone", "native"),
                   data.get("preset", "cpu"), sources, stages, raw)

@@ -43,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from funart.train.evaluate import json_default as _json_default
+from funart.errors import listed
 
 log = logging.getLogger(__name__)
 
@@ -98,7 +99,7 @@ def recon_config(recipe, smoke: bool = False) -> "ReconExamplesConfig":
     given = dict(src.config) if src is not None else {}
     names = {f.name for f in fields(ReconExamplesConfig)}
     if set(given) - names:
-        raise ConfigError(f"{recipe.path}: reconstructed source: unknown fields {sorted(set(given) - names)}; allowed: {sorted(names)}")
+        raise ConfigError(f"{recipe.path}: reconstructed source: unknown fields {listed(sorted(set(given) - names))}; allowed: {listed(sorted(names))}")
     base = SMOKE if smoke else ReconExamplesConfig()
     return replace(base, **{"backbone": recipe.backbone, "preset": recipe.preset, **given})
 

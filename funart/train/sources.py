@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ def _ids(value, where: str) -> list[str] | None:
 
         named = {"pm-val": PM_HELDOUT_IDS, "pm-extra-val": PM_EXTRA_HELDOUT_IDS}
         if value not in named:
-            raise ConfigError(f"{where}: {value!r}, expected a list of ids or one of {sorted(named)}")
+            raise ConfigError(f"{where}: {value!r}, expected a list of ids or one of {listed(sorted(named))}")
         return list(named[value])
     return [str(v) for v in value]
 
@@ -98,7 +98,7 @@ class ProceduralSource:
 
         cats = t.get("categories")
         if cats is not None and (not isinstance(cats, list) or set(cats) - set(CATEGORIES)):
-            raise ConfigError(f"{where}.categories: {cats!r}, expected a list of {list(CATEGORIES)}")
+            raise ConfigError(f"{where}.categories: {cats!r}, expected a list of {listed(CATEGORIES)}")
         if t.get("yaw", "none") not in ("none", "half-random"):
             raise ConfigError(f"{where}.yaw: {t.get('yaw')!r}, expected none or half-random")
         split = t["split"]
@@ -273,7 +273,7 @@ def make_source(table: dict, where: str):
         except (ImportError, AttributeError) as exc:
             raise ConfigError(f"{where}.kind: {kind!r} cannot be imported ({exc})") from None
     else:
-        raise ConfigError(f"{where}.kind: {kind!r}, expected one of {sorted(SOURCES)} or package.module:Class")
+        raise ConfigError(f"{where}.kind: {kind!r}, expected one of {listed(sorted(SOURCES))} or package.module:Class")
     try:
         return cls.from_table(table, where)
     except KeyError as exc:

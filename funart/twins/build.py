@@ -43,7 +43,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from funart.errors import TwinFormatError
+from funart.errors import TwinFormatError, listed
 from funart.export.collision import CollisionConfig, CollisionResult, SceneCollision, clean_hull, decompose_mesh
 from funart.export.names import hull_name
 from funart.scene import BASE, ArticulatedObject, FunctionalElement, Joint, Part, SceneGraph, sanitize_name
@@ -206,7 +206,7 @@ class _ModelBuilder:
         order = self._order()
         unreachable = sorted(set(model.links) - set(order))
         if unreachable:
-            raise TwinFormatError(f"{self.source.path.name}: links {unreachable} are not connected to the root {model.root!r} by joints")
+            raise TwinFormatError(f"{self.source.path.name}: links {listed(unreachable)} are not connected to the root {model.root!r} by joints")
         bodies = [n for n in order if self.body_of(n) == n]
         body_name = {model.root: BASE}
         for link in bodies:

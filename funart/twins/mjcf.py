@@ -43,7 +43,7 @@ def _check_mesh_files(path: Path, spec) -> None:
         tried = Path(rel) if Path(rel).is_absolute() else base / (spec.meshdir or "") / rel
         if not tried.is_file():
             body, geom = (users.get(m.name) or [("?", "?")])[0]
-            raise TwinFormatError(f"{path.name}: body {body!r} geom {geom!r} mesh {m.file!r} not found (tried {tried})")
+            raise TwinFormatError(f"{path.name}: body {body!r} geom {geom!r} mesh {m.file} not found (tried {tried})")
 
 
 def _names(model, kind, n: int, fallback: str) -> list[str]:

@@ -20,6 +20,7 @@ import trimesh
 
 from funart.export.collision import SceneCollision
 from funart.scene import SceneGraph
+from funart.errors import listed
 
 WARNING_CODES: dict[str, str] = {
     "joint_without_limits": "a revolute / prismatic joint without limits: swept over the default span (see funart.twins.build)",
@@ -48,7 +49,7 @@ class TwinWarning:
 
     def __post_init__(self) -> None:
         if self.code not in WARNING_CODES:
-            raise ValueError(f"unknown twin warning code {self.code!r}, expected one of {sorted(WARNING_CODES)}")
+            raise ValueError(f"unknown twin warning code {self.code!r}, expected one of {listed(sorted(WARNING_CODES))}")
 
     def __str__(self) -> str:
         return f"{self.code}: {self.where}: {self.message}"
@@ -167,5 +168,5 @@ class Twin:
                 o_name, _, part = key.partition("/")
                 if o_name == obj and source == name and part != "base":
                     return part
-        raise KeyError(f"object {obj!r} has no part, link or joint {name!r}. Parts: {[p.name for p in o.parts]}, joints: "
-                       f"{sorted(v for k, v in self.joints.items() if k.startswith(obj + '/'))}")
+        raise KeyError(f"object {obj!r} has no part, link or joint {name!r}. Parts: {listed([p.name for p in o.parts])}, joints: "
+                       f"{listed(sorted(v for k, v in self.joints.items() if k.startswith(obj + '/')))}")

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import TwinFormatError
+from funart.errors import TwinFormatError, listed
 from funart.twins import meshes
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
 from funart.twins.paths import PackageResolver
@@ -111,13 +111,13 @@ def read_urdf(path: str | Path, package_dirs: dict[str, Path] | None = None, env
     for j in robot.joints:
         for end in (j.parent, j.child):
             if end not in links:
-                raise TwinFormatError(f"{path}: joint {j.name!r} names link {end!r}, which does not exist. Links: {sorted(links)}")
+                raise TwinFormatError(f"{path}: joint {j.name!r} names link {end!r}, which does not exist. Links: {listed(sorted(links))}")
         if j.child in parent_joint:
             raise TwinFormatError(f"{path}: link {j.child!r} is the child of two joints ({parent_joint[j.child].name!r}, {j.name!r})")
         parent_joint[j.child] = j
     roots = [n for n in links if n not in parent_joint]
     if len(roots) != 1:
-        raise TwinFormatError(f"{path}: expected one root link (a link that is no joint's child), found {sorted(roots) or 'none (a cycle)'}")
+        raise TwinFormatError(f"{path}: expected one root link (a link that is no joint's child), found {listed(sorted(roots)) if roots else 'none (a cycle)'}")
     root = roots[0]
 
     # link frames at rest, parents before children
@@ -126,7 +126,7 @@ def read_urdf(path: str | Path, package_dirs: dict[str, Path] | None = None, env
     while pending:
         ready = [j for j in pending if j.parent in T]
         if not ready:
-            raise TwinFormatError(f"{path}: joints {[j.name for j in pending]} are not connected to the root link {root!r}")
+            raise TwinFormatError(f"{path}: joints {listed([j.name for j in pending])} are not connected to the root link {root!r}")
         for j in ready:
             T[j.child] = T[j.parent] @ _origin(j.origin)
         pending = [j for j in pending if j.child not in T]

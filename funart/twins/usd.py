@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from funart.errors import TwinFormatError
+from funart.errors import TwinFormatError, listed
 from funart.twins import meshes
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
 
@@ -201,7 +201,7 @@ def read_usd(path: str | Path) -> SourceFile:
         child = link_of.get(str(t1[0]))
         parent = link_of.get(str(t0[0])) if t0 else WORLD
         if child is None or parent is None:
-            raise TwinFormatError(f"{path.name}: joint {p.GetPath()}: body0 / body1 {[str(t) for t in (*t0, *t1)]} is not a rigid body (RigidBodyAPI)")
+            raise TwinFormatError(f"{path.name}: joint {p.GetPath()}: body0 / body1 {listed([str(t) for t in (*t0, *t1)])} is not a rigid body (RigidBodyAPI)")
         if child in children:
             raise TwinFormatError(f"{path.name}: rigid body {child!r} is body1 of two joints (joints form a tree: body0 = parent, body1 = child)")
         children.add(child)

@@ -199,10 +199,10 @@ def test_motion_range_metrics():
     "change, match",
     [
         (dict(pred_masks=np.ones((1, 5), bool)), "expected \\(K, 8\\)"),
-        (dict(pred_classes=np.array([3])), "unknown class ids \\[3\\]"),
+        (dict(pred_classes=np.array([3])), "unknown class ids 3, expected"),
         (dict(pred_axes=np.array([[np.nan, 0, 1]])), "pred_axes"),
         (dict(pred_origins=np.array([[0, 0, np.inf]])), "pred_origins"),
-        (dict(gt_labels=np.array([1001] * 4 + [77] * 4)), "instance ids \\[77\\]"),
+        (dict(gt_labels=np.array([1001] * 4 + [77] * 4)), "instance ids 77 have no entry"),
         (dict(gt_instances={1001: GTInstance(5, np.zeros(3), Z)}), "unknown class id 5"),
     ],
 )

@@ -70,7 +70,7 @@ def test_corrupted_and_foreign_files_are_model_errors(tiny_cfg, tmp_path):
         load_weights(tmp_path / "shape.safetensors")
     del sd["decoder.query_feat.weight"]
     save_file(sd, str(tmp_path / "missing_key.safetensors"), metadata=meta)
-    with pytest.raises(ModelError, match="missing \\['decoder.query_feat.weight'\\]"):
+    with pytest.raises(ModelError, match="missing decoder.query_feat.weight, unexpected"):
         load_weights(tmp_path / "missing_key.safetensors")
 
 

@@ -144,7 +144,7 @@ def _corrupt(tmp_path, mutate):
         (lambda d: d["objects"][0]["parts"][1]["joint"].update(parent="ghost"), "no part named 'ghost'"),
         (lambda d: d["objects"][0]["parts"][0].update(mesh="meshes/missing.ply"), "does not exist"),
         (lambda d: d["objects"][0]["parts"][0].pop("joint"), r"parts\[0\]\.joint: missing required field"),
-        (lambda d: d.update(version=99), r"reads versions \[1, 2\]"),
+        (lambda d: d.update(version=99), r"reads versions 1, 2, got 99"),
         (lambda d: d.update(schema="other"), "expected 'funart.scene_graph'"),
     ],
 )

@@ -70,7 +70,7 @@ def test_missing_object_and_joint():
     from funart.sim_check.runner import build_sim
 
     sim, _ = build_sim(scene, coll)
-    with pytest.raises(SimCheckError, match=r"objects \['other'\] are not in the MuJoCo model"):
+    with pytest.raises(SimCheckError, match=r"objects other are not in the MuJoCo model"):
         check_scene(other, sim=sim)
     with pytest.raises(SimCheckError, match="SceneCollision"):
         check_scene(scene)

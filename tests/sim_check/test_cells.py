@@ -136,7 +136,7 @@ def test_bad_cell_inputs_name_the_problem(oracle):
         CellObject(pred, ov.centres + np.random.default_rng(0).normal(0, 0.3 * ov.voxel_size_m, ov.centres.shape), ov.voxel_size_m, {})
     with pytest.raises(SimCheckError, match="no O-Voxel cells"):
         CellObject(pred, np.zeros((0, 3)), ov.voxel_size_m, {})
-    with pytest.raises(SimCheckError, match=r"unknown bodies \['lid9'\]"):
+    with pytest.raises(SimCheckError, match=r"unknown bodies lid9;"):
         CellObject(pred, ov.centres, ov.voxel_size_m, {"lid9": np.arange(3)})
     with pytest.raises(SimCheckError, match="missing for"):
         CellWorld.build(SceneGraph("s", [pred]), {})

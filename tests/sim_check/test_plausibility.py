@@ -96,7 +96,7 @@ def test_prior_round_trip_and_bad_files(tmp_path):
     with pytest.raises(ConfigError, match=r"bad.json: not valid JSON"):
         load_prior(tmp_path / "bad.json")
     (tmp_path / "cls.json").write_text('{"by_label": {"door": {"wobble": 3}}}')
-    with pytest.raises(ConfigError, match=r"by_label\[door\]: unknown motion classes \['wobble'\]"):
+    with pytest.raises(ConfigError, match=r"by_label\[door\]: unknown motion classes wobble,"):
         load_prior(tmp_path / "cls.json")
     with pytest.raises(ConfigError, match=r"missing.json: missing \(motion prior\)"):
         load_prior(tmp_path / "missing.json")

@@ -156,11 +156,11 @@ def test_two_partnet_roots_load_from_their_own_root_with_their_own_yaws(monkeypa
 def test_bad_recipes_name_the_field(tmp_path):
     bad = tmp_path / "bad.toml"
     for text, match in (
-        ('[data]\nbackbon = "native"\n', r"\[data\]: unknown fields \['backbon'\]"),
+        ('[data]\nbackbon = "native"\n', r"\[data\]: unknown fields backbon; allowed"),
         ('[[data.sources]]\nkind = "lidar"\nsplit = "train"\n', "data.sources\\[0\\].kind: 'lidar'"),
         ('[[data.sources]]\nkind = "procedural"\nseeds = "0:2"\n', "data.sources\\[0\\].split"),
         ('[[data.sources]]\nkind = "procedural"\nsplit = "train"\nseeds = "3:1"\n', "seeds: '3:1'"),
-        ('[[stages]]\nname = "a"\ntrain = { epoch = 3 }\n', r"stages\[0\].train: unknown fields \['epoch'\]"),
+        ('[[stages]]\nname = "a"\ntrain = { epoch = 3 }\n', r"stages\[0\].train: unknown fields epoch; allowed"),
         ('[[stages]]\nname = "a"\nrepeat_pm = 0\n', "repeat_pm: expected an integer >= 1"),
         ('[[stages]]\nname = "a"\n[[stages]]\nname = "a"\n', "unique"),
     ):

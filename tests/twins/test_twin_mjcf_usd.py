@@ -77,7 +77,7 @@ def test_mjcf_missing_mesh(tmp_path):
     with pytest.raises(TwinFormatError) as exc:
         load_twin(path)
     msg = str(exc.value)
-    assert "\n" not in msg and "body 'drawer' geom 'front_geom' mesh 'gone.obj' not found" in msg and str(tmp_path / "meshes" / "gone.obj") in msg
+    assert "\n" not in msg and "body 'drawer' geom 'front_geom' mesh gone.obj not found" in msg and str(tmp_path / "meshes" / "gone.obj") in msg
 
 
 def _usd(tmp_path, limits=True):

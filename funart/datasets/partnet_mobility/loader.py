@@ -43,7 +43,7 @@ from funart.datasets.partnet_mobility.fies import Region, body_regions, make_fie
 from funart.datasets.partnet_mobility.kinematics import JointSpec, centroid, cross_check, front_cue, front_rotation, joint_specs, repose
 from funart.datasets.partnet_mobility.report import REPORT_KEY, ImportReport, LinkDecision
 from funart.datasets.partnet_mobility.urdf import URDF_FILE, Urdf, read_urdf
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.scene import BASE, ArticulatedObject, Part, sanitize_name
 
 log = logging.getLogger(__name__)
@@ -298,7 +298,7 @@ def iter_partnet_mobility(root: str | Path, ids: Iterable[str] | None = None) ->
         known = {e.id for e in entries}
         missing = [i for i in wanted if i not in known]
         if missing:
-            raise InputError(f"{root / INDEX_FILE}: no rows for ids {missing} (available: {sorted(known)[:20]}...)")
+            raise InputError(f"{root / INDEX_FILE}: no rows for ids {listed(missing)} (available: {listed(sorted(known)[:20])}...)")
         entries = [e for e in entries if e.id in set(wanted)]
     for entry in entries:
         folder = object_folder(root, entry)

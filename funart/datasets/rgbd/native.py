@@ -51,7 +51,7 @@ from funart.datasets.rgbd.images import color_image, float_depth, instance_image
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
-from funart.errors import InputError
+from funart.errors import InputError, listed
 from funart.fsio import atomic_output_dir, read_json
 
 log = logging.getLogger(__name__)
@@ -173,7 +173,7 @@ def read_native(root: Path, options: SequenceOptions | None = None) -> RGBDSeque
         intr, intr_source = resolve_intrinsics(opts.intrinsics, intr.width, intr.height)
     depth_format = _require(meta, "depth_format", str, where)
     if depth_format not in DEPTH_FORMATS:
-        raise InputError(f"{where}.depth_format: {depth_format!r} is not one of {list(DEPTH_FORMATS)}")
+        raise InputError(f"{where}.depth_format: {depth_format!r} is not one of {listed(DEPTH_FORMATS)}")
     depth_scale = float(_require(meta, "depth_scale", (int, float), where, optional=True, default=1000.0))
     if not math.isfinite(depth_scale) or depth_scale <= 0:
         raise InputError(f"{where}.depth_scale: expected a positive number (1000 for millimetre PNGs), got {depth_scale!r}")
@@ -184,10 +184,10 @@ def read_native(root: Path, options: SequenceOptions | None = None) -> RGBDSeque
         depth_scale, scale_source = float(opts.depth_scale), "--depth-scale"
     color_format = _require(meta, "color_format", str, where, optional=True, default="png")
     if color_format not in COLOR_FORMATS:
-        raise InputError(f"{where}.color_format: {color_format!r} is not one of {list(COLOR_FORMATS)}")
+        raise InputError(f"{where}.color_format: {color_format!r} is not one of {listed(COLOR_FORMATS)}")
     layout = _require(meta, "pose_layout", str, where, optional=True, default="per_frame")
     if layout not in POSE_LAYOUTS:
-        raise InputError(f"{where}.pose_layout: {layout!r} is not one of {list(POSE_LAYOUTS)}")
+        raise InputError(f"{where}.pose_layout: {layout!r} is not one of {listed(POSE_LAYOUTS)}")
     has_instance = bool(_require(meta, "has_instance", bool, where, optional=True, default=False))
     names, stamps = _frame_list(meta, where)
     for name in names:  # missing frames fail now, not after an hour of integration
@@ -298,11 +298,11 @@ def write_sequence(
     Returns the folder.
     """
     if depth_format not in DEPTH_FORMATS:
-        raise InputError(f"depth_format: {depth_format!r} is not one of {list(DEPTH_FORMATS)}")
+        raise InputError(f"depth_format: {depth_format!r} is not one of {listed(DEPTH_FORMATS)}")
     if color_format not in COLOR_FORMATS:
-        raise InputError(f"color_format: {color_format!r} is not one of {list(COLOR_FORMATS)}")
+        raise InputError(f"color_format: {color_format!r} is not one of {listed(COLOR_FORMATS)}")
     if pose_layout not in POSE_LAYOUTS:
-        raise InputError(f"pose_layout: {pose_layout!r} is not one of {list(POSE_LAYOUTS)}")
+        raise InputError(f"pose_layout: {pose_layout!r} is not one of {listed(POSE_LAYOUTS)}")
     intr = seq.intrinsics
     out = Path(path)
     frames_meta: list[dict] = []

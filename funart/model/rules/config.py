@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, listed
 from funart.model.rules.facemap import FACES
 
 
@@ -84,7 +84,7 @@ class GeometricConfig:
     def __post_init__(self) -> None:
         bad = [f for f in self.faces if f not in FACES or f == "+z"]
         if bad or not self.faces:
-            raise ConfigError(f"GeometricConfig.faces: {list(self.faces)}, expected a non-empty subset of {[f for f in FACES if f != '+z']}")
+            raise ConfigError(f"GeometricConfig.faces: {listed(self.faces)}, expected a non-empty subset of {listed([f for f in FACES if f != '+z'])}")
         for name in ("min_panel_m", "panel_band_m", "max_handle_long_m", "max_handle_short_m", "step_vox", "band_vox"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"GeometricConfig.{name}: expected > 0, got {getattr(self, name)!r}")
