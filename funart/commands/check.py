@@ -90,11 +90,13 @@ def _obstacles(args: argparse.Namespace) -> tuple:
     return tuple(obstacles)
 
 
-def checked_motions(scene, motions: list[str]) -> list[tuple[str, str, float]]:
+def checked_motions(scene, motions: list[str], part_name=None) -> list[tuple[str, str, float]]:
     """Parse OBJ/PART=VALUE motions and check them against the scene before any work: the object
     and part exist, the joint moves, and the value is not far outside its range (more than a full
     turn, or more than the joint's travel beyond its limit: SimCheckError); a value just outside
-    the limits is answered with a warning (and "outside the joint limits" in the answer)."""
+    the limits is answered with a warning (and "outside the joint limits" in the answer).
+    part_name: ``(obj, name) -> part`` for inputs whose motions may name other things (a twin's
+    source links and joints, ``Twin.part_name``; KeyError when nothing has that name)."""
     import math
 
     from funart.errors import SimCheckError
@@ -107,6 +109,11 @@ def checked_motions(scene, motions: list[str]) -> list[tuple[str, str, float]]:
         if obj not in names:
             raise SimCheckError(f"motion {text}: the scene has no object {obj}; its objects: {', '.join(names) or 'none'}")
         o = scene.object(obj)
+        if part_name is not None:
+            try:
+                part = part_name(obj, part)
+            except KeyError as exc:
+                raise SimCheckError(f"motion {text}: {exc.args[0]}") from None
         parts = [p.name for p in o.parts]
         if part not in parts:
             raise SimCheckError(f"motion {text}: object {obj} has no part {part}; its parts: {', '.join(parts) or 'none'}")

@@ -82,7 +82,10 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
 
         raise ConfigError(f"{' '.join(refused)}: not for a twin, which is checked as given (its joints are no predictions); "
                           "funart assets import makes it a scene folder")
+    from funart.commands.check import checked_motions
+
     twin = load(args)
+    checked_motions(twin.scene, args.plan, twin.part_name)  # before the sweeps
     tr = check_twin(twin, _config(args, sweep), obstacles=obstacles, cache_dir=args.cache, progress=not args.quiet)
     plans = []
     with atomic_output_dir(args.out) as tmp:
@@ -116,11 +119,26 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
         print(f"  plan {r['object']}/{r['part']} -> {r['target']:.4g}: {'free' if r['free'] else 'BLOCKED'}")
         if r.get("note"):
             print(f"    note: {r['note']}")
-    if tr.defects:
-        return 1
-    if args.fail_below is not None and any((j.confidence or 0.0) < args.fail_below for j in joints):
-        return 1
-    return 0
+    return _verdict(tr, args.fail_below)
+
+
+def _verdict(tr, fail_below: float | None) -> int:
+    """The exit code of a twin check, as for FunArt's own scenes (``funart.exit_codes``), with the
+    result line: a defect of the model or a flagged joint is FLAGGED, no movable joint EMPTY."""
+    from funart import exit_codes
+
+    joints = tr.report.joints
+    flagged = [j for j in joints if j.flags]
+    if not joints:
+        print("result: EMPTY RESULT: the twin has no movable joint to sweep" + (f" ({len(tr.defects)} defect(s))" if tr.defects else ""))
+    else:
+        print(f"result: {'NOT VERIFIED' if flagged or tr.defects else 'VERIFIED'}: {len(joints) - len(flagged)} of {len(joints)} joints verified, "
+              f"{len(flagged)} flagged, {len(tr.defects)} defect(s) of the model")
+    if fail_below is not None and any((j.confidence or 0.0) < fail_below for j in joints):
+        return exit_codes.NO
+    if tr.defects or flagged:
+        return exit_codes.FLAGGED
+    return exit_codes.EMPTY if not joints else exit_codes.OK
 
 
 def _motion(sim, twin, text: str, tol_m: float) -> dict:
@@ -134,7 +152,7 @@ def _motion(sim, twin, text: str, tol_m: float) -> dict:
     try:
         part = twin.part_name(obj, part)
     except KeyError as exc:
-        raise SimCheckError(f"motion {text!r}: {exc.args[0]}") from None
+        raise SimCheckError(f"motion {text}: {exc.args[0]}") from None
     r = check_scene_motion(sim, twin.scene, obj, part, value).to_dict()
     start = r["samples"]["min_distance"][0]
     if start is not None and start < -tol_m:  # motions are judged beyond the start overlap: say so
@@ -148,7 +166,10 @@ def twin_plans(args: argparse.Namespace, obstacles: tuple) -> list[dict]:
     """``funart plan TWIN OBJ/PART=VALUE...``: the answers (scene-graph joint units)."""
     from funart.twins.check import build_twin_sim, twin_collision
 
+    from funart.commands.check import checked_motions
+
     twin = load(args)
+    checked_motions(twin.scene, args.motion, twin.part_name)  # before the collision model is built
     cfg = _config(args)
     sim = build_twin_sim(twin, twin_collision(twin, cfg, args.cache, not args.quiet), cfg.check, obstacles, as_given=not cfg.redecompose)
     return [_motion(sim, twin, text, cfg.check.sweep.penetration_tol_m) for text in args.motion]

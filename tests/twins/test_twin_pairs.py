@@ -70,7 +70,8 @@ def test_formats_agree(checked):
 def test_check_cli_exit_codes_and_files(twin_pair, tmp_path, capsys):
     rc = main(["check", str(twin_pair["whole"] / TWIN_FILES["urdf"]), "--out", str(tmp_path / "whole"), "--quiet", "--no-pictures"])
     out = capsys.readouterr().out
-    assert rc == 1 and "1 defect(s)" in out and "defect: link 'ns__base'" in out
+    assert rc == 3 and "1 defect(s)" in out and "defect: link 'ns__base'" in out  # a defect: not verified (exit_codes.FLAGGED)
+    assert "result: NOT VERIFIED" in out
     report = json.loads((tmp_path / "whole" / "twin.json").read_text())
     assert report["schema"] == "funart.twin_check" and not report["ok"] and report["collision"] == "source"
     [row] = report["joints"]
@@ -79,7 +80,7 @@ def test_check_cli_exit_codes_and_files(twin_pair, tmp_path, capsys):
     rc = main(["check", str(twin_pair["convex"] / TWIN_FILES["usd"]), "--out", str(tmp_path / "convex"), "--quiet", "--no-pictures",
                "--plan", "ns/drawer0=0.15"])
     out = capsys.readouterr().out
-    assert rc == 0 and "0 defect(s)" in out and "plan ns/drawer0 -> 0.15: free" in out
+    assert rc == 0 and "0 defect(s)" in out and "plan ns/drawer0 -> 0.15: free" in out and "result: VERIFIED: 1 of 1" in out
 
 
 def test_plan_cli_on_a_twin(twin_pair, capsys):
@@ -198,3 +199,20 @@ def test_twin_options_are_refused_on_funart_scenes(twin_pair, tmp_path, capsys):
                  ["plan", str(twin_pair["convex"] / TWIN_FILES["mjcf"]), "ns/drawer0=0.1", "--concavity-mm", "5"]):
         assert main(argv) == 2
         assert "only for your own twin" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("fmt", ["urdf", "usd"])
+def test_twin_motions_are_checked_before_any_work(fmt, twin_pair, tmp_path, capsys):
+    """plan / check --plan on a twin: names and values are checked before the collision model
+    (--redecompose would decompose into --cache: nothing is written there)."""
+    twin = str(twin_pair["whole"] / TWIN_FILES[fmt])
+    cache = tmp_path / "cache"
+    cases = [("nope/drawer0=0.1", "the scene has no object nope; its objects: ns"),
+             ("ns/nope=0.1", "no part, link or joint 'nope'"),
+             ("ns/ns__drawer0=5", "far outside the joint's range")]
+    for motion, message in cases:
+        for argv in (["plan", twin, motion], ["check", twin, "--out", str(tmp_path / "o"), "--plan", motion]):
+            assert main([*argv, "--redecompose", "--cache", str(cache), "--quiet"]) == 2
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and message in err[0], err
+            assert not cache.exists() and not (tmp_path / "o").exists()

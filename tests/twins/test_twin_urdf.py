@@ -76,7 +76,7 @@ def test_package_paths(tmp_path, monkeypatch):
     assert load_twin(moved).geometry["boxcab__drawer__hull0"].path == str(pkg / "meshes" / "front.obj")
     monkeypatch.delenv("ROS_PACKAGE_PATH")
     assert load_twin(moved, parse_package_dirs([f"cab_description={pkg}"])).geometry["boxcab__drawer__hull0"].path == str(pkg / "meshes" / "front.obj")
-    assert main(["check", str(moved), "--out", str(tmp_path / "out"), "--quiet", "--no-pictures", "--package-dir", f"cab_description={pkg}"]) == 0
+    assert main(["check", str(moved), "--out", str(tmp_path / "out"), "--quiet", "--no-pictures", "--package-dir", f"cab_description={pkg}"]) == 3  # read; its drawer leaves_parent
     with pytest.raises(TwinFormatError, match="expected NAME=PATH"):
         parse_package_dirs(["cab_description"])
 
@@ -142,7 +142,7 @@ def test_unsafe_or_broken_xml_is_refused(tmp_path):
         load_twin(broken)
     two_roots = tmp_path / "two.urdf"
     two_roots.write_text("<robot name='x'><link name='a'/><link name='b'/></robot>")
-    with pytest.raises(TwinFormatError, match=r"expected one root link .*\['a', 'b'\]"):
+    with pytest.raises(TwinFormatError, match=r"expected one root link .*found a, b"):
         load_twin(two_roots)
     (tmp_path / "robot.urdf.xacro").write_text("<robot/>")
     with pytest.raises(TwinFormatError, match="expand it first"):
@@ -168,7 +168,7 @@ def test_revolute_door_sweeps_like_funart_scenes(tmp_path):
 def test_check_cli_options_on_a_twin(tmp_path, capsys):
     urdf = box_cabinet_urdf(tmp_path / "cab")
     rc = main(["check", str(urdf), "--out", str(tmp_path / "out"), "--quiet", "--no-pictures", "--swept-volumes"])
-    assert rc == 0 and (tmp_path / "out" / "swept" / "boxcab__drawer.stl").is_file()
+    assert rc == 3 and (tmp_path / "out" / "swept" / "boxcab__drawer.stl").is_file()  # flagged: leaves_parent
     capsys.readouterr()
     assert main(["check", str(urdf), "--out", str(tmp_path / "out2"), "--quiet", "--clip-ranges"]) == 2
     assert "--clip-ranges: not for a twin" in capsys.readouterr().err and not (tmp_path / "out2").exists()
