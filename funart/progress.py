@@ -2,8 +2,8 @@
 
 Every long step reports through ``progress_bar``: capture and integration per frame
 (``sequence_progress``), CoACD per body, sweeps per joint, prediction per object, training per
-optimiser step. Library functions take ``progress: bool`` (or a ``Tick`` callback) and the
-commands pass ``not args.quiet``; off a terminal the bar is never drawn.
+optimiser step. Library functions take ``progress: bool`` and the commands pass
+``not args.quiet``; off a terminal the bar is never drawn.
 """
 
 from __future__ import annotations
@@ -42,10 +42,11 @@ def progress_bar(total: int, label: str, enabled: bool = True, completed: int = 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, TimeRemainingColumn
 
+    terminal = stream()
     with Progress(
         TextColumn(f"[bold]{label}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), TextColumn("eta"), TimeRemainingColumn(), TextColumn("{task.description}"),
-        console=Console(file=stream()), transient=False,
-    ) as bar:
+        console=Console(file=terminal), transient=False,
+    ) as bar, _logs_above_the_bar(terminal):
         task = bar.add_task("", total=total, completed=completed)
 
         def advance(desc: str) -> None:
@@ -54,9 +55,21 @@ def progress_bar(total: int, label: str, enabled: bool = True, completed: int = 
         yield advance
 
 
-def ticks(progress: Tick | None) -> Tick:
-    """``progress`` itself, or a callback that does nothing (library functions' default)."""
-    return progress if progress is not None else _no_tick
+@contextlib.contextmanager
+def _logs_above_the_bar(terminal) -> Iterator[None]:
+    """Log handlers writing to the bar's terminal write through rich's stderr proxy while the bar
+    is drawn (rich redirects sys.stderr), so a log line prints above the bar, not into it."""
+    import logging
+
+    moved = [h for h in logging.getLogger().handlers
+             if isinstance(h, logging.StreamHandler) and not isinstance(h, logging.FileHandler) and h.stream is terminal and sys.stderr is not terminal]
+    for h in moved:
+        h.setStream(sys.stderr)
+    try:
+        yield
+    finally:
+        for h in moved:
+            h.setStream(terminal)
 
 
 @contextlib.contextmanager

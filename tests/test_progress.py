@@ -77,3 +77,23 @@ def test_a_terminal_gets_progress_a_pipe_or_quiet_gets_none(tmp_path):
     assert "━" not in piped and "3/3" not in piped and "INFO" in piped  # info lines stay off a terminal
     quiet = _funart([*argv, str(tmp_path / "c"), "--quiet"], tty=True)
     assert "━" not in quiet and "INFO" not in quiet and "wrote 3 frames" in quiet  # the result line stays
+
+
+def test_log_lines_print_above_the_bar_not_into_it(terminal):
+    import logging
+
+    from funart.progress import progress_bar
+
+    handler = logging.StreamHandler(terminal)
+    handler.setFormatter(logging.Formatter("%(levelname)s %(message)s"))
+    root = logging.getLogger()
+    root.addHandler(handler)
+    try:
+        with progress_bar(2, "work") as advance:
+            advance("one")
+            logging.getLogger("funart.test").warning("a warning while the bar is drawn")
+            advance("two")
+    finally:
+        root.removeHandler(handler)
+    assert "\x1b[2KWARNING a warning while the bar is drawn" in terminal.text()  # the bar's line cleared first
+    assert handler.stream is terminal  # given back
