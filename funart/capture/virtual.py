@@ -117,9 +117,13 @@ def true_poses(scene: SceneGraph, config: CaptureConfig) -> np.ndarray:
     return walkthrough_trajectory(scene, config.frames, config.trajectory, np.random.default_rng([config.seed, 1 << 20]))
 
 
-def capture_to_disk(scene: SceneGraph, out: str | Path, config: CaptureConfig | None = None) -> Path:
-    """Capture ``scene`` and write the sequence folder ``out`` atomically; returns ``out``."""
-    return write_sequence(capture_sequence(scene, config), out)
+def capture_to_disk(scene: SceneGraph, out: str | Path, config: CaptureConfig | None = None, progress: bool = False) -> Path:
+    """Capture ``scene`` and write the sequence folder ``out`` atomically; returns ``out``.
+    progress: a bar with one step per rendered frame (on a terminal only, ``funart.progress``)."""
+    from funart.progress import sequence_progress
+
+    with sequence_progress(capture_sequence(scene, config), "capture", enabled=progress) as frames:
+        return write_sequence(frames, out)
 
 
 def _jsonable(value):

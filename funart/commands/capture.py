@@ -56,9 +56,7 @@ def _configure_capture(p: argparse.ArgumentParser) -> None:
 
 @command("capture", "Render a virtual handheld RGB-D capture (depth, colour, poses, GT instance masks) of a scene.", _configure_capture)
 def run_capture(args: argparse.Namespace) -> int:
-    from funart.capture import CaptureConfig, DepthNoiseConfig, capture_sequence
-    from funart.datasets.rgbd import write_sequence
-    from funart.progress import sequence_progress
+    from funart.capture import CaptureConfig, DepthNoiseConfig, capture_to_disk
     from funart.scene import load_scene
 
     scene = load_scene(args.scene)
@@ -70,8 +68,7 @@ def run_capture(args: argparse.Namespace) -> int:
         seed=args.seed,
         noise=DepthNoiseConfig() if args.noise else None,
     )
-    with sequence_progress(capture_sequence(scene, cfg), "capture", enabled=not args.quiet) as frames:
-        out = write_sequence(frames, args.out)
+    out = capture_to_disk(scene, args.out, cfg, progress=not args.quiet)
     print(f"wrote {cfg.frames} frames ({cfg.width} x {cfg.height}) of scene {scene.name!r} to {out}")
     return 0
 

@@ -82,7 +82,7 @@ def demo(args: argparse.Namespace) -> int:
     save_scene(scene, out / "ground_truth")
     save_png(out / "ground_truth" / "preview.png", render_scene(scene))
     print(f"[demo] capturing {args.frames} frames at {args.width}x{args.height}", flush=True)
-    capture_to_disk(scene, out / "sequence", CaptureConfig(frames=args.frames, width=args.width, height=args.height, seed=args.seed))
+    capture_to_disk(scene, out / "sequence", CaptureConfig(frames=args.frames, width=args.width, height=args.height, seed=args.seed), progress=not args.quiet)
     config = dataclasses.replace(_config(args), ground_truth=str(out / "ground_truth"))  # the demo knows its ground truth
     result = run_pipeline(out / "sequence", out / "run", config)
     print_summary(result)
