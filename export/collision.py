@@ -51,7 +51,7 @@ from typing import Literal
 import numpy as np
 import trimesh
 
-from funart.errors import ConfigError, ExportError, listed
+from funart.errors import ConfigError, ExportError, listed, shown
 from funart.export.coacd_runner import CoacdFailure, run_coacd_batch
 from funart.export.collision_cache import cache_key, load_entry, store_entry
 from funart.export.hulls import clean_hull, clean_hulls, principal_extents  # noqa: F401 (public here too)
@@ -123,7 +123,7 @@ class CollisionConfig:
         for name in ("threshold", "timeout_s", "min_thickness_m", "weld_m", "convex_tol_m", "box_pitch_m"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-                raise ConfigError(f"CollisionConfig.{name}: expected a positive number, got {value!r}")
+                raise ConfigError(f"CollisionConfig.{name}: expected a positive number, got {shown(value)}")
         if self.max_convex_hull != -1 and self.max_convex_hull < 1:
             raise ConfigError(f"CollisionConfig.max_convex_hull: expected -1 or >= 1, got {self.max_convex_hull!r}")
         if self.max_hull_vertices < 4:

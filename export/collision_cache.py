@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from funart.errors import shown
 from funart.fsio import atomic_write_bytes, npz_bytes
 
 log = logging.getLogger(__name__)
@@ -66,7 +67,7 @@ def load_entry(path: Path) -> tuple[list[trimesh.Trimesh], dict] | None:
             vertices, faces = np.asarray(data["vertices"], dtype=np.float64), np.asarray(data["faces"], dtype=np.int64)
             vcounts, fcounts = np.asarray(data["vertex_counts"], dtype=np.int64), np.asarray(data["face_counts"], dtype=np.int64)
         if meta.get("format") != CACHE_FORMAT or not isinstance(meta.get("method"), str):
-            raise ValueError(f"entry format {meta.get('format')!r}, expected {CACHE_FORMAT}")
+            raise ValueError(f"entry format {shown(meta.get('format'))}, expected {CACHE_FORMAT}")
         if len(vcounts) == 0 or len(vcounts) != len(fcounts) or vcounts.min() < 4 or fcounts.min() < 4:
             raise ValueError(f"hull sizes {vcounts.tolist()[:8]} vertices / {fcounts.tolist()[:8]} faces (need >= 4 each)")
         if vcounts.sum() != len(vertices) or fcounts.sum() != len(faces) or not np.all(np.isfinite(vertices)):

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, shown
 
 
 def require_finite_non_negative(config, *names: str) -> None:
@@ -16,7 +16,7 @@ def require_finite_non_negative(config, *names: str) -> None:
     for name in names:
         v = getattr(config, name)
         if not math.isfinite(v) or v < 0:
-            raise ConfigError(f"{type(config).__name__}.{name}: expected a finite value >= 0, got {v!r}")
+            raise ConfigError(f"{type(config).__name__}.{name}: expected a finite value >= 0, got {shown(v)}")
 
 
 def require_integers(config, low: int, *names: str) -> None:
@@ -25,4 +25,4 @@ def require_integers(config, low: int, *names: str) -> None:
     for name in names:
         v = getattr(config, name)
         if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            raise ConfigError(f"{type(config).__name__}.{name}: expected {expected}, got {v!r}")
+            raise ConfigError(f"{type(config).__name__}.{name}: expected {expected}, got {shown(v)}")

@@ -49,3 +49,24 @@ def listed(items) -> str:
         item = getattr(x, "item", None)  # numpy scalars: their Python value
         shown.append(str(item() if callable(item) and getattr(x, "ndim", None) == 0 else x))
     return ", ".join(shown) or "(none)"
+
+
+def shown(value, limit: int = 120) -> str:
+    """A value read from a user's file or option as a message shows it: JSON text (a string in
+    quotes, a list in brackets, numbers plain, NaN / Infinity), a path as its text, a numpy value
+    as its Python value; never a Python repr such as ``np.float64(0.5)``. Cut at ``limit`` characters."""
+    import json
+
+    def plain(x):
+        if x is None or isinstance(x, (str, bool, int, float)):
+            return x
+        if callable(getattr(x, "tolist", None)):  # numpy scalars and arrays
+            return plain(x.tolist())
+        if isinstance(x, dict):
+            return {str(k): plain(v) for k, v in x.items()}
+        if isinstance(x, (list, tuple)):
+            return [plain(v) for v in x]
+        return str(x)
+
+    text = json.dumps(plain(value), allow_nan=True)
+    return text if len(text) <= limit else text[: limit - 3] + "..."

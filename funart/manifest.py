@@ -32,7 +32,7 @@ from datetime import datetime, timezone
 from pathlib import Path
 from typing import Any
 
-from funart.errors import InputError, listed
+from funart.errors import InputError, listed, shown
 
 MANIFEST_NAME = "funart_output.json"
 SCHEMA = "funart.output"
@@ -187,7 +187,7 @@ def read_manifest(folder: str | os.PathLike) -> OutputManifest | None:
     if not isinstance(raw, dict):
         raise ManifestError(f"{path}: expected a JSON object, got {type(raw).__name__}")
     if raw.get("schema") != SCHEMA or raw.get("version") != VERSION:
-        raise ManifestError(f"{path}: schema/version {raw.get('schema')!r}/{raw.get('version')!r}, expected {SCHEMA!r}/{VERSION}")
+        raise ManifestError(f"{path}: schema/version {shown(raw.get('schema'))}/{shown(raw.get('version'))}, expected {SCHEMA!r}/{VERSION}")
     _expect(path, raw, "command", str)
     _expect(path, raw, "created", str)
     _expect(path, raw, "funart_version", str)
@@ -196,7 +196,7 @@ def read_manifest(folder: str | os.PathLike) -> OutputManifest | None:
     _expect(path, raw, "git_sha", (str, type(None)))
     _expect(path, raw, "error", (str, type(None)))
     if raw.get("status") not in STATUSES:
-        raise ManifestError(f"{path}: status {raw.get('status')!r}, expected one of {listed(STATUSES)}")
+        raise ManifestError(f"{path}: status {shown(raw.get('status'))}, expected one of {listed(STATUSES)}")
     inputs = []
     for i, rec in enumerate(raw["inputs"]):
         try:
@@ -248,7 +248,7 @@ def git_sha() -> str | None:
 
 def _expect(path: Path, raw: dict, key: str, kind) -> None:
     if not isinstance(raw.get(key), kind):
-        raise ManifestError(f"{path}: field {key!r} is {raw.get(key)!r}")
+        raise ManifestError(f"{path}: field {key!r} is {shown(raw.get(key))}")
 
 
 def _plain(value: Any) -> Any:

@@ -43,7 +43,7 @@ from typing import Any, Literal
 
 import numpy as np
 
-from funart.errors import ConfigError, SimCheckError
+from funart.errors import ConfigError, SimCheckError, shown
 from funart.fsio import atomic_write_text, read_json
 
 FUSION_FILE = Path(__file__).with_name("fusion.json")
@@ -84,11 +84,11 @@ class ConfidenceConfig:
         for name in ("eps", "beta", "gamma"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
-                raise ConfigError(f"ConfidenceConfig.{name}: expected a number in [0, 1], got {v!r}")
+                raise ConfigError(f"ConfidenceConfig.{name}: expected a number in [0, 1], got {shown(v)}")
         for name in ("p0_m", "c0_m"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
-                raise ConfigError(f"ConfidenceConfig.{name}: expected a positive length in m, got {v!r}")
+                raise ConfigError(f"ConfidenceConfig.{name}: expected a positive length in m, got {shown(v)}")
         for k, w in self.flag_weights.items():
             if not (isinstance(w, (int, float)) and 0.0 <= w <= 1.0):
                 raise ConfigError(f"ConfidenceConfig.flag_weights[{k!r}]: expected a weight in [0, 1], got {w!r}")
@@ -106,7 +106,7 @@ def simulation_confidence(
     values = {"free_fraction": free_fraction, "max_penetration_m": max_penetration_m}
     for name, v in values.items():
         if v is None or not math.isfinite(float(v)):
-            raise SimCheckError(f"simulation_confidence: {name} must be finite, got {v!r}")
+            raise SimCheckError(f"simulation_confidence: {name} must be finite, got {shown(v)}")
     f = float(np.clip(free_fraction, 0.0, 1.0))
     p = max(float(max_penetration_m) - penetration_tol_m, 0.0)
     c = float(min_clearance_m) if min_clearance_m is not None else math.inf
@@ -149,7 +149,7 @@ class FusionModel:
         for name in ("a", "b", "prior_logit"):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise ConfigError(f"FusionModel.{name}: expected a finite number, got {v!r}")
+                raise ConfigError(f"FusionModel.{name}: expected a finite number, got {shown(v)}")
         if len(self.w) != 3 or not all(math.isfinite(float(x)) for x in self.w):
             raise ConfigError(f"FusionModel.w: expected 3 finite numbers, got {self.w!r}")
 
@@ -165,7 +165,7 @@ class FusionModel:
         """Fused score in [0, 1]; a missing predictor counts as 0.5, a missing sim gives the predictor."""
         for name, v in (("predictor", predictor), ("sim", sim)):
             if v is not None and (not math.isfinite(float(v)) or not 0.0 <= float(v) <= 1.0):
-                raise SimCheckError(f"fuse: {name} score must be in [0, 1], got {v!r}")
+                raise SimCheckError(f"fuse: {name} score must be in [0, 1], got {shown(v)}")
         if sim is None:
             return None if predictor is None else float(predictor)
         lp = 0.0 if predictor is None else logit(predictor)

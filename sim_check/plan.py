@@ -25,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, shown
 from funart.sim_check.model import KIND_OBSTACLE, Obstacle, SimModel
 from funart.sim_check.checks import scene_joint_sign
 from funart.sim_check.sweep import Contact, JointProbe, SweepConfig, _check_interval, direction_values, refine_first_contact
@@ -88,7 +88,7 @@ class _ObstacleStrictProbe(JointProbe):
 def check_finite(value, what: str) -> float:
     """``value`` as a float; SimCheckError naming ``what`` unless it is a finite number."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)) or not math.isfinite(float(value)):
-        raise SimCheckError(f"{what}: expected a finite number, got {value!r}")
+        raise SimCheckError(f"{what}: expected a finite number, got {shown(value)}")
     return float(value)
 
 

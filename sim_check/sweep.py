@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, shown
 from funart.sim_check.model import KIND_NONE, KIND_OBJECT, KIND_OBSTACLE, KIND_ROOM, PARTNER_CLASSES, SimModel
 from funart.sim_check.pairs import PairPenetration, PairTracker
 
@@ -71,7 +71,7 @@ class SweepConfig:
         for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m", "hinge_zone_m", "hinge_zone_rel"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise SimCheckError(f"SweepConfig.{name}: expected a finite number >= 0, got {v!r}")
+                raise SimCheckError(f"SweepConfig.{name}: expected a finite number >= 0, got {shown(v)}")
         if self.min_step_m <= 0 or self.max_step_m < self.min_step_m or self.max_step_rad <= 0:
             raise SimCheckError(
                 f"SweepConfig: need 0 < min_step_m <= max_step_m and max_step_rad > 0, got {self.min_step_m}, {self.max_step_m}, {self.max_step_rad}"
@@ -470,7 +470,7 @@ def direction_values(extent: float, step: float, max_samples: int) -> np.ndarray
 def _check_interval(lower: float, upper: float, where: str) -> tuple[float, float]:
     for name, v in (("lower", lower), ("upper", upper)):
         if isinstance(v, bool) or not isinstance(v, (int, float, np.floating, np.integer)) or not math.isfinite(float(v)):
-            raise SimCheckError(f"{where}: {name} limit must be a finite number, got {v!r}")
+            raise SimCheckError(f"{where}: {name} limit must be a finite number, got {shown(v)}")
     lower, upper = float(lower), float(upper)
     if lower > upper:
         raise SimCheckError(f"{where}: lower limit {lower} > upper limit {upper}")

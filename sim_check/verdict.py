@@ -24,7 +24,7 @@ from typing import Any
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, shown
 from funart.scene import ArticulatedObject, Joint, Part
 from funart.sim_check import checks, plausibility
 from funart.sim_check.cells import CellConfig
@@ -86,7 +86,7 @@ class CheckConfig:
                      "prior_min", "spin_offset_rel", "rest_overlap_fraction"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {v!r}")
+                raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {shown(v)}")
 
 
 def joint_interval(joint: Joint) -> tuple[float, float]:

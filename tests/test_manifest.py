@@ -100,7 +100,7 @@ def test_bad_status_and_inputs_fields(tmp_path):
     with atomic_output_dir(tmp_path / "out"):
         pass
     raw = json.loads((tmp_path / "out" / MANIFEST_NAME).read_text())
-    for key, value, message in (("status", "done", "status 'done'"), ("inputs", [{"path": "x"}], r"inputs\[0\]")):
+    for key, value, message in (("status", "done", "status \"done\""), ("inputs", [{"path": "x"}], r"inputs\[0\]")):
         (tmp_path / "out" / MANIFEST_NAME).write_text(json.dumps({**raw, key: value}))
         with pytest.raises(ManifestError, match=message):
             read_manifest(tmp_path / "out")

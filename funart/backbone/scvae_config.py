@@ -12,7 +12,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import MISSING, dataclass
 from typing import Any
 
-from funart.errors import ConfigError, listed
+from funart.errors import ConfigError, listed, shown
 
 ENCODER_NAME = "FlexiDualGridVaeEncoder"
 DECODER_NAME = "FlexiDualGridVaeDecoder"
@@ -30,11 +30,11 @@ _BLOCK_ARG_KEYS = {"use_checkpoint", "mlp_ratio"}
 
 def _as_tuple(value: Any, name: str, kind: type) -> tuple:
     if not isinstance(value, (list, tuple)):
-        raise ConfigError(f"SC-VAE config: {name} must be a list, got {type(value).__name__} {value!r}")
+        raise ConfigError(f"SC-VAE config: {name} must be a list, got {type(value).__name__} {shown(value)}")
     try:
         return tuple(kind(v) for v in value)
     except (TypeError, ValueError) as exc:
-        raise ConfigError(f"SC-VAE config: {name} must be a list of {kind.__name__}, got {value!r}") from exc
+        raise ConfigError(f"SC-VAE config: {name} must be a list of {kind.__name__}, got {shown(value)}") from exc
 
 
 def _check_common(

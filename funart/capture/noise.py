@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from funart.config_checks import require_finite_non_negative
-from funart.errors import ConfigError
+from funart.errors import ConfigError, shown
 from funart.geometry import rotation_about_axis
 
 
@@ -57,7 +57,7 @@ class DepthNoiseConfig:
         for name in ("edge_dropout_prob", "random_dropout_prob"):
             v = getattr(self, name)
             if not 0 <= v <= 1:
-                raise ConfigError(f"DepthNoiseConfig.{name}: expected a probability in [0, 1], got {v!r}")
+                raise ConfigError(f"DepthNoiseConfig.{name}: expected a probability in [0, 1], got {shown(v)}")
 
     def sigma_m(self, z_m: np.ndarray | float) -> np.ndarray:
         """Axial noise standard deviation (m) at depth ``z_m`` (m)."""

@@ -48,7 +48,7 @@ from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
-from funart.errors import ConfigError, InputError, listed
+from funart.errors import ConfigError, InputError, listed, shown
 from funart.eval.pm_rooms import Placement, pm_room_scene
 from funart.eval.pm_splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS, holds, pm_dev, pm_extra_val, pm_user, pm_val
 from funart.eval.split_items import SETTINGS, CaptureSpec, ObjectItem, SceneItem, SeedRange, Setting  # noqa: F401 (re-exported)
@@ -334,7 +334,7 @@ def _seed_range(value, where: str) -> SeedRange | None:
     if value is None:
         return None
     if not isinstance(value, list) or len(value) != 2:
-        raise InputError(f"{where}: expected [start, stop], got {value!r}")
+        raise InputError(f"{where}: expected [start, stop], got {shown(value)}")
     try:
         return SeedRange(int(value[0]), int(value[1]))
     except ConfigError as exc:
@@ -349,7 +349,7 @@ def read_split(path: str | Path, smoke: bool = False, check_generator: bool = Tr
     except (OSError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: cannot read split JSON: {exc}") from None
     if data.get("schema") != SPLIT_SCHEMA or data.get("schema_version") != SPLIT_SCHEMA_VERSION:
-        raise InputError(f"{path}: schema {data.get('schema')!r} v{data.get('schema_version')!r}, expected {SPLIT_SCHEMA!r} v{SPLIT_SCHEMA_VERSION}")
+        raise InputError(f"{path}: schema {shown(data.get('schema'))} v{shown(data.get('schema_version'))}, expected {SPLIT_SCHEMA!r} v{SPLIT_SCHEMA_VERSION}")
     for key in ("name", "version", "fingerprint"):
         if key not in data:
             raise InputError(f"{path}: missing field {key!r}")

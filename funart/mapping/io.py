@@ -13,7 +13,7 @@ import json
 import math
 from pathlib import Path
 
-from funart.errors import InputError
+from funart.errors import InputError, shown
 from funart.fsio import atomic_output_dir, npz_bytes, read_npz
 from funart.mapping.surface import SurfaceConfig
 from funart.mapping.tsdf import InstanceMeta, InstanceTSDF, TSDFConfig
@@ -73,7 +73,7 @@ def load_map(folder: str | Path) -> InstanceTSDF:
     if not isinstance(meta, dict) or meta.get("format") != MAP_FORMAT:
         raise InputError(f"{jp}.format: expected {MAP_FORMAT!r}, got {meta.get('format') if isinstance(meta, dict) else meta!r}")
     if not isinstance(meta.get("version"), int) or meta["version"] > MAP_VERSION:
-        raise InputError(f"{jp}.version: expected an integer <= {MAP_VERSION}, got {meta.get('version')!r}")
+        raise InputError(f"{jp}.version: expected an integer <= {MAP_VERSION}, got {shown(meta.get('version'))}")
     try:
         config = TSDFConfig(**meta["tsdf_config"])
         surface = SurfaceConfig(**meta["surface_config"])

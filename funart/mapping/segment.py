@@ -24,7 +24,7 @@ import numpy as np
 
 from funart.config_checks import require_finite_non_negative, require_integers
 from funart.datasets.rgbd import RGBDFrame
-from funart.errors import ConfigError, InputError
+from funart.errors import ConfigError, InputError, shown
 from funart.mapping.components import cell_components
 from funart.mapping.keys import pack_coords
 from funart.mapping.surface import surface_normals
@@ -101,7 +101,7 @@ class GeometricSegmenterConfig:
         for name in ("normal_tolerance_deg", "axis_tolerance_deg"):
             v = getattr(self, name)
             if not 0 < v < 90:
-                raise ConfigError(f"GeometricSegmenterConfig.{name}: expected (0, 90) degrees, got {v!r}")
+                raise ConfigError(f"GeometricSegmenterConfig.{name}: expected (0, 90) degrees, got {shown(v)}")
         if not 0 <= self.max_behind_fraction < 1:
             raise ConfigError(f"GeometricSegmenterConfig.max_behind_fraction: expected [0, 1), got {self.max_behind_fraction!r}")
         require_integers(self, 1, "max_planes", "ransac_hypotheses", "ransac_sample", "cluster_gap_voxels")

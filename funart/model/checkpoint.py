@@ -15,7 +15,7 @@ from pathlib import Path
 
 import torch
 
-from funart.errors import ConfigError, ModelError, listed
+from funart.errors import ConfigError, ModelError, listed, shown
 from funart.fsio import atomic_write_bytes
 from funart.model.config import TRAINING_ONLY_FIELDS, ModelConfig, get_preset
 from funart.model.predictor import FunArtPredictor
@@ -60,9 +60,9 @@ def read_safetensors(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[st
 
 def read_weights_config(path: str | Path, metadata: dict[str, str]) -> ModelConfig:
     if metadata.get("format") != WEIGHTS_FORMAT:
-        raise ModelError(f"{path}: metadata format is {metadata.get('format')!r}, expected {WEIGHTS_FORMAT!r} (not a FunArt predictor checkpoint)")
+        raise ModelError(f"{path}: metadata format is {shown(metadata.get('format'))}, expected {WEIGHTS_FORMAT!r} (not a FunArt predictor checkpoint)")
     if metadata.get("version") != WEIGHTS_VERSION:
-        raise ModelError(f"{path}: checkpoint version {metadata.get('version')!r}, this FunArt reads version {WEIGHTS_VERSION!r}")
+        raise ModelError(f"{path}: checkpoint version {shown(metadata.get('version'))}, this FunArt reads version {WEIGHTS_VERSION!r}")
     try:
         return ModelConfig.from_dict(json.loads(metadata["config"]))
     except (KeyError, json.JSONDecodeError, ConfigError) as exc:

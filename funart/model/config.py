@@ -11,7 +11,7 @@ import dataclasses
 import logging
 from dataclasses import dataclass
 
-from funart.errors import ConfigError, listed
+from funart.errors import ConfigError, listed, shown
 from funart.scene.objects import FIE_LABELS, PART_LABELS
 
 log = logging.getLogger(__name__)
@@ -101,13 +101,13 @@ class ModelConfig:
         ):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"ModelConfig[{self.name}].{name}: expected a positive integer, got {value!r}")
+                raise ConfigError(f"ModelConfig[{self.name}].{name}: expected a positive integer, got {shown(value)}")
         if self.local_context_k is True or not isinstance(self.local_context_k, int) or self.local_context_k < 1:
             raise ConfigError(f"ModelConfig[{self.name}].local_context_k: expected a positive integer, got {self.local_context_k!r}")
         for name in ("num_encoder_layers", "local_context_layers"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise ConfigError(f"ModelConfig[{self.name}].{name}: expected an integer >= 0, got {value!r}")
+                raise ConfigError(f"ModelConfig[{self.name}].{name}: expected an integer >= 0, got {shown(value)}")
         for name in ("use_latent_tokens", "position_in_tokens"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"ModelConfig[{self.name}].{name}: expected true or false, got {getattr(self, name)!r}")

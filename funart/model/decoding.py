@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, shown
 from funart.model.config import CLASS_NAMES, FUNCTIONAL, NO_PART
 from funart.model.masks import mask_nms
 
@@ -55,7 +55,7 @@ class InferenceConfig:
         for name in ("min_score", "mask_threshold", "fie_part_overlap"):
             v = getattr(self, name)
             if not 0.0 <= v <= 1.0:
-                raise ConfigError(f"InferenceConfig.{name}: expected a value in [0, 1], got {v!r}")
+                raise ConfigError(f"InferenceConfig.{name}: expected a value in [0, 1], got {shown(v)}")
         m = self.min_mask_tokens
         if isinstance(m, bool) or not isinstance(m, int) or m < 1:
             raise ConfigError(f"InferenceConfig.min_mask_tokens: expected an integer >= 1, got {m!r}")

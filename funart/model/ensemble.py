@@ -27,7 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from funart.errors import ConfigError, InputError
+from funart.errors import ConfigError, InputError, shown
 from funart.scene import ArticulatedObject, FunctionalElement, Part, Scores
 
 DECODER, GEOMETRIC = "decoder", "geometric"
@@ -54,7 +54,7 @@ class MergeConfig:
         for name in ("decoder_weight_mesh", "geometric_weight_fused", "decoder_weight_fused"):
             v = getattr(self, name)
             if isinstance(v, bool) or not (isinstance(v, (int, float)) and 0.0 < v <= 1.0):
-                raise ConfigError(f"MergeConfig.{name}: expected a number in (0, 1], got {v!r}")
+                raise ConfigError(f"MergeConfig.{name}: expected a number in (0, 1], got {shown(v)}")
         if not (isinstance(self.iou_threshold, (int, float)) and 0.0 < self.iou_threshold <= 1.0):
             raise ConfigError(f"MergeConfig.iou_threshold: expected a number in (0, 1], got {self.iou_threshold!r}")
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 import torch.nn.functional as F
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, shown
 
 
 @dataclass(frozen=True)
@@ -65,7 +65,7 @@ class LossWeights:
             if name in self._FLAGS or name == "origin_parts":
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
-                raise ConfigError(f"LossWeights.{name}: expected a number >= 0, got {value!r}")
+                raise ConfigError(f"LossWeights.{name}: expected a number >= 0, got {shown(value)}")
         if not self.cls_label_smoothing < 1:
             raise ConfigError(f"LossWeights.cls_label_smoothing: expected a value in [0, 1), got {self.cls_label_smoothing!r}")
 

@@ -13,7 +13,7 @@ from typing import Any, Literal
 import numpy as np
 import trimesh
 
-from funart.errors import SceneFormatError, listed
+from funart.errors import SceneFormatError, listed, shown
 from funart.scene.joint import BASE
 from funart.scene.objects import ArticulatedObject, FunctionalElement, Part, check_name, find_named
 
@@ -40,7 +40,7 @@ class Room:
         for name in ("size_x_m", "size_y_m", "height_m", "wall_thickness_m"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
-                raise SceneFormatError(f"room.{name}: expected a positive finite number of metres, got {value!r}")
+                raise SceneFormatError(f"room.{name}: expected a positive finite number of metres, got {shown(value)}")
         origin = np.asarray(self.origin_m, dtype=np.float64)
         if origin.shape != (3,) or not np.all(np.isfinite(origin)):
             raise SceneFormatError(f"room.origin_m: expected a finite 3-vector of metres, got {self.origin_m!r}")

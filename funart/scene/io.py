@@ -27,7 +27,7 @@ from typing import Any
 import numpy as np
 import trimesh
 
-from funart.errors import SceneFormatError, listed
+from funart.errors import SceneFormatError, listed, shown
 from funart.fsio import atomic_output_dir, atomic_write_bytes, npz_bytes, read_npz
 from funart.scene.graph import Room, SceneGraph
 from funart.scene.joint import Joint
@@ -175,7 +175,7 @@ def _json_default(value: Any):
 
 def _check_json_finite(value: Any, where: str) -> None:
     if isinstance(value, float) and not math.isfinite(value):
-        raise SceneFormatError(f"{where}: non-finite number {value!r} cannot be written")
+        raise SceneFormatError(f"{where}: non-finite number {shown(value)} cannot be written")
     if isinstance(value, dict):
         for k, v in value.items():
             _check_json_finite(v, f"{where}.{k}")
@@ -230,9 +230,9 @@ class _Reader:
         if value is None and optional:
             return None
         if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
-            raise self.fail(f"{where}.{key}", f"expected {types}, got {value!r}")
+            raise self.fail(f"{where}.{key}", f"expected {types}, got {shown(value)}")
         if not isinstance(value, types):
-            raise self.fail(f"{where}.{key}", f"expected {getattr(types, '__name__', types)}, got {type(value).__name__} ({value!r:.80})")
+            raise self.fail(f"{where}.{key}", f"expected {getattr(types, '__name__', types)}, got {type(value).__name__} ({shown(value, 80)})")
         return value
 
     def inside(self, rel: str, where: str) -> Path:

@@ -13,7 +13,7 @@ from typing import Literal, get_args
 
 import numpy as np
 
-from funart.errors import SceneFormatError, listed
+from funart.errors import SceneFormatError, listed, shown
 from funart.geometry import make_transform, rotation_about_axis
 
 JointType = Literal["revolute", "continuous", "prismatic", "fixed"]
@@ -35,9 +35,9 @@ def _vec3(value, field: str) -> tuple[float, float, float]:
     try:
         arr = np.asarray(value, dtype=np.float64)
     except (TypeError, ValueError) as exc:
-        raise SceneFormatError(f"{field}: expected 3 numbers, got {value!r}") from exc
+        raise SceneFormatError(f"{field}: expected 3 numbers, got {shown(value)}") from exc
     if arr.shape != (3,):
-        raise SceneFormatError(f"{field}: expected 3 numbers, got shape {arr.shape} ({value!r})")
+        raise SceneFormatError(f"{field}: expected 3 numbers, got shape {arr.shape} ({shown(value)})")
     if not np.all(np.isfinite(arr)):
         raise SceneFormatError(f"{field}: expected finite numbers, got {arr.tolist()}")
     return (float(arr[0]), float(arr[1]), float(arr[2]))
@@ -47,9 +47,9 @@ def _limit(value, field: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating, np.integer)):
-        raise SceneFormatError(f"{field}: expected a number or null, got {value!r}")
+        raise SceneFormatError(f"{field}: expected a number or null, got {shown(value)}")
     if not math.isfinite(float(value)):
-        raise SceneFormatError(f"{field}: expected a finite number, got {value!r}")
+        raise SceneFormatError(f"{field}: expected a finite number, got {shown(value)}")
     return float(value)
 
 

@@ -22,7 +22,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 import trimesh
 
-from funart.errors import SceneFormatError, listed
+from funart.errors import SceneFormatError, listed, shown
 from funart.geometry import is_rigid
 from funart.scene.joint import BASE, Joint, PartKind
 
@@ -104,9 +104,9 @@ def _check_score(value: float | None, field_name: str) -> float | None:
     if value is None:
         return None
     if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)) or not math.isfinite(float(value)):
-        raise SceneFormatError(f"{field_name}: expected a finite number or null, got {value!r}")
+        raise SceneFormatError(f"{field_name}: expected a finite number or null, got {shown(value)}")
     if not 0.0 <= float(value) <= 1.0:
-        raise SceneFormatError(f"{field_name}: expected a score in [0, 1], got {value!r}")
+        raise SceneFormatError(f"{field_name}: expected a score in [0, 1], got {shown(value)}")
     return float(value)
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from dataclasses import dataclass
 
-from funart.errors import ConfigError
+from funart.errors import ConfigError, shown
 
 
 @dataclass(frozen=True)
@@ -56,7 +56,7 @@ class TrainConfig:
         for name in ("epochs", "batch_size", "micro_batch_size", "eval_every", "checkpoint_every", "plot_every"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ConfigError(f"TrainConfig.{name}: expected a positive integer, got {v!r}")
+                raise ConfigError(f"TrainConfig.{name}: expected a positive integer, got {shown(v)}")
         if isinstance(self.log_every, bool) or not isinstance(self.log_every, int) or self.log_every < 0:
             raise ConfigError(f"TrainConfig.log_every: expected an integer >= 0, got {self.log_every!r}")
         if not self.lr > 0 or self.weight_decay < 0 or not 0 <= self.min_lr_ratio <= 1 or self.warmup_steps < 0:

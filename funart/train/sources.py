@@ -29,7 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import ConfigError, listed
+from funart.errors import ConfigError, listed, shown
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ def _ids(value, where: str) -> list[str] | None:
 
         named = {"pm-val": PM_HELDOUT_IDS, "pm-extra-val": PM_EXTRA_HELDOUT_IDS}
         if value not in named:
-            raise ConfigError(f"{where}: {value!r}, expected a list of ids or one of {listed(sorted(named))}")
+            raise ConfigError(f"{where}: {shown(value)}, expected a list of ids or one of {listed(sorted(named))}")
         return list(named[value])
     return [str(v) for v in value]
 
@@ -100,7 +100,7 @@ class ProceduralSource:
         if cats is not None and (not isinstance(cats, list) or set(cats) - set(CATEGORIES)):
             raise ConfigError(f"{where}.categories: {cats!r}, expected a list of {listed(CATEGORIES)}")
         if t.get("yaw", "none") not in ("none", "half-random"):
-            raise ConfigError(f"{where}.yaw: {t.get('yaw')!r}, expected none or half-random")
+            raise ConfigError(f"{where}.yaw: {shown(t.get('yaw'))}, expected none or half-random")
         split = t["split"]
         return cls(split, parse_range(t["seeds"], f"{where}.seeds"), cats, t.get("yaw", "none"), t.get("prefix", "pg" if split == "train" else "val"))
 
@@ -263,7 +263,7 @@ def register_source(kind: str, cls) -> None:
 def make_source(table: dict, where: str):
     kind = table.get("kind")
     if not isinstance(table.get("split"), str):
-        raise ConfigError(f"{where}.split: expected a split name (train, val_pg, ...), got {table.get('split')!r}")
+        raise ConfigError(f"{where}.split: expected a split name (train, val_pg, ...), got {shown(table.get('split'))}")
     if kind in SOURCES:
         cls = SOURCES[kind]
     elif isinstance(kind, str) and ":" in kind:

@@ -51,7 +51,7 @@ from funart.datasets.rgbd.images import color_image, float_depth, instance_image
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
-from funart.errors import InputError, listed
+from funart.errors import InputError, listed, shown
 from funart.fsio import atomic_output_dir, read_json
 
 log = logging.getLogger(__name__)
@@ -82,9 +82,9 @@ def _require(d: Mapping, key: str, types, where: str, optional: bool = False, de
         raise InputError(f"{where}: missing field {key!r}")
     value = d[key]
     if isinstance(value, bool) and bool not in (types if isinstance(types, tuple) else (types,)):
-        raise InputError(f"{where}.{key}: expected {types}, got {value!r}")
+        raise InputError(f"{where}.{key}: expected {types}, got {shown(value)}")
     if not isinstance(value, types):
-        raise InputError(f"{where}.{key}: expected {getattr(types, '__name__', types)}, got {type(value).__name__} {value!r}")
+        raise InputError(f"{where}.{key}: expected {getattr(types, '__name__', types)}, got {type(value).__name__} {shown(value)}")
     return value
 
 

@@ -27,7 +27,7 @@ from funart.datasets.rgbd.files import common_frames, numbered_files
 from funart.datasets.rgbd.options import SequenceOptions, resolve_intrinsics
 from funart.datasets.rgbd.poses import check_pose, load_numbers
 from funart.datasets.rgbd.sequence import CameraIntrinsics, RGBDFrame, RGBDSequence
-from funart.errors import InputError
+from funart.errors import InputError, shown
 from funart.fsio import read_json
 
 CAM_PARAMS = "cam_params.json"
@@ -44,7 +44,7 @@ def _cam_params(root: Path) -> tuple[dict | None, Path | None]:
                 raise InputError(f"{path}: expected {{\"camera\": {{\"w\", \"h\", \"fx\", \"fy\", \"cx\", \"cy\", \"scale\"}}}}")
             for k in ("w", "h", "fx", "fy", "cx", "cy"):
                 if not isinstance(cam.get(k), (int, float)) or isinstance(cam.get(k), bool):
-                    raise InputError(f"{path}: camera.{k}: expected a number, got {cam.get(k)!r}")
+                    raise InputError(f"{path}: camera.{k}: expected a number, got {shown(cam.get(k))}")
             return cam, path
     return None, None
 

@@ -16,7 +16,7 @@ from typing import Any
 
 import numpy as np
 
-from funart.errors import InputError
+from funart.errors import InputError, shown
 
 
 @dataclass(frozen=True)
@@ -34,15 +34,15 @@ class CameraIntrinsics:
         for name in ("fx", "fy"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise InputError(f"intrinsics.{name}: expected a positive finite focal length in pixels, got {v!r}")
+                raise InputError(f"intrinsics.{name}: expected a positive finite focal length in pixels, got {shown(v)}")
         for name in ("cx", "cy"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise InputError(f"intrinsics.{name}: expected a finite principal point in pixels, got {v!r}")
+                raise InputError(f"intrinsics.{name}: expected a finite principal point in pixels, got {shown(v)}")
         for name in ("width", "height"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v <= 0:
-                raise InputError(f"intrinsics.{name}: expected a positive integer number of pixels, got {v!r}")
+                raise InputError(f"intrinsics.{name}: expected a positive integer number of pixels, got {shown(v)}")
 
     @classmethod
     def from_fov(cls, width: int, height: int, horizontal_fov_deg: float) -> "CameraIntrinsics":
