@@ -21,6 +21,7 @@ from funart.export.agreement import AgreementReport, check_agreement
 from funart.export.collision import SceneCollision
 from funart.export.validate import ValidationReport
 from funart.fsio import atomic_output_dir, atomic_write_text
+from funart.progress import progress_bar
 from funart.scene import SceneGraph
 
 log = logging.getLogger(__name__)
@@ -99,14 +100,16 @@ def export_scene(
     validate: bool = True,
     agreement: bool = True,
     atomic: bool = True,
+    progress: bool = False,
 ) -> ExportReport:
     """Write ``scene`` in every format of ``formats`` under ``out_dir`` (atomically, as a whole).
 
     atomic=False writes into ``out_dir`` as it is, for a caller whose own output folder is
-    atomic (``funart run``'s), instead of a second atomic folder moved up by hand."""
+    atomic (``funart run``'s), instead of a second atomic folder moved up by hand. progress: a
+    bar over the writes, validations and the agreement check (on a terminal only)."""
     if atomic:
         with atomic_output_dir(out_dir) as tmp:
-            report = export_scene(scene, collision, tmp, formats, validate, agreement, atomic=False)
+            report = export_scene(scene, collision, tmp, formats, validate, agreement, atomic=False, progress=progress)
         report.out_dir = Path(out_dir)
         return report
     specs = [get_format(f) for f in dict.fromkeys(formats)]
@@ -116,23 +119,28 @@ def export_scene(
     for body in report.collision_missing:
         log.warning("%s: no collision geometry; the export is not ok", body)
     written: dict[str, Path] = {}
-    for spec in specs:
-        t0 = time.perf_counter()
-        result = spec.write(scene, collision, tmp / spec.folder)
-        report.seconds[spec.name] = time.perf_counter() - t0
-        written[spec.name] = result.path
-        report.main_files[spec.name] = str(result.path.relative_to(tmp))
-        report.files[spec.name] = [f"{spec.folder}/{f}" for f in result.files]
-        report.warnings[spec.name] = result.warnings
-        if validate:
+    steps = len(specs) * (2 if validate else 1) + (1 if agreement and specs else 0)
+    with progress_bar(steps, "export", enabled=progress) as advance:
+        for spec in specs:
             t0 = time.perf_counter()
-            report.validation[spec.name] = spec.validate(result.path)
-            report.seconds[f"validate_{spec.name}"] = time.perf_counter() - t0
-            for issue in report.validation[spec.name].issues:
-                log.warning("%s validation: %s %s: %s", spec.name, issue.check, issue.where, issue.message)
-    if agreement and written:
-        t0 = time.perf_counter()
-        report.agreement = check_agreement(scene, written)
-        report.seconds["agreement"] = time.perf_counter() - t0
+            result = spec.write(scene, collision, tmp / spec.folder)
+            report.seconds[spec.name] = time.perf_counter() - t0
+            advance(f"wrote {spec.name}")
+            written[spec.name] = result.path
+            report.main_files[spec.name] = str(result.path.relative_to(tmp))
+            report.files[spec.name] = [f"{spec.folder}/{f}" for f in result.files]
+            report.warnings[spec.name] = result.warnings
+            if validate:
+                t0 = time.perf_counter()
+                report.validation[spec.name] = spec.validate(result.path)
+                report.seconds[f"validate_{spec.name}"] = time.perf_counter() - t0
+                advance(f"validated {spec.name}")
+                for issue in report.validation[spec.name].issues:
+                    log.warning("%s validation: %s %s: %s", spec.name, issue.check, issue.where, issue.message)
+        if agreement and written:
+            t0 = time.perf_counter()
+            report.agreement = check_agreement(scene, written)
+            report.seconds["agreement"] = time.perf_counter() - t0
+            advance("agreement checked")
     atomic_write_text(tmp / REPORT_FILE, json.dumps(_finite(report.to_dict()), indent=1, default=str, allow_nan=False))
     return report

@@ -87,7 +87,8 @@ def run_export(args: argparse.Namespace) -> int:
     cache = None if args.no_cache else (args.cache or default_cache_dir())
     # a funart predict folder: mask-only parts get their geometry from the stored O-Voxels
     collision = decompose_scene(scene, config, cache_dir=cache, progress=not args.quiet, voxels=prediction_voxels(scene_file.parent, scene))
-    report = export_scene(scene, collision, args.out, formats=args.formats, validate=not args.no_validate, agreement=not args.no_agreement)
+    report = export_scene(scene, collision, args.out, formats=args.formats, validate=not args.no_validate, agreement=not args.no_agreement,
+                          progress=not args.quiet)
     n_hulls = sum(len(r.hulls) for _, r in collision.items())
     n_cached = sum(r.cached for _, r in collision.items())
     print(f"{scene.name}: {len(collision)} bodies, {n_hulls} hulls ({n_cached} bodies cached, {collision.seconds:.1f} s decomposition)", file=sys.stderr)

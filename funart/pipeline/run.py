@@ -220,7 +220,7 @@ def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp:
 
     collision = decompose_scene(scene, CollisionConfig(max_convex_hull=config.max_coacd_hulls), cache_dir=cache / "coacd",
                                 progress=config.progress, voxels=voxels_of(preds))
-    return collision, export_scene(scene, collision, tmp, atomic=False).ok
+    return collision, export_scene(scene, collision, tmp, atomic=False, progress=config.progress).ok
 
 
 def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path, preds: list) -> tuple[dict[str, str], str]:

@@ -99,3 +99,11 @@ def test_report_survives_non_finite_values():
     from funart.export.bundle import _finite
 
     assert _finite({"range": (0.0, float("nan")), "x": [float("inf")]}) == {"range": [0.0, "nan"], "x": ["inf"]}
+
+
+def test_export_progress_steps_through_writes_validations_and_agreement(room_scene, room_collision, tmp_path, terminal):
+    export_scene(room_scene, room_collision, tmp_path / "quiet")
+    assert terminal.text() == ""
+    export_scene(room_scene, room_collision, tmp_path / "shown", progress=True)
+    drawn = terminal.text()
+    assert "export" in drawn and "7/7" in drawn and "agreement checked" in drawn  # the last state is always drawn
