@@ -16,8 +16,8 @@ import dataclasses
 import importlib
 
 from funart.cli import device_name, fraction, power_of_two
-from funart.pipeline.config import RunConfig
 from funart.errors import listed
+from funart.pipeline.config import RunConfig
 
 _FROM_CONFIG = object()
 """sentinel: take the default from RunConfig"""

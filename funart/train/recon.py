@@ -42,8 +42,8 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.train.evaluate import json_default as _json_default
 from funart.errors import listed
+from funart.train.evaluate import json_default as _json_default
 
 log = logging.getLogger(__name__)
 

@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from funart.errors import listed
 from funart.export.collision import SceneCollision
 from funart.scene import SceneGraph
-from funart.errors import listed
 
 WARNING_CODES: dict[str, str] = {
     "joint_without_limits": "a revolute / prismatic joint without limits: swept over the default span (see funart.twins.build)",
