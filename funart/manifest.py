@@ -187,7 +187,7 @@ def read_manifest(folder: str | os.PathLike) -> OutputManifest | None:
     if not isinstance(raw, dict):
         raise ManifestError(f"{path}: expected a JSON object, got {type(raw).__name__}")
     if raw.get("schema") != SCHEMA or raw.get("version") != VERSION:
-        raise ManifestError(f"{path}: schema/version {shown(raw.get('schema'))}/{shown(raw.get('version'))}, expected {SCHEMA!r}/{VERSION}")
+        raise ManifestError(f"{path}: schema/version {shown(raw.get('schema'))}/{shown(raw.get('version'))}, expected {shown(SCHEMA)}/{VERSION}")
     _expect(path, raw, "command", str)
     _expect(path, raw, "created", str)
     _expect(path, raw, "funart_version", str)
@@ -248,7 +248,7 @@ def git_sha() -> str | None:
 
 def _expect(path: Path, raw: dict, key: str, kind) -> None:
     if not isinstance(raw.get(key), kind):
-        raise ManifestError(f"{path}: field {key!r} is {shown(raw.get(key))}")
+        raise ManifestError(f"{path}: field {key} is {shown(raw.get(key))}")
 
 
 def _plain(value: Any) -> Any:

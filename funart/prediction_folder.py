@@ -50,7 +50,7 @@ def read_prediction_ovoxels(scene_dir, scene: SceneGraph) -> dict:
         if not isinstance(rel, str) or PurePosixPath(rel).is_absolute() or ".." in PurePosixPath(rel).parts:
             raise SceneFormatError(f"{where}.ovoxel = {rel!r}, expected a path inside the scene folder such as 'ovoxels/{obj.name}.npz'")
         if info.get("ovoxel_frame") != "object":  # folders of older versions stored scene-map O-Voxels in the world frame
-            raise SceneFormatError(f"{where}.ovoxel_frame = {shown(info.get('ovoxel_frame'))}, expected 'object' "
+            raise SceneFormatError(f"{where}.ovoxel_frame = {shown(info.get('ovoxel_frame'))}, expected \"object\" "
                                    "(written by an older funart predict, whose O-Voxels may be in the world frame: rerun funart predict)")
         path = Path(scene_dir) / rel
         if not path.is_file():

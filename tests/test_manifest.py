@@ -86,7 +86,7 @@ def test_up_to_date_says_why_not(tmp_path):
         ("not json", "not a readable JSON manifest"),
         ("[]", "expected a JSON object"),
         ('{"schema": "other", "version": 1}', "schema/version"),
-        ('{"schema": "funart.output", "version": 1, "command": 3}', "field 'command'"),
+        ('{"schema": "funart.output", "version": 1, "command": 3}', "field command is 3"),
     ],
 )
 def test_a_damaged_manifest_is_one_clear_error(tmp_path, text, message):

@@ -349,7 +349,7 @@ def read_split(path: str | Path, smoke: bool = False, check_generator: bool = Tr
     except (OSError, json.JSONDecodeError) as exc:
         raise InputError(f"{path}: cannot read split JSON: {exc}") from None
     if data.get("schema") != SPLIT_SCHEMA or data.get("schema_version") != SPLIT_SCHEMA_VERSION:
-        raise InputError(f"{path}: schema {shown(data.get('schema'))} v{shown(data.get('schema_version'))}, expected {SPLIT_SCHEMA!r} v{SPLIT_SCHEMA_VERSION}")
+        raise InputError(f"{path}: schema {shown(data.get('schema'))} v{shown(data.get('schema_version'))}, expected {shown(SPLIT_SCHEMA)} v{SPLIT_SCHEMA_VERSION}")
     for key in ("name", "version", "fingerprint"):
         if key not in data:
             raise InputError(f"{path}: missing field {key!r}")

@@ -60,9 +60,9 @@ def read_safetensors(path: str | Path) -> tuple[dict[str, torch.Tensor], dict[st
 
 def read_weights_config(path: str | Path, metadata: dict[str, str]) -> ModelConfig:
     if metadata.get("format") != WEIGHTS_FORMAT:
-        raise ModelError(f"{path}: metadata format is {shown(metadata.get('format'))}, expected {WEIGHTS_FORMAT!r} (not a FunArt predictor checkpoint)")
+        raise ModelError(f"{path}: metadata format is {shown(metadata.get('format'))}, expected {shown(WEIGHTS_FORMAT)} (not a FunArt predictor checkpoint)")
     if metadata.get("version") != WEIGHTS_VERSION:
-        raise ModelError(f"{path}: checkpoint version {shown(metadata.get('version'))}, this FunArt reads version {WEIGHTS_VERSION!r}")
+        raise ModelError(f"{path}: checkpoint version {shown(metadata.get('version'))}, this FunArt reads version {shown(WEIGHTS_VERSION)}")
     try:
         return ModelConfig.from_dict(json.loads(metadata["config"]))
     except (KeyError, json.JSONDecodeError, ConfigError) as exc:

@@ -161,7 +161,7 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     graph_file.write_text(legacy.replace('"ovoxel_frame": "object"', '"ovoxel_frame": "world"'))
     capsys.readouterr()
     assert main(["check", str(tmp_path / "check" / "scene"), "--out", str(tmp_path / "check3"), "--quiet"]) == 2
-    assert "extras.prediction.ovoxel_frame = 'world', expected 'object'" in capsys.readouterr().err
+    assert 'extras.prediction.ovoxel_frame = "world", expected "object"' in capsys.readouterr().err
     graph_file.write_text(legacy)
     shutil.rmtree(tmp_path / "check" / "scene" / "ovoxels")
     capsys.readouterr()
