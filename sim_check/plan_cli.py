@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, shown
 from funart.geometry import make_transform, matrix_from_quat
 from funart.sim_check.model import Obstacle
 from funart.sim_check.plan import check_finite
@@ -29,7 +29,7 @@ def parse_motion(text: str) -> tuple[str, str, float]:
     try:
         v = float(value)
     except ValueError:
-        raise SimCheckError(f"motion {text!r}: value {value!r} is not a number") from None
+        raise SimCheckError(f"motion {text!r}: value {shown(value)} is not a number") from None
     return obj, part, check_finite(v, f"motion {text!r}: value")
 
 
