@@ -53,9 +53,11 @@ def listed(items) -> str:
 
 def shown(value, limit: int = 120) -> str:
     """A value read from a user's file or option as a message shows it: JSON text (a string in
-    quotes, a list in brackets, numbers plain, NaN / Infinity), a path as its text, a numpy value
-    as its Python value; never a Python repr such as ``np.float64(0.5)``. Cut at ``limit`` characters."""
+    quotes, a list in brackets, numbers plain, true / false / null; nan and inf as such), a path as
+    its text, a numpy value as its Python value; never a Python repr such as ``np.float64(0.5)``.
+    Cut at ``limit`` characters."""
     import json
+    import re
 
     def plain(x):
         if x is None or isinstance(x, (str, bool, int, float)):
@@ -69,4 +71,6 @@ def shown(value, limit: int = 120) -> str:
         return str(x)
 
     text = json.dumps(plain(value), allow_nan=True)
+    non_finite = {"NaN": "nan", "Infinity": "inf", "-Infinity": "-inf"}
+    text = re.sub(r'"(?:\\.|[^"\\])*"|-?Infinity|NaN', lambda m: non_finite.get(m.group(0), m.group(0)), text)  # not inside strings
     return text if len(text) <= limit else text[: limit - 3] + "..."

@@ -18,7 +18,7 @@ from funart.ovoxel import MeshToOVoxelConfig, TSDFToOVoxelConfig
     (lambda: ShadingConfig(sun=math.inf), r"ShadingConfig\.sun: expected a finite value >= 0, got inf"),
     (lambda: GeometricSegmenterConfig(behind_margin_m=-1.0), r"GeometricSegmenterConfig\.behind_margin_m: expected a finite value >= 0"),
     (lambda: GeometricSegmenterConfig(max_planes=0), r"GeometricSegmenterConfig\.max_planes: expected a positive integer, got 0"),
-    (lambda: CaptureConfig(frames=True), r"CaptureConfig\.frames: expected a positive integer, got True"),
+    (lambda: CaptureConfig(frames=True), r"CaptureConfig\.frames: expected a positive integer, got true"),
     (lambda: CaptureConfig(seed=-1), r"CaptureConfig\.seed: expected an integer >= 0, got -1"),
     (lambda: MeshToOVoxelConfig(resolution=1), r"MeshToOVoxelConfig\.resolution: expected an integer >= 2, got 1"),
     (lambda: MeshToOVoxelConfig(chunk=999), r"MeshToOVoxelConfig\.chunk: expected an integer >= 1000, got 999"),

@@ -26,7 +26,7 @@ def test_listed_shows_plain_text():
 
 
 def test_shown_writes_values_as_json():
-    assert shown(np.float64(0.5)) == "0.5" and shown(float("nan")) == "NaN"
+    assert shown(np.float64(0.5)) == "0.5" and shown(float("nan")) == "nan" and shown([float("-inf"), "NaN"]) == '[-inf, "NaN"]'
     assert shown({"a": [1, np.int64(2)]}) == '{"a": [1, 2]}' and shown("door") == '"door"' and shown(None) == "null"
     assert shown(Path("/a/b")) == '"/a/b"' and shown(np.array([1.0, 2.0])) == "[1.0, 2.0]"
     assert shown(list(range(100)), limit=20).endswith("...") and len(shown(list(range(100)), limit=20)) == 20
