@@ -97,8 +97,6 @@ def checked_motions(scene, motions: list[str], part_name=None) -> list[tuple[str
     the limits is answered with a warning (and "outside the joint limits" in the answer).
     part_name: ``(obj, name) -> part`` for inputs whose motions may name other things (a twin's
     source links and joints, ``Twin.part_name``; KeyError when nothing has that name)."""
-    import math
-
     from funart.errors import SimCheckError
     from funart.sim_check.plan_cli import parse_motion
 
@@ -120,16 +118,42 @@ def checked_motions(scene, motions: list[str], part_name=None) -> list[tuple[str
         joint = o.part(part).joint
         if joint.type == "fixed":
             raise SimCheckError(f"motion {text}: {obj}/{part} has a fixed joint; nothing can move")
-        unit = "m" if joint.type == "prismatic" else "rad"
-        if joint.type != "prismatic" and abs(value) > 2 * math.pi:
-            raise SimCheckError(f"motion {text}: {value:g} rad is more than a full turn")
-        if joint.limits is not None:
-            lo, hi = joint.limits
-            travel = max(hi - lo, 1e-3)
-            if value < lo - travel or value > hi + travel:
-                raise SimCheckError(f"motion {text}: {value:g} {unit} is far outside the joint's range [{lo:g}, {hi:g}] {unit}")
-            if not lo - 1e-9 <= value <= hi + 1e-9:
-                log.warning("motion %s: %g %s is outside the joint's range [%g, %g] %s", text, value, unit, lo, hi, unit)
+        checked_value(text, value, joint.type == "prismatic", joint.limits)
+        out.append((obj, part, value))
+    return out
+
+
+def checked_value(text: str, value: float, prismatic: bool, limits: tuple[float, float] | None) -> None:
+    """A motion's value against its joint: more than a full turn, or more than the joint's travel
+    beyond a limit, is a SimCheckError; just outside the limits a warning."""
+    import math
+
+    from funart.errors import SimCheckError
+
+    unit = "m" if prismatic else "rad"
+    if not prismatic and abs(value) > 2 * math.pi:
+        raise SimCheckError(f"motion {text}: {value:g} rad is more than a full turn")
+    if limits is not None:
+        lo, hi = limits
+        travel = max(hi - lo, 1e-3)
+        if value < lo - travel or value > hi + travel:
+            raise SimCheckError(f"motion {text}: {value:g} {unit} is far outside the joint's range [{lo:g}, {hi:g}] {unit}")
+        if not lo - 1e-9 <= value <= hi + 1e-9:
+            log.warning("motion %s: %g %s is outside the joint's range [%g, %g] %s", text, value, unit, lo, hi, unit)
+
+
+def _checked_mjcf_motions(sim, motions: list[str]) -> list[tuple[str, str, float]]:
+    """checked_motions for an exported MJCF (no scene graph): the joint ``OBJ__PART`` and its range."""
+    import mujoco
+
+    from funart.sim_check.plan_cli import parse_motion
+
+    out = []
+    for text in motions:
+        obj, part, value = parse_motion(text)
+        j = sim.joint_id(obj, part)
+        limits = tuple(float(x) for x in sim.model.jnt_range[j]) if sim.model.jnt_limited[j] else None
+        checked_value(text, value, int(sim.model.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_SLIDE), limits)
         out.append((obj, part, value))
     return out
 
@@ -240,11 +264,10 @@ def run_plan(args: argparse.Namespace) -> int:
     if _exported_mjcf(args.scene_dir):  # the exporter's naming contract, model units
         from funart.sim_check.model import SimModel
         from funart.sim_check.plan import check_motion
-        from funart.sim_check.plan_cli import parse_motion
 
         refuse_twin_options(args)
         sim = SimModel.from_mjcf(args.scene_dir, obstacles=_obstacles(args))
-        results = [check_motion(sim, *parse_motion(text)).to_dict() for text in args.motion]
+        results = [check_motion(sim, *motion).to_dict() for motion in _checked_mjcf_motions(sim, args.motion)]
     elif is_twin(args.scene_dir):  # a user's own URDF / MJCF / USD, its own collision geometry
         from funart.commands.twin_check import twin_plans
 

@@ -216,3 +216,15 @@ def test_twin_motions_are_checked_before_any_work(fmt, twin_pair, tmp_path, caps
             err = capsys.readouterr().err.strip().splitlines()
             assert len(err) == 1 and message in err[0], err
             assert not cache.exists() and not (tmp_path / "o").exists()
+
+
+def test_exported_mjcf_motions_are_checked_like_a_scenes(twin_pair, capsys):
+    """funart plan on a FunArt-exported MJCF (read by its naming contract): a value far outside the
+    joint's range is refused in one line, as for the scene it came from."""
+    mjcf = str(twin_pair["convex"] / TWIN_FILES["mjcf"])
+    for motion, message in (("ns/drawer0=5", "5 m is far outside the joint's range"), ("ns/nope=0.1", "has no joint 'ns__nope'")):
+        assert main(["plan", mjcf, motion, "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+    assert main(["plan", mjcf, "ns/drawer0=0.1", "--quiet"]) in (0, 1)  # answered
+    capsys.readouterr()
