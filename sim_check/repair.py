@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from funart.errors import SimCheckError
+from funart.errors import SimCheckError, shown
 from funart.scene import ArticulatedObject, Joint, Part
 from funart.sim_check.confidence import FusionModel, load_fusion
 from funart.sim_check.verdict import CheckConfig, check_joint
@@ -75,7 +75,7 @@ class RepairConfig:
         for name in ("revolute_span_rad", "drawer_travel_frac", "same_axis_deg", "same_line_rel"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
-                raise SimCheckError(f"RepairConfig.{name}: expected a positive number, got {v!r}")
+                raise SimCheckError(f"RepairConfig.{name}: expected a positive number, got {shown(v)}")
         if not 0.0 < self.upright_cos < 1.0:
             raise SimCheckError(f"RepairConfig.upright_cos: expected a cosine in (0, 1), got {self.upright_cos!r}")
         if not (isinstance(self.min_gain, (int, float)) and 0.0 <= self.min_gain < 1.0):
