@@ -18,6 +18,9 @@ Flags (strings written into ``JointSweep.flags`` and the report):
 - ``opens_into_parent``: some point of the part goes deeper into the object than the part is
   thick over its range (it opens inward; the sweep cannot see this when the cavity is empty;
   ``plausibility.inward_depth``);
+- ``detaches_in_range``: over its range the part moves away from its parent by more than the
+  threshold beyond its rest gap (a hinge line off the seam between them carries the whole part
+  away from what holds it; ``plausibility.attachment_gap``);
 - ``does_not_clear_opening``: the motion never uncovers what the part closes (a door sliding
   along its hinge; ``plausibility.opening_cleared``);
 - ``against_prior``: parts with this label (and object category) do not move this way (a
@@ -49,6 +52,7 @@ FLAGS: tuple[str, ...] = (
     "collides_in_range",
     "axis_far_from_part",
     "opens_into_parent",
+    "detaches_in_range",
     "does_not_clear_opening",
     "against_prior",
     "axis_off_centre",
@@ -69,6 +73,16 @@ LABEL_KINDS: dict[str, str] = {
     "flap": "rotational",
     "seat": "rotational",
 }
+
+
+def below_resolution(flags) -> bool:
+    """True when a joint's sweep cannot judge it (``small_motion``: its travel is below what the
+    hulls / cells resolve). Such a joint is neither verified nor flagged but *not checked*, for
+    movable parts as for jointed FIEs (``runner.check_fies`` lists those as not checked): a
+    button's 3 mm press says nothing about whether it is right, and calling it flagged would
+    raise a false alarm on every button. Its confidence stays the neutral
+    ``CheckConfig.small_motion_confidence`` so that the fused score keeps the predictor's."""
+    return "small_motion" in flags
 
 
 def kind_label_mismatch(label: str, kind: str) -> bool:

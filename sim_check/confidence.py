@@ -60,6 +60,7 @@ DEFAULT_FLAG_WEIGHTS: dict[str, float] = {
     "collides_in_range": 1.0,  # already priced in by the free fraction
     "axis_far_from_part": 0.4,
     "opens_into_parent": 0.4,
+    "detaches_in_range": 0.4,
     "kind_label_mismatch": 0.5,
     "penetrating_at_rest": 0.8,
     "axis_mismatch": 0.5,

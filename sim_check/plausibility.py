@@ -20,7 +20,13 @@ corruptions and predictions alike.
 - ``opening_cleared``: whether the motion uncovers the opening the part closes: at a limit the
   part has moved out along n by half its depth, or vacated half of its footprint on the face;
 - ``spin_offset``: how far a spinning part's axis passes from its centre (knobs turn about
-  themselves).
+  themselves);
+- ``attachment_gap``: how far the moving part gets from its parent over the range. A joint
+  joins the part to its parent where they meet: a hinge line lies on the seam, so the part's
+  points nearest the hinge stay where they are and the part stays next to its parent at every
+  angle; a drawer slides along its carcass. An axis moved off the seam (in front of the
+  cabinet, past the door's edge, through its middle) carries the whole part away from what it
+  is hinged to, although it may touch nothing.
 """
 
 from __future__ import annotations
@@ -328,3 +334,27 @@ def spin_offset(geometry: PartGeometry, joint: Joint) -> tuple[float, float]:
     rel = geometry.part - centre
     across = rel - np.outer(rel @ a, a)
     return d, 2.0 * float(np.linalg.norm(across, axis=1).max())
+
+
+ATTACHMENT_POINTS = 3000
+
+
+def attachment_gap(geometry: PartGeometry, joint: Joint, values: np.ndarray | None = None) -> tuple[float, float]:
+    """(gap at rest, largest gap over the range) in m: the smallest distance from any moving
+    point to the parent's points (to every other body's when the parent has none; module
+    docstring). At most ``ATTACHMENT_POINTS`` moving points (a fixed, evenly spread subset)."""
+    from scipy.spatial import cKDTree
+
+    target = geometry.parent if len(geometry.parent) else geometry.others
+    if len(target) == 0 or len(geometry.moving) == 0:
+        return 0.0, 0.0
+    values = range_values(joint) if values is None else values
+    pts = geometry.moving
+    if len(pts) > ATTACHMENT_POINTS:
+        pts = pts[np.linspace(0, len(pts) - 1, ATTACHMENT_POINTS).astype(np.int64)]
+    tree = cKDTree(target)
+    rest = float(tree.query(pts, k=1)[0].min())
+    gap = rest
+    for q in values:
+        gap = max(gap, float(tree.query(moved(pts, joint, q), k=1)[0].min()))
+    return rest, gap

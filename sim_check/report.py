@@ -193,10 +193,14 @@ def summary_markdown(report: SceneReport, pictures: dict[str, str]) -> str:
     joints = report.joints
     fie_skipped = [(o.name, n, why) for o in report.objects for n, why in o.fie_skipped.items()]
     lines = [f"# Simulation check: {report.scene}", ""]
-    n_flag = sum(1 for j in joints if j.flags)
+    from funart.sim_check.checks import below_resolution
+
+    n_small = sum(1 for j in joints if below_resolution(j.flags))
+    n_flag = sum(1 for j in joints if j.flags) - n_small
     confs = [j.confidence for j in joints if j.confidence is not None]
     lines.append(
-        f"{len(report.objects)} objects, {len(joints)} joints swept, {n_flag} flagged; "
+        f"{len(report.objects)} objects, {len(joints)} joints swept, {n_flag} flagged"
+        + (f", {n_small} not checked (travel below the resolution)" if n_small else "") + "; "
         f"mean confidence {_fmt(float(np.mean(confs)) if confs else None)}; "
         f"sweep time {_fmt(report.timings.get('sweep_s'))} s; "
         + (f"swept on {report.model.get('cells', '?')} O-Voxel cells." if report.model.get("engine") == "cells"

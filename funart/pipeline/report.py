@@ -27,6 +27,7 @@ FLAG_LEGEND: dict[str, str] = {
     "collides_in_range": "the part collides within its range (too little of the range is free)",
     "axis_far_from_part": "the hinge axis is far from every edge of the part",
     "opens_into_parent": "opening moves the part into its parent's body",
+    "detaches_in_range": "over its range the part moves away from its parent (the hinge line is off the seam between them)",
     "does_not_clear_opening": "the motion never uncovers what the part closes (a door sliding along its hinge)",
     "against_prior": "parts with this label do not move this way (a drawer swinging, a door spinning in its plane)",
     "axis_off_centre": "a round part (a knob) turns about an axis away from its centre",
@@ -48,6 +49,10 @@ def joint_verdict(row: dict) -> str:
     """verified / flagged / not checked for one ``_part_row``."""
     sim = row.get("simulation") or {}
     if "confidence" not in sim and "flags" not in sim:
+        return "not checked"
+    from funart.sim_check.checks import below_resolution
+
+    if below_resolution(sim.get("flags") or ()):  # travel below what the sweep resolves: as for jointed FIEs
         return "not checked"
     return "flagged" if sim.get("flags") else "verified"
 

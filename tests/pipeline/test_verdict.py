@@ -53,6 +53,14 @@ def test_every_flag_has_a_legend_and_the_page_explains_the_flags_it_shows():
     assert FLAG_LEGEND["small_motion"] not in page  # only the flags it shows
 
 
+def test_a_part_moving_below_the_resolution_is_not_checked_as_a_jointed_fie_is():
+    small = {"confidence": 0.5, "flags": ["small_motion"]}
+    v = verdict(_report([_row("a", VERIFIED), _row("button", small)]))
+    assert (v["status"], v["verified"], v["flagged"], v["not_checked"]) == ("not checked", 1, 0, 1)
+    v = verdict(_report([_row("button", {"confidence": 0.5, "flags": ["small_motion", "kind_label_mismatch"]})]))
+    assert v["not_checked"] == 1  # the sweep says nothing either way; the label's hint is in the flags
+
+
 def _fie_row(name: str, sim: dict) -> dict:
     return {"name": name, "label": "knob", "owner": "base", "scores": None, "simulation": sim,
             "joint": {"type": "continuous", "axis": [0, -1, 0], "origin": [0, 0, 0], "lower": None, "upper": None}}

@@ -174,6 +174,16 @@ def test_axis_far_from_part_horizontal_axis_through_the_door():
     assert "axis_far_from_part" not in run(cabinet()).joint("cab", "door").flags
 
 
+def test_detaches_in_range_hinge_in_front_of_the_carcass():
+    # the hinge 6 cm in front of the door's own (too near for axis_far_from_part): the door swings free of everything, away from the carcass
+    hinge = (DOOR_HINGE[0], DOOR_HINGE[1] - 0.06, DOOR_HINGE[2])
+    js = run(cabinet(door=Joint("revolute", (0, 0, -1), hinge, 0.0, math.pi / 2))).joint("cab", "door")
+    assert js.free_fraction == 1.0 and "detaches_in_range" in js.flags and "axis_far_from_part" not in js.flags
+    assert js.notes["attachment_gap_m"]["largest"] > 0.07 and js.confidence < 0.5
+    rep = run(cabinet())
+    assert all("detaches_in_range" not in j.flags for j in rep.joints)
+
+
 def inset_door(joint):
     slab = [box((-0.28, -0.25, 0.02), (0.28, -0.232, 0.39))]
     return assemble("cab", carcass_boxes(), [("door", "door", joint, slab)])

@@ -52,6 +52,20 @@ def test_inward_depth_and_opening(cab):
     assert not P.opening_cleared(door, Joint("revolute", (0, -1, 0), (0.0, -0.27, 0.2), 0, 0.2))[0]
 
 
+def test_attachment_gap_catches_a_hinge_off_the_seam(cab):
+    _, door, drawer = cab
+    rest, gap = P.attachment_gap(door, DOOR_JOINT)
+    assert gap - rest < 0.021  # the hinge (on the door's front face) stays a door's thickness off the carcass
+    assert P.attachment_gap(drawer, DRAWER_JOINT)[1] - P.attachment_gap(drawer, DRAWER_JOINT)[0] < 0.01  # slides along it
+    hinge = np.asarray(DOOR_HINGE)
+    for offset in ((0.0, -0.1, 0.0), (-0.1, 0.0, 0.0)):  # 10 cm in front of the carcass; 10 cm past the door's edge
+        shifted = Joint("revolute", DOOR_JOINT.axis, tuple(hinge + offset), DOOR_JOINT.lower, DOOR_JOINT.upper)
+        rest, gap = P.attachment_gap(door, shifted)
+        assert gap - rest > 0.08  # swings the whole door away from the carcass, though it touches nothing
+    out = Joint("prismatic", (0, -1, 0), DOOR_HINGE, 0.0, 0.4)  # a door pulled straight out like a drawer
+    assert P.attachment_gap(door, out)[1] > 0.3
+
+
 def test_round_parts_spin_about_their_centre():
     knob = trimesh.creation.cylinder(radius=0.02, height=0.02, transform=make_transform(
         np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]), (0.0, -0.26, 0.2)))
