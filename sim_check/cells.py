@@ -20,7 +20,8 @@ part's rest box that touch it (interface cells labelled either body). Penetratio
 that many cells (at most one cell, ``h``).
 
 Observed vs unobserved space: O-Voxels only hold surfaces that were seen. With an ``unknown``
-grid (cells of space a scan never observed, ``CellObject.unknown``), a moving cell that enters
+grid (cells of space a scan never observed, ``CellObject.unknown``; ``unobserved_grid`` builds it
+from the map's TSDF), a moving cell that enters
 unobserved space is counted separately (``JointSweep.notes["unknown_fraction"]``): the check
 cannot say that space is free, nor that it is blocked.
 
@@ -32,7 +33,7 @@ interior by more than ``overlap`` cells).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -178,6 +179,30 @@ class CellObject:
         i = ijk[inside]
         out[inside] = self.unknown[i[:, 0], i[:, 1], i[:, 2]]
         return out
+
+
+def unobserved_grid(obj: ArticulatedObject, voxels, observed: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
+    """(X, Y, Z) bool on the lattice of ``voxels`` (``ObjectVoxels``, object frame; the lattice
+    of ``CellObject.from_voxels``: the box of its cells, origin at their lowest centre): True
+    where the capture never observed the space and no cell is. ``observed``: world points (P, 3)
+    -> (P,) bool, e.g. ``lambda p: tsdf.sample(p)[1]`` of the map the object came from.
+
+    Only the object's own box is judged: inside it, space the TSDF holds no observation of is
+    what no camera saw (a cabinet's interior behind its closed doors); outside it the map keeps
+    no free-space record (blocks exist only near surfaces) although the cameras looked through
+    it, so it is not called unobserved."""
+    centres = np.asarray(voxels.centres, dtype=np.float64)
+    h = float(voxels.voxel_size_m)
+    origin = centres.min(0)
+    ijk = np.rint((centres - origin) / h).astype(np.int64)
+    shape = tuple(int(x) for x in ijk.max(0) + 1)
+    grid = np.stack(np.meshgrid(*[np.arange(n) for n in shape], indexing="ij"), axis=-1).reshape(-1, 3)
+    T = obj.T_world_obj
+    world = (grid * h + origin) @ T[:3, :3].T + T[:3, 3]
+    seen = np.asarray(observed(world), dtype=bool).reshape(shape)
+    occupied = np.zeros(shape, dtype=bool)
+    occupied[ijk[:, 0], ijk[:, 1], ijk[:, 2]] = True
+    return ~seen & ~occupied
 
 
 class CellWorld:

@@ -176,7 +176,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                 elif collision is None or not any(o.parts or o.jointed_fies for o in scene.objects):
                     rec.status, rec.detail = "skipped", "no movable parts to sweep"
                 else:
-                    sim_pictures, rec.detail = _check(scene, collision, config, tmp, preds)
+                    sim_pictures, rec.detail = _check(scene, collision, config, tmp, preds, mapped.tsdf)
             with stages.run("report"):
                 write_scene(scene, tmp)
                 write_previews(scene, tmp)
@@ -223,14 +223,17 @@ def _export(scene: SceneGraph, preds: list, config: RunConfig, cache: Path, tmp:
     return collision, export_scene(scene, collision, tmp, atomic=False, progress=config.progress).ok
 
 
-def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path, preds: list) -> tuple[dict[str, str], str]:
+def _check(scene: SceneGraph, collision, config: RunConfig, tmp: Path, preds: list, tsdf) -> tuple[dict[str, str], str]:
     """``verify`` with directions resolved, on the predicted parts' O-Voxel cells (the parts are
-    masks; their meshes are the cells' surfaces); the sweep report and pictures under sim/."""
-    from funart.pipeline.verification import verify, voxels_of
+    masks; their meshes are the cells' surfaces), with the space the map never observed marked
+    (``unobserved_of``); the sweep report and pictures under sim/."""
+    from funart.pipeline.verification import unobserved_of, verify, voxels_of
     from funart.sim_check.report import write_report
     from funart.sim_check.runner import CheckConfig
 
-    found = verify(scene, collision, voxels=voxels_of(preds), check=CheckConfig(resolve_direction=True, engine="cells"), progress=config.progress)
+    voxels = voxels_of(preds)
+    found = verify(scene, collision, voxels=voxels, unknown=unobserved_of(preds, voxels, tsdf),
+                   check=CheckConfig(resolve_direction=True, engine="cells"), progress=config.progress)
     write_report(found.report, scene, tmp / "sim")
     pictures = {
         f"{js.object}/{js.part}": f"pictures/{js.object}__{js.part}.png"

@@ -36,6 +36,18 @@ def voxels_of(predictions) -> dict:
     return {p.obj.name: ObjectVoxels.from_ovoxel(p.ovoxel) for p in predictions if p.ovoxel is not None}
 
 
+def unobserved_of(predictions, voxels: Mapping, tsdf) -> dict:
+    """Object name -> the space its map never observed, on its cells' lattice
+    (``funart.sim_check.cells.unobserved_grid``), for ``verify(unknown=...)``: scanned objects'
+    cell sweeps tell the space the capture saw free from the space nobody saw."""
+    from funart.sim_check.cells import unobserved_grid
+
+    def observed(points):
+        return tsdf.sample(points)[1]
+
+    return {p.obj.name: unobserved_grid(p.obj, voxels[p.obj.name], observed) for p in predictions if p.obj.name in voxels}
+
+
 def attach_meshes(scene: SceneGraph, collision) -> None:
     """Give mask-only bodies of predicted objects visible meshes: the voxel surfaces of their
     cells (``collision.voxel_meshes``; for the base, the cells no part claims), so the pictures
@@ -57,6 +69,7 @@ def verify(
     collision=None,
     *,
     voxels: Mapping | None = None,
+    unknown: Mapping | None = None,
     collision_config=None,
     cache_dir=None,
     check=None,
@@ -75,7 +88,8 @@ def verify(
     chooses otherwise); the collision parts are then only decomposed for ``meshes``.
     collision: the scene's ``SceneCollision``; None: decompose here (``collision_config``,
     default ``CollisionConfig()``; ``cache_dir`` for CoACD; ``voxels``: object name ->
-    ``ObjectVoxels`` for mask-only bodies). check: the ``CheckConfig`` (default: directions of
+    ``ObjectVoxels`` for mask-only bodies; ``unknown``: object name -> its unobserved-space grid,
+    ``unobserved_of``, for cell sweeps of scanned objects). check: the ``CheckConfig`` (default: directions of
     predicted joints resolved). fusion: the ``FusionModel`` (default the shipped one).
     meshes: attach the voxel meshes of mask-only bodies (``attach_meshes``) before the check.
     """
@@ -93,7 +107,7 @@ def verify(
         timings["collision_s"] = time.perf_counter() - t0
     if meshes and not cells:
         attach_meshes(scene, collision)
-    sim, build = build_world(scene, collision, check, tuple(obstacles), voxels=voxels)
+    sim, build = build_world(scene, collision, check, tuple(obstacles), voxels=voxels, unknown=unknown)
     report = check_scene(scene, collision, check, sim=sim, progress=progress)
     if meshes and cells:  # after the cell world is built: cell sweeps take mask-only bodies
         attach_meshes(scene, collision)

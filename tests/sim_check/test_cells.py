@@ -129,6 +129,25 @@ def test_unobserved_space_is_reported_not_judged(oracle):
     assert "unknown_fraction" not in check_scene(scene, None, CFG, voxels=voxels).joints[0].notes
 
 
+def test_unobserved_grid_marks_the_unseen_part_of_the_object_box(oracle):
+    from funart.sim_check.cells import unobserved_grid
+
+    pred, voxels = oracle
+    co = CellObject.from_voxels(pred, voxels[pred.name])
+    T = pred.T_world_obj
+    front = float((co.centres @ T[:3, :3].T + T[:3, 3])[:, 1].min()) + 3 * co.h
+
+    def seen(points):  # a capture that saw only the first three cell layers from the front (-y)
+        return points[:, 1] < front
+
+    grid = unobserved_grid(pred, voxels[pred.name], seen)
+    assert grid.shape == co.shape and not grid[tuple(co.ijk.T)].any()  # a cell is never unobserved space
+    assert grid[:, :3, :].sum() == 0 and grid[:, 3:, :].any()  # the box behind the seen front is
+    rep = check_scene(SceneGraph("s", [pred]), None, CFG, voxels=voxels, unknown={pred.name: grid})
+    drawer = next(js for js in rep.joints if js.joint_type == "prismatic")
+    assert drawer.notes["unknown_fraction"] > 0.05  # pulled out, its back passes through the unseen interior
+
+
 def test_bad_cell_inputs_name_the_problem(oracle):
     pred, voxels = oracle
     ov = voxels[pred.name]
