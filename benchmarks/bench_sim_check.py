@@ -315,6 +315,66 @@ def repair_gain(objects, resolution: int) -> dict:
     (oa0, ap0), (oa1, ap1) = ap(before), ap(after)
     return {"ap50_oa_before": oa0, "ap50_oa_after": oa1, "ap50_before": ap0, "ap50_after": ap1, "judged": len(decisions),
             "repaired": sum(d.repaired for d in decisions), "repair_s_per_joint": t_repair / max(len(decisions), 1)}
+def split_gt_objects(split_name: str) -> list:
+    """The GT objects of a benchmark split (``funart.eval.splits.load_split``)."""
+    from funart.eval.splits import load_split
+
+    split = load_split(split_name)
+    return [split.materialise_object(item) for item in split.objects]
+
+
+def run_scanned_predictions(split_name: str, resolution: int, cache: Path, unobserved: bool = True):
+    """The shipped predictor's joints on a split's scanned scenes (virtual captures fused as
+    ``funart run`` fuses them; maps and O-Voxels cached under ``cache``), swept as ``funart run``
+    sweeps them (cells, room box, directions resolved, with ``unobserved`` the space the map
+    never observed marked) and labelled by the evaluator on the scene's cells (+origin+axis, IoU 0.5)."""
+    from funart.eval.convert import ReconObject, scene_eval_scene
+    from funart.eval.metrics import true_positive_predictions
+    from funart.eval.splits import load_split
+    from funart.pipeline.config import RunConfig
+    from funart.pipeline.methods import DecoderMethod
+    from funart.pipeline.predict import predict_instances
+    from funart.pipeline.reconstruction import fit_room, reconstruct
+    from funart.pipeline.verification import unobserved_of, verify, voxels_of
+    from funart.scene import SceneGraph
+    from funart.sim_check.calibration import Case
+
+    method = DecoderMethod.load(None, "native", None, "cpu", min_score=0.0)
+    split = load_split(split_name)
+    cfg = RunConfig(device="cpu", resolution=resolution, segmenter="auto", min_frames_seen=3, progress=False)
+    cases = []
+    for item in split.scenes:
+        t0 = time.perf_counter()
+        gt_scene = split.materialise_scene(item)
+        recon = reconstruct(split.sequence(item, cache / "sequences"), cfg, cache / "stages")
+        preds = predict_instances(method, recon.instances, recon.ovoxels)
+        movers = [p for p in preds if p.obj.parts]
+        if not movers:
+            continue
+        voxels = voxels_of(movers)
+        unknown = unobserved_of(movers, voxels, recon.map.tsdf) if unobserved else None
+        found = verify(SceneGraph(item.id, [p.obj for p in movers], room=fit_room(recon.map.tsdf)), voxels=voxels, unknown=unknown)
+        recon_objects = [ReconObject(ov, p.obj, inst.gt_name) for inst, ov, p in zip(recon.instances, recon.ovoxels, preds)]
+        evaluated = scene_eval_scene(gt_scene, recon_objects, name=item.id, category=split.name)  # after directions were resolved
+        tp = true_positive_predictions(evaluated, 0.5, "+origin+axis (standard)")
+        sweeps = {f"{js.object}/{js.part}": js for js in found.report.joints}
+        n0 = len(cases)
+        for k, name in enumerate(evaluated.extras["pred_names"]):
+            js = sweeps.get(name)
+            if js is None:
+                continue
+            obj_name, part_name = name.split("/", 1)
+            part = next(p.obj for p in movers if p.obj.name == obj_name).part(part_name)
+            cases.append(Case(
+                object=f"{item.id}/{obj_name}", category=split.name, part=part_name, variant="prediction", label=int(tp[k]),
+                confidence=float(js.confidence), free_fraction=js.free_fraction, max_penetration_m=js.max_penetration_m,
+                flags=tuple(js.flags), seconds=js.seconds, n_samples=js.n_samples, predictor=float(part.scores.predictor),
+                extras={"joint_type": js.joint_type, "unknown_fraction": js.notes.get("unknown_fraction", 0.0)},
+            ))
+        new = cases[n0:]
+        log.info("%s: %d predicted joints, %d true positives, %.1f s; TP flags %s", item.id, len(new), sum(c.label for c in new),
+                 time.perf_counter() - t0, [list(c.flags) for c in new if c.label])
+    return cases
 
 
 def run_scene(seed: int, n_objects: int, collision_config, cache, config) -> dict:
@@ -366,6 +426,12 @@ def main(argv=None) -> int:
     p.add_argument("--repair", type=int, default=None, metavar="R",
                    help="also the simulation-backed repair's AP50 +origin+axis gain on the PartNet-Mobility GT objects at O-Voxel resolution R "
                    "(accuracy.py's pm-val GT setting uses 128)")
+    p.add_argument("--prediction-splits", nargs="*", default=[], metavar="SPLIT",
+                   help="with --predictions R: also the predictor's joints on these splits (e.g. pm-val funart-synth-val) in "
+                        "--prediction-settings, at R, labelled as above")
+    p.add_argument("--prediction-settings", nargs="+", default=["gt-objects", "reconstructed"], choices=("gt-objects", "reconstructed"))
+    p.add_argument("--scan-cache", type=Path, default=REPO / ".cache" / "scans", help="captures, maps and O-Voxels of the scanned settings")
+    p.add_argument("--no-unobserved", action="store_true", help="scanned settings: sweep without the map's unobserved-space grid")
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
     p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
     p.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "bench_sim_check.json")
@@ -391,6 +457,13 @@ def main(argv=None) -> int:
     pm_cases, pm_decomp, _ = run_library(pm_objects, cc, args.cache, config, "partnet_", 0, cells) if pm_objects else ([], [], [])
     pred_cases = run_predictions(pm_objects, args.predictions) if args.predictions and pm_objects else []
     gain = repair_gain(pm_objects, args.repair) if args.repair and pm_objects else None
+    split_cases = {}  # (split, setting) -> cases
+    for split_name in args.prediction_splits if args.predictions else []:
+        for setting in args.prediction_settings:
+            if setting == "gt-objects":
+                split_cases[split_name, setting] = run_predictions(split_gt_objects(split_name), args.predictions)
+            else:
+                split_cases[split_name, setting] = run_scanned_predictions(split_name, args.predictions, args.scan_cache, not args.no_unobserved)
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
     params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig()", "probe_m": config.sweep.probe_m,
@@ -419,6 +492,14 @@ def main(argv=None) -> int:
     if gain is not None:
         rec("repair_ap50_origin_axis_gain", {"objects": len(pm_objects), "resolution": args.repair, "setting": "gt-objects", "min_score": 0.0},
             median=gain["ap50_oa_after"] - gain["ap50_oa_before"], p90=None, **gain)
+    for (split_name, setting), cs in split_cases.items():
+        tag = f"predicted_{split_name.replace('-', '_')}_{setting.replace('-', '_')}_"
+        extra = {"split": split_name, "setting": setting, "resolution": args.predictions, "min_score": 0.0,
+                 "unobserved_grid": setting == "reconstructed" and not args.no_unobserved}
+        for r in prediction_records(cs, tag) if cs else []:
+            name = r.pop("name")
+            value = r.pop("value")
+            rec(name, extra, median=value, p90=r.pop("p90", value), **r)
     gt = [c for c in cases + pm_cases if c.variant == "gt"]
     s = stats(c.seconds for c in gt)
     rec("sweep_joint_s", {"joints": len(gt)}, median=s["median"], p90=s["p90"], mean=s.get("mean"))
@@ -457,7 +538,7 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, "".join(json.dumps(r) + "\n" for r in records))
     detail = args.out.with_suffix(".cases.json")
-    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases + pred_cases], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
+    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases + pred_cases + [c for cs in split_cases.values() for c in cs]], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
 
     print(f"\nsim_check benchmark ({'smoke' if args.smoke else 'full'}), git {sha}, {time.perf_counter() - t_start:.0f} s total")
     print(f"{'case':38s} {'median':>12s} {'p90':>12s}  notes")

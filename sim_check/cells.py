@@ -66,7 +66,13 @@ class CellConfig:
     """moving cells swept per joint at most (a fixed random sample of larger parts)"""
     seam: bool = True
     """leave the seam out of the obstacles: other bodies' cells inside the part's rest box that
-    touch it (``CellProbe._clear_seam``)"""
+    touch it, and moving siblings' cells touching it within one cell of that box
+    (``CellProbe._clear_seam``)"""
+    hinge_zone_cells: float = 2.0
+    """cells nearer than this many cells to a revolute axis are no obstacle probe (at least the
+    sweep's ``hinge_zone_m``; at most ``hinge_zone_rel`` of the reach): a cell lattice puts the
+    hinge line anywhere within a cell of where it is, so the part's hinge-side column swings
+    into its frame's cells on the first degrees"""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.overlap <= 0.5:
@@ -270,7 +276,7 @@ class CellProbe:
         keep = np.ones(len(self.moving_points), dtype=bool)
         if self.kind == "hinge" and sweep.hinge_zone_m > 0 and sweep.hinge_zone_rel > 0:
             r = point_line_distance(self.moving_points, self.anchor, self.axis)
-            keep = r > min(sweep.hinge_zone_m, sweep.hinge_zone_rel * self.reach())
+            keep = r > min(max(sweep.hinge_zone_m, self.cells.hinge_zone_cells * co.h), sweep.hinge_zone_rel * self.reach())
         self.points = self.moving_points[keep]
         if len(self.points) > self.cells.max_points:  # a fixed sample: the overlap fraction, not the count, decides
             pick = np.random.default_rng(0).choice(len(self.points), self.cells.max_points, replace=False)
@@ -294,20 +300,27 @@ class CellProbe:
 
     def _clear_seam(self) -> int:
         """Drop the seam from the obstacles: cells of other bodies inside the moving part's rest
-        box that touch its cells (26-neighbours). Along the interface a cell holds surface of
-        both bodies and is labelled one of them at random (a door's top row given to the panel
-        above it); such cells are in the part's own path from the first step. Cells outside
-        the part's box (the frame around a door, the carcass behind a drawer) stay obstacles."""
+        box that touch its cells (26-neighbours), and cells of other moving parts touching it
+        within one cell of that box. Along the interface a cell holds surface of both bodies
+        and is labelled one of them at random (a door's top row given to the panel above it);
+        two neighbouring doors' edges share a lattice column, one door's cell standing a cell
+        in front of the other's edge. Such cells are in the part's own path from the first
+        step. The parent's cells outside the part's box (the frame around a door, the carcass
+        behind a drawer) stay obstacles."""
         from scipy import ndimage
 
-        ijk = np.rint((self.moving_points - self.co.origin) / self.co.h).astype(np.int64)
-        lo, hi = ijk.min(0), ijk.max(0) + 1
+        co = self.co
+        ijk = np.rint((self.moving_points - co.origin) / co.h).astype(np.int64)
+        lo, hi = np.maximum(ijk.min(0) - 1, 0), np.minimum(ijk.max(0) + 2, np.asarray(co.shape))
         box = tuple(slice(int(a), int(b)) for a, b in zip(lo, hi))
         own = np.zeros(tuple(int(x) for x in hi - lo), dtype=bool)
         own[tuple((ijk - lo).T)] = True
+        inner = np.zeros_like(own)
+        inner[tuple(slice(int(a), int(b)) for a, b in zip(ijk.min(0) - lo, ijk.max(0) + 1 - lo))] = True
         touching = ndimage.binary_dilation(own, structure=np.ones((3, 3, 3), dtype=bool)) & ~own
         sub = self.static[box]
-        seam = touching & (sub >= 0)
+        siblings = [co.code[p.name] for p in co.obj.parts if p.name != self.joint.parent and p.joint.type != "fixed" and p.name in co.code]
+        seam = touching & (sub >= 0) & (inner | np.isin(sub, siblings))
         if not seam.any():
             return 0
         self.static = self.static.copy()

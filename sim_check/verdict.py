@@ -59,10 +59,11 @@ class CheckConfig:
     back edge may pass its hinge line by its thickness)"""
     attach_m: float = 0.02
     attach_cells: float = 1.0
+    attach_depth: float = 1.5
     """a part that moves farther from its parent over its range than its rest gap plus
-    max(attach_m, attach_cells * the geometry's cell, for rotating joints the part's depth along
-    its face normal: a hinge on the door's front face sits a door's thickness off the carcass)
-    is 'detaches_in_range'"""
+    max(attach_m, attach_cells * the geometry's cell, for rotating joints attach_depth * the
+    part's depth along its face normal: a hinge on the door's front face sits a door's
+    thickness off the carcass) is 'detaches_in_range'"""
     prior_min: float = 0.02
     """a motion class less probable than this under the motion prior is 'against_prior'"""
     rest_overlap_fraction: float = 0.1
@@ -89,7 +90,7 @@ class CheckConfig:
         if self.engine not in ("auto", "mujoco", "cells"):
             raise SimCheckError(f"CheckConfig.engine: {self.engine!r}, expected 'auto', 'mujoco' or 'cells'")
         for name in ("detach_m", "rest_penetration_m", "axis_far_m", "axis_far_rel", "min_travel_m", "inward_m", "inward_rel",
-                     "attach_m", "attach_cells", "prior_min", "spin_offset_rel", "rest_overlap_fraction"):
+                     "attach_m", "attach_cells", "attach_depth", "prior_min", "spin_offset_rel", "rest_overlap_fraction"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {shown(v)}")
@@ -180,7 +181,7 @@ def plausibility_flags(joint: Joint, part: Part, obj: ArticulatedObject, geometr
         flags.append("opens_into_parent")
     rest_gap, gap = plausibility.attachment_gap(geometry, joint)
     notes["attachment_gap_m"] = {"rest": rest_gap, "largest": gap}
-    hinge_allowance = geometry.extent_along(geometry.normal) if joint.type != "prismatic" else 0.0
+    hinge_allowance = config.attach_depth * geometry.extent_along(geometry.normal) if joint.type != "prismatic" else 0.0
     if gap - rest_gap > max(config.attach_m, config.attach_cells * geometry.cell, hinge_allowance):
         flags.append("detaches_in_range")
     if "spin" not in classes:
