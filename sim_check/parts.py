@@ -79,8 +79,9 @@ class CellPart:
             js.notes["seam_cells"] = probe.seam_cells
         if probe.rest_overlap:
             js.notes["rest_overlap_cells"] = dict(probe.rest_overlap)
-            kept = sum(n for body, n in probe.rest_overlap.items() if self.outranked_by(body))
-            js.notes["rest_overlap_fraction"] = kept / len(probe.moving_points)
+            co, mine = self.world.objects[self.obj.name], len(probe.moving_points)
+            ious = [n / max(mine + len(co.bodies.get(body, ())) - n, 1) for body, n in probe.rest_overlap.items() if self.outranked_by(body)]
+            js.notes["duplicate_iou"] = max(ious, default=0.0)
         return js
 
     def outranked_by(self, other: str) -> bool:

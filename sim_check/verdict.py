@@ -66,10 +66,12 @@ class CheckConfig:
     thickness off the carcass) is 'detaches_in_range'"""
     prior_min: float = 0.02
     """a motion class less probable than this under the motion prior is 'against_prior'"""
-    rest_overlap_fraction: float = 0.1
-    """cell sweeps: a part sharing more than this fraction of its cells with a more confident
-    predicted part (two predictions of one door: the duplicate) is 'penetrating_at_rest'
-    (``parts.CellPart.outranked_by``)"""
+    duplicate_iou: float = 0.5
+    """cell sweeps: a part whose cells overlap a more confident predicted part's with an IoU
+    above this (two predictions of one door: the duplicate, as the evaluator would match both
+    to one door) is 'penetrating_at_rest' (``parts.CellPart.outranked_by``). Nested alternatives
+    (a half or a quarter of a panel predicted beside the whole panel) are other hypotheses, not
+    duplicates: each is judged on its own"""
     spin_offset_rel: float = 0.25
     """a round part spinning about an axis farther than this fraction of its size from its
     centre is 'axis_off_centre'"""
@@ -90,7 +92,7 @@ class CheckConfig:
         if self.engine not in ("auto", "mujoco", "cells"):
             raise SimCheckError(f"CheckConfig.engine: {self.engine!r}, expected 'auto', 'mujoco' or 'cells'")
         for name in ("detach_m", "rest_penetration_m", "axis_far_m", "axis_far_rel", "min_travel_m", "inward_m", "inward_rel",
-                     "attach_m", "attach_cells", "attach_depth", "prior_min", "spin_offset_rel", "rest_overlap_fraction"):
+                     "attach_m", "attach_cells", "attach_depth", "prior_min", "spin_offset_rel", "duplicate_iou"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {shown(v)}")
@@ -257,7 +259,7 @@ def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig =
         flags.append("detached")
     rest_idx = int(np.argmin(np.abs(main.values)))
     rest_pen = max(-float(main.min_distance[rest_idx]), 0.0) if np.isfinite(main.min_distance[rest_idx]) else 0.0
-    if checks.penetrating_at_rest(rest_pen, config.rest_penetration_m) or notes.get("rest_overlap_fraction", 0.0) > config.rest_overlap_fraction:
+    if checks.penetrating_at_rest(rest_pen, config.rest_penetration_m) or notes.get("duplicate_iou", 0.0) > config.duplicate_iou:
         flags.append("penetrating_at_rest")
     flags += plausibility_flags(joint, part, obj, geometry, config, prior, notes)
     if skip_flags:

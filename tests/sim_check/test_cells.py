@@ -81,20 +81,27 @@ def test_direction_is_resolved_on_cells(oracle):
     assert d["flipped"] and np.dot(d["axis"], drawer.joint.axis) == pytest.approx(1.0)
 
 
-def test_two_parts_claiming_the_same_cells_penetrate_at_rest(oracle):
+def test_two_predictions_of_one_part_the_less_confident_penetrates_at_rest(oracle):
     pred, voxels = oracle
     d0, d1 = [p for p in pred.parts if p.label == "door"]
-    both = np.union1d(d0.grounding.mask, d1.grounding.mask)
-    greedy = replace(pred, parts=[replace(p, grounding=replace(p.grounding, mask=both)) if p is d1 else p for p in pred.parts])
-    rep = check_scene(SceneGraph("s", [greedy]), None, CFG, voxels=voxels)
-    js = rep.joint(pred.name, d1.name)
-    assert "penetrating_at_rest" in js.flags and js.notes["rest_overlap_fraction"] > 0.4
+    twin = replace(d0, name="door_twin", grounding=replace(d0.grounding, mask=np.asarray(d0.grounding.mask)[5:]))  # one door, predicted twice
+    dup = replace(pred, parts=[*pred.parts, twin])
+    rep = check_scene(SceneGraph("s", [dup]), None, CFG, voxels=voxels)
+    js = rep.joint(pred.name, "door_twin")
+    assert "penetrating_at_rest" in js.flags and js.notes["duplicate_iou"] > 0.9
     # the cells both claim stay with the more confident part (equal scores: the earlier one)
     first = rep.joint(pred.name, d0.name)
-    assert "penetrating_at_rest" not in first.flags and first.notes["rest_overlap_fraction"] == 0.0 and first.notes["rest_overlap_cells"]
-    surer = replace(greedy, parts=[replace(p, scores=Scores(predictor=0.9)) if p.name == d1.name else p for p in greedy.parts])
+    assert "penetrating_at_rest" not in first.flags and first.notes["duplicate_iou"] == 0.0 and first.notes["rest_overlap_cells"]
+    surer = replace(dup, parts=[replace(p, scores=Scores(predictor=0.9)) if p.name == "door_twin" else p for p in dup.parts])
     rep = check_scene(SceneGraph("s", [surer]), None, CFG, voxels=voxels)
-    assert "penetrating_at_rest" in rep.joint(pred.name, d0.name).flags and "penetrating_at_rest" not in rep.joint(pred.name, d1.name).flags
+    assert "penetrating_at_rest" in rep.joint(pred.name, d0.name).flags and "penetrating_at_rest" not in rep.joint(pred.name, "door_twin").flags
+    # a panel over the whole front is another hypothesis: no door is its duplicate (IoU about a third)
+    front = np.unique(np.concatenate([p.grounding.mask for p in pred.parts]))
+    panel = replace(d1, name="panel", grounding=replace(d1.grounding, mask=front), scores=Scores(predictor=0.9))
+    rep = check_scene(SceneGraph("s", [replace(pred, parts=[*pred.parts, panel])]), None, CFG, voxels=voxels)
+    for d in (d0, d1):
+        js = rep.joint(pred.name, d.name)
+        assert "penetrating_at_rest" not in js.flags and 0.2 < js.notes["duplicate_iou"] < 0.45
 
 
 def test_the_seam_is_not_an_obstacle(oracle):
