@@ -164,15 +164,18 @@ class CellObject:
 
     def lookup(self, points: np.ndarray, grid: np.ndarray, overlap: float) -> tuple[np.ndarray, np.ndarray]:
         """(codes (P,) int32, -1 where no overlap; depth (P,) float m) of object-frame points."""
-        f = (points - self.origin) / self.h
+        dtype = points.dtype if points.dtype in (np.float32, np.float64) else np.float64
+        f = (points - self.origin.astype(dtype)) * dtype.type(1.0 / self.h)  # float32 points stay float32 (sweeps)
         r = np.rint(f)
-        frac = np.abs(f - r).max(-1)
+        d = np.abs(f - r)
+        frac = np.maximum(np.maximum(d[:, 0], d[:, 1]), d[:, 2])  # column by column: reductions over a length-3 axis are slow
         ijk = r.astype(np.int64)
-        inside = np.all((ijk >= 0) & (ijk < np.asarray(self.shape)), axis=-1) & (frac <= overlap)
+        i, j, k = ijk[:, 0], ijk[:, 1], ijk[:, 2]
+        X, Y, Z = self.shape
+        inside = (frac <= overlap) & (i >= 0) & (i < X) & (j >= 0) & (j < Y) & (k >= 0) & (k < Z)
         codes = np.full(len(points), -1, dtype=np.int32)
         if inside.any():
-            i = ijk[inside]
-            codes[inside] = grid[i[:, 0], i[:, 1], i[:, 2]]
+            codes[inside] = grid.reshape(-1)[(i[inside] * Y + j[inside]) * Z + k[inside]]
         return codes, self.h * (1.0 - frac)
 
     def in_unknown(self, points: np.ndarray) -> np.ndarray:
@@ -281,6 +284,7 @@ class CellProbe:
         if len(self.points) > self.cells.max_points:  # a fixed sample: the overlap fraction, not the count, decides
             pick = np.random.default_rng(0).choice(len(self.points), self.cells.max_points, replace=False)
             self.points = self.points[np.sort(pick)]
+        self._rel32 = None
         self.needed = max(self.cells.min_cells, int(math.ceil(self.cells.min_fraction * max(len(self.points), 1))))
         T_world_obj = co.obj.T_world_obj
         self._others = []  # (CellObject, T_other_obj) of objects whose box can meet this part's sweep
@@ -377,9 +381,19 @@ class CellProbe:
         rel = pts - self.anchor
         return np.einsum("sij,pj->spi", R, rel) + self.anchor
 
+    def _moved32(self, values: np.ndarray) -> np.ndarray:
+        """``moved`` of the swept points in float32 (cm-scale objects: well below a micrometre off)."""
+        if self._rel32 is None:
+            self._rel32 = (self.points - self.anchor).astype(np.float32)
+        values = np.asarray(values, dtype=np.float64)
+        if self.kind == "slide":
+            return (self._rel32 + self.anchor.astype(np.float32))[None] + (values[:, None, None] * self.axis).astype(np.float32)
+        R = _rotations(self.axis, values).astype(np.float32)
+        return np.einsum("sij,pj->spi", R, self._rel32) + self.anchor.astype(np.float32)
+
     def _batch(self, values: np.ndarray) -> list[_Sample]:
         S, P = len(values), len(self.points)
-        pts = self.moved(values).reshape(-1, 3)
+        pts = self._moved32(values).reshape(-1, 3)
         overlap = self.cells.overlap
         codes, depth = self.co.lookup(pts, self.static, overlap)
         partner = np.where(codes >= 0, codes, -1).astype(np.int64)

@@ -31,6 +31,7 @@ corruptions and predictions alike.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -42,6 +43,7 @@ MOTION_CLASSES: tuple[str, ...] = ("hinge_vertical", "hinge_horizontal", "pivot"
 _COS30, _SIN30 = math.cos(math.radians(30.0)), 0.5
 SAMPLE_SPACING_M = 0.005
 MIN_SAMPLES, MAX_SAMPLES = 2000, 40000
+ATTACHMENT_POINTS, ATTACHMENT_TARGET_POINTS = 1000, 10000
 
 
 def body_points(obj: ArticulatedObject, body: str, cells=None, spacing_m: float = SAMPLE_SPACING_M) -> np.ndarray:
@@ -86,6 +88,17 @@ class PartGeometry:
     parent: np.ndarray
     normals: tuple[np.ndarray, ...]
     cell: float
+
+    @functools.cached_property
+    def parent_tree(self):
+        """A k-d tree of the parent's points (every other body's when the parent has none),
+        None without either; built once per geometry (``attachment_gap``)."""
+        from scipy.spatial import cKDTree
+
+        target = self.parent if len(self.parent) else self.others
+        if len(target) > ATTACHMENT_TARGET_POINTS:  # an even subset: distances off by at most its spacing
+            target = target[np.linspace(0, len(target) - 1, ATTACHMENT_TARGET_POINTS).astype(np.int64)]
+        return cKDTree(target) if len(target) else None
 
     @property
     def normal(self) -> np.ndarray:
@@ -336,25 +349,21 @@ def spin_offset(geometry: PartGeometry, joint: Joint) -> tuple[float, float]:
     return d, 2.0 * float(np.linalg.norm(across, axis=1).max())
 
 
-ATTACHMENT_POINTS = 3000
 
 
 def attachment_gap(geometry: PartGeometry, joint: Joint, values: np.ndarray | None = None) -> tuple[float, float]:
     """(gap at rest, largest gap over the range) in m: the smallest distance from any moving
     point to the parent's points (to every other body's when the parent has none; module
-    docstring). At most ``ATTACHMENT_POINTS`` moving points (a fixed, evenly spread subset)."""
-    from scipy.spatial import cKDTree
-
-    target = geometry.parent if len(geometry.parent) else geometry.others
-    if len(target) == 0 or len(geometry.moving) == 0:
+    docstring). At most ``ATTACHMENT_POINTS`` moving points and ``ATTACHMENT_TARGET_POINTS``
+    parent points (fixed, evenly spread subsets)."""
+    tree = geometry.parent_tree
+    if tree is None or len(geometry.moving) == 0:
         return 0.0, 0.0
     values = range_values(joint) if values is None else values
     pts = geometry.moving
     if len(pts) > ATTACHMENT_POINTS:
         pts = pts[np.linspace(0, len(pts) - 1, ATTACHMENT_POINTS).astype(np.int64)]
-    tree = cKDTree(target)
     rest = float(tree.query(pts, k=1)[0].min())
-    gap = rest
-    for q in values:
-        gap = max(gap, float(tree.query(moved(pts, joint, q), k=1)[0].min()))
-    return rest, gap
+    moved_all = np.concatenate([moved(pts, joint, q) for q in values]) if len(values) else pts
+    d = tree.query(moved_all, k=1)[0].reshape(-1, len(pts))
+    return rest, max(rest, float(d.min(1).max()))
