@@ -14,7 +14,8 @@ label and an unseen label on the classes overall. A part seen from several faces
 (``PartGeometry.normals``) takes its most probable class.
 
 The shipped table ``sim_check/motion_prior.json`` is fitted on training objects only: procedural
-objects of every category at training seeds and the PartNet-Mobility objects outside pm-val
+objects of every category at training seeds and the PartNet-Mobility objects outside pm-val and
+pm-extra-val, movable parts and jointed FIEs alike
 (``python -m funart.sim_check.priors --out sim_check/motion_prior.json``).
 """
 
@@ -115,50 +116,64 @@ def load_prior(path: str | Path | None = None) -> MotionPrior:
 
 
 def ground_truth_samples(objects) -> list[tuple[str, str, str]]:
-    """(category, label, motion class) of every movable ground-truth joint of ``objects``."""
+    """(category, label, motion class) of every movable ground-truth joint of ``objects``: the
+    movable parts' and the jointed FIEs' (a knob, button or rocker is judged against this prior
+    by its own label, ``runner.check_fies``), each FIE on its face region as the check sees it
+    (``fies.fie_view``)."""
+    from funart.sim_check.fies import fie_view
     from funart.sim_check.plausibility import PartGeometry, motion_classes
 
     out = []
     for obj in objects:
-        cache: dict = {}
-        for part in obj.movable_parts:
-            g = PartGeometry.of(obj, part.name, points=cache)
-            if g is None:
-                continue
-            out.append((obj.category, part.label, motion_classes(part.joint, g)[0]))
+        view = fie_view(obj, "mujoco") if obj.jointed_fies else None
+        for o, names in ((obj, [p.name for p in obj.movable_parts]), (view.obj if view else obj, view.parts if view else [])):
+            cache: dict = {}
+            for name in names:
+                part = o.part(name)
+                if part.joint.type == "fixed":
+                    continue
+                g = PartGeometry.of(o, name, points=cache)
+                if g is None:
+                    continue
+                out.append((obj.category, part.label, motion_classes(part.joint, g)[0]))
     return out
 
 
-def training_objects(seeds: Iterable[int], partnet_root: Path | None) -> list:
-    """Procedural objects of every category at ``seeds`` and the PartNet-Mobility objects of
-    ``partnet_root`` outside pm-val (none when the root is absent)."""
-    from funart.eval.splits import PM_HELDOUT_IDS
+def training_objects(seeds: Iterable[int], partnet_root: Path | None, extra_root: Path | None = None) -> list:
+    """Procedural objects of every category at ``seeds``, the PartNet-Mobility objects of
+    ``partnet_root`` outside pm-val and those of ``extra_root`` (partnet-mobility-extra) outside
+    pm-extra-val (none from a root that is absent)."""
+    from funart.eval.splits import PM_EXTRA_HELDOUT_IDS, PM_HELDOUT_IDS
     from funart.procgen import CATEGORIES, generate_object
 
     objects = [generate_object(c, int(s), name=f"{c}_{s}") for c in CATEGORIES for s in seeds]
-    if partnet_root is not None and (partnet_root / "INDEX.tsv").is_file():
+    for root, held_out in ((partnet_root, PM_HELDOUT_IDS), (extra_root, PM_EXTRA_HELDOUT_IDS)):
+        if root is None or not (root / "INDEX.tsv").is_file():
+            continue
         from funart.datasets.partnet_mobility import load_partnet_mobility, read_index
 
-        for entry in read_index(partnet_root):
-            if entry.id in PM_HELDOUT_IDS:
+        for entry in read_index(root):
+            if entry.id in held_out:
                 continue
-            objects.append(load_partnet_mobility(partnet_root / entry.id, name=f"pm_{entry.id}"))
+            objects.append(load_partnet_mobility(root / entry.id, name=f"pm_{entry.id}"))
     return objects
 
 
 def main(argv: list[str] | None = None) -> int:
-    from funart.eval.splits import PARTNET_DIR
+    from funart.eval.splits import PARTNET_DIR, PARTNET_EXTRA_DIR
 
     p = argparse.ArgumentParser(description="Fit the motion prior (sim_check/motion_prior.json) on training objects.")
     p.add_argument("--seeds", type=int, nargs="+", default=list(range(12)), help="procedural seeds per category (default 0..11, the predictor's training seeds)")
     p.add_argument("--partnet", type=Path, default=PARTNET_DIR, help="PartNet-Mobility root (its pm-val objects are left out)")
+    p.add_argument("--partnet-extra", type=Path, default=PARTNET_EXTRA_DIR, help="partnet-mobility-extra root (its pm-extra-val objects are left out)")
     p.add_argument("--out", type=Path, default=PRIOR_FILE)
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    objects = training_objects(args.seeds, args.partnet)
+    objects = training_objects(args.seeds, args.partnet, args.partnet_extra)
     samples = ground_truth_samples(objects)
     prior = MotionPrior.fit(samples, info={"objects": len(objects), "joints": len(samples), "procgen_seeds": args.seeds,
-                                          "partnet": "all outside pm-val" if any(o.name.startswith("pm_") for o in objects) else "none"})
+                                          "partnet": "all outside pm-val and pm-extra-val" if any(o.name.startswith("pm_") for o in objects) else "none",
+                                          "joints_of": "movable parts and jointed FIEs (scene model v2)"})
     prior.save(args.out)
     print(f"fitted on {len(samples)} joints of {len(objects)} objects; wrote {args.out}")
     return 0

@@ -179,3 +179,12 @@ def test_an_fie_mask_outside_the_cells_is_one_named_error():
     scene = SceneGraph("s", [ArticulatedObject("panel", "other", base_fies=[knob])])
     with pytest.raises(SimCheckError, match=r"panel/knob0.grounding.mask: index 999 out of range for 125 O-Voxel cells"):
         check_scene(scene, None, CFG, voxels={"panel": ObjectVoxels(centres, 0.01)})
+
+
+def test_the_motion_prior_counts_jointed_fie_joints_by_their_own_label():
+    from funart.sim_check.priors import ground_truth_samples
+
+    samples = ground_truth_samples([_oven(stopper=False)])
+    assert ("oven", "door", "hinge_horizontal") in samples  # the door, a movable part
+    assert ("oven", "knob", "spin") in samples  # the knob turns about its own axis, out of the front
+    assert {label for _, label, _ in samples} == {"door", "knob", "handle"}
