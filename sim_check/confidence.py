@@ -13,7 +13,9 @@ tolerance, c: smallest clearance over the free interval of pairs not adjacent at
 inf when nothing came within the probe). Defaults: eps = 0.2, beta = 0.5, p0 = 0.01 m,
 gamma = 0.1, c0 = 0.002 m, flag weights in ``ConfidenceConfig.flag_weights``. A joint whose
 farthest point travels less than ``CheckConfig.min_travel_m`` (1 cm: a button) is below the
-hulls' resolution; the runner gives it the neutral 0.5 instead (flag ``small_motion``).
+hulls' resolution; the runner gives it the neutral 0.5 instead (flag ``small_motion``). On
+cells of a scanned object, the share u of the free motion that passes through space the capture
+never observed (``cells.unobserved_grid``) is no evidence either way: conf <- (1 - u) conf + u 0.5.
 
 Fusion (``FusionModel``): independent evidence in log-odds. A logistic regression fitted on
 the procedural library (ground-truth joints = correct, corrupted joints = wrong,

@@ -85,6 +85,9 @@ class CheckConfig:
     is below what convex hulls resolve (CoACD's concavity threshold is 8 mm): it is flagged
     'small_motion' and gets the neutral ``small_motion_confidence``"""
     small_motion_confidence: float = 0.5
+    """the neutral confidence: of a joint the sweep cannot resolve, and of the share of a cell
+    sweep's free motion that passes through space the capture never observed
+    (``notes["unknown_fraction"]``): conf <- (1 - u) conf + u * neutral"""
 
     def __post_init__(self) -> None:
         if not 0.0 <= self.small_motion_confidence <= 1.0:
@@ -274,5 +277,9 @@ def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig =
         conf = config.small_motion_confidence * (config.confidence.flag_weights.get("kind_label_mismatch", 1.0) if "kind_label_mismatch" in flags else 1.0)
     else:
         conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
+        unseen = float(notes.get("unknown_fraction", 0.0))
+        if unseen > 0:  # motion through space the capture never observed is evidence of nothing: neutral there
+            notes["confidence_before_unobserved"] = conf
+            conf = (1.0 - unseen) * conf + unseen * config.small_motion_confidence
     log.debug("%s: free %.2f pen %.4f flags %s conf %.3f", where, main.free_fraction, main.max_penetration_m, flags, conf)
     return replace(main, flags=tuple(flags), confidence=conf, rest_parent_distance_m=rest_parent, mirror=mirror, notes=notes)

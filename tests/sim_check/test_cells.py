@@ -133,7 +133,12 @@ def test_unobserved_space_is_reported_not_judged(oracle):
     unknown = np.ones(tuple(s + 40 for s in co.shape), dtype=bool)  # nothing was observed
     rep = check_scene(scene, None, CFG, voxels=voxels, unknown={pred.name: unknown})
     assert all(js.notes["unknown_fraction"] > 0.5 and js.flags == () for js in rep.joints)
-    assert "unknown_fraction" not in check_scene(scene, None, CFG, voxels=voxels).joints[0].notes
+    seen = check_scene(scene, None, CFG, voxels=voxels)
+    assert "unknown_fraction" not in seen.joints[0].notes
+    for js, ref in zip(rep.joints, seen.joints):  # free motion through unseen space is evidence of nothing: towards neutral
+        u = js.notes["unknown_fraction"]
+        assert js.notes["confidence_before_unobserved"] == pytest.approx(ref.confidence)
+        assert js.confidence == pytest.approx((1 - u) * ref.confidence + u * 0.5) and js.confidence < ref.confidence
 
 
 def test_unobserved_grid_marks_the_unseen_part_of_the_object_box(oracle):
