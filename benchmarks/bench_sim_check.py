@@ -428,9 +428,10 @@ def main(argv=None) -> int:
                    "(accuracy.py's pm-val GT setting uses 128)")
     p.add_argument("--prediction-splits", nargs="*", default=[], metavar="SPLIT",
                    help="with --predictions R: also the predictor's joints on these splits (e.g. pm-val funart-synth-val) in "
-                        "--prediction-settings, at R, labelled as above")
+                        "--prediction-settings (GT objects at R, scans at --scan-resolution), labelled as above")
     p.add_argument("--prediction-settings", nargs="+", default=["gt-objects", "reconstructed"], choices=("gt-objects", "reconstructed"))
     p.add_argument("--scan-cache", type=Path, default=REPO / ".cache" / "scans", help="captures, maps and O-Voxels of the scanned settings")
+    p.add_argument("--scan-resolution", type=int, default=64, help="O-Voxel resolution of the scanned settings (funart run's default)")
     p.add_argument("--no-unobserved", action="store_true", help="scanned settings: sweep without the map's unobserved-space grid")
     p.add_argument("--fcl-joints", type=int, default=12, help="joints also swept with FCL")
     p.add_argument("--cache", type=Path, default=REPO / ".cache" / "coacd")
@@ -463,7 +464,7 @@ def main(argv=None) -> int:
             if setting == "gt-objects":
                 split_cases[split_name, setting] = run_predictions(split_gt_objects(split_name), args.predictions)
             else:
-                split_cases[split_name, setting] = run_scanned_predictions(split_name, args.predictions, args.scan_cache, not args.no_unobserved)
+                split_cases[split_name, setting] = run_scanned_predictions(split_name, args.scan_resolution, args.scan_cache, not args.no_unobserved)
     scenes = [run_scene(s, 2 if args.smoke else args.scene_objects, cc, args.cache, config) for s in args.scenes[: 1 if args.smoke else None]]
 
     params = {"collision": "FAST_CONFIG" if fast else "CollisionConfig()", "probe_m": config.sweep.probe_m,
@@ -494,7 +495,7 @@ def main(argv=None) -> int:
             median=gain["ap50_oa_after"] - gain["ap50_oa_before"], p90=None, **gain)
     for (split_name, setting), cs in split_cases.items():
         tag = f"predicted_{split_name.replace('-', '_')}_{setting.replace('-', '_')}_"
-        extra = {"split": split_name, "setting": setting, "resolution": args.predictions, "min_score": 0.0,
+        extra = {"split": split_name, "setting": setting, "resolution": args.predictions if setting == "gt-objects" else args.scan_resolution, "min_score": 0.0,
                  "unobserved_grid": setting == "reconstructed" and not args.no_unobserved}
         for r in prediction_records(cs, tag) if cs else []:
             name = r.pop("name")
