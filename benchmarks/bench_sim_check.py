@@ -461,7 +461,9 @@ def main(argv=None) -> int:
     split_cases = {}  # (split, setting) -> cases
     for split_name in args.prediction_splits if args.predictions else []:
         for setting in args.prediction_settings:
-            if setting == "gt-objects":
+            if setting == "gt-objects" and split_name == "pm-val" and pred_cases and args.partnet == ["pm-val"]:
+                split_cases[split_name, setting] = pred_cases  # the same objects, already predicted above
+            elif setting == "gt-objects":
                 split_cases[split_name, setting] = run_predictions(split_gt_objects(split_name), args.predictions)
             else:
                 split_cases[split_name, setting] = run_scanned_predictions(split_name, args.scan_resolution, args.scan_cache, not args.no_unobserved)
