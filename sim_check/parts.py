@@ -53,6 +53,10 @@ class MujocoPart:
             return sweep_joint(self.sim, name, self.part.name, lower, upper, cfg, jt, ignore_geoms=ignore)
         return sweep_joint(self.sim, name, self.part.name, -upper, -lower, cfg, jt, ignore_geoms=ignore).negated()
 
+    def hidden_depth(self, joint: Joint) -> float:
+        """Hulls hold no record of unobserved space: 0."""
+        return 0.0
+
     def rest_parent_distance(self, dmax: float) -> float | None:
         if not (len(self.parent) and len(self.own)):
             return None
@@ -83,6 +87,23 @@ class CellPart:
             ious = [n / max(mine + len(co.bodies.get(body, ())) - n, 1) for body, n in probe.rest_overlap.items() if self.outranked_by(body)]
             js.notes["duplicate_iou"] = max(ious, default=0.0)
         return js
+
+    def hidden_depth(self, joint: Joint, cells: int = 3) -> float:
+        """The share of the part's cells behind which (against the slide's opening direction,
+        1 to ``cells`` cells deep) lies space the capture never observed: the part may run on
+        into it (a scanned drawer's box behind its front); 0 without an unobserved grid."""
+        co = self.world.objects[self.obj.name]
+        if co.unknown is None:
+            return 0.0
+        lo, hi = joint.lower or 0.0, joint.upper or 0.0
+        pts = co.points([self.part.name])
+        if len(pts) == 0 or lo == hi == 0.0:
+            return 0.0
+        opening = joint.axis_array / np.linalg.norm(joint.axis_array) * (1.0 if abs(hi) >= abs(lo) else -1.0)
+        behind = np.zeros(len(pts), dtype=bool)
+        for k in range(1, cells + 1):
+            behind |= co.in_unknown(pts - k * co.h * opening)
+        return float(behind.mean())
 
     def outranked_by(self, other: str) -> bool:
         """Whether body ``other`` keeps the cells it and this part both claim: the more confident

@@ -101,6 +101,11 @@ class CheckConfig:
                 raise SimCheckError(f"CheckConfig.{name}: expected a finite number >= 0, got {shown(v)}")
 
 
+DEPTH_FLAGS: tuple[str, ...] = ("leaves_parent", "detaches_in_range")
+"""flags that assume the part's extent along its slide is known: not applied to a slide whose
+part continues into space the capture never observed (``CellPart.hidden_depth``)"""
+
+
 def joint_interval(joint: Joint) -> tuple[float, float]:
     """The interval a joint is swept over: its limits, or a full turn [-pi, pi] for continuous."""
     if joint.type == "continuous":
@@ -265,6 +270,10 @@ def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig =
     if checks.penetrating_at_rest(rest_pen, config.rest_penetration_m) or notes.get("duplicate_iou", 0.0) > config.duplicate_iou:
         flags.append("penetrating_at_rest")
     flags += plausibility_flags(joint, part, obj, geometry, config, prior, notes)
+    hidden = view.hidden_depth(joint) if joint.type == "prismatic" and hasattr(view, "hidden_depth") else 0.0
+    if hidden > 0.5:  # a scanned drawer is its front: how deep it runs behind it nobody saw
+        notes["depth_unobserved"] = hidden
+        skip_flags = (*skip_flags, *DEPTH_FLAGS)
     if skip_flags:
         flags = [f for f in flags if f not in skip_flags]
         notes["checks_not_applied"] = list(skip_flags)

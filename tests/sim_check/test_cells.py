@@ -158,6 +158,18 @@ def test_unobserved_grid_marks_the_unseen_part_of_the_object_box(oracle):
     rep = check_scene(SceneGraph("s", [pred]), None, CFG, voxels=voxels, unknown={pred.name: grid})
     drawer = next(js for js in rep.joints if js.joint_type == "prismatic")
     assert drawer.notes["unknown_fraction"] > 0.05  # pulled out, its back passes through the unseen interior
+    # a scanned drawer is its front: pulled out past the carcass, it may still run on into the unseen box behind it
+    front_only = [p.name for p in pred.parts if p.joint.type == "prismatic"][0]
+    part = pred.part(front_only)
+    cells = np.asarray(part.grounding.mask)
+    y = co.centres[cells, 1]
+    slab = cells[y <= y.min() + 0.5 * co.h]
+    scan = replace(pred, parts=[replace(p, grounding=replace(p.grounding, mask=slab), joint=p.joint.with_limits(0.0, 0.5))
+                                if p.name == front_only else p for p in pred.parts])
+    far = check_scene(SceneGraph("s", [scan]), None, CFG, voxels=voxels).joint(pred.name, front_only)
+    assert "leaves_parent" in far.flags  # judged as if the slab were all of the drawer
+    hidden = check_scene(SceneGraph("s", [scan]), None, CFG, voxels=voxels, unknown={pred.name: grid}).joint(pred.name, front_only)
+    assert hidden.notes["depth_unobserved"] > 0.5 and "leaves_parent" not in hidden.flags and "detaches_in_range" not in hidden.flags
 
 
 def test_bad_cell_inputs_name_the_problem(oracle):
