@@ -541,7 +541,7 @@ def main(argv=None) -> int:
     args.out.parent.mkdir(parents=True, exist_ok=True)
     atomic_write_text(args.out, "".join(json.dumps(r) + "\n" for r in records))
     detail = args.out.with_suffix(".cases.json")
-    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases + pred_cases + [c for cs in split_cases.values() for c in cs]], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
+    atomic_write_text(detail, json.dumps({"cases": [c.__dict__ for c in cases + pm_cases + pred_cases + [c for cs in split_cases.values() if cs is not pred_cases for c in cs]], "fcl": fcl_rows, "scenes": scenes}, indent=1, default=str))
 
     print(f"\nsim_check benchmark ({'smoke' if args.smoke else 'full'}), git {sha}, {time.perf_counter() - t_start:.0f} s total")
     print(f"{'case':38s} {'median':>12s} {'p90':>12s}  notes")
