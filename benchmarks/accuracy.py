@@ -192,11 +192,12 @@ def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene, obje
             res.repair["tp_alternative_as_high"] = res.repair.get("tp_alternative_as_high", 0) + 1
 
 
-def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
+def sim_rescore(name: str, preds: list, room=None, fusion=None, tsdf=None) -> dict:
     """``funart.pipeline.verify`` on the predicted objects (``ObjectPrediction``s; mask-only parts
-    from their O-Voxels, directions resolved): the fused scores are written back in place
+    from their O-Voxels, directions resolved; ``tsdf``: the scan's map, whose unobserved space the
+    sweeps are told of, as in ``funart run``): the fused scores are written back in place
     (``fusion``: a FusionModel, default the shipped sim_check/fusion.json)."""
-    from funart.pipeline.verification import verify, voxels_of
+    from funart.pipeline.verification import unobserved_of, verify, voxels_of
     from funart.scene import SceneGraph
 
     movers = [p for p in preds if p.obj.parts]
@@ -204,7 +205,8 @@ def sim_rescore(name: str, preds: list, room=None, fusion=None) -> dict:
         return {"joints": 0, "seconds": 0.0}
     t0 = time.perf_counter()
     scene = SceneGraph(name, [p.obj for p in movers], room=room)
-    found = verify(scene, voxels=voxels_of(movers), fusion=fusion)
+    voxels = voxels_of(movers)
+    found = verify(scene, voxels=voxels, unknown=None if tsdf is None else unobserved_of(movers, voxels, tsdf), fusion=fusion)
     return {"joints": len(found.report.joints), "seconds": time.perf_counter() - t0, "warnings": len(found.report.warnings)}
 
 
@@ -347,7 +349,7 @@ def run_reconstructed(split: Split, method, args) -> SettingResult:
             repair_tally(res, ev, res.scenes_repair[-1], preds)
         if args.rescore_sim:
             try:
-                info = sim_rescore(item.id, predictions, room, fusion=_fusion(args))
+                info = sim_rescore(item.id, predictions, room, fusion=_fusion(args), tsdf=recon.map.tsdf)
                 res.add_time("sim_s", info["seconds"])
                 res.scenes_sim.append(_score_scene(split, item, gt_scene, recon_objects, "fused"))
             except FunArtError as exc:
