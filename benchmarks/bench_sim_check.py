@@ -315,6 +315,8 @@ def repair_gain(objects, resolution: int) -> dict:
     (oa0, ap0), (oa1, ap1) = ap(before), ap(after)
     return {"ap50_oa_before": oa0, "ap50_oa_after": oa1, "ap50_before": ap0, "ap50_after": ap1, "judged": len(decisions),
             "repaired": sum(d.repaired for d in decisions), "repair_s_per_joint": t_repair / max(len(decisions), 1)}
+
+
 def split_gt_objects(split_name: str) -> list:
     """The GT objects of a benchmark split (``funart.eval.splits.load_split``)."""
     from funart.eval.splits import load_split
