@@ -97,3 +97,13 @@ def test_log_lines_print_above_the_bar_not_into_it(terminal):
         root.removeHandler(handler)
     assert "\x1b[2KWARNING a warning while the bar is drawn" in terminal.text()  # the bar's line cleared first
     assert handler.stream is terminal  # given back
+
+
+def test_assets_generate_steps_a_bar_per_item_unless_quiet(tmp_path, terminal):
+    from funart.cli import main
+
+    assert main(["assets", "generate", "--category", "nightstand", "--count", "2", "--no-preview", "--out", str(tmp_path / "a")]) == 0
+    assert "generate nightstand" in terminal.text() and "2/2" in terminal.text()
+    drawn = terminal.text()
+    assert main(["assets", "generate", "--category", "nightstand", "--count", "2", "--no-preview", "--quiet", "--out", str(tmp_path / "b")]) == 0
+    assert terminal.text() == drawn and len(list((tmp_path / "b").iterdir())) == 2

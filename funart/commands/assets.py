@@ -27,11 +27,14 @@ T = TypeVar("T")
 PREVIEW_FILE = "preview.png"
 
 
-def _progress(items: Iterable[T], total: int | None, desc: str) -> Iterator[T]:
-    """A tqdm progress bar on a terminal, silent otherwise."""
-    from tqdm import tqdm
+def _progress(items: Iterable[T], total: int, label: str, enabled: bool) -> Iterator[T]:
+    """``items``, one step of funart.progress's bar each (drawn on a terminal unless --quiet)."""
+    from funart.progress import progress_bar
 
-    yield from tqdm(items, total=total, desc=desc, unit="item", disable=not sys.stderr.isatty(), leave=False)
+    with progress_bar(total, label, enabled) as advance:
+        for item in items:
+            yield item
+            advance(getattr(item, "name", str(item)))
 
 
 def _configure(parser: argparse.ArgumentParser) -> None:
@@ -50,6 +53,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     gen.add_argument("--seed", type=int, default=0, help="seed of the first item (default 0)")
     add_output(gen, "--out", kind="collection", required=True, help="output folder (one sub-folder per item, each written atomically)")
     gen.add_argument("--no-preview", action="store_true", help="skip preview.png")
+    gen.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
 
     imp = sub.add_parser(
         "import",
@@ -63,6 +67,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     add_output(imp, "--out", kind="collection", required=True, help="output folder (one sub-folder per object, each written atomically)")
     imp.add_argument("--ids", nargs="+", metavar="ID", help="only these object ids (with a root)")
     imp.add_argument("--no-preview", action="store_true", help="skip preview.png")
+    imp.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
     imp.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH", help="(URDF) where package://NAME/... meshes live; repeatable")
     imp.add_argument("--category", default="object", help="(URDF / MJCF / USD) the object category to record (default: object)")
 
@@ -127,7 +132,7 @@ def _generate(args: argparse.Namespace) -> int:
     if args.category is not None:
         if args.category not in procgen.CATEGORIES:
             raise ConfigError(f"--category: unknown category {args.category!r}, expected one of {listed(sorted(procgen.CATEGORIES))}")
-        for i in _progress(range(args.count), args.count, f"generate {args.category}"):
+        for i in _progress(range(args.count), args.count, f"generate {args.category}", not args.quiet):
             seed = args.seed + i
             obj = procgen.generate_object(args.category, seed, name=sanitize_name(f"{args.category}_{seed:05d}"))
             _write_item(out / obj.name, single_object_scene(obj), not args.no_preview)
@@ -135,7 +140,7 @@ def _generate(args: argparse.Namespace) -> int:
     else:
         if not hasattr(procgen, "generate_scene"):
             raise ConfigError("--scenes: this version of funart.procgen has no generate_scene")
-        for i in _progress(range(args.scenes), args.scenes, "generate scenes"):
+        for i in _progress(range(args.scenes), args.scenes, "generate scenes", not args.quiet):
             scene = procgen.generate_scene(args.seed + i)
             _write_item(out / scene.name, scene, not args.no_preview)
             written += 1
@@ -176,7 +181,7 @@ def _import(args: argparse.Namespace) -> int:
         raise InputError(f"{src}: neither an object folder ({URDF_FILE}) nor a root ({INDEX_FILE}) of PartNet-Mobility; "
                          "a URDF / MJCF / USD file of your own is given as the file itself")
     n, t0, render_s, reports = 0, time.perf_counter(), 0.0, []
-    for obj in _progress(objects, total, "import"):
+    for obj in _progress(objects, total, "import", not args.quiet):
         render_s += _write_item(args.out / obj.name, single_object_scene(obj), not args.no_preview)
         reports.append(obj.extras[REPORT_KEY])
         n += 1

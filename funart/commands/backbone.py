@@ -6,7 +6,6 @@ from __future__ import annotations
 import argparse
 import json
 import logging
-import sys
 from pathlib import Path
 
 from funart.cli import command, existing_path, positive_int
@@ -70,6 +69,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     data.add_argument("--kinds", type=lambda t: tuple(t.split(",")), default=None,
                       help="build only units of these kinds this time (procgen,partnet,scan_object,scan_scene); the rest stays pending")
     data.add_argument("--seed", type=int, default=0, help="data seed (default 0)")
+    data.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
 
     tr = sub.add_parser(
         "train",
@@ -203,9 +203,8 @@ def _info(args: argparse.Namespace) -> int:
 
 
 def _data(args: argparse.Namespace) -> int:
-    from tqdm import tqdm
-
-    from funart.backbone.vae_data import DataConfig, build_dataset
+    from funart.backbone.vae_data import DataConfig, build_dataset, plan_units
+    from funart.progress import progress_bar
 
     cfg = DataConfig(
         resolutions=tuple(args.resolutions), procgen_train=args.procgen, procgen_eval=args.procgen_eval,
@@ -214,14 +213,8 @@ def _data(args: argparse.Namespace) -> int:
         partnet_scans=args.partnet_scans, partnet_val_scans=args.partnet_val_scans,
         procgen_scan_scenes=args.procgen_scan_scenes, seed=args.seed,
     )
-    bar = tqdm(total=None, unit="unit", disable=not sys.stderr.isatty(), leave=False)
-
-    def progress(done: int, total: int) -> None:
-        bar.total = total
-        bar.update(done - bar.n)
-
-    manifest = build_dataset(args.out, cfg, progress, kinds=args.kinds)
-    bar.close()
+    with progress_bar(len(plan_units(cfg)), "data units", not args.quiet) as advance:
+        manifest = build_dataset(args.out, cfg, lambda done, total: advance(f"{done}/{total}"), kinds=args.kinds)
     splits = {s: sum(1 for i in manifest["items"] if i["split"] == s) for s in ("train", "eval")}
     print(f"{args.out}: {splits['train']} training and {splits['eval']} held-out items at R = {list(cfg.resolutions)} "
           f"({len(manifest['failed'])} units failed, {manifest['pending_units']} pending), {manifest['build_seconds']} s")

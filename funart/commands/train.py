@@ -61,6 +61,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
         s = sub.add_parser(name, help=text)
         _recipe_options(s)
         s.add_argument("--shard", default="0/1", help="I/N: every N-th spec from the I-th (parallel workers)")
+        s.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
         if name == "features":
             s.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                            help="ModelConfig field over the preset (e.g. num_surface_tokens=2048 caches larger selections)")
@@ -130,12 +131,12 @@ def run(args: argparse.Namespace) -> int:
     if args.step == "prepare":
         from funart.train.prepare import prepare
 
-        prepare(recipe, work, args.shard)
+        prepare(recipe, work, args.shard, progress=not args.quiet)
         return 0
     if args.step == "features":
         from funart.train.prepare import features
 
-        features(recipe, work, args.shard, _overrides(args.set, "--set"))
+        features(recipe, work, args.shard, _overrides(args.set, "--set"), progress=not args.quiet)
         return 0
     if args.step == "recon":
         import torch

@@ -68,29 +68,39 @@ def prepare_one(recipe, spec, out: Path) -> dict:
             "movable": int(sum(p.kind != "fixed" for p in obj.parts))}
 
 
-def prepare(recipe, work: Path, shard_text: str = "0/1") -> int:
-    """``funart train prepare``: every spec of the recipe (this shard) not prepared yet."""
+def _prepare_spec(recipe, spec, out: Path, where: str) -> None:
+    """One spec of ``prepare`` (skipped when an earlier run prepared it at the same scale)."""
+    meta_path = out / f"{spec.name}.meta.json"
+    if meta_path.is_file():
+        done_scale = tuple(json.loads(meta_path.read_text()).get("scale", (1.0, 1.0, 1.0)))
+        if done_scale != spec.scale:  # a stretched copy prepared with another number of copies
+            raise ConfigError(f"{meta_path}: prepared with scale {done_scale}, this recipe wants {spec.scale} "
+                              "(the copies' factors depend on the source's 'scaled'): remove the pm_*_a* files or keep it")
+        return
+    t = time.perf_counter()
+    try:
+        meta = prepare_one(recipe, spec, out)
+    except Exception as exc:  # record and go on: one bad object must not stop the data build
+        log.warning("prepare %s failed: %s", spec.name, exc)
+        meta = {"name": spec.name, "failed": str(exc)}
+    meta.update(asdict(spec), seconds=time.perf_counter() - t)
+    meta_path.write_text(json.dumps(meta))
+    log.info("%s %s: %s voxels, %.1f s", where, spec.name, meta.get("voxels"), meta["seconds"])
+
+
+def prepare(recipe, work: Path, shard_text: str = "0/1", progress: bool = True) -> int:
+    """``funart train prepare``: every spec of the recipe (this shard) not prepared yet; a bar
+    steps once per spec on a terminal (``progress``)."""
+    from funart.progress import progress_bar
+
     out = work / "ovox"
     out.mkdir(parents=True, exist_ok=True)
     specs = shard(recipe.specs(), shard_text)
     t0 = time.perf_counter()
-    for k, spec in enumerate(specs):
-        meta_path = out / f"{spec.name}.meta.json"
-        if meta_path.is_file():
-            done_scale = tuple(json.loads(meta_path.read_text()).get("scale", (1.0, 1.0, 1.0)))
-            if done_scale != spec.scale:  # a stretched copy prepared with another number of copies
-                raise ConfigError(f"{meta_path}: prepared with scale {done_scale}, this recipe wants {spec.scale} "
-                                  "(the copies' factors depend on the source's 'scaled'): remove the pm_*_a* files or keep it")
-            continue
-        t = time.perf_counter()
-        try:
-            meta = prepare_one(recipe, spec, out)
-        except Exception as exc:  # record and go on: one bad object must not stop the data build
-            log.warning("prepare %s failed: %s", spec.name, exc)
-            meta = {"name": spec.name, "failed": str(exc)}
-        meta.update(asdict(spec), seconds=time.perf_counter() - t)
-        meta_path.write_text(json.dumps(meta))
-        log.info("[%d/%d] %s: %s voxels, %.1f s", k + 1, len(specs), spec.name, meta.get("voxels"), meta["seconds"])
+    with progress_bar(len(specs), "prepare", progress) as advance:
+        for k, spec in enumerate(specs):
+            _prepare_spec(recipe, spec, out, f"[{k + 1}/{len(specs)}]")
+            advance(spec.name)
     log.info("prepare done: %d specs in %.0f s", len(specs), time.perf_counter() - t0)
     return len(specs)
 
@@ -151,14 +161,40 @@ def load_backbone_for(recipe, model_overrides: dict | None = None):
     return bb, cfg
 
 
-def features(recipe, work: Path, shard_text: str = "0/1", model_overrides: dict | None = None) -> int:
-    """``funart train features``: examples (features + targets) and selections of prepared specs.
+def _features_spec(work: Path, out: Path, spec, fx, bb, cfg, resolution: int, where: str) -> None:
+    """One spec of ``features``: skipped when not prepared, or done with this backbone (then only
+    a larger selection is written if the config asks for one)."""
+    from funart.ovoxel.format import read_ovoxel
+    from funart.train.store import read_example, write_example
+
+    dst = out / spec.split / f"{spec.name}.npz"
+    sel_path = out / spec.split / f"{spec.name}.sel.npz"
+    if not (work / "ovox" / f"{spec.name}.meta.json").is_file() or not (work / "ovox" / f"{spec.name}.ovoxel.npz").is_file():
+        return
+    done = out / spec.split / f"{spec.name}.{bb.backbone_id[:12]}.done"
+    if done.is_file():
+        if not selection_fits(sel_path, cfg):  # features are current; only a larger N / L is asked for
+            write_selection(sel_path, read_example(dst), cfg)
+        return
+    t = time.perf_counter()
+    ov = read_ovoxel(work / "ovox" / f"{spec.name}.ovoxel.npz")
+    ex = _example(work, spec.name, ov, fx(ov), resolution)
+    write_example(dst, ex)
+    t1 = time.perf_counter()
+    if not selection_fits(sel_path, cfg):
+        write_selection(sel_path, ex, cfg)
+    done.write_text(bb.backbone_id)
+    log.info("%s %s: features %.1f s, selection %.1f s", where, spec.name, t1 - t, time.perf_counter() - t1)
+
+
+def features(recipe, work: Path, shard_text: str = "0/1", model_overrides: dict | None = None, progress: bool = True) -> int:
+    """``funart train features``: examples (features + targets) and selections of prepared specs;
+    a bar steps once per spec on a terminal (``progress``).
 
     model_overrides: ModelConfig fields (e.g. num_surface_tokens=2048 caches, or extends to,
     2048-token selections)."""
     from funart.backbone import FeatureExtractor
-    from funart.ovoxel.format import read_ovoxel
-    from funart.train.store import read_example, write_example
+    from funart.progress import progress_bar
 
     out = work / "examples"
     synthetic = [s for s in recipe.sources if s.kind == "synthetic"]
@@ -173,25 +209,10 @@ def features(recipe, work: Path, shard_text: str = "0/1", model_overrides: dict 
     fx = FeatureExtractor(bb)
     specs = shard(recipe.specs(), shard_text)
     t0 = time.perf_counter()
-    for k, spec in enumerate(specs):
-        dst = out / spec.split / f"{spec.name}.npz"
-        sel_path = out / spec.split / f"{spec.name}.sel.npz"
-        if not (work / "ovox" / f"{spec.name}.meta.json").is_file() or not (work / "ovox" / f"{spec.name}.ovoxel.npz").is_file():
-            continue
-        done = out / spec.split / f"{spec.name}.{bb.backbone_id[:12]}.done"
-        if done.is_file():
-            if not selection_fits(sel_path, cfg):  # features are current; only a larger N / L is asked for
-                write_selection(sel_path, read_example(dst), cfg)
-            continue
-        t = time.perf_counter()
-        ov = read_ovoxel(work / "ovox" / f"{spec.name}.ovoxel.npz")
-        ex = _example(work, spec.name, ov, fx(ov), recipe.resolution)
-        write_example(dst, ex)
-        t1 = time.perf_counter()
-        if not selection_fits(sel_path, cfg):
-            write_selection(sel_path, ex, cfg)
-        done.write_text(bb.backbone_id)
-        log.info("[%d/%d] %s: features %.1f s, selection %.1f s", k + 1, len(specs), spec.name, t1 - t, time.perf_counter() - t1)
+    with progress_bar(len(specs), "features", progress) as advance:
+        for k, spec in enumerate(specs):
+            _features_spec(work, out, spec, fx, bb, cfg, recipe.resolution, f"[{k + 1}/{len(specs)}]")
+            advance(spec.name)
     log.info("features done: %d specs in %.0f s (backbone %s)", len(specs), time.perf_counter() - t0, bb.backbone_id[:12])
     out.mkdir(parents=True, exist_ok=True)
     (out / "backbone.json").write_text(json.dumps(bb.describe(), default=str))

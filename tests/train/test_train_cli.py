@@ -268,9 +268,10 @@ train = { epochs = 1, batch_size = 2, lr = 1e-3, warmup_steps = 1, motion_warmup
 """
 
 
-def test_every_step_runs_on_real_objects(tmp_path):
+def test_every_step_runs_on_real_objects(tmp_path, terminal):
     """prepare -> features -> fit -> eval -> coverage -> export -> summary on two procedural
-    objects (R = 32, the shipped native SC-VAE), each step resumable."""
+    objects (R = 32, the shipped native SC-VAE), each step resumable; prepare and features step a
+    bar once per object on a terminal, none with --quiet."""
     from funart.model.checkpoint import load_weights
 
     if not (Path(__file__).resolve().parents[2] / "assets" / "native_scvae" / "encoder.safetensors").is_file():
@@ -279,8 +280,12 @@ def test_every_step_runs_on_real_objects(tmp_path):
     recipe.write_text(REAL_RECIPE)
     work = tmp_path / "work"
     base = ["--recipe", str(recipe), "--work", str(work)]
-    for step in ("prepare", "features", "prepare"):  # the second prepare finds everything done
+    for step in ("prepare", "features"):
         assert cli(["train", step, *base]) == 0
+        assert step in terminal.text() and "3/3" in terminal.text().split(step)[-1]
+    drawn = terminal.text()
+    assert cli(["train", "prepare", *base, "--quiet"]) == 0  # finds everything done
+    assert terminal.text() == drawn
     metas = sorted(p.name for p in (work / "ovox").glob("*.meta.json"))
     assert len(metas) == 3 and all(not json.loads((work / "ovox" / m).read_text()).get("failed") for m in metas)
     assert {p.parent.name for p in (work / "examples").glob("*/*.sel.npz")} == {"train", "val_pg"}
