@@ -146,11 +146,19 @@ def test_scene_files_are_confined_and_their_joints_checked(name, edit, message, 
     assert not (tmp_path / "o").exists()
 
 
+XXE = {
+    "xxe.urdf": '<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY host SYSTEM "file:///etc/hostname">]>\n'
+                '<robot name="r"><link name="&host;"/></robot>\n',
+    "xxe.xml": '<?xml version="1.0"?>\n<!DOCTYPE mujoco [<!ENTITY host SYSTEM "file:///etc/hostname">]>\n'
+               '<mujoco model="r"><worldbody><body name="&host;"><geom size="0.1"/></body></worldbody></mujoco>\n',
+}
+
+
+@pytest.mark.parametrize("file_name", sorted(XXE))
 @pytest.mark.parametrize("command", [["check", "--out", "{tmp}/o"], ["plan", "r/x=0.1"], ["assets", "import", "--out", "{tmp}/o"]])
-def test_xml_with_entities_is_refused(command, tmp_path, capsys):
-    urdf = tmp_path / "xxe.urdf"
-    urdf.write_text('<?xml version="1.0"?>\n<!DOCTYPE robot [<!ENTITY host SYSTEM "file:///etc/hostname">]>\n'
-                    '<robot name="r"><link name="&host;"/></robot>\n')
+def test_xml_with_entities_is_refused(command, file_name, tmp_path, capsys):
+    urdf = tmp_path / file_name
+    urdf.write_text(XXE[file_name])
     argv = [a.format(tmp=tmp_path) for a in command]
     argv = argv[:2] + [str(urdf)] + argv[2:] if argv[0] == "assets" else argv[:1] + [str(urdf)] + argv[1:]
     assert _rc(argv) == 2

@@ -24,6 +24,7 @@ import numpy as np
 from funart.errors import FunArtError, TwinFormatError
 from funart.twins import meshes
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
+from funart.twins.urdf import safe_xml_root
 
 WORLD = "world"
 PLANE_HALF_M = 50.0
@@ -92,6 +93,7 @@ def load_mjspec(path: Path, error: type[FunArtError], expected: str = ""):
 
     if not path.is_file():
         raise error(f"{path}: MJCF file not found{expected}")
+    safe_xml_root(path, path.read_bytes(), "mujoco", error)  # the user's XML: no entities or external references reach MuJoCo
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as exc:

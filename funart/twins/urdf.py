@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from funart.errors import TwinFormatError, listed
+from funart.errors import FunArtError, TwinFormatError, listed
 from funart.twins import meshes
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
 from funart.twins.paths import PackageResolver
@@ -29,19 +29,19 @@ from funart.twins.paths import PackageResolver
 log = logging.getLogger(__name__)
 
 
-def safe_xml_root(path: Path, data: bytes, expected_tag: str):
-    """defusedxml root element of ``data``; one-line TwinFormatError on bad or unsafe XML."""
+def safe_xml_root(path: Path, data: bytes, expected_tag: str, error: type[FunArtError] = TwinFormatError):
+    """defusedxml root element of ``data``; a one-line ``error`` on bad or unsafe XML."""
     from defusedxml import DefusedXmlException
     from defusedxml import ElementTree as SafeET
 
     try:
         root = SafeET.fromstring(data)
     except DefusedXmlException as exc:
-        raise TwinFormatError(f"{path}: refused unsafe XML ({type(exc).__name__}: entities, DTDs and external references are not accepted)") from None
+        raise error(f"{path}: refused unsafe XML ({type(exc).__name__}: entities, DTDs and external references are not accepted)") from None
     except SafeET.ParseError as exc:
-        raise TwinFormatError(f"{path}: not well-formed XML: {exc}") from None
+        raise error(f"{path}: not well-formed XML: {exc}") from None
     if root.tag != expected_tag:
-        raise TwinFormatError(f"{path}: expected a <{expected_tag}> root element, got <{root.tag}>")
+        raise error(f"{path}: expected a <{expected_tag}> root element, got <{root.tag}>")
     return root
 
 
