@@ -72,6 +72,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
     s.add_argument("--keep-cache", action="store_true", help="keep the per-scene capture / map cache under <work>/recon/cache")
     s.add_argument("--until", default=None, metavar="HH:MM", help="start no scene after this UTC wall-clock time (today)")
     s.add_argument("--threads", type=int, default=1, help="torch threads (default 1)")
+    s.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
     s = sub.add_parser("fit", help="train one stage of the recipe (resumable), or every stage in order")
     _recipe_options(s)
     g = s.add_mutually_exclusive_group(required=True)
@@ -87,6 +88,7 @@ def _configure(p: argparse.ArgumentParser) -> None:
     s.add_argument("--merge-geometric", action="store_true", help="merge the geometric rules' parts with the decoder's (funart predict's default)")
     s.add_argument("--mask-threshold", type=float, default=0.5, help="InferenceConfig.mask_threshold")
     s.add_argument("--none-class", choices=("discard", "rank"), default="discard", help="InferenceConfig.none_class")
+    s.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
     add_output(s, "--out", kind="file", default=None, help="results JSON (default <work>/eval.json)")
     s = sub.add_parser("coverage", help="FIE token coverage of farthest-point sampling")
     _recipe_options(s)
@@ -153,7 +155,7 @@ def run(args: argparse.Namespace) -> int:
             from funart.errors import ConfigError
 
             raise ConfigError(f"{recipe.path}: no reconstructed source; pass --scenes A:B")
-        build(work, recon_config(recipe, args.smoke), seeds[:1] if args.smoke else seeds, keep_cache=args.keep_cache, until=args.until)
+        build(work, recon_config(recipe, args.smoke), seeds[:1] if args.smoke else seeds, keep_cache=args.keep_cache, until=args.until, progress=not args.quiet)
         return 0
     if args.step == "fit":
         from funart.train.fit import fit_stage
@@ -169,7 +171,7 @@ def run(args: argparse.Namespace) -> int:
 
         evaluate_weights(recipe, work, Path(args.weights), args.out or work / "eval.json", backbone=args.backbone, min_score=args.min_score,
                          infer_tokens=args.infer_tokens, eval_resolution=args.eval_resolution, merge_geometric=args.merge_geometric,
-                         mask_threshold=args.mask_threshold, none_class=args.none_class)
+                         mask_threshold=args.mask_threshold, none_class=args.none_class, progress=not args.quiet)
         return 0
     if args.step == "coverage":
         from funart.train.evaluate import coverage

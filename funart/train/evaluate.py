@@ -71,9 +71,10 @@ def _voxel_labels(lab: dict, gt):
 
 def evaluate_weights(recipe, work: Path, weights: Path, out: Path, *, backbone: str, min_score: float, infer_tokens: int | None = None,
                      eval_resolution: int | None = None, merge_geometric: bool = False, mask_threshold: float = 0.5,
-                     none_class: str = "discard") -> dict:
+                     none_class: str = "discard", progress: bool = True) -> dict:
     """The predictor on every validation split (prepared O-Voxels, or each GT object voxelised at
-    ``eval_resolution``); writes ``out`` (JSON) and per-split reports next to it."""
+    ``eval_resolution``); writes ``out`` (JSON) and per-split reports next to it. A bar steps once
+    per object on a terminal (``progress``)."""
     import torch
 
     from funart.eval import evaluate
@@ -84,6 +85,7 @@ def evaluate_weights(recipe, work: Path, weights: Path, out: Path, *, backbone: 
     from funart.ovoxel.format import read_ovoxel
     from funart.pipeline.methods import DecoderMethod
     from funart.pipeline.predict import predict_ovoxel
+    from funart.progress import progress_bar
 
     torch.set_num_threads(1)
     inference = InferenceConfig(min_score=min_score, num_surface_tokens=infer_tokens, none_class=none_class, mask_threshold=mask_threshold)
@@ -93,21 +95,25 @@ def evaluate_weights(recipe, work: Path, weights: Path, out: Path, *, backbone: 
     specs = recipe.specs()
     for split in recipe.val_splits:
         scenes = []
-        for spec in (s for s in specs if s.split == split):
-            ovp = work / "ovox" / f"{spec.name}.ovoxel.npz"
-            if eval_resolution is not None:  # voxelise the GT object here (labels by transfer_labels in object_eval_scene)
-                if spec.yaw_quarters or spec.scale != (1.0, 1.0, 1.0):
-                    raise ConfigError(f"--eval-resolution: {spec.name} is yawed or stretched; only the validation objects (yaw 0, scale 1) are supported")
-                gt = recipe.source_of(spec).load(spec)
-                ov, labels = gt_object_ovoxel(gt, eval_resolution), None
-            elif not ovp.is_file():
-                continue
-            else:
-                gt = recipe.source_of(spec).load(spec)
-                ov = read_ovoxel(ovp)
-                labels = _voxel_labels(read_npz(work / "ovox" / f"{spec.name}.labels.npz"), gt)
-            pred = predict_ovoxel(method, ov, gt.name, gt.category, surface="mesh").obj
-            scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
+        split_specs = [s for s in specs if s.split == split]
+        with progress_bar(len(split_specs), f"eval {split}", progress) as advance:
+            for spec in split_specs:
+                ovp = work / "ovox" / f"{spec.name}.ovoxel.npz"
+                if eval_resolution is not None:  # voxelise the GT object here (labels by transfer_labels in object_eval_scene)
+                    if spec.yaw_quarters or spec.scale != (1.0, 1.0, 1.0):
+                        raise ConfigError(f"--eval-resolution: {spec.name} is yawed or stretched; only the validation objects (yaw 0, scale 1) are supported")
+                    gt = recipe.source_of(spec).load(spec)
+                    ov, labels = gt_object_ovoxel(gt, eval_resolution), None
+                elif not ovp.is_file():
+                    advance(spec.name)
+                    continue
+                else:
+                    gt = recipe.source_of(spec).load(spec)
+                    ov = read_ovoxel(ovp)
+                    labels = _voxel_labels(read_npz(work / "ovox" / f"{spec.name}.labels.npz"), gt)
+                pred = predict_ovoxel(method, ov, gt.name, gt.category, surface="mesh").obj
+                scenes.append(object_eval_scene(gt, ov, pred, name=spec.name, category=spec.category, labels=labels))
+                advance(spec.name)
         rep = evaluate(scenes, setting=f"gt-objects/{split}")
         write_report(rep, out.with_name(f"{out.stem}_{split}"), title=f"FunArt predictor ({Path(weights).name}{', merged with the geometric rules' if merge else ''}), {split}")
         per_object = {s.name: object_headline(_report_dict(evaluate([s], setting=f"gt-objects/{split}", per_category=False))) for s in scenes}

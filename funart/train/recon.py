@@ -352,32 +352,43 @@ def _stat(a: np.ndarray, f) -> float | None:
     return float(f(a)) if len(a) else None
 
 
-def build(work: Path, cfg: ReconExamplesConfig, seeds, keep_cache: bool = False, until: str | None = None) -> dict:
-    """Build every scene of ``seeds`` not built yet (resumable); returns the manifest."""
+def _build_scene(builder: "Builder", work: Path, seed: int, where: str) -> None:
+    """One scene of ``build``: skipped when built before; a failure is recorded (retried on a rerun)."""
     from funart.fsio import atomic_write_text
+
+    if builder.scene_record_path(seed).is_file():
+        log.info("%s scene %d: done before, skipped", where, seed)
+        return
+    try:
+        r = builder.scene(seed)
+    except Exception as exc:  # one bad scene must not stop the chunk: recorded, retried on a rerun
+        log.exception("scene %d failed", seed)
+        (work / "recon" / "failed").mkdir(parents=True, exist_ok=True)
+        atomic_write_text(work / "recon" / "failed" / f"s{seed}.json", json.dumps({"scene": seed, "error": f"{type(exc).__name__}: {exc}"}))
+        return
+    (work / "recon" / "failed" / f"s{seed}.json").unlink(missing_ok=True)
+    log.info("%s scene %d: %d objects, %d instances -> %d examples, %d skipped (%.0f s: capture %.0f, map %.0f, examples %.0f)",
+             where, seed, r["objects"], r["instances"], len(r["examples"]), len(r["skipped"]), r["seconds"], r["capture_s"],
+             r["reconstruct_s"], r["examples_s"])
+    write_manifest(work)
+
+
+def build(work: Path, cfg: ReconExamplesConfig, seeds, keep_cache: bool = False, until: str | None = None,
+          progress: bool = True) -> dict:
+    """Build every scene of ``seeds`` not built yet (resumable); returns the manifest. A bar steps
+    once per scene on a terminal (``progress``)."""
+    from funart.progress import progress_bar
 
     builder = Builder(work, cfg, keep_cache=keep_cache)
     t0 = time.perf_counter()
     stop = _until(until)
-    for k, seed in enumerate(seeds):
-        if stop is not None and time.time() >= stop:
-            log.info("--until %s reached: stopping before scene %d", until, seed)
-            break
-        if builder.scene_record_path(seed).is_file():
-            log.info("[%d/%d] scene %d: done before, skipped", k + 1, len(seeds), seed)
-            continue
-        try:
-            r = builder.scene(seed)
-        except Exception as exc:  # one bad scene must not stop the chunk: recorded, retried on a rerun
-            log.exception("scene %d failed", seed)
-            (work / "recon" / "failed").mkdir(parents=True, exist_ok=True)
-            atomic_write_text(work / "recon" / "failed" / f"s{seed}.json", json.dumps({"scene": seed, "error": f"{type(exc).__name__}: {exc}"}))
-            continue
-        (work / "recon" / "failed" / f"s{seed}.json").unlink(missing_ok=True)
-        log.info("[%d/%d] scene %d: %d objects, %d instances -> %d examples, %d skipped (%.0f s: capture %.0f, map %.0f, examples %.0f)",
-                 k + 1, len(seeds), seed, r["objects"], r["instances"], len(r["examples"]), len(r["skipped"]), r["seconds"], r["capture_s"],
-                 r["reconstruct_s"], r["examples_s"])
-        write_manifest(work)
+    with progress_bar(len(seeds), "recon scenes", progress) as advance:
+        for k, seed in enumerate(seeds):
+            if stop is not None and time.time() >= stop:
+                log.info("--until %s reached: stopping before scene %d", until, seed)
+                break
+            _build_scene(builder, work, seed, f"[{k + 1}/{len(seeds)}]")
+            advance(f"scene {seed}")
     m = write_manifest(work)
     s = m["summary"]
     print(f"{s['scenes']} scenes, {s['examples']} examples ({s['examples_per_scene']:.2f} / scene), {s['skipped']} skipped; "

@@ -68,12 +68,16 @@ def test_smoke_examples_load_and_select_the_cpu_preset_sizes(smoke_work):
         assert meta["voxels"] == ex.tokens.num_surface
 
 
-def test_rerun_skips_finished_scenes_and_the_trainer_reads_the_selection(smoke_work):
+def test_rerun_skips_finished_scenes_and_the_trainer_reads_the_selection(smoke_work, terminal):
     mod, work = smoke_work
     train = work / "examples" / "train"
     before = {p.name: p.stat().st_mtime_ns for p in train.iterdir()}
     assert cli(["train", "recon", "--recipe", "smoke", "--work", str(work), "--scenes", "0:1", "--smoke"]) == 0
     assert {p.name: p.stat().st_mtime_ns for p in train.iterdir()} == before
+    assert "recon scenes" in terminal.text() and "1/1" in terminal.text()  # the skipped scene still steps the bar
+    drawn = terminal.text()
+    assert cli(["train", "recon", "--recipe", "smoke", "--work", str(work), "--scenes", "0:1", "--smoke", "--quiet"]) == 0
+    assert terminal.text() == drawn
 
     from funart.train.config import TrainConfig
     from funart.train.fit import SelectionTrainer, selections_in

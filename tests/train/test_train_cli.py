@@ -270,8 +270,8 @@ train = { epochs = 1, batch_size = 2, lr = 1e-3, warmup_steps = 1, motion_warmup
 
 def test_every_step_runs_on_real_objects(tmp_path, terminal):
     """prepare -> features -> fit -> eval -> coverage -> export -> summary on two procedural
-    objects (R = 32, the shipped native SC-VAE), each step resumable; prepare and features step a
-    bar once per object on a terminal, none with --quiet."""
+    objects (R = 32, the shipped native SC-VAE), each step resumable; prepare, features and eval
+    step a bar once per object on a terminal, none with --quiet."""
     from funart.model.checkpoint import load_weights
 
     if not (Path(__file__).resolve().parents[2] / "assets" / "native_scvae" / "encoder.safetensors").is_file():
@@ -292,6 +292,7 @@ def test_every_step_runs_on_real_objects(tmp_path, terminal):
     assert cli(["train", "fit", *base, "--stage", "only"]) == 0
     weights = work / "only" / "model.safetensors"
     assert cli(["train", "eval", *base, "--weights", str(weights), "--out", str(tmp_path / "eval.json")]) == 0
+    assert "eval val_pg" in terminal.text() and "1/1" in terminal.text().split("eval val_pg")[-1]
     ev = json.loads((tmp_path / "eval.json").read_text())
     assert list(ev) == ["val_pg"] and ev["val_pg"]["num_objects"] == 1 and ev["val_pg"]["resolution"] == 32
     assert cli(["train", "coverage", *base, "--n", "64", "--limit", "1"]) == 0
