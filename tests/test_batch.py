@@ -335,12 +335,18 @@ def _alive(pid: int) -> bool:
         return False
 
 
+def _default_sigint() -> None:
+    """The child gets Ctrl-C as from a foreground shell even when this test runs with SIGINT
+    ignored (a runner started as ``cmd &`` ignores SIGINT, and its children inherit that)."""
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 @pytest.mark.parametrize("backend", ["process", pytest.param("ray", marks=needs_ray)])
 def test_ctrl_c_stops_the_batch_and_leaves_no_half_written_output(backend, tmp_path):
     out = tmp_path / "gen"
     cmd = [str(Path(sys.executable).with_name("funart")), "batch", "generate", "--scenes", "6", "--objects", "2", "--frames", "40",
            "--width", "96", "--height", "72", "--out", str(out), "--backend", backend, "--workers", "2"]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
     try:
         deadline = time.monotonic() + 240
         while not (out.is_dir() and any(p.name.startswith(".scene_") for p in out.iterdir())):  # an item is being written
