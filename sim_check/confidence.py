@@ -118,7 +118,7 @@ def simulation_confidence(
     conf = (config.eps + (1.0 - config.eps) * f)
     conf *= 1.0 - config.beta * (1.0 - math.exp(-p / config.p0_m))
     conf *= 1.0 - config.gamma * math.exp(-max(c, 0.0) / config.c0_m)
-    for flag in set(flags):
+    for flag in sorted(set(flags)):  # a fixed order: a set of strings iterates by hash, which changes per process
         conf *= float(config.flag_weights.get(flag, 1.0))
     return float(np.clip(conf, 0.0, 1.0))
 

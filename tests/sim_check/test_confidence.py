@@ -134,3 +134,21 @@ def test_roc_auc_matches_pairwise_count():
     assert roc_auc([0.9, 0.8, 0.1], [1, 1, 0]) == 1.0 and roc_auc([0.1, 0.9], [1, 0]) == 0.0
     with pytest.raises(SimCheckError, match="both classes"):
         roc_auc([0.1, 0.2], [1, 1])
+
+
+def test_the_confidence_is_the_same_number_in_every_process():
+    """Flag weights multiply in a fixed order: a set of strings iterates by hash, which Python
+    seeds per process, so an unordered product differed in the last bit between two workers."""
+    import os
+    import subprocess
+    import sys
+
+    from funart.sim_check import confidence
+
+    code = ("import importlib.util, sys; spec = importlib.util.spec_from_file_location('conf', sys.argv[1]); "
+            "m = sys.modules['conf'] = importlib.util.module_from_spec(spec); spec.loader.exec_module(m); "
+            "print(repr(m.simulation_confidence(0.83, 0.011, 0.0, "
+            "['detached', 'rest_outside_range', 'leaves_parent', 'wrong_range', 'against_prior', 'penetrating_at_rest'])))")
+    outs = {subprocess.run([sys.executable, "-c", code, confidence.__file__], capture_output=True, text=True, check=True,
+                           env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout for seed in range(12)}
+    assert len(outs) == 1, outs
