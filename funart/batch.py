@@ -263,15 +263,21 @@ def run_batch(
         if "out" in item:
             remove_partial_outputs(item["out"])  # left by a killed earlier run
         todo.append((i, item))
-    if not todo:
-        pass
-    elif config.backend == "serial":
+    try:
+        if not todo:
+            pass
+        elif config.backend == "serial":
+            for i, item in todo:
+                done(_call(task, i, item))
+        elif config.backend == "process":
+            _run_process(task, todo, config, done)
+        else:
+            _run_ray(task, todo, config, done)
+    except BaseException:  # Ctrl-C / stop: an item whose worker finished as the batch stopped is done, say so
         for i, item in todo:
-            done(_call(task, i, item))
-    elif config.backend == "process":
-        _run_process(task, todo, config, done)
-    else:
-        _run_ray(task, todo, config, done)
+            if results[i] is None and "out" in item and up_to_date(item["out"], task.spec(item))[0]:
+                done(TaskResult(i, item, "ok", 0.0, {"note": "finished as the batch was stopped (its result never reached the batch)"}))
+        raise
     return [r for r in results if r is not None]
 
 
