@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from funart.backbone.scvae import DecoderConfig, EncoderConfig
+
 
 @dataclass(frozen=True)
 class SimpleOVoxel:
@@ -83,3 +85,12 @@ def sdf_ovoxel(sdf, resolution: int) -> SimpleOVoxel:
         flags=flags[tuple(coords.T)],
         resolution=r,
     )
+
+
+# Tiny SC-VAE configs: a few thousand parameters, so a forward / backward pass takes milliseconds.
+def tiny_encoder_config(channels=(8, 16, 32), blocks=(0, 1, 1), latent=4) -> EncoderConfig:
+    return EncoderConfig.convnext(channels, blocks, latent, use_fp16=True)
+
+
+def tiny_decoder_config(channels=(32, 16, 8), blocks=(1, 1, 0), latent=4, resolution=16) -> DecoderConfig:
+    return DecoderConfig.convnext(resolution, channels, blocks, latent, use_fp16=True)

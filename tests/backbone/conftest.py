@@ -5,16 +5,7 @@ from __future__ import annotations
 import pytest
 import torch
 
-from backbone_fixtures import box_sdf, sdf_ovoxel, sphere_sdf, union_sdf
-from funart.backbone.scvae import DecoderConfig, EncoderConfig
-
-
-def tiny_encoder_config(channels=(8, 16, 32), blocks=(0, 1, 1), latent=4) -> EncoderConfig:
-    return EncoderConfig.convnext(channels, blocks, latent, use_fp16=True)
-
-
-def tiny_decoder_config(channels=(32, 16, 8), blocks=(1, 1, 0), latent=4, resolution=16) -> DecoderConfig:
-    return DecoderConfig.convnext(resolution, channels, blocks, latent, use_fp16=True)
+from backbone_fixtures import box_sdf, sdf_ovoxel, sphere_sdf, tiny_decoder_config, tiny_encoder_config, union_sdf
 
 
 @pytest.fixture

@@ -6,7 +6,7 @@ import json
 
 import pytest
 
-from conftest import tiny_decoder_config, tiny_encoder_config
+from backbone_fixtures import tiny_decoder_config, tiny_encoder_config
 from funart.backbone.scvae import build_decoder, build_encoder
 from funart.cli import main
 from test_official import write_official

@@ -9,7 +9,7 @@ import pytest
 import torch
 
 from backbone_fixtures import SimpleOVoxel
-from conftest import tiny_decoder_config, tiny_encoder_config
+from backbone_fixtures import tiny_decoder_config, tiny_encoder_config
 from funart.backbone import features as features_mod
 from funart.backbone.features import (
     BackboneFeatures,

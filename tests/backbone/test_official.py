@@ -9,7 +9,7 @@ import pytest
 import torch
 from safetensors.torch import save_file
 
-from conftest import tiny_decoder_config, tiny_encoder_config
+from backbone_fixtures import tiny_decoder_config, tiny_encoder_config
 from funart.backbone.official import (
     OFFICIAL_DECODER_STEM,
     OFFICIAL_ENCODER_STEM,

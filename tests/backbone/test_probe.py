@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from conftest import tiny_decoder_config, tiny_encoder_config
+from backbone_fixtures import tiny_decoder_config, tiny_encoder_config
 from funart.backbone.probe import (
     LabelledObject,
     average_precision,

@@ -7,7 +7,7 @@ import torch
 import torch.nn.functional as F
 
 from backbone_fixtures import sdf_ovoxel, sphere_sdf
-from conftest import tiny_decoder_config, tiny_encoder_config
+from backbone_fixtures import tiny_decoder_config, tiny_encoder_config
 from funart.backbone.official import official_key_report
 from funart.backbone.scvae import (
     DecoderConfig,

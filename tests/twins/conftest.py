@@ -8,9 +8,6 @@ from pathlib import Path
 
 import pytest
 
-TWIN_FILES = {"urdf": "urdf/ns/ns.urdf", "mjcf": "mjcf/scene.xml", "usd": "usd/scene.usda"}
-
-
 @pytest.fixture(scope="session")
 def coacd_cache(request, tmp_path_factory) -> Path:
     cache = getattr(request.config, "cache", None)  # absent under -p no:cacheprovider

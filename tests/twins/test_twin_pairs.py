@@ -7,7 +7,7 @@ import json
 
 import pytest
 
-from conftest import TWIN_FILES
+from twin_helpers import TWIN_FILES
 from funart.cli import main
 from funart.twins import load_twin
 from funart.twins.check import check_twin, penetration_by_partner

@@ -14,6 +14,8 @@ import trimesh
 
 W, D, H, T = 0.4, 0.3, 0.3, 0.015
 GAP = 0.003
+# Where ``export_scene`` writes each format of the twin pair (tests/twins/conftest.py), relative to its folder.
+TWIN_FILES = {"urdf": "urdf/ns/ns.urdf", "mjcf": "mjcf/scene.xml", "usd": "usd/scene.usda"}
 DRAWER_LIMIT = '<limit lower="0" upper="0.2" effort="10" velocity="1"/>'
 
 
