@@ -49,8 +49,31 @@ class _Parser(argparse.ArgumentParser):
     def parse_known_args(self, args=None, namespace=None):
         from funart.cli_options import resolve_config_defaults
 
+        args = _join_signed_axes(sys.argv[1:] if args is None else list(args))
         namespace, extras = super().parse_known_args(args, namespace)
         return resolve_config_defaults(namespace), extras
+
+
+# Options whose value may be a negative axis ("--up -y"): argparse takes "-y" for an option and
+# fails with "expected one argument", so the pair is joined into "--up=-y" before parsing.
+_SIGNED_AXIS_OPTIONS = frozenset({"--up"})
+_SIGNED_AXES = frozenset({"-x", "-y", "-z"})
+
+
+def _join_signed_axes(args: list[str]) -> list[str]:
+    out: list[str] = []
+    i = 0
+    while i < len(args):
+        if args[i] == "--":  # everything after it is positional
+            out.extend(args[i:])
+            break
+        if args[i] in _SIGNED_AXIS_OPTIONS and i + 1 < len(args) and args[i + 1] in _SIGNED_AXES:
+            out.append(f"{args[i]}={args[i + 1]}")
+            i += 2
+            continue
+        out.append(args[i])
+        i += 1
+    return out
 
 
 def build_parser() -> argparse.ArgumentParser:

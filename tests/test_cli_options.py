@@ -8,6 +8,8 @@ import dataclasses
 import subprocess
 import sys
 
+import pytest
+
 from funart.cli import build_parser
 from funart.pipeline.config import RunConfig
 
@@ -85,3 +87,16 @@ def test_repair_flag_follows_run_config_on_run_demo_and_predict():
         assert _sub(name).parse_args([*pos, "--no-repair"]).repair is False
     assert _config(_sub("run").parse_args([".", "--out", "o", "--no-repair"])).repair is False
     assert _config(_sub("run").parse_args([".", "--out", "o", "--repair"])).repair is True
+
+
+def test_up_takes_a_negative_axis_as_its_own_value():
+    from funart.commands.sequence_options import sequence_fields
+
+    # argparse alone reads "--up -y" as a missing value followed by an unknown option "-y"
+    for argv in ([".", "--out", "o", "--up", "-y"], [".", "--up", "-z", "--out", "o"]):
+        given = sequence_fields(build_parser().parse_args(["run", *argv]))
+        assert given["up"] == argv[argv.index("--up") + 1]
+    assert sequence_fields(build_parser().parse_args(["run", ".", "--out", "o", "--up", "y"]))["up"] == "y"
+    # only --up's value is joined: a positional "-y" elsewhere is still argparse's to refuse
+    with pytest.raises(SystemExit):
+        build_parser().parse_args(["run", ".", "--out", "o", "--device", "-y"])
