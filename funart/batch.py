@@ -384,6 +384,26 @@ def _call_streaming(task: Task, index: int, item: dict):
     yield _call(task, index, item)
 
 
+def check_ray_address_reachable(address: str, timeout_s: float = 10.0) -> None:
+    """Fail fast on a Ray address nothing answers: ``ray.init`` retries an unreachable GCS for minutes.
+
+    ``host:port`` and ``ray://host:port`` are probed with one TCP connect; ``auto`` / ``local`` and
+    other forms are left to Ray (they name no socket to probe)."""
+    import socket
+
+    target = address.removeprefix("ray://")
+    host, sep, port = target.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        return
+    try:
+        with socket.create_connection((host.strip("[]"), int(port)), timeout=timeout_s):
+            pass
+    except OSError as exc:
+        raise ConfigError(f"batch: nothing answers at the Ray address {address} (TCP connect to {host}:{port}: "
+                          f"{exc.strerror or type(exc).__name__}); expected a running Ray head, e.g. one started with "
+                          f"'ray start --head'") from None
+
+
 def _run_ray(task: Task, todo: list[tuple[int, dict]], config: BatchConfig, done: Callable[[TaskResult], None]) -> None:
     """Ray tasks without retries (a crash is the item's failure), at most as many in flight as
     the cluster has slots for; a timed-out task is cancelled by killing its worker."""
@@ -391,6 +411,8 @@ def _run_ray(task: Task, todo: list[tuple[int, dict]], config: BatchConfig, done
     started_here = not ray.is_initialized()
     if started_here:
         address = config.ray_address or os.environ.get("RAY_ADDRESS")
+        if address:
+            check_ray_address_reachable(address)
         kwargs = {"address": address} if address else {"num_cpus": config.workers}
         try:
             ray.init(**kwargs, include_dashboard=False, log_to_driver=False, configure_logging=False)

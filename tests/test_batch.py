@@ -402,3 +402,22 @@ def test_pool_workers_die_with_a_sigkilled_batch_and_clean_up(tmp_path):
         time.sleep(0.2)
     assert not [p for p in workers if _alive(p)], "a pool worker outlived its SIGKILLed batch"
     assert not list(out.parent.iterdir())  # the worker unwound its item: no temp folder, no output
+
+
+def test_an_unreachable_ray_address_is_one_line_not_a_hang(tmp_path):
+    """ray.init retries an address nothing listens on for minutes; the batch probes it first."""
+    import socket
+
+    from funart.batch import check_ray_address_reachable
+
+    with socket.socket() as s:  # a port that was free a moment ago: nothing listens there
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    for address in (f"127.0.0.1:{port}", f"ray://127.0.0.1:{port}"):
+        with pytest.raises(ConfigError, match=f"nothing answers at the Ray address {re.escape(address)}"):
+            check_ray_address_reachable(address, timeout_s=2.0)
+    check_ray_address_reachable("auto")  # no socket named: left to Ray
+    with socket.socket() as server:
+        server.bind(("127.0.0.1", 0))
+        server.listen(1)
+        check_ray_address_reachable(f"127.0.0.1:{server.getsockname()[1]}")
