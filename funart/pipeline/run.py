@@ -253,7 +253,7 @@ def print_summary(result: RunResult, echo: Callable[[str], None] = print) -> Non
         echo(f"  {r.name:9s} {r.status:8s} {r.seconds:7.2f} s  {r.detail}")
     echo(f"result: {headline(result.report['verdict'])}")
     rep = result.report.get("repair", {})
-    echo(f"repair: {rep.get('repaired', 0)} of {rep.get('judged', 0)} predicted joints repaired" if rep.get("enabled") else "repair: off (--repair)")
+    echo(f"repair: {rep.get('repaired', 0)} of {rep.get('judged', 0)} predicted joints repaired" if rep.get("enabled") else "repair: off (turn it on with --repair)")
     if "scorecard" in result.report:
         from funart.pipeline.scorecard import scorecard_line
 
