@@ -103,8 +103,9 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
             plans.append(_motion(tr.sim, twin, text, sweep.penetration_tol_m))
         if plans:
             atomic_write_text(tmp / "plans.json", json.dumps(plans, indent=1) + "\n")
-    joints = tr.report.joints
-    print(f"{twin.path}: {len(joints)} joints swept on {'FunArt-decomposed' if tr.redecomposed else 'its own'} collision geometry, "
+    joints, elements = tr.report.joints, tr.report.fie_joints
+    swept = f"{len(joints) + len(elements)} joints ({len(joints)} of parts, {len(elements)} of jointed elements)" if elements else f"{len(joints)} joints"
+    print(f"{twin.path}: {swept} swept on {'FunArt-decomposed' if tr.redecomposed else 'its own'} collision geometry, "
           f"{len(tr.defects)} defect(s), {len(tr.warnings)} warning(s); report in {args.out}")
     for d in tr.defects:
         print(f"  defect: {d.message()}")
@@ -124,10 +125,11 @@ def run_twin_check(args: argparse.Namespace, sweep, obstacles: tuple) -> int:
 
 def _verdict(tr, fail_below: float | None) -> int:
     """The exit code of a twin check, as for FunArt's own scenes (``funart.exit_codes``), with the
-    result line: a defect of the model or a flagged joint is FLAGGED, no movable joint EMPTY."""
+    result line: a defect of the model or a flagged joint is FLAGGED, no movable joint EMPTY. The
+    joints are the parts' and the jointed elements', as in ``funart.pipeline.report.verdict``."""
     from funart import exit_codes
 
-    joints = tr.report.joints
+    joints = [*tr.report.joints, *tr.report.fie_joints]
     flagged = [j for j in joints if j.flags]
     if not joints:
         print("result: EMPTY RESULT: the twin has no movable joint to sweep" + (f" ({len(tr.defects)} defect(s))" if tr.defects else ""))

@@ -8,9 +8,13 @@ body (a ``Part``) with the joint that carries it, except links that are function
 a link whose name (or joint's name) says handle / knob / button / switch and that is *fixed* to
 its parent becomes a FIE of its parent (its visual faces, its collision geometry on the
 parent's body); so does a visual element named that way (PartNet-Mobility's ``handle-51``).
-Jointed knobs, buttons, switches and lever handles (also FunArt's own ``{obj}__{fie}`` links)
-stay parts, labelled knob / button / switch / other, so their joints are swept on the file's own
-collision geometry; their own visuals are not a second FIE. Other part
+A leaf link named that way on a revolute, continuous or prismatic joint (a knob, button, switch or
+lever handle; also FunArt's own ``{obj}__{fie}`` links) is a *jointed* FIE of its parent, as
+../shared/CONVENTIONS.md has it (an element is never a movable part): its visual faces are the
+element's region of the owner's mesh, its joint is stored on the element, and its own collision
+geometry stays with the owner's at rest; the check sweeps it as every jointed FIE
+(``funart.sim_check.fies``: the element's body is the exporter's hull of its faces, and the owner's
+geoms that wrap or seat it at rest are no obstacle of its turn or press). Other part
 labels come from the names (drawer, door, sliding_door when it slides, lid, flap, window,
 seat), else "other". Names are made valid (``sanitize_name``); FunArt's own ``{obj}__{body}``
 link names come back as object ``obj`` and part ``body``.
@@ -25,9 +29,11 @@ Joints (never clamped silently; each case is a named warning, ``Twin.spans`` / `
 - a range that does not contain the rest pose: swept over [min(lower, 0), max(upper, 0)];
 - floating, planar, ball joints and the like: kept fixed, "not checked".
 
-Flat collision meshes (thinner than ``CollisionConfig.min_thickness_m``: MuJoCo's compiler refuses
-them) are checked as their hull thickened to that thickness, or left out when they are needles
-(``flat_collision``). Units: a mesh whose extent exceeds ``MAX_EXTENT_M``, or ``JOINT_RATIO`` times the spread of the
+Flat collision meshes (thinner than ``FLAT_FRACTION`` of ``CollisionConfig.min_thickness_m``: MuJoCo's
+compiler refuses a coplanar one, and a sweep's contacts do not resolve a thinner plate) are checked
+as their hull thickened to that thickness, or left out when they are needles (``flat_collision``);
+FunArt's own exports thicken flat hulls to exactly that thickness, which writing and reading them
+shaves by a few micrometres, hence the fraction. Units: a mesh whose extent exceeds ``MAX_EXTENT_M``, or ``JOINT_RATIO`` times the spread of the
 joint geometry (joint origins, prismatic travel), or differs from the median element of its
 object by ``ELEMENT_RATIO``, is reported as ``mesh_unit`` with the likely unit (mm, cm, inch);
 it is checked as given.
@@ -54,6 +60,7 @@ JOINT_RATIO = 50.0
 ELEMENT_RATIO = 100.0
 UNIT_FACTORS = {"millimetres": 1000.0, "centimetres": 100.0, "inches": 1 / 0.0254, "decimetres": 10.0}
 DECOMPOSED_APPROXIMATIONS = ("convexDecomposition", "sdf")
+FLAT_FRACTION = 0.9
 _FIE_RE = re.compile(r"(handle|knob|button|switch)", re.IGNORECASE)
 _LABEL_WORDS = ("drawer", "door", "lid", "flap", "window", "seat", "knob", "button", "switch")
 SWEPT = ("revolute", "continuous", "prismatic")
@@ -183,12 +190,18 @@ class _ModelBuilder:
         self.children: dict[str, list[SourceJoint]] = {}
         for j in model.joints:
             self.children.setdefault(j.parent, []).append(j)
+        self.jointed_elements = {j.child: label for j in model.joints
+                                 if j.type in SWEPT and not self.children.get(j.child) and (label := fie_label(j.child, j.name)) is not None}
+        """leaf links on their own joint named like an element: link -> FIE label (module docstring)"""
 
     # -- frames ---------------------------------------------------------------------------------
     def to_obj(self, g: SourceGeometry) -> SourceGeometry:
         return replace(g, mesh=g.mesh.copy().apply_transform(self.T_obj_world))
 
     def _is_fie_link(self, link: str) -> str | None:
+        """The FIE label of a link that merges into its parent: fixed and named like an element, or a jointed element."""
+        if link in self.jointed_elements:
+            return self.jointed_elements[link]
         j = self.joint_of.get(link)
         if j is None or j.type != "fixed":
             return None
@@ -215,33 +228,32 @@ class _ModelBuilder:
                 body_name[link] = names.unique(text)
         visuals: dict[str, list[SourceGeometry]] = {b: [] for b in bodies}
         collisions: dict[str, list[SourceGeometry]] = {b: [] for b in bodies}
-        fies: dict[str, list[tuple[str, str, list[SourceGeometry]]]] = {b: [] for b in bodies}
+        fies: dict[str, list[tuple[str, str, list[SourceGeometry], SourceJoint | None]]] = {b: [] for b in bodies}
         for link, sl in model.links.items():
             owner = self.body_of(link)
-            j = self.joint_of.get(link)
-            moving_element = j is not None and j.type != "fixed" and fie_label(link, j.name) is not None
             collisions[owner].extend(self.to_obj(g) for g in sl.collisions)
             vis = [self.to_obj(g) for g in (sl.visuals or sl.collisions)]
             label = self._is_fie_link(link)
             if label is not None:
                 text = link[len(self.prefix):] if self.prefix and link.startswith(self.prefix) else link
-                fies[owner].append((names.unique(text), label, vis))
+                body_name[link] = names.unique(text)
+                fies[owner].append((body_name[link], label, vis, self.joint_of[link] if link in self.jointed_elements else None))
                 continue
             for g in vis:  # a visual element named like a handle (PartNet-Mobility's "handle-51") is a FIE too
                 element = g.name.rsplit("/", 1)[-1]
-                label = fie_label(element) if sl.visuals and not moving_element else None
+                label = fie_label(element) if sl.visuals else None
                 if label is not None:
-                    fies[owner].append((names.unique(element), label, [g]))
+                    fies[owner].append((names.unique(element), label, [g], None))
                 else:
                     visuals[owner].append(g)
 
         parts: list[Part] = []
-        base_mesh, base_fies = self._mesh_and_fies(visuals[model.root], fies[model.root])
+        base_mesh, base_fies = self._mesh_and_fies(visuals[model.root], fies[model.root], body_name, collisions, visuals, twin)
         for link in bodies:
             if link == model.root:
                 continue
             j = self.joint_of[link]
-            mesh, part_fies = self._mesh_and_fies(visuals[link], fies[link])
+            mesh, part_fies = self._mesh_and_fies(visuals[link], fies[link], body_name, collisions, visuals, twin)
             joint = self._joint(j, body_name, self._moving_geometry(link, collisions, visuals), twin)
             where = f"{self.obj_name}/{body_name[link]}"
             twin.links[where], twin.joints[where] = link, j.name
@@ -271,17 +283,28 @@ class _ModelBuilder:
             stack.extend(reversed([j.child for j in self.children.get(link, [])]))
         return out
 
-    def _mesh_and_fies(self, visuals: list[SourceGeometry], fies: list[tuple[str, str, list[SourceGeometry]]]):
-        """The body's visual mesh (object frame) with each FIE's faces appended and indexed."""
+    def _mesh_and_fies(self, visuals: list[SourceGeometry], fies: list[tuple[str, str, list[SourceGeometry], SourceJoint | None]],
+                       body_name: dict[str, str], collisions, all_visuals, twin: Twin):
+        """The body's visual mesh (object frame) with each FIE's faces appended and indexed; a
+        jointed element's joint converted like a part's (its warnings, spans and not-checked reasons)."""
         mesh = _concat([g.mesh for g in visuals])
         out: list[FunctionalElement] = []
-        for name, label, geoms in fies:
+        for name, label, geoms, source_joint in fies:
             fie_mesh = _concat([g.mesh for g in geoms])
             if fie_mesh is None:
+                if source_joint is not None:
+                    twin.not_checked[f"{self.obj_name}/{name}"] = "a jointed element without geometry"
                 continue
+            joint = None
+            if source_joint is not None:
+                where = f"{self.obj_name}/{name}"
+                twin.links[where], twin.joints[where] = source_joint.child, source_joint.name
+                moving = np.concatenate([g.mesh.vertices for g in geoms])
+                joint = self._joint(source_joint, body_name, moving, twin)
+                joint = None if joint.type == "fixed" else joint
             start = 0 if mesh is None else len(mesh.faces)
             mesh = fie_mesh if mesh is None else trimesh.util.concatenate([mesh, fie_mesh])
-            out.append(FunctionalElement(name, label, face_indices=np.arange(start, start + len(fie_mesh.faces), dtype=np.int64)))
+            out.append(FunctionalElement(name, label, face_indices=np.arange(start, start + len(fie_mesh.faces), dtype=np.int64), joint=joint))
         return mesh, out
 
     def _moving_geometry(self, link: str, collisions, visuals) -> np.ndarray:
@@ -346,12 +369,14 @@ class _ModelBuilder:
         """The element as given, or, when it is flat (MuJoCo refuses to build its hull), its hull
         thickened to ``min_thickness_m`` (or nothing, for a needle), with a named warning."""
         ext, outline = flat_outline(g.mesh.vertices)
-        if ext >= self.config.min_thickness_m:
+        if ext >= FLAT_FRACTION * self.config.min_thickness_m:
             return g.mesh
         hull, _ = clean_hull(outline, self.config.min_thickness_m)
         what = "left out" if hull is None else f"checked as its hull thickened to {1000 * self.config.min_thickness_m:g} mm"
+        why = ("MuJoCo cannot build the convex hull of a coplanar mesh" if ext <= 1e-9 else
+               f"thinner than the {1000 * self.config.min_thickness_m:g} mm a sweep's contacts resolve")
         self.warnings.append(TwinWarning("flat_collision", f"link {g.link!r} collision mesh {g.label!r}",
-                                         f"flat ({1000 * ext:.3g} mm thick): MuJoCo cannot build its convex hull; {what}"))
+                                         f"flat ({1000 * ext:.3g} mm thick): {why}; {what}"))
         return hull
 
     def _collision(self, twin: Twin, obj: ArticulatedObject, body: str, geoms: list[SourceGeometry], visuals: list[SourceGeometry]) -> None:

@@ -133,12 +133,13 @@ class TwinReport:
         return source_link(self.twin, mujoco_body)
 
     def joint_rows(self) -> list[dict]:
-        """Per swept joint: its verdict and the worst penetration per partner body."""
+        """Per swept joint (parts', then jointed elements' with ``element`` true): its verdict and the worst penetration per partner body."""
         rows = []
-        for js in self.report.joints:
+        n_parts = len(self.report.joints)
+        for i, js in enumerate([*self.report.joints, *self.report.fie_joints]):
             key = f"{js.object}/{js.part}"
             rows.append({
-                "joint": key, "source_joint": self.twin.joints.get(key), "flags": list(js.flags), "confidence": js.confidence,
+                "joint": key, "element": i >= n_parts, "source_joint": self.twin.joints.get(key), "flags": list(js.flags), "confidence": js.confidence,
                 "range": [js.lower, js.upper], "free_range": list(js.free_range), "span": self.twin.spans.get(key),
                 "partners": [{"partner": p.partner, "link": self.link_of_body(p.partner), "class": p.partner_class,
                               "rest_penetration_m": p.rest_m, "max_penetration_m": p.max_m, "at": p.value, "beyond_rest_m": p.excess_m,
@@ -193,7 +194,7 @@ def find_defects(twin: Twin, report: SceneReport, convex: dict[str, Convexity], 
     index = _geom_index(twin.collision)
     found: dict[str, list[Swallowed]] = {}
     seen: set[tuple[str, str, str]] = set()
-    for js in report.joints:
+    for js in report.joints:  # a jointed element's geoms are the exporter's hulls of its faces, not the source's: no defect to name
         joint = (js.object, js.part)
         for pp in js.penetrations:
             for g_nc, g_other, other_body in ((pp.partner_geom, pp.geom, None), (pp.geom, pp.partner_geom, pp.partner)):

@@ -133,18 +133,21 @@ def test_exported_scene_splits_into_its_objects(tmp_path):
     for fmt, rel in (("urdf", "urdf/scene.urdf"), ("mjcf", "mjcf/scene.xml"), ("usd", "usd/scene.usda")):
         twin = load_twin(tmp_path / rel)
         names = {o.name: sorted(p.name for p in o.parts) for o in twin.scene.objects}
-        assert names["cab"] == sorted(p.name for p in scene.object("cab").parts) and names["flapbox"] == ["flap"]
+        # the fixture's legacy knob *part* comes back as what CONVENTIONS makes it: a jointed FIE of the base
+        assert names["cab"] == sorted(p.name for p in scene.object("cab").parts if p.label != "knob") and names["flapbox"] == ["flap"]
+        assert [f.name for _, f in twin.scene.object("cab").jointed_fies] == ["knob"]
         static = [n for n in names if n not in ("cab", "flapbox")]
         assert len(static) == 1 and names[static[0]] == [] and static[0] != "room"  # "room" is a MuJoCo geom prefix
         tr = check_twin(twin)
-        swept[fmt] = sorted((j.object, j.part, j.joint_type) for j in tr.report.joints)
+        swept[fmt] = sorted((j.object, j.part, j.joint_type) for j in [*tr.report.joints, *tr.report.fie_joints])
         assert tr.ok
     assert swept["urdf"] == swept["mjcf"] == swept["usd"] and len(swept["urdf"]) == 4
 
 
 def test_same_verdicts_as_funart_scenes(tmp_path):
     """A FunArt object checked as a scene and read back from its export as a twin (same convex
-    pieces): the same joints, flags, free ranges and confidences, in every format."""
+    pieces): the same joints, flags, free ranges and confidences, in every format. The fixture's
+    legacy knob part comes back as a jointed FIE (CONVENTIONS) and is swept as one: not compared."""
     from funart.export.bundle import export_scene
     from funart.export.collision import CollisionResult, SceneCollision
     from funart.export.fixtures import demo_cabinet
@@ -156,37 +159,44 @@ def test_same_verdicts_as_funart_scenes(tmp_path):
     collision = SceneCollision({(obj.name, body): CollisionResult([c.convex_hull for c in mesh.split(only_watertight=False)], "none")
                                 for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]})
     config = CheckConfig(include_room=False)
-    reference = {j.part: j for j in check_scene(scene, collision, config).joints}
+    reference = {j.part: j for j in check_scene(scene, collision, config).joints if obj.part(j.part).label != "knob"}
     export_scene(scene, collision, tmp_path, validate=False, agreement=False)
     for rel in ("urdf/cab/cab.urdf", "mjcf/scene.xml", "usd/scene.usda"):
         tr = check_twin(load_twin(tmp_path / rel))
         got = {j.part: j for j in tr.report.joints}
-        assert sorted(got) == sorted(reference), rel
+        assert sorted(got) == sorted(reference) and [j.part for j in tr.report.fie_joints] == ["knob"], rel
         for part, ref in reference.items():
             j = got[part]
             assert j.flags == ref.flags and j.free_range == pytest.approx(ref.free_range, abs=1e-4), (rel, part)
             assert j.confidence == pytest.approx(ref.confidence, abs=1e-3) and j.max_penetration_m == pytest.approx(ref.max_penetration_m, abs=1e-4)
 
 
-def test_exported_jointed_fies_come_back_as_swept_parts(tmp_path):
+def test_exported_jointed_fies_come_back_as_jointed_fies(tmp_path):
     """FunArt's exporters write a jointed FIE (a procedural oven's knobs) as a link {obj}__{fie} on
-    its own joint: read back, each is a part labelled knob on its owner with the FIE's joint type,
-    and its visual is not a second FIE, in every format."""
+    its own joint: read back, in every format, each is again a jointed FIE of its owner with the
+    FIE's joint type (never a part, nor a second FIE), and the check of the read-back twin does
+    not flag the knobs for the owner's hulls that seat them at rest (it flagged every knob
+    penetrating_at_rest by 20-27 mm when they came back as parts)."""
     from funart.export.bundle import export_scene
     from funart.export.collision import CollisionResult, SceneCollision
     from funart.procgen import generate_object
     from funart.scene import single_object_scene
 
     obj = generate_object("oven", 0, name="ov")
-    knobs = {f.name: f.joint.type for _, f in obj.jointed_fies}
-    assert knobs and set(knobs.values()) == {"continuous"}
+    knobs = {f.name: (f.joint.parent, f.joint.type) for _, f in obj.jointed_fies}
+    assert knobs and {t for _, t in knobs.values()} == {"continuous"}
     collision = SceneCollision({(obj.name, body): CollisionResult([c.convex_hull for c in mesh.split(only_watertight=False)], "none")
                                 for body, mesh in [("base", obj.base_mesh)] + [(p.name, p.mesh) for p in obj.parts]})
     export_scene(single_object_scene(obj), collision, tmp_path, validate=False, agreement=False)
     for rel in ("urdf/ov/ov.urdf", "mjcf/scene.xml", "usd/scene.usda"):
         got = load_twin(tmp_path / rel).scene.objects[0]
-        assert {p.name: (p.label, p.joint.type) for p in got.parts if p.name in knobs} == {k: ("knob", "continuous") for k in knobs}, rel
-        assert not [f for _, f in got.all_fies if f.label == "knob"], rel
+        assert not [p for p in got.parts if p.name in knobs], rel
+        assert {f.name: (f.joint.parent, f.joint.type) for _, f in got.jointed_fies} == knobs, rel
+        assert sorted(f.name for _, f in got.all_fies if f.label == "knob") == sorted(knobs), rel
+    tr = check_twin(load_twin(tmp_path / "urdf/ov/ov.urdf"))
+    swept = {j.part: j for j in tr.report.fie_joints}
+    assert sorted(swept) == sorted(knobs)
+    assert not [(name, j.flags) for name, j in swept.items() if {"penetrating_at_rest", "opens_into_parent"} & set(j.flags)]
 
 
 def test_twin_options_are_refused_on_funart_scenes(twin_pair, tmp_path, capsys):

@@ -186,9 +186,25 @@ def test_axis_not_unit_and_flat_collision(tmp_path):
     assert "has length 0.1: normalised" in found["axis_not_unit"][0]
     assert twin.scene.objects[0].part("drawer").joint.axis == pytest.approx((0.0, -1.0, 0.0))
     [flat] = found["flat_collision"]
-    assert "link 'drawer' collision mesh 'meshes/plate.obj'" in flat and "thickened to 1 mm" in flat
+    assert "link 'drawer' collision mesh 'meshes/plate.obj'" in flat and "thickened to 1 mm" in flat and "coplanar" in flat
     assert twin.geometry["boxcab__drawer__hull0"].mesh.extents.min() == pytest.approx(0.001, abs=1e-6)
     assert check_twin(twin).ok  # MuJoCo compiles and sweeps it
+
+
+@pytest.mark.parametrize("thickness_m, warned", [(0.00097, False), (0.0004, True)])
+def test_thin_collision_meshes_near_the_thickening_are_taken_as_given(tmp_path, thickness_m, warned):
+    """FunArt's exports thicken flat hulls to exactly 1 mm, and an OBJ round trip shaves a few
+    micrometres off: such a hull is no flat_collision (an oven's export read back gave 57)."""
+    urdf = box_cabinet_urdf(tmp_path, front_uri="meshes/plate.obj", write_front=False)
+    from twin_helpers import box_mesh, write_obj
+
+    write_obj(tmp_path / "meshes" / "plate.obj", box_mesh((-0.1, -0.15 - thickness_m, 0.1), (0.1, -0.15, 0.2)))
+    twin = load_twin(urdf)
+    flat = codes(twin).get("flat_collision", [])
+    assert bool(flat) == warned, flat
+    if warned:
+        assert "0.4 mm thick): thinner than the 1 mm a sweep's contacts resolve" in flat[0]
+    assert twin.geometry["boxcab__drawer__hull0"].mesh.extents.min() == pytest.approx(0.001 if warned else thickness_m, abs=1e-6)
 
 
 def test_visual_elements_named_as_handles_are_fies(tmp_path):
@@ -201,9 +217,10 @@ def test_visual_elements_named_as_handles_are_fies(tmp_path):
     assert np.allclose(drawer.mesh.triangles_center[knob_fie.face_indices].mean(0), (0.1, -0.17, 0.15), atol=1e-6)
 
 
-def test_jointed_elements_stay_swept_parts(tmp_path):
+def test_jointed_elements_are_jointed_fies_of_their_owner(tmp_path):
     """A knob on its own continuous joint and a lever handle on a hinge (FunArt's own exports write
-    jointed FIEs as such links): parts labelled knob / other, swept, their visuals no second FIE."""
+    jointed FIEs as such links) are FIEs of the link they hang on, with their joints, never parts
+    (CONVENTIONS "Functional elements"); the check sweeps them as jointed FIEs, and reports them."""
     urdf = box_cabinet_urdf(tmp_path)
     dial = '<origin xyz="0.1 0 0.31"/><geometry><cylinder radius="0.02" length="0.02"/></geometry>'
     lever = '<origin xyz="0 -0.19 0.15"/><geometry><box size="0.06 0.01 0.01"/></geometry>'
@@ -215,9 +232,21 @@ def test_jointed_elements_stay_swept_parts(tmp_path):
     urdf.write_text(urdf.read_text().replace("</robot>", extra + "</robot>"))
     twin = load_twin(urdf)
     obj = twin.scene.objects[0]
-    assert {p.name: p.label for p in obj.parts} == {"drawer": "drawer", "top_knob": "knob", "drawer0_handle": "other"}
-    assert not obj.part("top_knob").fies and not obj.part("drawer0_handle").fies
-    assert sorted(j.part for j in check_twin(twin).report.joints) == ["drawer", "drawer0_handle", "top_knob"]
+    assert [p.name for p in obj.parts] == ["drawer"]
+    elements = {f.name: (f.label, f.joint.type, f.joint.parent) for _, f in obj.jointed_fies}
+    assert elements == {"top_knob": ("knob", "continuous", "base"), "drawer0_handle": ("handle", "revolute", "drawer")}
+    assert [f.name for f in obj.base_fies if f.joint is not None] == ["top_knob"]
+    lever_fie = next(f for f in obj.part("drawer").fies if f.name == "drawer0_handle")
+    assert (lever_fie.joint.lower, lever_fie.joint.upper) == pytest.approx((0.0, 0.5))
+    # the lever's visual origin is in its link's frame, which sits at its joint's origin: (0, -0.19, 0.15) twice
+    assert np.allclose(obj.part("drawer").mesh.triangles_center[lever_fie.face_indices].mean(0), (0, -0.38, 0.30), atol=1e-6)
+    assert [f.name for f in obj.part("drawer").fies].count("drawer0_handle") == 1  # its visual is not a second FIE
+    tr = check_twin(twin)
+    assert [j.part for j in tr.report.joints] == ["drawer"]
+    assert sorted(j.part for j in tr.report.fie_joints) == ["drawer0_handle", "top_knob"]
+    rows = {r["joint"]: r for r in tr.joint_rows()}
+    assert rows[f"{obj.name}/top_knob"]["element"] and rows[f"{obj.name}/top_knob"]["source_joint"] == "top_knob"
+    assert not rows[f"{obj.name}/drawer"]["element"]
 
 
 def test_a_file_that_is_neither_scene_nor_twin_is_one_line(tmp_path, capsys):
