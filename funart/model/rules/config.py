@@ -34,6 +34,14 @@ class GeometricConfig:
     fused_partition: bool = True
     """fused surfaces: cut panels holding several handles into one piece per handle
     (``funart.model.rules.partition``)."""
+    fused_insets: bool = True
+    """fused surfaces: cut handle-less panels holding two or more inset door fields into one
+    piece per field (``funart.model.rules.insets``)."""
+    inset_depth_vox: float = 0.2
+    """an inset field lies this far behind its panel's frame level (grid units)."""
+    inset_min_m: float = 0.12
+    inset_frame_m: float = 0.05
+    """how far a door reaches beyond its inset field's box (the frame's width)."""
     fused_splits: bool = True
     """fused surfaces: also offer each panel's halves as doors (``decide.split_alternatives``)."""
     scan_frame: bool = True
@@ -78,7 +86,7 @@ class GeometricConfig:
     lid_top_frac: float = 0.3
     scores: tuple[tuple[str, float], ...] = (
         ("door", 0.85), ("drawer", 0.8), ("flap", 0.6), ("sliding", 0.6), ("lid", 0.55),
-        ("door_nohandle", 0.3), ("drawer_nohandle", 0.3), ("handle", 0.8), ("recess", 0.6), ("split", 0.25),
+        ("door_nohandle", 0.3), ("drawer_nohandle", 0.3), ("inset", 0.45), ("handle", 0.8), ("recess", 0.6), ("split", 0.25),
     )
 
     def __post_init__(self) -> None:

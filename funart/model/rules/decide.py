@@ -22,6 +22,7 @@ import numpy as np
 from funart.model.rules.config import GeometricConfig
 from funart.model.rules.facemap import FaceMap, denoised
 from funart.model.rules.handles import Handle
+from funart.model.rules.insets import panel_insets, partition_by_insets
 from funart.model.rules.lids import find_lid
 from funart.model.rules.panels import Panel, find_panels
 from funart.model.rules.partition import partition_by_handles
@@ -149,6 +150,12 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         pieces = [partition_by_handles(p) for p in panels]
         panels = [q for qs in pieces for q in qs]
         cut = {id(q) for qs in pieces if len(qs) > 1 for q in qs}
+    inset: set[int] = set()  # pieces of a handle-less panel cut by its inset door fields
+    if noisy and cfg.fused_insets:
+        pieces = [partition_by_insets(p, panel_insets(fm.front, p, cfg, voxel_m), cfg.inset_frame_m / voxel_m) if not p.handles else [p] for p in panels]
+        panels = [q for qs in pieces for q in qs]
+        inset = {id(q) for qs in pieces if len(qs) > 1 for q in qs}
+        cut |= inset
     rules: list[Rule] = []
     lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
     if lid_v is not None and any(p.v0 >= lid_v - 1 and p.height * voxel_m > cfg.lid_max_strip_m for p in panels):
@@ -167,6 +174,8 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
     sliding = sliding_pairs(panels, cfg)
     for i, p in enumerate(panels):
         rule = sliding.get(i) or rule_for_panel(p, cfg, centre_u, voxel_m)
+        if rule is not None and id(p) in inset:  # an inset field's door: more evidence than a bare panel
+            rule = replace(rule, rule=rule.rule.replace("nohandle", "inset"), score=cfg.score("inset") * min(1.0, p.fill))
         if rule is not None:
             rules.append(rule)
     if noisy and cfg.fused_splits:

@@ -23,19 +23,19 @@ from dataclasses import replace
 
 import numpy as np
 
-from funart.model.rules.handles import Handle
 from funart.model.rules.panels import Panel
 
 
-def _extent(h: Handle, axis: int) -> tuple[int, int]:
-    """(first, last) row (axis 0) or column (axis 1) of a handle's columns, inclusive."""
+def _extent(h, axis: int) -> tuple[int, int]:
+    """(first, last) row (axis 0) or column (axis 1) of a handle's (anything with ``columns``), inclusive."""
     idx = np.flatnonzero(h.columns.any(axis=1 - axis))
     return int(idx.min()), int(idx.max())
 
 
-def _groups(handles: list[Handle], axis: int) -> list[list[Handle]]:
-    """Handles grouped by overlapping extents along ``axis`` (0 = v rows, 1 = u columns), in order."""
-    out: list[list[Handle]] = []
+def extent_groups(handles: list, axis: int) -> list[list]:
+    """Handles (or insets: anything with ``columns``) grouped by overlapping extents along
+    ``axis`` (0 = v rows, 1 = u columns), in order."""
+    out: list[list] = []
     hi = -1
     for h in sorted(handles, key=lambda h: _extent(h, axis)[0]):
         lo_h, hi_h = _extent(h, axis)
@@ -48,7 +48,7 @@ def _groups(handles: list[Handle], axis: int) -> list[list[Handle]]:
     return out
 
 
-def _cuts(groups: list[list[Handle]], axis: int, lo: int, hi: int) -> list[tuple[int, int]]:
+def cut_bands(groups: list[list], axis: int, lo: int, hi: int) -> list[tuple[int, int]]:
     """Inclusive (start, end) bands along ``axis`` covering lo..hi, one per group, cut mid-way
     between consecutive groups' extents."""
     bounds = [lo]
@@ -70,15 +70,15 @@ def partition_by_handles(panel: Panel, min_rel_size: float = 0.2, min_size: int 
     if len(handles) < 2:
         return [panel]
     pieces = []
-    rows = _groups(handles, 0)
-    for (v0, v1), row in zip(_cuts(rows, 0, panel.v0, panel.v1), rows):
+    rows = extent_groups(handles, 0)
+    for (v0, v1), row in zip(cut_bands(rows, 0, panel.v0, panel.v1), rows):
         if len(row) >= 3:  # a control strip: one piece, refused by rule_for_panel
             pieces.append(replace(panel, v0=v0, v1=v1, handles=row))
             continue
-        cols = _groups(row, 1)
-        for (u0, u1), col in zip(_cuts(cols, 1, panel.u0, panel.u1), cols):
+        cols = extent_groups(row, 1)
+        for (u0, u1), col in zip(cut_bands(cols, 1, panel.u0, panel.u1), cols):
             pieces.append(replace(panel, u0=u0, u1=u1, v0=v0, v1=v1, handles=col))
     return pieces
 
 
-__all__ = ["partition_by_handles"]
+__all__ = ["cut_bands", "extent_groups", "partition_by_handles"]
