@@ -126,3 +126,15 @@ def test_lid_refused_over_a_framed_drawer():
     table = face_rules(*_lid_maps(True), cfg, VOXEL_M)
     assert "lid" not in [r.kind for r in table] and "drawer" in [r.kind for r in table]
 
+
+
+def test_partition_leaves_small_plates_whole():
+    # a light switch: a 9 x 12 cm plate with two rockers side by side; cut, each piece would be
+    # 4.5 cm wide (two spurious doors); with the metric minimum piece size the plate stays whole
+    shape = (12, 9)
+    plate = Panel(0, 8, 0, 11, 10.0, 1.0, [_handle(shape, 1, 3, 3, 8), _handle(shape, 5, 7, 3, 8)])
+    assert len(partition_by_handles(plate)) == 2
+    min_piece = GeometricConfig().min_panel_m / VOXEL_M
+    assert partition_by_handles(plate, min_piece=min_piece) == [plate]
+    # a cabinet front's pieces are all larger than that: the cut still happens
+    assert len(partition_by_handles(_cabinet_panel(), min_piece=min_piece)) == 3

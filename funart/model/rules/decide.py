@@ -147,7 +147,7 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
     panels = find_panels(fm, cfg, voxel_m)
     cut: set[int] = set()  # pieces of a partitioned panel: already one part each, not split again
     if noisy and cfg.fused_partition:
-        pieces = [partition_by_handles(p) for p in panels]
+        pieces = [partition_by_handles(p, min_piece=cfg.min_panel_m / voxel_m) for p in panels]
         panels = [q for qs in pieces for q in qs]
         cut = {id(q) for qs in pieces if len(qs) > 1 for q in qs}
     inset: set[int] = set()  # pieces of a handle-less panel cut by its inset door fields

@@ -13,6 +13,8 @@ say where the parts are:
   ``rule_for_panel`` then refuses;
 - handles much smaller than the panel's largest (``min_rel_size``) are noise blobs of the fused
   surface and cut nothing.
+- a cut that would leave a piece under ``min_piece`` columns on a side (a light switch's two
+  rockers on one small plate, a drawer's two knobs) is not made: the panel stays whole.
 
 Each piece keeps the parent's depth and fill and holds its row's handles (one, or the strip's).
 """
@@ -60,9 +62,10 @@ def cut_bands(groups: list[list], axis: int, lo: int, hi: int) -> list[tuple[int
     return [(bounds[k], bounds[k + 1] - 1) for k in range(len(groups))]
 
 
-def partition_by_handles(panel: Panel, min_rel_size: float = 0.2, min_size: int = 4) -> list[Panel]:
+def partition_by_handles(panel: Panel, min_rel_size: float = 0.2, min_size: int = 4, min_piece: float = 0.0) -> list[Panel]:
     """The pieces of one fused panel, one per handle (see the module docstring); ``[panel]`` when
-    it holds fewer than two handles that count."""
+    it holds fewer than two handles that count or a piece would be under ``min_piece`` columns
+    (``GeometricConfig.min_panel_m`` in cells) wide or tall."""
     if not panel.handles:
         return [panel]
     largest = max(h.size for h in panel.handles)
@@ -78,6 +81,8 @@ def partition_by_handles(panel: Panel, min_rel_size: float = 0.2, min_size: int 
         cols = extent_groups(row, 1)
         for (u0, u1), col in zip(cut_bands(cols, 1, panel.u0, panel.u1), cols):
             pieces.append(replace(panel, u0=u0, u1=u1, v0=v0, v1=v1, handles=col))
+    if any(min(p.width, p.height) < min_piece for p in pieces if len(p.handles) < 3):  # a strip is refused anyway
+        return [panel]
     return pieces
 
 
