@@ -9,7 +9,7 @@ import numpy as np
 from funart.model.rules import GeometricConfig, Panel
 from funart.model.rules.decide import face_rules
 from funart.model.rules.facemap import face_map
-from funart.model.rules.insets import panel_insets, partition_by_insets
+from funart.model.rules.insets import inset_pieces, panel_insets
 
 VOXEL_M = 0.01  # one cell = 1 cm
 FIELDS = ((6, 25, 8, 50), (34, 53, 8, 50))  # two door fields (u0, u1, v0, v1) in a 60 x 60 front
@@ -33,7 +33,7 @@ def test_two_fields_give_two_doors_up_to_their_frames():
     cfg = GeometricConfig()
     insets = panel_insets(_front(), _panel(), cfg, VOXEL_M)
     assert len(insets) == 2
-    pieces = partition_by_insets(_panel(), insets, cfg.inset_frame_m / VOXEL_M)
+    pieces = inset_pieces(_panel(), insets, cfg.inset_frame_m / VOXEL_M)
     boxes = sorted((p.u0, p.u1, p.v0, p.v1) for p in pieces)
     # grown by the 5 cm frame, but never past the mid-way cut at u = 30 nor the panel's edges
     assert boxes == [(1, 29, 3, 55), (30, 58, 3, 55)]
@@ -50,21 +50,26 @@ def test_no_fields_on_flat_shallow_or_slanted_fronts():
     assert panel_insets(_front(fields=small), _panel(), cfg, VOXEL_M) == []
 
 
-def test_one_field_keeps_the_panel_whole():
-    cfg = GeometricConfig()
+def _fused_face(front: np.ndarray):
+    vv, uu = np.mgrid[0 : front.shape[0], 0 : front.shape[1]]
+    coords = np.stack([uu.ravel(), np.zeros(front.size, dtype=np.int64), vv.ravel()], axis=1)
+    grid = coords.astype(float)
+    grid[:, 1] = -front.ravel()  # a -y face: depth = -y
+    return face_map(coords, grid, np.zeros((len(coords), 3), dtype=bool), 64, "-y")
+
+
+def test_one_field_keeps_the_panel_whole_and_offers_the_field_as_another_reading():
+    cfg = GeometricConfig(surface="fused")
     insets = panel_insets(_front(fields=FIELDS[:1]), _panel(), cfg, VOXEL_M)
     assert len(insets) == 1
-    assert partition_by_insets(_panel(), insets, 5.0) == [_panel()]
+    rules = face_rules(_fused_face(_front(fields=FIELDS[:1])), None, cfg, VOXEL_M)
+    assert [r.rule for r in rules if not r.alternative] == ["door_nohandle"]
+    lone = [r for r in rules if r.rule == "door_inset"]
+    assert len(lone) == 1 and lone[0].alternative and (lone[0].panel.u0, lone[0].panel.u1) == (1, 30)
 
 
 def test_fused_face_rules_give_two_inset_doors():
-    front = _front()
-    vv, uu = np.mgrid[0:60, 0:60]
-    coords = np.stack([uu.ravel(), np.zeros(3600, dtype=np.int64), vv.ravel()], axis=1)
-    grid = coords.astype(float)
-    grid[:, 1] = -front.ravel()  # a -y face: depth = -y
-    flags = np.zeros((len(coords), 3), dtype=bool)
-    fm = face_map(coords, grid, flags, 64, "-y")
+    fm = _fused_face(_front())
     cfg = GeometricConfig(surface="fused")
     rules = [r for r in face_rules(fm, None, cfg, VOXEL_M) if not r.alternative]
     assert sorted((r.kind, r.rule, r.hinge) for r in rules) == [("door", "door_inset", "u0"), ("door", "door_inset", "u1")]

@@ -138,3 +138,19 @@ def test_partition_leaves_small_plates_whole():
     assert partition_by_handles(plate, min_piece=min_piece) == [plate]
     # a cabinet front's pieces are all larger than that: the cut still happens
     assert len(partition_by_handles(_cabinet_panel(), min_piece=min_piece)) == 3
+
+
+def test_opened_components_free_an_apron_from_its_legs():
+    # a table seen from the front: a 60 x 15 cm apron on two 3 cm legs 45 cm long, all one flat
+    # component that fills little of its box; opened by a min_panel_m square, the apron is a panel
+    H, W = 60, 60
+    front = np.full((H, W), np.nan)
+    front[45:60, :] = 10.0
+    front[:45, 0:3] = front[:45, 57:60] = 10.0
+    fm = FaceMap("-y", front, np.zeros((H, W), bool), np.zeros((H, W), bool), np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), 0, 0, 64)
+    from funart.model.rules.panels import find_panels
+
+    cfg = GeometricConfig(surface="fused")
+    assert find_panels(fm, cfg, VOXEL_M) == []
+    panels = find_panels(fm, replace(cfg, open_panels=True), VOXEL_M)
+    assert [(p.u0, p.u1, p.v0, p.v1) for p in panels] == [(0, 59, 45, 59)]

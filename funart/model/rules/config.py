@@ -54,6 +54,10 @@ class GeometricConfig:
     """look for lids (off on fused surfaces, whose boundary rows are noise)."""
     min_panel_m: float = 0.08
     min_fill: float = 0.6
+    open_panels: bool = False
+    """components filling under ``min_fill`` of their box are opened by a ``min_panel_m``
+    square and their parts tried again (``find_panels``; on for fused surfaces)."""
+    fused_open_panels: bool = True
     protrude_vox: float = 0.45
     max_handle_long_m: float = 0.9
     max_handle_short_m: float = 0.12

@@ -22,7 +22,7 @@ import numpy as np
 from funart.model.rules.config import GeometricConfig
 from funart.model.rules.facemap import FaceMap, denoised
 from funart.model.rules.handles import Handle
-from funart.model.rules.insets import panel_insets, partition_by_insets
+from funart.model.rules.insets import inset_pieces, panel_insets
 from funart.model.rules.lids import find_lid
 from funart.model.rules.panels import Panel, find_panels
 from funart.model.rules.partition import partition_by_handles
@@ -143,7 +143,7 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         fm = denoised(fm, cfg.noisy_step_vox, cfg.noisy_keep_protrusion_vox)
         side = denoised(side, cfg.noisy_step_vox) if side is not None else None
         cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False,
-                      flap_max_height_ratio=cfg.noisy_flap_max_height_ratio)
+                      flap_max_height_ratio=cfg.noisy_flap_max_height_ratio, open_panels=cfg.fused_open_panels)
     panels = find_panels(fm, cfg, voxel_m)
     cut: set[int] = set()  # pieces of a partitioned panel: already one part each, not split again
     if noisy and cfg.fused_partition:
@@ -151,10 +151,18 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         panels = [q for qs in pieces for q in qs]
         cut = {id(q) for qs in pieces if len(qs) > 1 for q in qs}
     inset: set[int] = set()  # pieces of a handle-less panel cut by its inset door fields
+    lone: list[Panel] = []  # a panel's single inset field: another reading of that panel
     if noisy and cfg.fused_insets:
-        pieces = [partition_by_insets(p, panel_insets(fm.front, p, cfg, voxel_m), cfg.inset_frame_m / voxel_m) if not p.handles else [p] for p in panels]
-        panels = [q for qs in pieces for q in qs]
-        inset = {id(q) for qs in pieces if len(qs) > 1 for q in qs}
+        kept = []
+        for p in panels:
+            pieces = inset_pieces(p, panel_insets(fm.front, p, cfg, voxel_m), cfg.inset_frame_m / voxel_m) if not p.handles else []
+            if len(pieces) >= 2:
+                kept += pieces
+                inset |= {id(q) for q in pieces}
+            else:
+                kept.append(p)
+                lone += pieces
+        panels = kept
         cut |= inset
     rules: list[Rule] = []
     lid_v = find_lid(fm, side, cfg) if side is not None and cfg.lids else None
@@ -180,6 +188,10 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
             rules.append(rule)
     if noisy and cfg.fused_splits:
         rules += split_alternatives([r for r in rules if id(r.panel) not in cut], cfg, centre_u, voxel_m)
+    for q in lone:
+        rule = rule_for_panel(q, cfg, centre_u, voxel_m)
+        if rule is not None:
+            rules.append(replace(rule, rule=rule.rule.replace("nohandle", "inset"), score=cfg.score("split") * min(1.0, q.fill), alternative=True))
     rules.sort(key=lambda r: -r.score)
     return rules
 

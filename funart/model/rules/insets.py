@@ -14,8 +14,8 @@ behind the frame around it, enclosed by that frame. Each such field is one door,
   width (``inset_frame_m``), never past the mid-way cut between neighbouring insets (the row /
   column grouping of ``funart.model.rules.partition``) nor the panel's edges. Whatever lies
   outside the pieces (the carcass between doors, a table's legs) is no part;
-- a single inset says nothing about where the door ends (the panel may be the door), so the
-  panel stays whole.
+- a single inset says less (the panel may be the door, or a glazed door's window): the panel
+  stays whole and ``face_rules`` offers the one piece as another reading of it (an alternative).
 """
 
 from __future__ import annotations
@@ -69,11 +69,9 @@ def panel_insets(front: np.ndarray, panel: Panel, cfg: GeometricConfig, voxel_m:
     return out
 
 
-def partition_by_insets(panel: Panel, insets: list[Inset], frame_cols: float) -> list[Panel]:
-    """One piece per inset (see the module docstring): ``[panel]`` for fewer than two insets.
-    ``frame_cols``: how far a piece reaches beyond its inset's box (columns)."""
-    if len(insets) < 2:
-        return [panel]
+def inset_pieces(panel: Panel, insets: list[Inset], frame_cols: float) -> list[Panel]:
+    """One piece per inset (see the module docstring), none without insets. ``frame_cols``: how
+    far a piece reaches beyond its inset's box (columns)."""
     g = int(round(frame_cols))
     pieces = []
     rows = extent_groups(insets, 0)
@@ -86,4 +84,4 @@ def partition_by_insets(panel: Panel, insets: list[Inset], frame_cols: float) ->
     return pieces
 
 
-__all__ = ["Inset", "panel_insets", "partition_by_insets"]
+__all__ = ["Inset", "inset_pieces", "panel_insets"]
