@@ -40,6 +40,7 @@ class GeometricConfig:
     inset_depth_vox: float = 0.2
     """an inset field lies this far behind its panel's frame level (grid units)."""
     inset_min_m: float = 0.12
+    """an inset field is at least this wide and tall (narrower low strips are rails, grooves)."""
     inset_frame_m: float = 0.05
     """how far a door reaches beyond its inset field's box (the frame's width)."""
     fused_splits: bool = True
@@ -58,6 +59,7 @@ class GeometricConfig:
     """components filling under ``min_fill`` of their box are opened by a ``min_panel_m``
     square and their parts tried again (``find_panels``; on for fused surfaces)."""
     fused_open_panels: bool = True
+    """``open_panels`` on fused surfaces (``face_rules`` sets it with the other fused settings)."""
     protrude_vox: float = 0.45
     max_handle_long_m: float = 0.9
     max_handle_short_m: float = 0.12

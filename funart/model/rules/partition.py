@@ -14,7 +14,7 @@ say where the parts are:
 - handles much smaller than the panel's largest (``min_rel_size``) are noise blobs of the fused
   surface and cut nothing.
 - a cut that would leave a piece under ``min_piece`` columns on a side (a light switch's two
-  rockers on one small plate, a drawer's two knobs) is not made: the panel stays whole.
+  rockers on one small plate) is not made: the panel stays whole.
 
 Each piece keeps the parent's depth and fill and holds its row's handles (one, or the strip's).
 """
