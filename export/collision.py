@@ -54,6 +54,7 @@ import trimesh
 from funart.errors import ConfigError, ExportError, listed, shown
 from funart.export.coacd_runner import CoacdFailure, run_coacd_batch
 from funart.export.collision_cache import cache_key, load_entry, store_entry
+from funart.export.collision_trim import trim_rest_overlaps
 from funart.export.hulls import clean_hull, clean_hulls, principal_extents  # noqa: F401 (public here too)
 from funart.export.meshprep import aligned_fraction, clean_mesh, decimate, hull_gap_m, is_solid, split_components
 from funart.export.surface_pieces import solid_boxes, surface_pieces
@@ -118,9 +119,14 @@ class CollisionConfig:
     ``MIN_SURFACE_PIECES`` to this many, shared among its components by area (at least 8
     each); a component's cells are doubled until it is within its share (or spans 4 cells)"""
     surface_pieces_per_m2: float = 512.0
+    trim_rest_overlaps: bool = True
+    """cut each authored part's pieces out of the bodies it overlaps at rest
+    (``funart.export.collision_trim``; applied by ``decompose_scene``)"""
+    rest_overlap_tol_m: float = 0.001
+    """rest overlaps up to this deep are left (flat pieces thickened to min_thickness_m touch)"""
 
     def __post_init__(self) -> None:
-        for name in ("threshold", "timeout_s", "min_thickness_m", "weld_m", "convex_tol_m", "box_pitch_m"):
+        for name in ("threshold", "timeout_s", "min_thickness_m", "weld_m", "convex_tol_m", "box_pitch_m", "rest_overlap_tol_m"):
             value = getattr(self, name)
             if not isinstance(value, (int, float)) or not np.isfinite(value) or value <= 0:
                 raise ConfigError(f"CollisionConfig.{name}: expected a positive number, got {shown(value)}")
@@ -164,10 +170,13 @@ class CollisionConfig:
         }
 
     def cache_fields(self) -> dict:
-        """The fields that can change a cached result (all but the safety timeout: results
-        where it fired are never cached)."""
+        """The fields that can change a cached result: all but the safety timeout (results where
+        it fired are never cached) and the rest trimming (the cache holds each body's own
+        decomposition; ``decompose_scene`` trims after reading it, so those fields change no
+        entry)."""
         d = asdict(self)
-        d.pop("timeout_s")
+        for name in ("timeout_s", "trim_rest_overlaps", "rest_overlap_tol_m"):
+            d.pop(name)
         return d
 
     def box_pitch(self, extent_m: float) -> float:
@@ -500,7 +509,9 @@ def decompose_scene(
     voxels: Mapping[str, ObjectVoxels] | None = None,
     on_body: Callable[[BodyJob, CollisionResult], None] | None = None,
 ) -> SceneCollision:
-    """Decompose every body of every object of ``scene`` (object frame at rest).
+    """Decompose every body of every object of ``scene`` (object frame at rest), then (with
+    ``config.trim_rest_overlaps``) cut each object's authored parts out of the bodies they
+    overlap at rest (``funart.export.collision_trim``).
 
     voxels: object name -> its O-Voxel cells, used for bodies that have only a mask.
     progress: a progress bar over bodies (quiet when stderr is not a terminal).
@@ -531,4 +542,9 @@ def decompose_scene(
             if on_body is not None:
                 on_body(job, result)
             advance(where)
+    if config.trim_rest_overlaps:
+        for obj in scene.objects:
+            own = {b: r for (o, b), r in out.results.items() if o == obj.name}
+            trimmed = trim_rest_overlaps(obj, own, config.rest_overlap_tol_m, config.min_thickness_m)
+            out.results.update({(obj.name, b): r for b, r in trimmed.items()})
     return out
