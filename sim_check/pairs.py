@@ -5,6 +5,8 @@
 start state, its deepest overlap and the joint value there, and its largest overlap beyond rest.
 Vectorised: a mask-only part made of O-Voxel cells overlaps its parent in hundreds of pairs.
 ``JointSweep.partners`` reduces the records to the worst penetration per partner body.
+``PairReference`` holds the pairs' signed distances at the start state, which the sweep
+measures penetration against.
 """
 
 from __future__ import annotations
@@ -73,3 +75,41 @@ class PairTracker:
         keys, stats = self.keys[order], self.stats[order].tolist()
         return tuple(PairPenetration(names[g], names[p], labels[p], classes[p], *row)
                      for g, p, row in zip((keys // G).tolist(), (keys % G).tolist(), stats))
+
+
+class PairReference:
+    """Signed distances of the geom pairs in contact (within the probe) at a reference state.
+
+    keys: (P,) int64 sorted pair keys ``min(g) * G + max(g)``; dist: (P,) float, m.
+    """
+
+    def __init__(self, geoms: np.ndarray, dist: np.ndarray, ngeom: int):
+        self.ngeom = int(ngeom)
+        if len(dist) == 0:
+            self.keys, self.dist = np.zeros(0, dtype=np.int64), np.zeros(0)
+            return
+        keys = pair_keys(geoms, ngeom)
+        uniq, inv = np.unique(keys, return_inverse=True)
+        best = np.full(len(uniq), np.inf)
+        np.minimum.at(best, inv, dist)
+        self.keys, self.dist = uniq, best
+
+    @classmethod
+    def at_current_state(cls, sim) -> "PairReference":
+        g, dist = sim.collide()
+        return cls(g, dist, sim.model.ngeom)
+
+    def lookup(self, keys: np.ndarray) -> np.ndarray:
+        """(n,) rest distance of each pair key, +inf for pairs not in contact at the reference."""
+        out = np.full(len(keys), np.inf)
+        if len(self.keys) == 0 or len(keys) == 0:
+            return out
+        idx = np.clip(np.searchsorted(self.keys, keys), 0, len(self.keys) - 1)
+        hit = self.keys[idx] == keys
+        out[hit] = self.dist[idx[hit]]
+        return out
+
+
+def pair_keys(geoms: np.ndarray, ngeom: int) -> np.ndarray:
+    g = np.asarray(geoms, dtype=np.int64).reshape(-1, 2)
+    return np.minimum(g[:, 0], g[:, 1]) * int(ngeom) + np.maximum(g[:, 0], g[:, 1])

@@ -8,8 +8,10 @@ rest_dist = +inf, i.e. reference 0), and a sample *collides* when some pair's ex
 penetration exceeds ``penetration_tol_m``. So a drawer whose hulls overlap its carcass by 3 mm
 at rest is fine while the overlap stays, but a door turning the wrong way into the carcass it
 touches at rest collides as soon as it sinks in by more than the tolerance. Contacts within
-min(``hinge_zone_m``, ``hinge_zone_rel`` * reach) of a revolute axis are ignored (hinge hardware
-and coarse hulls overlap there).
+min(max(``hinge_zone_m``, t), ``hinge_zone_rel`` * reach) of a revolute axis are ignored, t = the
+moving geometry's thickness across the axis (``hinge_thickness``): the edge of a door turns within
+its own thickness of the hinge line (knuckles, a chamfer, a frame rebate, coarse hulls of both),
+so contacts there are the hinge's; capped by the reach so that a small part keeps its contacts.
 
 Step size: the farthest point of the moving geometry travels at most ``step_m`` per sample,
 ``step_m = clip(0.5 * thinnest moving hull extent, min_step_m, max_step_m)`` (so nothing
@@ -33,7 +35,7 @@ import numpy as np
 
 from funart.errors import SimCheckError, shown
 from funart.sim_check.model import KIND_NONE, KIND_OBJECT, KIND_OBSTACLE, KIND_ROOM, PARTNER_CLASSES, SimModel
-from funart.sim_check.pairs import PairPenetration, PairTracker
+from funart.sim_check.pairs import PairPenetration, PairReference, PairTracker
 
 log = logging.getLogger(__name__)
 
@@ -62,9 +64,10 @@ class SweepConfig:
     near_rest_travel_m: float = 0.02
     """a first contact within this travel of the farthest point counts as 'next to rest'"""
     hinge_zone_m: float = 0.02
-    """contacts closer than min(hinge_zone_m, hinge_zone_rel * reach) to a revolute axis are
-    ignored: hinge hardware and hull approximations overlap there, and a point that near the
-    axis barely moves (relative, so that a small knob keeps its contacts)"""
+    """contacts closer than min(max(hinge_zone_m, the part's thickness across the axis),
+    hinge_zone_rel * reach) to a revolute axis are ignored: hinge hardware and hull
+    approximations overlap there, and a point that near the axis barely moves (relative, so that
+    a small knob keeps its contacts)"""
     hinge_zone_rel: float = 0.1
 
     def __post_init__(self) -> None:
@@ -251,42 +254,18 @@ class _Sample:
 _EMPTY = _Sample(np.inf, np.inf, 0.0, False, -1, -1)
 
 
-class PairReference:
-    """Signed distances of the geom pairs in contact (within the probe) at a reference state.
-
-    keys: (P,) int64 sorted pair keys ``min(g) * G + max(g)``; dist: (P,) float, m.
-    """
-
-    def __init__(self, geoms: np.ndarray, dist: np.ndarray, ngeom: int):
-        self.ngeom = int(ngeom)
-        if len(dist) == 0:
-            self.keys, self.dist = np.zeros(0, dtype=np.int64), np.zeros(0)
-            return
-        keys = pair_keys(geoms, ngeom)
-        uniq, inv = np.unique(keys, return_inverse=True)
-        best = np.full(len(uniq), np.inf)
-        np.minimum.at(best, inv, dist)
-        self.keys, self.dist = uniq, best
-
-    @classmethod
-    def at_current_state(cls, sim: SimModel) -> "PairReference":
-        g, dist = sim.collide()
-        return cls(g, dist, sim.model.ngeom)
-
-    def lookup(self, keys: np.ndarray) -> np.ndarray:
-        """(n,) rest distance of each pair key, +inf for pairs not in contact at the reference."""
-        out = np.full(len(keys), np.inf)
-        if len(self.keys) == 0 or len(keys) == 0:
-            return out
-        idx = np.clip(np.searchsorted(self.keys, keys), 0, len(self.keys) - 1)
-        hit = self.keys[idx] == keys
-        out[hit] = self.dist[idx[hit]]
-        return out
-
-
-def pair_keys(geoms: np.ndarray, ngeom: int) -> np.ndarray:
-    g = np.asarray(geoms, dtype=np.int64).reshape(-1, 2)
-    return np.minimum(g[:, 0], g[:, 1]) * int(ngeom) + np.maximum(g[:, 0], g[:, 1])
+def hinge_thickness(points: np.ndarray, axis: np.ndarray) -> float:
+    """Thickness (m) of (N, 3) points across a rotation axis: the smaller principal extent of
+    their projection onto the plane perpendicular to the unit ``axis`` (a door's thickness,
+    handle included, for its hinge axis); 0 for fewer than 3 points."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(p) < 3:
+        return 0.0
+    a = np.asarray(axis, dtype=np.float64)
+    q = p - np.outer(p @ a, a)
+    q = q - q.mean(axis=0)
+    _, _, vt = np.linalg.svd(q, full_matrices=False)
+    return float(np.ptp(q @ vt[1]))
 
 
 class JointProbe:
@@ -331,7 +310,11 @@ class JointProbe:
         self.rest_points = sim.points_of(self.moving_geoms)
         # the axis line in the world is fixed while this joint moves (its parent is at rest)
         self._hinge = self.kind == "hinge" and config.hinge_zone_m > 0 and config.hinge_zone_rel > 0
-        self._hinge_r2 = min(config.hinge_zone_m, config.hinge_zone_rel * self.reach()) ** 2 if self._hinge else 0.0
+        if self._hinge:
+            zone = max(config.hinge_zone_m, hinge_thickness(self.rest_points, self.axis_world))
+            self._hinge_r2 = min(zone, config.hinge_zone_rel * self.reach()) ** 2
+        else:
+            self._hinge_r2 = 0.0
         self.pairs = PairTracker(m.ngeom)  # every overlapping (own, partner) pair seen
 
     def _rest_matrix(self) -> np.ndarray:
