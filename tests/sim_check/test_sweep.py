@@ -270,3 +270,25 @@ def test_penetration_per_partner():
     assert s.to_dict()["partners"][0]["max_m"] == stop.max_m
     # expressed for the opposite axis, the values flip with the sweep
     assert s.negated().partners()[0].value == -stop.value
+
+
+def _door_by_a_post(thickness: float, post) -> SimModel:
+    """A 0.5 m door of the given thickness hinged about z at the origin (it opens toward +y),
+    and a post on the base behind it (``post`` = (lo, hi))."""
+    spec = new_spec()
+    base = add_base(spec, "o", [((-0.3, -0.3, -0.05), (0.6, 0.3, -0.01)), post])
+    add_part(spec, base, "o", "door", "hinge", (0, 0, 1), (0, 0, 0), [((0.005, -thickness, 0.0), (0.5, 0.0, 0.3))])
+    return SimModel(spec)
+
+
+def test_the_hinge_zone_grows_to_the_part_thickness():
+    """A post 2.5-4 cm from the axis: a 6 cm thick door turns past it within its own thickness of
+    the hinge line (the zone is 5 cm, a tenth of its reach); a 1 cm plate has the 2 cm zone and is
+    blocked; a post 30 cm out blocks the thick door too."""
+    near = ((0.025, 0.001, 0.0), (0.035, 0.02, 0.3))
+    thick = sweep_joint(_door_by_a_post(0.06, near), "o", "door", 0.0, 1.5)
+    assert thick.first_contact_upper is None and thick.free_fraction == 1.0
+    thin = sweep_joint(_door_by_a_post(0.01, near), "o", "door", 0.0, 1.5)
+    assert thin.first_contact_upper is not None and thin.first_contact_upper.value < 0.2
+    far = sweep_joint(_door_by_a_post(0.06, ((0.3, 0.05, 0.0), (0.32, 0.07, 0.3))), "o", "door", 0.0, 1.5)
+    assert far.first_contact_upper is not None and far.first_contact_upper.value < 0.3
