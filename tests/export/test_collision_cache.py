@@ -67,11 +67,15 @@ def test_the_key_holds_every_parameter_but_the_safety_timeout():
                "weld_m": 1e-4, "convex_tol_m": 0.005, "coacd_max_faces": 500, "box_aligned_min": 0.8, "box_pitch_m": 0.01,
                "box_max_cells": 64, "surface_max_pieces": 100, "surface_pieces_per_m2": 64.0}
     fields = {f.name for f in dataclasses.fields(CollisionConfig)}
-    assert set(changed) == fields - {"timeout_s"}  # a new field must be listed here (and so be in the key)
+    # a new field must be listed here (and so be in the key), or be one that changes no entry: the safety
+    # timeout (results where it fired are never cached) and the rest trimming (applied after the cache)
+    after_cache = {"trim_rest_overlaps": False, "rest_overlap_tol_m": 0.004}
+    assert set(changed) == fields - {"timeout_s"} - set(after_cache)
     for name, value in changed.items():
         keys.add(_key(mesh, replace(base, **{name: value})))
     assert len(keys) == len(changed) + 1
     assert _key(mesh, replace(base, timeout_s=5.0)) == _key(mesh, base)
+    assert _key(mesh, replace(base, **after_cache)) == _key(mesh, base)
 
 
 def test_the_key_holds_the_format_and_the_coacd_version(monkeypatch):
