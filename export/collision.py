@@ -34,6 +34,10 @@ same input gives the same hulls on a loaded or an idle machine. ``timeout_s`` is
 marked ``fallback`` with the reason, and it is not cached. Planar hulls (Qhull fails on them in
 MuJoCo) are thickened to ``min_thickness_m``.
 
+``decompose_scene`` then trims what authored bodies overlap at rest (``funart.export.collision_trim``:
+of two overlapping pieces of two bodies, the one losing less is cut out of the other), so an
+export starts without interpenetration; predicted parts are left as they are.
+
 Results are cached in ``cache_dir`` (``funart.export.collision_cache``). Parts without a mesh
 but with an O-Voxel mask (predictions) are decomposed exactly into boxes of their cells when the
 object's cells are given (``voxels=``, see ``funart.export.voxels``).
