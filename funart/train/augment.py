@@ -21,6 +21,11 @@ joint's axis line ``o + t a`` (object frame at rest, for nested parts too) maps 
 - FIEs keep their face indices (the same faces, moved); a grasp frame keeps its rotation with
   its origin moved to ``S t``, exact for axis-aligned handles only.
 
+A negative factor mirrors the object along that axis (a left-hinged door becomes a right-hinged
+one): ``S`` then has determinant < 0, mesh winding is restored by trimesh, and a revolute axis is
+negated (``M R(a, t) M = R(-M a, t)`` for a mirror ``M``), so its limits and free range keep their
+values; a grasp frame's rotation ``R`` becomes the proper ``M R M``.
+
 Part ``extras`` (source provenance such as ``rest_offset`` / ``source_limits``, in the source's
 units) are dropped: they describe the unstretched object; ``source["augment_scale"]`` records
 the factors. This is augmentation of the rest geometry a predictor sees, not a physical model.
@@ -39,8 +44,8 @@ from funart.scene import ArticulatedObject, FunctionalElement, Joint, Part
 
 def _factors(factors) -> np.ndarray:
     f = np.asarray(factors, dtype=np.float64)
-    if f.shape != (3,) or not np.all(np.isfinite(f)) or np.any(f <= 0):
-        raise InputError(f"scale_object: factors must be 3 finite positive numbers (x, y, z), got {factors!r}")
+    if f.shape != (3,) or not np.all(np.isfinite(f)) or np.any(f == 0):
+        raise InputError(f"scale_object: factors must be 3 finite non-zero numbers (x, y, z; negative mirrors), got {factors!r}")
     return f
 
 
@@ -49,6 +54,8 @@ def _scaled_joint(joint: Joint, f: np.ndarray) -> tuple[Joint, float]:
     d = f * joint.axis_array
     stretch = float(np.linalg.norm(d))
     travel = stretch if joint.type == "prismatic" else 1.0
+    if joint.type != "prismatic" and np.prod(f) < 0:  # a mirror turns rotations the other way round
+        d = -d
     limit = (lambda v: None if v is None else v * travel)
     return dataclasses.replace(joint, axis=tuple(d / stretch), origin=tuple(f * joint.origin_array),
                                lower=limit(joint.lower), upper=limit(joint.upper)), travel
@@ -59,6 +66,8 @@ def _scaled_fie(fie: FunctionalElement, f: np.ndarray) -> FunctionalElement:
     if fie.T_obj_fie is not None:
         T = np.array(fie.T_obj_fie, dtype=np.float64)
         T[:3, 3] *= f
+        M = np.diag(np.sign(f))
+        T[:3, :3] = M @ T[:3, :3] @ M
     return dataclasses.replace(fie, T_obj_fie=T, extras=dict(fie.extras))
 
 
@@ -89,7 +98,7 @@ def scale_object(obj: ArticulatedObject, factors, name: str | None = None) -> Ar
 
 
 def random_scale_factors(rng: np.random.Generator, max_stretch: float = 1.3) -> tuple[float, float, float]:
-    """Three factors drawn log-uniformly in [1 / max_stretch, max_stretch]."""
+    """Three factors drawn log-uniformly in [1 / max_stretch, max_stretch] (positive: no mirror)."""
     if not (isinstance(max_stretch, (int, float)) and math.isfinite(max_stretch) and max_stretch >= 1.0):
         raise InputError(f"random_scale_factors: max_stretch must be a finite number >= 1, got {max_stretch!r}")
     r = math.log(max_stretch)

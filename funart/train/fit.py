@@ -63,12 +63,13 @@ def selections_in(work: Path, splits) -> dict[str, Path]:
 
 
 def keep_train_example(name: str, recon_scenes="all", pm_scaled: int = 0) -> bool:
-    """GT-mesh examples, except stretched PM copies (``pm_<id>_a<k>_y<yaw>``) with k >= ``pm_scaled``;
+    """GT-mesh examples, except stretched PM copies (``pm_<id>_a<k>_y<yaw>``, mirrored ``_m`` and
+    yaw-jittered ``_j<deg>`` ones too; the extra set's ``pmx_`` copies alike) with k >= ``pm_scaled``;
     reconstructed ones (``rc_s<scene>_<object>``, ``funart train recon``) when their scene is in
     ``recon_scenes`` ("all", "none", "A:B" or a list of integers and "A:B" ranges)."""
     from funart.train.sources import parse_range
 
-    stretched = re.fullmatch(r"pm_\d+_a(\d+)_y\d", name)
+    stretched = re.fullmatch(r"pmx?_\d+_a(\d+)_y\d(?:_m)?(?:_j-?\d+)?", name)
     if stretched:
         return int(stretched.group(1)) < pm_scaled
     if not name.startswith("rc_") or recon_scenes == "all":

@@ -51,7 +51,7 @@ def prepare_one(recipe, spec, out: Path) -> dict:
         from funart.train.augment import scale_object
 
         obj = scale_object(obj, spec.scale)
-    T = yaw_transform(spec.yaw_quarters)
+    T = yaw_transform(spec.yaw_quarters, spec.yaw_deg)
     mesh = obj.mesh_at().copy()
     mesh.apply_transform(T)
     ov = mesh_to_ovoxel(mesh, config=MeshToOVoxelConfig(resolution=recipe.resolution))

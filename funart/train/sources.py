@@ -9,7 +9,8 @@ loads the object a spec names. Registered kinds:
 - ``partnet-mobility``: PartNet-Mobility GT objects (``ids`` / ``exclude`` by id or by the name
   of a split's id list such as "pm-val"), ``variants`` copies (yaw 0, then random multiples of
   90 deg; ``yaw_seed``: from the source's own generator) and ``scaled`` stretched copies
-  (``funart.train.augment``, their own generator);
+  (``funart.train.augment``, their own generator), each mirrored with probability ``mirror``
+  and turned by a further uniform yaw in +-``yaw_jitter_deg``;
 - ``reconstructed``: composed procedural scenes captured, fused and split into map instances
   by ``funart run``'s own stages (``funart.train.recon``); built by ``funart train recon``,
   not by ``prepare``;
@@ -43,7 +44,9 @@ class Spec:
     seed: int = -1
     pm_id: str = ""
     yaw_quarters: int = 0
-    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # funart.train.augment.scale_object factors
+    scale: tuple[float, float, float] = (1.0, 1.0, 1.0)  # funart.train.augment.scale_object factors (x < 0: mirrored)
+    yaw_deg: float = 0.0
+    """a further turn about +z after the quarter turns (degrees; stretched copies' yaw jitter)"""
     source_index: int = -1
     """which of the recipe's sources made it (``Recipe.specs`` sets it; two sources of one kind and
     split, e.g. two PartNet-Mobility roots, load from their own root)"""
@@ -141,16 +144,25 @@ class PartNetSource:
     yaw_seed: int | None = None
     """draw this source's yaws from its own generator seeded so (None: the recipe's shared one),
     so adding the source does not change the names of the sources before or after it"""
+    mirror: float = 0.0
+    """probability that a stretched copy is also mirrored along x (name suffix ``_m``)"""
+    yaw_jitter_deg: float = 0.0
+    """a stretched copy's further yaw, uniform in +-this (name suffix ``_j<degrees>``); 0: none"""
 
     kind = "partnet-mobility"
 
     @classmethod
     def from_table(cls, t: dict, where: str) -> "PartNetSource":
         split = t["split"]
+        mirror, jitter = t.get("mirror", 0.0), t.get("yaw_jitter_deg", 0.0)
+        if isinstance(mirror, bool) or not isinstance(mirror, (int, float)) or not 0 <= mirror <= 1:
+            raise ConfigError(f"{where}.mirror: {shown(mirror)}, expected a probability in [0, 1]")
+        if isinstance(jitter, bool) or not isinstance(jitter, (int, float)) or not 0 <= jitter <= 45:
+            raise ConfigError(f"{where}.yaw_jitter_deg: {shown(jitter)}, expected degrees in [0, 45]")
         return cls(split, Path(t["root"]), _ids(t.get("ids"), f"{where}.ids"), _ids(t.get("exclude"), f"{where}.exclude") or [],
                    t.get("limit"), int(t.get("variants", 1)), int(t.get("scaled", 0)), int(t.get("scale_seed", 4321)),
                    float(t.get("max_stretch", 1.3)), t.get("prefix", "pm" if split == "train" else "pmval"),
-                   None if t.get("yaw_seed") is None else int(t["yaw_seed"]))
+                   None if t.get("yaw_seed") is None else int(t["yaw_seed"]), float(mirror), float(jitter))
 
     def entries(self) -> list:
         from funart.datasets.partnet_mobility import read_index
@@ -183,8 +195,13 @@ class PartNetSource:
         for e in entries if self.split == "train" else []:
             for k in range(self.scaled):
                 yaw, scale = int(aug.integers(0, 4)), random_scale_factors(aug, self.max_stretch)
-                out.append(Spec(f"{self.prefix}_{e.id}_a{k}_y{yaw}", "partnet", self.split, category_label(e.category), pm_id=e.id,
-                                yaw_quarters=yaw, scale=scale))
+                name = f"{self.prefix}_{e.id}_a{k}_y{yaw}"
+                if self.mirror > 0 and aug.random() < self.mirror:  # drawn only when asked: older recipes keep their copies
+                    scale, name = (-scale[0], scale[1], scale[2]), name + "_m"
+                jitter = round(float(aug.uniform(-self.yaw_jitter_deg, self.yaw_jitter_deg))) if self.yaw_jitter_deg > 0 else 0
+                name += f"_j{jitter}" if jitter else ""
+                out.append(Spec(name, "partnet", self.split, category_label(e.category), pm_id=e.id,
+                                yaw_quarters=yaw, scale=scale, yaw_deg=float(jitter)))
         return out
 
     def load(self, spec: Spec):
@@ -280,7 +297,8 @@ def make_source(table: dict, where: str):
         raise ConfigError(f"{where}: missing field {exc}") from None
 
 
-def yaw_transform(quarters: int) -> np.ndarray:
+def yaw_transform(quarters: int, degrees: float = 0.0) -> np.ndarray:
+    """A turn about +z by ``quarters`` x 90 deg plus ``degrees``."""
     from funart.geometry import make_transform, rotation_about_axis
 
-    return make_transform(rotation=rotation_about_axis(np.array([0.0, 0.0, 1.0]), quarters * math.pi / 2))
+    return make_transform(rotation=rotation_about_axis(np.array([0.0, 0.0, 1.0]), quarters * math.pi / 2 + math.radians(degrees)))

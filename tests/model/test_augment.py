@@ -93,7 +93,7 @@ def test_diagonal_axes_nested_parts_and_base_fies():
 
 def test_bad_factors_and_draws():
     obj = generate_object("drawer_chest", 0, name="d")
-    for bad in ([1.0, 1.0], [1.0, 0.0, 1.0], [1.0, np.nan, 1.0], [-1.0, 1.0, 1.0]):
+    for bad in ([1.0, 1.0], [1.0, 0.0, 1.0], [1.0, np.nan, 1.0], [1.0, np.inf, 1.0]):  # negative factors mirror (test below)
         with pytest.raises(InputError, match="factors"):
             scale_object(obj, bad)
     rng = np.random.default_rng(0)
@@ -102,3 +102,22 @@ def test_bad_factors_and_draws():
     assert random_scale_factors(np.random.default_rng(5)) == random_scale_factors(np.random.default_rng(5))
     with pytest.raises(InputError, match="max_stretch"):
         random_scale_factors(rng, 0.5)
+
+
+def test_a_mirrored_copy_turns_its_hinges_the_other_way():
+    """x -> -x: the mirrored object at any joint value is the mirror image of the original at the
+    same value (revolute axes negated, limits kept), with outward-facing triangles."""
+    obj = _diagonal_object()
+    f = np.array([-1.2, 0.9, 1.0])
+    mir = scale_object(obj, f)
+    for p, q in zip(obj.parts, mir.parts):
+        value = 0.8 * q.joint.upper + 0.2 * q.joint.lower
+        assert (q.joint.lower, q.joint.upper) == pytest.approx((p.joint.lower * (np.linalg.norm(f * p.joint.axis_array) if p.joint.type == "prismatic" else 1),
+                                                                  p.joint.upper * (np.linalg.norm(f * p.joint.axis_array) if p.joint.type == "prismatic" else 1)))
+        if p.joint.parent is None:
+            np.testing.assert_allclose(mir.mesh_at({q.name: value}).vertices, obj.mesh_at({p.name: value if p.joint.type != "prismatic" else value / np.linalg.norm(f * p.joint.axis_array)}).vertices * f, atol=1e-9)
+    assert mir.mesh_at().volume > 0  # winding restored: not an inside-out mesh
+    T = mir.base_fies[0].T_obj_fie
+    assert np.linalg.det(T[:3, :3]) == pytest.approx(1.0)
+    with pytest.raises(InputError, match="non-zero"):
+        scale_object(obj, (0.0, 1.0, 1.0))

@@ -197,6 +197,8 @@ def test_recon_scene_and_stretched_copy_filters():
     # stretched PM copies pm_<id>_a<k>_y<yaw>: only k < pm_scaled; the plain PM examples always
     assert keep("pm_7310_v0_y0", "all") and keep("pm_7310_v1_y2", "all", 0) and not keep("pm_7310_a0_y1", "all")
     assert keep("pm_7310_a3_y1", "all", 4) and not keep("pm_7310_a4_y1", "all", 4)
+    # mirrored / yaw-jittered copies, and the extra set's, count as stretched copies too
+    assert keep("pm_7310_a1_y1_m_j-7", "all", 2) and not keep("pm_7310_a2_y0_m", "all", 2) and not keep("pmx_8867_a0_y3_j12", "all")
     for bad in ("5:x", "8:4"):
         with pytest.raises(ConfigError, match="recon_scenes"):
             keep("rc_s3_cab0", bad)
@@ -223,6 +225,16 @@ def test_stretched_pm_copies_leave_the_other_specs_alone(tmp_path, monkeypatch):
     assert all(s.split == "train" and "_a" in s.name and s.scale != (1.0, 1.0, 1.0) for s in extra)
     assert all(1 / 1.3 <= f <= 1.3 for s in extra for f in s.scale)
     assert len({s.name for s in more}) == len(more)
+    # mirrors and yaw jitter: drawn only when asked, so the stretch factors and yaws stay the copies'
+    jittered = PartNetSource("train", tmp_path, exclude=list(PM_HELDOUT_IDS), variants=2, scaled=2, mirror=1.0,
+                             yaw_jitter_deg=15).specs(np.random.default_rng(1234))
+    assert jittered[: len(plain)] == plain
+    for s in jittered[len(plain):]:
+        assert s.name.endswith("_m" if not s.yaw_deg else f"_m_j{int(s.yaw_deg)}") and s.scale[0] < 0 and abs(s.yaw_deg) <= 15
+    assert any(s.yaw_deg for s in jittered)
+    for field, value in (("mirror", 1.5), ("yaw_jitter_deg", 90), ("mirror", True)):
+        with pytest.raises(ConfigError, match=field):
+            PartNetSource.from_table({"split": "train", "root": str(tmp_path), field: value}, "src")
 
 
 def test_repeats_partnet_mobility_examples():
