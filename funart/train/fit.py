@@ -114,9 +114,10 @@ def fit_stage(recipe, stage_name: str, work: Path, init_from: Path | None = None
     optimiser steps (on a terminal only)."""
     import torch
 
-    from funart.train.prepare import model_config, split_examples
+    from funart.train.prepare import check_one_backbone, model_config, split_examples
 
     stage = recipe.stage(stage_name)
+    check_one_backbone(work, ["train", *recipe.val_splits])
     torch.set_num_threads(stage.train.torch_threads or 1)
     cfg = model_config(recipe.preset, stage.model)
     train = repeat_pm([e for e in split_examples(work, "train") if keep_train_example(e.name, stage.recon_scenes, stage.pm_scaled)],

@@ -234,3 +234,28 @@ def split_examples(work: Path, split: str) -> list:
 
     folder = work / "examples" / split
     return [read_example(p) for p in sorted(p for p in folder.glob("*.npz") if not p.name.endswith(".sel.npz"))]
+
+
+def example_backbones(folder: Path) -> dict[str, list[str]]:
+    """Backbone id prefix -> the examples of ``folder`` whose features it made (from the
+    ``<name>.<backbone_id[:12]>.done`` markers; examples without one, e.g. synthetic, are left out)."""
+    out: dict[str, list[str]] = {}
+    for p in sorted(folder.glob("*.done")):
+        name, _, tag = p.name[: -len(".done")].rpartition(".")
+        out.setdefault(tag, []).append(name)
+    return out
+
+
+def check_one_backbone(work: Path, splits) -> str | None:
+    """The one backbone (id prefix) that made every example of these split folders; a ConfigError
+    naming the folder and both backbones when two made them (their features would mix silently)."""
+    seen: dict[str, tuple[Path, str]] = {}
+    for split in splits:
+        folder = work / "examples" / split
+        for tag, names in example_backbones(folder).items():
+            if seen and tag not in seen:
+                other, (where, example) = next(iter(seen.items()))
+                raise ConfigError(f"{folder}: examples made by two backbones, {other} ({example} in {where}) and {tag} ({names[0]}); "
+                                  "features of one backbone per work folder (rerun funart train features into a new work folder)")
+            seen.setdefault(tag, (folder, names[0]))
+    return next(iter(seen), None)

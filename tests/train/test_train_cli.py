@@ -92,6 +92,27 @@ def test_a_tiny_two_stage_recipe_reproduces_the_old_training_script(tmp_path):
     assert _run_record(work / "b") == before
 
 
+def test_fit_refuses_a_work_folder_whose_examples_two_backbones_made(tmp_path, capsys):
+    """features writes <name>.<backbone_id[:12]>.done beside each example; a second features run
+    with another backbone into the same work folder would mix two feature spaces in one fit."""
+    recipe = tmp_path / "tiny.toml"
+    recipe.write_text(TINY_RECIPE)
+    work = tmp_path / "work"
+    base = ["--recipe", str(recipe), "--work", str(work)]
+    assert cli(["train", "features", *base]) == 0
+    for i in range(6):  # the features run of backbone A made the training examples ...
+        (work / "examples" / "train" / f"pg_{i}.aaaaaaaaaaaa.done").write_text("A")
+    (work / "examples" / "val_pg" / "val_1.bbbbbbbbbbbb.done").write_text("B")  # ... and B one validation example
+    capsys.readouterr()
+    assert cli(["train", "fit", *base, "--stage", "a"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(work / "examples" / "val_pg") in err
+    assert "aaaaaaaaaaaa" in err and "bbbbbbbbbbbb" in err and "val_1" in err
+    assert not (work / "a").exists()  # nothing trained
+    (work / "examples" / "val_pg" / "val_1.bbbbbbbbbbbb.done").unlink()
+    assert cli(["train", "fit", *base, "--stage", "a"]) == 0  # one backbone (A) and unmarked examples: trains
+
+
 def test_the_shipped_recipe_is_the_model_cards_five_stages():
     r = load_recipe("cpu_v4")
     assert [s.name for s in r.stages] == [f"stage{i}" for i in range(1, 6)]
