@@ -7,6 +7,7 @@ Everything after ``--`` is accuracy.py's own arguments (``--method funart`` only
 alone). Each ``--inference FIELD=VALUE`` sets a ``funart.model.decoding.InferenceConfig`` field
 over accuracy.py's (``min_score`` 0 unless given); values are read as Python literals (``None``,
 numbers) or else taken as strings. The weights, backbone and feature cache are accuracy.py's.
+A bad field or value is one line on stderr (exit 2), as for ``funart`` commands.
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy  # noqa: E402
 
-from funart.errors import InputError  # noqa: E402
+from funart.errors import FunArtError, InputError, listed, shown  # noqa: E402
 
 
 def inference_config(items: list[str]):
@@ -31,7 +32,7 @@ def inference_config(items: list[str]):
     for item in items:
         name, sep, text = item.partition("=")
         if not sep or name not in fields:
-            raise InputError(f"--inference {item!r}: expected FIELD=VALUE with FIELD one of {sorted(fields)}")
+            raise InputError(f"--inference {shown(item)}: expected FIELD=VALUE with FIELD one of {listed(sorted(fields))}")
         try:
             values[name] = ast.literal_eval(text)
         except (ValueError, SyntaxError):
@@ -40,13 +41,22 @@ def inference_config(items: list[str]):
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run accuracy.py with the given InferenceConfig; a FunArtError is one stderr line, exit 2."""
+    try:
+        return _main(argv)
+    except FunArtError as exc:
+        print(f"decoder_inference.py: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     ours, rest = (argv[: argv.index("--")], argv[argv.index("--") + 1:]) if "--" in argv else (argv, [])
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--inference", action="append", default=[], metavar="FIELD=VALUE")
     config = inference_config(ap.parse_args(ours).inference)
     if "funart" not in rest or "--method" not in rest or rest[rest.index("--method") + 1] != "funart":
-        raise InputError("decoder_inference.py: pass --method funart to accuracy.py (after --): these settings are the decoder's alone")
+        raise InputError("pass --method funart to accuracy.py (after --): these settings are the decoder's alone")
 
     def make_method(args):
         from funart.pipeline.methods import DecoderMethod

@@ -52,20 +52,21 @@ class InferenceConfig:
     gives small FIEs more tokens at the cost of a denser input than training saw."""
 
     def __post_init__(self) -> None:
+        number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
         for name in ("min_score", "mask_threshold", "fie_part_overlap"):
             v = getattr(self, name)
-            if not 0.0 <= v <= 1.0:
+            if not (number(v) and 0.0 <= v <= 1.0):
                 raise ConfigError(f"InferenceConfig.{name}: expected a value in [0, 1], got {shown(v)}")
         m = self.min_mask_tokens
         if isinstance(m, bool) or not isinstance(m, int) or m < 1:
-            raise ConfigError(f"InferenceConfig.min_mask_tokens: expected an integer >= 1, got {m!r}")
+            raise ConfigError(f"InferenceConfig.min_mask_tokens: expected an integer >= 1, got {shown(m)}")
         if self.none_class not in ("discard", "rank"):
-            raise ConfigError(f"InferenceConfig.none_class: expected 'discard' or 'rank', got {self.none_class!r}")
-        if self.nms_iou is not None and not 0.0 < self.nms_iou <= 1.0:
-            raise ConfigError(f"InferenceConfig.nms_iou: expected a value in (0, 1] or None, got {self.nms_iou!r}")
+            raise ConfigError(f"InferenceConfig.none_class: expected discard or rank, got {shown(self.none_class)}")
+        if self.nms_iou is not None and not (number(self.nms_iou) and 0.0 < self.nms_iou <= 1.0):
+            raise ConfigError(f"InferenceConfig.nms_iou: expected a value in (0, 1] or None, got {shown(self.nms_iou)}")
         n = self.num_surface_tokens
         if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
-            raise ConfigError(f"InferenceConfig.num_surface_tokens: expected a positive integer or None, got {n!r}")
+            raise ConfigError(f"InferenceConfig.num_surface_tokens: expected a positive integer or None, got {shown(n)}")
 
 
 UNFILTERED = InferenceConfig(min_score=0.0, min_mask_tokens=1, nms_iou=None)

@@ -1,0 +1,46 @@
+"""``benchmarks/decoder_inference.py``: a bad ``--inference`` field or value is one line on stderr
+(exit 2), never a traceback."""
+
+from __future__ import annotations
+
+import importlib.util
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("decoder_inference_script", REPO / "benchmarks" / "decoder_inference.py")
+    mod = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = mod
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("item, says", [
+    ("nonsense=3", 'nonsense=3": expected FIELD=VALUE with FIELD one of fie_part_overlap'),
+    ("min_score", '"min_score": expected FIELD=VALUE'),
+    ("min_score=abc", 'InferenceConfig.min_score: expected a value in [0, 1], got "abc"'),
+    ("none_class=foo", 'InferenceConfig.none_class: expected discard or rank, got "foo"'),
+    ("nms_iou=2", "InferenceConfig.nms_iou: expected a value in (0, 1] or None, got 2"),
+    ("min_mask_tokens=1.5", "InferenceConfig.min_mask_tokens: expected an integer >= 1, got 1.5"),
+])
+def test_a_bad_inference_field_is_one_line(item, says, capsys):
+    assert _script().main(["--inference", item, "--", "--split", "pm-val", "--method", "funart"]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == "" and len(captured.err.strip().splitlines()) == 1
+    assert captured.err.startswith("decoder_inference.py: ") and says in captured.err and "Traceback" not in captured.err
+
+
+def test_only_the_decoder_alone(capsys):
+    assert _script().main(["--inference", "none_class=rank", "--", "--split", "pm-val", "--method", "geometric"]) == 2
+    assert capsys.readouterr().err.strip() == ("decoder_inference.py: pass --method funart to accuracy.py (after --): "
+                                              "these settings are the decoder's alone")
+
+
+def test_good_fields_make_the_config():
+    cfg = _script().inference_config(["none_class=rank", "nms_iou=None", "min_mask_tokens=1"])
+    assert (cfg.none_class, cfg.nms_iou, cfg.min_mask_tokens, cfg.min_score) == ("rank", None, 1, 0.0)
