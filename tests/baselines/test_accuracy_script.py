@@ -2,35 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-import sys
 from pathlib import Path
 
 import pytest
-
-REPO = Path(__file__).resolve().parents[2]
-
+from _helpers import benchmark_script, tiny_random_model
 
 def _accuracy_module():
-    spec = importlib.util.spec_from_file_location("accuracy_script", REPO / "benchmarks" / "accuracy.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod  # dataclasses look their module up
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_script("accuracy")
 
 
-def _tiny_weights(folder: Path) -> tuple[Path, Path]:
-    """A random tiny SC-VAE (R = 32) and a random tiny-preset predictor."""
-    from funart.backbone.vae_checkpoint import export_random_tiny
-    from funart.model.checkpoint import save_weights
-    from funart.model.config import get_preset
-    from funart.model.predictor import FunArtPredictor
-
-    folder.mkdir(parents=True, exist_ok=True)
-    bb = export_random_tiny(folder / "bb")  # seeds torch: the predictor below is seeded too
-    weights = save_weights(FunArtPredictor(get_preset("tiny")), folder / "tiny.safetensors")
-    return bb, Path(weights)
+_tiny_weights = tiny_random_model
 
 
 def test_smoke_run_with_a_tiny_random_model(tmp_path, capsys):
