@@ -12,7 +12,10 @@ on GT objects, ``decoder_weight_fused`` on scans, ``geometric_weight_fused`` and
 kept); the rules alone are scored beside them as the reference.
 
 Objective (per setting, pooled over the fit splits' objects / rooms as one set): the mean of AP50
-and AP50 +origin+axis (standard). Ties go to the smaller decoder weight (the rules rank first).
+and AP50 +origin+axis (standard). Weights within ``--tolerance`` points of the best are tied; the
+``--tiebreak-splits`` (e.g. FunArt-Synth val: real shapes first, procedural second) pick among the
+tied ones, and remaining ties go to the smaller decoder weight (the rules rank first). Today's
+default is always on the grid, so the record holds the "before" numbers too.
 
 Why cross-validation: the fit units are few (25 GT objects, 12 rooms), so the record says what a
 weight chosen without an object scores on it: split-half (units shuffled by ``--seed``, fitted on
@@ -87,11 +90,16 @@ def objective(m: dict) -> float:
     return 0.5 * ((m["AP50"] or 0.0) + (m["AP50 +origin+axis"] or 0.0))
 
 
-def choose(grid: Sequence[float], score: Callable[[float], float]) -> float:
-    """The grid weight with the highest ``score``; ties go to the smaller weight."""
+def choose(grid: Sequence[float], score: Callable[[float], float], tolerance: float = 0.0,
+           tiebreak: dict[float, float] | None = None) -> float:
+    """The grid weight with the highest ``score`` (real shapes). Weights within ``tolerance``
+    points of the best are tied; ``tiebreak`` (weight -> objective on a second set, e.g. the
+    procedural val split) picks among them; remaining ties go to the smaller weight."""
     if not grid:
         raise InputError("fit_merge: the weight grid is empty")
-    return max(sorted(grid), key=lambda w: (score(w), -w))
+    best = max(score(w) for w in grid)
+    tied = [w for w in sorted(grid) if score(w) >= best - tolerance - 1e-9]
+    return max(tied, key=lambda w: ((tiebreak or {}).get(w, 0.0), score(w), -w))
 
 
 def split_halves(units: Sequence[str], seed: int) -> tuple[list[str], list[str]]:
@@ -111,7 +119,8 @@ class Unit:
     scenes: dict  # grid point (weight or RULES) -> list of EvalScene
 
 
-def cross_validate(units: Sequence[Unit], grid: Sequence[float], seed: int) -> dict:
+def cross_validate(units: Sequence[Unit], grid: Sequence[float], seed: int, tolerance: float = 0.0,
+                   tiebreak: dict[float, float] | None = None) -> dict:
     """Split-half (both ways) and leave-one-group-out; per fold the weight chosen on the fitted
     units and the held-out units' metrics at that weight, at the rules alone and at every weight."""
 
@@ -131,7 +140,7 @@ def cross_validate(units: Sequence[Unit], grid: Sequence[float], seed: int) -> d
     halves = []
     for fit_ids, test_ids in ((a, b), (b, a)):
         fit_u, test_u = [by_id[i] for i in fit_ids], [by_id[i] for i in test_ids]
-        w = choose(grid, lambda x: fit_score(fit_u, x))
+        w = choose(grid, lambda x: fit_score(fit_u, x), tolerance, tiebreak)
         halves.append({"fit_units": fit_ids, "held_out_units": test_ids, "chosen": w,
                        "fit_objective": round(fit_score(fit_u, w), 2),
                        "held_out": {"chosen": pooled(test_u, w), RULES: pooled(test_u, RULES),
@@ -141,7 +150,7 @@ def cross_validate(units: Sequence[Unit], grid: Sequence[float], seed: int) -> d
     for g in groups:
         fit_u = [u for u in units if u.group != g]
         test_u = [u for u in units if u.group == g]
-        w = choose(grid, lambda x: fit_score(fit_u, x)) if fit_u else grid[0]
+        w = choose(grid, lambda x: fit_score(fit_u, x), tolerance, tiebreak) if fit_u else grid[0]
         folds.append({"group": g, "units": [u.id for u in test_u], "chosen": w})
         held_scenes += [s for u in test_u for s in u.scenes[w]]
     return {"split_half": {"seed": seed, "halves": halves},
@@ -190,7 +199,7 @@ def _memo(fn):
     memo: dict = {}
 
     def wrapped(*a):
-        key = tuple(str(x) if not isinstance(x, argparse.Namespace) else "args" for x in a)
+        key = tuple(str(x) for x in a)  # items, paths and the (fixed) options
         if key not in memo:
             memo[key] = fn(*a)
         return memo[key]
@@ -220,9 +229,8 @@ def collect(acc, split, setting: str, method: PairMethod, points: Sequence, args
     return list(units.values())
 
 
-def fit_setting(units: list[Unit], grid: Sequence[float], seed: int, current: float) -> dict:
-    """The grid's metrics (all units, per split), the chosen weight and the cross-validation."""
-    points = [RULES, *grid]
+def grid_table(units: Sequence[Unit], points: Sequence) -> dict:
+    """Per grid point: the metrics on all units and per split, and the objective on all."""
     table = {}
     for p in points:
         row = {"all": metrics([s for u in units for s in u.scenes[p]])}
@@ -230,10 +238,21 @@ def fit_setting(units: list[Unit], grid: Sequence[float], seed: int, current: fl
             row[name] = metrics([s for u in units if u.split == name for s in u.scenes[p]])
         row["objective"] = round(objective(row["all"]), 2)
         table[str(p)] = row
-    chosen = choose(grid, lambda w: table[str(w)]["objective"])
-    return {"units": [u.id for u in units], "grid": table, "chosen": chosen, "current_default": current,
+    return table
+
+
+def fit_setting(units: list[Unit], grid: Sequence[float], seed: int, current: float, tolerance: float = 0.0,
+                tiebreak_units: Sequence[Unit] = ()) -> dict:
+    """The grid's metrics (all units, per split), the chosen weight and the cross-validation;
+    ``tiebreak_units`` (another split's units, scored at the same points) break ties."""
+    table = grid_table(units, [RULES, *grid])
+    tb_table = grid_table(tiebreak_units, [RULES, *grid]) if tiebreak_units else None
+    tiebreak = {w: tb_table[str(w)]["objective"] for w in grid} if tb_table else None
+    chosen = choose(grid, lambda w: table[str(w)]["objective"], tolerance, tiebreak)
+    return {"units": [u.id for u in units], "grid": table, "chosen": chosen, "current_default": current, "tolerance": tolerance,
             "rules_alone_beats_chosen": table[RULES]["objective"] > table[str(chosen)]["objective"],
-            "cross_validation": cross_validate(units, grid, seed)}
+            "tiebreak": None if tb_table is None else {"units": [u.id for u in tiebreak_units], "grid": tb_table},
+            "cross_validation": cross_validate(units, grid, seed, tolerance, tiebreak)}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -242,6 +261,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--splits", default="pm-val,pm-extra-val", help="comma-separated splits to fit on (names or split .json files)")
     ap.add_argument("--settings", default="gt-objects,reconstructed", help=f"comma-separated, of {list(SETTINGS)}")
     ap.add_argument("--grid", default=",".join(map(str, DEFAULT_GRID)), help="decoder weights to try, each in (0, 1]")
+    ap.add_argument("--tiebreak-splits", default="", help="comma-separated splits whose objective picks among the tied weights "
+                    "(e.g. funart-synth-val: real shapes first, procedural second); not part of the fit or its cross-validation")
+    ap.add_argument("--tolerance", type=float, default=0.0, help="weights within this many objective points of the best are tied")
     ap.add_argument("--none-class", choices=("discard", "rank"), default="discard", help="the decoder's InferenceConfig.none_class")
     ap.add_argument("--seed", type=int, default=0, help="split-half shuffle")
     ap.add_argument("--smoke", action="store_true", help="the splits' small smoke subsets")
@@ -259,6 +281,8 @@ def main(argv: list[str] | None = None) -> int:
         raise InputError(f"--grid {args.grid!r}: expected comma-separated numbers") from None
     for w in grid:
         MergeConfig(decoder_weight_mesh=w)  # (0, 1] or one clear line
+    if not (math.isfinite(args.tolerance) and args.tolerance >= 0):
+        raise InputError(f"--tolerance {args.tolerance}: expected a number >= 0 (objective points)")
     settings = [s.strip() for s in args.settings.split(",") if s.strip()]
     bad = [s for s in settings if s not in SETTINGS]
     if bad or not settings:
@@ -275,7 +299,8 @@ def main(argv: list[str] | None = None) -> int:
     decoder = DecoderMethod.load(args.weights, args.backbone, args.preset, args.device, decoder_only=True,
                                  cache_dir=args.cache / "features", inference=inference)
     splits = [load_split(s.strip(), smoke=args.smoke) for s in args.splits.split(",") if s.strip()]
-    for split in splits:  # the GT scenes and captures once for the whole grid too
+    tb_splits = [load_split(s.strip(), smoke=args.smoke) for s in args.tiebreak_splits.split(",") if s.strip()]
+    for split in [*splits, *tb_splits]:  # the GT scenes and captures once for the whole grid too
         for name in ("materialise_scene", "sequence"):
             object.__setattr__(split, name, _memo(getattr(split, name)))
     t0 = time.perf_counter()
@@ -284,19 +309,24 @@ def main(argv: list[str] | None = None) -> int:
                              "git_commit": git_sha(short=False), "git_dirty": git_dirty(),
                              "date_utc": datetime.now(timezone.utc).isoformat(timespec="seconds"),
                              "machine": {"node": platform.node(), "platform": platform.platform(), "cpus": os.cpu_count()},
-                             "splits": [s.describe() for s in splits], "decoder": decoder.describe(),
+                             "splits": [s.describe() for s in splits], "tiebreak_splits": [s.describe() for s in tb_splits],
+                             "decoder": decoder.describe(),
                              "inference": dataclasses.asdict(inference), "grid": grid,
                              "kept": {k: v for k, v in dataclasses.asdict(MergeConfig()).items() if k not in {f for f, _ in SETTINGS.values()}}},
                     "settings": {}}
+    current = dataclasses.asdict(MergeConfig())
     for setting in settings:
         field, resolution = SETTINGS[setting]
+        points = sorted({*grid, current[field]})  # today's default is always scored: the record's "before"
         method = PairMethod(decoder, field)
-        units = []
+        units, tb_units = [], []
         for split in splits:
-            units += collect(acc, split, setting, method, [RULES, *grid], args)
+            units += collect(acc, split, setting, method, [RULES, *points], args)
+        for split in tb_splits:
+            tb_units += collect(acc, split, setting, method, [RULES, *points], args)
         if not units:
             raise InputError(f"fit_merge: no units in {setting} for splits {args.splits!r}")
-        entry = fit_setting(units, grid, args.seed, getattr(MergeConfig(), field))
+        entry = fit_setting(units, points, args.seed, current[field], args.tolerance, tb_units)
         entry.update(field=field, resolution=args.resolution or resolution)
         record["settings"][setting] = entry
         log.info("%s: %s = %s (objective %.2f; rules alone %.2f)", setting, field, entry["chosen"],

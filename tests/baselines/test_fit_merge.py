@@ -40,6 +40,9 @@ def _units(fm, best_of: dict[str, float], grid) -> list:
 def test_choose_takes_the_best_and_breaks_ties_towards_the_smaller_weight(fm):
     assert fm.choose([0.5, 0.1, 1.0], {0.1: 1.0, 0.5: 3.0, 1.0: 2.0}.get) == 0.5
     assert fm.choose([1.0, 0.5, 0.1], lambda w: 7.0) == 0.1
+    score = {0.1: 10.0, 0.2: 9.8, 0.5: 9.0, 1.0: 4.0}.get
+    assert fm.choose([0.1, 0.2, 0.5, 1.0], score, tolerance=0.5, tiebreak={0.1: 50.0, 0.2: 70.0, 0.5: 90.0, 1.0: 99.0}) == 0.2
+    assert fm.choose([0.1, 0.2, 0.5, 1.0], score, tolerance=0.0, tiebreak={0.1: 50.0, 0.2: 70.0, 0.5: 90.0, 1.0: 99.0}) == 0.1
     with pytest.raises(InputError, match="grid is empty"):
         fm.choose([], lambda w: 0.0)
 
@@ -113,9 +116,12 @@ def test_the_fit_scores_the_merge_funart_predict_makes(fm, tmp_path):
 
 def test_smoke_fit_writes_a_record_with_provenance(fm, tmp_path, capsys):
     pytest.importorskip("funart.backbone")
+    from funart.model.ensemble import MergeConfig
+
     bb, weights = tiny_random_model(tmp_path / "w")
     out = tmp_path / "fit.json"
-    rc = fm.main(["--splits", "funart-synth-val", "--smoke", "--settings", "gt-objects", "--limit", "2", "--grid", "0.1,1",
+    rc = fm.main(["--splits", "funart-synth-val", "--tiebreak-splits", "funart-synth-test", "--tolerance", "100", "--smoke",
+                  "--settings", "gt-objects", "--limit", "2", "--grid", "0.1,1",
                   "--resolution", "32", "--weights", str(weights), "--backbone", str(bb), "--preset", "tiny", "--cache", str(tmp_path / "c"),
                   "--out", str(out), "--quiet"])
     assert rc == 0
@@ -124,7 +130,11 @@ def test_smoke_fit_writes_a_record_with_provenance(fm, tmp_path, capsys):
     assert rec["meta"]["splits"][0]["name"] == "funart-synth-val" and rec["meta"]["inference"]["min_score"] == 0.0
     entry = rec["settings"]["gt-objects"]
     assert entry["field"] == "decoder_weight_mesh" and entry["resolution"] == 32
-    assert set(entry["grid"]) == {"rules", "0.1", "1.0"} and rec["chosen"]["decoder_weight_mesh"] in (0.1, 1.0)
+    default = MergeConfig().decoder_weight_mesh  # today's default is always scored
+    assert set(entry["grid"]) == {"rules", "0.1", "1.0", str(default)} and rec["chosen"]["decoder_weight_mesh"] in (0.1, 1.0, default)
+    tb = {float(w): row["objective"] for w, row in entry["tiebreak"]["grid"].items() if w != "rules"}
+    assert rec["chosen"]["decoder_weight_mesh"] == fm.choose(sorted(tb), tb.get)  # tolerance 100: every weight tied
+    assert rec["meta"]["tiebreak_splits"][0]["name"] == "funart-synth-test" and entry["tolerance"] == 100.0
     assert len(entry["units"]) == 2 and len(entry["cross_validation"]["split_half"]["halves"]) == 2
     assert json.loads(capsys.readouterr().out.strip().splitlines()[-1])["chosen"] == rec["chosen"]
 
@@ -135,5 +145,7 @@ def test_bad_options_are_one_clear_line(fm, tmp_path):
         fm.main([*base, "--grid", "0,0.5"])
     with pytest.raises(InputError, match="--grid 'a': expected comma-separated numbers"):
         fm.main([*base, "--grid", "a"])
+    with pytest.raises(InputError, match="--tolerance -1.0: expected a number >= 0"):
+        fm.main([*base, "--tolerance", "-1"])
     with pytest.raises(InputError, match="--settings 'scans'"):
         fm.main([*base, "--settings", "scans"])
