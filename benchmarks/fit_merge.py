@@ -57,7 +57,6 @@ sys.path.insert(0, str(REPO / "benchmarks"))
 
 from funart.cli_options import add_predictor_options  # noqa: E402
 from funart.errors import InputError  # noqa: E402
-from funart.eval import evaluate  # noqa: E402
 from funart.fsio import atomic_write_text  # noqa: E402
 from funart.model.ensemble import MergeConfig, merge_predictions  # noqa: E402
 from funart.provenance import git_dirty, git_sha  # noqa: E402
@@ -76,13 +75,23 @@ OBJECTIVE = "mean of AP50 and AP50 +origin+axis (standard), movable parts, poole
 # metrics and the choice of a weight (pure: tested on hand-made scores)
 # ------------------------------------------------------------------------------------------------
 def metrics(scenes: Sequence) -> dict:
-    """The four numbers the issue reports, in percent, on one set of ``EvalScene``."""
-    r = evaluate(scenes, per_category=False)
-    pct = lambda v: None if v is None or (isinstance(v, float) and math.isnan(v)) else round(100 * float(v), 2)  # noqa: E731
-    return {"AP50": pct(r.segmentation["mean"]["AP50"]),
-            "AP50 +origin+axis": pct(r.articulation["AP50 +origin+axis (standard)"]["mean"]),
-            "interactable AP50": pct(r.interactable["mean"]["AP50"]) if r.interactable is not None else None,
-            "translation AP50": pct(r.segmentation["translation"]["AP50"])}
+    """The four numbers the issue reports, in percent, on one set of ``EvalScene``: the values of
+    ``funart.eval.evaluate``'s tables, computed at IoU 0.5 only (the fit scores thousands of subsets)."""
+    from funart.eval.data import TRANSLATION
+    from funart.eval.metrics import _ap_over
+
+    def mean(per_class: dict) -> float | None:
+        vals = [v for v in per_class.values() if not math.isnan(v)]
+        return round(100 * float(np.mean(vals)), 2) if vals else None
+
+    def one(v: float) -> float | None:
+        return None if math.isnan(v) else round(100 * float(v), 2)
+
+    base = _ap_over(scenes, 0.5)
+    has_interact = bool(scenes) and all(s.gt_interact is not None and s.pred_interact_masks is not None for s in scenes)
+    return {"AP50": mean(base), "AP50 +origin+axis": mean(_ap_over(scenes, 0.5, criterion="+origin+axis (standard)")),
+            "interactable AP50": mean(_ap_over(scenes, 0.5, which="interact")) if has_interact else None,
+            "translation AP50": one(base[TRANSLATION])}
 
 
 def objective(m: dict) -> float:

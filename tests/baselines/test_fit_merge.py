@@ -62,6 +62,24 @@ def test_metrics_and_objective_on_hand_made_scenes(fm):
     assert fm.objective(fm.metrics([_scene(True, "a")])) == pytest.approx(100.0)
 
 
+def test_metrics_are_the_evaluators_numbers(fm):
+    from funart.eval import TRANSLATION, evaluate
+
+    gts = {1: GTInstance(ROTATION, np.zeros(3), Z), 2: GTInstance(TRANSLATION, np.zeros(3), Z)}
+    labels = np.array([1, 1, 1, 1, 2, 2, 2, 0])
+    masks = np.array([[1, 1, 1, 0, 0, 0, 0, 0], [0, 0, 0, 0, 1, 1, 0, 0], [0, 0, 0, 0, 1, 1, 1, 1]], bool)
+    s = EvalScene(name="x", gt_labels=labels, gt_instances=gts, pred_masks=masks, pred_scores=np.array([0.4, 0.9, 0.6]),
+                  pred_classes=np.array([ROTATION, TRANSLATION, TRANSLATION]), pred_origins=np.array([[0, 0, 0], [0, 0, 0], [1, 0, 0.0]]),
+                  pred_axes=np.array([Z, Z, [1, 0, 0]]), gt_interact=np.array([0, 0, 1, 1, 0, 2, 2, 0]),
+                  pred_interact_masks=np.array([[0, 0, 1, 1, 0, 0, 0, 0], [0, 0, 0, 0, 0, 1, 0, 0], [0, 0, 0, 0, 0, 1, 1, 0]], bool))
+    r, m = evaluate([s, _scene(False, "y")]), fm.metrics([s, _scene(False, "y")])
+    assert m["AP50"] == pytest.approx(100 * r.segmentation["mean"]["AP50"], abs=0.01)
+    assert m["AP50 +origin+axis"] == pytest.approx(100 * r.articulation["AP50 +origin+axis (standard)"]["mean"], abs=0.01)
+    assert m["translation AP50"] == pytest.approx(100 * r.segmentation["translation"]["AP50"], abs=0.01)
+    assert fm.metrics([s])["interactable AP50"] == pytest.approx(100 * evaluate([s]).interactable["mean"]["AP50"], abs=0.01)
+    assert 0 < m["AP50"] < 100 and m["interactable AP50"] is None  # one scene without interactables: none for the set
+
+
 def test_cross_validation_picks_the_weight_the_fit_units_prefer(fm):
     grid = [0.1, 0.5, 1.0]
     units = _units(fm, {"door_1": 0.5, "door_2": 0.5, "lamp_1": 0.5, "lamp_2": 0.5}, grid)
