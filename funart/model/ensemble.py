@@ -8,7 +8,9 @@ How: every movable part of both predictions is a candidate, ranked by its weight
 mesh surfaces (GT-mesh O-Voxels) the decoder's scores are multiplied by ``decoder_weight_mesh``
 and the rules' confidences kept; on fused (TSDF) surfaces the decoder's are multiplied by
 ``decoder_weight_fused`` and the rules' by ``geometric_weight_fused``; all scores stay in
-[0, 1], and a part's FIEs are weighted like it. The surface is the one the rules were told or
+[0, 1], and a part's FIEs are weighted like it. The decoder's FIEs on the base keep its score:
+no rule predicts base FIEs, so the weights (which rank one source's parts against the other's)
+have nothing to rank them against. The surface is the one the rules were told or
 detected (their ``extras["prediction"]["surface"]``). A greedy mask NMS keeps a candidate unless a kept part covers it at mask IoU >=
 ``iou_threshold``; when the part that suppresses it comes from the other source, the two agree
 and the kept part's score becomes their noisy-or, 1 - (1 - a)(1 - b). Each kept part keeps its
@@ -140,7 +142,7 @@ def merge_predictions(decoder: ArticulatedObject, geometric: ArticulatedObject, 
             scores=dataclasses.replace(p.scores or Scores(), predictor=float(np.clip(c.score, 0.0, 1.0))),
             extras={**p.extras, "source": c.source, "agreed": c.agreed},
         ))
-    base_fies = copy_fies(decoder.base_fies, w_dec)
+    base_fies = copy_fies(decoder.base_fies, 1.0)
     info = dict(dec_info) if dec_info.get("status") != "empty" else {}
     info.update(status="ok", method="decoder+geometric", num_parts=len(parts), num_fies=sum(len(p.fies) for p in parts) + len(base_fies),
                 num_from_geometric=sum(p.extras["source"] == GEOMETRIC for p in parts), num_agreed=sum(p.extras["agreed"] for p in parts),

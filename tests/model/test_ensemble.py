@@ -130,10 +130,10 @@ def test_min_score_applies_to_the_weighted_scores_of_parts_and_fies():
                base_fies=[FunctionalElement("button0", "button", grounding=_g(np.arange(90, 95)), scores=Scores(predictor=0.9))])
     geo = _obj([_part("drawer0", np.arange(40, 60), 0.8, fies=["drawer0_handle0"])])
     out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5), min_score=0.25)
-    # door0: 0.45 x 0.5 < 0.25 goes; its FIE with it; the base FIE 0.9 x 0.5 stays, weighted like the decoder's parts
+    # door0: 0.45 x 0.5 < 0.25 goes; its FIE with it; the base FIE keeps its 0.9 (no rule competes with it)
     assert [p.name for p in out.parts] == ["drawer0"] and [f.name for f in out.parts[0].fies] == ["drawer0_handle0"]
     assert out.parts[0].fies[0].scores.predictor == pytest.approx(0.5)  # the rules' FIEs keep their score on mesh surfaces
-    assert [(f.name, f.scores.predictor) for f in out.base_fies] == [("button0", pytest.approx(0.45))]
+    assert [(f.name, f.scores.predictor) for f in out.base_fies] == [("button0", pytest.approx(0.9))]
     assert out.extras["prediction"]["num_parts"] == 1 and out.extras["prediction"]["num_fies"] == 2
     geo.extras["prediction"]["surface"] = "fused"
     fused = merge_predictions(dec, geo, MergeConfig(geometric_weight_fused=0.5, decoder_weight_fused=1.0), min_score=0.3)
