@@ -37,18 +37,19 @@ DECODER, GEOMETRIC = "decoder", "geometric"
 
 @dataclass(frozen=True)
 class MergeConfig:
-    """How the two sources are weighed (mesh: chosen on FunArt-Synth val and pm-val; fused: on
-    scanned PartNet-Mobility training objects; see RESULTS.md)."""
+    """How the two sources are weighed. The two decoder weights are fitted on real shapes (pm-val +
+    pm-extra-val, GT objects and scans) by ``benchmarks/fit_merge.py``; the record of the fit that
+    gave these defaults (command, commit, data, objective, every weight's scores, cross-validation)
+    is ``benchmarks/merge_fit.json``, and a test keeps the two equal. There no weight beat the
+    rules alone, so the decoder ranks below the rules and adds the parts they do not find."""
 
-    decoder_weight_mesh: float = 2.0 / 3.0
-    """mesh surfaces: multiplies the decoder's part scores before ranking (a rule part outranks a
-    decoder part unless the decoder is 1.5x as confident)"""
+    decoder_weight_mesh: float = 0.02
+    """mesh surfaces: multiplies the decoder's part scores before ranking (every rule part above
+    1/50 of a decoder part's score outranks it)"""
     geometric_weight_fused: float = 1.0
-    """fused surfaces: multiplies the rules' part scores before ranking"""
-    decoder_weight_fused: float = 0.5
-    """fused surfaces: multiplies the decoder's part scores before ranking (fitted on scanned
-    rooms of PartNet-Mobility training objects: the rules outrank the decoder there unless it is
-    twice as confident)"""
+    """fused surfaces: multiplies the rules' part scores before ranking (not fitted)"""
+    decoder_weight_fused: float = 0.1
+    """fused surfaces: multiplies the decoder's part scores before ranking"""
     iou_threshold: float = 0.5
     """mask IoU at which two candidates are the same part"""
 

@@ -1,5 +1,6 @@
 """``benchmarks/fit_merge.py``: the choice of a weight, its cross-validation on hand-made scores,
-the merge it scores being ``funart predict``'s and an end-to-end smoke fit."""
+the merge it scores being ``funart predict``'s, an end-to-end smoke fit, and the shipped
+``MergeConfig`` defaults matching the committed fit record."""
 
 from __future__ import annotations
 
@@ -167,3 +168,11 @@ def test_bad_options_are_one_clear_line(fm, tmp_path):
         fm.main([*base, "--tolerance", "-1"])
     with pytest.raises(InputError, match="--settings 'scans'"):
         fm.main([*base, "--settings", "scans"])
+def test_shipped_merge_defaults_are_the_committed_fit(fm):
+    """A refit that is not copied into MergeConfig (or a default changed by hand) fails here."""
+    from funart.model.ensemble import MergeConfig
+
+    record = json.loads((REPO / "benchmarks" / "merge_fit.json").read_text())
+    assert record["schema"] == "funart.merge_fit" and record["meta"]["git_commit"]
+    for field, value in record["chosen"].items():
+        assert getattr(MergeConfig(), field) == pytest.approx(value), field

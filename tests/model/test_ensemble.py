@@ -118,8 +118,8 @@ def test_on_fused_surfaces_each_source_has_its_own_weight():
     out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5, geometric_weight_fused=0.25, decoder_weight_fused=1.0))
     assert [(p.name, p.scores.predictor) for p in out.parts] == [("door0", pytest.approx(0.5)), ("drawer0", pytest.approx(0.2))]
     assert out.extras["prediction"]["surface"] == "fused"
-    out = merge_predictions(dec, geo)  # defaults: the rules kept, the decoder halved
-    assert [(p.name, p.scores.predictor) for p in out.parts] == [("drawer0", pytest.approx(0.8)), ("door0", pytest.approx(0.25))]
+    out = merge_predictions(dec, geo)  # defaults (fitted on real scans): the rules kept, the decoder ranked below them
+    assert [(p.name, p.scores.predictor) for p in out.parts] == [("drawer0", pytest.approx(0.8)), ("door0", pytest.approx(0.05))]
     geo.extras["prediction"]["surface"] = "mesh"
     out = merge_predictions(dec, geo, MergeConfig(decoder_weight_mesh=0.5, geometric_weight_fused=0.25))
     assert [(p.name, p.scores.predictor) for p in out.parts] == [("drawer0", pytest.approx(0.8)), ("door0", pytest.approx(0.25))]
