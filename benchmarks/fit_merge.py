@@ -1,6 +1,6 @@
 """Fit the merge's few global weights (``funart.model.ensemble.MergeConfig``) on real shapes.
 
-    .venv/bin/python benchmarks/fit_merge.py --cache /work/cache/merge4 --out benchmarks/merge_fit.json
+    .venv/bin/python benchmarks/fit_merge.py --cache CACHE --out FIT.json
 
 What: the decoder alone and the rules alone predict every object of the fit splits once (default
 pm-val and pm-extra-val, the held-out PartNet-Mobility objects a user would tune on), in both
@@ -27,8 +27,12 @@ Output (``--out``, written atomically): a JSON record with the command, commit, 
 splits' fingerprints, the predictor's weights and inference config, the objective, every grid
 point's metrics (all units and per split), the cross-validation and the chosen weights. The
 shipped ``MergeConfig`` defaults name the record they came from (``benchmarks/merge_fit.json``).
-Predictions are computed once per run (decoder features cached under ``--cache``); a run over
-pm-val + pm-extra-val takes about 10 min on the shared 2-core VM with warm caches.
+Predictions are computed once per run (decoder features, captures and maps cached under
+``--cache``); on the shared 2-core VM (load 7-9, warm caches) pm-val + pm-extra-val take about
+7 min, 13 min with the FunArt-Synth val tie-break. The shipped record's command:
+
+    .venv/bin/python benchmarks/fit_merge.py --splits pm-val,pm-extra-val \
+        --tiebreak-splits funart-synth-val --tolerance 1 --cache CACHE --out benchmarks/merge_fit.json
 """
 
 from __future__ import annotations
