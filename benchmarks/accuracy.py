@@ -148,14 +148,15 @@ def _fusion(args):
     return args._fusion_model
 
 
-def repair_joints(res: "SettingResult", item_id: str, preds: list, room=None) -> None:
+def repair_joints(res: "SettingResult", item_id: str, preds: list, room=None, tsdf=None) -> None:
     """``funart.pipeline.verification.repair`` on the predicted objects in place (the joints
-    ``funart predict`` / ``funart run`` would keep with repair on), counted into ``res``."""
+    ``funart predict`` / ``funart run`` would keep with repair on; ``tsdf``: a scan's map, as
+    ``funart run`` passes it), counted into ``res``."""
     from funart.pipeline.verification import repair
 
     t0 = time.perf_counter()
     try:
-        decisions = repair(preds, room)
+        decisions = repair(preds, room, tsdf=tsdf)
     except FunArtError as exc:
         res.errors.append(f"{item_id}: repair: {exc}")
         return
@@ -173,6 +174,7 @@ def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene, obje
     the true positives before the repair, how many had an alternative that the simulation
     scored at least as high as the right joint (``objects``: the predicted objects, repaired)."""
     from funart.eval.metrics import true_positive_predictions
+    from funart.sim_check.repair import RepairConfig
 
     crit = "+origin+axis (standard)"
     tp0, tp1 = true_positive_predictions(before, 0.5, crit), true_positive_predictions(after, 0.5, crit)
@@ -190,6 +192,8 @@ def repair_tally(res: "SettingResult", before: EvalScene, after: EvalScene, obje
         res.repair["tp_judged"] = res.repair.get("tp_judged", 0) + 1
         if right is not None and alternatives and max(alternatives) >= right:
             res.repair["tp_alternative_as_high"] = res.repair.get("tp_alternative_as_high", 0) + 1
+        if right is not None and right < RepairConfig().wrong_below:  # the repair would look for an alternative
+            res.repair["tp_judged_wrong"] = res.repair.get("tp_judged_wrong", 0) + 1
 
 
 def sim_rescore(name: str, preds: list, room=None, fusion=None, tsdf=None) -> dict:
@@ -344,7 +348,7 @@ def run_reconstructed(split: Split, method, args) -> SettingResult:
                           "segmenter": recon.map.segmenter})
         room = fit_room(recon.map.tsdf) if args.repair or args.rescore_sim else None
         if args.repair:
-            repair_joints(res, item.id, predictions, room)
+            repair_joints(res, item.id, predictions, room, recon.map.tsdf)
             res.scenes_repair.append(_score_scene(split, item, gt_scene, recon_objects, "predictor"))
             repair_tally(res, ev, res.scenes_repair[-1], preds)
         if args.rescore_sim:
@@ -444,7 +448,7 @@ def main(argv: list[str] | None = None) -> int:
             line = (f"repair: {res.repair.get('repaired', 0)} of {res.repair.get('judged', 0)} predicted joints repaired; "
                     f"{res.repair.get('fixed', 0)} became true positives (+origin+axis, IoU 0.5), {res.repair.get('broken', 0)} stopped being ones; "
                     f"{res.repair.get('tp_alternative_as_high', 0)} of {res.repair.get('tp_judged', 0)} true positives had an alternative "
-                    "the simulation scored as high")
+                    f"the simulation scored as high, {res.repair.get('tp_judged_wrong', 0)} the simulation judged wrong")
             md += [line, ""]
             print(line)
         labels = {"": "", "_repair": " (joints after the simulation-backed repair)", "_sim": " (fused score after the simulation check)"}

@@ -15,13 +15,21 @@ builds the competing hypotheses from the part's own cells (``hypotheses``):
 Each hypothesis is judged by ``verdict.check_joint`` on the object's O-Voxel cells with the
 opening direction resolved (both motion directions swept, the freer kept), so the simulation
 confidence, the flags and the motion prior are exactly those of ``funart check`` / ``funart
-run``. The decision is the fused score (``confidence.FusionModel.fuse``): the predicted joint
-is fused with the predictor's score p; the predictor gave no score to the alternatives, so
-they share its doubt, ``min(p, (1 - p) / n_alternatives)`` each. The hypothesis with the
-highest fused score wins; ties keep the predicted joint, and among tied alternatives the one
-that keeps the predicted label (then its kind of motion) wins, the smallest change the
-simulation cannot tell from the others. Every alternative and why it lost
-(its fused score, confidence and flags) is recorded in ``part.extras["repair"]``.
+run``. Each is also read against evidence the sweep does not see (``Evidence``):
+
+- the handle: a handle sits opposite the hinge, so on a hinge hypothesis the part's handles
+  (its ``handle`` FIEs) must lie in the far part of the front across the hinge line; a drawer's
+  handle sits near the middle of its front's width;
+- the seam: a hinge runs along an edge the part shares with its parent, so the parent's cells
+  must lie next to most of the hinge line.
+
+The decision does not read the predictor's score or the fusion's weights (``decide``): the
+predicted joint is replaced only when the simulation says it is wrong (confidence below
+``RepairConfig.wrong_below``) and an alternative is verified (confidence at least
+``verified_at``, no flag) and agrees with that evidence (handles, when the part has any, on
+the right side; a hinge on a shared edge). Among such alternatives the most confident wins,
+then the one keeping the predicted label, then its kind of motion. Every alternative and why
+it lost (its confidence, flags, evidence) is recorded in ``part.extras["repair"]``.
 
 Only mask-only parts on cells are repaired (the MuJoCo engine sweeps a part's own joint only);
 ground-truth parts (no scores) and parts labelled knob / button / switch are never touched.
@@ -39,7 +47,6 @@ import numpy as np
 
 from funart.errors import SimCheckError, shown
 from funart.scene import ArticulatedObject, Joint, Part
-from funart.sim_check.confidence import FusionModel, load_fusion
 from funart.sim_check.verdict import CheckConfig, check_joint
 
 log = logging.getLogger(__name__)
@@ -47,6 +54,10 @@ log = logging.getLogger(__name__)
 AS_PREDICTED = "as_predicted"
 NOT_REPAIRED_LABELS = ("knob", "button", "switch")
 """parts labelled as functional elements turn or press in place: no front edge to hinge on"""
+WRONG_FLAGS = ("blocked_both_directions", "blocked_near_rest", "collides_in_range", "opens_into_parent")
+"""flags that say the joint's motion is physically wrong whatever its confidence: it hits
+something in its range or opens into its parent (``penetrating_at_rest`` is not one: it is the
+mask's overlap at rest, which every hypothesis of the part shares)"""
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -67,9 +78,19 @@ class RepairConfig:
     """an edge hypothesis within ``same_axis_deg`` of the predicted axis and (revolute) whose
     line passes within this fraction of the part's largest extent of it is the predicted joint
     again and is not swept twice"""
-    min_gain: float = 0.0
-    """an alternative replaces the predicted joint only when its fused score is higher by more
-    than this"""
+    wrong_below: float = 0.5
+    """the simulation says the predicted joint is wrong when its confidence is below this (or
+    it carries one of ``WRONG_FLAGS``)"""
+    verified_at: float = 0.7
+    """an alternative is verified when its confidence is at least this and it carries no flag"""
+    handle_far: float = 0.6
+    """on a hinge hypothesis a handle must lie at least this fraction of the front's width
+    across the hinge line away from it (a handle sits opposite the hinge)"""
+    drawer_handle_centre: float = 0.2
+    """on a drawer hypothesis a handle must lie within this fraction of the front's width of
+    its middle"""
+    shared_edge: float = 0.5
+    """a hinge hypothesis needs the parent's cells next to at least this share of its line"""
 
     def __post_init__(self) -> None:
         for name in ("revolute_span_rad", "drawer_travel_frac", "same_axis_deg", "same_line_rel"):
@@ -77,9 +98,14 @@ class RepairConfig:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
                 raise SimCheckError(f"RepairConfig.{name}: expected a positive number, got {shown(v)}")
         if not 0.0 < self.upright_cos < 1.0:
-            raise SimCheckError(f"RepairConfig.upright_cos: expected a cosine in (0, 1), got {self.upright_cos!r}")
-        if not (isinstance(self.min_gain, (int, float)) and 0.0 <= self.min_gain < 1.0):
-            raise SimCheckError(f"RepairConfig.min_gain: expected a score difference in [0, 1), got {self.min_gain!r}")
+            raise SimCheckError(f"RepairConfig.upright_cos: expected a cosine in (0, 1), got {shown(self.upright_cos)}")
+        for name in ("wrong_below", "verified_at", "handle_far", "drawer_handle_centre", "shared_edge"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise SimCheckError(f"RepairConfig.{name}: expected a number in [0, 1], got {shown(v)}")
+        if self.verified_at < self.wrong_below:
+            raise SimCheckError(f"RepairConfig: verified_at {self.verified_at:g} is below wrong_below {self.wrong_below:g}; "
+                                "a joint judged wrong could then count as verified")
 
 
 @dataclass(frozen=True)
@@ -98,21 +124,37 @@ class Hypothesis:
 
 
 @dataclass(frozen=True)
+class Evidence:
+    """What a hypothesis is read against besides the sweep: ``handle`` the handles' place on
+    the front (hinge hypotheses: their distance across the front from the hinge line, as a
+    fraction of the front's width; drawers: their distance from the front's middle, same
+    units; None without handles), ``handle_ok`` whether that place fits the hypothesis (None
+    without handles), ``shared_edge`` the share of a hinge line with the parent's cells next to
+    it (None for slides)."""
+
+    handle: float | None = None
+    handle_ok: bool | None = None
+    shared_edge: float | None = None
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"handle": self.handle, "handle_ok": self.handle_ok, "shared_edge": self.shared_edge}
+
+
+@dataclass(frozen=True)
 class Outcome:
-    """How one hypothesis fared: its simulation confidence and flags, the predictor score it
-    was fused with, the fused score, and the joint to keep if it wins (direction resolved)."""
+    """How one hypothesis fared: its simulation confidence and flags, its evidence, and the
+    joint to keep if it wins (direction resolved)."""
 
     hypothesis: Hypothesis
-    predictor: float
     confidence: float | None
-    fused: float | None
     flags: tuple[str, ...] = ()
+    evidence: Evidence = Evidence()
     resolved: Joint | None = None
     error: str | None = None
 
     def to_dict(self) -> dict[str, Any]:
-        return {**self.hypothesis.to_dict(), "predictor": self.predictor, "confidence": self.confidence, "fused": self.fused,
-                "flags": list(self.flags), "error": self.error}
+        return {**self.hypothesis.to_dict(), "confidence": self.confidence, "flags": list(self.flags),
+                "evidence": self.evidence.to_dict(), "error": self.error}
 
 
 @dataclass
@@ -228,68 +270,146 @@ def hypotheses(part: Part, cells: np.ndarray, parent: np.ndarray, normal: np.nda
 
 
 # ------------------------------------------------------------------------------------------------
+# evidence the sweep does not see
+# ------------------------------------------------------------------------------------------------
+def handle_points(part: Part) -> np.ndarray:
+    """(K, 3) the places of the part's handles (object frame): each ``handle`` FIE's grasp
+    frame origin, else the centre of its box; (0, 3) without handles."""
+    out = []
+    for fie in part.fies:
+        if fie.label != "handle":
+            continue
+        if fie.T_obj_fie is not None:
+            out.append(np.asarray(fie.T_obj_fie, dtype=np.float64)[:3, 3])
+        elif fie.grounding is not None:
+            out.append((np.asarray(fie.grounding.bbox_min) + np.asarray(fie.grounding.bbox_max)) / 2)
+    return np.asarray(out, dtype=np.float64).reshape(-1, 3)
+
+
+def evidence(joint: Joint, cells: np.ndarray, normal: np.ndarray, h: float, handles: np.ndarray, parent_tree,
+             config: RepairConfig = RepairConfig()) -> Evidence:
+    """The handle and seam evidence (``Evidence``) of ``joint`` on the part with cell centres
+    ``cells`` (object frame), front ``normal``, cell size ``h``, handle places ``handles``
+    ((K, 3)) and its parent's points as a k-d tree (``parent_tree``, None without a parent)."""
+    n = _unit(np.asarray(normal, dtype=np.float64))
+    if joint.type == "revolute":
+        k = joint.axis_array
+        across = np.cross(n, k)
+        if np.linalg.norm(across) < 1e-6:  # an axis along the normal: no hinge edge on the front
+            return Evidence()
+        across = _unit(across)
+        cu = cells @ across
+        width = float(np.ptp(cu)) + h
+        handle = None
+        if len(handles):
+            handle = float(np.median(np.abs(handles @ across - float(joint.origin_array @ across)))) / width
+        shared = None
+        if parent_tree is not None:
+            ck = cells @ k
+            lo, hi = float(ck.min()), float(ck.max())
+            t = np.linspace(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), 9)
+            o = joint.origin_array
+            line = o[None, :] + (t - float(o @ k))[:, None] * k[None, :]
+            depth = float(np.ptp(cells @ n)) + h  # the part's thickness: an overlay door's seam is behind its front
+            dist, _ = parent_tree.query(line)
+            shared = float(np.mean(dist <= depth + 2.0 * h))
+        return Evidence(handle, None if handle is None else handle >= config.handle_far, shared)
+    if joint.type == "prismatic" and len(handles):
+        _, b, _ = front_frame(n, config.upright_cos)
+        cb = cells @ b
+        width = float(np.ptp(cb)) + h
+        handle = float(np.median(np.abs(handles @ b - float(cb.min() + cb.max()) / 2))) / width
+        return Evidence(handle, handle <= config.drawer_handle_centre, None)
+    return Evidence()
+
+
+# ------------------------------------------------------------------------------------------------
 # the decision
 # ------------------------------------------------------------------------------------------------
-def judge(world, obj: ArticulatedObject, part: Part, hyps: list[Hypothesis], check: CheckConfig, fusion: FusionModel,
-          geometry, prior) -> list[Outcome]:
-    """Sweep every hypothesis of ``part`` on ``world`` (a ``cells.CellWorld``) and fuse its
-    simulation confidence with its predictor score (module docstring)."""
-    p = float(part.scores.predictor) if part.scores is not None and part.scores.predictor is not None else 0.5
-    n_alt = max(len(hyps) - 1, 1)
-    p_alt = min(p, (1.0 - p) / n_alt)
+def judge(world, obj: ArticulatedObject, part: Part, hyps: list[Hypothesis], check: CheckConfig, geometry, prior,
+          normal: np.ndarray, config: RepairConfig = RepairConfig()) -> list[Outcome]:
+    """Sweep every hypothesis of ``part`` on ``world`` (a ``cells.CellWorld``) and read it
+    against the handle and seam evidence (module docstring)."""
     check = dataclasses.replace(check, resolve_direction=True)
+    co = world.objects[obj.name]
+    cells, handles = co.points([part.name]), handle_points(part)
     outcomes = []
     for hyp in hyps:
-        predictor = p if hyp.name == AS_PREDICTED else p_alt
         view_part = dataclasses.replace(part, label=hyp.label, joint=hyp.joint)
         try:
             js = check_joint(world, obj, view_part, check, joint=hyp.joint, geometry=geometry, prior=prior)
         except SimCheckError as exc:
-            outcomes.append(Outcome(hyp, predictor, None, None, error=str(exc)))
+            outcomes.append(Outcome(hyp, None, error=str(exc)))
             continue
         resolved = hyp.joint
         d = js.notes.get("direction")
         if d is not None:
             resolved = Joint(hyp.joint.type, tuple(d["axis"]), hyp.joint.origin, d["lower"], d["upper"], hyp.joint.parent)
-        outcomes.append(Outcome(hyp, predictor, js.confidence, fusion.fuse(predictor, js.confidence), js.flags, resolved))
+        ev = evidence(hyp.joint, cells, normal, co.h, handles, geometry.parent_tree, config)
+        outcomes.append(Outcome(hyp, js.confidence, js.flags, ev, resolved))
     return outcomes
 
 
+def why_not(o: Outcome, config: RepairConfig = RepairConfig()) -> str | None:
+    """Why the alternative ``o`` cannot replace a predicted joint the simulation judged wrong
+    (None: it can): not swept, not verified, or against the handle or seam evidence."""
+    if o.confidence is None:
+        return f"could not be swept: {o.error}"
+    if o.flags:
+        return f"not verified: flags {', '.join(o.flags)} (confidence {o.confidence:.3f})"
+    if o.confidence < config.verified_at:
+        return f"not verified: confidence {o.confidence:.3f} < {config.verified_at:g}"
+    ev = o.evidence
+    if ev.handle_ok is False:
+        where = (f"{ev.handle:.2f} of the front's width from the hinge line, not beyond {config.handle_far:g}"
+                 if o.hypothesis.joint.type == "revolute" else
+                 f"{ev.handle:.2f} of the front's width off its middle, not within {config.drawer_handle_centre:g}")
+        return f"against the handle: it sits {where}"
+    if ev.shared_edge is not None and ev.shared_edge < config.shared_edge:
+        return f"the hinge line is not on an edge shared with the parent ({ev.shared_edge:.2f} of it next to the parent's cells)"
+    return None
+
+
 def decide(obj_name: str, part_name: str, outcomes: list[Outcome], config: RepairConfig = RepairConfig()) -> RepairDecision:
-    """The outcome with the highest fused score wins (the predicted joint unless an alternative
-    beats it by more than ``config.min_gain``); each loser gets its reason."""
+    """Keep the predicted joint unless the simulation judges it wrong and an alternative passes
+    ``why_not``; the most confident such alternative wins (ties: the predicted label kept, then
+    its kind of motion, then the order of ``hypotheses``). Each loser gets its reason."""
     base = outcomes[0]
     if base.hypothesis.name != AS_PREDICTED:
         raise SimCheckError(f"{obj_name}/{part_name}: the first outcome must be the predicted joint, got {base.hypothesis.name!r}")
-    scored = [o for o in outcomes if o.fused is not None]
-    if base.fused is None:
-        return RepairDecision(obj_name, part_name, outcomes, base, f"the predicted joint could not be swept ({base.error}): kept",
-                              {o.hypothesis.name: "not decided: the predicted joint could not be swept" for o in outcomes[1:]})
+    alts = outcomes[1:]
+    if base.confidence is None:
+        reason = f"the predicted joint could not be swept ({base.error}): kept"
+        return RepairDecision(obj_name, part_name, outcomes, base, reason,
+                              {o.hypothesis.name: "not decided: the predicted joint could not be swept" for o in alts})
+    flags = f", flags {', '.join(base.flags)}" if base.flags else ""
+    if base.confidence >= config.wrong_below and not set(base.flags) & set(WRONG_FLAGS):
+        reason = (f"the simulation does not judge the predicted joint wrong (confidence {base.confidence:.3f} >= {config.wrong_below:g}"
+                  f"{flags or ', no flags'}): kept")
+        return RepairDecision(obj_name, part_name, outcomes, base, reason,
+                              {o.hypothesis.name: "not needed: " + (why_not(o, config) or f"verified (confidence {o.confidence:.3f})")
+                               for o in alts})
+    lost = {o.hypothesis.name: r for o in alts if (r := why_not(o, config)) is not None}
+    ok = [o for o in alts if o.hypothesis.name not in lost]
+    if not ok:
+        why = (f"the simulation judges the predicted joint wrong (confidence {base.confidence:.3f}{flags}) "
+               "but no alternative is verified and fits the handle and seam: kept")
+        return RepairDecision(obj_name, part_name, outcomes, base, why, lost)
     label, kind = base.hypothesis.label, base.hypothesis.joint.kind
-    # equal fused scores: the simulation cannot tell them apart, so the smallest change wins
-    # (the predicted label kept, then its kind of motion, then the order of ``hypotheses``)
-    best = max(scored, key=lambda o: (o.fused, o.hypothesis.label == label, o.hypothesis.joint.kind == kind))
-    chosen = best if best is not base and best.fused > base.fused + config.min_gain else base
-    lost: dict[str, str] = {}
-    for o in outcomes:
-        if o is chosen:
-            continue
-        if o.fused is None:
-            lost[o.hypothesis.name] = f"could not be swept: {o.error}"
-            continue
-        lost[o.hypothesis.name] = (f"fused {o.fused:.3f} <= {chosen.fused:.3f} of {chosen.hypothesis.name}"
-                                   f"{'' if o.fused <= chosen.fused else f' + min gain {config.min_gain:g}'} "
-                                   f"(confidence {o.confidence:.3f}, predictor {o.predictor:.3f}"
-                                   f"{', flags ' + ', '.join(o.flags) if o.flags else ''})")
-    if chosen is base:
-        why = f"the predicted joint has the highest fused score ({base.fused:.3f}, confidence {base.confidence:.3f})"
-    else:
-        why = (f"{chosen.hypothesis.name} fused {chosen.fused:.3f} (confidence {chosen.confidence:.3f}) beats the predicted joint's "
-               f"{base.fused:.3f} (confidence {base.confidence:.3f}{', flags ' + ', '.join(base.flags) if base.flags else ''})")
+    chosen = max(ok, key=lambda o: (o.confidence, o.hypothesis.label == label, o.hypothesis.joint.kind == kind))
+    for o in ok:
+        if o is not chosen:
+            lost[o.hypothesis.name] = f"verified, but {chosen.hypothesis.name} is preferred (confidence {o.confidence:.3f} vs {chosen.confidence:.3f})"
+    ev = chosen.evidence
+    support = [f"handle {ev.handle:.2f}"] if ev.handle is not None else ["no handle"]
+    if ev.shared_edge is not None:
+        support.append(f"hinge line {ev.shared_edge:.2f} on the parent")
+    why = (f"{chosen.hypothesis.name} is verified (confidence {chosen.confidence:.3f}; {', '.join(support)}) where the "
+           f"simulation judges the predicted joint wrong (confidence {base.confidence:.3f}{flags})")
     return RepairDecision(obj_name, part_name, outcomes, chosen, why, lost)
 
 
-def repair_object(world, obj: ArticulatedObject, check: CheckConfig = CheckConfig(), fusion: FusionModel | None = None,
+def repair_object(world, obj: ArticulatedObject, check: CheckConfig = CheckConfig(),
                   config: RepairConfig = RepairConfig()) -> list[RepairDecision]:
     """Repair every predicted (scored) revolute / prismatic part of ``obj`` in place on ``world``
     (a ``cells.CellWorld`` holding ``obj``): the winning joint and its label are written into the
@@ -300,7 +420,6 @@ def repair_object(world, obj: ArticulatedObject, check: CheckConfig = CheckConfi
 
     if not isinstance(world, CellWorld) or obj.name not in world.objects:
         raise SimCheckError(f"{obj.name}: repair sweeps the object's O-Voxel cells; build a CellWorld holding it")
-    fusion = fusion or load_fusion()
     prior = load_prior()
     co = world.objects[obj.name]
     points: dict = {}
@@ -312,8 +431,9 @@ def repair_object(world, obj: ArticulatedObject, check: CheckConfig = CheckConfi
         geometry = PartGeometry.of(obj, part.name, co, points)
         if geometry is None:
             continue
-        hyps = hypotheses(part, co.points([part.name]), co.points([part.joint.parent]), front_normal(geometry.normals, part.joint), co.h, config)
-        decision = decide(obj.name, part.name, judge(world, obj, part, hyps, check, fusion, geometry, prior), config)
+        normal = front_normal(geometry.normals, part.joint)
+        hyps = hypotheses(part, co.points([part.name]), co.points([part.joint.parent]), normal, co.h, config)
+        decision = decide(obj.name, part.name, judge(world, obj, part, hyps, check, geometry, prior, normal, config), config)
         if decision.repaired:
             part.joint = decision.chosen.resolved or decision.chosen.hypothesis.joint
             part.label = decision.chosen.hypothesis.label
@@ -323,5 +443,5 @@ def repair_object(world, obj: ArticulatedObject, check: CheckConfig = CheckConfi
     return decisions
 
 
-__all__ = ["AS_PREDICTED", "NOT_REPAIRED_LABELS", "Hypothesis", "Outcome", "RepairConfig", "RepairDecision", "decide", "front_frame", "front_normal", "hypotheses", "judge",
-           "repair_object"]
+__all__ = ["AS_PREDICTED", "NOT_REPAIRED_LABELS", "WRONG_FLAGS", "Evidence", "Hypothesis", "Outcome", "RepairConfig", "RepairDecision", "decide",
+           "evidence", "front_frame", "front_normal", "handle_points", "hypotheses", "judge", "repair_object", "why_not"]

@@ -155,7 +155,7 @@ def run_pipeline(seq_dir: str | Path, out_dir: str | Path, config: RunConfig = R
                 n_parts = sum(len(p.parts) for p in predicted)
                 rec.detail = f"{n_parts} movable parts, {sum(len(p.all_fies) for p in predicted)} FIEs"
                 if config.repair:
-                    rec.detail += "; " + repair_line(repair(preds, room))
+                    rec.detail += "; " + repair_line(repair(preds, room, tsdf=mapped.tsdf))
                 if recon.instances and n_parts == 0:
                     notes.append("no articulated parts were predicted in this scene")
             scene = SceneGraph(sanitize_name(seq_dir.resolve().name), predicted, room=room, source={"sequence": str(seq_dir), "pipeline": "funart run"})

@@ -116,11 +116,12 @@ def verify(
     return Verification(report, collision, sim, changes)
 
 
-def repair(predictions, room=None, *, fusion=None, config=None, check=None) -> list:
+def repair(predictions, room=None, *, tsdf=None, config=None, check=None) -> list:
     """Simulation-backed joint repair (``funart.sim_check.repair``) of the predicted objects
     (``ObjectPrediction``s with O-Voxels) in place, swept on their cells in one scene (``room``:
-    its room box, if known). Returns the ``RepairDecision`` of every judged part; each object's
-    ``extras["repair"]`` counts its repaired joints."""
+    its room box, if known; ``tsdf``: the map of a scan, so that motion through space it never
+    observed counts as no evidence, as in ``verify``). Returns the ``RepairDecision`` of every
+    judged part; each object's ``extras["repair"]`` counts its repaired joints."""
     from funart.sim_check.repair import RepairConfig, repair_object
     from funart.sim_check.runner import CheckConfig, build_world
 
@@ -129,10 +130,12 @@ def repair(predictions, room=None, *, fusion=None, config=None, check=None) -> l
         return []
     scene = SceneGraph("repair", [p.obj for p in movers], room=room)
     check = check or CheckConfig(resolve_direction=True, engine="cells")
-    world, _ = build_world(scene, None, check, voxels=voxels_of(movers))
+    voxels = voxels_of(movers)
+    unknown = None if tsdf is None else unobserved_of(movers, voxels, tsdf)
+    world, _ = build_world(scene, None, check, voxels=voxels, unknown=unknown)
     decisions = []
     for p in movers:
-        found = repair_object(world, p.obj, check, fusion, config or RepairConfig())
+        found = repair_object(world, p.obj, check, config or RepairConfig())
         p.obj.extras = {**p.obj.extras, "repair": {"judged": len(found), "repaired": sum(d.repaired for d in found)}}
         decisions += found
     return decisions

@@ -1,6 +1,7 @@
 """Simulation-backed joint repair (``funart.sim_check.repair``) on a hand-made cabinet swept on
 its O-Voxel cells: a door hinged on the wrong edge and a drawer read as a flap are repaired, a
-right joint is kept, and the pipeline call leaves predictions alone without it."""
+right joint is kept, a handle on the wrong side vetoes an alternative, the decision does not
+depend on the fusion's weights, and the pipeline call leaves predictions alone without it."""
 
 from __future__ import annotations
 
@@ -11,8 +12,9 @@ import numpy as np
 import pytest
 
 from funart.errors import SimCheckError
-from funart.scene import Joint, SceneGraph, Scores
-from funart.sim_check.repair import AS_PREDICTED, Outcome, RepairConfig, decide, hypotheses, repair_object
+from funart.geometry import make_transform
+from funart.scene import FunctionalElement, Joint, SceneGraph, Scores
+from funart.sim_check.repair import AS_PREDICTED, Evidence, Hypothesis, Outcome, RepairConfig, decide, hypotheses, repair_object
 from funart.sim_check.runner import CheckConfig
 
 from helpers import D, DOOR_JOINT, DRAWER_JOINT, GAP, T, W, assemble, box, carcass_boxes, door_boxes, drawer_boxes
@@ -41,9 +43,16 @@ def cabinet():
     return pred, ObjectVoxels.from_ovoxel(ov), ov
 
 
-def _with(pred, name: str, joint: Joint, label: str | None = None):
-    return replace(pred, parts=[replace(p, joint=joint, label=label or p.label, extras={}) if p.name == name else replace(p, extras={})
-                                for p in pred.parts])
+def _with(pred, name: str, joint: Joint, label: str | None = None, handle_x: float | None = None):
+    """``pred`` with part ``name`` given ``joint`` (and label), and a handle FIE at x =
+    ``handle_x`` on its front when given."""
+    def fies(p):
+        if p.name != name or handle_x is None:
+            return []
+        T = make_transform(translation=(handle_x, FRONT_Y - 0.01, 0.2))
+        return [FunctionalElement(f"{name}_handle0", "handle", T_obj_fie=T, scores=Scores(predictor=0.5))]
+    return replace(pred, parts=[replace(p, joint=joint, label=label or p.label, extras={}, fies=fies(p)) if p.name == name
+                                else replace(p, extras={}) for p in pred.parts])
 
 
 def _repair(obj, voxels):
@@ -78,8 +87,28 @@ def test_a_door_hinged_on_the_wrong_edge_is_repaired(cabinet):
     assert abs(door.joint.axis[2]) == pytest.approx(1.0)
     assert door.joint.origin[0] == pytest.approx(DOOR_JOINT.origin[0], abs=2 * voxels.voxel_size_m)  # the left edge
     assert door.joint.lower == 0.0 and door.joint.upper == pytest.approx(math.pi / 2)
-    assert door.extras["repair"]["repaired"] and "beats the predicted joint" in door.extras["repair"]["why"]
+    assert door.extras["repair"]["repaired"] and "judges the predicted joint wrong" in door.extras["repair"]["why"]
     assert "door_edge_b0" not in door.extras["repair"]["lost"]  # the predicted edge is not swept twice
+    chosen = next(h for h in door.extras["repair"]["hypotheses"] if h["name"] == "door_edge_b1")
+    assert chosen["evidence"]["shared_edge"] >= 0.5 and chosen["evidence"]["handle"] is None
+
+
+def test_the_handle_picks_the_hinge_and_vetoes_the_wrong_one(cabinet):
+    """The door blocked on its right hinge with its handle near the right edge: the left hinge
+    is repaired in (the handle sits opposite it) and the flaps lose to the handle; with the
+    handle near the left edge instead, the only free hinge would sit at the handle, so the
+    prediction is kept though the simulation judges it wrong."""
+    pred, voxels, _ = cabinet
+    obj = _with(pred, "door", WRONG_EDGE, handle_x=W / 2 - 0.05)
+    d = _repair(obj, voxels)["door"]
+    assert d.repaired and d.chosen.hypothesis.name == "door_edge_b1", d.why
+    assert d.chosen.evidence.handle_ok and d.chosen.evidence.handle > 0.8
+    assert "against the handle" in d.lost["flap_edge_a0"] and "against the handle" in d.lost["flap_edge_a1"]
+    obj = _with(pred, "door", WRONG_EDGE, handle_x=-W / 2 + 0.05)
+    d = _repair(obj, voxels)["door"]
+    assert not d.repaired and "no alternative is verified and fits" in d.why, d.why
+    assert "against the handle" in d.lost["door_edge_b1"]
+    assert obj.part("door").joint == WRONG_EDGE
 
 
 def test_a_drawer_read_as_a_flap_is_repaired(cabinet):
@@ -110,23 +139,51 @@ def test_hypotheses_cover_edges_and_the_front_normal(cabinet):
     assert {h.label for h in lid[1:]} == {"lid"}  # a front facing up: no drawer
 
 
-def test_decide_keeps_the_prediction_on_ties_and_bad_input():
+def test_decide_needs_a_wrong_prediction_and_a_verified_alternative():
     j = Joint("revolute", (0.0, 0.0, 1.0), (0.0, 0.0, 0.0), 0.0, 1.0, "base")
-    from funart.sim_check.repair import Hypothesis
-
-    base = Outcome(Hypothesis(AS_PREDICTED, j, "door"), 0.5, 0.9, 0.8)
-    alt = Outcome(Hypothesis("flap_edge_a0", j, "flap"), 0.1, 0.9, 0.8)
-    assert not decide("o", "p", [base, alt]).repaired
-    better = Outcome(Hypothesis("flap_edge_a0", j, "flap"), 0.1, 1.0, 0.85)
-    assert decide("o", "p", [base, better]).repaired
-    assert not decide("o", "p", [base, better], RepairConfig(min_gain=0.1)).repaired
+    free = Evidence(None, None, 1.0)
+    alt = Outcome(Hypothesis("flap_edge_a0", j, "flap"), 1.0, (), free)
+    # the simulation does not judge the prediction wrong: a freer alternative does not replace it
+    assert not decide("o", "p", [Outcome(Hypothesis(AS_PREDICTED, j, "door"), 0.6, (), free), alt]).repaired
+    wrong = Outcome(Hypothesis(AS_PREDICTED, j, "door"), 0.2, ("collides_in_range",), free)
+    assert decide("o", "p", [wrong, alt]).chosen is alt
+    assert decide("o", "p", [wrong, alt], RepairConfig(wrong_below=0.1, verified_at=0.2)).repaired  # the flag alone says wrong
+    low = replace(wrong, flags=("against_prior",))
+    assert decide("o", "p", [low, alt]).repaired
+    assert not decide("o", "p", [low, alt], RepairConfig(wrong_below=0.1, verified_at=0.2)).repaired
+    # not verified: a flag, a low confidence, a hinge off the parent, the handle on its side
+    for bad, reason in ((replace(alt, flags=("against_prior",)), "flags against_prior"),
+                        (replace(alt, confidence=0.6), "confidence 0.600 < 0.7"),
+                        (replace(alt, evidence=Evidence(None, None, 0.2)), "not on an edge shared"),
+                        (replace(alt, evidence=Evidence(0.3, False, 1.0)), "against the handle")):
+        d = decide("o", "p", [wrong, bad])
+        assert not d.repaired and reason in d.lost["flap_edge_a0"], d.lost
     # tied alternatives: the one keeping the predicted label wins, whatever the order
-    door = Outcome(Hypothesis("door_edge_b1", j, "door"), 0.1, 1.0, 0.85)
-    assert decide("o", "p", [base, better, door]).chosen is door
+    door = Outcome(Hypothesis("door_edge_b1", j, "door"), 1.0, (), free)
+    assert decide("o", "p", [wrong, alt, door]).chosen is door
+    assert decide("o", "p", [wrong, door, alt]).chosen is door
     with pytest.raises(SimCheckError, match="first outcome must be the predicted joint"):
-        decide("o", "p", [alt, base])
-    with pytest.raises(SimCheckError, match="min_gain"):
-        RepairConfig(min_gain=1.5)
+        decide("o", "p", [alt, wrong])
+    with pytest.raises(SimCheckError, match="verified_at"):
+        RepairConfig(verified_at=1.5)
+    with pytest.raises(SimCheckError, match="below wrong_below"):
+        RepairConfig(wrong_below=0.6, verified_at=0.5)
+
+
+def test_the_decision_ignores_the_fusion_weights(cabinet, tmp_path, monkeypatch):
+    """A fusion that gives the simulation no weight (the kind a refit on predictions gives)
+    leaves the repair's decisions as they are."""
+    import json
+
+    from funart.sim_check import confidence
+
+    pred, voxels, _ = cabinet
+    before = _repair(_with(pred, "door", WRONG_EDGE), voxels)["door"]
+    f = tmp_path / "fusion.json"
+    f.write_text(json.dumps({"kind": "logistic2", "w": [-1.0, 1.0, 0.0], "a": 0.0, "b": 1.0, "prior_logit": 0.0, "info": {}}))
+    monkeypatch.setattr(confidence, "FUSION_FILE", f)
+    after = _repair(_with(pred, "door", WRONG_EDGE), voxels)["door"]
+    assert before.repaired and after.to_dict() == before.to_dict()
 
 
 def test_pipeline_repair_only_touches_predictions(cabinet):
