@@ -249,9 +249,10 @@ def run_library(objects, collision_config, cache, config, prefix: str, fcl_max: 
 
 
 def prediction_records(cases, prefix: str) -> list[dict]:
-    """TP vs FP separation of the simulation confidence on predicted joints, false alarms on
-    the true positives, sweep time per joint (``funart.train.fusion.prediction_cases``)."""
-    from funart.sim_check.confidence import roc_auc
+    """TP vs FP separation of the simulation confidence on predicted joints (with its 95 %
+    bootstrap interval: the scanned splits have few true positives), false alarms on the true
+    positives, sweep time per joint (``funart.train.fusion.prediction_cases``)."""
+    from funart.sim_check.confidence import roc_auc, roc_auc_interval
 
     y = np.array([c.label for c in cases])
     sim = np.array([c.confidence for c in cases])
@@ -260,7 +261,8 @@ def prediction_records(cases, prefix: str) -> list[dict]:
     tp = [c for c in cases if c.label]
     both = len(y) and 0 < y.sum() < len(y)
     recs = [{"name": f"{prefix}tp_fp_auc_sim", "value": roc_auc(sim, y) if both else None, "n": len(cases), "n_tp": int(y.sum()),
-             "auc_predictor": roc_auc(pred, y) if both else None},
+             "auc_predictor": roc_auc(pred, y) if both else None,
+             "ci95_sim": list(roc_auc_interval(sim, y)) if both else None, "ci95_predictor": list(roc_auc_interval(pred, y)) if both else None},
             {"name": f"{prefix}tp_flagged_blocked_or_penetrating", "value": (sum(1 for c in tp if blocking & set(c.flags)) / len(tp)) if tp else None,
              "n_tp": len(tp), "tp_sim_below_0.5": (sum(1 for c in tp if c.confidence < 0.5) / len(tp)) if tp else None}]
     st = stats(c.seconds for c in cases)

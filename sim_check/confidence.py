@@ -254,3 +254,22 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
         raise SimCheckError(f"roc_auc: need both classes, got {n_pos} positives and {n_neg} negatives")
     r = rankdata(s)
     return float((r[y].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
+
+
+def roc_auc_interval(scores: np.ndarray, labels: np.ndarray, level: float = 0.95, n_boot: int = 2000,
+                     seed: int = 0) -> tuple[float, float]:
+    """A percentile bootstrap interval of ``roc_auc`` at ``level``: positives and negatives
+    resampled separately (their counts kept), ``n_boot`` draws from numpy's default_rng(seed).
+    With few positives (a scanned split's 7-16 true positives) it says how far one joint moves
+    the AUC."""
+    s = np.asarray(scores, dtype=np.float64)
+    y = np.asarray(labels).astype(bool)
+    if not 0.0 < level < 1.0 or n_boot < 1:
+        raise SimCheckError(f"roc_auc_interval: expected level in (0, 1) and n_boot >= 1, got {shown(level)}, {shown(n_boot)}")
+    roc_auc(s, y)  # both classes present
+    pos, neg = s[y], s[~y]
+    rng = np.random.default_rng(seed)
+    draws = [roc_auc(np.concatenate([pos[rng.integers(0, len(pos), len(pos))], neg[rng.integers(0, len(neg), len(neg))]]),
+                     np.r_[np.ones(len(pos)), np.zeros(len(neg))]) for _ in range(n_boot)]
+    lo, hi = np.quantile(draws, [(1.0 - level) / 2, (1.0 + level) / 2])
+    return float(lo), float(hi)

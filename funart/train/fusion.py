@@ -129,7 +129,7 @@ def run(args: argparse.Namespace) -> int:
         cases = prediction_cases(objects, method, collision_config=cc, criterion=criterion)
         info.update({"cases": "predictions", "weights": method.weights, "criterion": args.criterion, "min_score": args.min_score,
                      "parts": "decoder" if args.decoder_only else "decoder+geometric",
-                     "resolution": 64, "collision": "O-Voxel cell boxes (mask-only parts; no CoACD)"})
+                     "resolution": 64, "collision": "none: mask-only parts swept on their O-Voxel cells (sim_check.cells; no CoACD)"})
     else:
         cases, _ = library_cases(objects, cc, Path(args.cache) if args.cache else None)
         info["cases"] = "gt vs corrupted"

@@ -18,6 +18,7 @@ from funart.sim_check.confidence import (
     load_fusion,
     logit,
     roc_auc,
+    roc_auc_interval,
     sigmoid,
     simulation_confidence,
 )
@@ -134,6 +135,20 @@ def test_roc_auc_matches_pairwise_count():
     assert roc_auc([0.9, 0.8, 0.1], [1, 1, 0]) == 1.0 and roc_auc([0.1, 0.9], [1, 0]) == 0.0
     with pytest.raises(SimCheckError, match="both classes"):
         roc_auc([0.1, 0.2], [1, 1])
+
+
+def test_the_auc_interval_widens_with_fewer_positives():
+    rng = np.random.default_rng(2)
+    neg = rng.normal(0.0, 1.0, 200)
+    few, many = rng.normal(1.0, 1.0, 8), rng.normal(1.0, 1.0, 200)
+    lo8, hi8 = roc_auc_interval(np.r_[few, neg], np.r_[np.ones(8), np.zeros(200)], n_boot=500)
+    lo200, hi200 = roc_auc_interval(np.r_[many, neg], np.r_[np.ones(200), np.zeros(200)], n_boot=500)
+    assert lo8 < roc_auc(np.r_[few, neg], np.r_[np.ones(8), np.zeros(200)]) < hi8
+    assert hi8 - lo8 > 2 * (hi200 - lo200) and 0.6 < lo200 < 0.76 < hi200 < 0.82  # AUC of N(1, 1) vs N(0, 1) is 0.76
+    assert roc_auc_interval([0.9, 0.1], [1, 0], n_boot=10) == (1.0, 1.0)
+    assert roc_auc_interval(np.r_[few, neg], np.r_[np.ones(8), np.zeros(200)], n_boot=500) == (lo8, hi8)  # seeded
+    with pytest.raises(SimCheckError, match="level"):
+        roc_auc_interval([0.9, 0.1], [1, 0], level=1.5)
 
 
 def test_the_confidence_is_the_same_number_in_every_process():
