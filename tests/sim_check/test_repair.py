@@ -199,3 +199,25 @@ def test_pipeline_repair_only_touches_predictions(cabinet):
     truth = _with(pred, "door", WRONG_EDGE)
     truth = replace(truth, parts=[replace(p, scores=None) for p in truth.parts])
     assert repair([ObjectPrediction(truth, ov)]) == [] and truth.part("door").joint == WRONG_EDGE
+
+
+def test_evidence_reads_the_handle_side_and_the_seam(cabinet):
+    from scipy.spatial import cKDTree
+
+    from funart.sim_check.cells import CellObject
+    from funart.sim_check.repair import evidence
+
+    pred, voxels, _ = cabinet
+    co = CellObject.from_voxels(pred, voxels)
+    cells, tree, n = co.points(["door"]), cKDTree(co.points(["base"])), np.array([0.0, -1.0, 0.0])
+    handle = np.array([[W / 2 - 0.05, FRONT_Y - 0.01, 0.2]])  # near the right edge
+    left = evidence(DOOR_JOINT, cells, n, co.h, handle, tree)
+    right = evidence(WRONG_EDGE, cells, n, co.h, handle, tree)
+    assert left.handle > 0.8 and left.handle_ok and right.handle < 0.2 and right.handle_ok is False
+    assert left.shared_edge >= 0.5 and right.shared_edge >= 0.5  # the carcass walls behind both edges
+    afloat = replace(DOOR_JOINT, origin=(DOOR_JOINT.origin[0], FRONT_Y - 0.3, 0.2))  # 0.3 m in front of everything
+    assert evidence(afloat, cells, n, co.h, handle, tree).shared_edge == 0.0
+    assert evidence(DOOR_JOINT, cells, n, co.h, np.zeros((0, 3)), tree).handle is None
+    drawer = evidence(DRAWER_JOINT, co.points(["drawer"]), n, co.h, np.array([[0.0, FRONT_Y - 0.01, 0.6]]), tree)
+    assert drawer.handle < 0.05 and drawer.handle_ok and drawer.shared_edge is None
+    assert evidence(DRAWER_JOINT, co.points(["drawer"]), n, co.h, handle, tree).handle_ok is False
