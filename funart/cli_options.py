@@ -54,7 +54,8 @@ def add_repair_option(p: argparse.ArgumentParser) -> None:
     """--repair / --no-repair: the simulation-backed joint repair of predicted parts (RunConfig.repair)."""
     p.add_argument("--repair", action=argparse.BooleanOptionalAction, default=config_default("repair"),
                    help="sweep each predicted part's competing joint hypotheses (each front edge as the hinge, door / flap / lid, "
-                   "drawer along the front normal, both directions) on its O-Voxel cells and keep the one the fused score prefers "
+                   "drawer along the front normal, both directions) on its O-Voxel cells; one replaces the prediction only where the "
+                   "simulation judges it wrong and the alternative is verified and fits the handle and seam "
                    f"(funart.sim_check.repair; default {'on' if config_default('repair') else 'off'})")
 
 

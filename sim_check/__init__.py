@@ -18,7 +18,8 @@ Installed as ``funart.sim_check``. MuJoCo is imported lazily inside the function
   the motion / obstacle text forms the CLI reads;
 - ``report``: JSON + Markdown summary + pictures; ``calibration``: corruptions, AUC, fusion fit;
 - ``repair``: simulation-backed joint repair: each predicted part's competing joints swept on its
-  cells, the one the fused score prefers kept (``repair_object``).
+  cells; one replaces the prediction only where the simulation judges it wrong and the alternative
+  is verified and fits the handle and seam (``repair_object``).
 """
 
 from funart.sim_check.checks import FLAGS
