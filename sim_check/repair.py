@@ -54,10 +54,6 @@ log = logging.getLogger(__name__)
 AS_PREDICTED = "as_predicted"
 NOT_REPAIRED_LABELS = ("knob", "button", "switch")
 """parts labelled as functional elements turn or press in place: no front edge to hinge on"""
-WRONG_FLAGS = ("blocked_both_directions", "blocked_near_rest", "collides_in_range", "opens_into_parent")
-"""flags that say the joint's motion is physically wrong whatever its confidence: it hits
-something in its range or opens into its parent (``penetrating_at_rest`` is not one: it is the
-mask's overlap at rest, which every hypothesis of the part shares)"""
 _UP = np.array([0.0, 0.0, 1.0])
 
 
@@ -79,8 +75,9 @@ class RepairConfig:
     line passes within this fraction of the part's largest extent of it is the predicted joint
     again and is not swept twice"""
     wrong_below: float = 0.5
-    """the simulation says the predicted joint is wrong when its confidence is below this (or
-    it carries one of ``WRONG_FLAGS``)"""
+    """the simulation says the predicted joint is wrong when its confidence is below this (the
+    confidence already prices in its flags; 0.5 is where it says nothing either way: a motion
+    through space a scan never observed, or one below the sweep's resolution)"""
     verified_at: float = 0.7
     """an alternative is verified when its confidence is at least this and it carries no flag"""
     handle_far: float = 0.6
@@ -383,7 +380,7 @@ def decide(obj_name: str, part_name: str, outcomes: list[Outcome], config: Repai
         return RepairDecision(obj_name, part_name, outcomes, base, reason,
                               {o.hypothesis.name: "not decided: the predicted joint could not be swept" for o in alts})
     flags = f", flags {', '.join(base.flags)}" if base.flags else ""
-    if base.confidence >= config.wrong_below and not set(base.flags) & set(WRONG_FLAGS):
+    if base.confidence >= config.wrong_below:
         reason = (f"the simulation does not judge the predicted joint wrong (confidence {base.confidence:.3f} >= {config.wrong_below:g}"
                   f"{flags or ', no flags'}): kept")
         return RepairDecision(obj_name, part_name, outcomes, base, reason,
@@ -443,5 +440,5 @@ def repair_object(world, obj: ArticulatedObject, check: CheckConfig = CheckConfi
     return decisions
 
 
-__all__ = ["AS_PREDICTED", "NOT_REPAIRED_LABELS", "WRONG_FLAGS", "Evidence", "Hypothesis", "Outcome", "RepairConfig", "RepairDecision", "decide",
+__all__ = ["AS_PREDICTED", "NOT_REPAIRED_LABELS", "Evidence", "Hypothesis", "Outcome", "RepairConfig", "RepairDecision", "decide",
            "evidence", "front_frame", "front_normal", "handle_points", "hypotheses", "judge", "repair_object", "why_not"]

@@ -21,7 +21,8 @@ from helpers import D, DOOR_JOINT, DRAWER_JOINT, GAP, T, W, assemble, box, carca
 
 CHECK = CheckConfig(include_room=False, resolve_direction=True, engine="cells")
 FRONT_Y = -D / 2 - GAP - T  # the door's and drawer's front face
-WRONG_EDGE = Joint("revolute", (0.0, 0.0, 1.0), (W / 2 - GAP, FRONT_Y, 0.2), 0.0, math.pi / 2, "base")
+WRONG_EDGE = Joint("revolute", (0.0, 0.0, 1.0), (W / 2 - GAP, FRONT_Y, 0.2), 0.0, math.pi, "base")
+"""hinged on the right edge and opening flat against the front: the post blocks it at ~82 deg, under half its range"""
 DRAWER_AS_FLAP = Joint("revolute", (1.0, 0.0, 0.0), (0.0, FRONT_Y, 0.4), 0.0, math.pi / 2, "base")
 
 
@@ -86,7 +87,7 @@ def test_a_door_hinged_on_the_wrong_edge_is_repaired(cabinet):
     assert door.label == "door" and door.joint.type == "revolute"
     assert abs(door.joint.axis[2]) == pytest.approx(1.0)
     assert door.joint.origin[0] == pytest.approx(DOOR_JOINT.origin[0], abs=2 * voxels.voxel_size_m)  # the left edge
-    assert door.joint.lower == 0.0 and door.joint.upper == pytest.approx(math.pi / 2)
+    assert door.joint.lower == 0.0 and door.joint.upper == pytest.approx(math.pi)  # the predicted span kept
     assert door.extras["repair"]["repaired"] and "judges the predicted joint wrong" in door.extras["repair"]["why"]
     assert "door_edge_b0" not in door.extras["repair"]["lost"]  # the predicted edge is not swept twice
     chosen = next(h for h in door.extras["repair"]["hypotheses"] if h["name"] == "door_edge_b1")
@@ -95,7 +96,7 @@ def test_a_door_hinged_on_the_wrong_edge_is_repaired(cabinet):
 
 def test_the_handle_picks_the_hinge_and_vetoes_the_wrong_one(cabinet):
     """The door blocked on its right hinge with its handle near the right edge: the left hinge
-    is repaired in (the handle sits opposite it) and the flaps lose to the handle; with the
+    is repaired in (the handle sits opposite it) and the free bottom flap loses to the handle; with the
     handle near the left edge instead, the only free hinge would sit at the handle, so the
     prediction is kept though the simulation judges it wrong."""
     pred, voxels, _ = cabinet
@@ -103,7 +104,7 @@ def test_the_handle_picks_the_hinge_and_vetoes_the_wrong_one(cabinet):
     d = _repair(obj, voxels)["door"]
     assert d.repaired and d.chosen.hypothesis.name == "door_edge_b1", d.why
     assert d.chosen.evidence.handle_ok and d.chosen.evidence.handle > 0.8
-    assert "against the handle" in d.lost["flap_edge_a0"] and "against the handle" in d.lost["flap_edge_a1"]
+    assert "against the handle" in d.lost["flap_edge_a0"]  # free, but its handle would sit mid-height
     obj = _with(pred, "door", WRONG_EDGE, handle_x=-W / 2 + 0.05)
     d = _repair(obj, voxels)["door"]
     assert not d.repaired and "no alternative is verified and fits" in d.why, d.why
@@ -147,10 +148,9 @@ def test_decide_needs_a_wrong_prediction_and_a_verified_alternative():
     assert not decide("o", "p", [Outcome(Hypothesis(AS_PREDICTED, j, "door"), 0.6, (), free), alt]).repaired
     wrong = Outcome(Hypothesis(AS_PREDICTED, j, "door"), 0.2, ("collides_in_range",), free)
     assert decide("o", "p", [wrong, alt]).chosen is alt
-    assert decide("o", "p", [wrong, alt], RepairConfig(wrong_below=0.1, verified_at=0.2)).repaired  # the flag alone says wrong
-    low = replace(wrong, flags=("against_prior",))
-    assert decide("o", "p", [low, alt]).repaired
-    assert not decide("o", "p", [low, alt], RepairConfig(wrong_below=0.1, verified_at=0.2)).repaired
+    assert not decide("o", "p", [wrong, alt], RepairConfig(wrong_below=0.1, verified_at=0.2)).repaired
+    # a flag alone is not "wrong": the confidence prices it in (a door blocked late in its range)
+    assert not decide("o", "p", [replace(wrong, confidence=0.6), alt]).repaired
     # not verified: a flag, a low confidence, a hinge off the parent, the handle on its side
     for bad, reason in ((replace(alt, flags=("against_prior",)), "flags against_prior"),
                         (replace(alt, confidence=0.6), "confidence 0.600 < 0.7"),
