@@ -18,8 +18,11 @@ confidence, the flags and the motion prior are exactly those of ``funart check``
 run``. Each is also read against evidence the sweep does not see (``Evidence``):
 
 - the handle: a handle sits opposite the hinge, so on a hinge hypothesis the part's handles
-  (its ``handle`` FIEs) must lie in the far part of the front across the hinge line; a drawer's
-  handle sits near the middle of its front's width;
+  (its ``handle`` FIEs) must lie in the far quarter of the front across the hinge line; a
+  drawer's handle sits near the middle of its front's width. An alternative that changes the
+  kind of motion (a drawer read as a door, a door as a drawer) needs a handle that fits it: a
+  sweep on a mask-only front cannot see the box behind it (a scan sees a drawer's front only),
+  so without a handle nothing tells a slide from a swing;
 - the seam: a hinge runs along an edge the part shares with its parent, so the parent's cells
   must lie next to most of the hinge line.
 
@@ -27,7 +30,8 @@ The decision does not read the predictor's score or the fusion's weights (``deci
 predicted joint is replaced only when the simulation says it is wrong (confidence below
 ``RepairConfig.wrong_below``) and an alternative is verified (confidence at least
 ``verified_at``, no flag) and agrees with that evidence (handles, when the part has any, on
-the right side; a hinge on a shared edge). Among such alternatives the most confident wins,
+the right side, and a fitting handle for a change of the kind of motion; a hinge on a shared
+edge). Among such alternatives the most confident wins,
 then the one keeping the predicted label, then its kind of motion. Every alternative and why
 it lost (its confidence, flags, evidence) is recorded in ``part.extras["repair"]``.
 
@@ -80,9 +84,9 @@ class RepairConfig:
     through space a scan never observed, or one below the sweep's resolution)"""
     verified_at: float = 0.7
     """an alternative is verified when its confidence is at least this and it carries no flag"""
-    handle_far: float = 0.6
+    handle_far: float = 0.75
     """on a hinge hypothesis a handle must lie at least this fraction of the front's width
-    across the hinge line away from it (a handle sits opposite the hinge)"""
+    across the hinge line away from it (a handle sits opposite the hinge, in the far quarter)"""
     drawer_handle_centre: float = 0.2
     """on a drawer hypothesis a handle must lie within this fraction of the front's width of
     its middle"""
@@ -347,9 +351,10 @@ def judge(world, obj: ArticulatedObject, part: Part, hyps: list[Hypothesis], che
     return outcomes
 
 
-def why_not(o: Outcome, config: RepairConfig = RepairConfig()) -> str | None:
-    """Why the alternative ``o`` cannot replace a predicted joint the simulation judged wrong
-    (None: it can): not swept, not verified, or against the handle or seam evidence."""
+def why_not(o: Outcome, kind: str, config: RepairConfig = RepairConfig()) -> str | None:
+    """Why the alternative ``o`` cannot replace a predicted joint of ``kind`` ("rotational" /
+    "prismatic") the simulation judged wrong (None: it can): not swept, not verified, against the
+    handle or seam evidence, or a change of the kind of motion no handle supports."""
     if o.confidence is None:
         return f"could not be swept: {o.error}"
     if o.flags:
@@ -364,6 +369,8 @@ def why_not(o: Outcome, config: RepairConfig = RepairConfig()) -> str | None:
         return f"against the handle: it sits {where}"
     if ev.shared_edge is not None and ev.shared_edge < config.shared_edge:
         return f"the hinge line is not on an edge shared with the parent ({ev.shared_edge:.2f} of it next to the parent's cells)"
+    if o.hypothesis.joint.kind != kind and ev.handle_ok is not True:
+        return f"changes the kind of motion ({kind} -> {o.hypothesis.joint.kind}) without a handle that fits it"
     return None
 
 
@@ -375,6 +382,7 @@ def decide(obj_name: str, part_name: str, outcomes: list[Outcome], config: Repai
     if base.hypothesis.name != AS_PREDICTED:
         raise SimCheckError(f"{obj_name}/{part_name}: the first outcome must be the predicted joint, got {base.hypothesis.name!r}")
     alts = outcomes[1:]
+    label, kind = base.hypothesis.label, base.hypothesis.joint.kind
     if base.confidence is None:
         reason = f"the predicted joint could not be swept ({base.error}): kept"
         return RepairDecision(obj_name, part_name, outcomes, base, reason,
@@ -384,15 +392,14 @@ def decide(obj_name: str, part_name: str, outcomes: list[Outcome], config: Repai
         reason = (f"the simulation does not judge the predicted joint wrong (confidence {base.confidence:.3f} >= {config.wrong_below:g}"
                   f"{flags or ', no flags'}): kept")
         return RepairDecision(obj_name, part_name, outcomes, base, reason,
-                              {o.hypothesis.name: "not needed: " + (why_not(o, config) or f"verified (confidence {o.confidence:.3f})")
+                              {o.hypothesis.name: "not needed: " + (why_not(o, kind, config) or f"verified (confidence {o.confidence:.3f})")
                                for o in alts})
-    lost = {o.hypothesis.name: r for o in alts if (r := why_not(o, config)) is not None}
+    lost = {o.hypothesis.name: r for o in alts if (r := why_not(o, kind, config)) is not None}
     ok = [o for o in alts if o.hypothesis.name not in lost]
     if not ok:
         why = (f"the simulation judges the predicted joint wrong (confidence {base.confidence:.3f}{flags}) "
                "but no alternative is verified and fits the handle and seam: kept")
         return RepairDecision(obj_name, part_name, outcomes, base, why, lost)
-    label, kind = base.hypothesis.label, base.hypothesis.joint.kind
     chosen = max(ok, key=lambda o: (o.confidence, o.hypothesis.label == label, o.hypothesis.joint.kind == kind))
     for o in ok:
         if o is not chosen:

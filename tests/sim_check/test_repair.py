@@ -1,5 +1,5 @@
 """Simulation-backed joint repair (``funart.sim_check.repair``) on a hand-made cabinet swept on
-its O-Voxel cells: a door hinged on the wrong edge and a drawer read as a flap are repaired, a
+its O-Voxel cells: a door hinged on the wrong edge and a drawer read as a flap with a handle mid-front are repaired (without the handle it is kept), a
 right joint is kept, a handle on the wrong side vetoes an alternative, the decision does not
 depend on the fusion's weights, and the pipeline call leaves predictions alone without it."""
 
@@ -44,13 +44,13 @@ def cabinet():
     return pred, ObjectVoxels.from_ovoxel(ov), ov
 
 
-def _with(pred, name: str, joint: Joint, label: str | None = None, handle_x: float | None = None):
-    """``pred`` with part ``name`` given ``joint`` (and label), and a handle FIE at x =
-    ``handle_x`` on its front when given."""
+def _with(pred, name: str, joint: Joint, label: str | None = None, handle_x: float | None = None, handle_z: float = 0.2):
+    """``pred`` with part ``name`` given ``joint`` (and label), and a handle FIE at
+    (``handle_x``, ``handle_z``) on its front when ``handle_x`` is given."""
     def fies(p):
         if p.name != name or handle_x is None:
             return []
-        T = make_transform(translation=(handle_x, FRONT_Y - 0.01, 0.2))
+        T = make_transform(translation=(handle_x, FRONT_Y - 0.01, handle_z))
         return [FunctionalElement(f"{name}_handle0", "handle", T_obj_fie=T, scores=Scores(predictor=0.5))]
     return replace(pred, parts=[replace(p, joint=joint, label=label or p.label, extras={}, fies=fies(p)) if p.name == name
                                 else replace(p, extras={}) for p in pred.parts])
@@ -115,6 +115,9 @@ def test_the_handle_picks_the_hinge_and_vetoes_the_wrong_one(cabinet):
 def test_a_drawer_read_as_a_flap_is_repaired(cabinet):
     pred, voxels, _ = cabinet
     obj = _with(pred, "drawer", DRAWER_AS_FLAP, "flap")
+    d = _repair(obj, voxels)["drawer"]  # no handle: nothing but the sweep says it slides
+    assert not d.repaired and "changes the kind of motion" in d.lost["drawer_front"], d.lost
+    obj = _with(pred, "drawer", DRAWER_AS_FLAP, "flap", handle_x=0.0, handle_z=0.6)  # a handle mid-front
     d = _repair(obj, voxels)["drawer"]
     assert d.repaired and d.chosen.hypothesis.name == "drawer_front", d.why
     drawer = obj.part("drawer")
@@ -152,6 +155,9 @@ def test_decide_needs_a_wrong_prediction_and_a_verified_alternative():
     # a flag alone is not "wrong": the confidence prices it in (a door blocked late in its range)
     assert not decide("o", "p", [replace(wrong, confidence=0.6), alt]).repaired
     # not verified: a flag, a low confidence, a hinge off the parent, the handle on its side
+    slide = Outcome(Hypothesis("drawer_front", replace(j, type="prismatic"), "drawer"), 1.0, (), Evidence())
+    assert "changes the kind of motion" in decide("o", "p", [wrong, slide]).lost["drawer_front"]
+    assert decide("o", "p", [wrong, replace(slide, evidence=Evidence(0.05, True, None))]).repaired
     for bad, reason in ((replace(alt, flags=("against_prior",)), "flags against_prior"),
                         (replace(alt, confidence=0.6), "confidence 0.600 < 0.7"),
                         (replace(alt, evidence=Evidence(None, None, 0.2)), "not on an edge shared"),
