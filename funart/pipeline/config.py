@@ -46,7 +46,7 @@ class RunConfig:
     """run the MuJoCo joint sweeps (off: --no-sim)"""
     repair: bool = False
     """simulation-backed joint repair of the predicted parts (``funart.sim_check.repair``; on:
-    --repair); off by default: benchmarks/RESULTS.md, "Simulation-backed joint repair", says why"""
+    --repair); off by default: benchmarks/RESULTS.md, "Repair decision rule and fusion refit, session 4", says why"""
     max_coacd_hulls: int = 16
     cache_dir: str | None = None
     """stage cache; default ``<OUT>.cache`` next to the output folder"""
