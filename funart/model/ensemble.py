@@ -40,12 +40,12 @@ class MergeConfig:
     """How the two sources are weighed. The two decoder weights are fitted on real shapes (pm-val +
     pm-extra-val, GT objects and scans) by ``benchmarks/fit_merge.py``; the record of the fit that
     gave these defaults (command, commit, data, objective, every weight's scores, cross-validation)
-    is ``benchmarks/merge_fit.json``, and a test keeps the two equal. There no weight beat the
-    rules alone, so the decoder ranks below the rules and adds the parts they do not find."""
+    is ``benchmarks/merge_fit.json``, and a test keeps the two equal. On GT objects every weight up
+    to 0.67 ties within the fit's tolerance (all beat the rules alone) and FunArt-Synth val breaks
+    the tie; on scans the decoder ranks well below the rules and adds the parts they do not find."""
 
-    decoder_weight_mesh: float = 0.02
-    """mesh surfaces: multiplies the decoder's part scores before ranking (every rule part above
-    1/50 of a decoder part's score outranks it)"""
+    decoder_weight_mesh: float = 0.67
+    """mesh surfaces: multiplies the decoder's part scores before ranking"""
     geometric_weight_fused: float = 1.0
     """fused surfaces: multiplies the rules' part scores before ranking (not fitted)"""
     decoder_weight_fused: float = 0.1
