@@ -3,23 +3,19 @@
 from __future__ import annotations
 
 import dataclasses
-import importlib.util
 import json
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 
+from _helpers import benchmark_script
 from funart.baselines.ablations import VARIANTS, get_variant, recon_example, svd_axes
 from funart.errors import ConfigError
 from funart.model.config import get_preset
 from funart.model.predictor import FunArtPredictor
 from funart.model.tokens import TokenBatch
 from funart.scene import ArticulatedObject, Grounding, Joint, Part, Scores
-
-REPO = Path(__file__).resolve().parents[2]
 
 
 def _batch(seed: int = 0, cfg=None) -> TokenBatch:
@@ -149,11 +145,7 @@ def test_funusd_encoder_trains_and_predicts():
 
 
 def _ablations_script():
-    spec = importlib.util.spec_from_file_location("ablations_script", REPO / "benchmarks" / "ablations.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_script("ablations")
 
 
 def test_cached_examples_and_the_equal_step_budget(tmp_path):

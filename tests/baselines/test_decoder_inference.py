@@ -3,21 +3,13 @@
 
 from __future__ import annotations
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+from _helpers import benchmark_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("decoder_inference_script", REPO / "benchmarks" / "decoder_inference.py")
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[spec.name] = mod
-    spec.loader.exec_module(mod)
-    return mod
+    return benchmark_script("decoder_inference")
 
 
 @pytest.mark.parametrize("item, says", [
