@@ -248,12 +248,12 @@ class _ModelBuilder:
                     visuals[owner].append(g)
 
         parts: list[Part] = []
-        base_mesh, base_fies = self._mesh_and_fies(visuals[model.root], fies[model.root], body_name, collisions, visuals, twin)
+        base_mesh, base_fies = self._mesh_and_fies(visuals[model.root], fies[model.root], body_name, twin)
         for link in bodies:
             if link == model.root:
                 continue
             j = self.joint_of[link]
-            mesh, part_fies = self._mesh_and_fies(visuals[link], fies[link], body_name, collisions, visuals, twin)
+            mesh, part_fies = self._mesh_and_fies(visuals[link], fies[link], body_name, twin)
             joint = self._joint(j, body_name, self._moving_geometry(link, collisions, visuals), twin)
             where = f"{self.obj_name}/{body_name[link]}"
             twin.links[where], twin.joints[where] = link, j.name
@@ -284,7 +284,7 @@ class _ModelBuilder:
         return out
 
     def _mesh_and_fies(self, visuals: list[SourceGeometry], fies: list[tuple[str, str, list[SourceGeometry], SourceJoint | None]],
-                       body_name: dict[str, str], collisions, all_visuals, twin: Twin):
+                       body_name: dict[str, str], twin: Twin):
         """The body's visual mesh (object frame) with each FIE's faces appended and indexed; a
         jointed element's joint converted like a part's (its warnings, spans and not-checked reasons)."""
         mesh = _concat([g.mesh for g in visuals])
