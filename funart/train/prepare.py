@@ -23,6 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from funart.errors import ConfigError, listed
+from funart.fsio import atomic_write_text
 
 log = logging.getLogger(__name__)
 
@@ -215,7 +216,8 @@ def features(recipe, work: Path, shard_text: str = "0/1", model_overrides: dict 
             advance(spec.name)
     log.info("features done: %d specs in %.0f s (backbone %s)", len(specs), time.perf_counter() - t0, bb.backbone_id[:12])
     out.mkdir(parents=True, exist_ok=True)
-    (out / "backbone.json").write_text(json.dumps(bb.describe(), default=str))
+    # atomic: a work folder copied with hard links (cp -al) keeps its own backbone.json
+    atomic_write_text(out / "backbone.json", json.dumps(bb.describe(), default=str))
     return len(specs)
 
 
