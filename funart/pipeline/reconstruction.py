@@ -27,14 +27,18 @@ log = logging.getLogger(__name__)
 
 
 def sequence_fingerprint(seq_dir: Path) -> str:
-    """Content-light fingerprint of a sequence folder: sequence.json bytes + file names and sizes."""
+    """Content fingerprint of a sequence folder: every file's relative path and bytes.
+
+    Names and sizes alone are not enough: a re-captured sequence stored as ``.npy`` frames has the
+    same names and sizes, and would read back the old sequence's cached map. Hashing costs far
+    less than fusing the frames it protects.
+    """
     h = hashlib.sha256()
-    meta = seq_dir / "sequence.json"
-    if meta.is_file():
-        h.update(meta.read_bytes())
     for p in sorted(seq_dir.rglob("*")):
         if p.is_file():
-            h.update(f"{p.relative_to(seq_dir)}:{p.stat().st_size}".encode())
+            h.update(f"{p.relative_to(seq_dir).as_posix()}\0".encode())
+            with open(p, "rb") as fh:
+                h.update(hashlib.file_digest(fh, "sha256").digest())
     return h.hexdigest()[:16]
 
 
