@@ -204,6 +204,7 @@ class CollisionResult:
     seconds: wall time of the decomposition (of the original run when ``cached``).
     cached: read from the collision cache. coacd_failure: why CoACD gave no hulls for some
     component ("timeout", "crash", "empty"), None when it did not fail or did not run.
+    rest_overlap_m: the authored rest overlap per partner body (``collision_trim``).
     """
 
     hulls: list[trimesh.Trimesh]
@@ -214,6 +215,9 @@ class CollisionResult:
     coacd_failure: str | None = None
     pieces: dict[str, int] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
+    rest_overlap_m: dict[str, float] = field(default_factory=dict)
+    """partner body -> how deep this body's authored pieces overlapped it at rest (m) before
+    ``collision_trim`` cut the overlap away (empty when nothing overlapped)"""
 
     @property
     def volume(self) -> float:

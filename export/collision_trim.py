@@ -16,7 +16,12 @@ it overlapped at rest. ``trim_rest_overlaps`` removes those overlaps at rest, jo
   smallest share of the piece's extent, and the kept part is a convex hull again (``clean_hull``);
   edge-edge axes are not tried, so a pair separated only along one may lose a thin sliver;
 - a piece wholly swallowed is dropped, unless that would leave its body without collision
-  geometry (then the body keeps its pieces and a warning says so).
+  geometry (then the body keeps its pieces and a warning says so);
+- how deep the authored pieces of two bodies overlapped at rest (their separating-axis depth
+  over the pieces' face normals, the deepest over their pairs) is kept on both bodies'
+  results (``CollisionResult.rest_overlap_m``): the authored meshes interfere that much, and a
+  sweep discounts contacts up to that depth between the two bodies
+  (``funart.sim_check.sweep``), since trimming removed only the overlap at rest.
 
 Only bodies decomposed from meshes of parts without predictor scores are trimmed: a predicted
 part overlapping its neighbour at rest (a duplicate, a mask over its parent) is evidence the
@@ -38,12 +43,13 @@ from funart.scene import BASE, ArticulatedObject
 @dataclass(frozen=True)
 class TrimStats:
     """What trimming did to one body: pieces cut and dropped, the deepest overlap removed (m),
-    and the partner bodies."""
+    the partner bodies, and per partner the authored overlap depth at rest (m, ``sat_depth``)."""
 
     cut: int = 0
     dropped: int = 0
     deepest_m: float = 0.0
     partners: tuple[str, ...] = ()
+    overlap_m: tuple[tuple[str, float], ...] = ()
 
     def note(self) -> str:
         what = f"{self.cut} piece(s) cut" + (f", {self.dropped} dropped" if self.dropped else "")
@@ -66,6 +72,14 @@ def _unique_normals(mesh: trimesh.Trimesh) -> np.ndarray:
     length = np.linalg.norm(n, axis=1)
     n = n[length > 1e-14] / length[length > 1e-14, None]
     return np.unique(np.round(n, 6), axis=0) if len(n) else np.eye(3)
+
+
+def sat_depth(a: _Piece, b: _Piece) -> float:
+    """Overlap depth (m) of two convex pieces: the smallest translation along any face normal of
+    either that separates them (an upper bound of the penetration depth; <= 0 when apart)."""
+    dirs = np.concatenate([a.n, b.n])
+    pa, pb = a.v @ dirs.T, b.v @ dirs.T
+    return float(np.minimum(pa.max(axis=0) - pb.min(axis=0), pb.max(axis=0) - pa.min(axis=0)).min())
 
 
 def best_cut(piece: _Piece, other: _Piece, tol_m: float) -> tuple[np.ndarray, float, float, float] | None:
@@ -119,6 +133,11 @@ class _Body:
         self.cut: set[int] = set()
         self.deepest = 0.0
         self.partners: set[str] = set()
+        self.overlap: dict[str, float] = {}
+
+    def overlaps(self, other: str, depth: float) -> None:
+        """Record an authored overlap of ``depth`` m with body ``other`` at rest."""
+        self.overlap[other] = max(self.overlap.get(other, 0.0), depth)
 
     def apply(self, i: int, cut: tuple, other: str, min_thickness_m: float) -> None:
         n, h, depth, _ = cut
@@ -130,7 +149,7 @@ class _Body:
 
     def stats(self) -> TrimStats:
         dropped = sum(p is None for p in self.pieces)
-        return TrimStats(len(self.cut) - dropped, dropped, self.deepest, tuple(sorted(self.partners)))
+        return TrimStats(len(self.cut) - dropped, dropped, self.deepest, tuple(sorted(self.partners)), tuple(sorted(self.overlap.items())))
 
 
 def trim_pair(a: _Body, b: _Body, tol_m: float, min_thickness_m: float) -> None:
@@ -146,6 +165,9 @@ def trim_pair(a: _Body, b: _Body, tol_m: float, min_thickness_m: float) -> None:
             cut_b = best_cut(pb, pa, tol_m) if b.cuttable else None
             if cut_a is None and cut_b is None:
                 continue
+            depth = sat_depth(pa, pb)
+            a.overlaps(b.name, depth)
+            b.overlaps(a.name, depth)
             if cut_b is None or (cut_a is not None and cut_a[3] <= cut_b[3]):
                 a.apply(i, cut_a, b.name, min_thickness_m)
             else:
@@ -181,8 +203,9 @@ def _authored(obj: ArticulatedObject, body: str) -> bool:
 def trim_rest_overlaps(obj: ArticulatedObject, results: dict, tol_m: float, min_thickness_m: float) -> dict:
     """``results`` (body -> ``CollisionResult``, object frame at rest) with rest overlaps trimmed
     (module docstring): each authored part against every body before it in ``trim_order``.
-    Bodies with nothing trimmed are returned unchanged; trimmed ones carry a note, and a body
-    trimming would empty keeps its pieces, with a warning."""
+    Bodies with nothing trimmed are returned unchanged; trimmed ones carry a note and their
+    authored overlap depth per partner (``rest_overlap_m``), and a body trimming would empty keeps
+    its pieces, with a warning."""
     order = [b for b in trim_order(obj) if b in results and results[b].hulls]
     bodies = {b: _Body(b, results[b].hulls, _cuttable(results[b])) for b in order}
     for k, body in enumerate(order):
@@ -191,13 +214,16 @@ def trim_rest_overlaps(obj: ArticulatedObject, results: dict, tol_m: float, min_
                 trim_pair(bodies[body], bodies[earlier], tol_m, min_thickness_m)
     out = dict(results)
     for b, state in bodies.items():
-        if not state.cut:
+        if not state.overlap:
             continue
         stats, result = state.stats(), results[b]
+        overlap = {**result.rest_overlap_m, **dict(stats.overlap_m)}
         kept = [p.mesh for p in state.pieces if p is not None]
-        if kept:
-            out[b] = replace(result, hulls=kept, notes=[*result.notes, stats.note()])
+        if not state.cut:
+            out[b] = replace(result, rest_overlap_m=overlap)
+        elif kept:
+            out[b] = replace(result, hulls=kept, notes=[*result.notes, stats.note()], rest_overlap_m=overlap)
         else:
             warning = f"overlaps {', '.join(stats.partners)} at rest by up to {1000 * stats.deepest:.1f} mm; not trimmed (it would remove every piece)"
-            out[b] = replace(result, warnings=[*result.warnings, warning])
+            out[b] = replace(result, warnings=[*result.warnings, warning], rest_overlap_m=overlap)
     return out

@@ -134,7 +134,9 @@ class SimModel:
     Attributes (G geoms, B bodies): ``model``, ``data``; ``objects``: object names;
     ``body_object``: (B,) int index into ``objects`` (-1 for the world / unknown);
     ``geom_kind``: (G,) int (KIND_*); ``geom_object``: (G,) int (-1 outside objects);
-    ``collision_geoms``: (K,) int ids of the geoms that take part in collision.
+    ``collision_geoms``: (K,) int ids of the geoms that take part in collision;
+    ``rest_overlap_m``: (B, B) how deep the authored geometry of two bodies overlapped at rest
+    before the exporter trimmed it (``set_rest_overlaps``; 0 when unknown).
     """
 
     def __init__(self, spec, probe_m: float = 0.01, obstacles: Sequence[Obstacle] = ()):
@@ -190,6 +192,7 @@ class SimModel:
         self.set_active(None)
         m.geom_margin[:] = 0.0
         m.geom_gap[:] = np.where(coll, self.probe_m / 2.0, 0.0)
+        self.rest_overlap_m = np.zeros((m.nbody, m.nbody))
         self._children = [[] for _ in range(m.nbody)]
         for b in range(1, m.nbody):
             self._children[int(m.body_parentid[b])].append(b)
@@ -203,6 +206,17 @@ class SimModel:
         from funart.twins.mjcf import load_mjspec
 
         return cls(load_mjspec(Path(path), SimCheckError, " (expected the exporter's scene.xml)"), probe_m, obstacles)
+
+    def set_rest_overlaps(self, collision) -> None:
+        """Take each body pair's authored rest overlap (m) from a ``SceneCollision``'s results
+        (``CollisionResult.rest_overlap_m``, written by the exporter's rest trimming)."""
+        for (obj, body), result in collision.items():
+            a = self._body_id.get(f"{obj}__{body}")
+            for partner, depth in getattr(result, "rest_overlap_m", {}).items():
+                b = self._body_id.get(f"{obj}__{partner}")
+                if a is not None and b is not None:
+                    d = max(float(depth), self.rest_overlap_m[a, b])
+                    self.rest_overlap_m[a, b] = self.rest_overlap_m[b, a] = d
 
     # -- names ---------------------------------------------------------------------------------
     def _object_index(self, body_name: str) -> int:

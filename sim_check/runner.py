@@ -228,6 +228,7 @@ def build_sim(scene: SceneGraph, collision, config: CheckConfig = CheckConfig(),
     spec = build_mjspec(scene, collision, include_room=config.include_room)
     t1 = time.perf_counter()
     sim = SimModel(spec, config.sweep.probe_m, obstacles)
+    sim.set_rest_overlaps(collision)
     t2 = time.perf_counter()
     return sim, {"build_spec_s": t1 - t0, "compile_s": t2 - t1}
 

@@ -7,7 +7,12 @@ arrays and reduced per sample. Contacts already present at rest are subtracted: 
 rest_dist = +inf, i.e. reference 0), and a sample *collides* when some pair's excess
 penetration exceeds ``penetration_tol_m``. So a drawer whose hulls overlap its carcass by 3 mm
 at rest is fine while the overlap stays, but a door turning the wrong way into the carcass it
-touches at rest collides as soon as it sinks in by more than the tolerance. Contacts within
+touches at rest collides as soon as it sinks in by more than the tolerance. Where the authored
+meshes of two bodies overlapped at rest by d before the exporter trimmed the overlap away
+(``SimModel.rest_overlap_m``: a door's back sunk 6 mm into its frame's front sheets), every pair
+of those two bodies is measured against d (up to ``authored_overlap_max_m``): the trimmed
+geometry no longer overlaps, but the meshes are only that precise, so a neighbouring piece
+meeting the part as deep as the authored overlap is the same interference, not a blockage. Contacts within
 min(max(``hinge_zone_m``, t), ``hinge_zone_rel`` * reach) of a revolute axis are ignored, t = the
 moving geometry's thickness across the axis (``hinge_thickness``): the edge of a door turns within
 its own thickness of the hinge line (knuckles, a chamfer, a frame rebate, coarse hulls of both),
@@ -69,9 +74,13 @@ class SweepConfig:
     approximations overlap there, and a point that near the axis barely moves (relative, so that
     a small knob keeps its contacts)"""
     hinge_zone_rel: float = 0.1
+    authored_overlap_max_m: float = 0.03
+    """the authored rest overlap of two bodies (``SimModel.rest_overlap_m``) is discounted up to
+    this depth: deeper is not authoring slop but a part inside another, and counts in full"""
 
     def __post_init__(self) -> None:
-        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m", "hinge_zone_m", "hinge_zone_rel"):
+        for name in ("probe_m", "penetration_tol_m", "rest_touch_m", "max_step_m", "min_step_m", "max_step_rad", "near_rest_travel_m", "hinge_zone_m", "hinge_zone_rel",
+                     "authored_overlap_max_m"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
                 raise SimCheckError(f"SweepConfig.{name}: expected a finite number >= 0, got {shown(v)}")
@@ -316,6 +325,8 @@ class JointProbe:
         else:
             self._hinge_r2 = 0.0
         self.pairs = PairTracker(m.ngeom)  # every overlapping (own, partner) pair seen
+        authored = np.minimum(getattr(sim, "rest_overlap_m", np.zeros((m.nbody, m.nbody))), config.authored_overlap_max_m)
+        self._authored = authored if authored.any() else None  # (B, B) authored rest overlap per body pair
 
     def _rest_matrix(self) -> np.ndarray:
         """(M, G) rest distance of (moving geom row, partner geom); +inf where not in contact."""
@@ -405,7 +416,11 @@ class JointProbe:
                 return _EMPTY
             own, partner, dist = own[keep], partner[keep], dist[keep]
         rest = self.rest_matrix[self.moving_row[own], partner]
-        excess = np.minimum(rest, 0.0) - dist
+        reference = np.minimum(rest, 0.0)
+        if self._authored is not None:
+            gb = self.sim.model.geom_bodyid
+            reference = np.minimum(reference, -self._authored[gb[own], gb[partner]])
+        excess = reference - dist
         overlapping = dist < 0
         if overlapping.any():
             self._track(value, own[overlapping], partner[overlapping], dist[overlapping], rest[overlapping], excess[overlapping])

@@ -4,6 +4,7 @@ either body removed, nothing emptied; predicted parts and the cache key are left
 from __future__ import annotations
 
 import numpy as np
+import pytest
 import trimesh
 
 from funart.export.collision import CollisionConfig, decompose_scene
@@ -47,6 +48,10 @@ def test_a_part_sunk_into_its_parent_is_trimmed_to_touch_it():
     assert 0.9 * before < after < before
     notes = [n for r in trimmed.results.values() for n in r.notes if n.startswith("rest overlap trimmed")]
     assert notes and "deepest 6.0 mm" in notes[0]
+    # both bodies remember how deep the authored meshes overlapped (the sweep discounts it)
+    assert trimmed.results[("o", "door")].rest_overlap_m == {"base": pytest.approx(0.006, abs=1e-9)}
+    assert trimmed.results[("o", "base")].rest_overlap_m == {"door": pytest.approx(0.006, abs=1e-9)}
+    assert raw.results[("o", "door")].rest_overlap_m == {}
 
 
 def test_trimming_does_not_read_the_joint():

@@ -292,3 +292,44 @@ def test_the_hinge_zone_grows_to_the_part_thickness():
     assert thin.first_contact_upper is not None and thin.first_contact_upper.value < 0.2
     far = sweep_joint(_door_by_a_post(0.06, ((0.3, 0.05, 0.0), (0.32, 0.07, 0.3))), "o", "door", 0.0, 1.5)
     assert far.first_contact_upper is not None and far.first_contact_upper.value < 0.3
+
+
+def _rails_and_plate(rail_b_top: float):
+    """A plate sunk 10 mm into the top of a rail at rest, sliding out over a second rail whose
+    top is at ``rail_b_top`` (the plate's bottom is at z = 0.09), through the exporter."""
+    import trimesh
+
+    from funart.export.collision import CollisionConfig, decompose_scene
+    from funart.export.fixtures import box
+    from funart.scene import ArticulatedObject, Joint, Part, single_object_scene
+    from funart.sim_check.runner import CheckConfig, build_sim
+
+    rails = trimesh.util.concatenate([box((-0.3, -0.2, 0.0), (0.3, -0.18, 0.1)), box((-0.3, -0.28, 0.0), (0.3, -0.26, rail_b_top))])
+    plate = box((-0.2, -0.2, 0.09), (0.2, 0.1, 0.2))
+    slide = Joint("prismatic", axis=(0.0, -1.0, 0.0), origin=(0.0, 0.0, 0.1), lower=0.0, upper=0.2)
+    obj = ArticulatedObject("o", "table", base_mesh=rails, parts=[Part("drawer", "drawer", slide, mesh=plate)])
+    scene = single_object_scene(obj)
+    collision = decompose_scene(scene, CollisionConfig(), progress=False)
+    sim, _ = build_sim(scene, collision, CheckConfig(include_room=False))
+    return collision, sim
+
+
+def test_an_authored_rest_overlap_is_discounted_against_the_same_bodies():
+    """The trimmed rest overlap (10 mm; the trim cuts the plate's front off the rail) is the
+    meshes' precision: the plate sliding over the rails 10 mm deep is the same interference, not
+    a blockage; a rail reaching 30 mm into it still blocks it."""
+    collision, sim = _rails_and_plate(0.1)
+    assert collision.results[("o", "drawer")].rest_overlap_m["base"] == pytest.approx(0.01, abs=1e-6)
+    assert sim.rest_overlap_m[sim.body_id("o__drawer"), sim.body_id("o__base")] == pytest.approx(0.01, abs=1e-6)
+    s = sweep_joint(sim, "o", "drawer", 0.0, 0.2)
+    assert s.first_contact_upper is None and s.free_fraction == 1.0
+    sim.rest_overlap_m[:] = 0.0  # without it the trimmed plate's front meets the first rail at once
+    s = sweep_joint(sim, "o", "drawer", 0.0, 0.2)
+    assert s.first_contact_upper is not None and s.first_contact_upper.value < 0.005
+    _, sim = _rails_and_plate(0.12)  # the second rail reaches 30 mm into the plate: deeper than authored
+    s = sweep_joint(sim, "o", "drawer", 0.0, 0.2)
+    assert s.first_contact_upper is not None and s.first_contact_upper.partner == "o__base"
+    # the front (y = -0.18) reaches the rail (y = -0.26) at 0.08 and is 12 mm in (10 authored + 2 tolerance) at 0.092
+    assert s.first_contact_upper.value == pytest.approx(0.092, abs=0.003)
+    capped = sweep_joint(sim, "o", "drawer", 0.0, 0.2, SweepConfig(authored_overlap_max_m=0.0))
+    assert capped.first_contact_upper.value < 0.005
