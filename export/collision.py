@@ -25,7 +25,9 @@ How a body mesh becomes pieces (``plan_pieces``; ``funart.export.meshprep``):
    axis, the exact boxes of its vertex grid). Exact for panels in any orientation: an open
    drawer stays open, a carcass stays hollow. Cells are ``box_pitch_m``, grown so that a
    component spans at most ``box_max_cells``, and coarsened until the body has about
-   ``surface_pieces_per_m2`` pieces per m^2 (at most ``surface_max_pieces``).
+   ``surface_pieces_per_m2`` pieces per m^2 (at most ``surface_max_pieces``, shared among its
+   components by area, at least 8 each); a component still over its share when its cells are a
+   quarter of it wide has its pieces merged down to it (``funart.export.piece_budget``).
 
 CoACD's work is bounded by its input (a closed component of at most ``coacd_max_faces`` faces,
 search parameters chosen from its size, one OpenMP thread, a fixed seed), not by a clock: the
@@ -61,6 +63,7 @@ from funart.export.collision_cache import cache_key, load_entry, store_entry
 from funart.export.collision_trim import trim_rest_overlaps
 from funart.export.hulls import clean_hull, clean_hulls, principal_extents  # noqa: F401 (public here too)
 from funart.export.meshprep import aligned_fraction, clean_mesh, decimate, hull_gap_m, is_solid, split_components
+from funart.export.piece_budget import merge_pieces
 from funart.export.surface_pieces import solid_boxes, surface_pieces
 from funart.export.voxels import ObjectVoxels, boxes_from_voxels, mesh_from_voxels
 from funart.scene import BASE, ArticulatedObject, SceneGraph
@@ -79,6 +82,10 @@ PieceKind = Literal["hull", "coacd", "surface"]
 
 SMALL_EXTENT = 10.0
 """A closed component at most this many CoACD thresholds across gets a lighter search."""
+
+COARSEN_GAIN = 0.75
+"""Cells are doubled again only while that leaves at most this share of the pieces (a grille's
+many separate sheets stay many pieces at any cell size)."""
 
 MIN_SURFACE_PIECES = 64
 """The fewest surface pieces a body's budget gives (with fewer, a small part's cells grow
@@ -121,7 +128,8 @@ class CollisionConfig:
     surface_max_pieces: int = 512
     """surface pieces per body: ``surface_pieces_per_m2`` per m^2 of the surface they follow,
     ``MIN_SURFACE_PIECES`` to this many, shared among its components by area (at least 8
-    each); a component's cells are doubled until it is within its share (or spans 4 cells)"""
+    each); a component's cells are doubled until it is within its share (or spans 4 cells; then
+    its pieces are merged down to it, ``funart.export.piece_budget``)"""
     surface_pieces_per_m2: float = 512.0
     trim_rest_overlaps: bool = True
     """cut each authored part's pieces out of the bodies it overlaps at rest
@@ -335,8 +343,10 @@ def _surface_arrays(mesh: trimesh.Trimesh, config: CollisionConfig, max_pieces: 
     whose faces all lie along the axes the exact boxes of its vertex-coordinate grid when they
     are few enough, else surface pieces (cells doubled until there are at most
     ``max_pieces``, starting where the slanted area would give about that many, one per cell;
-    if even cells a quarter of the component wide give more, one piece per box instead of one
-    per sheet); a needle-thin piece is grown to ``min_thickness_m`` across."""
+    if even cells a quarter of the component wide give more, or doubling them left more than
+    ``COARSEN_GAIN`` of the pieces, the pieces are merged, cheapest first, down to
+    ``max_pieces``: ``funart.export.piece_budget``); a needle-thin piece is grown to
+    ``min_thickness_m`` across."""
     extent = float(mesh.extents.max())
     solid = is_solid(mesh)
     aligned = aligned_fraction(mesh)
@@ -345,13 +355,17 @@ def _surface_arrays(mesh: trimesh.Trimesh, config: CollisionConfig, max_pieces: 
         if boxes is not None and len(boxes) <= max_pieces:
             return boxes
     pitch = max(config.box_pitch(extent), float(np.sqrt((1.0 - aligned) * mesh.area / max_pieces)))
+    previous = None
     while True:
         pieces = surface_pieces(mesh, pitch, solid=solid)
         if len(pieces) <= max_pieces or pitch * 4 > extent:
             break
+        if previous is not None and len(pieces) > COARSEN_GAIN * previous:
+            break  # its sheets, not its cells, make the pieces: coarser cells would not help
+        previous = len(pieces)
         pitch *= 2.0
-    if len(pieces) > max_pieces:  # wire-like: too many sheets even at the coarsest cells
-        pieces = surface_pieces(mesh, pitch, solid=solid, sheets=False)
+    if len(pieces) > max_pieces:  # too many sheets even at the coarsest cells (a small curved part)
+        pieces = merge_pieces(pieces, max_pieces, config.min_thickness_m)
     out = []
     for pts in pieces:
         lo, hi = pts.min(axis=0), pts.max(axis=0)

@@ -24,9 +24,10 @@ from funart.fsio import atomic_write_bytes, npz_bytes
 
 log = logging.getLogger(__name__)
 
-CACHE_FORMAT = 2
-"""Part of every key: 2 = the decomposition of components (hulls, CoACD pieces, surface boxes);
-1 was one CoACD run per body. Bump it whenever the same config can give other hulls."""
+CACHE_FORMAT = 3
+"""Part of every key: 3 = surface pieces past a component's share are merged down to it
+(``funart.export.piece_budget``); 2 = the decomposition of components (hulls, CoACD pieces,
+surface boxes); 1 was one CoACD run per body. Bump it whenever the same config can give other hulls."""
 
 
 def coacd_version() -> str:

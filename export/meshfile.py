@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
 import trimesh
 
@@ -13,8 +11,7 @@ def obj_bytes(mesh: trimesh.Trimesh, transform: np.ndarray | None = None) -> byt
     v = np.asarray(mesh.vertices, dtype=np.float64)
     if transform is not None:
         v = v @ transform[:3, :3].T + transform[:3, 3]
-    buf = io.StringIO()
-    buf.write("# funart export\n")
-    np.savetxt(buf, v, fmt="v %.9g %.9g %.9g")
-    np.savetxt(buf, np.asarray(mesh.faces, dtype=np.int64) + 1, fmt="f %d %d %d")
-    return buf.getvalue().encode("ascii")
+    f = np.asarray(mesh.faces, dtype=np.int64) + 1
+    # one format operation per block (the bytes np.savetxt writes, without its per-row loop)
+    text = "# funart export\n" + ("v %.9g %.9g %.9g\n" * len(v)) % tuple(v.ravel().tolist()) + ("f %d %d %d\n" * len(f)) % tuple(f.ravel().tolist())
+    return text.encode("ascii")

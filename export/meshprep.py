@@ -116,19 +116,22 @@ def hull_gap_m(mesh: trimesh.Trimesh, hull: trimesh.Trimesh, spacing_m: float = 
 
     0 when the hull is the mesh (a convex solid, a flat convex panel); the depth of the cavity
     a hull would fill otherwise (a drawer's open top, the inside of an L). Measured exactly
-    (closest points) at the hull's face centres, vertices and ``area / spacing_m**2`` surface
+    (closest points, ``funart.raycast``, float32) at the hull's face centres, vertices and ``area / spacing_m**2`` surface
     samples (64 to ``max_samples``, seed 0), so an opening wider than about the sample spacing
     is found. The face centres go first (where a hull strays most) and the measurement stops
     as soon as a distance exceeds ``stop_above_m`` (the value returned is then a lower bound).
     """
     if is_solid(mesh) and mesh.volume >= hull.volume * (1.0 - 1e-9):
         return 0.0
+    from funart.raycast import Raycaster
+
     n = int(np.clip(np.ceil(hull.area / spacing_m**2), 64, max_samples))
     samples, _ = trimesh.sample.sample_surface(hull, n, seed=0)
+    caster = Raycaster([(mesh.vertices, mesh.faces)])
     gap = 0.0
     for points in (hull.triangles_center, np.concatenate([hull.vertices, samples])):
-        _, dist, _ = trimesh.proximity.closest_point(mesh, points)
-        gap = max(gap, float(dist.max()))
+        closest, _ = caster.closest_points(points)
+        gap = max(gap, float(np.linalg.norm(closest - points, axis=1).max()))
         if gap > stop_above_m:
             break
     return gap

@@ -99,7 +99,8 @@ def surface_pieces(mesh: trimesh.Trimesh, pitch_m: float, solid: bool = False, s
     direction cone for curved surfaces, and no cavity is ever filled. For a ``solid`` mesh
     (closed, a volume) the cells inside it are added as boxes of whole cells: the cells the
     surface's cells enclose whose centre ``mesh.contains`` (a pocket sealed off by them but
-    outside the surface is left out). Returns one (N_i, 3) float64 point set per piece (mesh
+    outside the surface is left out; one test decides for each region of cells the surface
+    encloses, ``_inside_cells``). Returns one (N_i, 3) float64 point set per piece (mesh
     frame, m), in a fixed order; a flat piece is planar. ``sheets``: split a box's triangles
     into connected sheets (``_clipped_pieces``).
     """
@@ -122,15 +123,40 @@ def surface_pieces(mesh: trimesh.Trimesh, pitch_m: float, solid: bool = False, s
         box = box_of[cells[on, 0], cells[on, 1], cells[on, 2]]
         out.extend(_clipped_pieces(mesh, cell_tri[on], box, origin + lo * pitch_m, origin + hi * pitch_m, sheets))
     if solid:
-        inner = np.argwhere(scipy.ndimage.binary_fill_holes(shell) & ~shell)
-        if len(inner):
-            inside = inner[mesh.contains(origin + (inner + 0.5) * pitch_m)]
+        inside = _inside_cells(mesh, shell, origin, pitch_m)
+        if len(inside):
             grid = np.zeros(shape, dtype=np.int64)
             grid[inside[:, 0], inside[:, 1], inside[:, 2]] = 1
             lo, hi, _ = merge_labelled(grid)
             offsets = np.array(np.meshgrid([0, 1], [0, 1], [0, 1], indexing="ij")).reshape(3, -1).T
             out.extend(np.where(offsets == 0, origin + a * pitch_m, origin + b * pitch_m) for a, b in zip(lo, hi))
     return out
+
+
+REGION_SAMPLES = 5
+"""cells of each enclosed region whose centre ``mesh.contains`` tests (the majority decides)"""
+
+
+def _inside_cells(mesh: trimesh.Trimesh, shell: np.ndarray, origin: np.ndarray, pitch_m: float) -> np.ndarray:
+    """(K, 3) cells inside a closed ``mesh``: of the cells the surface's cells (``shell``)
+    enclose, those of the face-connected regions whose centres ``mesh.contains``. No triangle
+    touches a region's cells, so the surface never passes between two of them and a region is
+    wholly inside or outside: ``REGION_SAMPLES`` of its cells (the first in index order) decide
+    for all of them, instead of a ray test per cell."""
+    labels, n = scipy.ndimage.label(scipy.ndimage.binary_fill_holes(shell) & ~shell)
+    if n == 0:
+        return np.zeros((0, 3), dtype=np.int64)
+    cells = np.argwhere(labels)
+    region = labels[tuple(cells.T)]  # argwhere's cells are in index order
+    order = np.argsort(region, kind="stable")
+    starts = np.searchsorted(region[order], np.arange(1, n + 1))
+    counts = np.bincount(region, minlength=n + 1)[1:]
+    picks = np.concatenate([order[a : a + min(REGION_SAMPLES, c)] for a, c in zip(starts, counts)])
+    votes = mesh.contains(origin + (cells[picks] + 0.5) * pitch_m)
+    yes = np.bincount(region[picks], weights=votes, minlength=n + 1)[1:]
+    tried = np.bincount(region[picks], minlength=n + 1)[1:]
+    keep = np.flatnonzero(2 * yes > tried) + 1
+    return cells[np.isin(region, keep)]
 
 
 def _unique_ints(a: np.ndarray) -> np.ndarray:
@@ -165,9 +191,11 @@ def _touched_cells(tri: np.ndarray, pitch_m: float) -> tuple[np.ndarray, np.ndar
     near = np.setdiff1d(_unique_ints(np.concatenate([keys(off) for off in offsets])), sure, assume_unique=True)
     t, flat = np.divmod(near, n_cells)
     lo = origin + np.stack(np.unravel_index(flat, shape), axis=1) * pitch_m
-    hit = np.zeros(len(near), dtype=bool)
-    for start in range(0, len(near), 65536):
-        sl = slice(start, start + 65536)
+    # a triangle whose box misses the cell misses it: clip only the pairs whose boxes meet
+    hit = np.all((tri[t].max(axis=1) >= lo) & (tri[t].min(axis=1) <= lo + pitch_m), axis=1)
+    meet = np.flatnonzero(hit)
+    for start in range(0, len(meet), 65536):
+        sl = meet[start : start + 65536]
         _, count = clip_triangles(tri[t[sl]], lo[sl], lo[sl] + pitch_m)
         hit[sl] = count > 0
     tri_idx, flat = np.divmod(np.concatenate([sure, near[hit]]), n_cells)

@@ -28,11 +28,10 @@ from pathlib import Path
 from typing import Literal
 
 import numpy as np
-import scipy.spatial
 import trimesh
 
 from funart.export import collision_checks
-from funart.export.hulls import principal_extents
+from funart.export.hull_check import hull_problem
 from funart.geometry import matrix_from_quat
 
 log = logging.getLogger(__name__)
@@ -41,7 +40,6 @@ Severity = Literal["error", "warning"]
 AXIS_TOL = 1e-6
 FRAME_TOL_M = 1e-5
 FRAME_TOL_RAD = 1e-4
-MIN_HULL_THICKNESS_M = 1e-4
 
 
 @dataclass(frozen=True)
@@ -131,24 +129,9 @@ def check_mass(where: str, mass: float, inertia: np.ndarray | None = None) -> li
 
 
 def check_hull(where: str, mesh: trimesh.Trimesh) -> list[Issue]:
-    """A collision piece must be one closed convex volume of some thickness."""
-    if len(mesh.faces) < 4 or len(mesh.vertices) < 4:
-        return [Issue("hulls", f"collision mesh has {len(mesh.vertices)} vertices / {len(mesh.faces)} faces", where)]
-    ext, _ = principal_extents(mesh.vertices)
-    if ext[0] < MIN_HULL_THICKNESS_M:
-        return [Issue("hulls", f"collision mesh is degenerate (thickness {ext[0]:.2e} m; Qhull fails on planar hulls)", where)]
-    if len(np.unique(mesh.faces)) - len(mesh.edges_unique) + len(mesh.faces) > 2:  # Euler: one closed piece has 2
-        return [Issue("hulls", "collision mesh has several pieces (MuJoCo merges them into one hull)", where)]
-    try:
-        hull_vol = float(scipy.spatial.ConvexHull(np.asarray(mesh.vertices, dtype=np.float64)).volume)
-    except Exception as exc:
-        return [Issue("hulls", f"Qhull failed on the collision mesh: {exc}", where)]
-    # convex = closed, outward, and as large as its own hull; the slack is the rounding of float32
-    # points (USD stores them so), ~1e-7 m over the surface, which trimesh's is_convex does not allow
-    slack = 1e-6 * hull_vol + 1e-7 * float(mesh.area) + 1e-15
-    if not mesh.is_watertight or mesh.volume <= 0 or abs(mesh.volume - hull_vol) > slack:
-        return [Issue("hulls", f"collision mesh is not a closed convex volume (volume {mesh.volume:.3g} vs hull {hull_vol:.3g} m^3)", where)]
-    return []
+    """A collision piece must be one closed convex volume of some thickness (``hull_check``)."""
+    problem = hull_problem(mesh)
+    return [] if problem is None else [Issue("hulls", problem, where)]
 
 
 def _load_obj(path: Path) -> trimesh.Trimesh:
