@@ -21,6 +21,10 @@ corruptions and predictions alike.
   part has moved out along n by half its depth, or vacated half of its footprint on the face;
 - ``spin_offset``: how far a spinning part's axis passes from its centre (knobs turn about
   themselves);
+- ``closed_value``: where a part that stands open at rest (a PartNet-Mobility door posed open)
+  closes: the limit of its range at which it lies within the rest of the object's box; the
+  other checks then judge it from there (``PartGeometry.moved_to``), since each of them reads
+  the rest pose as the closed one;
 - ``attachment_gap``: how far the moving part gets from its parent over the range. A joint
   joins the part to its parent where they meet: a hinge line lies on the seam, so the part's
   points nearest the hinge stay where they are and the part stays next to its parent at every
@@ -107,6 +111,11 @@ class PartGeometry:
 
     def extent_along(self, n: np.ndarray) -> float:
         return max(float(np.ptp(self.part @ n)), self.cell)
+
+    def moved_to(self, joint: Joint, q: float) -> "PartGeometry":
+        """The same part moved by ``joint`` to ``q`` (its exposure normals found again there)."""
+        part, moving = moved(self.part, joint, q), moved(self.moving, joint, q)
+        return PartGeometry(part, moving, self.others, self.parent, tuple(exposure_normals(part, self.others, self.cell)), self.cell)
 
     @classmethod
     def of(cls, obj: ArticulatedObject, part: str, cells=None, points: dict | None = None) -> "PartGeometry | None":
@@ -275,6 +284,38 @@ def inward_depth(geometry: PartGeometry, joint: Joint, values: np.ndarray | None
             d = (mq[inside] - pts[inside]) @ (-normals.T)  # (P, n_normals)
             best = max(best, float(d.max()))
     return best
+
+
+OPEN_REL = 0.25
+"""a part point farther than this share of the part's size outside the rest of the object's box
+is 'out' (a door standing open), not merely proud of the front by its thickness"""
+OPEN_SHARE, CLOSED_SHARE = 0.5, 0.05
+
+
+def _share_out(points: np.ndarray, lo: np.ndarray, hi: np.ndarray, margin: float) -> float:
+    out = np.maximum(lo - points, 0.0).max(axis=1) + np.maximum(points - hi, 0.0).max(axis=1)
+    return float(np.mean(out > margin))
+
+
+def closed_value(geometry: PartGeometry, joint: Joint) -> float:
+    """Where the part closes (joint units): 0 (its rest pose) unless at rest at least
+    ``OPEN_SHARE`` of its points lie more than ``OPEN_REL`` of its size outside the box of the
+    object's other bodies while at a limit of its range at most ``CLOSED_SHARE`` do; then that
+    limit (of two, the one with fewer points out, then the one nearer rest)."""
+    if joint.type not in ("revolute", "prismatic") or not len(geometry.others):
+        return 0.0
+    lo, hi = geometry.others.min(axis=0), geometry.others.max(axis=0)
+    margin = OPEN_REL * float(np.ptp(geometry.part, axis=0).max())
+    if _share_out(geometry.part, lo, hi, margin) < OPEN_SHARE:
+        return 0.0
+    best = None
+    for q in _limits(joint):
+        if abs(q) < 1e-12:
+            continue
+        share = _share_out(moved(geometry.part, joint, q), lo, hi, margin)
+        if share <= CLOSED_SHARE and (best is None or (share, abs(q)) < best[:2]):
+            best = (share, abs(q), q)
+    return 0.0 if best is None else float(best[2])
 
 
 def _footprint(points: np.ndarray, n: np.ndarray, origin: np.ndarray, basis: np.ndarray, cell: float, shape: tuple[int, int]) -> np.ndarray:

@@ -166,6 +166,11 @@ def plausibility_flags(joint: Joint, part: Part, obj: ArticulatedObject, geometr
     if geometry is None:
         notes["plausibility"] = "the part has no geometry: geometric checks skipped"
         return flags
+    closed = plausibility.closed_value(geometry, joint)
+    if closed != 0.0:  # the part stands open at rest: judge the motion from where it closes
+        notes["closed_at"] = closed
+        geometry = geometry.moved_to(joint, closed)
+        joint = joint.with_limits(joint.lower - closed, joint.upper - closed)
     classes = plausibility.motion_classes(joint, geometry)
     notes["motion_classes"] = list(classes)
     extent = float(np.ptp(geometry.part, axis=0).max())

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 import pytest
@@ -13,6 +14,7 @@ from funart.scene import Joint
 from funart.sim_check import plausibility as P
 from funart.sim_check.priors import MotionPrior, load_prior
 
+import helpers
 from helpers import DOOR_HINGE, DOOR_JOINT, DRAWER_JOINT, assemble, cabinet, carcass_boxes
 
 
@@ -124,3 +126,40 @@ def test_shipped_prior_knows_how_doors_and_drawers_move():
     assert prior.probability("hinge_vertical", "door") > 0.5 and prior.probability("pull", "door") < 0.02
     assert prior.probability("pull", "drawer") > 0.8 and prior.probability("hinge_vertical", "drawer") < 0.02
     assert prior.probability("spin", "door") < 0.02
+
+
+def _open_door_cabinet(lower: float, upper: float):
+    """The helpers' cabinet with its door posed open by 90 deg at rest (as PartNet-Mobility poses
+    some doors) and a joint whose range [lower, upper] is about that pose."""
+    opened = DOOR_JOINT.motion(math.pi / 2)
+    door = [b.copy().apply_transform(opened) for b in helpers.door_boxes()]
+    joint = Joint("revolute", DOOR_JOINT.axis, DOOR_JOINT.origin, lower, upper)
+    obj, _ = assemble("cab", carcass_boxes(), [("door", "door", joint, door)])
+    return obj, joint
+
+
+def test_a_door_open_at_rest_is_judged_from_where_it_closes(cab):
+    _, door, _ = cab
+    assert P.closed_value(door, DOOR_JOINT) == 0.0  # closed at rest: judged as it stands
+    obj, joint = _open_door_cabinet(-math.pi / 2, 0.0)
+    geometry = P.PartGeometry.of(obj, "door")
+    assert P.closed_value(geometry, joint) == pytest.approx(-math.pi / 2)
+    closed = geometry.moved_to(joint, -math.pi / 2)
+    assert closed.part == pytest.approx(door.part, abs=1e-9) and closed.normal == pytest.approx([0.0, -1.0, 0.0], abs=1e-6)
+    # the same door whose range does not reach the closed pose keeps its rest pose
+    obj, joint = _open_door_cabinet(0.0, math.pi / 2)
+    assert P.closed_value(P.PartGeometry.of(obj, "door"), joint) == 0.0
+
+
+def test_the_open_door_passes_its_checks_and_a_wrong_one_does_not():
+    from funart.sim_check.verdict import CheckConfig, plausibility_flags
+
+    obj, joint = _open_door_cabinet(-math.pi / 2, 0.0)
+    geometry = P.PartGeometry.of(obj, "door")
+    notes: dict = {}
+    assert plausibility_flags(joint, obj.part("door"), obj, geometry, CheckConfig(), load_prior(), notes) == []
+    assert notes["closed_at"] == pytest.approx(-math.pi / 2)
+    slide = Joint("prismatic", (0.0, 0.0, 1.0), DOOR_JOINT.origin, -0.2, 0.0)  # never closes: judged at rest
+    notes = {}
+    flags = plausibility_flags(slide, obj.part("door"), obj, geometry, CheckConfig(), load_prior(), notes)
+    assert "closed_at" not in notes and flags
