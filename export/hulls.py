@@ -43,7 +43,10 @@ def clean_hull(points: np.ndarray, min_thickness_m: float) -> tuple[trimesh.Trim
     if ext[1] < min_thickness_m:
         return None, f"dropped a degenerate hull (extents {np.round(ext, 6).tolist()} m)"
     if qh is not None and ext[0] >= min_thickness_m and qh.volume > 0:
-        return _hull_mesh(points, qh), None
+        mesh = _hull_mesh(points, qh)
+        if _wound_once(mesh):
+            return mesh, None
+        # else Qhull's triangulation of a nearly coplanar facet overlaps itself: joggled below
     points, warning = outline, None
     if ext[0] < min_thickness_m:
         delta = 0.5 * (min_thickness_m - ext[0]) * dirs[0]
@@ -57,8 +60,19 @@ def clean_hull(points: np.ndarray, min_thickness_m: float) -> tuple[trimesh.Trim
             error = f"QhullError: {str(exc).strip().splitlines()[0]}"
             continue
         if len(qh.simplices) >= 4 and qh.volume > 0:
-            return _hull_mesh(points, qh), warning
+            mesh = _hull_mesh(points, qh)
+            if _wound_once(mesh):
+                return mesh, warning
+            error = "its triangles overlap"
     return None, f"dropped a hull Qhull could not close ({error})"
+
+
+def _wound_once(mesh: trimesh.Trimesh) -> bool:
+    """Every directed edge used once: the triangles close the surface consistently wound (Qhull's
+    "Qt" can triangulate a facet of nearly coplanar points into overlapping triangles)."""
+    f = np.asarray(mesh.faces, dtype=np.int64)
+    keys = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]) @ np.array([len(mesh.vertices), 1])
+    return len(np.unique(keys)) == len(keys)
 
 
 def _flat_outline(points: np.ndarray) -> np.ndarray:

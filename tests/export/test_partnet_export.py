@@ -65,3 +65,15 @@ def test_a_partnet_object_gets_collision_that_follows_its_bodies(partnet_dir, tm
     assert report.ok and report.collision_missing == []
     again = decompose_scene(scene, CollisionConfig(), cache_dir=tmp_path / "cache", progress=False)
     assert all(r.cached and len(r.hulls) == len(collision.results[k].hulls) for k, r in again.items())
+
+
+def test_every_piece_of_a_real_flap_is_one_consistently_wound_convex_volume(partnet_dir):
+    # 46481's flap: a thickened sheet whose Qhull triangulation overlapped itself ("Qt" on nearly
+    # coplanar corners; a directed edge used twice), which the validator rejects; clean_hull
+    # joggles such a hull
+    from funart.export.collision import CollisionConfig, decompose_mesh
+    from funart.export.hull_check import hull_problem
+
+    obj = load_partnet_mobility(partnet_dir / "46481")
+    result = decompose_mesh(obj.part("flap1").mesh, CollisionConfig())
+    assert result.hulls and [hull_problem(h) for h in result.hulls] == [None] * len(result.hulls)
