@@ -23,7 +23,8 @@ class PairPenetration:
     """The overlap of one moving geom with one partner geom over a sweep (m; value in joint units).
 
     rest_m: overlap at the start state (0 when apart); max_m: the deepest overlap seen, at joint
-    value ``value``; excess_m: the largest overlap beyond rest (what the sweep counts as collision).
+    value ``value``; excess_m: the largest overlap beyond rest, or beyond the two bodies' authored
+    rest overlap where that is deeper (what the sweep counts as collision).
     """
 
     geom: str

@@ -124,7 +124,7 @@ class JointSweep:
     Per-sample arrays (S,) over ``values`` (ascending, includes 0): ``min_distance`` (smallest
     signed distance of any moving-subtree pair, m; inf when nothing is within the probe),
     ``clearance`` (the same over pairs not adjacent at rest), ``penetration`` (largest excess
-    penetration beyond rest, m, >= 0), ``collided`` (penetration > tolerance), ``partner`` /
+    penetration beyond rest or the two bodies' authored rest overlap, m, >= 0), ``collided`` (penetration > tolerance), ``partner`` /
     ``partner_class`` (worst pair's partner: deepest when colliding, else nearest; "" when none).
     ``free_range``: the largest collision-free interval containing rest, within [lower, upper].
     ``first_contact_upper`` / ``_lower``: first blocking contact going up from rest / down.
