@@ -166,8 +166,10 @@ def plausibility_flags(joint: Joint, part: Part, obj: ArticulatedObject, geometr
     if geometry is None:
         notes["plausibility"] = "the part has no geometry: geometric checks skipped"
         return flags
-    closed = plausibility.closed_value(geometry, joint)
-    if closed != 0.0:  # the part stands open at rest: judge the motion from where it closes
+    # an authored part standing open at rest (a PartNet-Mobility door posed open) is judged from
+    # where it closes; a predicted part stands as it was observed
+    closed = plausibility.closed_value(geometry, joint) if part.scores is None else 0.0
+    if closed != 0.0:
         notes["closed_at"] = closed
         geometry = geometry.moved_to(joint, closed)
         joint = joint.with_limits(joint.lower - closed, joint.upper - closed)

@@ -152,6 +152,9 @@ def test_a_door_open_at_rest_is_judged_from_where_it_closes(cab):
 
 
 def test_the_open_door_passes_its_checks_and_a_wrong_one_does_not():
+    from dataclasses import replace
+
+    from funart.scene import Scores
     from funart.sim_check.verdict import CheckConfig, plausibility_flags
 
     obj, joint = _open_door_cabinet(-math.pi / 2, 0.0)
@@ -159,6 +162,10 @@ def test_the_open_door_passes_its_checks_and_a_wrong_one_does_not():
     notes: dict = {}
     assert plausibility_flags(joint, obj.part("door"), obj, geometry, CheckConfig(), load_prior(), notes) == []
     assert notes["closed_at"] == pytest.approx(-math.pi / 2)
+    predicted = replace(obj.part("door"), scores=Scores(predictor=0.9))  # a prediction stands as observed
+    notes = {}
+    assert "opens_into_parent" in plausibility_flags(joint, predicted, obj, geometry, CheckConfig(), load_prior(), notes)
+    assert "closed_at" not in notes
     slide = Joint("prismatic", (0.0, 0.0, 1.0), DOOR_JOINT.origin, -0.2, 0.0)  # never closes: judged at rest
     notes = {}
     flags = plausibility_flags(slide, obj.part("door"), obj, geometry, CheckConfig(), load_prior(), notes)
