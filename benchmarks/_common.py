@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import ast
+import dataclasses
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -28,3 +30,23 @@ def timed(fn: Callable[[], object], repeats: int, warmup: int, budget_s: float |
         if budget_s is not None and time.perf_counter() - t_start > budget_s:
             break
     return out
+
+
+def inference_config(items: list[str], **defaults):
+    """A ``funart.model.decoding.InferenceConfig`` from ``FIELD=VALUE`` items over ``defaults``
+    (``min_score`` 0 unless given: the protocol ranks every query). Values are Python literals
+    (``None``, numbers, dicts) or else strings; a bad field is an InputError naming it."""
+    from funart.errors import InputError, listed, shown
+    from funart.model.decoding import InferenceConfig
+
+    fields = {f.name for f in dataclasses.fields(InferenceConfig)}
+    values: dict = {"min_score": 0.0, **defaults}
+    for item in items:
+        name, sep, text = item.partition("=")
+        if not sep or name not in fields:
+            raise InputError(f"--inference {shown(item)}: expected FIELD=VALUE with FIELD one of {listed(sorted(fields))}")
+        try:
+            values[name] = ast.literal_eval(text)
+        except (ValueError, SyntaxError):
+            values[name] = text
+    return InferenceConfig(**values)

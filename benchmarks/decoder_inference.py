@@ -6,38 +6,22 @@
 Everything after ``--`` is accuracy.py's own arguments (``--method funart`` only: the decoder
 alone). Each ``--inference FIELD=VALUE`` sets a ``funart.model.decoding.InferenceConfig`` field
 over accuracy.py's (``min_score`` 0 unless given); values are read as Python literals (``None``,
-numbers) or else taken as strings. The weights, backbone and feature cache are accuracy.py's.
+numbers, dicts: ``superpoints=None`` turns superpoint pooling off, ``superpoints={'k': 1e-3}``
+sets its fields) or else taken as strings. The weights, backbone and feature cache are accuracy.py's.
 A bad field or value is one line on stderr (exit 2), as for ``funart`` commands.
 """
 
 from __future__ import annotations
 
 import argparse
-import ast
-import dataclasses
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy  # noqa: E402
+from _common import inference_config  # noqa: E402,F401  (also this script's API for tests)
 
-from funart.errors import FunArtError, InputError, listed, shown  # noqa: E402
-
-
-def inference_config(items: list[str]):
-    from funart.model.decoding import InferenceConfig
-
-    fields = {f.name for f in dataclasses.fields(InferenceConfig)}
-    values: dict = {"min_score": 0.0}
-    for item in items:
-        name, sep, text = item.partition("=")
-        if not sep or name not in fields:
-            raise InputError(f"--inference {shown(item)}: expected FIELD=VALUE with FIELD one of {listed(sorted(fields))}")
-        try:
-            values[name] = ast.literal_eval(text)
-        except (ValueError, SyntaxError):
-            values[name] = text
-    return InferenceConfig(**values)
+from funart.errors import FunArtError, InputError  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:

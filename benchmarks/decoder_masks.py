@@ -7,7 +7,8 @@
 WORK/examples/<split>); --match keeps example names matching a glob (per folder, repeatable:
 the i-th --match applies to the i-th folder, missing ones keep everything). --surface-tokens N
 samples N surface tokens instead of the preset's; --min-score (default 0, as accuracy.py) is the
-score threshold of the kept queries. Prints one summary row per folder (mean
+score threshold of the kept queries; --inference FIELD=VALUE sets other InferenceConfig fields as in
+decoder_inference.py (``superpoints=None``: nearest-token masks, no pooling). Prints one summary row per folder (mean
 IoUs and how many parts each puts above 0.5 / 0.25) and writes the per-part rows as JSON
 (--out, default benchmarks/results/decoder_masks.json).
 """
@@ -22,7 +23,7 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO))
-from _common import git_sha  # noqa: E402
+from _common import git_sha, inference_config  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -32,20 +33,22 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--match", action="append", default=[])
     ap.add_argument("--surface-tokens", type=int, default=None)
     ap.add_argument("--min-score", type=float, default=0.0, help="InferenceConfig.min_score of the kept queries (0: as accuracy.py, the protocol ranks every query)")
+    ap.add_argument("--inference", action="append", default=[], metavar="FIELD=VALUE")
     ap.add_argument("--threads", type=int, default=1)
     ap.add_argument("--out", type=Path, default=REPO / "benchmarks" / "results" / "decoder_masks.json")
     args = ap.parse_args(argv)
 
     import torch
 
-    from funart.model.inference import InferenceConfig, PartPredictor
+    from funart.model.inference import PartPredictor
     from funart.train.mask_quality import FIELDS, example_mask_quality, rows_as_dicts, summarise
     from funart.train.store import read_example
 
     torch.set_num_threads(args.threads)
-    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=InferenceConfig(min_score=args.min_score))
-    print(f"weights {args.weights}, N = {args.surface_tokens or predictor.cfg.num_surface_tokens} surface tokens, min_score {args.min_score}, commit {git_sha()}")
-    print("| examples | parts | " + " | ".join(f"{f} mean" for f in FIELDS) + " | > 0.5: oracle / query / kept | > 0.25: query / kept |")
+    config = inference_config(args.inference, min_score=args.min_score)
+    predictor = PartPredictor.from_weights(args.weights, device="cpu", config=config)
+    print(f"weights {args.weights}, N = {args.surface_tokens or predictor.cfg.num_surface_tokens} surface tokens, {config}, commit {git_sha()}")
+    print("| examples | parts | " + " | ".join(f"{f} mean" for f in FIELDS) + " | > 0.5: oracle / superpoint oracle / query / kept | > 0.25: query / kept |")
     print("|---" * (len(FIELDS) + 4) + "|")
     records = []
     for i, folder in enumerate(args.examples):
@@ -55,11 +58,11 @@ def main(argv: list[str] | None = None) -> int:
         s = summarise(rows)
         label = f"{folder} ({pattern}, {len(paths)} examples)"
         print(f"| {label} | {s.parts} | " + " | ".join(f"{s.mean[f]:.3f}" for f in FIELDS)
-              + f" | {s.above_50.get('oracle', 0)} / {s.above_50.get('best_query', 0)} / {s.above_50.get('best_kept', 0)}"
+              + f" | {s.above_50.get('oracle', 0)} / {s.above_50.get('superpoint_oracle', 0)} / {s.above_50.get('best_query', 0)} / {s.above_50.get('best_kept', 0)}"
               + f" | {s.above_25.get('best_query', 0)} / {s.above_25.get('best_kept', 0)} |")
         records.append({"examples": str(folder), "match": pattern, "summary": s.__dict__, "parts": rows_as_dicts(rows)})
     args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.write_text(json.dumps({"weights": str(args.weights), "surface_tokens": args.surface_tokens, "min_score": args.min_score, "commit": git_sha(), "sets": records}, indent=1))
+    args.out.write_text(json.dumps({"weights": str(args.weights), "surface_tokens": args.surface_tokens, "inference": repr(config), "commit": git_sha(), "sets": records}, indent=1))
     return 0
 
 

@@ -64,19 +64,25 @@ def assemble_object(
     frames: list[LabelFrame] | None = None,
     config: InferenceConfig = InferenceConfig(),
     info: dict | None = None,
+    cell_masks: np.ndarray | None = None,
 ) -> ArticulatedObject:
     """An ArticulatedObject (object frame, m) from kept queries (see the module docstring).
 
     token_pos: (N, 3) canonical positions of the sampled tokens; target_pos: (V, 3) canonical
     voxel positions (masks are stored as indices into them, mask_domain "ovoxel"); canon: tau of
-    the object (None = the canonical frame is the object frame).
+    the object (None = the canonical frame is the object frame); cell_masks: (K, V) bool per
+    query index (``QueryPrediction.query``), e.g. superpoint-pooled, else the token masks are
+    propagated to the voxels by nearest token.
     """
     labeller = labeller or HeadLabeller()
     T_world_obj = as_transform(T_world_obj)
     inv = (lambda p: np.asarray(p, dtype=np.float64)) if canon is None else canon.inverse
     inv_len = (lambda v: float(v)) if canon is None else (lambda v: float(canon.inverse_length(v)))
     voxels_obj = inv(target_pos)
-    masks = propagate_masks(token_pos, np.stack([p.token_mask for p in preds]) if preds else np.zeros((0, len(token_pos)), bool), target_pos)
+    if cell_masks is not None:
+        masks = np.asarray(cell_masks, dtype=bool)[[p.query for p in preds]].reshape(len(preds), len(target_pos))
+    else:
+        masks = propagate_masks(token_pos, np.stack([p.token_mask for p in preds]) if preds else np.zeros((0, len(token_pos)), bool), target_pos)
     keep = [i for i in range(len(preds)) if masks[i].any()]
     movable = [i for i in keep if not preds[i].is_fie]
     fies = [i for i in keep if preds[i].is_fie]

@@ -19,6 +19,7 @@ import numpy as np
 from funart.errors import ConfigError, shown
 from funart.model.config import CLASS_NAMES, FUNCTIONAL, NO_PART
 from funart.model.masks import mask_nms
+from funart.model.superpoints import SuperpointConfig
 
 
 @dataclass(frozen=True)
@@ -50,6 +51,10 @@ class InferenceConfig:
     """surface tokens sampled at inference; None = the preset's N. The model has no fixed token
     count (attention and the mask head are per token), so a larger N than it was trained with
     gives small FIEs more tokens at the cost of a denser input than training saw."""
+    superpoints: SuperpointConfig | None = None
+    """pool each query's cell probabilities over geometric superpoints before thresholding
+    (``funart.model.superpoints``); None keeps the nearest-token masks. A dict of
+    SuperpointConfig fields is accepted."""
 
     def __post_init__(self) -> None:
         number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
@@ -67,6 +72,14 @@ class InferenceConfig:
         n = self.num_surface_tokens
         if n is not None and (isinstance(n, bool) or not isinstance(n, int) or n < 1):
             raise ConfigError(f"InferenceConfig.num_surface_tokens: expected a positive integer or None, got {shown(n)}")
+        sp = self.superpoints
+        if isinstance(sp, dict):
+            try:
+                object.__setattr__(self, "superpoints", SuperpointConfig(**sp))
+            except TypeError as exc:
+                raise ConfigError(f"InferenceConfig.superpoints: {exc}") from None
+        elif sp is not None and not isinstance(sp, SuperpointConfig):
+            raise ConfigError(f"InferenceConfig.superpoints: expected a SuperpointConfig, a dict of its fields or None, got {shown(sp)}")
 
 
 UNFILTERED = InferenceConfig(min_score=0.0, min_mask_tokens=1, nms_iou=None)

@@ -14,6 +14,7 @@ not built for raises ModelError.
 from __future__ import annotations
 
 import logging
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -21,6 +22,8 @@ from funart.errors import ModelError
 from funart.model.assemble import assemble_object, empty_object
 from funart.model.decoding import InferenceConfig, StageArrays, decode_queries
 from funart.model.labelling import HeadLabeller, LabelFrame, Labeller
+from funart.model.masks import cell_probabilities, pooled_token_logits
+from funart.model.superpoints import pool_cell_probs, superpoints
 from funart.scene.objects import ArticulatedObject
 
 log = logging.getLogger(__name__)
@@ -38,6 +41,19 @@ def degenerate_reason(positions: np.ndarray, num_latent: int, config: InferenceC
     if sv[-1] < config.min_thickness:
         return f"flat sheet: smallest principal std {sv[-1]:.2e} < {config.min_thickness:g} canonical units"
     return None
+
+
+@dataclass(frozen=True)
+class QueryMasks:
+    """One forward pass: the sampled tokens, the final-stage outputs (mask logits pooled over
+    superpoints when the config says so) and every query's (K, V) cell probabilities."""
+
+    selection: object
+    """the ``TokenSelection`` fed to the model."""
+    stage: StageArrays
+    cell_probs: np.ndarray
+    superpoints: np.ndarray | None
+    """(V,) superpoint id per cell, None without pooling."""
 
 
 class PartPredictor:
@@ -73,10 +89,6 @@ class PartPredictor:
         frames: list[LabelFrame] | None = None,
     ) -> ArticulatedObject:
         """Predict one object's parts, joints and FIEs (object frame, m)."""
-        import torch
-
-        from funart.model.tokens import collate_tokens, select_tokens
-
         cfg = self.cfg
         if tokens.f0.shape[1] != cfg.f0_dim or tokens.z.shape[1] != cfg.z_dim:
             raise ModelError(
@@ -86,6 +98,24 @@ class PartPredictor:
         reason = degenerate_reason(tokens.f0_pos, tokens.num_latent, self.config)
         if reason is not None:
             return empty_object(name, category, reason, T_world_obj, preset=cfg.name)
+        qm = self.query_masks(tokens)
+        preds = decode_queries(qm.stage, self.config)
+        info = {"preset": cfg.name, "surface_tokens": int(len(qm.selection.surface_index)), "queries_kept": [p.query for p in preds]}
+        if qm.superpoints is not None:
+            info["superpoints"] = int(qm.superpoints.max()) + 1 if len(qm.superpoints) else 0
+        return assemble_object(
+            preds, qm.selection.f0_pos, tokens.target_pos, tokens.canon, name, category, T_world_obj, self.labeller, frames, self.config,
+            info=info, cell_masks=qm.cell_probs > self.config.mask_threshold,
+        )
+
+    def query_masks(self, tokens) -> QueryMasks:
+        """Run the model on ``tokens`` (token selection of the config / preset) and give every
+        query's cell probabilities, pooled over superpoints when ``config.superpoints`` is set."""
+        import torch
+
+        from funart.model.tokens import collate_tokens, select_tokens
+
+        cfg = self.cfg
         sel = select_tokens(tokens, self.config.num_surface_tokens or cfg.num_surface_tokens, cfg.num_latent_tokens)
         batch = collate_tokens([sel], self.device)
         with torch.inference_mode():
@@ -94,11 +124,14 @@ class PartPredictor:
                     out = self.model(batch)
             else:
                 out = self.model(batch)
-        preds = decode_queries(StageArrays.from_stage(out.final, 0), self.config)
-        return assemble_object(
-            preds, sel.f0_pos, tokens.target_pos, tokens.canon, name, category, T_world_obj, self.labeller, frames, self.config,
-            info={"preset": cfg.name, "surface_tokens": int(len(sel.surface_index)), "queries_kept": [p.query for p in preds]},
-        )
+        stage = StageArrays.from_stage(out.final, 0)
+        probs = cell_probabilities(sel.f0_pos, stage.mask_logits, tokens.target_pos)
+        if self.config.superpoints is None:
+            return QueryMasks(sel, stage, probs, None)
+        labels = superpoints(tokens.target_pos, self.config.superpoints)
+        probs = pool_cell_probs(probs, labels)
+        stage = replace(stage, mask_logits=pooled_token_logits(probs, tokens.target_pos, sel.f0_pos))
+        return QueryMasks(sel, stage, probs, labels)
 
 
-__all__ = ["InferenceConfig", "PartPredictor", "degenerate_reason"]
+__all__ = ["InferenceConfig", "PartPredictor", "QueryMasks", "degenerate_reason"]

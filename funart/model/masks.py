@@ -1,5 +1,5 @@
 """Mask operations of the decoder's predictions: NMS over token masks, token -> voxel propagation,
-and which movable part an FIE belongs to by mask overlap.
+superpoint pooling, and which movable part an FIE belongs to by mask overlap.
 """
 
 from __future__ import annotations
@@ -41,6 +41,27 @@ def propagate_masks(token_pos: np.ndarray, token_masks: np.ndarray, target_pos: 
     return token_masks[:, nearest]
 
 
+def cell_probabilities(token_pos: np.ndarray, mask_logits: np.ndarray, target_pos: np.ndarray) -> np.ndarray:
+    """(N, 3) token positions, (Q, N) mask logits, (V, 3) targets -> (Q, V) sigmoid of the nearest token's logit."""
+    from scipy.spatial import cKDTree
+
+    logits = np.asarray(mask_logits, dtype=np.float64).reshape(-1, len(token_pos))
+    if len(target_pos) == 0:
+        return np.zeros((len(logits), 0))
+    _, nearest = cKDTree(np.asarray(token_pos, dtype=np.float64)).query(np.asarray(target_pos, dtype=np.float64), k=1)
+    return 1.0 / (1.0 + np.exp(-logits[:, nearest]))
+
+
+def pooled_token_logits(cell_probs: np.ndarray, target_pos: np.ndarray, token_pos: np.ndarray) -> np.ndarray:
+    """(Q, V) pooled cell probabilities -> (Q, N) logits of each token's nearest cell, so the
+    token-level filters (mask size, NMS) see the pooled masks."""
+    from scipy.spatial import cKDTree
+
+    _, cell = cKDTree(np.asarray(target_pos, dtype=np.float64)).query(np.asarray(token_pos, dtype=np.float64), k=1)
+    p = np.clip(cell_probs[:, cell], 1e-6, 1.0 - 1e-6)
+    return np.log(p) - np.log1p(-p)
+
+
 def assign_fies(fie_masks: np.ndarray, part_masks: np.ndarray, threshold: float = 0.5) -> list[int | None]:
     """(F, V), (P, V) bool -> per FIE the index of the part holding >= ``threshold`` of it, else None."""
     out: list[int | None] = []
@@ -55,4 +76,4 @@ def assign_fies(fie_masks: np.ndarray, part_masks: np.ndarray, threshold: float 
     return out
 
 
-__all__ = ["assign_fies", "mask_nms", "propagate_masks"]
+__all__ = ["assign_fies", "cell_probabilities", "mask_nms", "pooled_token_logits", "propagate_masks"]

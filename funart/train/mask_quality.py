@@ -9,7 +9,11 @@ three IoUs at the cell level, as the evaluator scores masks:
 - ``best_query``: the best of the model's K final-stage masks (sigmoid > threshold), before any
   filtering, propagated the same way (``best_query_tokens``: the same, scored on the tokens);
 - ``best_kept``: the best mask among the queries that ``decode_queries`` keeps at the given
-  ``InferenceConfig`` (class not "none", score, >= ``min_mask_tokens``, mask NMS).
+  ``InferenceConfig`` (class not "none", score, >= ``min_mask_tokens``, mask NMS);
+- ``superpoint_oracle``: the best a superpoint-pooled mask can reach: the union of the
+  superpoints (``funart.model.superpoints``) that lie mostly inside the part. The superpoints are
+  the ``InferenceConfig``'s (then ``best_query`` / ``best_kept`` are pooled masks too), else the
+  default ``SuperpointConfig`` (the masks stay the nearest-token ones).
 
 The gaps oracle -> best_query (the mask head), best_query -> best_kept (the filters) and
 training objects vs held-out objects (memorising vs not learning) say which part of the decoder
@@ -37,6 +41,7 @@ class PartMaskQuality:
     best_query: float
     best_query_tokens: float
     best_kept: float
+    superpoint_oracle: float
     precision: float
     """of the best query's cell mask (share of it on the part)."""
     recall: float
@@ -54,21 +59,23 @@ def example_mask_quality(predictor, example, num_surface: int | None = None) -> 
 
     predictor: a ``funart.model.inference.PartPredictor`` (its model, InferenceConfig and token
     counts are used as at inference; ``num_surface`` overrides N)."""
-    import torch
+    from dataclasses import replace
 
-    from funart.model.decoding import StageArrays, decode_queries
+    from funart.model.decoding import decode_queries
     from funart.model.masks import propagate_masks
-    from funart.model.tokens import collate_tokens, select_tokens
+    from funart.model.superpoints import SuperpointConfig, superpoints
 
-    cfg, config = predictor.cfg, predictor.config
+    config = predictor.config
+    if num_surface:
+        predictor = type(predictor)(predictor.model, predictor.device, replace(config, num_surface_tokens=num_surface), predictor.labeller)
     tokens = example.tokens
-    sel = select_tokens(tokens, num_surface or config.num_surface_tokens or cfg.num_surface_tokens, cfg.num_latent_tokens)
-    with torch.inference_mode():
-        out = predictor.model(collate_tokens([sel], predictor.device))
-    stage = StageArrays.from_stage(out.final, 0)
+    qm = predictor.query_masks(tokens)
+    sel, stage = qm.selection, qm.stage
     token_masks = 1.0 / (1.0 + np.exp(-stage.mask_logits)) > config.mask_threshold  # [K, N]
-    cell_masks = propagate_masks(sel.f0_pos, token_masks, tokens.target_pos)  # [K, V]
+    cell_masks = qm.cell_probs > config.mask_threshold  # [K, V]
     kept = [p.query for p in decode_queries(stage, config)]
+    labels = qm.superpoints if qm.superpoints is not None else superpoints(tokens.target_pos, SuperpointConfig())
+    sizes = np.bincount(labels)
     rows = []
     for g in np.flatnonzero(np.isin(example.instances.classes, MOVABLE_CLASSES)):
         gt = np.asarray(example.part_instance) == g
@@ -77,11 +84,13 @@ def example_mask_quality(predictor, example, num_surface: int | None = None) -> 
         iou = _iou(cell_masks, gt)
         k = int(np.argmax(iou))
         inter = float((cell_masks[k] & gt).sum())
+        inside = (np.bincount(labels, weights=gt, minlength=len(sizes)) / sizes > 0.5)[labels]
         rows.append(PartMaskQuality(
             example.name, int(g), int(gt.sum()), int(gt_tokens.sum()),
             oracle=float(_iou(oracle[None], gt)[0]), best_query=float(iou[k]),
             best_query_tokens=float(_iou(token_masks, gt_tokens).max()),
             best_kept=float(max((iou[q] for q in kept), default=0.0)),
+            superpoint_oracle=float(_iou(inside[None], gt)[0]),
             precision=inter / max(int(cell_masks[k].sum()), 1), recall=inter / max(int(gt.sum()), 1),
         ))
     return rows
@@ -97,14 +106,14 @@ class MaskQualitySummary:
     above_25: dict
 
 
-FIELDS = ("oracle", "best_query", "best_query_tokens", "best_kept", "precision", "recall")
+FIELDS = ("oracle", "superpoint_oracle", "best_query", "best_query_tokens", "best_kept", "precision", "recall")
 
 
 def summarise(rows: list[PartMaskQuality]) -> MaskQualitySummary:
     if not rows:
         return MaskQualitySummary(0, {f: float("nan") for f in FIELDS}, {}, {})
     values = {f: np.array([getattr(r, f) for r in rows]) for f in FIELDS}
-    iou_fields = FIELDS[:4]
+    iou_fields = FIELDS[:5]
     return MaskQualitySummary(
         len(rows), {f: float(v.mean()) for f, v in values.items()},
         {f: int((values[f] > 0.5).sum()) for f in iou_fields}, {f: int((values[f] > 0.25).sum()) for f in iou_fields},

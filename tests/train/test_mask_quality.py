@@ -48,3 +48,20 @@ def test_nothing_kept_gives_zero_kept_iou(setup):
     s = summarise(rows)
     assert s.parts == len(rows) and s.above_50["best_kept"] == 0
     assert s.mean["best_query"] == pytest.approx(np.mean([r.best_query for r in rows]))
+
+
+def test_superpoint_oracle_and_pooled_masks(setup):
+    from funart.model.superpoints import SuperpointConfig
+
+    model, ex = setup
+    plain = example_mask_quality(PartPredictor(model, "cpu", InferenceConfig(min_score=0.0)), ex)
+    assert all(0.0 <= r.superpoint_oracle <= 1.0 for r in plain)
+    # one cell per superpoint: pooling changes nothing and the superpoint oracle is exact
+    single = InferenceConfig(min_score=0.0, superpoints=SuperpointConfig(k=0.0, min_size=0.0, grid=512))
+    rows = example_mask_quality(PartPredictor(model, "cpu", single), ex)
+    assert [r.superpoint_oracle for r in rows] == pytest.approx([1.0] * len(rows))
+    assert [r.best_query for r in rows] == pytest.approx([r.best_query for r in plain])
+    # one superpoint for the whole object: a part's mask is all or nothing
+    whole = InferenceConfig(min_score=0.0, superpoints=SuperpointConfig(min_size=0.999))
+    for r in example_mask_quality(PartPredictor(model, "cpu", whole), ex):
+        assert r.best_query in (0.0, pytest.approx(r.cells / ex.tokens.num_surface))
