@@ -1,10 +1,10 @@
-"""``benchmarks/accuracy.py`` for the decoder alone with other inference settings.
+"""``benchmarks/accuracy.py`` for the decoder (alone or merged with the rules) with other inference settings.
 
     .venv/bin/python benchmarks/decoder_inference.py --inference none_class=rank -- \
         --split pm-val --method funart --setting gt-objects --resolution 64 --quiet --cache CACHE
 
-Everything after ``--`` is accuracy.py's own arguments (``--method funart`` only: the decoder
-alone). Each ``--inference FIELD=VALUE`` sets a ``funart.model.decoding.InferenceConfig`` field
+Everything after ``--`` is accuracy.py's own arguments (``--method funart``: the decoder alone, or
+``funart+geometric``: merged with the rules as ``funart predict`` does, ``--merge`` as accuracy.py). Each ``--inference FIELD=VALUE`` sets a ``funart.model.decoding.InferenceConfig`` field
 over accuracy.py's (``min_score`` 0 unless given); values are read as Python literals (``None``,
 numbers, dicts: ``superpoints=None`` turns superpoint pooling off, ``superpoints={'k': 1e-3}``
 sets its fields) or else taken as strings. The weights, backbone and feature cache are accuracy.py's.
@@ -39,14 +39,15 @@ def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--inference", action="append", default=[], metavar="FIELD=VALUE")
     config = inference_config(ap.parse_args(ours).inference)
-    if "funart" not in rest or "--method" not in rest or rest[rest.index("--method") + 1] != "funart":
-        raise InputError("pass --method funart to accuracy.py (after --): these settings are the decoder's alone")
+    method = rest[rest.index("--method") + 1] if "--method" in rest[:-1] else None
+    if method not in ("funart", "funart+geometric"):
+        raise InputError("pass --method funart or funart+geometric to accuracy.py (after --): these settings are the decoder's")
 
     def make_method(args):
         from funart.pipeline.methods import DecoderMethod
 
-        return DecoderMethod.load(args.weights, args.backbone, args.preset, args.device, decoder_only=True,
-                                  cache_dir=args.cache / "features", inference=config)
+        return DecoderMethod.load(args.weights, args.backbone, args.preset, args.device, decoder_only=method == "funart",
+                                  merge=accuracy._merge_config(args.merge), cache_dir=args.cache / "features", inference=config)
 
     accuracy.make_method = make_method
     print(f"InferenceConfig: {config}")

@@ -22,11 +22,22 @@ import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "benchmarks"))
 from _common import git_sha, inference_config  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Print the table; a FunArtError (bad --inference item, unreadable example) is one stderr line, exit 2."""
+    from funart.errors import FunArtError
+
+    try:
+        return _main(argv)
+    except FunArtError as exc:
+        print(f"decoder_masks.py: {exc}", file=sys.stderr)
+        return 2
+
+
+def _main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--weights", type=Path, required=True)
     ap.add_argument("--examples", type=Path, action="append", required=True)
