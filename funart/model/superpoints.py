@@ -30,9 +30,11 @@ from funart.errors import ConfigError, shown
 class SuperpointConfig:
     """Graph segmentation settings (sizes as fractions of the object's cell count)."""
 
-    k: float = 2e-4
+    k: float = 0.0
     """Felzenszwalb's scale: a component holding a fraction f of the cells accepts edges up to
-    Int(C) + k / f (larger k: larger superpoints)."""
+    Int(C) + k / f (larger k: larger superpoints). 0 leaves only the size pass: cells merge along
+    the smoothest edges first until every superpoint holds ``min_size`` of the cells (measured
+    best for pooling the decoder's masks on training and validation objects, not pm-val)."""
     min_size: float = 2e-3
     """components smaller than this fraction of the cells merge into their best neighbour."""
     neighbours: int = 8
