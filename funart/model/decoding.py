@@ -51,6 +51,9 @@ class InferenceConfig:
     """surface tokens sampled at inference; None = the preset's N. The model has no fixed token
     count (attention and the mask head are per token), so a larger N than it was trained with
     gives small FIEs more tokens at the cost of a denser input than training saw."""
+    mask_score: bool = False
+    """multiply the score by the mean mask probability inside the binarised mask (the mask
+    confidence of Mask2Former's / Mask3D's instance scores): confident masks rank first."""
     superpoints: SuperpointConfig | None = None
     """pool each query's cell probabilities over geometric superpoints before thresholding
     (``funart.model.superpoints``); None keeps the nearest-token masks. A dict of
@@ -65,6 +68,8 @@ class InferenceConfig:
         m = self.min_mask_tokens
         if isinstance(m, bool) or not isinstance(m, int) or m < 1:
             raise ConfigError(f"InferenceConfig.min_mask_tokens: expected an integer >= 1, got {shown(m)}")
+        if not isinstance(self.mask_score, bool):
+            raise ConfigError(f"InferenceConfig.mask_score: expected true or false, got {shown(self.mask_score)}")
         if self.none_class not in ("discard", "rank"):
             raise ConfigError(f"InferenceConfig.none_class: expected discard or rank, got {shown(self.none_class)}")
         if self.nms_iou is not None and not (number(self.nms_iou) and 0.0 < self.nms_iou <= 1.0):
@@ -152,12 +157,15 @@ def decode_queries(stage: StageArrays, config: InferenceConfig = InferenceConfig
     """Kept queries, best score first (see the module docstring)."""
     probs = _softmax(stage.class_logits)  # [K, 4]
     iou = _sigmoid(stage.score_logits)
-    masks = _sigmoid(stage.mask_logits) > config.mask_threshold  # [K, N]
+    mask_probs = _sigmoid(stage.mask_logits)
+    masks = mask_probs > config.mask_threshold  # [K, N]
     labels = _softmax(stage.label_logits)
     out: list[QueryPrediction] = []
     for k in range(len(probs)):
         c = int(np.argmax(probs[k, :NO_PART] if config.none_class == "rank" else probs[k]))  # "none" is last
         score = float(probs[k, c] * iou[k])
+        if config.mask_score and masks[k].any():
+            score *= float(mask_probs[k, masks[k]].mean())
         if c == NO_PART or score < config.min_score or masks[k].sum() < config.min_mask_tokens:
             continue
         axis = stage.axis[k] / max(np.linalg.norm(stage.axis[k]), 1e-12)

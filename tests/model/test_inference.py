@@ -259,3 +259,14 @@ def test_inference_extras_can_each_be_turned_off():
     assert kept(UNFILTERED) == [0, 1, 2, 3]  # "none" queries stay out
     with pytest.raises(ConfigError, match="min_mask_tokens"):
         InferenceConfig(min_mask_tokens=0)
+
+
+def test_mask_score_ranks_confident_masks_first():
+    arrays = _stage_arrays(20, [dict(cls=ROTATIONAL, tokens=np.arange(0, 8), score_logit=1.0),
+                                dict(cls=ROTATIONAL, tokens=np.arange(10, 18), score_logit=0.5)])
+    arrays.mask_logits[0, :8] = 0.2  # query 0: a better IoU estimate but a barely-in mask (p ~ 0.55)
+    order = lambda cfg: [p.query for p in decode_queries(arrays, cfg)]  # noqa: E731
+    assert order(InferenceConfig(min_score=0.0)) == [0, 1]
+    assert order(InferenceConfig(min_score=0.0, mask_score=True)) == [1, 0]
+    with pytest.raises(ConfigError, match="mask_score"):
+        InferenceConfig(mask_score=1)
