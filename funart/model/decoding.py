@@ -54,10 +54,10 @@ class InferenceConfig:
     mask_score: bool = False
     """multiply the score by the mean mask probability inside the binarised mask (the mask
     confidence of Mask2Former's / Mask3D's instance scores): confident masks rank first."""
-    superpoints: SuperpointConfig | None = None
+    superpoints: SuperpointConfig | None = SuperpointConfig()
     """pool each query's cell probabilities over geometric superpoints before thresholding
-    (``funart.model.superpoints``); None keeps the nearest-token masks. A dict of
-    SuperpointConfig fields is accepted."""
+    (``funart.model.superpoints``; SPFormer / Mask3D pool the same way); None keeps the
+    nearest-token masks. A dict of SuperpointConfig fields is accepted."""
 
     def __post_init__(self) -> None:
         number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731
@@ -87,9 +87,10 @@ class InferenceConfig:
             raise ConfigError(f"InferenceConfig.superpoints: expected a SuperpointConfig, a dict of its fields or None, got {shown(sp)}")
 
 
-UNFILTERED = InferenceConfig(min_score=0.0, min_mask_tokens=1, nms_iou=None)
-"""Inference without our three extras (score threshold, >= 3-token masks, mask NMS): every query
-whose class is not "none" and whose mask is not empty, ranked by score, as the seed."""
+UNFILTERED = InferenceConfig(min_score=0.0, min_mask_tokens=1, nms_iou=None, superpoints=None)
+"""Inference without our four extras (score threshold, >= 3-token masks, mask NMS, superpoint
+pooling): every query whose class is not "none" and whose mask is not empty, ranked by score, as
+the seed."""
 
 
 @dataclass(frozen=True)

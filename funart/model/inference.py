@@ -2,8 +2,10 @@
 predicted ``ArticulatedObject`` (object frame, m).
 
 The steps live in their own modules: ``funart.model.decoding`` (outputs -> kept queries, mask NMS),
-``funart.model.masks`` (token -> voxel masks, FIE ownership), ``funart.model.assemble`` (tau^-1,
-joints, grasp frames, names; ``funart.model.labelling`` for labels).
+``funart.model.masks`` (token -> voxel masks, FIE ownership), ``funart.model.superpoints`` (each
+query's voxel probabilities averaged over geometric superpoints before thresholding, unless
+``InferenceConfig.superpoints`` is None), ``funart.model.assemble`` (tau^-1, joints, grasp frames,
+names; ``funart.model.labelling`` for labels).
 
 Bad input: an object with fewer than ``min_voxels`` voxels or a flat sheet (smallest principal
 standard deviation of its canonical positions below ``min_thickness``) gives an empty object

@@ -92,7 +92,9 @@ class DecoderMethod:
 
     def describe(self) -> dict:
         return {"name": self.name, "weights": self.weights, "preset": self.predictor.cfg.name, "backbone": self.backbone.describe(),
-                "min_score": self.predictor.config.min_score, "merge": None if self.merge is None else asdict(self.merge)}
+                "min_score": self.predictor.config.min_score,
+                "superpoints": None if self.predictor.config.superpoints is None else asdict(self.predictor.config.superpoints),
+                "merge": None if self.merge is None else asdict(self.merge)}
 
 
 class RulesMethod:

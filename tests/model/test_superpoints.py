@@ -111,3 +111,14 @@ def test_pooled_predictions_are_unions_of_superpoints(tiny_cfg):
             assert inside[labels == s].all()  # every superpoint is wholly in or out
     qm = pooled.query_masks(tokens)
     np.testing.assert_allclose(qm.cell_probs, pool_cell_probs(plain.query_masks(tokens).cell_probs, labels))
+
+
+def test_the_default_inference_pools(tiny_cfg):
+    """``funart predict`` / ``funart run`` build InferenceConfig() (DecoderMethod.load): pooling is on there."""
+    assert InferenceConfig().superpoints == SuperpointConfig()
+    torch.manual_seed(0)
+    pts, _ = box_cells()
+    rng = np.random.default_rng(1)
+    tokens = ObjectTokens(rng.normal(size=(len(pts), tiny_cfg.f0_dim)), pts, rng.normal(size=(12, tiny_cfg.z_dim)), rng.uniform(-0.5, 0.5, (12, 3)))
+    obj = PartPredictor(FunArtPredictor(tiny_cfg), "cpu").predict(tokens, "box", "cabinet")
+    assert obj.extras["prediction"]["superpoints"] == superpoints(tokens.target_pos).max() + 1

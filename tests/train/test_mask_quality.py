@@ -54,7 +54,7 @@ def test_superpoint_oracle_and_pooled_masks(setup):
     from funart.model.superpoints import SuperpointConfig
 
     model, ex = setup
-    plain = example_mask_quality(PartPredictor(model, "cpu", InferenceConfig(min_score=0.0)), ex)
+    plain = example_mask_quality(PartPredictor(model, "cpu", InferenceConfig(min_score=0.0, superpoints=None)), ex)
     assert all(0.0 <= r.superpoint_oracle <= 1.0 for r in plain)
     # one cell per superpoint: pooling changes nothing and the superpoint oracle is exact
     single = InferenceConfig(min_score=0.0, superpoints=SuperpointConfig(k=0.0, min_size=0.0, grid=512))
