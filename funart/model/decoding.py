@@ -54,10 +54,11 @@ class InferenceConfig:
     mask_score: bool = False
     """multiply the score by the mean mask probability inside the binarised mask (the mask
     confidence of Mask2Former's / Mask3D's instance scores): confident masks rank first."""
-    superpoints: SuperpointConfig | None = SuperpointConfig()
+    superpoints: SuperpointConfig | None = None
     """pool each query's cell probabilities over geometric superpoints before thresholding
     (``funart.model.superpoints``; SPFormer / Mask3D pool the same way); None keeps the
-    nearest-token masks. A dict of SuperpointConfig fields is accepted."""
+    nearest-token masks. A dict of SuperpointConfig fields is accepted. ``DecoderMethod.load``
+    (``funart predict`` / ``funart run``) pools for the decoder alone, not when merging."""
 
     def __post_init__(self) -> None:
         number = lambda v: isinstance(v, (int, float)) and not isinstance(v, bool)  # noqa: E731

@@ -48,18 +48,22 @@ class DecoderMethod:
         """Load the weights (default: the shipped ones) and the backbone, and check they fit.
 
         merge: the ``MergeConfig`` (default ``MergeConfig()``; unused with ``decoder_only``);
-        inference: a full ``InferenceConfig`` (overrides ``min_score``); cache_dir: features cache;
+        inference: a full ``InferenceConfig`` (overrides ``min_score``); by default the decoder
+        alone pools its masks over superpoints (``SuperpointConfig()``) and the merge reads the
+        nearest-token masks its weights were fitted on; cache_dir: features cache;
         extractor: an already loaded ``FeatureExtractor`` of ``backbone`` (else loaded here)."""
         from funart.backbone.features import FeatureExtractor, load_backbone
         from funart.model.ensemble import MergeConfig
         from funart.model.inference import InferenceConfig, PartPredictor
+        from funart.model.superpoints import SuperpointConfig
         from funart.pipeline.config import DEFAULT_WEIGHTS
 
         path = Path(weights) if weights else DEFAULT_WEIGHTS
         if not path.is_file():
             raise InputError(f"predictor weights {path} not found (pass --weights PATH, or train them: funart train)")
         if inference is None:
-            inference = InferenceConfig() if min_score is None else InferenceConfig(min_score=min_score)
+            inference = InferenceConfig(**({} if min_score is None else {"min_score": min_score}),
+                                        superpoints=SuperpointConfig() if decoder_only else None)
         predictor = PartPredictor.from_weights(path, preset=preset, device=device, config=inference)
         bb = extractor.backbone if extractor is not None else load_backbone(backbone, device=device)
         cfg = predictor.cfg

@@ -113,12 +113,23 @@ def test_pooled_predictions_are_unions_of_superpoints(tiny_cfg):
     np.testing.assert_allclose(qm.cell_probs, pool_cell_probs(plain.query_masks(tokens).cell_probs, labels))
 
 
-def test_the_default_inference_pools(tiny_cfg):
-    """``funart predict`` / ``funart run`` build InferenceConfig() (DecoderMethod.load): pooling is on there."""
-    assert InferenceConfig().superpoints == SuperpointConfig()
-    torch.manual_seed(0)
-    pts, _ = box_cells()
-    rng = np.random.default_rng(1)
-    tokens = ObjectTokens(rng.normal(size=(len(pts), tiny_cfg.f0_dim)), pts, rng.normal(size=(12, tiny_cfg.z_dim)), rng.uniform(-0.5, 0.5, (12, 3)))
-    obj = PartPredictor(FunArtPredictor(tiny_cfg), "cpu").predict(tokens, "box", "cabinet")
-    assert obj.extras["prediction"]["superpoints"] == superpoints(tokens.target_pos).max() + 1
+def test_the_decoder_alone_pools_by_default_and_the_merge_does_not(tmp_path):
+    """``funart predict`` / ``funart run`` load DecoderMethod: --decoder-only pools, the merged default
+    keeps the nearest-token masks its weights were fitted on, and an explicit config is kept."""
+    pytest.importorskip("funart.backbone")
+    from _helpers import tiny_random_model
+
+    from funart.ovoxel import MeshToOVoxelConfig, mesh_to_ovoxel
+    from funart.pipeline.methods import DecoderMethod
+    from funart.procgen import generate_object
+
+    bb, weights = tiny_random_model(tmp_path / "w")
+    alone = DecoderMethod.load(weights, str(bb), "tiny", "cpu", decoder_only=True)
+    merged = DecoderMethod.load(weights, str(bb), "tiny", "cpu", extractor=alone.extractor)
+    assert alone.predictor.config.superpoints == SuperpointConfig() and merged.predictor.config.superpoints is None
+    assert alone.describe()["superpoints"] == {f: getattr(SuperpointConfig(), f) for f in ("k", "min_size", "neighbours", "normal_neighbours", "grid")}
+    explicit = DecoderMethod.load(weights, str(bb), "tiny", "cpu", decoder_only=True, inference=InferenceConfig(superpoints=None), extractor=alone.extractor)
+    assert explicit.predictor.config.superpoints is None
+    ov = mesh_to_ovoxel(generate_object("base_cabinet", seed=1).mesh_at(), config=MeshToOVoxelConfig(resolution=32))
+    obj = DecoderMethod.load(weights, str(bb), "tiny", "cpu", decoder_only=True, min_score=0.0, extractor=alone.extractor).predict(ov, "o", "base_cabinet")
+    assert obj.extras["prediction"]["superpoints"] > 1
