@@ -82,13 +82,15 @@ def evaluate_weights(recipe, work: Path, weights: Path, out: Path, *, backbone: 
     from funart.eval.report import write_report
     from funart.fsio import atomic_write_text, read_npz
     from funart.model.inference import InferenceConfig
+    from funart.model.superpoints import SuperpointConfig
     from funart.ovoxel.format import read_ovoxel
     from funart.pipeline.methods import DecoderMethod
     from funart.pipeline.predict import predict_ovoxel
     from funart.progress import progress_bar
 
     torch.set_num_threads(1)
-    inference = InferenceConfig(min_score=min_score, num_surface_tokens=infer_tokens, none_class=none_class, mask_threshold=mask_threshold)
+    inference = InferenceConfig(min_score=min_score, num_surface_tokens=infer_tokens, none_class=none_class, mask_threshold=mask_threshold,
+                                superpoints=None if merge_geometric else SuperpointConfig())  # as funart predict (DecoderMethod.load)
     method = DecoderMethod.load(weights, backbone, None, "cpu", decoder_only=not merge_geometric, inference=inference)
     predictor, merge = method.predictor, method.merge
     results = {}
