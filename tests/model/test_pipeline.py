@@ -123,8 +123,10 @@ def test_predict_command_end_to_end(cabinet, tmp_path, capsys):
     assert main(["predict", str(scene_dir), "--out", str(tmp_path / "dec"), *common, "--min-score", "0", "--decoder-only"]) == 0
     alone = load_scene(tmp_path / "dec").objects[0]
     assert alone.parts and not any("source" in p.extras for p in alone.parts) and "method" not in alone.extras["prediction"]
-    alone_masks = [p.grounding.mask.tolist() for p in alone.parts]
-    assert all(p.grounding.mask.tolist() in alone_masks for p in obj.parts if p.extras["source"] == "decoder")
+    # the decoder alone pools its masks over superpoints, the merge reads the nearest-token masks: same queries, other masks
+    assert alone.extras["prediction"]["superpoints"] > 1 and "superpoints" not in obj.extras["prediction"]
+    alone_queries = {p.extras["query"] for p in alone.parts}
+    assert all(p.extras["query"] in alone_queries for p in obj.parts if p.extras["source"] == "decoder")
     from funart.ovoxel import read_ovoxel
 
     ov = read_ovoxel(tmp_path / "out" / obj.extras["prediction"]["ovoxel"])
