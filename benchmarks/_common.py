@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import dataclasses
+import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -50,3 +51,14 @@ def inference_config(items: list[str], **defaults):
         except (ValueError, SyntaxError):
             values[name] = text
     return InferenceConfig(**values)
+
+
+def one_line_errors(script: str, main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
+    """``main(argv)``, with a FunArtError printed as one ``script: message`` line on stderr (exit 2), as ``funart`` does."""
+    from funart.errors import FunArtError
+
+    try:
+        return main(argv)
+    except FunArtError as exc:
+        print(f"{script}: {exc}", file=sys.stderr)
+        return 2

@@ -19,18 +19,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import accuracy  # noqa: E402
-from _common import inference_config  # noqa: E402,F401  (also this script's API for tests)
+from _common import inference_config, one_line_errors  # noqa: E402,F401  (inference_config: also this script's API for tests)
 
-from funart.errors import FunArtError, InputError  # noqa: E402
+from funart.errors import InputError  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
     """Run accuracy.py with the given InferenceConfig; a FunArtError is one stderr line, exit 2."""
-    try:
-        return _main(argv)
-    except FunArtError as exc:
-        print(f"decoder_inference.py: {exc}", file=sys.stderr)
-        return 2
+    return one_line_errors("decoder_inference.py", _main, argv)
 
 
 def _main(argv: list[str] | None = None) -> int:

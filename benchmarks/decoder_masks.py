@@ -23,18 +23,12 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(REPO / "benchmarks"))
-from _common import git_sha, inference_config  # noqa: E402
+from _common import git_sha, inference_config, one_line_errors  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
     """Print the table; a FunArtError (bad --inference item, unreadable example) is one stderr line, exit 2."""
-    from funart.errors import FunArtError
-
-    try:
-        return _main(argv)
-    except FunArtError as exc:
-        print(f"decoder_masks.py: {exc}", file=sys.stderr)
-        return 2
+    return one_line_errors("decoder_masks.py", _main, argv)
 
 
 def _main(argv: list[str] | None = None) -> int:
