@@ -38,7 +38,7 @@ class SuperpointConfig:
     min_size: float = 2e-3
     """components smaller than this fraction of the cells merge into their best neighbour."""
     neighbours: int = 8
-    """graph edges: each cell to its this many nearest cells."""
+    """graph edges: each cell to its this many nearest cells (fewer than ``normal_neighbours``)."""
     normal_neighbours: int = 16
     """cells in each PCA normal fit."""
     grid: int = 64
@@ -53,6 +53,8 @@ class SuperpointConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 3:
                 raise ConfigError(f"SuperpointConfig.{name}: expected an integer >= 3, got {shown(v)}")
+        if self.neighbours >= self.normal_neighbours:  # the graph's edges come from the normal fits' neighbour lists
+            raise ConfigError(f"SuperpointConfig.neighbours: expected fewer than normal_neighbours ({self.normal_neighbours}), got {self.neighbours}")
 
 
 def pca_normals(positions: np.ndarray, neighbours: int) -> tuple[np.ndarray, np.ndarray]:

@@ -75,7 +75,7 @@ def test_pooling_repairs_a_noisy_face_mask():
     assert iou(pooled) > 0.9
 
 
-@pytest.mark.parametrize("bad", [dict(k=-1.0), dict(min_size=1.5), dict(neighbours=2), dict(grid=True), dict(k="a")])
+@pytest.mark.parametrize("bad", [dict(k=-1.0), dict(min_size=1.5), dict(neighbours=2), dict(grid=True), dict(k="a"), dict(neighbours=16)])
 def test_bad_superpoint_settings_are_refused(bad):
     with pytest.raises(ConfigError, match="SuperpointConfig"):
         SuperpointConfig(**bad)
