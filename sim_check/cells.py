@@ -189,12 +189,24 @@ class CellObject:
         out[inside] = self.unknown[i[:, 0], i[:, 1], i[:, 2]]
         return out
 
+    def unknown_near(self, points: np.ndarray, margin_m: float) -> np.ndarray:
+        """(U, 3) centres of the unobserved cells within ``margin_m`` of the box of ``points``
+        (object frame; none without an unknown grid)."""
+        if self.unknown is None or len(points) == 0:
+            return np.zeros((0, 3))
+        shape = np.asarray(self.unknown.shape)
+        lo = np.clip(np.floor((points.min(0) - margin_m - self.unknown_origin) / self.h), 0, shape).astype(np.int64)
+        hi = np.clip(np.ceil((points.max(0) + margin_m - self.unknown_origin) / self.h) + 1, 0, shape).astype(np.int64)
+        sub = self.unknown[lo[0]:hi[0], lo[1]:hi[1], lo[2]:hi[2]]
+        return self.unknown_origin + (np.argwhere(sub) + lo) * self.h
+
 
 def unobserved_grid(obj: ArticulatedObject, voxels, observed: Callable[[np.ndarray], np.ndarray]) -> np.ndarray:
     """(X, Y, Z) bool on the lattice of ``voxels`` (``ObjectVoxels``, object frame; the lattice
     of ``CellObject.from_voxels``: the box of its cells, origin at their lowest centre): True
     where the capture never observed the space and no cell is. ``observed``: world points (P, 3)
-    -> (P,) bool, e.g. ``lambda p: tsdf.sample(p)[1]`` of the map the object came from.
+    -> (P,) bool, True where the map saw the space free (``pipeline.verification.unobserved_of``:
+    observed with a positive TSDF).
 
     Only the object's own box is judged: inside it, space the TSDF holds no observation of is
     what no camera saw (a cabinet's interior behind its closed doors); outside it the map keeps

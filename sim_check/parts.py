@@ -121,12 +121,18 @@ class CellPart:
         return names.index(other) < names.index(self.part.name)
 
     def rest_parent_distance(self, dmax: float) -> float | None:
-        """Gap (m) between the part's cells and its parent's (0 when they touch)."""
+        """Gap (m) between the part's cells and its parent's (0 when they touch). On a scan the
+        cells of space the capture never observed count as the parent's: a gap nobody saw (a
+        door's edge against a frame seen only from the front) is no evidence that the part
+        floats; only observed free space between them is."""
         from scipy.spatial import cKDTree
 
         co = self.world.objects[self.obj.name]
         own, parent = co.points([self.part.name]), co.points([self.part.joint.parent])
         if not (len(own) and len(parent)):
             return None
+        hidden = co.unknown_near(own, dmax + co.h)
+        if len(hidden):
+            parent = np.concatenate([parent, hidden])
         d, _ = cKDTree(parent).query(own, k=1, distance_upper_bound=dmax + co.h)
         return float(max(np.min(d) - co.h, 0.0)) if np.isfinite(d).any() else float("inf")

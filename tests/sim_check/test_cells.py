@@ -189,3 +189,28 @@ def test_bad_cell_inputs_name_the_problem(oracle):
         CheckConfig(engine="physx")
     with pytest.raises(SimCheckError, match="collision hulls"):
         check_scene(SceneGraph("s", [pred]), None, replace(CFG, engine="mujoco"), voxels=voxels)
+
+
+def test_a_gap_to_the_parent_detaches_only_where_it_was_seen(oracle):
+    """``detached`` needs observed free space between part and parent: the same gap made of
+    space the capture never observed (a door's edge seen only from the front) is no evidence."""
+    pred, voxels = oracle
+    co = CellObject.from_voxels(pred, voxels[pred.name])
+    door = next(p for p in pred.parts if p.joint.type == "revolute")
+    own = co.ijk[co.bodies[door.name]]
+    near = np.zeros(len(co.centres), dtype=bool)  # base cells within two cells of the door
+    base = co.bodies["base"]
+    d = np.abs(co.ijk[base][:, None, :] - own[None, :, :]).max(-1).min(1)
+    near[base[d <= 2]] = True
+    keep = np.flatnonzero(~near)
+    remap = np.full(len(co.centres), -1)
+    remap[keep] = np.arange(len(keep))
+    bodies = {b: remap[idx][remap[idx] >= 0] for b, idx in co.bodies.items()}
+    scene = SceneGraph("s", [pred])
+    gap = CellWorld(scene, {pred.name: CellObject(pred, co.centres[keep], co.h, bodies, unknown_origin=co.origin)})
+    assert "detached" in check_scene(scene, None, CFG, sim=gap).joint(pred.name, door.name).flags
+    unseen = np.zeros(co.shape, dtype=bool)
+    unseen[tuple(co.ijk[near].T)] = True
+    hidden = CellWorld(scene, {pred.name: CellObject(pred, co.centres[keep], co.h, bodies, unseen, co.origin)})
+    js = check_scene(scene, None, CFG, sim=hidden).joint(pred.name, door.name)
+    assert "detached" not in js.flags and js.rest_parent_distance_m <= CFG.detach_m
