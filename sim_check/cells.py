@@ -41,7 +41,7 @@ import numpy as np
 from funart.errors import SimCheckError, listed
 from funart.geometry import point_line_distance
 from funart.scene import BASE, ArticulatedObject, SceneGraph
-from funart.sim_check.sweep import Contact, SweepConfig, _Sample, hinge_thickness
+from funart.sim_check.sweep import Contact, SweepConfig, _Sample
 
 _PARENT, _SIBLING, _OBJECT, _ROOM = 0, 1, 2, 3
 _CLASS_NAMES = ("parent", "sibling", "object", "room")
@@ -69,13 +69,10 @@ class CellConfig:
     touch it, and moving siblings' cells touching it within one cell of that box
     (``CellProbe._clear_seam``)"""
     hinge_zone_cells: float = 2.0
-    """cells nearer than this many cells to a revolute axis, or than the part is thick across it
-    (its cells' extent, ``sweep.hinge_thickness`` plus a cell, as the MuJoCo sweep's hinge zone),
-    are no obstacle probe (at least the sweep's ``hinge_zone_m``; at most ``hinge_zone_rel`` of
-    the reach): a cell lattice puts the hinge line anywhere within a cell of where it is, so the
-    part's hinge-side column swings into its frame's cells on the first degrees, and a door's
-    edge turns within its own thickness of the hinge line (a scanned door, thickened by the
-    reconstruction, grinds its hinge-side column into the frame near 80 degrees)"""
+    """cells nearer than this many cells to a revolute axis are no obstacle probe (at least the
+    sweep's ``hinge_zone_m``; at most ``hinge_zone_rel`` of the reach): a cell lattice puts the
+    hinge line anywhere within a cell of where it is, so the part's hinge-side column swings
+    into its frame's cells on the first degrees"""
 
     def __post_init__(self) -> None:
         if not 0.0 < self.overlap <= 0.5:
@@ -294,8 +291,7 @@ class CellProbe:
         keep = np.ones(len(self.moving_points), dtype=bool)
         if self.kind == "hinge" and sweep.hinge_zone_m > 0 and sweep.hinge_zone_rel > 0:
             r = point_line_distance(self.moving_points, self.anchor, self.axis)
-            thick = hinge_thickness(self.moving_points, self.axis) + co.h
-            keep = r > min(max(sweep.hinge_zone_m, self.cells.hinge_zone_cells * co.h, thick), sweep.hinge_zone_rel * self.reach())
+            keep = r > min(max(sweep.hinge_zone_m, self.cells.hinge_zone_cells * co.h), sweep.hinge_zone_rel * self.reach())
         self.points = self.moving_points[keep]
         if len(self.points) > self.cells.max_points:  # a fixed sample: the overlap fraction, not the count, decides
             pick = np.random.default_rng(0).choice(len(self.points), self.cells.max_points, replace=False)

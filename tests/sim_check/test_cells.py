@@ -214,37 +214,3 @@ def test_a_gap_to_the_parent_detaches_only_where_it_was_seen(oracle):
     hidden = CellWorld(scene, {pred.name: CellObject(pred, co.centres[keep], co.h, bodies, unseen, co.origin)})
     js = check_scene(scene, None, CFG, sim=hidden).joint(pred.name, door.name)
     assert "detached" not in js.flags and js.rest_parent_distance_m <= CFG.detach_m
-
-
-
-def test_the_hinge_zone_spans_the_part_thickness():
-    """A door's edge turns within its own thickness of the hinge line: cells that near the axis
-    are no obstacle probe (up to a tenth of the reach), as in the MuJoCo sweep. A door three
-    cells thick (a scan thickens fronts) loses its hinge-side cells to that depth."""
-    from funart.baselines.oracle import oracle_prediction
-    from funart.eval.convert import gt_object_ovoxel
-    from funart.export.voxels import ObjectVoxels
-    from funart.geometry import point_line_distance
-    from funart.ovoxel import transfer_labels
-    from funart.procgen import generate_object
-    from funart.sim_check.sweep import hinge_thickness
-
-    gt = generate_object("base_cabinet", 0, name="cab")
-    ov = gt_object_ovoxel(gt, 64)
-    pred = oracle_prediction(gt, ov, transfer_labels(ov, gt, 2 * ov.voxel_size_m))
-    co = CellObject.from_voxels(pred, ObjectVoxels.from_ovoxel(ov))
-    door = next(p for p in pred.parts if p.joint.type == "revolute")
-    own = co.ijk[co.bodies[door.name]]
-    thin = int(np.argmin(np.ptp(own, axis=0)))
-    lo, hi = own.min(0), own.max(0)
-    base = co.bodies["base"]
-    others = [a for a in range(3) if a != thin]
-    inside = np.all((co.ijk[base][:, others] >= lo[others]) & (co.ijk[base][:, others] <= hi[others]), axis=1)
-    layer = max((base[inside & (co.ijk[base][:, thin] == v)] for v in (lo[thin] - 1, hi[thin] + 1)), key=len)
-    bodies = {**co.bodies, door.name: np.concatenate([co.bodies[door.name], layer]), "base": np.setdiff1d(base, layer)}
-    world = CellWorld(SceneGraph("s", [pred]), {pred.name: CellObject(pred, co.centres, co.h, bodies)})
-    probe = world.probe(pred.name, door.name)
-    thick = hinge_thickness(probe.moving_points, probe.axis) + co.h
-    assert 2 * co.h < thick < 0.1 * probe.reach()  # the thickness, not two cells or the reach, sets the zone
-    r = point_line_distance(probe.points, probe.anchor, probe.axis)
-    assert r.min() > thick - 1e-9 and (point_line_distance(probe.moving_points, probe.anchor, probe.axis) < 2.5 * co.h).any()
