@@ -205,8 +205,7 @@ def unobserved_grid(obj: ArticulatedObject, voxels, observed: Callable[[np.ndarr
     """(X, Y, Z) bool on the lattice of ``voxels`` (``ObjectVoxels``, object frame; the lattice
     of ``CellObject.from_voxels``: the box of its cells, origin at their lowest centre): True
     where the capture never observed the space and no cell is. ``observed``: world points (P, 3)
-    -> (P,) bool, True where the map saw the space free (``pipeline.verification.unobserved_of``:
-    observed with a positive TSDF).
+    -> (P,) bool, e.g. ``lambda p: tsdf.sample(p)[1]`` of the map the object came from.
 
     Only the object's own box is judged: inside it, space the TSDF holds no observation of is
     what no camera saw (a cabinet's interior behind its closed doors); outside it the map keeps

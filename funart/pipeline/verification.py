@@ -39,15 +39,11 @@ def voxels_of(predictions) -> dict:
 def unobserved_of(predictions, voxels: Mapping, tsdf) -> dict:
     """Object name -> the space its map never observed, on its cells' lattice
     (``funart.sim_check.cells.unobserved_grid``), for ``verify(unknown=...)``: scanned objects'
-    cell sweeps tell the space the capture saw free from the space nobody saw. Seen free is
-    observed with a positive TSDF (in front of a surface); the truncation band behind a surface
-    (negative TSDF) holds observations of the surface, not of the space behind it (a drawer's
-    box behind its front), so it counts as unobserved."""
+    cell sweeps tell the space the capture saw free from the space nobody saw."""
     from funart.sim_check.cells import unobserved_grid
 
     def observed(points):
-        sdf, seen = tsdf.sample(points)
-        return seen & (sdf > 0)
+        return tsdf.sample(points)[1]
 
     return {p.obj.name: unobserved_grid(p.obj, voxels[p.obj.name], observed) for p in predictions if p.obj.name in voxels}
 

@@ -86,29 +86,3 @@ def test_instances_advance_a_progress_bar_on_a_terminal(cabinet, terminal):
     assert terminal.text() == ""
     predict_instances(RulesMethod(), insts, [ov, ov], names=["a", "b"], progress=True)
     assert "predict" in terminal.text() and "2/2" in terminal.text()
-
-
-def test_unobserved_space_is_what_the_map_did_not_see_free():
-    """``unobserved_of``: space behind a seen surface (the TSDF's negative truncation band) is
-    unobserved like space no camera reached; only the positive side was seen free."""
-    from funart.capture import look_at
-    from funart.datasets.rgbd import CameraIntrinsics
-    from funart.export.voxels import ObjectVoxels
-    from funart.mapping import InstanceTSDF, TSDFConfig
-    from funart.pipeline.verification import unobserved_of
-    from funart.scene import ArticulatedObject
-
-    intr = CameraIntrinsics.from_fov(64, 48, 60.0)
-    tsdf = InstanceTSDF(TSDFConfig(voxel_size_m=0.02))
-    T = look_at(np.array([0.0, 0.0, 1.0]), np.array([0.0, 0.0, -1.0]))  # looking down at the floor z = 0
-    dirs = intr.pixel_rays() @ T[:3, :3].T
-    tsdf.integrate((-T[2, 3] / dirs[..., 2]).astype(np.float32), T, intr, None)
-    h = 0.02
-    xy = np.stack(np.meshgrid(np.arange(-2, 3) * h, np.arange(-2, 3) * h, indexing="ij"), -1).reshape(-1, 2)
-    floor = np.column_stack([xy, np.zeros(len(xy))])
-    voxels = ObjectVoxels(np.concatenate([floor, floor + [0.0, 0.0, 0.1], floor - [0.0, 0.0, 0.1]]), h)  # a 0.2 m tall box of cells
-    obj = ArticulatedObject("o", "object")
-    grid = unobserved_of([SimpleNamespace(obj=obj)], {"o": voxels}, tsdf)["o"]
-    assert grid.shape == (5, 5, 11)
-    assert not grid[1:4, 1:4, 6:9].any()  # 2-6 cm above the floor: seen free
-    assert grid[1:4, 1:4, 2:5].all()  # 2-6 cm below it: inside the truncation band, observed as surface, not free
