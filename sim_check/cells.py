@@ -23,7 +23,8 @@ Observed vs unobserved space: O-Voxels only hold surfaces that were seen. With a
 grid (cells of space a scan never observed, ``CellObject.unknown``; ``unobserved_grid`` builds it
 from the map's TSDF), a moving cell that enters
 unobserved space is counted separately (``JointSweep.notes["unknown_fraction"]``): the check
-cannot say that space is free, nor that it is blocked.
+cannot say that space is free, nor that it is blocked; and a gap between a part and its parent
+made of unobserved cells does not make the part ``detached`` (``CellObject.unknown_near``).
 
 Partners: the part's parent body ("parent"), the object's other bodies ("sibling"), the cells
 of other objects ("object"), the room box of the scene graph ("room", analytic: outside the

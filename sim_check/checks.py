@@ -2,7 +2,9 @@
 
 Flags (strings written into ``JointSweep.flags`` and the report):
 
-- ``detached``: the part's hulls are farther than ``detach_m`` from its parent's at rest;
+- ``detached``: the part's hulls are farther than ``detach_m`` from its parent's at rest (on a
+  scan's cells, across space the capture observed: unobserved cells may be the parent's,
+  ``parts.CellPart.rest_parent_distance``);
 - ``rest_outside_range``: q = 0 is not inside [lower, upper];
 - ``leaves_parent``: a prismatic part's box no longer overlaps its parent's box at a limit;
 - ``blocked_near_rest``: a covered direction collides within ``near_rest_travel_m`` of rest;
