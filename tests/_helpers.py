@@ -43,3 +43,15 @@ def box_at(extents, centre=(0, 0, 0)) -> trimesh.Trimesh:
 def box_between(lo, hi) -> trimesh.Trimesh:
     """The axis-aligned box with corners ``lo`` and ``hi``."""
     return trimesh.creation.box(bounds=np.array([lo, hi], dtype=float))
+
+
+def fused_face_map(front: np.ndarray):
+    """The -y face map of a height field ``front`` ((v, u) depths, one cell per column, no
+    flags): a fused front as the rules see it."""
+    from funart.model.rules.facemap import face_map
+
+    vv, uu = np.mgrid[0 : front.shape[0], 0 : front.shape[1]]
+    coords = np.stack([uu.ravel(), np.zeros(front.size, dtype=np.int64), vv.ravel()], axis=1)
+    grid = coords.astype(float)
+    grid[:, 1] = -front.ravel()  # a -y face: depth = -y
+    return face_map(coords, grid, np.zeros((len(coords), 3), dtype=bool), 64, "-y")

@@ -5,10 +5,10 @@ from __future__ import annotations
 from dataclasses import replace
 
 import numpy as np
+from _helpers import fused_face_map
 
 from funart.model.rules import GeometricConfig, Panel
 from funart.model.rules.decide import face_rules
-from funart.model.rules.facemap import face_map
 from funart.model.rules.insets import inset_pieces, panel_insets
 
 VOXEL_M = 0.01  # one cell = 1 cm
@@ -50,26 +50,18 @@ def test_no_fields_on_flat_shallow_or_slanted_fronts():
     assert panel_insets(_front(fields=small), _panel(), cfg, VOXEL_M) == []
 
 
-def _fused_face(front: np.ndarray):
-    vv, uu = np.mgrid[0 : front.shape[0], 0 : front.shape[1]]
-    coords = np.stack([uu.ravel(), np.zeros(front.size, dtype=np.int64), vv.ravel()], axis=1)
-    grid = coords.astype(float)
-    grid[:, 1] = -front.ravel()  # a -y face: depth = -y
-    return face_map(coords, grid, np.zeros((len(coords), 3), dtype=bool), 64, "-y")
-
-
 def test_one_field_keeps_the_panel_whole_and_offers_the_field_as_another_reading():
     cfg = GeometricConfig(surface="fused")
     insets = panel_insets(_front(fields=FIELDS[:1]), _panel(), cfg, VOXEL_M)
     assert len(insets) == 1
-    rules = face_rules(_fused_face(_front(fields=FIELDS[:1])), None, cfg, VOXEL_M)
+    rules = face_rules(fused_face_map(_front(fields=FIELDS[:1])), None, cfg, VOXEL_M)
     assert [r.rule for r in rules if not r.alternative] == ["door_nohandle"]
     lone = [r for r in rules if r.rule == "door_inset"]
     assert len(lone) == 1 and lone[0].alternative and (lone[0].panel.u0, lone[0].panel.u1) == (1, 30)
 
 
 def test_fused_face_rules_give_two_inset_doors():
-    fm = _fused_face(_front())
+    fm = fused_face_map(_front())
     cfg = GeometricConfig(surface="fused")
     rules = [r for r in face_rules(fm, None, cfg, VOXEL_M) if not r.alternative]
     assert sorted((r.kind, r.rule, r.hinge) for r in rules) == [("door", "door_inset", "u0"), ("door", "door_inset", "u1")]

@@ -43,6 +43,13 @@ class GeometricConfig:
     """an inset field is at least this wide and tall (narrower low strips are rails, grooves)."""
     inset_frame_m: float = 0.05
     """how far a door reaches beyond its inset field's box (the frame's width)."""
+    fused_bars: bool = True
+    """fused surfaces: a door whose panel carries a horizontal bar near its top or bottom (and
+    no vertical one near a side) is a flap hinged at the other edge (``funart.model.rules.bars``)."""
+    bar_vox: float = 0.3
+    """a bar's rows stand this far in front of its panel's level (grid units)."""
+    bar_frac: float = 0.6
+    """a bar spans at least this share of its panel's width (height)."""
     fused_splits: bool = True
     """fused surfaces: also offer each panel's halves as doors (``decide.split_alternatives``)."""
     scan_frame: bool = True

@@ -9,8 +9,9 @@ not much taller than wide: else a door); two side-by-side panels at different de
 with handles at their outer edges -> sliding doors (``sliding_pairs``, prismatic along u);
 panels without a handle: a drawer when wide, else a door hinged on the side away from the
 object's centre line, both with a low score. ``face_rules`` adds the lid (``find_lid``) and, on
-fused (TSDF) surfaces, first denoises the face maps and relaxes the handle tests, and cuts
-panels holding several handles into one piece per handle (``partition_by_handles``).
+fused (TSDF) surfaces, first denoises the face maps and relaxes the handle tests, cuts
+panels holding several handles into one piece per handle (``partition_by_handles``), and makes
+a door whose panel carries a horizontal bar near its top or bottom a flap (``bar_flap``).
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from funart.model.rules.bars import bar_flap_hinge, panel_bars
 from funart.model.rules.config import GeometricConfig
 from funart.model.rules.facemap import FaceMap, denoised
 from funart.model.rules.handles import Handle
@@ -127,6 +129,26 @@ def split_alternatives(rules: list[Rule], cfg: GeometricConfig, centre_u: float,
     return out
 
 
+def upright(h: Handle) -> bool:
+    """A handle at least twice as tall as wide (a vertical bar)."""
+    rows, cols = np.flatnonzero(h.columns.any(1)), np.flatnonzero(h.columns.any(0))
+    return len(rows) >= 2 * len(cols)
+
+
+def bar_flap(rule: Rule, front: np.ndarray, cfg: GeometricConfig, voxel_m: float) -> Rule:
+    """A door whose panel carries a horizontal bar near its top or bottom (``funart.model.rules.bars``;
+    searched up to a frame's width beyond the panel) is a flap hinged at the other edge, unless
+    the panel is too tall for a flap (``flap_max_height_ratio``) or the door was decided by an
+    upright handle (a vertical bar: the hinge runs along it)."""
+    p = rule.panel
+    if rule.kind != "door" or p is None or any(upright(h) for h in rule.handles):
+        return rule
+    if cfg.flap_max_height_ratio is not None and p.height > cfg.flap_max_height_ratio * p.width:
+        return rule
+    hinge = bar_flap_hinge(panel_bars(front, p, cfg, voxel_m, int(round(cfg.inset_frame_m / voxel_m))), cfg.edge_frac)
+    return replace(rule, kind="flap", hinge=hinge) if hinge else rule
+
+
 def is_noisy(fm: FaceMap, cfg: GeometricConfig) -> bool:
     """In-plane flags on more than ``max_inplane_frac`` of the face's columns: a fused (TSDF)
     surface, whose flags mark noise rather than gaps."""
@@ -192,8 +214,10 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
         rule = rule_for_panel(q, cfg, centre_u, voxel_m)
         if rule is not None:
             rules.append(replace(rule, rule=rule.rule.replace("nohandle", "inset"), score=cfg.score("split") * min(1.0, q.fill), alternative=True))
+    if noisy and cfg.fused_bars:
+        rules = [bar_flap(r, fm.front, cfg, voxel_m) for r in rules]
     rules.sort(key=lambda r: -r.score)
     return rules
 
 
-__all__ = ["Rule", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs", "split_alternatives"]
+__all__ = ["Rule", "bar_flap", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs", "split_alternatives"]
