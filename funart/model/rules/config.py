@@ -50,6 +50,13 @@ class GeometricConfig:
     """a bar's rows stand this far in front of its panel's level (grid units)."""
     bar_frac: float = 0.6
     """a bar spans at least this share of its panel's width (height)."""
+    fused_steps: bool = True
+    """fused surfaces: also offer each panel's pieces between two flat depth levels (a door
+    standing proud of its neighbour, ``funart.model.rules.steps``) as doors."""
+    level_step_vox: float = 0.25
+    """two levels of a panel differ by more than this (grid units)."""
+    level_flat_vox: float = 0.3
+    """a level's column (row) medians stay within this over a door's width (height)."""
     fused_splits: bool = True
     """fused surfaces: also offer each panel's halves as doors (``decide.split_alternatives``)."""
     scan_frame: bool = True

@@ -10,7 +10,8 @@ with handles at their outer edges -> sliding doors (``sliding_pairs``, prismatic
 panels without a handle: a drawer when wide, else a door hinged on the side away from the
 object's centre line, both with a low score. ``face_rules`` adds the lid (``find_lid``) and, on
 fused (TSDF) surfaces, first denoises the face maps and relaxes the handle tests, cuts
-panels holding several handles into one piece per handle (``partition_by_handles``), and makes
+panels holding several handles into one piece per handle (``partition_by_handles``), offers a
+panel's pieces between two flat depth levels as alternatives (``step_alternatives``), and makes
 a door whose panel carries a horizontal bar near its top or bottom a flap (``bar_flap``).
 """
 
@@ -28,6 +29,7 @@ from funart.model.rules.insets import inset_pieces, panel_insets
 from funart.model.rules.lids import find_lid
 from funart.model.rules.panels import Panel, find_panels
 from funart.model.rules.partition import partition_by_handles
+from funart.model.rules.steps import step_pieces
 
 
 @dataclass
@@ -129,6 +131,21 @@ def split_alternatives(rules: list[Rule], cfg: GeometricConfig, centre_u: float,
     return out
 
 
+def step_alternatives(rules: list[Rule], front: np.ndarray, cfg: GeometricConfig, centre_u: float, voxel_m: float) -> list[Rule]:
+    """Every door / drawer / flap panel's pieces between two flat depth levels
+    (``funart.model.rules.steps``), each decided on its own with the handles it holds, as
+    alternatives scored ``score("split")`` times the piece's fill."""
+    out: list[Rule] = []
+    for r in rules:
+        if r.panel is None or r.kind not in ("door", "drawer", "flap") or r.alternative:
+            continue
+        for q in step_pieces(front, r.panel, cfg, voxel_m):
+            rule = rule_for_panel(q, cfg, centre_u, voxel_m)
+            if rule is not None:
+                out.append(replace(rule, rule="step", score=cfg.score("split") * min(1.0, q.fill), alternative=True))
+    return out
+
+
 def upright(h: Handle) -> bool:
     """A handle at least twice as tall as wide (a vertical bar)."""
     rows, cols = np.flatnonzero(h.columns.any(1)), np.flatnonzero(h.columns.any(0))
@@ -210,6 +227,8 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
             rules.append(rule)
     if noisy and cfg.fused_splits:
         rules += split_alternatives([r for r in rules if id(r.panel) not in cut], cfg, centre_u, voxel_m)
+    if noisy and cfg.fused_steps:
+        rules += step_alternatives([r for r in rules if id(r.panel) not in inset], fm.front, cfg, centre_u, voxel_m)
     for q in lone:
         rule = rule_for_panel(q, cfg, centre_u, voxel_m)
         if rule is not None:
@@ -220,4 +239,4 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
     return rules
 
 
-__all__ = ["Rule", "bar_flap", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs", "split_alternatives"]
+__all__ = ["Rule", "bar_flap", "face_rules", "is_noisy", "rule_for_panel", "sliding_pairs", "split_alternatives", "step_alternatives"]
