@@ -7,13 +7,14 @@ import numpy as np
 from funart.model.rules.frame import RulesFrame, fit_frame, fit_yaw
 
 
-def _box_shell(size=(40, 20, 30), back=True, yaw_deg=0.0, spacing=0.5):
+def _box_shell(size=(40, 20, 30), back=True, yaw_deg=0.0, spacing=0.5, front=True):
     """Surface points (grid units) of an axis-aligned box's sides (front at -y), turned by yaw."""
     sx, sy, sz = size
     pts = []
     for x in np.arange(0, sx, spacing):
         for z in np.arange(0, sz, spacing):
-            pts.append((x, 0.0, z))  # front (-y)
+            if front:
+                pts.append((x, 0.0, z))  # front (-y)
             if back:
                 pts.append((x, sy, z))
     for y in np.arange(0, sy, spacing):
@@ -31,6 +32,30 @@ def test_fit_yaw_recovers_a_turn_and_keeps_aligned_boxes():
     for yaw in (-9.0, 4.5, 30.0):
         est = math.degrees(fit_yaw(_box_shell(yaw_deg=yaw)))
         assert abs(est + yaw) <= 1.0, (yaw, est)
+
+
+def _open_door(yaw_deg: float, open_deg: float = 60.0, spacing: float = 0.5) -> np.ndarray:
+    """A door 40 wide, 30 tall standing open by ``open_deg`` about the front-left corner of
+    ``_box_shell``'s box, turned with the box by yaw."""
+    t = np.arange(0, 40, spacing)
+    z = np.arange(0, 30, spacing)
+    a = math.radians(-open_deg)
+    tt, zz = np.meshgrid(t, z)
+    door = np.stack([30.0 + tt.ravel() * math.cos(a), 30.0 + tt.ravel() * math.sin(a), 5.0 + zz.ravel()], axis=1)
+    c = np.array([50.0, 40.0, 0.0])
+    y = math.radians(yaw_deg)
+    R = np.array([[math.cos(y), -math.sin(y), 0], [math.sin(y), math.cos(y), 0], [0, 0, 1]])
+    return (door - c) @ R.T + c
+
+
+def test_fit_yaw_follows_the_carcass_not_a_door_standing_open():
+    # a narrow carcass (front and sides 20 wide) whose open door (40 wide) is the largest board:
+    # a sum of the two axes' sharpness took the door's angle; the carcass is sharp both ways
+    for open_deg in (30.0, 60.0):
+        for yaw in (0.0, 4.5, -9.0):
+            cells = np.concatenate([_box_shell(size=(20, 20, 30), back=False, yaw_deg=yaw), _open_door(yaw, open_deg)])
+            est = math.degrees(fit_yaw(cells))
+            assert abs(est + yaw) <= 1.0, (open_deg, yaw, est)
 
 
 def test_fit_frame_drops_the_unobserved_back():

@@ -7,8 +7,11 @@ looking at the object from there shows the inside of the front shell, with the s
 are fixed here, from the cells alone:
 
 - yaw: the rotation about z (through the grid centre) within +-45 deg that makes the cells'
-  x and y projections sharpest (sum of squared counts in one-cell bins, searched in
-  ``yaw_step_deg`` steps): planar boards then fall into single columns;
+  x and y projections sharpest together (per axis the sum of squared counts in one-cell bins,
+  relative to its median over the searched angles, multiplied over the two axes; searched in
+  ``yaw_step_deg`` steps): the carcass's boards, front and sides, then fall into single columns
+  both ways. A single large board (a door standing open in the scan) makes only one axis sharp
+  at its own angle, so it no longer outweighs the carcass, as a sum over the axes let it;
 - fronts: in that rotated grid, per horizontal direction the share of the face's columns that
   a cell near its outer plane (within ``band`` of the 98th percentile along it) covers; of two
   opposite faces the one whose coverage exceeds the other's by ``margin`` or more is kept (the
@@ -62,33 +65,34 @@ class RulesFrame:
         return (g - c) @ self._rot(angle).T + c
 
 
-def projection_sharpness(xy: np.ndarray) -> float:
-    """Sum of squared counts of the x and y coordinates in one-unit bins (high = planar boards
-    aligned with the axes)."""
-    out = 0.0
+def projection_sharpness(xy: np.ndarray) -> tuple[float, float]:
+    """Per axis (x, y), the sum of squared counts of the coordinates in one-unit bins (high =
+    planar boards aligned with that axis)."""
+    out = []
     for k in range(2):
         b = np.floor(xy[:, k]).astype(np.int64)
-        counts = np.bincount(b - b.min())
-        out += float(np.dot(counts, counts))
-    return out
+        counts = np.bincount(b - b.min()).astype(np.float64)
+        out.append(float(np.dot(counts, counts)))
+    return out[0], out[1]
 
 
 def fit_yaw(grid: np.ndarray, step_deg: float = 0.5) -> float:
-    """The yaw (rad, within [-45, 45) deg) that aligns the cells' vertical boards with the grid
+    """The yaw (rad, within [-45, 45) deg) that aligns the cells' vertical boards with both grid
     axes (see the module docstring); 0 for fewer than 32 cells."""
     if len(grid) < 32:
         return 0.0
     xy = grid[:, :2] - grid[:, :2].mean(0)
     angles = np.deg2rad(np.arange(-45.0, 45.0, step_deg))
-    scores = []
+    sharp = []
     for a in angles:
         c, s = math.cos(a), math.sin(a)
-        scores.append(projection_sharpness(xy @ np.array([[c, s], [-s, c]])))
-    scores = np.asarray(scores)
+        sharp.append(projection_sharpness(xy @ np.array([[c, s], [-s, c]])))
+    per_axis = np.asarray(sharp)
+    scores = np.log(per_axis / np.median(per_axis, axis=0)).sum(1)  # log of the product of relative sharpness
     best = float(angles[int(np.argmax(scores))])
     # prefer no rotation when it is as sharp (within 2 %): an axis-aligned object stays put
     zero = int(np.argmin(np.abs(angles)))
-    return 0.0 if scores[zero] >= 0.98 * scores.max() else best
+    return 0.0 if scores[zero] >= scores.max() + math.log(0.98) else best
 
 
 def face_coverage(grid: np.ndarray, face: str, band: float) -> float:
