@@ -7,11 +7,12 @@ looking at the object from there shows the inside of the front shell, with the s
 are fixed here, from the cells alone:
 
 - yaw: the rotation about z (through the grid centre) within +-45 deg that makes the cells'
-  x and y projections sharpest together (per axis the sum of squared counts in one-cell bins,
-  relative to its median over the searched angles, multiplied over the two axes; searched in
-  ``yaw_step_deg`` steps): the carcass's boards, front and sides, then fall into single columns
-  both ways. A single large board (a door standing open in the scan) makes only one axis sharp
-  at its own angle, so it no longer outweighs the carcass, as a sum over the axes let it;
+  x and y projections sharpest (sum of squared counts in one-cell bins, searched in
+  ``yaw_step_deg`` steps): planar boards then fall into single columns. A single large board
+  (a door standing open in the scan) can outweigh the carcass in that sum while it is sharp
+  along one axis only, so the sum's choice is checked against the product of the two axes'
+  sharpness (each relative to its median over the searched angles): where the product's own
+  best is more than 3 deg away and over 10 % sharper, the carcass (sharp both ways) is there;
 - fronts: in that rotated grid, per horizontal direction the share of the face's columns that
   a cell near its outer plane (within ``band`` of the 98th percentile along it) covers; of two
   opposite faces the one whose coverage exceeds the other's by ``margin`` or more is kept (the
@@ -77,7 +78,7 @@ def projection_sharpness(xy: np.ndarray) -> tuple[float, float]:
 
 
 def fit_yaw(grid: np.ndarray, step_deg: float = 0.5) -> float:
-    """The yaw (rad, within [-45, 45) deg) that aligns the cells' vertical boards with both grid
+    """The yaw (rad, within [-45, 45) deg) that aligns the cells' vertical boards with the grid
     axes (see the module docstring); 0 for fewer than 32 cells."""
     if len(grid) < 32:
         return 0.0
@@ -88,11 +89,15 @@ def fit_yaw(grid: np.ndarray, step_deg: float = 0.5) -> float:
         c, s = math.cos(a), math.sin(a)
         sharp.append(projection_sharpness(xy @ np.array([[c, s], [-s, c]])))
     per_axis = np.asarray(sharp)
-    scores = np.log(per_axis / np.median(per_axis, axis=0)).sum(1)  # log of the product of relative sharpness
-    best = float(angles[int(np.argmax(scores))])
+    total = per_axis.sum(1)
     # prefer no rotation when it is as sharp (within 2 %): an axis-aligned object stays put
     zero = int(np.argmin(np.abs(angles)))
-    return 0.0 if scores[zero] >= scores.max() + math.log(0.98) else best
+    pick = zero if total[zero] >= 0.98 * total.max() else int(np.argmax(total))
+    both = np.log(per_axis / np.median(per_axis, axis=0)).sum(1)  # log of the product of relative sharpness
+    best = int(np.argmax(both))
+    if abs(angles[best] - angles[pick]) > math.radians(3.0) and both[best] - both[pick] > math.log(1.1):
+        pick = best  # the sum followed one board that leaves the other axis blurred
+    return float(angles[pick]) if pick != zero else 0.0
 
 
 def face_coverage(grid: np.ndarray, face: str, band: float) -> float:
