@@ -24,8 +24,10 @@ Steps, all on face maps (grid units, 1 = one cell), one module each:
    holding several handles is cut into one piece per handle (``partition``).
 3. ``handles``: handles / knobs (FIEs) inside a panel, protruding or recessed.
 4. ``decide``: the rule per panel (door, drawer, flap, sliding pair, or nothing) and per face;
-   on fused surfaces, whose panels often span several doors, also the panels' halves as
-   lower-scored alternatives.
+   on fused surfaces, whose panels often span several doors, also the panels' halves, their
+   inset door fields (``insets``) and their pieces between two flat depth levels (``steps``)
+   as lower-scored alternatives, and a door whose panel carries a horizontal bar handle near
+   its top or bottom becomes a flap (``bars``: the fused surface keeps a bar only as a ridge).
 5. ``lids``: a boundary line near the top that continues round a side face (refused when a
    panel above it is framed by the strip: a drawer in a table's apron).
 
