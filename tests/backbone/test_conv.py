@@ -123,7 +123,7 @@ def test_module_parameters_and_shape_errors():
     assert tuple(conv.weight.shape) == (5, 3, 3, 3, 3) and tuple(conv.bias.shape) == (5,)
     assert set(conv.state_dict()) == {"weight", "bias"}
     bound = 1 / (27 * 3) ** 0.5
-    assert float(conv.weight.abs().max()) <= bound
+    assert float(conv.weight.detach().abs().max()) <= bound
     with pytest.raises(ValueError, match=r"\[Co, 3, 3, 3, 4\]"):
         submanifold_conv3d(sparse_input(8, ci=4), conv.weight)
 
