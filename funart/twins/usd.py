@@ -12,6 +12,9 @@ about X). Joints: the joint frame is body0's frame composed with ``localPos0`` /
 stage units; unauthored or infinite limits mean none. Revolute, prismatic and fixed joints are
 read; spherical, distance and generic (D6) joints are "not checked".
 
+Instanceable prims are read through their instance proxies (Isaac Sim assets keep their
+colliders in instanceable references), references and payloads as composed.
+
 Colliders (``CollisionAPI``): meshes (polygons fanned into triangles), cubes, spheres, cylinders,
 capsules and cones. ``MeshCollisionAPI`` approximation: "none", "convexHull" and
 "meshSimplification" are collided as given (MuJoCo takes the convex hull); "boundingCube" /
@@ -158,7 +161,7 @@ def read_usd(path: str | Path) -> SourceFile:
     if stage is None:
         raise TwinFormatError(f"{path}: cannot open the USD stage")
     r = _StageReader(path, stage)
-    prims = [p for p in stage.Traverse()]
+    prims = list(stage.Traverse(Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))  # instanceable colliders (Isaac assets) included
     bodies = [p for p in prims if p.HasAPI(UsdPhysics.RigidBodyAPI)]
     names = [b.GetName() for b in bodies]
     link_of = {str(b.GetPath()): (b.GetName() if names.count(b.GetName()) == 1 else str(b.GetPath())) for b in bodies}

@@ -135,6 +135,33 @@ def test_usd_twin_units_and_axes(tmp_path):
     assert js.free_range[0] == pytest.approx(-math.pi / 2) and tr.ok
 
 
+def test_usd_instanceable_collider_is_read(tmp_path):
+    """Isaac Sim assets keep colliders in instanceable references: read through the instance proxies."""
+    from pxr import Gf, Usd, UsdGeom, UsdPhysics
+
+    path = _usd(tmp_path)
+    parts = Usd.Stage.CreateNew(str(tmp_path / "parts.usda"))
+    UsdGeom.SetStageUpAxis(parts, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(parts, 0.01)
+    parts.SetDefaultPrim(UsdGeom.Xform.Define(parts, "/lid_collision").GetPrim())
+    plate = UsdGeom.Cube.Define(parts, "/lid_collision/plate")
+    plate.CreateSizeAttr(1.0)
+    plate.AddTranslateOp().Set(Gf.Vec3d(0, 20.6, 0))
+    plate.AddScaleOp().Set(Gf.Vec3f(40, 1, 30))
+    UsdPhysics.CollisionAPI.Apply(plate.GetPrim())
+    parts.GetRootLayer().Save()
+    stage = Usd.Stage.Open(str(path))
+    stage.RemovePrim("/Box/lid/plate")
+    holder = stage.DefinePrim("/Box/lid/collisions", "Xform")
+    holder.GetReferences().AddReference("./parts.usda")
+    holder.SetInstanceable(True)
+    stage.GetRootLayer().Save()
+    twin = load_twin(path)
+    [lid] = twin.collision.hulls("Box", "lid")
+    assert lid.extents == pytest.approx((0.4, 0.3, 0.01)) and lid.bounds[0][2] == pytest.approx(0.201)
+    assert not [w for w in twin.warnings if w.code == "no_collision"] and check_twin(twin).ok
+
+
 def test_usd_without_limits_or_units(tmp_path):
     path = _usd(tmp_path, limits=False)
     text = path.read_text()
