@@ -5,6 +5,8 @@ cylinders and capsules along local z. Round shapes are tessellated (``SEGMENTS``
 vertices on the true surface), so a tessellated cylinder lies inside the true one by at most
 r (1 - cos(pi / SEGMENTS)) (0.5 % of r at 32 segments). Mesh files are read with trimesh
 (OBJ, STL, PLY, DAE through pycollada, GLB / GLTF); a file holding several meshes becomes one.
+A COLLADA file's ``<asset><unit meter>`` is applied (RViz and Gazebo honour it; a CAD export
+in millimetres says ``meter="0.001"``), before the URDF's ``<mesh scale>``; its ``up_axis`` is not.
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ SEGMENTS = 32
 
 
 def load_mesh_file(path: Path, where: str, scale: np.ndarray | None = None) -> trimesh.Trimesh:
-    """The triangles of a mesh file (its own frame, file units times ``scale`` (3,))."""
+    """The triangles of a mesh file (its own frame, m: file units, a DAE's unit applied, times ``scale`` (3,))."""
     try:
         loaded = trimesh.load(str(path), force="mesh", process=False)
     except Exception as exc:
@@ -30,6 +32,9 @@ def load_mesh_file(path: Path, where: str, scale: np.ndarray | None = None) -> t
     mesh = trimesh.Trimesh(np.asarray(loaded.vertices, dtype=np.float64), np.asarray(loaded.faces, dtype=np.int64), process=False)
     if not np.all(np.isfinite(mesh.vertices)):
         raise TwinFormatError(f"{where}: mesh {path} has non-finite vertices")
+    unit = collada_unit_m(loaded, path, where)
+    if unit != 1.0:
+        mesh.vertices = mesh.vertices * unit
     if scale is not None:
         s = np.asarray(scale, dtype=np.float64).reshape(3)
         if not np.all(np.isfinite(s)) or np.any(s == 0):
@@ -38,6 +43,22 @@ def load_mesh_file(path: Path, where: str, scale: np.ndarray | None = None) -> t
         if np.prod(s) < 0:  # a mirror turns the triangles inside out
             mesh.faces = mesh.faces[:, ::-1]
     return mesh
+
+
+def collada_unit_m(loaded: trimesh.Trimesh, path: Path, where: str) -> float:
+    """Metres per unit of a loaded COLLADA file (``<unit meter>``, 1 when absent or another format)."""
+    if path.suffix.lower() != ".dae":
+        return 1.0
+    units = loaded.metadata.get("units")
+    if not units:
+        return 1.0
+    try:
+        unit = float(trimesh.units.unit_conversion(str(units), "meters"))
+    except Exception:  # trimesh names it "<meter> * meters"; anything else is unreadable
+        raise TwinFormatError(f"{where}: mesh {path}: cannot read its COLLADA <unit> ({units!r})") from None
+    if not (np.isfinite(unit) and unit > 0):
+        raise TwinFormatError(f"{where}: mesh {path}: COLLADA <unit meter> must be a positive number, got {unit}")
+    return unit
 
 
 def box(size: np.ndarray) -> trimesh.Trimesh:

@@ -131,6 +131,27 @@ def test_mesh_in_millimetres_is_named(tmp_path):
     assert twin.geometry["boxcab__drawer__hull0"].mesh.extents.max() < 0.5
 
 
+def _collada_mm(path, mesh):
+    """``mesh`` (m) written as a COLLADA file in millimetres with ``<unit meter="0.001">``, as CAD exports do."""
+    mm = mesh.copy()
+    mm.vertices *= 1000.0
+    text = trimesh.exchange.dae.export_collada(mm)
+    text = text.decode() if isinstance(text, bytes) else text
+    assert "<asset>" in text and "<unit" not in text
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(text.replace("<asset>", '<asset><unit meter="0.001" name="millimeter"/>', 1))
+
+
+def test_collada_unit_is_applied(tmp_path):
+    _collada_mm(tmp_path / "mm" / "meshes" / "front.dae", drawer_front())
+    twin = load_twin(box_cabinet_urdf(tmp_path / "mm", front_uri="meshes/front.dae", write_front=False))
+    assert "mesh_unit" not in codes(twin)
+    assert twin.geometry["boxcab__drawer__hull0"].mesh.bounds == pytest.approx(drawer_front().bounds, abs=1e-9)
+    # the unit and a <mesh scale> both apply (as in RViz): the scale applied twice is named
+    twin = load_twin(box_cabinet_urdf(tmp_path / "mm", front_uri="meshes/front.dae", write_front=False, scale="0.001 0.001 0.001"))
+    assert "1e+03x smaller" in " ".join(codes(twin)["mesh_unit"])
+
+
 def test_unsafe_or_broken_xml_is_refused(tmp_path):
     bomb = tmp_path / "bomb.urdf"
     bomb.write_text('<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<robot name="&b;"><link name="x"/></robot>\n')
