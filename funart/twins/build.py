@@ -231,6 +231,8 @@ class _ModelBuilder:
         fies: dict[str, list[tuple[str, str, list[SourceGeometry], SourceJoint | None]]] = {b: [] for b in bodies}
         for link, sl in model.links.items():
             owner = self.body_of(link)
+            if sl.visuals and not sl.collisions:  # per source link: a drawer's handle link colliding does not make its front collide
+                self.warnings.append(TwinWarning("no_collision", f"link {link!r}", "has visual geometry but no collision geometry: nothing of it can collide"))
             collisions[owner].extend(self.to_obj(g) for g in sl.collisions)
             vis = [self.to_obj(g) for g in (sl.visuals or sl.collisions)]
             label = self._is_fie_link(link)
@@ -268,7 +270,7 @@ class _ModelBuilder:
             source={"format": self.source.format, "path": str(self.source.path), "model": model.name, "root_link": model.root},
         )
         for link in bodies:
-            self._collision(twin, obj, body_name[link], collisions[link], visuals[link])
+            self._collision(twin, obj, body_name[link], collisions[link])
         elements = [g for b in bodies for g in (*collisions[b], *visuals[b])]
         origins = np.array([self.T_obj_world[:3, :3] @ j.origin + self.T_obj_world[:3, 3] for j in model.joints] + [np.zeros(3)])
         travel = max((abs(v) for j in model.joints if j.type == "prismatic" and j.limits for v in j.limits), default=0.0)
@@ -379,7 +381,7 @@ class _ModelBuilder:
                                          f"flat ({1000 * ext:.3g} mm thick): {why}; {what}"))
         return hull
 
-    def _collision(self, twin: Twin, obj: ArticulatedObject, body: str, geoms: list[SourceGeometry], visuals: list[SourceGeometry]) -> None:
+    def _collision(self, twin: Twin, obj: ArticulatedObject, body: str, geoms: list[SourceGeometry]) -> None:
         hulls: list[trimesh.Trimesh] = []
         notes: list[str] = []
         for g in geoms:
@@ -395,9 +397,6 @@ class _ModelBuilder:
                     continue
                 twin.geometry[hull_name(obj.name, body, len(hulls))] = replace(g, mesh=piece)
                 hulls.append(piece)
-        if not hulls and visuals:
-            link = twin.links.get(f"{obj.name}/{body}", body)
-            self.warnings.append(TwinWarning("no_collision", f"link {link!r}", "has visual geometry but no collision geometry: nothing of it can collide"))
         twin.collision.results[(obj.name, body)] = CollisionResult(hulls, "source", notes)
 
 

@@ -152,6 +152,16 @@ def test_collada_unit_is_applied(tmp_path):
     assert "1e+03x smaller" in " ".join(codes(twin)["mesh_unit"])
 
 
+def test_link_without_collision_is_named_even_when_its_handle_collides(tmp_path):
+    path = box_cabinet_urdf(tmp_path)
+    text = path.read_text()
+    start, end = text.index('<link name="drawer">'), text.index('<link name="drawer_handle">')
+    path.write_text(text[:start] + '<link name="drawer"><visual><geometry><mesh filename="meshes/front.obj"/></geometry></visual></link>\n  ' + text[end:])
+    twin = load_twin(path)
+    assert codes(twin)["no_collision"] == ["link 'drawer': has visual geometry but no collision geometry: nothing of it can collide"]
+    assert len(twin.collision.hulls("boxcab", "drawer")) == 1  # the fixed handle link's grip, on the drawer's body
+
+
 def test_unsafe_or_broken_xml_is_refused(tmp_path):
     bomb = tmp_path / "bomb.urdf"
     bomb.write_text('<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<robot name="&b;"><link name="x"/></robot>\n')
