@@ -27,6 +27,8 @@ from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLi
 from funart.twins.paths import PackageResolver
 
 log = logging.getLogger(__name__)
+XACRO_NS = "{http://www.ros.org/wiki/xacro}"
+NEWLINE = b"\n"
 
 
 def safe_xml_root(path: Path, data: bytes, expected_tag: str, error: type[FunArtError] = TwinFormatError):
@@ -43,6 +45,26 @@ def safe_xml_root(path: Path, data: bytes, expected_tag: str, error: type[FunArt
     if root.tag != expected_tag:
         raise error(f"{path}: expected a <{expected_tag}> root element, got <{root.tag}>")
     return root
+
+
+def _refuse_unexpanded_xacro(path: Path, data: bytes, root) -> None:
+    """A URDF that still holds xacro (``<xacro:...>`` elements, ``$(find ...)`` or ``${...}``
+    values) -> one line naming the first one and its line: yourdfpy would fail on a float or a path."""
+    for el in root.iter():
+        tag = str(el.tag)
+        if tag.startswith(XACRO_NS) or tag.startswith("xacro:"):
+            found = f"<xacro:{tag.rsplit('}', 1)[-1].split(':')[-1]}>"
+            needle = tag.rsplit("}", 1)[-1].split(":")[-1]
+            break
+        hit = next(((k, v) for k, v in el.attrib.items() if "$(" in v or "${" in v), None)
+        if hit is not None:
+            found, needle = f"<{tag} {hit[0]}=\"{hit[1].strip()}\">", hit[1]
+            break
+    else:
+        return
+    at = data.find(needle.encode())
+    line = f" (line {data.count(NEWLINE, 0, at) + 1})" if at >= 0 else ""
+    raise TwinFormatError(f"{path}: {found}{line} is unexpanded xacro; expand it first (xacro robot.urdf.xacro > {path.name})")
 
 
 def _origin(T) -> np.ndarray:
@@ -97,7 +119,7 @@ def read_urdf(path: str | Path, package_dirs: dict[str, Path] | None = None, env
         data = path.read_bytes()
     except OSError as exc:
         raise TwinFormatError(f"{path}: cannot read: {exc.strerror}") from None
-    safe_xml_root(path, data, "robot")
+    _refuse_unexpanded_xacro(path, data, safe_xml_root(path, data, "robot"))
     try:
         robot = yourdfpy.URDF.load(io.BytesIO(data), build_scene_graph=False, load_meshes=False, load_collision_meshes=False).robot
     except Exception as exc:  # yourdfpy raises its own URDFError types and plain ValueErrors

@@ -162,6 +162,19 @@ def test_link_without_collision_is_named_even_when_its_handle_collides(tmp_path)
     assert len(twin.collision.hulls("boxcab", "drawer")) == 1  # the fixed handle link's grip, on the drawer's body
 
 
+@pytest.mark.parametrize("edit, named", [
+    (('filename="meshes/front.obj"', 'filename="$(find cab)/meshes/front.obj"'), '<mesh filename="$(find cab)/meshes/front.obj"> (line 4)'),
+    (('upper="0.2"', 'upper="${travel}"'), '<limit upper="${travel}"> (line 6)'),
+    (('<link name="carcass">', '<xacro:property name="travel" value="0.2"/><link name="carcass">'), "<xacro:property> (line 3)"),
+])
+def test_unexpanded_xacro_is_one_line(tmp_path, capsys, edit, named):
+    path = box_cabinet_urdf(tmp_path)
+    path.write_text(path.read_text().replace('<robot name="boxcab">', '<robot name="boxcab" xmlns:xacro="http://www.ros.org/wiki/xacro">').replace(*edit))
+    assert main(["check", str(path), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and f"{named} is unexpanded xacro; expand it first" in err and not (tmp_path / "out").exists()
+
+
 def test_unsafe_or_broken_xml_is_refused(tmp_path):
     bomb = tmp_path / "bomb.urdf"
     bomb.write_text('<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<robot name="&b;"><link name="x"/></robot>\n')
