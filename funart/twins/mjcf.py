@@ -86,6 +86,11 @@ def _geom_mesh(model, data, g: int, where: str) -> tuple[object | None, str]:
     return mesh.apply_transform(T), kind
 
 
+def mujoco_message(exc: Exception) -> str:
+    """MuJoCo's error text on one line ("XML Error: ...; Element 'include', line 20")."""
+    return "; ".join(line.strip() for line in str(exc).splitlines() if line.strip()) or type(exc).__name__
+
+
 def load_mjspec(path: Path, error: type[FunArtError], expected: str = ""):
     """MuJoCo's ``MjSpec`` of the MJCF file ``path``; ``error`` naming the file when it is missing
     (``expected`` says what should be there) or does not parse."""
@@ -97,7 +102,7 @@ def load_mjspec(path: Path, error: type[FunArtError], expected: str = ""):
     try:
         return mujoco.MjSpec.from_file(str(path))
     except Exception as exc:
-        raise error(f"{path}: cannot parse the MJCF: {exc}") from exc
+        raise error(f"{path}: cannot parse the MJCF: {mujoco_message(exc)}") from None
 
 
 def read_mjcf(path: str | Path) -> SourceFile:
@@ -111,7 +116,7 @@ def read_mjcf(path: str | Path) -> SourceFile:
     try:
         model = spec.compile()
     except Exception as exc:
-        raise TwinFormatError(f"{path}: the MJCF does not compile in MuJoCo: {exc}") from None
+        raise TwinFormatError(f"{path}: the MJCF does not compile in MuJoCo: {mujoco_message(exc)}") from None
     data = mujoco.MjData(model)
     mujoco.mj_kinematics(model, data)
     O = mujoco.mjtObj

@@ -80,6 +80,17 @@ def test_mjcf_missing_mesh(tmp_path):
     assert "\n" not in msg and "body 'drawer' geom 'front_geom' mesh gone.obj not found" in msg and str(tmp_path / "meshes" / "gone.obj") in msg
 
 
+def test_mjcf_missing_include_is_one_line(tmp_path, capsys):
+    from funart.cli import main
+
+    path = _mjcf(tmp_path)
+    path.write_text(path.read_text().replace('<body name="ball"', '<include file="props.xml"/><body name="ball"'))
+    assert main(["check", str(path), "--out", str(tmp_path / "out")]) == 2
+    [err] = [line for line in capsys.readouterr().err.splitlines() if "error:" in line]
+    assert err.endswith("cannot parse the MJCF: XML Error: Error opening file 'props.xml'; Element 'include', line 22")
+    assert not (tmp_path / "out").exists()
+
+
 def _usd(tmp_path, limits=True):
     """A stage in centimetres, Y up: a carcass block and a lid hinged about its back edge."""
     from pxr import Gf, Usd, UsdGeom, UsdPhysics
