@@ -29,6 +29,10 @@ Joints (never clamped silently; each case is a named warning, ``Twin.spans`` / `
 - a range that does not contain the rest pose: swept over [min(lower, 0), max(upper, 0)];
 - floating, planar, ball joints and the like: kept fixed, "not checked".
 
+Limits that do not fit the object are named ``limit_unit`` and checked as given: a revolute range
+over a full turn (degrees read as radians), a prismatic travel over ``TRAVEL_RATIO`` times the
+object's largest extent (millimetres read as metres).
+
 Flat collision meshes (thinner than ``FLAT_FRACTION`` of ``CollisionConfig.min_thickness_m``: MuJoCo's
 compiler refuses a coplanar one, and a sweep's contacts do not resolve a thinner plate) are checked
 as their hull thickened to that thickness, or left out when they are needles (``flat_collision``);
@@ -61,6 +65,7 @@ ELEMENT_RATIO = 100.0
 UNIT_FACTORS = {"millimetres": 1000.0, "centimetres": 100.0, "inches": 1 / 0.0254, "decimetres": 10.0}
 DECOMPOSED_APPROXIMATIONS = ("convexDecomposition", "sdf")
 FLAT_FRACTION = 0.9
+TRAVEL_RATIO = 10.0
 _FIE_RE = re.compile(r"(handle|knob|button|switch)", re.IGNORECASE)
 _LABEL_WORDS = ("drawer", "door", "lid", "flap", "window", "seat", "knob", "button", "switch")
 SWEPT = ("revolute", "continuous", "prismatic")
@@ -137,10 +142,17 @@ def _concat(meshes: list[trimesh.Trimesh]) -> trimesh.Trimesh | None:
     return meshes[0].copy() if len(meshes) == 1 else trimesh.util.concatenate(meshes)
 
 
-def _unit_guess(ratio: float) -> str:
+def likely_unit(ratio: float) -> tuple[str, float] | None:
+    """(unit name, units per metre) of UNIT_FACTORS within 3x of ``ratio``, else None."""
     best = min(UNIT_FACTORS.items(), key=lambda kv: abs(math.log(ratio / kv[1])))
-    if abs(math.log(ratio / best[1])) < math.log(3.0):
-        return f"probably in {best[0]} (a URDF <mesh scale=\"{1 / best[1]:.4g} {1 / best[1]:.4g} {1 / best[1]:.4g}\"> would fix it)"
+    return best if abs(math.log(ratio / best[1])) < math.log(3.0) else None
+
+
+def _unit_guess(ratio: float) -> str:
+    unit = likely_unit(ratio)
+    if unit is not None:
+        f = 1 / unit[1]
+        return f"probably in {unit[0]} (a URDF <mesh scale=\"{f:.4g} {f:.4g} {f:.4g}\"> would fix it)"
     return "in an unexpected unit or scale"
 
 
@@ -186,6 +198,9 @@ class _ModelBuilder:
             T[:3, :3] = np.eye(3)
         self.T_world_obj = T
         self.T_obj_world = np.linalg.inv(self.T_world_obj)
+        points = [g.mesh.vertices for sl in model.links.values() for g in (*sl.collisions, *sl.visuals)]
+        self.size_m = float(np.ptp(np.concatenate(points), axis=0).max()) if points else 0.0
+        """the largest extent of the object's geometry (m), for ``limit_unit``"""
         self.joint_of = {j.child: j for j in model.joints}
         self.children: dict[str, list[SourceJoint]] = {}
         for j in model.joints:
@@ -355,6 +370,7 @@ class _ModelBuilder:
             self.warnings.append(TwinWarning("joint_without_limits", w, f"a prismatic joint without limits: {twin.spans[where][len('no limits: '):]}"))
             return Joint("prismatic", tuple(axis), tuple(origin), -span, span, parent)
         lo, hi = j.limits
+        self._limit_unit(j, w, kind, lo, hi)
         if hi - lo <= 0:
             hint = " (a URDF <limit> without lower / upper means [0, 0])" if self.source.format == "urdf" else ""
             twin.not_checked[where] = f"range [{lo:.4g}, {hi:.4g}] {unit}"
@@ -366,6 +382,19 @@ class _ModelBuilder:
             self.warnings.append(TwinWarning("rest_outside_limits", w, twin.spans[where]))
             lo, hi = new
         return Joint(kind, tuple(axis), tuple(origin), float(lo), float(hi), parent)
+
+    def _limit_unit(self, j: SourceJoint, where: str, kind: str, lo: float, hi: float) -> None:
+        """``limit_unit`` when a revolute range exceeds a full turn (degrees written as radians) or a
+        prismatic travel exceeds ``TRAVEL_RATIO`` times the object's size (millimetres as metres)."""
+        if kind == "revolute" and hi - lo > 2 * math.pi + 1e-6:
+            self.warnings.append(TwinWarning("limit_unit", where, f"range [{lo:.4g}, {hi:.4g}] rad is {(hi - lo) / (2 * math.pi):.3g} turns: "
+                                             f"probably degrees read as radians ([{math.radians(lo):.4g}, {math.radians(hi):.4g}] rad if so); checked as given"))
+        travel = max(abs(lo), abs(hi))
+        if kind == "prismatic" and self.size_m > 0 and travel > TRAVEL_RATIO * self.size_m:
+            unit = likely_unit(travel / self.size_m)
+            guess = f"probably {unit[0]} ([{lo / unit[1]:.4g}, {hi / unit[1]:.4g}] m if so)" if unit else "an unexpected unit or scale"
+            self.warnings.append(TwinWarning("limit_unit", where, f"travel [{lo:.4g}, {hi:.4g}] m while the object measures {self.size_m:.3g} m: "
+                                             f"{guess}; checked as given"))
 
     def _collidable(self, g: SourceGeometry) -> trimesh.Trimesh | None:
         """The element as given, or, when it is flat (MuJoCo refuses to build its hull), its hull

@@ -11,12 +11,14 @@ visual geometry every other geom; mesh geoms keep the mesh MuJoCo loaded (``mesh
 primitives become meshes (``funart.twins.meshes``; a plane becomes a 0.1 m slab of its size, or
 100 x 100 m when infinite). Height fields and SDF geoms cannot be turned into meshes here
 (``unsupported_geometry``). A mesh file that is missing is reported before compiling, naming the
-body, the geom and the path tried. MuJoCo's ``maxhullvert`` is not carried over: FunArt collides
+body, the geom and the path tried. A hinge range within +-pi in a file compiled in degrees is
+named ``limit_unit`` (radians written without ``<compiler angle="radian">``). MuJoCo's ``maxhullvert`` is not carried over: FunArt collides
 the full convex hull of each mesh.
 """
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +30,7 @@ from funart.twins.urdf import safe_xml_root
 
 WORLD = "world"
 PLANE_HALF_M = 50.0
+RADIAN_LOOKING = math.pi + 0.01
 
 
 def _check_mesh_files(path: Path, spec) -> None:
@@ -84,6 +87,16 @@ def _geom_mesh(model, data, g: int, where: str) -> tuple[object | None, str]:
     else:
         return None, {int(G.mjGEOM_HFIELD): "hfield", int(G.mjGEOM_SDF): "sdf"}.get(t, f"type {t}")
     return mesh.apply_transform(T), kind
+
+
+def _radians_as_degrees(joint: str, range_deg: np.ndarray) -> list[TwinWarning]:
+    """``limit_unit`` for a hinge range that reads as radians in a file compiled in degrees
+    (MJCF's default): every bound within pi and not all zero, e.g. range="0 1.57"."""
+    lo, hi = (float(v) for v in range_deg)
+    if max(abs(lo), abs(hi)) > RADIAN_LOOKING or hi - lo <= 0:
+        return []
+    return [TwinWarning("limit_unit", f"joint {joint!r}", f"range=\"{lo:.4g} {hi:.4g}\" is in degrees (MJCF's default <compiler angle=\"degree\">): "
+                        f"it turns {hi - lo:.3g} deg; if these are radians, add <compiler angle=\"radian\"/>; checked as given")]
 
 
 def mujoco_message(exc: Exception) -> str:
@@ -172,6 +185,8 @@ def read_mjcf(path: str | Path) -> SourceFile:
             q0 = float(model.qpos0[model.jnt_qposadr[j]])
             lo, hi = (float(v) - q0 for v in model.jnt_range[j])
             limits = (lo, hi)
+            if jtype == "revolute" and spec.compiler.degree:
+                warnings.extend(_radians_as_degrees(joints[j], np.degrees(model.jnt_range[j])))
         source_joints.append(SourceJoint(name, jtype, parent, bodies[b], axis=np.array(data.xaxis[j]), origin=np.array(data.xanchor[j]), limits=limits))
     model_name = spec.modelname or path.stem
     return SourceFile(path, "mjcf", [SourceModel(model_name, WORLD, links, source_joints)], warnings)

@@ -25,6 +25,7 @@ from funart.scene import SceneGraph
 WARNING_CODES: dict[str, str] = {
     "joint_without_limits": "a revolute / prismatic joint without limits: swept over the default span (see funart.twins.build)",
     "joint_zero_range": "a joint whose range is a single value: it cannot move, so it is not checked",
+    "limit_unit": "joint limits that do not fit the object: probably degrees given as radians (or the reverse), or millimetres as metres; checked as given",
     "rest_outside_limits": "the file's rest pose (q = 0) lies outside the joint's limits: the sweep covers the limits and rest",
     "unsupported_joint": "a joint type FunArt does not sweep (floating, planar, ball, several joints on one body): not checked",
     "floating_base": "the root body has a free / floating joint: welded at its rest pose",

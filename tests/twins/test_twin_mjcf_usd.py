@@ -91,6 +91,18 @@ def test_mjcf_missing_include_is_one_line(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
+def test_mjcf_radians_in_a_degree_file_are_named(tmp_path):
+    path = _mjcf(tmp_path)
+    text = path.read_text().replace(' angle="radian"', "").replace('axis="1 0 0" pos="0 0.15 0"/>', 'axis="1 0 0" pos="0 0.15 0" range="-1.57 0"/>')
+    path.write_text(text)
+    twin = load_twin(path)
+    [w] = [w for w in twin.warnings if w.code == "limit_unit"]
+    assert w.where == "joint 'lid_hinge'" and 'range="-1.57 0" is in degrees' in w.message and 'add <compiler angle="radian"/>' in w.message
+    assert twin.scene.objects[0].part("lid").joint.limits == pytest.approx((-math.radians(1.57), 0.0))  # read as MuJoCo reads it
+    path.write_text(text.replace('range="-1.57 0"', 'range="-90 0"'))
+    assert not [w for w in load_twin(path).warnings if w.code == "limit_unit"]
+
+
 def _usd(tmp_path, limits=True):
     """A stage in centimetres, Y up: a carcass block and a lid hinged about its back edge."""
     from pxr import Gf, Usd, UsdGeom, UsdPhysics

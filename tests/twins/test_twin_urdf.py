@@ -175,6 +175,17 @@ def test_unexpanded_xacro_is_one_line(tmp_path, capsys, edit, named):
     assert "\n" not in err and f"{named} is unexpanded xacro; expand it first" in err and not (tmp_path / "out").exists()
 
 
+@pytest.mark.parametrize("kind, upper, named", [
+    ("revolute", "90", "range [0, 90] rad is 14.3 turns: probably degrees read as radians ([0, 1.571] rad if so)"),
+    ("prismatic", "200", "travel [0, 200] m while the object measures 0.4 m: probably millimetres ([0, 0.2] m if so)"),
+])
+def test_limits_in_another_unit_are_named(tmp_path, kind, upper, named):
+    twin = load_twin(box_cabinet_urdf(tmp_path, drawer_type=kind, drawer_limit=f'<limit lower="0" upper="{upper}" effort="1" velocity="1"/>'))
+    assert codes(twin)["limit_unit"] == [f"joint 'drawer_slide': {named}; checked as given"]
+    assert twin.scene.objects[0].part("drawer").joint.limits == (0.0, float(upper))  # not clamped
+    assert "limit_unit" not in codes(load_twin(box_cabinet_urdf(tmp_path / "fine")))
+
+
 def test_unsafe_or_broken_xml_is_refused(tmp_path):
     bomb = tmp_path / "bomb.urdf"
     bomb.write_text('<?xml version="1.0"?>\n<!DOCTYPE r [<!ENTITY a "aaaa"><!ENTITY b "&a;&a;&a;">]>\n<robot name="&b;"><link name="x"/></robot>\n')
