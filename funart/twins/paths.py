@@ -11,7 +11,8 @@
 
 The package root is the folder of its ``package.xml``. ``file:///abs/path`` is an absolute path
 (percent-escapes decoded), anything else a path relative to the URDF's folder. ``package.xml``
-is parsed with defusedxml (it is the user's XML).
+is parsed with defusedxml (it is the user's XML). A reference that is not found but matches a
+file up to letter case (``meshes/Base.STL`` for ``meshes/base.stl``) says so.
 """
 
 from __future__ import annotations
@@ -116,8 +117,28 @@ class PackageResolver:
             if not path.is_absolute():
                 path = self.base / path
         if not path.is_file():
-            raise TwinFormatError(f"{where}: mesh {ref!r} not found (tried {path})")
+            near = case_variant(path)
+            hint = f"; {near} exists: file names are case-sensitive here (a URDF made on Windows or macOS?)" if near else ""
+            raise TwinFormatError(f"{where}: mesh {ref!r} not found (tried {path}){hint}")
         return path
+
+
+def case_variant(path: Path) -> Path | None:
+    """The existing file whose path differs from ``path`` only in letter case below its deepest
+    existing folder (None when there is none or several)."""
+    current, rest = path, []
+    while not current.exists() and current.parent != current:
+        rest.insert(0, current.name)
+        current = current.parent
+    for name in rest:
+        try:
+            hits = [c for c in current.iterdir() if c.name.lower() == name.lower()]
+        except OSError:
+            return None
+        if len(hits) != 1:
+            return None
+        current = hits[0]
+    return current if rest and current.is_file() else None
 
 
 def _package_in(folder: Path, name: str, depth: int) -> Path | None:

@@ -81,6 +81,17 @@ def test_package_paths(tmp_path, monkeypatch):
         parse_package_dirs(["cab_description"])
 
 
+def test_mesh_name_differing_in_case_is_pointed_out(tmp_path):
+    write_obj(tmp_path / "Meshes" / "Front.OBJ", drawer_front())
+    with pytest.raises(TwinFormatError) as exc:
+        load_twin(box_cabinet_urdf(tmp_path, front_uri="meshes/front.obj", write_front=False))
+    msg = str(exc.value)
+    assert f"not found (tried {tmp_path / 'meshes' / 'front.obj'}); {tmp_path / 'Meshes' / 'Front.OBJ'} exists: file names are case-sensitive" in msg
+    write_obj(tmp_path / "Meshes" / "FRONT.obj", drawer_front())  # two candidates: no guess
+    with pytest.raises(TwinFormatError, match=r"not found \(tried [^)]*\)$"):
+        load_twin(box_cabinet_urdf(tmp_path, front_uri="meshes/front.obj", write_front=False))
+
+
 def test_file_uri_and_relative_paths(tmp_path):
     resolver = PackageResolver(tmp_path, {}, {})
     (tmp_path / "m").mkdir()
