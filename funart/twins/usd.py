@@ -2,7 +2,8 @@
 
 The stage is one model rooted at the world: static colliders (no rigid-body ancestor) are the
 root link's geometry; every rigid body (``RigidBodyAPI``) hangs from its joint's ``body0``
-(``body1`` is the child; no ``body0``: the world). A rigid body without any joint is welded at
+(``body1`` is the child; no ``body0``: the world; ``body0`` alone: that body held by the world,
+its axis reversed since body1 moves relative to body0). A rigid body without any joint is welded at
 its authored pose (``floating_base``). The authored pose is the rest pose (q = 0).
 
 Units and axes: points are scaled by the stage's ``metersPerUnit`` (USD's fallback, 0.01, is
@@ -199,10 +200,11 @@ def read_usd(path: str | Path) -> SourceFile:
             continue
         j = UsdPhysics.Joint(p)
         t0, t1 = j.GetBody0Rel().GetTargets(), j.GetBody1Rel().GetTargets()
-        if not t1:
+        if not t0 and not t1:
             continue
-        child = link_of.get(str(t1[0]))
-        parent = link_of.get(str(t0[0])) if t0 else WORLD
+        reversed_ = not t1  # body0 alone: that body on the world; it moves by -q relative to it
+        child = link_of.get(str((t1 or t0)[0]))
+        parent = WORLD if reversed_ or not t0 else link_of.get(str(t0[0]))
         if child is None or parent is None:
             raise TwinFormatError(f"{path.name}: joint {p.GetPath()}: body0 / body1 {listed([str(t) for t in (*t0, *t1)])} is not a rigid body (RigidBodyAPI)")
         if child in children:
@@ -216,7 +218,7 @@ def read_usd(path: str | Path) -> SourceFile:
         if p.IsA(UsdPhysics.RevoluteJoint) or p.IsA(UsdPhysics.PrismaticJoint):
             rev = p.IsA(UsdPhysics.RevoluteJoint)
             jj = UsdPhysics.RevoluteJoint(p) if rev else UsdPhysics.PrismaticJoint(p)
-            axis = R_joint @ _AXES.get(str(_get(jj.GetAxisAttr(), "X")), _AXES["X"])
+            axis = (-1.0 if reversed_ else 1.0) * (R_joint @ _AXES.get(str(_get(jj.GetAxisAttr(), "X")), _AXES["X"]))
             lo, hi = _get(jj.GetLowerLimitAttr()), _get(jj.GetUpperLimitAttr())
             limits = None
             if lo is not None and hi is not None and math.isfinite(lo) and math.isfinite(hi):

@@ -185,6 +185,24 @@ def test_usd_instanceable_collider_is_read(tmp_path):
     assert not [w for w in twin.warnings if w.code == "no_collision"] and check_twin(twin).ok
 
 
+def test_usd_joint_with_body0_only_holds_it_on_the_world(tmp_path):
+    """UsdPhysics: a joint naming body0 alone joins that body to the world (body1 moves relative to body0)."""
+    from pxr import Usd, UsdPhysics
+
+    path = _usd(tmp_path)
+    stage = Usd.Stage.Open(str(path))
+    hinge = UsdPhysics.RevoluteJoint(stage.GetPrimAtPath("/Box/hinge"))
+    hinge.GetBody0Rel().SetTargets(["/Box/lid"])
+    hinge.GetBody1Rel().ClearTargets(True)
+    hinge.GetLowerLimitAttr().Set(0.0)  # the world turns by [0, 90] deg relative to the lid: the lid by [-90, 0]
+    hinge.GetUpperLimitAttr().Set(90.0)
+    stage.GetRootLayer().Save()
+    twin = load_twin(path)
+    [lid] = [p for o in twin.scene.objects for p in o.parts if p.name == "lid"]
+    assert lid.joint.type == "revolute" and lid.joint.axis == pytest.approx((-1.0, 0.0, 0.0)) and lid.joint.limits == pytest.approx((0.0, math.pi / 2))
+    assert not [w for w in twin.warnings if w.code == "floating_base"] and check_twin(twin).ok
+
+
 def test_usd_without_limits_or_units(tmp_path):
     path = _usd(tmp_path, limits=False)
     text = path.read_text()
