@@ -2,8 +2,9 @@
 
 The stage is one model rooted at the world: static colliders (no rigid-body ancestor) are the
 root link's geometry; every rigid body (``RigidBodyAPI``) hangs from its joint's ``body0``
-(``body1`` is the child; no ``body0``: the world; ``body0`` alone: that body held by the world,
-its axis reversed since body1 moves relative to body0). A rigid body without any joint is welded at
+(``body1`` is the child; no ``body0``, or a static prim without a rigid-body ancestor: the world;
+``body0`` alone: that body held by the world, its axis reversed since body1 moves relative to
+body0). A rigid body without any joint is welded at
 its authored pose (``floating_base``). The authored pose is the rest pose (q = 0).
 
 Units and axes: points are scaled by the stage's ``metersPerUnit`` (USD's fallback, 0.01, is
@@ -32,7 +33,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from funart.errors import TwinFormatError, listed
+from funart.errors import TwinFormatError
 from funart.twins import meshes
 from funart.twins.model import SourceFile, SourceGeometry, SourceJoint, SourceLink, SourceModel, TwinWarning
 
@@ -194,19 +195,28 @@ def read_usd(path: str | Path) -> SourceFile:
             if mesh is not None:
                 links[link].visuals.append(SourceGeometry(mesh.apply_transform(r.world(p)), link, str(p.GetPath()), "mesh"))
 
+    def body_of(joint, target) -> str:
+        """The link a joint's body relationship names: a rigid body, or the world for a static prim."""
+        prim = stage.GetPrimAtPath(target)
+        if not prim or not prim.IsValid():
+            raise TwinFormatError(f"{path.name}: joint {joint.GetPath()}: body target {target} does not exist")
+        link = owner(prim)
+        if link != WORLD and str(target) not in link_of:
+            raise TwinFormatError(f"{path.name}: joint {joint.GetPath()}: body target {target} lies inside rigid body {link!r}: "
+                                  f"expected the rigid body prim itself (RigidBodyAPI) or a static prim")
+        return link
+
     joints, children = [], set()
     for p in prims:
         if not p.IsA(UsdPhysics.Joint):
             continue
         j = UsdPhysics.Joint(p)
         t0, t1 = j.GetBody0Rel().GetTargets(), j.GetBody1Rel().GetTargets()
-        if not t0 and not t1:
-            continue
-        reversed_ = not t1  # body0 alone: that body on the world; it moves by -q relative to it
-        child = link_of.get(str((t1 or t0)[0]))
-        parent = WORLD if reversed_ or not t0 else link_of.get(str(t0[0]))
-        if child is None or parent is None:
-            raise TwinFormatError(f"{path.name}: joint {p.GetPath()}: body0 / body1 {listed([str(t) for t in (*t0, *t1)])} is not a rigid body (RigidBodyAPI)")
+        b0, b1 = (body_of(p, t[0]) if t else WORLD for t in (t0, t1))
+        if b0 == WORLD and b1 == WORLD:
+            continue  # nothing that moves
+        reversed_ = b1 == WORLD  # body0 alone (or on a static prim): it moves by -q relative to the world
+        child, parent = (b0, WORLD) if reversed_ else (b1, b0)
         if child in children:
             raise TwinFormatError(f"{path.name}: rigid body {child!r} is body1 of two joints (joints form a tree: body0 = parent, body1 = child)")
         children.add(child)

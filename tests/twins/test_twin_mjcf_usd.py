@@ -203,6 +203,26 @@ def test_usd_joint_with_body0_only_holds_it_on_the_world(tmp_path):
     assert not [w for w in twin.warnings if w.code == "floating_base"] and check_twin(twin).ok
 
 
+def test_usd_joint_on_a_static_prim_and_bad_targets(tmp_path):
+    """A hinge whose body0 is a static collider (no RigidBodyAPI) holds the lid on the world."""
+    from pxr import Usd, UsdPhysics
+
+    path = _usd(tmp_path)
+    stage = Usd.Stage.Open(str(path))
+    stage.GetPrimAtPath("/Box/body").RemoveAPI(UsdPhysics.RigidBodyAPI)
+    stage.RemovePrim("/Box/root")
+    stage.GetRootLayer().Save()
+    twin = load_twin(path)
+    [lid] = [p for o in twin.scene.objects for p in o.parts if p.name == "lid"]
+    assert lid.joint.type == "revolute" and lid.joint.limits == pytest.approx((-math.pi / 2, 0.0)) and check_twin(twin).ok
+    for target, expected in (("/Box/nowhere", "body target /Box/nowhere does not exist"),
+                             ("/Box/lid/plate", "body target /Box/lid/plate lies inside rigid body 'lid'")):
+        UsdPhysics.RevoluteJoint(stage.GetPrimAtPath("/Box/hinge")).GetBody1Rel().SetTargets([target])
+        stage.GetRootLayer().Save()
+        with pytest.raises(TwinFormatError, match=expected):
+            load_twin(path)
+
+
 def test_usd_without_limits_or_units(tmp_path):
     path = _usd(tmp_path, limits=False)
     text = path.read_text()
