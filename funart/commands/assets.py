@@ -68,7 +68,7 @@ def _configure(parser: argparse.ArgumentParser) -> None:
     imp.add_argument("--ids", nargs="+", metavar="ID", help="only these object ids (with a root)")
     imp.add_argument("--no-preview", action="store_true", help="skip preview.png")
     imp.add_argument("--quiet", action="store_true", help="no progress bar or info lines")
-    imp.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH", help="(URDF) where package://NAME/... meshes live; repeatable")
+    imp.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH", help="(URDF) where package://NAME/... or model://NAME/... meshes live; repeatable")
     imp.add_argument("--category", default="object", help="(URDF / MJCF / USD) the object category to record (default: object)")
 
     pre = sub.add_parser(

@@ -20,7 +20,7 @@ def add_twin_options(p: argparse.ArgumentParser) -> None:
     """Options that only matter when the input is a twin."""
     g = p.add_argument_group("your own twin (a .urdf, MJCF .xml, .usd/.usda/.usdc/.usdz, or a folder from funart assets import)")
     g.add_argument("--package-dir", action="append", default=[], metavar="NAME=PATH",
-                   help="where package://NAME/... meshes live (repeatable; else a package.xml above the URDF or ROS_PACKAGE_PATH)")
+                   help="where package://NAME/... (or Gazebo model://NAME/...) meshes live (repeatable; else a package.xml above the URDF or ROS_PACKAGE_PATH)")
     g.add_argument("--redecompose", action="store_true",
                    help="collide FunArt's CoACD decomposition of the visual meshes instead of the twin's own collision geometry")
     g.add_argument("--concavity-mm", type=float, default=None, metavar="MM",

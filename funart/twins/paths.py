@@ -9,6 +9,10 @@
 3. ``ROS_PACKAGE_PATH`` (each entry a package, or a folder holding packages up to two levels
    down) and ``AMENT_PREFIX_PATH`` (``PREFIX/share/NAME``, ROS 2).
 
+``model://NAME/rest`` (Gazebo) is ``--package-dir NAME=PATH``, else a folder NAME holding a
+``model.config`` next to the URDF (or one level up) or under ``GZ_SIM_RESOURCE_PATH``,
+``IGN_GAZEBO_RESOURCE_PATH`` or ``GAZEBO_MODEL_PATH``.
+
 The package root is the folder of its ``package.xml``. ``file:///abs/path`` is an absolute path
 (percent-escapes decoded), anything else a path relative to the URDF's folder. ``package.xml``
 is parsed with defusedxml (it is the user's XML). A reference that is not found but matches a
@@ -22,9 +26,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from urllib.parse import unquote, urlparse
 
-from funart.errors import TwinFormatError
+from funart.errors import TwinFormatError, listed
 
 ANCESTOR_LEVELS = 6
+MODEL_PATH_VARS = ("GZ_SIM_RESOURCE_PATH", "IGN_GAZEBO_RESOURCE_PATH", "GAZEBO_MODEL_PATH")
 
 
 def parse_package_dirs(items: list[str] | tuple[str, ...]) -> dict[str, Path]:
@@ -88,6 +93,19 @@ class PackageResolver:
                 return share
         return None
 
+    def model_root(self, name: str) -> Path | None:
+        """The folder of Gazebo model ``name``: ``--package-dir``, else a ``NAME/model.config`` in the
+        URDF's folder or its parent, or under an entry of a Gazebo resource path variable."""
+        if name in self.package_dirs:
+            return self.package_dirs[name]
+        entries = [self.base, self.base.parent]
+        for var in MODEL_PATH_VARS:
+            entries += [Path(e) for e in self.environ.get(var, "").split(os.pathsep) if e]
+        for entry in entries:
+            if (entry / name / "model.config").is_file():
+                return entry / name
+        return None
+
     def where_looked(self, name: str) -> str:
         ros = self.environ.get("ROS_PACKAGE_PATH")
         return (f"no package.xml named {name!r} in {self.base} or its parents"
@@ -110,8 +128,15 @@ class PackageResolver:
             path = Path(unquote(parsed.netloc + parsed.path))
             if not path.is_absolute():
                 path = self.base / path
+        elif ref.startswith("model://"):
+            name, _, rel = ref[len("model://"):].partition("/")
+            root = self.model_root(name) if name and rel else None
+            if root is None:
+                raise TwinFormatError(f"{where}: mesh {ref!r}: Gazebo model {name!r} not found (no folder {name!r} with a model.config in "
+                                      f"{listed(MODEL_PATH_VARS)} or next to the URDF; give --package-dir {name or 'NAME'}=PATH)")
+            path = root / rel
         elif "://" in ref:
-            raise TwinFormatError(f"{where}: mesh {ref!r}: unsupported URI scheme (expected package://, file:// or a path)")
+            raise TwinFormatError(f"{where}: mesh {ref!r}: unsupported URI scheme (expected package://, model://, file:// or a path)")
         else:
             path = Path(ref)
             if not path.is_absolute():

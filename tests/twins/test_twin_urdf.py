@@ -81,6 +81,23 @@ def test_package_paths(tmp_path, monkeypatch):
         parse_package_dirs(["cab_description"])
 
 
+def test_gazebo_model_paths(tmp_path, monkeypatch):
+    for var in ("GZ_SIM_RESOURCE_PATH", "IGN_GAZEBO_RESOURCE_PATH", "GAZEBO_MODEL_PATH"):
+        monkeypatch.delenv(var, raising=False)
+    models = tmp_path / "models"
+    write_obj(models / "cab" / "meshes" / "front.obj", drawer_front())
+    urdf = box_cabinet_urdf(tmp_path / "robot", front_uri="model://cab/meshes/front.obj", write_front=False)
+    with pytest.raises(TwinFormatError, match=r"Gazebo model 'cab' not found .*give --package-dir cab=PATH\)$"):
+        load_twin(urdf)  # no model.config yet: a folder of that name is not a Gazebo model
+    (models / "cab" / "model.config").write_text("<model><name>cab</name></model>")
+    with pytest.raises(TwinFormatError, match="Gazebo model 'cab' not found"):
+        load_twin(urdf)
+    monkeypatch.setenv("GZ_SIM_RESOURCE_PATH", str(models))
+    assert load_twin(urdf).geometry["boxcab__drawer__hull0"].path == str(models / "cab" / "meshes" / "front.obj")
+    monkeypatch.delenv("GZ_SIM_RESOURCE_PATH")
+    assert load_twin(urdf, {"cab": models / "cab"}).geometry["boxcab__drawer__hull0"].path == str(models / "cab" / "meshes" / "front.obj")
+
+
 def test_mesh_name_differing_in_case_is_pointed_out(tmp_path):
     write_obj(tmp_path / "Meshes" / "Front.OBJ", drawer_front())
     with pytest.raises(TwinFormatError) as exc:
