@@ -6,7 +6,8 @@ vertices on the true surface), so a tessellated cylinder lies inside the true on
 r (1 - cos(pi / SEGMENTS)) (0.5 % of r at 32 segments). Mesh files are read with trimesh
 (OBJ, STL, PLY, DAE through pycollada, GLB / GLTF); a file holding several meshes becomes one.
 A COLLADA file's ``<asset><unit meter>`` is applied (RViz and Gazebo honour it; a CAD export
-in millimetres says ``meter="0.001"``), before the URDF's ``<mesh scale>``; its ``up_axis`` is not.
+in millimetres says ``meter="0.001"``), before the URDF's ``<mesh scale>``; its ``up_axis`` is not
+(RViz and MoveIt drop the root transform it implies, so ROS meshes are authored that way).
 """
 
 from __future__ import annotations
