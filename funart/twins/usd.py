@@ -7,7 +7,8 @@ root link's geometry; every rigid body (``RigidBodyAPI``) hangs from its joint's
 body0). A rigid body without any joint is welded at
 its authored pose (``floating_base``). The authored pose is the rest pose (q = 0).
 
-Units and axes: points are scaled by the stage's ``metersPerUnit`` (USD's fallback, 0.01, is
+Units and axes: a referenced layer whose metersPerUnit / upAxis differs from the stage's is named
+(``mesh_unit``) and read in the stage's, as USD composes it. Points are scaled by the stage's ``metersPerUnit`` (USD's fallback, 0.01, is
 used when unauthored, with a ``mesh_unit`` warning) and a Y-up stage is turned Z-up (+90 deg
 about X). Joints: the joint frame is body0's frame composed with ``localPos0`` / ``localRot0``,
 ``axis`` X / Y / Z in it; revolute limits are degrees (converted to radians), prismatic limits
@@ -78,6 +79,26 @@ def _get(attr, default=None):
     return attr.Get()
 
 
+def layer_unit_warnings(stage, path: Path) -> list[TwinWarning]:
+    """``mesh_unit`` for each referenced layer whose metersPerUnit or upAxis differs from the stage's:
+    USD composes its prims unscaled, so they are read in the stage's unit and axes (as PhysX reads them)."""
+    from pxr import UsdGeom
+
+    root = stage.GetRootLayer()
+    mine = {"metersPerUnit": float(UsdGeom.GetStageMetersPerUnit(stage)), "upAxis": str(UsdGeom.GetStageUpAxis(stage))}
+    out = []
+    for layer in stage.GetUsedLayers():
+        if layer == root or layer.anonymous:
+            continue
+        for key, value in mine.items():
+            if layer.pseudoRoot.HasInfo(key) and layer.pseudoRoot.GetInfo(key) != value and not (
+                    key == "metersPerUnit" and math.isclose(float(layer.pseudoRoot.GetInfo(key)), value)):
+                out.append(TwinWarning("mesh_unit", f"layer {Path(layer.realPath or layer.identifier).name}",
+                                       f"{key} {layer.pseudoRoot.GetInfo(key)} while stage {path.name} says {value}: its prims are read in the "
+                                       f"stage's {'unit' if key == 'metersPerUnit' else 'axes'} (USD composes them unconverted), as PhysX reads them"))
+    return out
+
+
 class _StageReader:
     def __init__(self, path: Path, stage):
         from pxr import Usd, UsdGeom
@@ -94,6 +115,7 @@ class _StageReader:
             fix[:3, :3] = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])  # +90 deg about X: +Y -> +Z
         self.T_fix = fix @ np.diag([self.mpu, self.mpu, self.mpu, 1.0])
         self.cache = UsdGeom.XformCache(Usd.TimeCode.Default())
+        self.warnings.extend(layer_unit_warnings(stage, path))
 
     def world(self, prim) -> np.ndarray:
         """(4, 4) local-to-world of ``prim`` in metres, Z up (may carry the prim's scale)."""

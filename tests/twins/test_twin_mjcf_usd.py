@@ -183,6 +183,11 @@ def test_usd_instanceable_collider_is_read(tmp_path):
     [lid] = twin.collision.hulls("Box", "lid")
     assert lid.extents == pytest.approx((0.4, 0.3, 0.01)) and lid.bounds[0][2] == pytest.approx(0.201)
     assert not [w for w in twin.warnings if w.code == "no_collision"] and check_twin(twin).ok
+    parts = Usd.Stage.Open(str(tmp_path / "parts.usda"))
+    UsdGeom.SetStageMetersPerUnit(parts, 1.0)  # the asset in metres, the stage in centimetres: composed unconverted
+    parts.GetRootLayer().Save()
+    [w] = [w for w in load_twin(path).warnings if w.code == "mesh_unit"]
+    assert w.where == "layer parts.usda" and "metersPerUnit 1.0 while stage box.usda says 0.01" in w.message
 
 
 def test_usd_joint_with_body0_only_holds_it_on_the_world(tmp_path):
