@@ -30,7 +30,7 @@ Joints (never clamped silently; each case is a named warning, ``Twin.spans`` / `
 - floating, planar, ball joints and the like: kept fixed, "not checked".
 
 Limits that do not fit the object are named ``limit_unit`` and checked as given: a revolute range
-over a full turn (degrees read as radians), a prismatic travel over ``TRAVEL_RATIO`` times the
+over ``MAX_TURNS`` turns (degrees read as radians), a prismatic travel over ``TRAVEL_RATIO`` times the
 object's largest extent (millimetres read as metres).
 
 Flat collision meshes (thinner than ``FLAT_FRACTION`` of ``CollisionConfig.min_thickness_m``: MuJoCo's
@@ -66,6 +66,7 @@ UNIT_FACTORS = {"millimetres": 1000.0, "centimetres": 100.0, "inches": 1 / 0.025
 DECOMPOSED_APPROXIMATIONS = ("convexDecomposition", "sdf")
 FLAT_FRACTION = 0.9
 TRAVEL_RATIO = 10.0
+MAX_TURNS = 2  # robot wrists legitimately turn [-2 pi, 2 pi] (Universal Robots)
 _FIE_RE = re.compile(r"(handle|knob|button|switch)", re.IGNORECASE)
 _LABEL_WORDS = ("drawer", "door", "lid", "flap", "window", "seat", "knob", "button", "switch")
 SWEPT = ("revolute", "continuous", "prismatic")
@@ -384,9 +385,9 @@ class _ModelBuilder:
         return Joint(kind, tuple(axis), tuple(origin), float(lo), float(hi), parent)
 
     def _limit_unit(self, j: SourceJoint, where: str, kind: str, lo: float, hi: float) -> None:
-        """``limit_unit`` when a revolute range exceeds a full turn (degrees written as radians) or a
+        """``limit_unit`` when a revolute range exceeds ``MAX_TURNS`` turns (degrees written as radians) or a
         prismatic travel exceeds ``TRAVEL_RATIO`` times the object's size (millimetres as metres)."""
-        if kind == "revolute" and hi - lo > 2 * math.pi + 1e-6:
+        if kind == "revolute" and hi - lo > MAX_TURNS * 2 * math.pi * (1 + 1e-3):  # 6.2832 written for 2 pi
             self.warnings.append(TwinWarning("limit_unit", where, f"range [{lo:.4g}, {hi:.4g}] rad is {(hi - lo) / (2 * math.pi):.3g} turns: "
                                              f"probably degrees read as radians ([{math.radians(lo):.4g}, {math.radians(hi):.4g}] rad if so); checked as given"))
         travel = max(abs(lo), abs(hi))

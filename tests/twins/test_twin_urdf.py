@@ -212,6 +212,8 @@ def test_limits_in_another_unit_are_named(tmp_path, kind, upper, named):
     assert codes(twin)["limit_unit"] == [f"joint 'drawer_slide': {named}; checked as given"]
     assert twin.scene.objects[0].part("drawer").joint.limits == (0.0, float(upper))  # not clamped
     assert "limit_unit" not in codes(load_twin(box_cabinet_urdf(tmp_path / "fine")))
+    wrist = '<limit lower="-6.2832" upper="6.2832" effort="1" velocity="1"/>'  # two turns, as a UR arm's wrist: not a unit slip
+    assert "limit_unit" not in codes(load_twin(box_cabinet_urdf(tmp_path / "wrist", drawer_type="revolute", drawer_limit=wrist)))
 
 
 def test_unsafe_or_broken_xml_is_refused(tmp_path):
