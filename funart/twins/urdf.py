@@ -29,6 +29,7 @@ from funart.twins.paths import PackageResolver
 log = logging.getLogger(__name__)
 XACRO_NS = "{http://www.ros.org/wiki/xacro}"
 NEWLINE = b"\n"
+URDF_TAGS = ("link", "joint", "material")
 
 
 def safe_xml_root(path: Path, data: bytes, expected_tag: str, error: type[FunArtError] = TwinFormatError):
@@ -49,8 +50,11 @@ def safe_xml_root(path: Path, data: bytes, expected_tag: str, error: type[FunArt
 
 def _refuse_unexpanded_xacro(path: Path, data: bytes, root) -> None:
     """A URDF that still holds xacro (``<xacro:...>`` elements, ``$(find ...)`` or ``${...}``
-    values) -> one line naming the first one and its line: yourdfpy would fail on a float or a path."""
-    for el in root.iter():
+    values in its links, joints and materials) -> one line naming the first one and its line:
+    yourdfpy would fail on a float or a path. ``<gazebo>``, ``<transmission>``, ``<ros2_control>``
+    are not read, so what they hold does not matter."""
+    read = [c for c in root if str(c.tag) in URDF_TAGS or str(c.tag).startswith(XACRO_NS) or str(c.tag).startswith("xacro:")]
+    for el in (e for top in read for e in top.iter()):
         tag = str(el.tag)
         if tag.startswith(XACRO_NS) or tag.startswith("xacro:"):
             found = f"<xacro:{tag.rsplit('}', 1)[-1].split(':')[-1]}>"

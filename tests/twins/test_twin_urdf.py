@@ -203,6 +203,12 @@ def test_unexpanded_xacro_is_one_line(tmp_path, capsys, edit, named):
     assert "\n" not in err and f"{named} is unexpanded xacro; expand it first" in err and not (tmp_path / "out").exists()
 
 
+def test_xacro_left_in_gazebo_tags_is_not_read(tmp_path):
+    path = box_cabinet_urdf(tmp_path)
+    path.write_text(path.read_text().replace("</robot>", '<gazebo><plugin filename="$(find cab)/lib.so" name="p"/></gazebo></robot>'))
+    assert load_twin(path).scene.objects[0].part("drawer").joint.type == "prismatic"
+
+
 @pytest.mark.parametrize("kind, upper, named", [
     ("revolute", "90", "range [0, 90] rad is 14.3 turns: probably degrees read as radians ([0, 1.571] rad if so)"),
     ("prismatic", "200", "travel [0, 200] m while the object measures 0.4 m: probably millimetres ([0, 0.2] m if so)"),
