@@ -31,6 +31,7 @@ WARNING_CODES: dict[str, str] = {
     "floating_base": "the root body has a free / floating joint: welded at its rest pose",
     "mimic_joint": "a mimic joint: swept on its own (the coupling is not modelled)",
     "axis_not_unit": "a joint axis that is not a unit vector: normalised, as MuJoCo and the URDF spec do",
+    "package_guess": "a package:// found by an ancestor folder's name, without a package.xml naming it",
     "mesh_unit": "a mesh whose size does not fit the joint geometry: probably in another unit (mm, cm, inch) without a scale",
     "no_collision": "a body without collision geometry: nothing of it can collide",
     "collision_approximation": "a USD collider approximation FunArt reproduces differently (see funart.twins.usd)",

@@ -7,7 +7,9 @@
    to ``ANCESTOR_LEVELS`` levels), or in an immediate sub-folder of one of those (a workspace's
    ``src/`` holding several packages);
 3. ``ROS_PACKAGE_PATH`` (each entry a package, or a folder holding packages up to two levels
-   down) and ``AMENT_PREFIX_PATH`` (``PREFIX/share/NAME``, ROS 2).
+   down) and ``AMENT_PREFIX_PATH`` (``PREFIX/share/NAME``, ROS 2);
+4. last, an ancestor folder of the URDF named NAME (a description copied without its
+   ``package.xml``; ``PackageResolver.guessed`` records it for a ``package_guess`` warning).
 
 ``model://NAME/rest`` (Gazebo) is ``--package-dir NAME=PATH``, else a folder NAME holding a
 ``model.config`` next to the URDF (or one level up) or under ``GZ_SIM_RESOURCE_PATH``,
@@ -65,6 +67,8 @@ class PackageResolver:
     package_dirs: dict[str, Path] = field(default_factory=dict)
     environ: dict[str, str] = field(default_factory=lambda: dict(os.environ))
     _found: dict[str, Path | None] = field(default_factory=dict, repr=False)
+    guessed: dict[str, Path] = field(default_factory=dict)
+    """packages found only by a folder's name (no package.xml): NAME -> folder, for a warning"""
 
     def package_root(self, name: str) -> Path | None:
         """The folder of package ``name`` (see the module docstring), None when not found."""
@@ -91,6 +95,14 @@ class PackageResolver:
             share = Path(prefix) / "share" / name
             if (share / "package.xml").is_file():
                 return share
+        folder = self.base.resolve()
+        for _ in range(ANCESTOR_LEVELS + 1):  # a description folder copied without its package.xml
+            if folder.name == name:
+                self.guessed[name] = folder
+                return folder
+            if folder.parent == folder:
+                break
+            folder = folder.parent
         return None
 
     def model_root(self, name: str) -> Path | None:

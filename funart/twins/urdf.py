@@ -188,4 +188,6 @@ def read_urdf(path: str | Path, package_dirs: dict[str, Path] | None = None, env
             axis=Tc[:3, :3] @ (axis / norm if norm > 0 else axis), origin=Tc[:3, 3].copy(), limits=limits,
             mimic=None if j.mimic is None else j.mimic.joint,
         ))
+    for name, folder in resolver.guessed.items():
+        warnings.append(TwinWarning("package_guess", f"package {name!r}", f"no package.xml names it: the URDF's ancestor folder {folder} is taken as its root"))
     return SourceFile(path, "urdf", [SourceModel(robot.name or path.stem, root, source_links, joints)], warnings)

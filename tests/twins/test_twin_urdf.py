@@ -81,6 +81,16 @@ def test_package_paths(tmp_path, monkeypatch):
         parse_package_dirs(["cab_description"])
 
 
+def test_package_found_by_folder_name_is_named(tmp_path, monkeypatch):
+    monkeypatch.delenv("ROS_PACKAGE_PATH", raising=False)
+    monkeypatch.delenv("AMENT_PREFIX_PATH", raising=False)
+    pkg = tmp_path / "cab_description"  # copied from a repository without its package.xml
+    write_obj(pkg / "meshes" / "front.obj", drawer_front())
+    twin = load_twin(box_cabinet_urdf(pkg / "urdf", front_uri="package://cab_description/meshes/front.obj", write_front=False))
+    assert twin.geometry["boxcab__drawer__hull0"].path == str(pkg / "meshes" / "front.obj")
+    assert codes(twin)["package_guess"] == [f"package 'cab_description': no package.xml names it: the URDF's ancestor folder {pkg} is taken as its root"]
+
+
 def test_gazebo_model_paths(tmp_path, monkeypatch):
     for var in ("GZ_SIM_RESOURCE_PATH", "IGN_GAZEBO_RESOURCE_PATH", "GAZEBO_MODEL_PATH"):
         monkeypatch.delenv(var, raising=False)
