@@ -373,7 +373,8 @@ def run_scanned_predictions(split_name: str, resolution: int, cache: Path, unobs
                 object=f"{item.id}/{obj_name}", category=split.name, part=part_name, variant="prediction", label=int(tp[k]),
                 confidence=float(js.confidence), free_fraction=js.free_fraction, max_penetration_m=js.max_penetration_m,
                 flags=tuple(js.flags), seconds=js.seconds, n_samples=js.n_samples, predictor=float(part.scores.predictor),
-                extras={"joint_type": js.joint_type, "unknown_fraction": js.notes.get("unknown_fraction", 0.0)},
+                extras={"joint_type": js.joint_type, "unknown_fraction": js.notes.get("unknown_fraction", 0.0),
+                        "framed_fraction": js.notes.get("framed_fraction")},
             ))
         new = cases[n0:]
         log.info("%s: %d predicted joints, %d true positives, %.1f s; TP flags %s", item.id, len(new), sum(c.label for c in new),

@@ -190,6 +190,39 @@ class CellObject:
         out[inside] = self.unknown[i[:, 0], i[:, 1], i[:, 2]]
         return out
 
+    def framed_fraction(self, part: str, normal: np.ndarray) -> float | None:
+        """Share of the part's front boundary that other bodies' material lies beside, in the
+        part's own plane: the cells next to its exposed front cells (no cell in front of them
+        along the lattice axis nearest ``normal``), across its outline, that hold another body's
+        cell. A front set into its parent (a door in its frame, a drawer among its neighbours)
+        is framed; a mask whose outline is the object's silhouette (a whole top or side face)
+        is not. Neighbours in unobserved space are no evidence and are left out. None when the
+        part has no exposed front cell with an outline."""
+        own_ijk = self.ijk[self.bodies[part]]
+        own = np.zeros(self.shape, dtype=bool)
+        own[tuple(own_ijk.T)] = True
+        other = (self.grid >= 0) & ~own
+        axis = int(np.argmax(np.abs(normal)))
+        step = np.eye(3, dtype=np.int64)
+        front = own_ijk[~self._at(own_ijk + int(np.sign(normal[axis])) * step[axis], self.grid >= 0)]
+        framed = outline = 0
+        for b in {0, 1, 2} - {axis}:
+            for sign in (-1, 1):
+                q = front + sign * step[b]
+                out = ~self._at(q, own)
+                if self.unknown is not None:
+                    out &= ~self.in_unknown(self.origin + q * self.h)
+                outline += int(out.sum())
+                framed += int((out & self._at(q, other)).sum())
+        return framed / outline if outline else None
+
+    def _at(self, ijk: np.ndarray, grid: np.ndarray) -> np.ndarray:
+        """(P,) bool: ``grid`` at lattice indices ``ijk`` (False outside the lattice)."""
+        inside = np.all((ijk >= 0) & (ijk < np.asarray(self.shape)), axis=1)
+        out = np.zeros(len(ijk), dtype=bool)
+        out[inside] = grid[tuple(ijk[inside].T)]
+        return out
+
     def unknown_near(self, points: np.ndarray, margin_m: float) -> np.ndarray:
         """(U, 3) centres of the unobserved cells within ``margin_m`` of the box of ``points``
         (object frame; none without an unknown grid)."""

@@ -16,6 +16,12 @@ farthest point travels less than ``CheckConfig.min_travel_m`` (1 cm: a button) i
 hulls' resolution; the runner gives it the neutral 0.5 instead (flag ``small_motion``). On
 cells of a scanned object, the share u of the free motion that passes through space the capture
 never observed (``cells.unobserved_grid``) is no evidence either way: conf <- (1 - u) conf + u 0.5.
+On cells of a predicted part, before that, the framing term F(r) = phi + (1 - phi) *
+min(r / r_full, 1) multiplies conf, r the share of the part's front outline with other material
+beside it in its plane (``cells.CellObject.framed_fraction``): a front set into an opening of
+its parent is framed; a mask whose outline is the object's silhouette may as well be a fixed
+face (a top panel welded to its sides sweeps as freely as a lid). Defaults phi =
+``frame_floor``, r_full = ``frame_full`` (``ConfidenceConfig``).
 
 Fusion (``FusionModel``): independent evidence in log-odds. A logistic regression fitted on
 the procedural library (ground-truth joints = correct, corrupted joints = wrong,
@@ -72,6 +78,10 @@ DEFAULT_FLAG_WEIGHTS: dict[str, float] = {
 }
 
 
+FRAME_FLOOR = 0.9
+FRAME_FULL = 0.4
+
+
 @dataclass(frozen=True)
 class ConfidenceConfig:
     """Constants of the simulation-confidence formula (module docstring)."""
@@ -82,9 +92,15 @@ class ConfidenceConfig:
     gamma: float = 0.1
     c0_m: float = 0.002
     flag_weights: Mapping[str, float] = field(default_factory=lambda: dict(DEFAULT_FLAG_WEIGHTS))
+    frame_floor: float = FRAME_FLOOR
+    """framing term of an unframed front (module docstring; 1: framing ignored)"""
+    frame_full: float = FRAME_FULL
+    """framed share of the outline at which the framing term is 1"""
 
     def __post_init__(self) -> None:
-        for name in ("eps", "beta", "gamma"):
+        if not (isinstance(self.frame_full, (int, float)) and 0.0 < self.frame_full <= 1.0):
+            raise ConfigError(f"ConfidenceConfig.frame_full: expected a share in (0, 1], got {shown(self.frame_full)}")
+        for name in ("eps", "beta", "gamma", "frame_floor"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and 0.0 <= v <= 1.0):
                 raise ConfigError(f"ConfidenceConfig.{name}: expected a number in [0, 1], got {shown(v)}")
@@ -104,8 +120,10 @@ def simulation_confidence(
     flags: Iterable[str] = (),
     penetration_tol_m: float = 0.002,
     config: ConfidenceConfig = ConfidenceConfig(),
+    framed: float | None = None,
 ) -> float:
-    """The documented simulation confidence in [0, 1] (module docstring)."""
+    """The documented simulation confidence in [0, 1] (module docstring); ``framed``: the
+    framed share of a cell part's front outline (None: no framing term)."""
     values = {"free_fraction": free_fraction, "max_penetration_m": max_penetration_m}
     for name, v in values.items():
         if v is None or not math.isfinite(float(v)):
@@ -118,6 +136,10 @@ def simulation_confidence(
     conf = (config.eps + (1.0 - config.eps) * f)
     conf *= 1.0 - config.beta * (1.0 - math.exp(-p / config.p0_m))
     conf *= 1.0 - config.gamma * math.exp(-max(c, 0.0) / config.c0_m)
+    if framed is not None:
+        if not 0.0 <= framed <= 1.0:
+            raise SimCheckError(f"simulation_confidence: framed must be a share in [0, 1], got {shown(framed)}")
+        conf *= config.frame_floor + (1.0 - config.frame_floor) * min(framed / config.frame_full, 1.0)
     for flag in sorted(set(flags)):  # a fixed order: a set of strings iterates by hash, which changes per process
         conf *= float(config.flag_weights.get(flag, 1.0))
     return float(np.clip(conf, 0.0, 1.0))

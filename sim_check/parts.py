@@ -57,6 +57,10 @@ class MujocoPart:
         """Hulls hold no record of unobserved space: 0."""
         return 0.0
 
+    def framed_fraction(self, normal: np.ndarray) -> float | None:
+        """Not measured on hulls (``CellPart.framed_fraction``): None."""
+        return None
+
     def rest_parent_distance(self, dmax: float) -> float | None:
         if not (len(self.parent) and len(self.own)):
             return None
@@ -104,6 +108,11 @@ class CellPart:
         for k in range(1, cells + 1):
             behind |= co.in_unknown(pts - k * co.h * opening)
         return float(behind.mean())
+
+    def framed_fraction(self, normal: np.ndarray) -> float | None:
+        """Share of the part's front outline with other material beside it in its plane
+        (``cells.CellObject.framed_fraction``; ``normal``: the part's exposure normal)."""
+        return self.world.objects[self.obj.name].framed_fraction(self.part.name, normal)
 
     def outranked_by(self, other: str) -> bool:
         """Whether body ``other`` keeps the cells it and this part both claim: the more confident

@@ -292,7 +292,11 @@ def check_joint(world, obj: ArticulatedObject, part: Part, config: CheckConfig =
         flags.append("small_motion")
         conf = config.small_motion_confidence * (config.confidence.flag_weights.get("kind_label_mismatch", 1.0) if "kind_label_mismatch" in flags else 1.0)
     else:
-        conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m, config.confidence)
+        framed = view.framed_fraction(geometry.normal) if predicted and geometry is not None else None
+        if framed is not None:
+            notes["framed_fraction"] = framed
+        conf = simulation_confidence(main.free_fraction, main.max_penetration_m, main.min_clearance_m, flags, scfg.penetration_tol_m,
+                                     config.confidence, framed)
         unseen = float(notes.get("unknown_fraction", 0.0))
         if unseen > 0:  # motion through space the capture never observed is evidence of nothing: neutral there
             notes["confidence_before_unobserved"] = conf

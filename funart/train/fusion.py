@@ -82,7 +82,7 @@ def prediction_cases(objects: Sequence, method, resolution: int = 64, collision_
                 object=gt.name, category=gt.category, part=part.name, variant="prediction", label=int(tp[k]),
                 confidence=float(js.confidence), free_fraction=js.free_fraction, max_penetration_m=js.max_penetration_m,
                 flags=tuple(js.flags), seconds=js.seconds, n_samples=js.n_samples, predictor=float(part.scores.predictor),
-                extras={"joint_type": js.joint_type},
+                extras={"joint_type": js.joint_type, "framed_fraction": js.notes.get("framed_fraction")},
             ))
         log.info("%s: %d predicted joints, %d true positives", gt.name, len(sweeps), int(tp.sum()))
     return cases

@@ -214,3 +214,60 @@ def test_a_gap_to_the_parent_detaches_only_where_it_was_seen(oracle):
     hidden = CellWorld(scene, {pred.name: CellObject(pred, co.centres[keep], co.h, bodies, unseen, co.origin)})
     js = check_scene(scene, None, CFG, sim=hidden).joint(pred.name, door.name)
     assert "detached" not in js.flags and js.rest_parent_distance_m <= CFG.detach_m
+
+
+def _with_whole_top_lid(pred, voxels):
+    """``pred`` without its drawer (its cells fall to the base) plus a predicted lid that is the
+    cabinet's whole top layer of cells, hinged on its back edge: a fixed face that sweeps free."""
+    from funart.scene import Joint
+
+    c, h = np.asarray(voxels[pred.name].centres), voxels[pred.name].voxel_size_m
+    parts = [p for p in pred.parts if p.label != "drawer"]
+    claimed = np.concatenate([p.grounding.mask for p in parts])
+    top = np.setdiff1d(np.flatnonzero(c[:, 2] > c[:, 2].max() - 0.5 * h), claimed)
+    hi = c[top].max(0)
+    door = parts[0]
+    lid = replace(door, name="lid0", label="lid", grounding=replace(door.grounding, mask=top),
+                  joint=Joint("revolute", (1.0, 0.0, 0.0), (0.0, float(hi[1] + 0.5 * h), float(hi[2] + 0.5 * h)), 0.0, 1.5, "base"))
+    return replace(pred, parts=[*parts, lid])
+
+
+def test_a_front_set_into_its_parent_is_framed_a_whole_face_is_not(oracle):
+    """The framing evidence: a door's outline in its plane has the carcass beside it; a lid
+    made of the whole top face has nothing beside it. Beside the outline, space the capture
+    never observed is no evidence: with every empty cell of the box unobserved, only the
+    door's occupied neighbours count (all framed); the lid's outline is outside the box."""
+    pred, voxels = oracle
+    obj = _with_whole_top_lid(pred, voxels)
+    co = CellObject.from_voxels(obj, voxels[pred.name])
+    door = next(p for p in obj.parts if p.label == "door")
+    front = np.array([0.0, -1.0, 0.0])  # the procedural cabinet opens towards -y
+    assert co.framed_fraction(door.name, front) > 0.4
+    assert co.framed_fraction("lid0", np.array([0.0, 0.0, 1.0])) < 0.05
+    # cut the carcass cells beside the door's outline away: seen, the door is no longer
+    # framed there; unobserved, the cut is no evidence and the rest of the outline decides
+    ring = np.zeros(co.shape, dtype=bool)
+    d = co.ijk[co.bodies[door.name]]
+    for b, sign in ((0, -1), (0, 1), (2, -1), (2, 1)):
+        q = d + sign * np.eye(3, dtype=np.int64)[b]
+        ring[tuple(q[np.all((q >= 0) & (q < np.asarray(co.shape)), 1)].T)] = True
+    base = co.bodies["base"]
+    keep = base[~ring[tuple(co.ijk[base].T)]]
+    cut = CellObject(obj, co.centres, co.h, {**co.bodies, "base": keep})
+    unseen = np.zeros(co.shape, dtype=bool)
+    unseen[tuple(co.ijk[np.setdiff1d(base, keep)].T)] = True
+    blind = CellObject(obj, co.centres, co.h, {**co.bodies, "base": keep}, unknown=unseen)
+    assert cut.framed_fraction(door.name, front) < co.framed_fraction(door.name, front) - 0.1  # the other door stays beside it
+    assert blind.framed_fraction(door.name, front) > cut.framed_fraction(door.name, front)
+
+
+def test_an_unframed_free_sweep_scores_below_a_framed_one(oracle):
+    """Both sweep free of contact; the whole top face scores below the framed doors (the
+    framing term), the doors keep 1.0."""
+    pred, voxels = oracle
+    rep = check_scene(SceneGraph("s", [_with_whole_top_lid(pred, voxels)]), None, replace(CFG, resolve_direction=True), voxels=voxels)
+    lid = rep.joint(pred.name, "lid0")
+    doors = [js for js in rep.joints if js.part != "lid0"]
+    assert lid.free_fraction == 1.0 and lid.notes["framed_fraction"] < 0.05
+    assert all(js.free_fraction == 1.0 and js.confidence == pytest.approx(1.0) for js in doors), [(js.part, js.flags, js.confidence) for js in doors]
+    assert lid.confidence < min(js.confidence for js in doors) - 0.05

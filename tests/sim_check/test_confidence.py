@@ -167,3 +167,14 @@ def test_the_confidence_is_the_same_number_in_every_process():
     outs = {subprocess.run([sys.executable, "-c", code, confidence.__file__], capture_output=True, text=True, check=True,
                            env={**os.environ, "PYTHONHASHSEED": str(seed)}).stdout for seed in range(12)}
     assert len(outs) == 1, outs
+
+
+def test_framing_term_scales_an_unframed_front_and_is_checked():
+    cfg = ConfidenceConfig()
+    assert simulation_confidence(1.0, 0.0, math.inf, framed=0.0) == pytest.approx(cfg.frame_floor)
+    assert simulation_confidence(1.0, 0.0, math.inf, framed=cfg.frame_full) == simulation_confidence(1.0, 0.0, math.inf, framed=1.0) == 1.0
+    assert simulation_confidence(1.0, 0.0, math.inf, framed=0.5 * cfg.frame_full) < 1.0
+    with pytest.raises(SimCheckError, match="framed"):
+        simulation_confidence(1.0, 0.0, math.inf, framed=1.5)
+    with pytest.raises(ConfigError, match="frame_full"):
+        ConfidenceConfig(frame_full=0.0)
