@@ -210,8 +210,8 @@ class CellObject:
             for sign in (-1, 1):
                 q = front + sign * step[b]
                 out = ~self._at(q, own)
-                if self.unknown is not None:
-                    out &= ~self.in_unknown(self.origin + q * self.h)
+                if self.unknown is not None:  # material beside the outline was seen, whatever the grid says
+                    out &= ~self.in_unknown(self.origin + q * self.h) | self._at(q, other)
                 outline += int(out.sum())
                 framed += int((out & self._at(q, other)).sum())
         return framed / outline if outline else None
