@@ -191,13 +191,16 @@ class CellObject:
         return out
 
     def framed_fraction(self, part: str, normal: np.ndarray) -> float | None:
-        """Share of the part's front boundary that other bodies' material lies beside, in the
+        """Share of the part's front outline that other bodies' material lies beside, in the
         part's own plane: the cells next to its exposed front cells (no cell in front of them
         along the lattice axis nearest ``normal``), across its outline, that hold another body's
         cell. A front set into its parent (a door in its frame, a drawer among its neighbours)
         is framed; a mask whose outline is the object's silhouette (a whole top or side face)
-        is not. Neighbours in unobserved space are no evidence and are left out. None when the
-        part has no exposed front cell with an outline."""
+        is not. None when the part has no exposed front cell with an outline, and on a scan
+        (an ``unknown`` grid): a fused surface misses material beside many real fronts (the
+        frame seen edge-on, holes along the seam), so there the share is no evidence."""
+        if self.unknown is not None:
+            return None
         own_ijk = self.ijk[self.bodies[part]]
         own = np.zeros(self.shape, dtype=bool)
         own[tuple(own_ijk.T)] = True
@@ -210,8 +213,6 @@ class CellObject:
             for sign in (-1, 1):
                 q = front + sign * step[b]
                 out = ~self._at(q, own)
-                if self.unknown is not None:  # material beside the outline was seen, whatever the grid says
-                    out &= ~self.in_unknown(self.origin + q * self.h) | self._at(q, other)
                 outline += int(out.sum())
                 framed += int((out & self._at(q, other)).sum())
         return framed / outline if outline else None

@@ -16,12 +16,13 @@ farthest point travels less than ``CheckConfig.min_travel_m`` (1 cm: a button) i
 hulls' resolution; the runner gives it the neutral 0.5 instead (flag ``small_motion``). On
 cells of a scanned object, the share u of the free motion that passes through space the capture
 never observed (``cells.unobserved_grid``) is no evidence either way: conf <- (1 - u) conf + u 0.5.
-On cells of a predicted part, before that, the framing term F(r) = phi + (1 - phi) *
-min(r / r_full, 1) multiplies conf, r the share of the part's front outline with other material
-beside it in its plane (``cells.CellObject.framed_fraction``): a front set into an opening of
-its parent is framed; a mask whose outline is the object's silhouette may as well be a fixed
-face (a top panel welded to its sides sweeps as freely as a lid). Defaults phi =
-``frame_floor``, r_full = ``frame_full`` (``ConfidenceConfig``).
+On cells of a predicted part of a complete surface (no unobserved grid: GT objects), before
+that, the framing term F(r) = phi + (1 - phi) * min(r / r_full, 1) multiplies conf, r the share
+of the part's front outline with other material beside it in its plane
+(``cells.CellObject.framed_fraction``): a front set into an opening of its parent is framed; a
+mask whose outline is the object's silhouette may as well be a fixed face (a top panel welded
+to its sides sweeps as freely as a lid). Defaults phi = ``frame_floor``, r_full =
+``frame_full`` (``ConfidenceConfig``).
 
 Fusion (``FusionModel``): independent evidence in log-odds. A logistic regression fitted on
 the procedural library (ground-truth joints = correct, corrupted joints = wrong,

@@ -234,9 +234,8 @@ def _with_whole_top_lid(pred, voxels):
 
 def test_a_front_set_into_its_parent_is_framed_a_whole_face_is_not(oracle):
     """The framing evidence: a door's outline in its plane has the carcass beside it; a lid
-    made of the whole top face has nothing beside it. Beside the outline, space the capture
-    never observed is no evidence: with every empty cell of the box unobserved, only the
-    door's occupied neighbours count (all framed); the lid's outline is outside the box."""
+    made of the whole top face has nothing beside it; cutting the carcass beside the door
+    lowers its share; on a scanned object the share is not judged."""
     pred, voxels = oracle
     obj = _with_whole_top_lid(pred, voxels)
     co = CellObject.from_voxels(obj, voxels[pred.name])
@@ -244,21 +243,18 @@ def test_a_front_set_into_its_parent_is_framed_a_whole_face_is_not(oracle):
     front = np.array([0.0, -1.0, 0.0])  # the procedural cabinet opens towards -y
     assert co.framed_fraction(door.name, front) > 0.4
     assert co.framed_fraction("lid0", np.array([0.0, 0.0, 1.0])) < 0.05
-    # cut the carcass cells beside the door's outline away: seen, the door is no longer
-    # framed there; unobserved, the cut is no evidence and the rest of the outline decides
+    # cut the carcass cells beside the door's outline away: the door is no longer framed there
     ring = np.zeros(co.shape, dtype=bool)
     d = co.ijk[co.bodies[door.name]]
     for b, sign in ((0, -1), (0, 1), (2, -1), (2, 1)):
         q = d + sign * np.eye(3, dtype=np.int64)[b]
         ring[tuple(q[np.all((q >= 0) & (q < np.asarray(co.shape)), 1)].T)] = True
     base = co.bodies["base"]
-    keep = base[~ring[tuple(co.ijk[base].T)]]
-    cut = CellObject(obj, co.centres, co.h, {**co.bodies, "base": keep})
-    unseen = np.zeros(co.shape, dtype=bool)
-    unseen[tuple(co.ijk[np.setdiff1d(base, keep)].T)] = True
-    blind = CellObject(obj, co.centres, co.h, {**co.bodies, "base": keep}, unknown=unseen)
+    cut = CellObject(obj, co.centres, co.h, {**co.bodies, "base": base[~ring[tuple(co.ijk[base].T)]]})
     assert cut.framed_fraction(door.name, front) < co.framed_fraction(door.name, front) - 0.1  # the other door stays beside it
-    assert blind.framed_fraction(door.name, front) > cut.framed_fraction(door.name, front)
+    # on a scan (an unobserved grid) the share is not judged
+    scanned = CellObject.from_voxels(obj, voxels[pred.name], unknown=np.zeros(co.shape, dtype=bool))
+    assert scanned.framed_fraction(door.name, front) is None
 
 
 def test_an_unframed_free_sweep_scores_below_a_framed_one(oracle):
