@@ -25,9 +25,12 @@ class GeometricConfig:
     what the mesh fronts of the procedural categories and fused TSDF surfaces reach)."""
     noisy_step_vox: float = 0.8
     noisy_protrude_vox: float = 1.0
-    noisy_keep_protrusion_vox: float | None = 1.0
+    noisy_keep_protrusion_vox: float | None = 0.9
     """fused surfaces: columns standing this far in front of the median-filtered front keep
     their depth (handles; None: filter everything)."""
+    noisy_keep_window: int = 5
+    """fused surfaces: the columns around a protrusion it is measured against (a knob up to
+    this many columns across does not lift their median)."""
     recessed_handles: bool = True
     """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
     min_handle_cells: int = 1

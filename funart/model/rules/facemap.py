@@ -116,12 +116,15 @@ def behind_steps(front: np.ndarray, step: float) -> np.ndarray:
     return behind & np.isfinite(front)
 
 
-def denoised(fm: FaceMap, step: float, keep_protrusions: float | None = None) -> FaceMap:
+def denoised(fm: FaceMap, step: float, keep_protrusions: float | None = None, keep_window: int = 3) -> FaceMap:
     """A face map for noisy reconstructions (TSDF-route O-Voxels, whose crossing flags turn at
     every bump of the fused surface): in-plane flags dropped, the front depth median-filtered
     over 3 x 3 columns (empty columns ignored), depth steps recomputed on it. With
     ``keep_protrusions`` (grid units), columns whose raw front stands more than that in front of
-    the filtered one keep their raw depth (handles survive the filter)."""
+    the surface around them keep their raw depth (handles survive the filter). The surface they
+    are measured against is the median over ``keep_window`` columns: a knob 2-3 columns across
+    lifts its own 3 x 3 median, so against that its edge columns fall under the level and the
+    ring of step columns that makes it a hole in its panel opens."""
     from dataclasses import replace
 
     from scipy import ndimage
@@ -130,8 +133,9 @@ def denoised(fm: FaceMap, step: float, keep_protrusions: float | None = None) ->
     med = ndimage.median_filter(filled, size=3, mode="nearest")
     front = np.where(np.isfinite(fm.front) & (med > -1e8), med, np.where(np.isfinite(fm.front), fm.front, np.nan))
     if keep_protrusions is not None:  # handles: columns standing that far in front of the filtered surface stay
+        around = front if keep_window == 3 else np.where(np.isfinite(fm.front), ndimage.median_filter(filled, size=keep_window, mode="nearest"), np.nan)
         with np.errstate(invalid="ignore"):
-            stand = np.isfinite(fm.front) & (fm.front - front > keep_protrusions)
+            stand = np.isfinite(fm.front) & (around > -1e8) & (fm.front - around > keep_protrusions)
         front = np.where(stand, fm.front, front)
     return replace(fm, front=front, inplane=np.zeros_like(fm.inplane), behind=behind_steps(front, step))
 
