@@ -113,3 +113,57 @@ def test_on_fused_surfaces_a_tall_panel_with_a_low_handle_is_a_door():
     assert rule_for_panel(panel, GeometricConfig(), 50.0, 0.01).kind == "flap"  # mesh surfaces: unchanged
     fused = replace(GeometricConfig(), flap_max_height_ratio=GeometricConfig().noisy_flap_max_height_ratio)
     assert rule_for_panel(panel, fused, 50.0, 0.01).kind == "door"
+
+
+# a knob of a FunArt-Synth drawer chest on its fused front (grid units in front of the drawer, R = 64):
+# 2 x 3 columns one cell proud, with the low skirt the TSDF leaves above it
+_KNOB = np.array([
+    [0.01, 0.02, 0.04, 0.02, 0.03, 0.05, 0.01, 0.01],
+    [0.04, 0.01, -0.16, 0.11, 0.24, 0.18, 0.02, -0.08],
+    [0.04, 0.01, -0.12, 1.02, 1.03, 1.01, 0.02, 0.0],
+    [0.05, 0.0, 0.0, 1.02, 1.03, 1.01, -0.06, 0.0],
+    [0.07, 0.0, 0.0, 0.0, 0.02, 0.04, 0.01, 0.01],
+    [0.04, -0.12, -0.17, 0.02, 0.03, 0.04, 0.03, 0.01],
+])
+
+
+def _knob_stack_front() -> np.ndarray:
+    """A 0.5 x 0.6 m fused chest front at 1.5 cm (flat, grooves filled) with four centred knobs
+    like ``_KNOB``, one per drawer."""
+    front = np.full((40, 34), 5.0) + np.random.default_rng(2).uniform(-0.02, 0.02, (40, 34))
+    for v in (2, 12, 22, 32):
+        front[v : v + 6, 13:21] = 5.0 + _KNOB
+    return front
+
+
+def test_denoised_keeps_whole_knobs_one_cell_proud():
+    from funart.model.rules import GeometricConfig
+    from funart.model.rules.facemap import FaceMap, behind_steps, denoised
+
+    cfg = GeometricConfig()
+    front = _knob_stack_front()
+    z = np.zeros(0, dtype=np.int64)
+    fm = FaceMap("-y", front, np.zeros_like(front, bool), behind_steps(front, 0.8), z, z, z.astype(float), 0, 0, 64)
+    kept = denoised(fm, cfg.noisy_step_vox, cfg.noisy_keep_protrusion_vox, cfg.noisy_keep_window)
+    assert np.all(kept.front[4:6, 16:19] > 5.9)  # the whole knob
+    ring = np.zeros_like(front, bool)
+    ring[3:7, 15:20] = True
+    ring[4:6, 16:19] = False
+    ring[[3, 3, 6, 6], [15, 19, 15, 19]] = False  # corners: not 4-neighbours
+    assert kept.behind[ring].all()  # closed: the knob is a hole in its panel
+    # measured against its own 3 x 3 median at the 1-cell level, the knob's edge columns go
+    old = denoised(fm, cfg.noisy_step_vox, 1.0, 3)
+    assert not np.all(old.front[4:6, 16:19] > 5.9) and not old.behind[ring].all()
+
+
+def test_a_fused_chest_of_flush_drawers_with_small_knobs_gives_one_drawer_per_knob():
+    from funart.model.rules import GeometricConfig
+    from funart.model.rules.decide import face_rules
+    from funart.model.rules.facemap import FaceMap, behind_steps
+
+    front = _knob_stack_front()
+    z = np.zeros(0, dtype=np.int64)
+    fm = FaceMap("-y", front, np.zeros_like(front, bool), behind_steps(front, 0.6), z, z, z.astype(float), 0, 0, 64)
+    rules = [r for r in face_rules(fm, None, GeometricConfig(surface="fused", lids=False), 0.015) if not r.alternative]
+    assert sorted(r.kind for r in rules) == ["drawer"] * 4
+    assert sorted(r.panel.v0 for r in rules) == [0, 10, 20, 30]
