@@ -167,21 +167,3 @@ def test_a_fused_chest_of_flush_drawers_with_small_knobs_gives_one_drawer_per_kn
     rules = [r for r in face_rules(fm, None, GeometricConfig(surface="fused", lids=False), 0.015) if not r.alternative]
     assert sorted(r.kind for r in rules) == ["drawer"] * 4
     assert sorted(r.panel.v0 for r in rules) == [0, 10, 20, 30]
-
-
-def test_on_fused_surfaces_a_blob_on_a_panels_border_is_no_handle():
-    from dataclasses import replace
-
-    from funart.model.rules import GeometricConfig
-    from funart.model.rules.facemap import FaceMap, behind_steps
-    from funart.model.rules.panels import find_panels
-
-    front = np.full((40, 30), 5.0)
-    front[10:14, 0] = 7.0  # the rim of a side face along the panel's edge
-    front[20:23, 14:17] = 7.0  # a knob inside the panel
-    z = np.zeros(0, dtype=np.int64)
-    fm = FaceMap("-y", front, np.zeros_like(front, bool), behind_steps(front, 0.8), z, z, z.astype(float), 0, 0, 64)
-    cfg = replace(GeometricConfig(), recessed_handles=False, min_handle_cells=3)
-    centres = lambda c: sorted(tuple(round(x) for x in h.centre) for p in find_panels(fm, c, 0.01) for h in p.handles)  # noqa: E731
-    assert centres(cfg) == [(1, 12), (16, 22)]
-    assert centres(replace(cfg, border_protrusions=False)) == [(16, 22)]

@@ -34,9 +34,6 @@ class GeometricConfig:
     recessed_handles: bool = True
     """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
     min_handle_cells: int = 1
-    border_protrusions: bool = True
-    """protrusions touching a panel's border count as handles (off on fused surfaces, where such
-    a blob is the rim of a side face or a neighbour's edge: a handle lies inside its panel)."""
     fused_partition: bool = True
     """fused surfaces: cut panels holding several handles into one piece per handle
     (``funart.model.rules.partition``)."""

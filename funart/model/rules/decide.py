@@ -181,7 +181,7 @@ def face_rules(fm: FaceMap, side: FaceMap | None, cfg: GeometricConfig, voxel_m:
     if noisy:
         fm = denoised(fm, cfg.noisy_step_vox, cfg.noisy_keep_protrusion_vox, cfg.noisy_keep_window)
         side = denoised(side, cfg.noisy_step_vox) if side is not None else None
-        cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, border_protrusions=False, lids=False,
+        cfg = replace(cfg, protrude_vox=cfg.noisy_protrude_vox, recessed_handles=False, min_handle_cells=3, lids=False,
                       flap_max_height_ratio=cfg.noisy_flap_max_height_ratio, open_panels=cfg.fused_open_panels)
     panels = find_panels(fm, cfg, voxel_m)
     cut: set[int] = set()  # pieces of a partitioned panel: already one part each, not split again

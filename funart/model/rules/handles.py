@@ -31,8 +31,7 @@ def panel_handles(fm: FaceMap, panel: Panel, comp: np.ndarray, cfg: GeometricCon
     """The handles inside one panel: enclosed holes of its component ``comp`` ((h, w) bool over
     the panel's columns) no larger than ``max_handle_*`` that protrude in front of it
     (protrusions) or, with ``recessed_handles``, that do not (recessed grips; a flat hole on the
-    panel's border is its outline, not a grip, and so is a protruding one without
-    ``border_protrusions``)."""
+    panel's border is its outline, not a grip)."""
     from scipy import ndimage
 
     h, w = comp.shape
@@ -54,8 +53,7 @@ def panel_handles(fm: FaceMap, panel: Panel, comp: np.ndarray, cfg: GeometricCon
         kind = "protrusion" if np.nanmax(fm.front[cols]) > panel.depth + cfg.protrude_vox else "recess"
         if kind == "recess" and not cfg.recessed_handles:
             continue
-        on_border = sl[0].start == 0 or sl[1].start == 0 or sl[0].stop == h or sl[1].stop == w
-        if on_border and (kind == "recess" or not cfg.border_protrusions):
+        if kind == "recess" and (sl[0].start == 0 or sl[1].start == 0 or sl[0].stop == h or sl[1].stop == w):
             continue  # a flat hole on the border is the panel's outline, not a grip
         vv, uu = np.nonzero(cols)
         out.append(Handle(cols, kind, (float(uu.mean()) + 0.5, float(vv.mean()) + 0.5)))
