@@ -26,11 +26,12 @@ class GeometricConfig:
     noisy_step_vox: float = 0.8
     noisy_protrude_vox: float = 1.0
     noisy_keep_protrusion_vox: float | None = 0.9
-    """fused surfaces: columns standing this far in front of the median-filtered front keep
-    their depth (handles; None: filter everything)."""
+    """fused surfaces: columns standing this far in front of the surface around them keep their
+    depth (handles; None: filter everything). Just under one cell: a knob one cell proud stands
+    1.0 give or take the fused surface's hundredths, so a 1.0 level loses half of them."""
     noisy_keep_window: int = 5
-    """fused surfaces: the columns around a protrusion it is measured against (a knob up to
-    this many columns across does not lift their median)."""
+    """fused surfaces: the median over this many columns a side is the surface a protrusion is
+    measured against (a knob up to about half as many columns across does not lift it)."""
     recessed_handles: bool = True
     """flat holes inside a panel count as recessed grips (off on fused surfaces: noise)."""
     min_handle_cells: int = 1
