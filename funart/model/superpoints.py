@@ -107,16 +107,17 @@ def superpoints(positions: np.ndarray, config: SuperpointConfig = SuperpointConf
     pts = np.asarray(positions, dtype=np.float64)
     if len(pts) == 0:
         return np.zeros(0, dtype=np.int64)
-    key = np.floor((pts + 0.5) * config.grid).astype(np.int64)
-    _, first, lattice = np.unique(key, axis=0, return_index=True, return_inverse=True)
-    lattice = lattice.reshape(-1)
-    order = np.argsort(first)  # lattice points in the order of their first cell
-    rank = np.empty_like(order)
-    rank[order] = np.arange(len(order))
-    lattice = rank[lattice]
+    lattice = _ids_by_first(np.floor((pts + 0.5) * config.grid).astype(np.int64), axis=0)
     counts = np.bincount(lattice)
     centres = np.stack([np.bincount(lattice, weights=pts[:, a]) for a in range(3)], 1) / counts[:, None]
     return _segment_points(centres, config)[lattice]
+
+
+def _ids_by_first(keys: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """(V,) ids 0..S-1 of the distinct keys (rows with ``axis=0``), numbered in the order each
+    first occurs: deterministic, whatever order ``np.unique`` sorts them in."""
+    _, first, inverse = np.unique(keys, axis=axis, return_index=True, return_inverse=True)
+    return np.argsort(np.argsort(first))[inverse.reshape(-1)].astype(np.int64)
 
 
 def _segment_points(pts: np.ndarray, config: SuperpointConfig) -> np.ndarray:
@@ -135,9 +136,7 @@ def _segment_points(pts: np.ndarray, config: SuperpointConfig) -> np.ndarray:
     edges = np.stack([code // n, code % n], 1)
     w = 1.0 - np.abs(np.einsum("ei,ei->e", normals[edges[:, 0]], normals[edges[:, 1]]))
     roots = _segment_graph(n, edges[:, 0], edges[:, 1], w, config.k * n, int(np.ceil(config.min_size * n)))
-    _, first, labels = np.unique(roots, return_index=True, return_inverse=True)
-    rank = np.argsort(np.argsort(first))  # ids by each superpoint's first cell: deterministic
-    return rank[labels].astype(np.int64)
+    return _ids_by_first(roots)
 
 
 def pool_cell_probs(cell_probs: np.ndarray, labels: np.ndarray) -> np.ndarray:
